@@ -1,0 +1,108 @@
+"""Thrust allocation: generalised force to thruster commands, ``u = B^+ tau_c`` (eq. 80)."""
+
+import control as ct
+import numpy as np
+
+from ..plant.signals import check_finite, signal_labels
+
+__all__ = ["allocator", "allocation_matrix", "saturate", "SATURATIONS"]
+
+
+def allocation_matrix(B, weights=None):
+    """Weighted right pseudo-inverse ``W^-1 B^T (B W^-1 B^T)^-1`` of the 6 x n matrix ``B``.
+
+    With ``weights=None`` (``W = I``) this is the paper's ``B^T (B B^T)^-1`` (eq. 80), the
+    minimum-norm allocation. A larger weight makes a thruster work less.
+
+    Parameters
+    ----------
+    B : ndarray, shape (6, n)
+    weights : array_like, shape (n,), optional
+        Positive thruster weights.
+
+    Returns
+    -------
+    B_pinv : ndarray, shape (n, 6)
+    """
+    n = B.shape[1]
+    w = np.ones(n) if weights is None else np.asarray(weights, dtype=float)
+    if w.shape != (n,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
+        raise ValueError(f"weights must be {n} positive finite numbers, one per thruster (got {weights!r})")
+    W_inv = np.diag(1.0 / w)
+    return W_inv @ B.T @ np.linalg.inv(B @ W_inv @ B.T)
+
+
+def _clip(u, lo, hi):
+    return np.minimum(np.maximum(u, lo), hi)
+
+
+def _scale(u, lo, hi):
+    # Largest factor in (0, 1] that brings every thruster within its limits: the direction of
+    # u, and so of the wrench B u, is kept.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        room = np.where(u > hi, hi / u, np.where(u < lo, lo / u, 1.0))
+    return u * min(1.0, float(room.min()))
+
+
+#: Saturation choices of :func:`allocator`.
+SATURATIONS = {
+    "clip": _clip,      # per thruster, as the paper
+    "scale": _scale,    # the whole vector, keeping the commanded wrench's direction
+    "none": lambda u, lo, hi: u,
+}
+
+
+def saturate(u, u_min, u_max, mode="clip"):
+    """Bring thruster commands within ``[u_min, u_max]``.
+
+    Parameters
+    ----------
+    u : ndarray, shape (n,)
+    u_min, u_max : ndarray, shape (n,)
+        Limits (N); ``u_min < 0 < u_max`` for ``"scale"``.
+    mode : {"clip", "scale", "none"}
+        ``"clip"`` clips each thruster (the paper); ``"scale"`` multiplies the whole vector by
+        the largest factor <= 1 that fits, so ``B u`` keeps its direction; ``"none"`` passes.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    try:
+        fn = SATURATIONS[mode]
+    except KeyError:
+        raise ValueError(f"saturation must be one of {sorted(SATURATIONS)} (got {mode!r})") from None
+    return fn(u, u_min, u_max)
+
+
+def allocator(vehicle, dt=0, name="allocator", weights=None, saturation="clip"):
+    """Allocation block: ``tau_c`` in, thruster commands ``u = sat(B^+ tau_c)`` out (eq. 80).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        Supplies ``B`` and the thrust limits.
+    dt : float, optional
+        0 (continuous) or the sample time (s); the block has no state.
+    name : str, optional
+    weights : array_like, shape (n,), optional
+        Thruster weights of the weighted pseudo-inverse (see :func:`allocation_matrix`).
+    saturation : {"clip", "scale", "none"}, optional
+        See :func:`saturate`.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Input ``tau_c[0..5]`` (N, N m); output ``u[0..n-1]`` (N).
+    """
+    if saturation not in SATURATIONS:
+        raise ValueError(f"saturation must be one of {sorted(SATURATIONS)} (got {saturation!r})")
+    B_pinv = vehicle.B_pinv if weights is None else allocation_matrix(vehicle.B, weights)
+    lo, hi, sat = vehicle.u_min, vehicle.u_max, SATURATIONS[saturation]
+
+    def output(t, x, tau_c, params):
+        check_finite(name, "input tau_c", tau_c)
+        return sat(B_pinv @ tau_c, lo, hi)
+
+    return ct.nlsys(None, output, inputs=signal_labels("tau_c", 6),
+                    outputs=signal_labels("u", vehicle.n_thrusters), dt=dt, name=name)

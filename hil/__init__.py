@@ -1,0 +1,1 @@
+"""The vehicle side of a link: the simulated vehicle endpoint. Imported only by the CLI."""

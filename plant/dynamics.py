@@ -1,0 +1,163 @@
+"""Rigid-body and hydrodynamic terms of Fossen's 6-DOF model, the paper's eqs. (29)-(33).
+
+    M nu_dot + C(nu) nu + D(nu) nu + g(eta) + tau_d = tau                        (29)
+
+(PAPER-SPEC.md: eq. (29) as printed has a typo; ``tau_d`` stands on the left, so a positive
+disturbance opposes a positive control.) All functions are pure: they return new arrays and
+never write into their arguments.
+"""
+
+import numpy as np
+
+from .kinematics import J, skew
+
+__all__ = [
+    "rigid_body_mass",
+    "coriolis",
+    "damping",
+    "restoring",
+    "body_acceleration",
+    "state_derivative",
+]
+
+
+def rigid_body_mass(m, r_G, I_o):
+    """Rigid-body mass matrix about the body origin (Fossen 2011, eq. 3.44).
+
+    ``M_RB = [[m I, -m S(r_G)], [m S(r_G), I_o]]``
+
+    Parameters
+    ----------
+    m : float
+        Mass (kg).
+    r_G : array_like, shape (3,)
+        Centre of gravity in body axes (m).
+    I_o : array_like, shape (3, 3)
+        Inertia about the body origin (kg m^2).
+
+    Returns
+    -------
+    M_RB : ndarray, shape (6, 6)
+    """
+    S = skew(r_G)
+    M = np.zeros((6, 6))
+    M[:3, :3] = m * np.eye(3)
+    M[:3, 3:] = -m * S
+    M[3:, :3] = m * S
+    M[3:, 3:] = I_o
+    return M
+
+
+def coriolis(M, nu):
+    """Coriolis-centripetal matrix ``C(nu)`` of a symmetric mass matrix (Fossen 2011, eq. 3.46).
+
+    ``C = [[0, -S(M11 nu1 + M12 nu2)], [-S(M11 nu1 + M12 nu2), -S(M21 nu1 + M22 nu2)]]``
+    is skew-symmetric, so ``nu^T C(nu) nu = 0``. It is linear in ``M``: called with
+    ``M = M_RB + M_A`` it returns ``C_RB + C_A``.
+
+    Parameters
+    ----------
+    M : ndarray, shape (6, 6)
+        Symmetric mass matrix.
+    nu : array_like, shape (6,)
+        Body velocities (m/s, rad/s).
+
+    Returns
+    -------
+    C : ndarray, shape (6, 6)
+    """
+    nu1, nu2 = nu[:3], nu[3:]
+    a = M[:3, :3] @ nu1 + M[:3, 3:] @ nu2
+    b = M[3:, :3] @ nu1 + M[3:, 3:] @ nu2
+    Sa = skew(a)
+    C = np.zeros((6, 6))
+    C[:3, 3:] = -Sa
+    C[3:, :3] = -Sa
+    C[3:, 3:] = -skew(b)
+    return C
+
+
+def damping(nu, D_lin, D_quad):
+    """Diagonal of the damping matrix ``D(nu) = D_lin + D_quad |nu|``.
+
+    Parameters
+    ----------
+    nu : array_like, shape (6,)
+        Body velocities (m/s, rad/s).
+    D_lin, D_quad : ndarray, shape (6,)
+        Linear and quadratic coefficients as positive magnitudes.
+
+    Returns
+    -------
+    d : ndarray, shape (6,)
+        ``D(nu) = diag(d)``; the damping force is ``d * nu``.
+    """
+    return D_lin + D_quad * np.abs(nu)
+
+
+def restoring(eta, W, B, r_G, r_B):
+    """Restoring forces and moments ``g(eta)`` (Fossen 2011, eq. 4.6).
+
+    Parameters
+    ----------
+    eta : array_like, shape (6,)
+        Position and ZYX Euler angles (m, rad); only ``phi``, ``theta`` are used.
+    W, B : float
+        Weight ``m g`` and buoyancy ``rho g V`` (N).
+    r_G, r_B : array_like, shape (3,)
+        Centres of gravity and buoyancy in body axes (m).
+
+    Returns
+    -------
+    g : ndarray, shape (6,)
+    """
+    sf, cf = np.sin(eta[3]), np.cos(eta[3])
+    st, ct = np.sin(eta[4]), np.cos(eta[4])
+    xg, yg, zg = r_G
+    xb, yb, zb = r_B
+    return np.array([
+        (W - B) * st,
+        -(W - B) * ct * sf,
+        -(W - B) * ct * cf,
+        -(yg * W - yb * B) * ct * cf + (zg * W - zb * B) * ct * sf,
+        (zg * W - zb * B) * st + (xg * W - xb * B) * ct * cf,
+        -(xg * W - xb * B) * ct * sf - (yg * W - yb * B) * st,
+    ])
+
+
+def body_acceleration(vehicle, eta, nu, tau, tau_d):
+    """``nu_dot = M^-1 (tau - C(nu) nu - D(nu) nu - g(eta) - tau_d)`` (eq. 29).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    eta, nu : ndarray, shape (6,)
+    tau, tau_d : ndarray, shape (6,)
+        Control and disturbance forces (N, N m).
+
+    Returns
+    -------
+    nu_dot : ndarray, shape (6,)
+    """
+    rhs = (tau - tau_d
+           - coriolis(vehicle.M, nu) @ nu
+           - damping(nu, vehicle.D_lin, vehicle.D_quad) * nu
+           - restoring(eta, vehicle.weight, vehicle.buoyancy, vehicle.r_G, vehicle.r_B))
+    return vehicle.M_inv @ rhs
+
+
+def state_derivative(vehicle, x, tau, tau_d):
+    """Right-hand side of the 12-state model ``x = [eta, nu]`` (eqs. 27 and 29).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    x : ndarray, shape (12,)
+    tau, tau_d : ndarray, shape (6,)
+
+    Returns
+    -------
+    x_dot : ndarray, shape (12,)
+    """
+    eta, nu = x[:6], x[6:]
+    return np.concatenate((J(eta) @ nu, body_acceleration(vehicle, eta, nu, tau, tau_d)))

@@ -1,0 +1,90 @@
+"""The 6-DOF vehicle as a python-control block (eqs. 27 and 29)."""
+
+import control as ct
+import numpy as np
+
+from .dynamics import state_derivative
+from .signals import check_finite, signal_labels
+
+__all__ = ["auv_plant", "rk4_step"]
+
+
+def rk4_step(f, x, h, substeps=1):
+    """Advance ``x_dot = f(x)`` by ``h`` with ``substeps`` classic fourth-order Runge-Kutta steps.
+
+    Parameters
+    ----------
+    f : callable
+        ``f(x) -> x_dot``; the input is held constant over the step (zero-order hold).
+    x : ndarray
+    h : float
+        Total step (s).
+    substeps : int
+
+    Returns
+    -------
+    x_next : ndarray
+    """
+    dt = h / substeps
+    for _ in range(substeps):
+        k1 = f(x)
+        k2 = f(x + 0.5 * dt * k1)
+        k3 = f(x + 0.5 * dt * k2)
+        k4 = f(x + dt * k3)
+        x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
+def auv_plant(vehicle, dt=0, substeps=1, name="plant"):
+    """The vehicle's 6-DOF dynamics as a block.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    dt : float, optional
+        0 for the continuous block; the sample time (s) for a sampled block that integrates
+        the continuous dynamics with fixed-step RK4, inputs held over the sample.
+    substeps : int, optional
+        RK4 steps per sample of the sampled block.
+    name : str, optional
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Inputs ``tau[0..5]`` (N, N m, delivered by the thrusters) and ``tau_d[0..5]``
+        (disturbance, entering as ``M nu_dot + ... + tau_d = tau``); states and outputs
+        ``eta[0..5]`` (m, rad) and ``nu[0..5]`` (m/s, rad/s).
+
+    Raises
+    ------
+    ValueError
+        At simulation time, if an input or the state is NaN or inf, or pitch reaches +-90 deg.
+    """
+    if dt < 0 or not np.isfinite(dt):
+        raise ValueError(f"dt must be 0 (continuous) or a positive sample time (got {dt!r})")
+    substeps = int(substeps)
+    if substeps < 1:
+        raise ValueError(f"substeps must be a positive integer (got {substeps})")
+
+    def rhs(x, u):
+        return state_derivative(vehicle, x, u[:6], u[6:])
+
+    def checked(x, u):
+        check_finite(name, "input [tau, tau_d]", u)
+        check_finite(name, "state [eta, nu]", x)
+
+    if dt == 0:
+        def update(t, x, u, params):
+            checked(x, u)
+            return rhs(x, u)
+    else:
+        def update(t, x, u, params):
+            checked(x, u)
+            return rk4_step(lambda xx: rhs(xx, u), x, dt, substeps)
+
+    def output(t, x, u, params):
+        return x
+
+    states = signal_labels("eta", 6) + signal_labels("nu", 6)
+    return ct.nlsys(update, output, inputs=signal_labels("tau", 6) + signal_labels("tau_d", 6),
+                    outputs=states, states=states, dt=dt, name=name)

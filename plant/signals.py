@@ -1,0 +1,32 @@
+"""Signal names and input checks shared by every block.
+
+python-control names vector signals ``name[i]``; the factories build those lists here so
+that every block spells them the same way and ``control.interconnect`` can wire by name.
+"""
+
+import numpy as np
+
+__all__ = ["signal_labels", "check_finite"]
+
+
+def signal_labels(name, n):
+    """``["name[0]", ..., "name[n-1]"]``."""
+    return [f"{name}[{i}]" for i in range(n)]
+
+
+def check_finite(block, what, values):
+    """Raise ``ValueError`` if ``values`` holds NaN or inf.
+
+    Parameters
+    ----------
+    block : str
+        Name of the block, for the message.
+    what : str
+        Which signal or state, for the message.
+    values : ndarray
+    """
+    if not np.all(np.isfinite(values)):
+        bad = np.flatnonzero(~np.isfinite(values)).tolist()
+        raise ValueError(f"block '{block}': {what} is not finite at index {bad} "
+                         f"(values {np.asarray(values)[bad].tolist()}); a NaN or inf upstream "
+                         "would otherwise propagate silently")

@@ -1,0 +1,341 @@
+"""Vehicles as data: TOML files with a unit and a source beside every number.
+
+A vehicle file has the tables ``[environment]``, ``[rigid_body]``, ``[hydrodynamics]`` and an
+array ``[[thrusters]]``. Every quantity is an inline table ``{ value = ..., unit = "...",
+source = "..." }``; the shipped files are in ``plant/vehicles/``. :func:`load_vehicle` reads
+one into a frozen :class:`Vehicle` whose derived matrices (``M``, ``M^-1``, ``B``, ``B^+``) are
+computed once, and refuses a file that is incomplete, mistyped or physically impossible with a
+``ValueError`` that names the file, the field and what would be valid.
+"""
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .dynamics import rigid_body_mass
+
+__all__ = ["Vehicle", "load_vehicle", "vehicle_names", "VEHICLE_DIR"]
+
+#: Folder of the vehicle files shipped with the package.
+VEHICLE_DIR = Path(__file__).resolve().parent / "vehicles"
+
+# table -> field -> expected shape of `value`
+_SCHEMA = {
+    "environment": {"rho": (), "g": ()},
+    "rigid_body": {"volume": (), "mass": (), "buoyancy": (), "r_G": (3,), "r_B": (3,),
+                   "inertia": (3, 3)},
+    "hydrodynamics": {"added_mass": (6,), "linear_damping": (6,), "quadratic_damping": (6,)},
+}
+_OPTIONAL = {"rigid_body.buoyancy", "rigid_body.volume"}
+_THRUSTER_SCHEMA = {"position": (3,), "direction": (3,), "u_min": (), "u_max": ()}
+_TOP_LEVEL = {"name", "title", *_SCHEMA, "thrusters"}
+
+
+def _frozen(a):
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Vehicle:
+    """Validated, immutable parameters of one vehicle.
+
+    Construct with :func:`load_vehicle`; :meth:`scaled` gives the nominal model of a
+    controller with model error. Arrays are read-only.
+
+    Attributes
+    ----------
+    name : str
+    rho : float
+        Water density (kg/m^3).
+    g : float
+        Gravity (m/s^2).
+    mass : float
+        Mass (kg).
+    buoyancy : float
+        Buoyancy ``B`` (N).
+    r_G, r_B : ndarray, shape (3,)
+        Centres of gravity and buoyancy in body axes (m).
+    inertia : ndarray, shape (3, 3)
+        Inertia about the body origin (kg m^2).
+    added_mass : ndarray, shape (6,)
+        ``[X_udot, Y_vdot, Z_wdot, K_pdot, M_qdot, N_rdot]`` as positive magnitudes.
+    D_lin, D_quad : ndarray, shape (6,)
+        Linear and quadratic damping as positive magnitudes.
+    thruster_positions, thruster_directions : ndarray, shape (n, 3)
+        Thruster positions (m) and unit thrust directions in body axes.
+    u_min, u_max : ndarray, shape (n,)
+        Thrust limits (N).
+    thruster_names : tuple of str
+    sources : dict
+        ``"table.field" -> source text`` for every number of the file.
+    path : str
+        The file it was read from.
+
+    Derived (computed once): ``weight = mass g`` (N), ``M_RB``, ``M_A``, ``M = M_RB + M_A``,
+    ``M_inv`` (6x6), ``B`` (6 x n, columns ``[e_i; p_i x e_i]``), ``B_pinv`` (n x 6,
+    ``B^T (B B^T)^-1``, eq. 80), ``n_thrusters``.
+    """
+
+    name: str
+    rho: float
+    g: float
+    mass: float
+    buoyancy: float
+    r_G: np.ndarray
+    r_B: np.ndarray
+    inertia: np.ndarray
+    added_mass: np.ndarray
+    D_lin: np.ndarray
+    D_quad: np.ndarray
+    thruster_positions: np.ndarray
+    thruster_directions: np.ndarray
+    u_min: np.ndarray
+    u_max: np.ndarray
+    thruster_names: tuple = ()
+    sources: dict = field(default_factory=dict, repr=False)
+    path: str = ""
+
+    def __post_init__(self):
+        for name in ("r_G", "r_B", "inertia", "added_mass", "D_lin", "D_quad",
+                     "thruster_positions", "thruster_directions", "u_min", "u_max"):
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+        _validate(self)
+        M_RB = rigid_body_mass(self.mass, self.r_G, self.inertia)
+        M_A = np.diag(self.added_mass)
+        M = M_RB + M_A
+        e, p = self.thruster_directions, self.thruster_positions
+        B = np.vstack((e.T, np.cross(p, e).T))
+        derived = {
+            "weight": self.mass * self.g,
+            "M_RB": _frozen(M_RB),
+            "M_A": _frozen(M_A),
+            "M": _frozen(M),
+            "M_inv": _frozen(np.linalg.inv(M)),
+            "B": _frozen(B),
+            "B_pinv": _frozen(B.T @ np.linalg.inv(B @ B.T)),
+            "n_thrusters": B.shape[1],
+        }
+        for k, v in derived.items():
+            object.__setattr__(self, k, v)
+
+    def scaled(self, factor, name=None):
+        """The same vehicle with its mass-like and force-like parameters times ``factor``.
+
+        Mass, inertia, added mass, damping, weight and buoyancy are multiplied; the geometry
+        (``r_G``, ``r_B``, thrusters) is unchanged, so ``M``, ``C(nu)``, ``D(nu)``, ``g(eta)``
+        are the original's times ``factor``. The paper's controller is designed on
+        ``vehicle.scaled(0.8)`` ("20% smaller", Section 5).
+
+        Parameters
+        ----------
+        factor : float
+            Positive scale factor.
+        name : str, optional
+            Defaults to ``"<name> x<factor>"``.
+
+        Returns
+        -------
+        Vehicle
+        """
+        factor = float(factor)
+        if not (np.isfinite(factor) and factor > 0):
+            raise ValueError(f"scale factor must be a positive number (got {factor!r})")
+        return dataclasses.replace(
+            self,
+            name=name or f"{self.name} x{factor:g}",
+            mass=self.mass * factor,
+            buoyancy=self.buoyancy * factor,
+            inertia=self.inertia * factor,
+            added_mass=self.added_mass * factor,
+            D_lin=self.D_lin * factor,
+            D_quad=self.D_quad * factor,
+        )
+
+    def __repr__(self):
+        return (f"Vehicle({self.name!r}, mass={self.mass:g} kg, buoyancy={self.buoyancy:g} N, "
+                f"{self.n_thrusters} thrusters)")
+
+
+def _fail(where, fieldname, message):
+    raise ValueError(f"{where}: field '{fieldname}': {message}")
+
+
+def _validate(v):
+    where = f"vehicle '{v.name}'" + (f" ({v.path})" if v.path else "")
+    for fname in ("rho", "g", "mass", "buoyancy"):
+        val = getattr(v, fname)
+        if not (np.isfinite(val) and val > 0):
+            _fail(where, fname, f"must be a positive finite number (got {val!r})")
+    for fname in ("r_G", "r_B", "added_mass", "D_lin", "D_quad", "thruster_positions",
+                  "thruster_directions", "u_min", "u_max", "inertia"):
+        if not np.all(np.isfinite(getattr(v, fname))):
+            _fail(where, fname, "must be finite numbers (found NaN or inf)")
+    for fname in ("added_mass", "D_lin", "D_quad"):
+        if np.any(getattr(v, fname) < 0):
+            _fail(where, fname, "coefficients are positive magnitudes: every entry must be "
+                                f">= 0 (got {getattr(v, fname).tolist()})")
+    I = v.inertia
+    if not np.allclose(I, I.T, atol=1e-12 * max(1.0, np.abs(I).max())):
+        _fail(where, "inertia", "must be symmetric")
+    eig = np.linalg.eigvalsh(I)
+    if eig.min() <= 0:
+        _fail(where, "inertia", f"must be positive definite (got eigenvalue {eig.min():g})")
+    M = rigid_body_mass(v.mass, v.r_G, v.inertia) + np.diag(v.added_mass)
+    eig = np.linalg.eigvalsh(0.5 * (M + M.T))
+    if eig.min() <= 0:
+        _fail(where, "mass matrix M = M_RB + M_A",
+              f"must be positive definite (got eigenvalue {eig.min():g}); check mass, r_G, inertia")
+    n = v.thruster_positions.shape[0]
+    if v.thruster_positions.shape != (n, 3) or v.thruster_directions.shape != (n, 3) \
+            or v.u_min.shape != (n,) or v.u_max.shape != (n,) or n == 0:
+        _fail(where, "thrusters", "positions and directions must be (n, 3), limits (n,), n >= 1")
+    norms = np.linalg.norm(v.thruster_directions, axis=1)
+    for i, nrm in enumerate(norms):
+        if nrm < 1e-9:
+            _fail(where, f"thrusters[{i}].direction", "has zero length; give the thrust direction "
+                                                      "as a non-zero 3-vector")
+        if abs(nrm - 1.0) > 1e-9:
+            _fail(where, f"thrusters[{i}].direction", "must be a unit vector (load_vehicle "
+                                                      "normalises file values)")
+    for i, (lo, hi) in enumerate(zip(v.u_min, v.u_max)):
+        if not lo < hi:
+            _fail(where, f"thrusters[{i}].u_min", f"must be below u_max (got u_min = {lo:g} N, "
+                                                  f"u_max = {hi:g} N)")
+    e, p = v.thruster_directions, v.thruster_positions
+    B = np.vstack((e.T, np.cross(p, e).T))
+    rank = np.linalg.matrix_rank(B)
+    if rank < 6:
+        _fail(where, "thrusters", f"the configuration matrix B has rank {rank} < 6: the thrusters "
+                                  "cannot produce every force and moment; add or re-orient thrusters")
+
+
+def vehicle_names():
+    """Names of the vehicle files shipped in :data:`VEHICLE_DIR`."""
+    return sorted(p.stem for p in VEHICLE_DIR.glob("*.toml"))
+
+
+def _quantity(doc, table, fname, shape, where):
+    key = f"{table}.{fname}"
+    entry = doc.get(table, {}).get(fname) if isinstance(doc.get(table), dict) else None
+    if entry is None:
+        _fail(where, key, "is missing; give it as { value = ..., unit = \"...\", source = \"...\" }")
+    if not isinstance(entry, dict):
+        _fail(where, key, "must be an inline table { value = ..., unit = \"...\", source = \"...\" }"
+                          f" (got {entry!r})")
+    extra = set(entry) - {"value", "unit", "source"}
+    if extra:
+        _fail(where, key, f"unknown key(s) {sorted(extra)}; valid keys are value, unit, source")
+    for k in ("value", "unit", "source"):
+        if k not in entry:
+            _fail(where, key, f"has no '{k}'")
+    if not isinstance(entry["unit"], str) or not isinstance(entry["source"], str):
+        _fail(where, key, "unit and source must be strings")
+
+    def numeric(x):
+        if isinstance(x, list):
+            return all(numeric(y) for y in x)
+        return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+    if not numeric(entry["value"]):
+        _fail(where, key, f"value must be a number or a list of numbers (got {entry['value']!r})")
+    value = np.array(entry["value"], dtype=float)
+    if value.shape != shape:
+        _fail(where, key, f"value must have shape {shape or 'scalar'} (got {value.shape or 'scalar'})")
+    return value, entry["source"]
+
+
+def load_vehicle(name_or_path):
+    """Read and validate a vehicle file.
+
+    Parameters
+    ----------
+    name_or_path : str or path-like
+        A shipped vehicle's name (``"odin"``, ``"bluerov2_heavy"``; see
+        :func:`vehicle_names`) or the path of a TOML file of the same layout.
+
+    Returns
+    -------
+    Vehicle
+
+    Raises
+    ------
+    ValueError
+        If the file is missing, is not valid TOML, or any field is missing, unknown,
+        non-numeric, of the wrong shape or physically impossible. The message names the
+        file and the field.
+    """
+    path = Path(name_or_path)
+    if not path.suffix and not path.exists():
+        path = VEHICLE_DIR / f"{name_or_path}.toml"
+    where = str(path)
+    if not path.is_file():
+        raise ValueError(f"{where}: no such vehicle file; shipped vehicles are "
+                         f"{', '.join(vehicle_names())}, or give the path of a TOML file")
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{where}: not a valid TOML file: {exc}") from None
+
+    unknown = set(doc) - _TOP_LEVEL
+    if unknown:
+        _fail(where, sorted(unknown)[0], f"unknown top-level field; valid are {sorted(_TOP_LEVEL)}")
+    if not isinstance(doc.get("name"), str) or not doc["name"]:
+        _fail(where, "name", "is missing or not a string")
+    values, sources = {}, {}
+    for table, fields in _SCHEMA.items():
+        if table in doc and not isinstance(doc[table], dict):
+            _fail(where, table, "must be a table")
+        unknown = set(doc.get(table, {})) - set(fields)
+        if unknown:
+            _fail(where, f"{table}.{sorted(unknown)[0]}", f"unknown field; valid are {sorted(fields)}")
+        for fname, shape in fields.items():
+            if f"{table}.{fname}" in _OPTIONAL and fname not in doc.get(table, {}):
+                continue
+            values[fname], sources[f"{table}.{fname}"] = _quantity(doc, table, fname, shape, where)
+
+    if "buoyancy" not in values:
+        if "volume" not in values:
+            _fail(where, "rigid_body.buoyancy", "give either buoyancy (N) or volume (m^3)")
+        values["buoyancy"] = values["rho"] * values["g"] * values["volume"]
+
+    thrusters = doc.get("thrusters")
+    if not isinstance(thrusters, list) or not thrusters:
+        _fail(where, "thrusters", "is missing; give an array [[thrusters]] with position, "
+                                  "direction, u_min, u_max")
+    pos, dirs, lo, hi, names = [], [], [], [], []
+    for i, th in enumerate(thrusters):
+        if not isinstance(th, dict):
+            _fail(where, f"thrusters[{i}]", "must be a table")
+        unknown = set(th) - set(_THRUSTER_SCHEMA) - {"name"}
+        if unknown:
+            _fail(where, f"thrusters[{i}].{sorted(unknown)[0]}",
+                  f"unknown field; valid are name, {', '.join(_THRUSTER_SCHEMA)}")
+        tdoc = {f"thrusters[{i}]": th}
+        q = {f: _quantity(tdoc, f"thrusters[{i}]", f, s, where) for f, s in _THRUSTER_SCHEMA.items()}
+        for f, (_, src) in q.items():
+            sources[f"thrusters[{i}].{f}"] = src
+        d = q["direction"][0]
+        nrm = np.linalg.norm(d)
+        if nrm < 1e-9:
+            _fail(where, f"thrusters[{i}].direction", "has zero length; give the thrust direction "
+                                                      "as a non-zero 3-vector")
+        pos.append(q["position"][0])
+        dirs.append(d / nrm)
+        lo.append(float(q["u_min"][0]))
+        hi.append(float(q["u_max"][0]))
+        names.append(str(th.get("name", f"T{i + 1}")))
+
+    return Vehicle(
+        name=doc["name"], rho=float(values["rho"]), g=float(values["g"]),
+        mass=float(values["mass"]), buoyancy=float(values["buoyancy"]),
+        r_G=values["r_G"], r_B=values["r_B"], inertia=values["inertia"],
+        added_mass=values["added_mass"], D_lin=values["linear_damping"],
+        D_quad=values["quadratic_damping"], thruster_positions=np.array(pos),
+        thruster_directions=np.array(dirs), u_min=np.array(lo), u_max=np.array(hi),
+        thruster_names=tuple(names), sources=sources, path=where,
+    )

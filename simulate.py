@@ -1,0 +1,73 @@
+"""Short documented simulations used by the command line."""
+
+import json
+from pathlib import Path
+
+import control as ct
+import numpy as np
+
+from .blocks import allocator, disturbance, no_disturbance
+from .plant import auv_plant, load_vehicle, signal_labels, thrusters
+
+__all__ = ["open_loop_demo"]
+
+
+def open_loop_demo(vehicle="odin", out="results", duration=20.0, dt=0.01,
+                   tau_c=(20.0, 10.0, 5.0, 0.0, 0.0, 2.0)):
+    """Open-loop response to a constant commanded wrench: allocator, thrusters, sampled plant.
+
+    Writes ``open_loop.csv`` (time, eta, nu) and ``open_loop.png`` into ``out``.
+
+    Parameters
+    ----------
+    vehicle : str or Vehicle
+    out : str or path
+    duration : float
+        Simulated time (s).
+    dt : float
+        Sample time (s).
+    tau_c : sequence of 6 floats
+        Commanded wrench (N, N m), held constant.
+
+    Returns
+    -------
+    control.TimeResponseData
+    """
+    v = load_vehicle(vehicle) if isinstance(vehicle, (str, Path)) else vehicle
+    blocks = [allocator(v, dt=dt), thrusters(v, dt=dt), auv_plant(v, dt=dt),
+              disturbance(no_disturbance, dt=dt)]
+    sys = ct.interconnect(blocks, inplist=signal_labels("tau_c", 6), outlist=["eta", "nu"],
+                          inputs=signal_labels("tau_c", 6),
+                          outputs=signal_labels("eta", 6) + signal_labels("nu", 6))
+    t = np.arange(0.0, duration + dt / 2, dt)
+    U = np.tile(np.asarray(tau_c, dtype=float)[:, None], (1, t.size))
+    resp = ct.input_output_response(sys, t, U, np.zeros(12))
+
+    outdir = Path(out)
+    outdir.mkdir(parents=True, exist_ok=True)
+    header = "t," + ",".join(signal_labels("eta", 6) + signal_labels("nu", 6))
+    np.savetxt(outdir / "open_loop.csv", np.column_stack((t, resp.outputs.T)), delimiter=",",
+               header=header, comments="")
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for i, lab in enumerate(["x", "y", "z"]):
+        axes[0].plot(t, resp.outputs[i], label=lab)
+    for i, lab in enumerate(["u", "v", "w"]):
+        axes[1].plot(t, resp.outputs[6 + i], label=lab)
+    axes[0].set_ylabel("position (m)")
+    axes[1].set_ylabel("body velocity (m/s)")
+    axes[1].set_xlabel("time (s)")
+    for ax in axes:
+        ax.legend()
+        ax.grid(True)
+    fig.suptitle(f"{v.name}: open-loop response to tau_c = {list(tau_c)}")
+    fig.tight_layout()
+    fig.savefig(outdir / "open_loop.png", dpi=120)
+    plt.close(fig)
+    (outdir / "open_loop.json").write_text(json.dumps(
+        {"vehicle": v.name, "tau_c": list(tau_c), "final_eta": resp.outputs[:6, -1].tolist(),
+         "final_nu": resp.outputs[6:, -1].tolist()}, indent=2))
+    return resp
