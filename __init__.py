@@ -7,8 +7,9 @@ sampled with ``dt=Ts``; diagrams are ``control.interconnect`` of blocks, wired b
 Importing this package has no side effects (pymavlink is imported only by the link blocks).
 """
 
-from .blocks import (SATURATIONS, allocation_matrix, allocator, disturbance, no_disturbance,
-                     paper_disturbance, saturate)
+from .blocks import (CONTROLLERS, SATURATIONS, ControlLaw, Gains, allocation_matrix, allocator,
+                     anitsmc, apism, closed_loop, controller_state0, disturbance, initial_state,
+                     no_disturbance, paper_disturbance, reference, saturate, spow)
 from .plant import (KinematicSingularityError, Vehicle, auv_plant, load_vehicle, thrusters,
                     vehicle_names)
 
@@ -19,4 +20,6 @@ __all__ = [
     "auv_plant", "thrusters",
     "allocator", "allocation_matrix", "saturate", "SATURATIONS",
     "disturbance", "paper_disturbance", "no_disturbance",
+    "reference", "Gains", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "spow",
+    "closed_loop", "initial_state",
 ]

@@ -13,6 +13,13 @@ def _cmd_simulate(args):
     return 0
 
 
+def _cmd_reproduce(args):
+    from .reproduce import reproduce
+
+    reproduce(out=args.out, extras=not args.paper_only, workers=args.workers)
+    return 0
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog="auvtrack", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -23,6 +30,14 @@ def build_parser():
     p.add_argument("--duration", type=float, default=20.0, help="simulated time (s)")
     p.add_argument("--out", default="results", help="output folder (default results/)")
     p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("reproduce", help="the paper's Section 5 experiments: figures, time series, "
+                                         "metrics.json and claims.md")
+    p.add_argument("--out", default="results", help="output folder (default results/)")
+    p.add_argument("--paper-only", action="store_true",
+                   help="only the paper's four runs, not the sensitivity and option runs")
+    p.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
+    p.set_defaults(func=_cmd_reproduce)
     return parser
 
 

@@ -104,5 +104,7 @@ def allocator(vehicle, dt=0, name="allocator", weights=None, saturation="clip"):
         check_finite(name, "input tau_c", tau_c)
         return sat(B_pinv @ tau_c, lo, hi)
 
-    return ct.nlsys(None, output, inputs=signal_labels("tau_c", 6),
-                    outputs=signal_labels("u", vehicle.n_thrusters), dt=dt, name=name)
+    sys = ct.nlsys(None, output, inputs=signal_labels("tau_c", 6),
+                   outputs=signal_labels("u", vehicle.n_thrusters), dt=dt, name=name)
+    sys.direct_feedthrough = True
+    return sys

@@ -7,6 +7,8 @@ disturbance opposes a positive control.) All functions are pure: they return new
 never write into their arguments.
 """
 
+import math
+
 import numpy as np
 
 from .kinematics import J, skew
@@ -111,8 +113,8 @@ def restoring(eta, W, B, r_G, r_B):
     -------
     g : ndarray, shape (6,)
     """
-    sf, cf = np.sin(eta[3]), np.cos(eta[3])
-    st, ct = np.sin(eta[4]), np.cos(eta[4])
+    sf, cf = math.sin(eta[3]), math.cos(eta[3])
+    st, ct = math.sin(eta[4]), math.cos(eta[4])
     xg, yg, zg = r_G
     xb, yb, zb = r_B
     return np.array([

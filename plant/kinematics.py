@@ -10,6 +10,8 @@ Every function here that needs ``J2`` raises :class:`KinematicSingularityError` 
 :data:`THETA_MARGIN` of the singularity rather than returning inf or NaN.
 """
 
+import math
+
 import numpy as np
 
 __all__ = [
@@ -31,10 +33,13 @@ class KinematicSingularityError(ValueError):
     """Pitch too close to +-90 deg for the ZYX Euler-angle kinematics."""
 
 
+_COS_MARGIN = math.sin(THETA_MARGIN)
+
+
 def _check_pitch(theta):
-    if not np.isfinite(theta):
+    if not math.isfinite(theta):
         raise ValueError(f"pitch theta must be finite (got {theta!r})")
-    if abs(np.cos(theta)) < np.sin(THETA_MARGIN):
+    if abs(math.cos(theta)) < _COS_MARGIN:
         raise KinematicSingularityError(
             f"pitch theta = {np.degrees(theta):.4f} deg is within {THETA_MARGIN} rad of +-90 deg, "
             "where the Euler-angle kinematics J2 (eq. 28) are singular; keep |theta| below "
@@ -69,9 +74,9 @@ def J1(phi, theta, psi):
     -------
     R : ndarray, shape (3, 3)
     """
-    cf, sf = np.cos(phi), np.sin(phi)
-    ct, st = np.cos(theta), np.sin(theta)
-    cp, sp = np.cos(psi), np.sin(psi)
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cp, sp = math.cos(psi), math.sin(psi)
     return np.array([
         [cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st],
         [sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf],
@@ -97,8 +102,8 @@ def J2(phi, theta):
         If ``theta`` is within :data:`THETA_MARGIN` of +-pi/2.
     """
     _check_pitch(theta)
-    cf, sf = np.cos(phi), np.sin(phi)
-    ct, tt = np.cos(theta), np.tan(theta)
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, tt = math.cos(theta), math.tan(theta)
     return np.array([
         [1.0, sf * tt, cf * tt],
         [0.0, cf, -sf],
@@ -107,8 +112,8 @@ def J2(phi, theta):
 
 
 def _J2_inv(phi, theta):
-    cf, sf = np.cos(phi), np.sin(phi)
-    ct, st = np.cos(theta), np.sin(theta)
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st = math.cos(theta), math.sin(theta)
     return np.array([
         [1.0, 0.0, -st],
         [0.0, cf, ct * sf],
@@ -170,8 +175,8 @@ def J_dot(eta, nu):
     T = J2(phi, theta)
     omega = np.asarray(nu[3:6], dtype=float)
     phi_dot, theta_dot, _ = T @ omega
-    cf, sf = np.cos(phi), np.sin(phi)
-    ct, st, tt = np.cos(theta), np.sin(theta), np.tan(theta)
+    cf, sf = math.cos(phi), math.sin(phi)
+    ct, st, tt = math.cos(theta), math.sin(theta), math.tan(theta)
     sec2 = 1.0 / ct**2
     dT_dphi = np.array([
         [0.0, cf * tt, -sf * tt],

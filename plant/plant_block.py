@@ -86,5 +86,7 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant"):
         return x
 
     states = signal_labels("eta", 6) + signal_labels("nu", 6)
-    return ct.nlsys(update, output, inputs=signal_labels("tau", 6) + signal_labels("tau_d", 6),
-                    outputs=states, states=states, dt=dt, name=name)
+    sys = ct.nlsys(update, output, inputs=signal_labels("tau", 6) + signal_labels("tau_d", 6),
+                   outputs=states, states=states, dt=dt, name=name)
+    sys.direct_feedthrough = False  # the output is the state (read by auvtrack.stepper)
+    return sys

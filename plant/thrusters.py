@@ -40,8 +40,10 @@ def thrusters(vehicle, dt=0, time_constant=None, name="thrusters"):
         return np.minimum(np.maximum(u, lo), hi)
 
     if time_constant is None:
-        return ct.nlsys(None, lambda t, x, u, params: B @ sat(u),
-                        inputs=inputs, outputs=outputs, dt=dt, name=name)
+        sys = ct.nlsys(None, lambda t, x, u, params: B @ sat(u),
+                       inputs=inputs, outputs=outputs, dt=dt, name=name)
+        sys.direct_feedthrough = True
+        return sys
 
     T = float(time_constant)
     if not (np.isfinite(T) and T > 0):
@@ -55,5 +57,7 @@ def thrusters(vehicle, dt=0, time_constant=None, name="thrusters"):
         def update(t, x, u, params):
             return x + a * (sat(u) - x)
 
-    return ct.nlsys(update, lambda t, x, u, params: B @ x, inputs=inputs, outputs=outputs,
-                    states=signal_labels("thrust", n), dt=dt, name=name)
+    sys = ct.nlsys(update, lambda t, x, u, params: B @ x, inputs=inputs, outputs=outputs,
+                   states=signal_labels("thrust", n), dt=dt, name=name)
+    sys.direct_feedthrough = False
+    return sys

@@ -1,0 +1,172 @@
+"""Reference trajectories as source blocks: ``eta_d``, ``eta_d_dot``, ``eta_d_ddot`` with
+analytic derivatives.
+
+Each factory returns a ``control.NonlinearIOSystem`` with no inputs and outputs
+``eta_d[0..5]``, ``eta_d_dot[0..5]``, ``eta_d_ddot[0..5]``; the trajectory itself, a function
+``t -> ndarray (3, 6)`` (rows: value, first and second derivative), is the block's
+``trajectory`` attribute.
+"""
+
+import control as ct
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from ..plant.signals import check_finite, signal_labels
+
+__all__ = ["line", "helix", "from_function", "waypoints", "line_trajectory", "helix_trajectory",
+           "reference_block", "OUTPUTS"]
+
+OUTPUTS = signal_labels("eta_d", 6) + signal_labels("eta_d_dot", 6) + signal_labels("eta_d_ddot", 6)
+
+
+def reference_block(trajectory, dt=0, name="reference"):
+    """A source block from a trajectory function.
+
+    Parameters
+    ----------
+    trajectory : callable
+        ``trajectory(t) -> array (3, 6)``: ``eta_d``, ``eta_d_dot``, ``eta_d_ddot`` at ``t``
+        (m, rad and their derivatives).
+    dt : float, optional
+        0 (continuous) or the sample time (s).
+    name : str, optional
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+    """
+    def output(t, x, u, params):
+        r = np.asarray(trajectory(t), dtype=float)
+        if r.shape != (3, 6):
+            raise ValueError(f"block '{name}': trajectory(t) must return shape (3, 6): eta_d, "
+                             f"eta_d_dot, eta_d_ddot (got {r.shape})")
+        check_finite(name, "reference", r)
+        return r.ravel()
+
+    sys = ct.nlsys(None, output, inputs=0, outputs=OUTPUTS, dt=dt, name=name)
+    sys.trajectory = trajectory
+    return sys
+
+
+def line_trajectory(start=(0.0, 0.5, 1.5), velocity=(0.1, 0.1, 0.2),
+                    attitude=(0.0, -np.arctan(np.sqrt(2.0)), np.pi / 4)):
+    """Straight line at constant velocity and attitude; defaults are the paper's eq. (81).
+
+    ``p(t) = start + velocity t``, ``[phi, theta, psi] = attitude`` (the defaults point the
+    vehicle along its path: ``theta = -atan(sqrt 2)``, ``psi = pi/4``).
+
+    Parameters
+    ----------
+    start, velocity : sequence of 3 floats
+        Position at ``t = 0`` (m) and velocity (m/s), NED.
+    attitude : sequence of 3 floats
+        Roll, pitch, yaw (rad).
+
+    Returns
+    -------
+    callable ``t -> ndarray (3, 6)``
+    """
+    p0, v = np.asarray(start, float), np.asarray(velocity, float)
+    att = np.asarray(attitude, float)
+
+    def trajectory(t):
+        return np.array([np.concatenate((p0 + v * t, att)),
+                         np.concatenate((v, np.zeros(3))),
+                         np.zeros(6)])
+    return trajectory
+
+
+def helix_trajectory(radius=1.0, omega=0.2, climb=0.1, z0=1.0, theta=-np.arctan(0.5)):
+    """Helix; defaults are the paper's eq. (82).
+
+    ``x = R sin(w t)``, ``y = R cos(w t)``, ``z = climb t + z0``, ``phi = 0``,
+    ``theta`` constant, ``psi = w t``.
+
+    Parameters
+    ----------
+    radius : float
+        ``R`` (m).
+    omega : float
+        ``w`` (rad/s).
+    climb : float
+        Vertical speed (m/s; positive is down in NED).
+    z0 : float
+        Depth at ``t = 0`` (m).
+    theta : float
+        Pitch (rad).
+
+    Returns
+    -------
+    callable ``t -> ndarray (3, 6)``
+    """
+    R, w = float(radius), float(omega)
+
+    def trajectory(t):
+        s, c = np.sin(w * t), np.cos(w * t)
+        return np.array([
+            [R * s, R * c, climb * t + z0, 0.0, theta, w * t],
+            [R * w * c, -R * w * s, climb, 0.0, 0.0, w],
+            [-R * w * w * s, -R * w * w * c, 0.0, 0.0, 0.0, 0.0],
+        ])
+    return trajectory
+
+
+def line(dt=0, name="reference", **params):
+    """The paper's straight line (81) as a block; ``params`` go to :func:`line_trajectory`."""
+    return reference_block(line_trajectory(**params), dt=dt, name=name)
+
+
+def helix(dt=0, name="reference", **params):
+    """The paper's helix (82) as a block; ``params`` go to :func:`helix_trajectory`."""
+    return reference_block(helix_trajectory(**params), dt=dt, name=name)
+
+
+def from_function(func, dt=0, name="reference"):
+    """A reference from a user function.
+
+    Parameters
+    ----------
+    func : callable
+        ``func(t)`` returning ``(eta_d, eta_d_dot, eta_d_ddot)``, each 6 numbers, with the
+        derivatives computed analytically by the user.
+    dt : float, optional
+    name : str, optional
+    """
+    if not callable(func):
+        raise ValueError(f"func must be callable: func(t) -> (eta_d, eta_d_dot, eta_d_ddot) (got {func!r})")
+    return reference_block(lambda t: np.vstack(func(t)), dt=dt, name=name)
+
+
+def waypoints(times, points, dt=0, name="reference"):
+    """A C2-smooth reference through waypoints: a clamped cubic spline per coordinate.
+
+    The vehicle starts and ends at rest (zero first derivative at both ends); the spline is
+    twice continuously differentiable in between, and the reference holds the last waypoint
+    after the last time (before the first time, the first).
+
+    Parameters
+    ----------
+    times : array_like, shape (k,)
+        Strictly increasing times (s), ``k >= 2``.
+    points : array_like, shape (k, 6)
+        ``eta`` at those times (m, rad); angles are not wrapped.
+    dt : float, optional
+    name : str, optional
+    """
+    times = np.asarray(times, dtype=float)
+    points = np.asarray(points, dtype=float)
+    if times.ndim != 1 or times.size < 2 or np.any(np.diff(times) <= 0) or not np.all(np.isfinite(times)):
+        raise ValueError("waypoints: times must be at least 2 finite, strictly increasing numbers")
+    if points.shape != (times.size, 6) or not np.all(np.isfinite(points)):
+        raise ValueError(f"waypoints: points must be finite with shape ({times.size}, 6) (got {points.shape})")
+    spline = CubicSpline(times, points, axis=0, bc_type="clamped")
+    d1, d2 = spline.derivative(1), spline.derivative(2)
+    t0, t1 = times[0], times[-1]
+
+    def trajectory(t):
+        if t <= t0:
+            return np.vstack((points[0], np.zeros(6), np.zeros(6)))
+        if t >= t1:
+            return np.vstack((points[-1], np.zeros(6), np.zeros(6)))
+        return np.vstack((spline(t), d1(t), d2(t)))
+    return reference_block(trajectory, dt=dt, name=name)

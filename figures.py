@@ -1,0 +1,109 @@
+"""Figures like the paper's Figs. 5-8: 3-D path, position errors, velocity errors, thrusts,
+ANITSMC and APISM side by side."""
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["scenario_figures"]
+
+_TITLES = {"anitsmc": "ANITSMC", "apism": "APISM"}
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def scenario_figures(runs, outdir):
+    """Write the four figures of one scenario.
+
+    Parameters
+    ----------
+    runs : list of Run
+        Runs of one scenario, one per controller.
+    outdir : path
+
+    Returns
+    -------
+    list of Path
+        ``<scenario>_path.png``, ``<scenario>_position_errors.png``,
+        ``<scenario>_velocity_errors.png``, ``<scenario>_thrusts.png``.
+    """
+    plt = _plt()
+    outdir = Path(outdir)
+    name = runs[0].scenario
+    paths = []
+
+    fig = plt.figure(figsize=(6 * len(runs), 5.5))
+    for j, r in enumerate(runs):
+        ax = fig.add_subplot(1, len(runs), j + 1, projection="3d")
+        eta, eta_d = r.signals["eta"], r.signals["eta_d"]
+        ax.plot(eta_d[0], eta_d[1], eta_d[2], "k--", lw=1.2, label="desired")
+        ax.plot(eta[0], eta[1], eta[2], "C3", lw=1.2, label="actual")
+        ax.scatter(*eta[:3, 0], color="C3", s=15)
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_zlabel("z (m, down)")
+        ax.invert_zaxis()
+        ax.set_title(f"{_TITLES[r.controller]}: {name}")
+        ax.legend(loc="upper left")
+    fig.tight_layout()
+    paths.append(_save(fig, plt, outdir / f"{name}_path.png"))
+
+    labels = [("x (m)", "y (m)", "z (m)", "phi (rad)", "theta (rad)", "psi (rad)"),
+              ("u (m/s)", "v (m/s)", "w (m/s)", "p (rad/s)", "q (rad/s)", "r (rad/s)")]
+    for kind, lab in (("position", labels[0]), ("velocity", labels[1])):
+        fig, axes = plt.subplots(6, len(runs), figsize=(6 * len(runs), 10), sharex=True, squeeze=False)
+        for j, r in enumerate(runs):
+            err = r.signals["eta"] - r.signals["eta_d"] if kind == "position" else r.signals["nu_tilde"]
+            for i in range(6):
+                ax = axes[i, j]
+                ax.plot(r.t, err[i], lw=0.9)
+                ax.axhline(0, color="k", lw=0.5)
+                ax.set_ylabel(("e_" if kind == "position" else "nu~_") + lab[i])
+                ax.grid(True, alpha=0.3)
+                _inset_zoom(ax, r.t, err[i])
+            axes[0, j].set_title(f"{_TITLES[r.controller]}: {kind} errors, {name}"
+                                 + (" (eta - eta_d)" if kind == "position" else " (nu - nu_c, eq. 36)"))
+            axes[-1, j].set_xlabel("time (s)")
+        fig.tight_layout()
+        paths.append(_save(fig, plt, outdir / f"{name}_{kind}_errors.png"))
+
+    n = runs[0].signals["u"].shape[0]
+    fig, axes = plt.subplots(n, len(runs), figsize=(6 * len(runs), 1.4 * n + 1), sharex=True, squeeze=False)
+    for j, r in enumerate(runs):
+        for i in range(n):
+            ax = axes[i, j]
+            ax.plot(r.t, r.signals["u"][i], lw=0.6)
+            ax.axhline(r.u_max[i], color="r", lw=0.5, ls=":")
+            ax.axhline(r.u_min[i], color="r", lw=0.5, ls=":")
+            ax.set_ylabel(f"u{i + 1} (N)")
+            ax.grid(True, alpha=0.3)
+        axes[0, j].set_title(f"{_TITLES[r.controller]}: thrusts, {name} (limits dotted)")
+        axes[-1, j].set_xlabel("time (s)")
+    fig.tight_layout()
+    paths.append(_save(fig, plt, outdir / f"{name}_thrusts.png"))
+    return paths
+
+
+def _inset_zoom(ax, t, y, after=10.0):
+    """An inset with the steady state (t >= after) at its own scale, beside the full transient."""
+    keep = t >= after
+    if keep.sum() < 2:
+        return
+    ins = ax.inset_axes([0.45, 0.45, 0.53, 0.5])
+    ins.plot(t[keep], y[keep], lw=0.6)
+    ins.axhline(0, color="k", lw=0.4)
+    ins.tick_params(labelsize=6)
+    ins.grid(True, alpha=0.3)
+
+
+def _save(fig, plt, path):
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

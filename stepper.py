@@ -1,0 +1,248 @@
+"""A fixed-step driver for sampled python-control systems: ``input_output_response`` without
+the repeated sweeps.
+
+``control.input_output_response`` computes an interconnection's signals twice per step, each
+time sweeping every block's output function until the inputs stop changing (one sweep per
+feedthrough level, plus one). :func:`sampled_response` orders the blocks once, from the
+interconnection's own ``connect_map``, and evaluates each block's output and update exactly
+once per step. The arithmetic per block is the same, so the result equals
+``input_output_response``'s to rounding.
+
+It drives python-control's own objects through their evaluation methods ``_out`` and ``_rhs``
+(the ones ``input_output_response`` calls; python-control 0.10.x).
+"""
+
+import numpy as np
+import control as ct
+
+__all__ = ["sampled_response", "continuous_response", "AlgebraicLoopError", "has_feedthrough"]
+
+
+class AlgebraicLoopError(ValueError):
+    """The interconnection has a loop of blocks whose outputs depend on their inputs."""
+
+
+def has_feedthrough(block, x0=None, t0=0.0):
+    """Whether a block's output depends on its input.
+
+    A block may say so itself with a boolean attribute ``direct_feedthrough`` (the auvtrack
+    factories do). Otherwise: a linear system by its ``D`` matrix, a block without inputs
+    never, and any other block by evaluating its output at two different inputs (output
+    functions are pure, so this has no side effect); a block whose output raises at the
+    probe counts as feedthrough.
+    """
+    flag = getattr(block, "direct_feedthrough", None)
+    if flag is not None:
+        return bool(flag)
+    if block.ninputs == 0:
+        return False
+    if isinstance(block, ct.StateSpace):
+        return bool(np.any(block.D))
+    x = np.zeros(block.nstates) if x0 is None else np.asarray(x0, float)
+    rng = np.random.default_rng(0)
+    try:
+        y1 = block._out(t0, x, np.zeros(block.ninputs))
+        y2 = block._out(t0, x, 1e-3 * rng.standard_normal(block.ninputs))
+    except Exception:  # noqa: BLE001 - any failure means "cannot tell": assume it reads its input
+        return True
+    return not np.array_equal(np.asarray(y1), np.asarray(y2))
+
+
+class _Plan:
+    """Evaluation order and index maps of one interconnection, computed once."""
+
+    def __init__(self, sys, x0, t0):
+        if isinstance(sys, ct.InterconnectedSystem):
+            blocks = list(sys.syslist)
+            cm, im, om = sys.connect_map, sys.input_map, sys.output_map
+        else:  # a single block: its own input is its input, its output its output
+            blocks = [sys]
+            cm = np.zeros((sys.ninputs, sys.noutputs))
+            im = np.eye(sys.ninputs)
+            om = np.hstack((np.eye(sys.noutputs), np.zeros((sys.noutputs, sys.ninputs))))
+        self.blocks = blocks
+        self.n_out, self.n_in = cm.shape[1], cm.shape[0]
+        xs, us, ys = [], [], []
+        ix = iu = iy = 0
+        for b in blocks:
+            xs.append(slice(ix, ix + b.nstates))
+            us.append(slice(iu, iu + b.ninputs))
+            ys.append(slice(iy, iy + b.noutputs))
+            ix, iu, iy = ix + b.nstates, iu + b.ninputs, iy + b.noutputs
+        self.xs, self.us, self.ys = xs, us, ys
+        self.cm_rows = [cm[s] for s in us]
+        self.im_rows = [im[s] for s in us]
+        self.om = om
+        feed = [has_feedthrough(b, x0[xs[i]], t0) for i, b in enumerate(blocks)]
+        self.order = self._order(blocks, feed, cm)
+        self.no_feedthrough = [i for i in range(len(blocks)) if not feed[i]]
+        self.nstates = ix
+        self.stateful = [i for i, b in enumerate(blocks) if b.nstates]
+        self.ylist = np.zeros(self.n_out + self.n_in)  # [block outputs, block inputs], as python-control
+
+    def outputs(self, t, x, u_ext):
+        """Every block's output, once, in dependency order; returns the system's outputs."""
+        yout, uin = self.ylist[:self.n_out], self.ylist[self.n_out:]
+        blocks, xs, us, ys = self.blocks, self.xs, self.us, self.ys
+        for i in self.order:
+            uin[us[i]] = self.cm_rows[i] @ yout + self.im_rows[i] @ u_ext
+            yout[ys[i]] = blocks[i]._out(t, x[xs[i]], uin[us[i]])
+        for i in self.no_feedthrough:  # their inputs, now that every output exists
+            uin[us[i]] = self.cm_rows[i] @ yout + self.im_rows[i] @ u_ext
+        return self.om @ self.ylist
+
+    def advance(self, t, x):
+        """Every stateful block's update (next state, or derivative if continuous), with the
+        inputs of the last :meth:`outputs` call."""
+        uin = self.ylist[self.n_out:]
+        out = np.empty(self.nstates)
+        for i in self.stateful:
+            out[self.xs[i]] = self.blocks[i]._rhs(t, x[self.xs[i]], uin[self.us[i]])
+        return out
+
+    def _order(self, blocks, feed, cm):
+        # block j depends on block i when one of j's inputs reads one of i's outputs and j
+        # passes its input through to its output; blocks without feedthrough go first.
+        n = len(blocks)
+        deps = {j: {i for i in range(n) if feed[j] and np.any(cm[self.us[j]][:, self.ys[i]])}
+                for j in range(n)}
+        order = [j for j in range(n) if not feed[j]]
+        done = set(order)
+        pending = [j for j in range(n) if feed[j]]
+        while pending:
+            ready = [j for j in pending if deps[j] <= done]
+            if not ready:
+                names = [blocks[j].name for j in pending]
+                raise AlgebraicLoopError(
+                    f"algebraic loop among blocks {names}: each one's output depends on its input "
+                    "and they feed each other; break the loop with a block that has state "
+                    "(a delay or a plant) or give blocks a direct_feedthrough=False attribute")
+            for j in ready:
+                order.append(j)
+                done.add(j)
+                pending.remove(j)
+        return order
+
+
+def _inputs(sys, U, N):
+    U = np.asarray(U, dtype=float)
+    if U.ndim == 0:
+        U = np.full((sys.ninputs, N), float(U))
+    elif U.ndim == 1 and U.size == sys.ninputs:
+        U = np.repeat(U[:, None], N, axis=1)
+    elif U.ndim == 1 and sys.ninputs == 1 and U.size == N:
+        U = U[None, :]
+    if U.shape != (sys.ninputs, N):
+        raise ValueError(f"sampled_response: U must have shape ({sys.ninputs}, {N}) (got {U.shape})")
+    return U
+
+
+def sampled_response(sys, T, U=0.0, X0=0.0, params=None, progress=None):
+    """Simulate a sampled (``dt > 0``) python-control system, block by block.
+
+    The same contract as ``control.input_output_response`` for a discrete-time system: at each
+    ``T[k]`` the outputs are computed from the state and input, then the state is updated;
+    the result equals ``input_output_response``'s to rounding.
+
+    Parameters
+    ----------
+    sys : control.NonlinearIOSystem or control.InterconnectedSystem
+        Sampled, without algebraic loops.
+    T : array_like, shape (N,)
+        Time points, spaced by ``sys.dt``.
+    U : float or array_like, shape (ninputs, N), optional
+        External inputs.
+    X0 : float or array_like, shape (nstates,), optional
+    params : dict, optional
+        Parameters passed to the blocks, as in ``input_output_response``.
+    progress : callable, optional
+        ``progress(k, N)``, called every 1% of the steps.
+
+    Returns
+    -------
+    control.TimeResponseData
+        With ``time``, ``outputs``, ``states``, ``inputs`` and the system's labels.
+
+    Raises
+    ------
+    AlgebraicLoopError
+        If blocks with feedthrough form a loop.
+    ValueError
+        If ``sys`` is continuous or ``T`` is not spaced by ``sys.dt``.
+    """
+    if not sys.isdtime(strict=True):
+        raise ValueError(f"sampled_response: system '{sys.name}' is not sampled (dt = {sys.dt}); "
+                         "use control.input_output_response for continuous systems")
+    T = np.asarray(T, dtype=float)
+    if T.ndim != 1 or T.size < 1:
+        raise ValueError("sampled_response: T must be a 1-D array of time points")
+    if sys.dt is not True and T.size > 1 and not np.allclose(np.diff(T), sys.dt):
+        raise ValueError(f"sampled_response: time steps must equal the sample time {sys.dt}")
+    N = T.size
+    U = _inputs(sys, U, N)
+    x = np.broadcast_to(np.asarray(X0, dtype=float), (sys.nstates,)).astype(float)
+
+    sys._update_params(params or {})
+    plan = _Plan(sys, x, T[0])
+    X = np.empty((sys.nstates, N))
+    Y = np.empty((sys.noutputs, N))
+    every = max(1, N // 100)
+    for k in range(N):
+        t, u_ext = T[k], U[:, k]
+        X[:, k] = x
+        Y[:, k] = plan.outputs(t, x, u_ext)
+        x = plan.advance(t, x)
+        if progress is not None and (k % every == 0 or k == N - 1):
+            progress(k + 1, N)
+
+    return ct.TimeResponseData(
+        T, Y, X, U, issiso=sys.issiso(), output_labels=sys.output_labels,
+        input_labels=sys.input_labels, state_labels=sys.state_labels, sysname=sys.name,
+        title="Sampled response of " + sys.name, success=True)
+
+
+def continuous_response(sys, T, X0=0.0, params=None, method="RK45", rtol=1e-6, atol=1e-8):
+    """Simulate a continuous system without external inputs: ``solve_ivp`` over a right-hand
+    side that evaluates each block once (the same order as :func:`sampled_response`).
+
+    Equals ``control.input_output_response(sys, T, 0, X0, solve_ivp_method=method,
+    solve_ivp_kwargs=dict(rtol=rtol, atol=atol))`` up to the integrator's tolerance.
+
+    Parameters
+    ----------
+    sys : control.InterconnectedSystem or control.NonlinearIOSystem
+        Continuous (``dt = 0``), no external inputs (or inputs held at zero).
+    T : array_like, shape (N,)
+        Output time points (s).
+    X0 : array_like, shape (nstates,)
+    params : dict, optional
+    method, rtol, atol
+        Passed to ``scipy.integrate.solve_ivp``.
+
+    Returns
+    -------
+    control.TimeResponseData
+    """
+    from scipy.integrate import solve_ivp
+
+    if not sys.isctime(strict=True):
+        raise ValueError(f"continuous_response: system '{sys.name}' is not continuous (dt = {sys.dt})")
+    T = np.asarray(T, dtype=float)
+    x0 = np.broadcast_to(np.asarray(X0, dtype=float), (sys.nstates,)).astype(float)
+    sys._update_params(params or {})
+    plan = _Plan(sys, x0, T[0])
+    u0 = np.zeros(sys.ninputs)
+
+    def rhs(t, x):
+        plan.outputs(t, x, u0)
+        return plan.advance(t, x)
+
+    sol = solve_ivp(rhs, (T[0], T[-1]), x0, method=method, t_eval=T, rtol=rtol, atol=atol)
+    if not sol.success:
+        raise RuntimeError(f"continuous_response: solve_ivp failed: {sol.message}")
+    Y = np.column_stack([plan.outputs(t, x, u0) for t, x in zip(sol.t, sol.y.T)])
+    return ct.TimeResponseData(
+        sol.t, Y, sol.y, np.zeros((sys.ninputs, T.size)), issiso=sys.issiso(),
+        output_labels=sys.output_labels, input_labels=sys.input_labels,
+        state_labels=sys.state_labels, sysname=sys.name,
+        title="Continuous response of " + sys.name, success=True)
