@@ -283,6 +283,10 @@ def claims_report(records):
         extra.append("  - boundary layer (sigma = 0.01 instead of 1.5), line: " + ", ".join(
             f"{m['controller']} TV after 10 s {m['thrust_tv_per_s_after_10s']:.1f} N/s, chatter ratio {m['chatter_ratio']:.1f}"
             for m in thin))
+        ap, ap_thin = _find(paper, "line", "apism"), thin[1]
+        if ap["chatter_ratio"] < 3 <= ap_thin["chatter_ratio"]:
+            extra.append("  - so for APISM the boundary layer is what keeps the thrust smooth: with sigma = 0.01 its "
+                         f"chatter ratio rises from {ap['chatter_ratio']:.1f} to {ap_thin['chatter_ratio']:.0f}.")
     out += [f"5. *The boundary layer keeps the thrust from chattering* (chatter ratio below 3): "
             f"{_verdict(all(oks) or (None if any(oks) else False))}.", *rows, *extra, ""]
 
