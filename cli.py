@@ -20,6 +20,14 @@ def _cmd_reproduce(args):
     return 0
 
 
+def _cmd_bench(args):
+    from .bench import bench
+
+    bench(duration=args.duration, repeats=args.repeats, continuous_duration=args.continuous_duration,
+          json_path=args.json, profile=args.profile)
+    return 0
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog="auvtrack", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -38,6 +46,15 @@ def build_parser():
                    help="only the paper's four runs, not the sensitivity and option runs")
     p.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
     p.set_defaults(func=_cmd_reproduce)
+
+    p = sub.add_parser("bench", help="benchmark the simulation paths side by side (not a test)")
+    p.add_argument("--json", help="write the figures to this JSON file")
+    p.add_argument("--duration", type=float, default=100.0, help="simulated seconds (default 100)")
+    p.add_argument("--repeats", type=int, default=5, help="timed runs per path (default 5)")
+    p.add_argument("--continuous-duration", type=float, default=20.0,
+                   help="simulated seconds of the continuous path (default 20)")
+    p.add_argument("--profile", action="store_true", help="print where the fused path spends its time")
+    p.set_defaults(func=_cmd_bench)
     return parser
 
 

@@ -10,7 +10,7 @@ from .blocks import CONTROLLERS, closed_loop, controller_state0, initial_state
 from .blocks.reference import reference_block
 from .plant import load_vehicle
 from .scenarios import get_scenario
-from .stepper import continuous_response, sampled_response
+from .stepper import continuous_response, fused_response
 
 __all__ = ["Run", "run", "compute_metrics", "settle_time"]
 
@@ -94,7 +94,7 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
     t = np.arange(0.0, T + step / 2, step)
     start = time.perf_counter()
     if dt > 0:
-        resp = sampled_response(loop, t, 0.0, x0, progress=progress)
+        resp = fused_response(loop, t, x0, progress=progress)
     else:
         resp = continuous_response(loop, t, x0, rtol=rtol, atol=atol)
     wall = time.perf_counter() - start

@@ -15,7 +15,8 @@ It drives python-control's own objects through their evaluation methods ``_out``
 import numpy as np
 import control as ct
 
-__all__ = ["sampled_response", "continuous_response", "AlgebraicLoopError", "has_feedthrough"]
+__all__ = ["sampled_response", "continuous_response", "fused_step", "fused_response", "AlgebraicLoopError",
+           "has_feedthrough"]
 
 
 class AlgebraicLoopError(ValueError):
@@ -246,3 +247,84 @@ def continuous_response(sys, T, X0=0.0, params=None, method="RK45", rtol=1e-6, a
         output_labels=sys.output_labels, input_labels=sys.input_labels,
         state_labels=sys.state_labels, sysname=sys.name,
         title="Continuous response of " + sys.name, success=True)
+
+
+def fused_step(sys, X0=0.0, params=None):
+    """One step function ``step(t, x) -> (y, x_next)`` fused from a sampled diagram's own blocks.
+
+    The same block functions as :func:`sampled_response` (each block's ``outfcn`` and
+    ``updfcn``, no second copy of any model or law), called directly, with each block's inputs
+    gathered by index from one flat signal vector instead of through the connection matrices.
+    It needs a diagram wired by name (every block input driven by exactly one output with gain
+    1) and no external inputs.
+
+    Parameters
+    ----------
+    sys : control.InterconnectedSystem
+        Sampled, no external inputs, no algebraic loop.
+    X0 : array_like, optional
+        Used to probe feedthrough of blocks that do not declare it.
+    params : dict, optional
+
+    Returns
+    -------
+    step : callable
+        ``step(t, x) -> (y, x_next)``, ``y`` the system's outputs at ``(t, x)``.
+    """
+    if not sys.isdtime(strict=True) or sys.ninputs:
+        raise ValueError("fused_step: needs a sampled diagram without external inputs")
+    x0 = np.broadcast_to(np.asarray(X0, dtype=float), (sys.nstates,)).astype(float)
+    sys._update_params(params or {})
+    plan = _Plan(sys, x0, 0.0)
+    cm = np.vstack(plan.cm_rows) if plan.cm_rows else np.zeros((0, plan.n_out))
+    if cm.size and not (np.all((cm == 0) | (cm == 1)) and np.all(cm.sum(axis=1) == 1)):
+        raise ValueError("fused_step: every block input must be driven by exactly one output with gain 1")
+    sources = [np.argmax(plan.cm_rows[i], axis=1) if plan.cm_rows[i].size else np.zeros(0, int)
+               for i in range(len(plan.blocks))]
+    blocks = plan.blocks
+    out_fns = [b.outfcn for b in blocks]
+    upd_fns = [b.updfcn for b in blocks]
+    prm = [b._current_params for b in blocks]
+    xs, ys = plan.xs, plan.ys
+    order, stateful = plan.order, plan.stateful
+    om_out = plan.om[:, :plan.n_out]
+    if np.any(plan.om[:, plan.n_out:]):
+        # outputs that read block inputs: map them to the outputs that drive those inputs
+        om_out = om_out + plan.om[:, plan.n_out:] @ cm
+    y_index = np.argmax(om_out, axis=1)
+    n_out = plan.n_out
+
+    def step(t, x):
+        sig = np.empty(n_out)
+        inputs = [None] * len(blocks)
+        for i in order:
+            u = sig[sources[i]]
+            inputs[i] = u
+            sig[ys[i]] = out_fns[i](t, x[xs[i]], u, prm[i])
+        x_next = np.empty_like(x)
+        for i in stateful:
+            u = sig[sources[i]] if i in plan.no_feedthrough else inputs[i]
+            x_next[xs[i]] = upd_fns[i](t, x[xs[i]], u, prm[i])
+        return sig[y_index], x_next
+
+    return step
+
+
+def fused_response(sys, T, X0=0.0, params=None, progress=None):
+    """:func:`sampled_response` through :func:`fused_step`: a plain loop, the same result."""
+    T = np.asarray(T, dtype=float)
+    x = np.broadcast_to(np.asarray(X0, dtype=float), (sys.nstates,)).astype(float)
+    step = fused_step(sys, x, params)
+    N = T.size
+    X = np.empty((sys.nstates, N))
+    Y = np.empty((sys.noutputs, N))
+    every = max(1, N // 100)
+    for k in range(N):
+        X[:, k] = x
+        Y[:, k], x = step(T[k], x)
+        if progress is not None and (k % every == 0 or k == N - 1):
+            progress(k + 1, N)
+    return ct.TimeResponseData(
+        T, Y, X, np.zeros((0, N)), issiso=False, output_labels=sys.output_labels,
+        input_labels=sys.input_labels, state_labels=sys.state_labels, sysname=sys.name,
+        title="Fused response of " + sys.name, success=True)

@@ -4,7 +4,8 @@ import pytest
 
 import auvtrack
 from auvtrack.plant import signal_labels
-from auvtrack.stepper import AlgebraicLoopError, continuous_response, has_feedthrough, sampled_response
+from auvtrack.stepper import (AlgebraicLoopError, continuous_response, fused_response, has_feedthrough,
+                              sampled_response)
 
 
 def _compare(sys, T, U, X0):
@@ -25,7 +26,10 @@ def test_paper_loop_equals_input_output_response(odin):
     r0 = ref.trajectory(0)
     x0 = auvtrack.initial_state(loop, plant=np.r_[eta0, np.zeros(6)],
                                 controller=auvtrack.controller_state0(ctrl.law, eta0, np.zeros(6), r0[0], r0[1]))
-    _compare(loop, np.arange(0, 1.0 + Ts / 2, Ts), 0, x0)
+    a, _ = _compare(loop, np.arange(0, 1.0 + Ts / 2, Ts), 0, x0)
+    f = fused_response(loop, np.arange(0, 1.0 + Ts / 2, Ts), x0)
+    np.testing.assert_allclose(f.states, a.states, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(f.outputs, a.outputs, rtol=0, atol=1e-9)
 
 
 def test_pure_feedthrough_chain_with_external_input(odin):
@@ -97,3 +101,26 @@ def test_continuous_response_equals_input_output_response(odin):
     a = ct.input_output_response(loop, T, 0, x0, solve_ivp_kwargs=kw)
     b = continuous_response(loop, T, x0, **kw)
     np.testing.assert_allclose(b.states, a.states, atol=1e-7)
+
+
+def test_fused_path_refuses_external_inputs_and_gains(odin):
+    dt = 0.1
+    G = ct.ss([[0.9]], [[1]], [[1]], [[0]], dt, inputs="e", outputs="y", name="G")
+    S = ct.summing_junction(["r", "-y"], "e", dt=dt, name="sum")
+    with pytest.raises(ValueError, match="without external inputs"):
+        fused_response(ct.interconnect([G, S], inplist=["r"], outlist=["y"]), np.arange(0, 1, dt), 0)
+    src = ct.nlsys(None, lambda t, x, u, p: np.array([1.0]), inputs=0, outputs=["r"], dt=dt, name="src")
+    with pytest.raises(ValueError, match="gain 1"):
+        fused_response(ct.interconnect([G, src], connections=[["G.e", "-src.r"]], inplist=[], outlist=["G.y"]),
+                       np.arange(0, 1, dt), 0)
+
+
+def test_fused_path_with_outputs_that_read_block_inputs():
+    dt = 0.1
+    src = ct.nlsys(None, lambda t, x, u, p: np.array([np.sin(t)]), inputs=0, outputs=["a"], dt=dt, name="src")
+    acc = ct.nlsys(lambda t, x, u, p: x + u, lambda t, x, u, p: 2 * x, inputs=["a"], outputs=["b"], states=1, dt=dt, name="acc")
+    sys = ct.interconnect([src, acc], inplist=[], outlist=["acc.a", "b"])  # an input as an output
+    T = np.arange(0, 2 + dt / 2, dt)
+    a = ct.input_output_response(sys, T, 0, [0.3])
+    f = fused_response(sys, T, [0.3])
+    np.testing.assert_allclose(f.outputs, a.outputs, atol=1e-12)

@@ -1,0 +1,122 @@
+"""``auvtrack bench``: the paper's straight-line run through every simulation path, side by side.
+
+A benchmark, not a test: it reports median wall times over repeated runs, the real-time factor
+(simulated seconds per wall second) and each path's ratio to the baseline ``diagram``
+(``control.input_output_response`` on the sampled ``closed_loop``), plus the largest state
+difference of the fast paths from the baseline.
+"""
+
+import cProfile
+import io
+import json
+import pstats
+import statistics
+import sys
+import time
+
+import control as ct
+import numpy as np
+
+from .blocks import anitsmc, closed_loop, controller_state0, initial_state
+from .blocks.reference import reference_block
+from .plant import load_vehicle
+from .scenarios import get_scenario
+from .stepper import continuous_response, fused_response, sampled_response
+
+__all__ = ["bench"]
+
+
+def _loop(dt):
+    sc = get_scenario("line")
+    vehicle = load_vehicle(sc.vehicle)
+    ctrl = anitsmc(vehicle.scaled(sc.model_factor), sc.gains, dt=dt)
+    loop = closed_loop(vehicle, ctrl, reference_block(sc.trajectory, dt=dt), dt=dt,
+                       disturbance=sc.disturbance, substeps=sc.substeps)
+    eta0, nu0 = np.array(sc.eta0), np.array(sc.nu0)
+    r0 = sc.trajectory(0.0)
+    x0 = initial_state(loop, plant=np.r_[eta0, nu0],
+                       controller=controller_state0(ctrl.law, eta0, nu0, r0[0], r0[1]))
+    return loop, x0, sc.Ts
+
+
+def _time(fn, repeats):
+    fn()  # warm-up
+    walls, result = [], None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = fn()
+        walls.append(time.perf_counter() - start)
+    return statistics.median(walls), walls, result
+
+
+def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, profile=False,
+          stream=sys.stdout):
+    """Run the benchmark and print its table.
+
+    Parameters
+    ----------
+    duration : float
+        Simulated seconds of the sampled paths (the paper's run: 100 s).
+    repeats : int
+        Timed runs per path, after one warm-up.
+    continuous_duration : float
+        Simulated seconds of the continuous path: the loop stiffens as ``lam`` grows, and 100 s
+        take minutes to integrate (solve_ivp RK45, rtol 1e-4).
+    json_path : path, optional
+        Where to write the figures as JSON.
+    profile : bool
+        Also print where the fused path spends its time.
+
+    Returns
+    -------
+    dict
+    """
+    Ts = get_scenario("line").Ts
+    loop, x0, _ = _loop(Ts)
+    t = np.arange(0.0, duration + Ts / 2, Ts)
+    cloop, cx0, _ = _loop(0.0)
+    tc = np.arange(0.0, continuous_duration + Ts / 2, Ts)
+
+    paths = {
+        "diagram": (lambda: ct.input_output_response(loop, t, 0.0, x0), duration),
+        "stepper": (lambda: sampled_response(loop, t, 0.0, x0), duration),
+        "continuous": (lambda: continuous_response(cloop, tc, cx0, rtol=1e-4, atol=1e-6), continuous_duration),
+        "fused": (lambda: fused_response(loop, t, x0), duration),
+    }
+    print(f"auvtrack bench: line scenario, ANITSMC, {duration:g} s at {1 / Ts:g} Hz "
+          f"(continuous: {continuous_duration:g} s), median of {repeats} runs after a warm-up", file=stream)
+    rows, results = {}, {}
+    for name, (fn, sim_s) in paths.items():
+        print(f"  running {name} ...", file=stream, flush=True)
+        med, walls, res = _time(fn, repeats)
+        rows[name] = {"median_wall_s": med, "walls_s": walls, "rt": sim_s / med}
+        results[name] = res
+    base = results["diagram"].states
+    for name in ("stepper", "fused"):
+        rows[name]["max_abs_diff"] = float(np.abs(np.asarray(results[name].states) - np.asarray(base)).max())
+
+    print(f"\n| path | median wall (s) | real-time factor | ratio to diagram | max state diff |", file=stream)
+    print("|---|---|---|---|---|", file=stream)
+    for name, r in rows.items():
+        diff = f"{r['max_abs_diff']:.1e}" if "max_abs_diff" in r else "-"
+        print(f"| {name} | {r['median_wall_s']:.2f} | {r['rt']:.1f}x | {r['rt'] / rows['diagram']['rt']:.2f} | {diff} |",
+              file=stream)
+    summary = {
+        "diagram_rt": rows["diagram"]["rt"], "stepper_rt": rows["stepper"]["rt"],
+        "continuous_rt": rows["continuous"]["rt"], "fused_rt": rows["fused"]["rt"],
+        "stepper_max_abs_diff": rows["stepper"]["max_abs_diff"],
+        "fused_max_abs_diff": rows["fused"]["max_abs_diff"],
+        "sitl_steps_per_s": None,  # the MAVLink SITL loop has not landed yet
+        "runs": rows, "duration_s": duration, "continuous_duration_s": continuous_duration,
+    }
+    if json_path:
+        with open(json_path, "w") as fh:
+            json.dump(summary, fh, indent=2)
+    if profile:
+        prof = cProfile.Profile()
+        prof.runcall(lambda: fused_response(loop, t[: max(2, t.size // 10)], x0))
+        buf = io.StringIO()
+        pstats.Stats(prof, stream=buf).sort_stats("tottime").print_stats(15)
+        print("\nwhere the fused path spends its time (a tenth of the run, by own time):", file=stream)
+        print(buf.getvalue(), file=stream)
+    return summary
