@@ -9,7 +9,8 @@ Importing this package has no side effects (pymavlink is imported only by the li
 
 from .blocks import (CONTROLLERS, SATURATIONS, ControlLaw, Gains, allocation_matrix, allocator,
                      anitsmc, apism, closed_loop, controller_state0, disturbance, initial_state,
-                     no_disturbance, paper_disturbance, reference, saturate, spow)
+                     no_disturbance, paper_disturbance, reference, saturate, spow, sensors, estimator,
+                     SensorGroup, DEFAULT_SUITE)
 from .plant import (KinematicSingularityError, Vehicle, auv_plant, load_vehicle, thrusters,
                     vehicle_names)
 
@@ -22,4 +23,5 @@ __all__ = [
     "disturbance", "paper_disturbance", "no_disturbance",
     "reference", "Gains", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "spow",
     "closed_loop", "initial_state",
+    "sensors", "estimator", "SensorGroup", "DEFAULT_SUITE",
 ]

@@ -16,7 +16,7 @@ def _cmd_simulate(args):
 def _cmd_reproduce(args):
     from .reproduce import reproduce
 
-    reproduce(out=args.out, extras=not args.paper_only, workers=args.workers)
+    reproduce(out=args.out, extras=not args.paper_only, noisy=args.noisy, workers=args.workers)
     return 0
 
 
@@ -44,6 +44,8 @@ def build_parser():
     p.add_argument("--out", default="results", help="output folder (default results/)")
     p.add_argument("--paper-only", action="store_true",
                    help="only the paper's four runs, not the sensitivity and option runs")
+    p.add_argument("--noisy", action="store_true",
+                   help="also close the loop through noisy sensors: raw and through the estimator")
     p.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
     p.set_defaults(func=_cmd_reproduce)
 

@@ -7,6 +7,8 @@ import time
 import numpy as np
 
 from .blocks import CONTROLLERS, closed_loop, controller_state0, initial_state
+from .blocks import estimator as make_estimator
+from .blocks import sensors as make_sensors
 from .blocks.reference import reference_block
 from .plant import load_vehicle
 from .scenarios import get_scenario
@@ -51,8 +53,11 @@ def _signal(resp, labels, name):
     return np.asarray(resp)[idx]
 
 
+FEEDBACKS = ("truth", "raw", "kf")
+
+
 def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=False, gains=None,
-        progress=None, rtol=1e-6, atol=1e-8):
+        progress=None, rtol=1e-6, atol=1e-8, feedback="truth", estimator_kind="ukf", seed=0):
     """Simulate one scenario with one controller.
 
     Parameters
@@ -70,6 +75,13 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
         Replaces the scenario's gains.
     progress : callable, optional
         ``progress(k, N)`` for sampled runs.
+    feedback : {"truth", "raw", "kf"}
+        What the controller reads: the true state (the paper), the default sensors' raw
+        measurements (each channel holding its last sample), or their estimate.
+    estimator_kind : {"ukf", "ekf", "kf"}
+        The estimator of ``feedback="kf"``.
+    seed : int
+        The sensors' noise seed.
 
     Returns
     -------
@@ -82,13 +94,30 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
     T = sc.duration if duration is None else float(duration)
     gains = sc.gains if gains is None else gains
     vehicle = load_vehicle(sc.vehicle)
-    ctrl = CONTROLLERS[controller](vehicle.scaled(sc.model_factor), gains, dt=dt)
+    if feedback not in FEEDBACKS:
+        raise ValueError(f"unknown feedback {feedback!r}; choose one of {FEEDBACKS}")
+    if feedback != "truth" and dt == 0:
+        raise ValueError("noisy feedback needs a sampled loop (dt > 0)")
+    nominal = vehicle.scaled(sc.model_factor)
+    ctrl = CONTROLLERS[controller](nominal, gains, dt=dt)
     ref = reference_block(sc.trajectory, dt=dt)
-    loop = closed_loop(vehicle, ctrl, ref, dt=dt, disturbance=sc.disturbance, substeps=sc.substeps)
+    sens = est = None
+    if feedback != "truth":
+        sens = make_sensors(dt=dt, seed=seed)
+        est = (make_estimator(nominal, dt=dt, kind=estimator_kind, bias_std=None if estimator_kind == "kf" else 0.5)
+               if feedback == "kf" else None)
+    loop = closed_loop(vehicle, ctrl, ref, dt=dt, disturbance=sc.disturbance, substeps=sc.substeps,
+                       sensors=sens, estimator=est)
     eta0, nu0 = np.array(sc.eta0, float), np.array(sc.nu0, float)
     r0 = sc.trajectory(0.0)
     xc0 = controller_state0(ctrl.law, eta0, nu0, r0[0], r0[1], zero_s=zero_s)
-    x0 = initial_state(loop, plant=np.concatenate((eta0, nu0)), controller=xc0)
+    x_plant = np.concatenate((eta0, nu0))
+    extra_states = {}
+    if feedback == "raw":
+        extra_states["hold"] = x_plant
+    elif feedback == "kf":
+        extra_states["estimator"] = est.initial_state(x_plant)
+    x0 = initial_state(loop, plant=x_plant, controller=xc0, **extra_states)
 
     step = dt if dt > 0 else sc.Ts
     t = np.arange(0.0, T + step / 2, step)
@@ -100,8 +129,10 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
     wall = time.perf_counter() - start
 
     labels = loop.output_labels
-    sig = {name: _signal(resp.outputs, labels, name)
-           for name in ("eta", "nu", "eta_d", "eta_d_dot", "tau_c", "u", "tau", "tau_d")}
+    names = ["eta", "nu", "eta_d", "eta_d_dot", "tau_c", "u", "tau", "tau_d"]
+    if feedback != "truth":
+        names += ["eta_m", "nu_m", "eta_hat", "nu_hat"]
+    sig = {name: _signal(resp.outputs, labels, name) for name in names}
     xs = np.asarray(resp.states)
     xc = xs[[i for i, lab in enumerate(loop.state_labels) if lab.startswith("controller")]]
     sig["z_eta"], sig["z_nu"], sig["lam"] = xc[:6], xc[6:12], xc[12:15]
@@ -116,7 +147,7 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
     s = sig["z_nu"] + law.K3[:, None] * spow(nt, gains.q1 if controller == "anitsmc" else 1,
                                               gains.q2 if controller == "anitsmc" else 1)
     sig["nu_tilde"], sig["s"] = nt, s
-    return Run(scenario=sc.name, controller=controller, feedback="truth", dt=dt, t=t, signals=sig,
+    return Run(scenario=sc.name, controller=controller, feedback=feedback, dt=dt, t=t, signals=sig,
                u_max=vehicle.u_max, u_min=vehicle.u_min, wall_s=wall,
                options={"zero_s": zero_s, "leakage": gains.leakage, "deadzone": gains.deadzone,
                         "sigma": gains.sigma})
@@ -134,6 +165,33 @@ def settle_time(t, err, band):
 
 def _rms(x):
     return float(np.sqrt(np.mean(x**2)))
+
+
+def _split_rms(err):
+    """RMS of the norm of the first and of the last three rows, NaN samples left out per channel."""
+    ms = np.array([np.nanmean(row**2) if np.any(np.isfinite(row)) else np.nan for row in err])
+    return [float(np.sqrt(np.nansum(ms[:3]))), float(np.sqrt(np.nansum(ms[3:])))]
+
+
+def _estimation_metrics(t, sig, after):
+    """Estimate and measurement against truth after ``after`` s: ``[position m, attitude rad]``
+    for eta, ``[linear m/s, angular rad/s]`` for nu; measurements over the samples that exist."""
+    from .blocks.sensors import wrap_angle
+
+    keep = t >= after - 1e-9
+
+    def err(a, b, angles):
+        e = (a - b)[:, keep]
+        if angles:
+            e[3:6] = wrap_angle(e[3:6])
+        return e
+
+    return {
+        "est_rms_eta": _split_rms(err(sig["eta_hat"], sig["eta"], True)),
+        "est_rms_nu": _split_rms(err(sig["nu_hat"], sig["nu"], False)),
+        "meas_rms_eta": _split_rms(err(sig["eta_m"], sig["eta"], True)),
+        "meas_rms_nu": _split_rms(err(sig["nu_m"], sig["nu"], False)),
+    }
 
 
 def compute_metrics(r, steady_from=50.0, sat_after=10.0):
@@ -186,6 +244,7 @@ def compute_metrics(r, steady_from=50.0, sat_after=10.0):
         "thrust_tv_per_s": float(tv.sum() / duration),
         "thrust_tv_per_s_after_10s": float(tv[:, after[1:]].sum() / (t[-1] - sat_after)) if after.any() else None,
         "lam_final": sig["lam"][:, -1].tolist(),
+        **(_estimation_metrics(t, sig, sat_after) if "eta_hat" in sig else {}),
         "wall_s": r.wall_s,
         **{k: v for k, v in r.options.items()},
     }

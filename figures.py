@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["scenario_figures"]
+__all__ = ["scenario_figures", "noisy_figures"]
 
 _TITLES = {"anitsmc": "ANITSMC", "apism": "APISM"}
 
@@ -88,6 +88,67 @@ def scenario_figures(runs, outdir):
         axes[-1, j].set_xlabel("time (s)")
     fig.tight_layout()
     paths.append(_save(fig, plt, outdir / f"{name}_thrusts.png"))
+    return paths
+
+
+def noisy_figures(runs, name, outdir):
+    """Figures of the noisy-feedback runs of one scenario.
+
+    Parameters
+    ----------
+    runs : dict
+        ``(controller, feedback) -> Run`` with feedback "truth", "raw", "kf".
+    name : str
+        The scenario.
+    outdir : path
+
+    Returns
+    -------
+    list of Path
+        ``<name>_estimation.png`` (truth, measurement and estimate of a few channels, ANITSMC
+        with kf feedback) and ``<name>_feedback_errors.png`` (position-error norm with
+        truth, raw and kf feedback, ANITSMC and APISM side by side).
+    """
+    plt = _plt()
+    outdir = Path(outdir)
+    paths = []
+    r = runs[("anitsmc", "kf")]
+    channels = [("eta", 0, "x (m)"), ("eta", 2, "z (m)"), ("eta", 5, "psi (rad)"), ("nu", 0, "u (m/s)"),
+                ("nu", 4, "q (rad/s)")]
+    fig, axes = plt.subplots(len(channels), 1, figsize=(9, 2.0 * len(channels)), sharex=True)
+    window = r.t <= 20.0
+    for ax, (sig, i, lab) in zip(axes, channels):
+        truth = r.signals[sig][i]
+        meas = r.signals[sig + "_m"][i]
+        est = r.signals[sig + "_hat"][i]
+        if sig == "eta" and i >= 3:
+            meas = truth + np.angle(np.exp(1j * (meas - truth)))  # measured angles are wrapped
+        ax.plot(r.t[window], meas[window], ".", ms=2, color="0.6", label="measurement")
+        ax.plot(r.t[window], truth[window], "k", lw=1.0, label="truth")
+        ax.plot(r.t[window], est[window], "C3", lw=0.9, label="estimate")
+        ax.set_ylabel(lab)
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[0].set_title(f"{name}: truth, measurements and estimate (ANITSMC, kf feedback, first 20 s)")
+    axes[-1].set_xlabel("time (s)")
+    fig.tight_layout()
+    paths.append(_save(fig, plt, outdir / f"{name}_estimation.png"))
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharey=True)
+    for ax, ctrl in zip(axes, ("anitsmc", "apism")):
+        for fb, color in (("truth", "k"), ("raw", "C0"), ("kf", "C3")):
+            rr = runs.get((ctrl, fb))
+            if rr is None:
+                continue
+            err = np.linalg.norm(rr.signals["eta"][:3] - rr.signals["eta_d"][:3], axis=0)
+            ax.semilogy(rr.t, err, color=color, lw=0.8, label=f"{fb} feedback")
+        ax.set_title(f"{_TITLES[ctrl]}: position-error norm, {name}")
+        ax.set_xlabel("time (s)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend()
+    axes[0].set_ylabel("||eta~[0:3]|| (m)")
+    fig.tight_layout()
+    paths.append(_save(fig, plt, outdir / f"{name}_feedback_errors.png"))
     return paths
 
 

@@ -33,10 +33,11 @@ class RunSpec:
     gains_changes: tuple = ()     # (field, value) pairs applied to the scenario's gains
     duration: float = None        # None: the scenario's (100 s)
     steady_from: float = 50.0     # start of the steady state for the *_ss metrics (s)
+    feedback: str = "truth"       # "truth", "raw" (sensors held), "kf" (through the estimator)
 
     @property
     def label(self):
-        return f"{self.scenario}_{self.controller}_{self.variant}"
+        return f"{self.scenario}_{self.controller}_{self.variant}" + ("" if self.feedback == "truth" else f"_{self.feedback}")
 
 
 PAPER_RUNS = tuple(RunSpec(s, c) for s in ("line", "helix") for c in ("anitsmc", "apism"))
@@ -55,11 +56,18 @@ EXTRA_RUNS = (
 )
 
 
+#: Noisy feedback (``--noisy``): the default sensor suite, raw or through the estimator (an EKF
+#: with an acceleration-bias state; the UKF gives the same figures at three times the cost).
+NOISY_RUNS = tuple(RunSpec(s, c, "noisy", feedback=f) for s in ("line", "helix") for c in ("anitsmc", "apism")
+                   for f in ("raw", "kf"))
+ESTIMATOR_KIND = "ekf"
+
+
 def _execute(spec):
     sc = get_scenario(spec.scenario)
     gains = sc.gains.replace(**dict(spec.gains_changes)) if spec.gains_changes else None
     r = run(sc, spec.controller, dt=spec.dt, duration=spec.duration, zero_s=spec.zero_s, gains=gains,
-            rtol=1e-4, atol=1e-6)
+            rtol=1e-4, atol=1e-6, feedback=spec.feedback, estimator_kind=ESTIMATOR_KIND)
     m = compute_metrics(r, steady_from=spec.steady_from)
     m["variant"] = spec.variant
     m.update(_chatter(r))
@@ -86,7 +94,7 @@ def _save_run(r, path):
     np.savez_compressed(path, t=r.t, **r.signals)
 
 
-def reproduce(out="results", extras=True, workers=2, stream=sys.stderr):
+def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.stderr):
     """Run the experiments and write everything into ``out``.
 
     Parameters
@@ -95,6 +103,8 @@ def reproduce(out="results", extras=True, workers=2, stream=sys.stderr):
         Output folder (created).
     extras : bool
         Also run :data:`EXTRA_RUNS` (sensitivity and options).
+    noisy : bool
+        Also run :data:`NOISY_RUNS` (feedback through sensors, raw and estimated).
     workers : int
         Processes to run in parallel.
     stream : file
@@ -107,7 +117,7 @@ def reproduce(out="results", extras=True, workers=2, stream=sys.stderr):
     """
     outdir = Path(out)
     (outdir / "runs").mkdir(parents=True, exist_ok=True)
-    specs = list(PAPER_RUNS) + (list(EXTRA_RUNS) if extras else [])
+    specs = list(PAPER_RUNS) + (list(EXTRA_RUNS) if extras else []) + (list(NOISY_RUNS) if noisy else [])
     start = time.perf_counter()
     results = {}
     print(f"auvtrack reproduce: {len(specs)} runs ({len(PAPER_RUNS)} as in the paper"
@@ -143,6 +153,12 @@ def reproduce(out="results", extras=True, workers=2, stream=sys.stderr):
     figs = []
     for name in ("line", "helix"):
         figs += scenario_figures([results[s][0] for s in PAPER_RUNS if s.scenario == name], outdir)
+        if noisy:
+            from .figures import noisy_figures
+
+            by_feedback = {(s.controller, s.feedback): results[s][0] for s in PAPER_RUNS + NOISY_RUNS
+                           if s.scenario == name}
+            figs += noisy_figures(by_feedback, name, outdir)
     (outdir / "claims.md").write_text(claims_report(records))
     total = time.perf_counter() - start
     paper_wall = sum(m["wall_s"] for m in records if m["variant"] == "paper")
@@ -298,6 +314,26 @@ def claims_report(records):
                 "taken from 20 s: the continuous loop stiffens as `lam` grows and 100 s of it take more than "
                 "8 minutes to integrate.", "",
                 metrics_table(sens), ""]
+    noisy = [m for m in records if m["variant"] == "noisy"]
+    if noisy:
+        cols = [("scenario", "{}"), ("controller", "{}"), ("feedback", "{}"), ("settle_5cm_s", "{:.2f}"),
+                ("pos_rms_ss_m", "{:.4f}"), ("att_rms_ss_rad", "{:.4f}"), ("vel_rms_ss", "{:.4f}"),
+                ("thrust_tv_per_s_after_10s", "{:.1f}"), ("chatter_ratio", "{:.1f}")]
+        rows = []
+        for m in sorted(paper + noisy, key=lambda m: (m["scenario"], m["controller"], ["truth", "raw", "kf"].index(m["feedback"]))):
+            est = "" if "est_rms_eta" not in m else (
+                f" | {m['est_rms_eta'][0]:.4f} / {m['meas_rms_eta'][0]:.4f} | {m['est_rms_eta'][1]:.4f} / {m['meas_rms_eta'][1]:.4f}"
+                f" | {m['est_rms_nu'][0]:.4f} / {m['meas_rms_nu'][0]:.4f} | {m['est_rms_nu'][1]:.4f} / {m['meas_rms_nu'][1]:.4f}")
+            rows.append("| " + " | ".join(_fmt(k, f, m.get(k)) for k, f in cols) + (est if est else " | - | - | - | -") + " |")
+        out += ["## Noisy feedback (`--noisy`)", "",
+                "The default sensor suite (`auvtrack.blocks.sensors.DEFAULT_SUITE`: position fix 5 cm at 1 Hz, depth 1 cm "
+                "at 10 Hz, AHRS 0.0035 / 0.0087 rad at 100 Hz, DVL 1 cm/s at 5 Hz, gyro 0.0017 rad/s at 100 Hz). "
+                "`raw`: the controller reads the measurements, each channel holding its last sample; `kf`: it reads "
+                f"the estimate of an {ESTIMATOR_KIND.upper()} (filterpy) on the nominal model with an acceleration-bias "
+                "state. The last four columns are estimate / measurement RMS against truth after 10 s: position (m), "
+                "attitude (rad), linear (m/s) and angular (rad/s) velocity.", "",
+                "| " + " | ".join(k for k, _ in cols) + " | position est / meas | attitude est / meas | linear vel est / meas | angular vel est / meas |",
+                "|" + "---|" * (len(cols) + 4), *rows, ""]
     opts = [m for m in records if m["variant"] in ("zero_s", "leakage", "deadzone", "thin_layer")]
     if opts:
         out += ["## Reaching phase and adaptation drift (line)", "",

@@ -12,8 +12,9 @@ It drives python-control's own objects through their evaluation methods ``_out``
 (the ones ``input_output_response`` calls; python-control 0.10.x).
 """
 
-import numpy as np
 import control as ct
+import numpy as np
+from scipy import sparse
 
 __all__ = ["sampled_response", "continuous_response", "fused_step", "fused_response", "AlgebraicLoopError",
            "has_feedthrough"]
@@ -71,9 +72,11 @@ class _Plan:
             ys.append(slice(iy, iy + b.noutputs))
             ix, iu, iy = ix + b.nstates, iu + b.ninputs, iy + b.noutputs
         self.xs, self.us, self.ys = xs, us, ys
-        self.cm_rows = [cm[s] for s in us]
-        self.im_rows = [im[s] for s in us]
-        self.om = om
+        # sparse, so that a NaN signal (a sensor channel with no sample) reaches only the
+        # inputs it is wired to: with dense products 0 * NaN would spread it everywhere
+        self.cm_rows = [sparse.csr_matrix(cm[s]) for s in us]
+        self.im_rows = [sparse.csr_matrix(im[s]) for s in us]
+        self.om = sparse.csr_matrix(om)
         feed = [has_feedthrough(b, x0[xs[i]], t0) for i, b in enumerate(blocks)]
         self.order = self._order(blocks, feed, cm)
         self.no_feedthrough = [i for i in range(len(blocks)) if not feed[i]]
@@ -276,10 +279,10 @@ def fused_step(sys, X0=0.0, params=None):
     x0 = np.broadcast_to(np.asarray(X0, dtype=float), (sys.nstates,)).astype(float)
     sys._update_params(params or {})
     plan = _Plan(sys, x0, 0.0)
-    cm = np.vstack(plan.cm_rows) if plan.cm_rows else np.zeros((0, plan.n_out))
+    cm = sparse.vstack(plan.cm_rows).toarray() if plan.cm_rows else np.zeros((0, plan.n_out))
     if cm.size and not (np.all((cm == 0) | (cm == 1)) and np.all(cm.sum(axis=1) == 1)):
         raise ValueError("fused_step: every block input must be driven by exactly one output with gain 1")
-    sources = [np.argmax(plan.cm_rows[i], axis=1) if plan.cm_rows[i].size else np.zeros(0, int)
+    sources = [np.argmax(plan.cm_rows[i].toarray(), axis=1) if plan.cm_rows[i].shape[0] else np.zeros(0, int)
                for i in range(len(plan.blocks))]
     blocks = plan.blocks
     out_fns = [b.outfcn for b in blocks]
@@ -287,10 +290,11 @@ def fused_step(sys, X0=0.0, params=None):
     prm = [b._current_params for b in blocks]
     xs, ys = plan.xs, plan.ys
     order, stateful = plan.order, plan.stateful
-    om_out = plan.om[:, :plan.n_out]
-    if np.any(plan.om[:, plan.n_out:]):
+    om = plan.om.toarray()
+    om_out = om[:, :plan.n_out]
+    if np.any(om[:, plan.n_out:]):
         # outputs that read block inputs: map them to the outputs that drive those inputs
-        om_out = om_out + plan.om[:, plan.n_out:] @ cm
+        om_out = om_out + om[:, plan.n_out:] @ cm
     y_index = np.argmax(om_out, axis=1)
     n_out = plan.n_out
 

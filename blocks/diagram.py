@@ -8,15 +8,38 @@ from ..plant import auv_plant, signal_labels, thrusters as thruster_block
 from .allocator import allocator as allocator_block
 from .disturbance import disturbance as disturbance_block, paper_disturbance
 
-__all__ = ["closed_loop", "initial_state", "LOGGED_SIGNALS"]
+__all__ = ["closed_loop", "initial_state", "reading", "LOGGED_SIGNALS"]
 
 #: Signals the closed loop exposes as outputs, where a block produces them.
 LOGGED_SIGNALS = ("eta", "nu", "eta_d", "eta_d_dot", "tau_c", "u", "tau", "tau_d",
                   "eta_m", "nu_m", "eta_hat", "nu_hat")
 
 
+def reading(block, renames):
+    """A copy of a block whose inputs read other signals: ``renames = {"eta": "eta_hat", ...}``.
+
+    The copy shares the block's functions (and its ``law``, ``direct_feedthrough``), so it is
+    the same block listening elsewhere; the original is left as it was.
+    """
+    if not isinstance(block, ct.NonlinearIOSystem) or isinstance(block, ct.InterconnectedSystem):
+        raise ValueError(f"block '{block.name}': only a NonlinearIOSystem can be re-pointed to other signals")
+
+    def rename(label):
+        base, _, rest = label.partition("[")
+        return renames.get(base, base) + ("[" + rest if rest else "")
+
+    copy = ct.nlsys(block.updfcn, block.outfcn, inputs=[rename(lab) for lab in block.input_labels],
+                    outputs=block.output_labels, states=block.state_labels or None, dt=block.dt,
+                    name=block.name, params=block.params)
+    for attr in ("law", "direct_feedthrough"):
+        if hasattr(block, attr):
+            setattr(copy, attr, getattr(block, attr))
+    return copy
+
+
 def closed_loop(vehicle, controller, reference, dt=0, *, disturbance=paper_disturbance,
-                allocator=None, thrusters=None, plant=None, substeps=1, extra=(), name="closed_loop"):
+                allocator=None, thrusters=None, plant=None, substeps=1, sensors=None, estimator=None,
+                extra=(), name="closed_loop"):
     """Wire the paper's Fig. 2 by signal name.
 
     Every block argument may be replaced by any block with the same signals; the others are
@@ -42,8 +65,15 @@ def closed_loop(vehicle, controller, reference, dt=0, *, disturbance=paper_distu
         Replacements for the default blocks; ``thrusters=False`` leaves the thrusters out.
     substeps : int, optional
         RK4 steps per sample of the default sampled plant.
+    sensors : control.NonlinearIOSystem, optional
+        Measurements ``eta_m``, ``nu_m`` of the plant (:func:`~auvtrack.sensors`). With
+        sensors the controller reads ``eta_hat``, ``nu_hat`` instead of the true state:
+    estimator : control.NonlinearIOSystem, optional
+        ... from this estimator (:func:`~auvtrack.estimator`); with sensors and no estimator,
+        from :func:`~auvtrack.blocks.estimator.measurement_hold` (raw feedback, each channel
+        holding its last sample).
     extra : sequence of control.NonlinearIOSystem, optional
-        Further blocks (sensors, an estimator, ...).
+        Further blocks.
     name : str, optional
 
     Returns
@@ -71,6 +101,14 @@ def closed_loop(vehicle, controller, reference, dt=0, *, disturbance=paper_distu
     blocks.append(plant)
     if "tau_d[0]" in plant.input_labels:
         blocks.append(disturbance)
+    if estimator is not None and sensors is None:
+        raise ValueError("closed_loop: an estimator needs sensors (give sensors=auvtrack.sensors(dt=...))")
+    if sensors is not None:
+        from .estimator import measurement_hold
+
+        feedback = estimator if estimator is not None else measurement_hold(dt=dt)
+        blocks[1] = reading(controller, {"eta": "eta_hat", "nu": "nu_hat"})
+        blocks.extend([sensors, feedback])
     blocks.extend(extra)
     for b in blocks:
         if b.dt != dt and not (dt == 0 and b.dt == 0):

@@ -1,0 +1,310 @@
+"""State estimation from noisy, multi-rate measurements: filterpy's Kalman filters as blocks.
+
+``kind="ukf"``: filterpy's ``UnscentedKalmanFilter``, whose process model is the controller's
+nominal 6-DOF model driven by the commanded thrust; ``kind="ekf"``: ``ExtendedKalmanFilter``
+on the same model; ``kind="kf"``: a linear ``KalmanFilter`` on kinematics only (constant
+world-frame velocity, body-velocity measurements rotated into the world frame).
+
+The filter's memory (estimate and covariance) is the block's state, so the outputs are pure
+and python-control logs them; the filter object is touched only by the update function.
+Missing (NaN or inf) channels are left out of a step's update; each sensor group is gated by
+its Mahalanobis distance, so an outlier far outside the innovation covariance is dropped.
+Angle residuals wrap to (-pi, pi]; the estimated angles themselves stay continuous.
+"""
+
+import control as ct
+import numpy as np
+from filterpy.kalman import ExtendedKalmanFilter, KalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
+from scipy.stats import chi2
+
+from ..plant import J1, J2, J_inv, signal_labels, state_derivative
+from .allocator import saturate
+from .sensors import DEFAULT_SUITE, validate_suite, wrap_angle
+
+__all__ = ["estimator", "measurement_hold", "ESTIMATORS", "default_process_noise"]
+
+ESTIMATORS = ("ukf", "ekf", "kf")
+
+
+def default_process_noise(dt, accel_std=(0.5, 0.5, 0.5, 3.0, 3.0, 3.0), pose_std=1e-4):
+    """Process noise ``Q`` (12x12) for ``[eta, nu]``: white accelerations of ``accel_std``
+    (m/s^2, rad/s^2) over one sample, and a small ``pose_std`` (m, rad) on the pose.
+
+    It stands for what the nominal model leaves out. On ODIN under the paper's set-up: the
+    unknown disturbance (about 5 N on 189 kg, 0.03 m/s^2, and 4 N m on 6 kg m^2, 0.7 rad/s^2)
+    and the 20% model error (the nominal model's acceleration is off by about 0.1 m/s^2 and
+    1.3 rad/s^2 while ODIN holds the line's pitch against its restoring moment). These errors
+    are biases, not white noise, so ``accel_std`` is set a few times above them.
+    """
+    a = np.asarray(accel_std, float)
+    return np.diag(np.r_[np.full(6, pose_std**2), (a * dt) ** 2])
+
+
+def _check_cov(name, M, n):
+    M = np.asarray(M, dtype=float)
+    if M.shape != (n, n):
+        raise ValueError(f"estimator: {name} must be {n}x{n} (got {M.shape})")
+    if not np.all(np.isfinite(M)) or not np.allclose(M, M.T, atol=1e-12 * max(1.0, np.abs(M).max())):
+        raise ValueError(f"estimator: {name} must be symmetric and finite")
+    eig = np.linalg.eigvalsh(0.5 * (M + M.T))
+    if eig.min() < -1e-12 * max(1.0, eig.max()):
+        raise ValueError(f"estimator: {name} must be positive semi-definite (got eigenvalue {eig.min():g})")
+    return 0.5 * (M + M.T)
+
+
+def _residual(z, h, idx):
+    y = z - h
+    ang = np.isin(idx, (3, 4, 5))
+    y[ang] = wrap_angle(y[ang])
+    return y
+
+
+def estimator(vehicle_nominal, dt=0.01, kind="ukf", suite=None, Q=None, P0=None, gate=0.9999,
+              gate_reset=5, bias_std=None, name="estimator"):
+    """A Kalman filter block that estimates ``eta``, ``nu`` from ``eta_m``, ``nu_m``.
+
+    Parameters
+    ----------
+    vehicle_nominal : Vehicle
+        The model the filter predicts with (as the controller: the nominal one), and its
+        thrusters' ``B`` and limits.
+    dt : float
+        Sample time (s).
+    kind : {"ukf", "ekf", "kf"}
+    suite : sequence of SensorGroup, optional
+        The sensors feeding it (their noise gives ``R``); default the default suite.
+    Q : array_like (12, 12), optional
+        Process noise per sample; default :func:`default_process_noise`. For ``kind="kf"``
+        it is the noise of ``[eta, eta_dot]``.
+    P0 : array_like (12, 12), optional
+        Initial covariance; default ``diag(0.1^2)``.
+    gate : float or None
+        Probability of the chi-square gate per sensor group (None: no gating).
+    bias_std : float or sequence of 6, optional
+        For ``kind`` ukf and ekf: augment the state with an acceleration bias ``b`` (6, body
+        frame, m/s^2 and rad/s^2), ``nu_dot = f_nominal + b``, a random walk of ``bias_std``
+        per square-root second. It absorbs the unknown disturbance and the model error
+        (``-M b`` estimates their sum). None: no augmentation.
+    gate_reset : int
+        After this many consecutive rejections of one group, its next sample is accepted
+        however far it is (so that a filter that has drifted cannot lock itself out).
+    name : str
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Inputs ``eta_m``, ``nu_m`` (NaN = no sample) and ``u[0..n-1]`` (the commanded thrust,
+        N: what the controller side knows); outputs ``eta_hat[0..5]``, ``nu_hat[0..5]``;
+        states ``x_hat[0..nx-1]`` (``[eta, nu]``, then ``b`` when augmented) and
+        ``P[0..nx^2-1]``. Its ``initial_state(x0)`` gives the
+        state for a vehicle starting at ``x0 = [eta0, nu0]``; ``process_model(x, u)`` is the
+        filter's one-step prediction (``kind`` ukf, ekf); ``rejected`` counts gated groups.
+    """
+    if kind not in ESTIMATORS:
+        raise ValueError(f"estimator: kind must be one of {ESTIMATORS} (got {kind!r})")
+    if bias_std is not None and kind == "kf":
+        raise ValueError("estimator: bias_std needs a model (kind 'ukf' or 'ekf'); 'kf' uses kinematics only")
+    nb = 0 if bias_std is None else 6
+    nx = 12 + nb
+    groups = validate_suite(DEFAULT_SUITE if suite is None else suite, dt)
+    R_diag = np.full(12, np.inf)
+    for ch, std, _, _ in groups:
+        R_diag[ch] = np.maximum(std, 1e-6) ** 2
+    Q = _check_cov("Q", default_process_noise(dt) if Q is None else Q, 12)
+    P0 = _check_cov("P0", np.eye(12) * 0.01 if P0 is None else P0, 12)
+    if nb:
+        bs = np.broadcast_to(np.asarray(bias_std, float), (6,))
+        if np.any(bs <= 0) or not np.all(np.isfinite(bs)):
+            raise ValueError(f"estimator: bias_std must be > 0 (got {bias_std!r})")
+        Q = np.block([[Q, np.zeros((12, 6))], [np.zeros((6, 12)), np.diag(bs**2 * dt)]])
+        P0 = np.block([[P0, np.zeros((12, 6))], [np.zeros((6, 12)), np.diag((2 * bs) ** 2)]])
+    thresholds = [None if gate is None else chi2.ppf(gate, ch.size) for ch, *_ in groups]
+    B, lo, hi = vehicle_nominal.B, vehicle_nominal.u_min, vehicle_nominal.u_max
+    n_u = vehicle_nominal.n_thrusters
+    zero6 = np.zeros(6)
+    counters = {"rejected": 0, "missing": 0, "rejected_by_group": [0] * len(groups)}
+    streak = [0] * len(groups)   # consecutive rejections; the filter's memory like x and P
+
+    def process_model(x, u):
+        tau = B @ saturate(u, lo, hi)
+        xdot = state_derivative(vehicle_nominal, x[:12], tau, zero6)
+        if nb:
+            xdot = np.concatenate((xdot[:6], xdot[6:] + x[12:], zero6))     # b: a random walk
+        return x + dt * xdot                                                 # one Euler step
+
+    def accepted(z, x, P, to_measurement):
+        """Indices and values of the channels to use this step, after the gate."""
+        keep_idx, keep_z, keep_R = [], [], []
+        for gi, ((ch, _, _, _), thr) in enumerate(zip(groups, thresholds)):
+            zg = z[ch]
+            if not np.all(np.isfinite(zg)):
+                counters["missing"] += int(np.any(np.isfinite(zg)))  # partly present: dropped whole
+                continue
+            idx, zz, RR = to_measurement(ch, zg, x)
+            if thr is not None and streak[gi] < gate_reset:
+                y = _residual(zz, x[idx], idx)
+                S = P[np.ix_(idx, idx)] + RR
+                if not y @ np.linalg.solve(S, y) <= thr:
+                    counters["rejected"] += 1
+                    counters["rejected_by_group"][gi] += 1
+                    streak[gi] += 1
+                    continue
+            streak[gi] = 0
+            keep_idx.append(idx)
+            keep_z.append(zz)
+            keep_R.append(RR)
+        if not keep_idx:
+            return None
+        idx = np.concatenate(keep_idx)
+        R = np.zeros((idx.size, idx.size))
+        o = 0
+        for RR in keep_R:
+            R[o:o + len(RR), o:o + len(RR)] = RR
+            o += len(RR)
+        return idx, np.concatenate(keep_z), R
+
+    def direct(ch, zg, x):
+        return ch, zg, np.diag(R_diag[ch])
+
+    if kind == "ukf":
+        points = MerweScaledSigmaPoints(nx, alpha=0.5, beta=2.0, kappa=0.0)
+        f = UnscentedKalmanFilter(dim_x=nx, dim_z=12, dt=dt, hx=None, fx=lambda x, dt, u: process_model(x, u),
+                                  points=points)
+        f.Q = Q
+
+        def set_residual(idx):
+            f.residual_z = lambda a, b: _residual(a, b, idx)
+
+        def filt_step(x, P, z, u):
+            # the state holds the prior x_{k|k-1}: update with step k's measurements on sigma
+            # points of that prior, then predict to k+1 with step k's thrust
+            f.x, f.P = x.copy(), P.copy()
+            sel = accepted(z, x, P, direct)
+            if sel is not None:
+                idx, zz, R = sel
+                set_residual(idx)
+                f.sigmas_f = points.sigma_points(f.x, f.P)
+                f.update(zz, R=R, hx=lambda s, idx=idx: s[idx])
+            f.predict(u=u)
+            return f.x, f.P
+
+    elif kind == "ekf":
+        f = ExtendedKalmanFilter(dim_x=nx, dim_z=12)
+        f.Q = Q
+
+        def jacobian(x, u):
+            fx0 = process_model(x, u)
+            F = np.empty((nx, nx))
+            for i in range(nx):
+                h = 1e-6 * max(1.0, abs(x[i]))
+                xp = x.copy()
+                xp[i] += h
+                F[:, i] = (process_model(xp, u) - fx0) / h
+            return fx0, F
+
+        def filt_step(x, P, z, u):
+            f.x, f.P = x.copy(), P.copy()
+            sel = accepted(z, x, P, direct)
+            if sel is not None:
+                idx, zz, R = sel
+                H = np.eye(nx)[idx]
+                f.update(zz, HJacobian=lambda s: H, Hx=lambda s: s[idx], R=R,
+                         residual=lambda a, b: _residual(a, b, idx))
+            fx0, F = jacobian(f.x, u)
+            f.F = F
+            f.predict_x = lambda u_: setattr(f, "x", fx0)
+            f.predict(u=u)
+            return f.x, f.P
+
+    else:  # "kf": [eta, eta_dot], constant velocity, linear
+        f = KalmanFilter(dim_x=12, dim_z=12)
+        f.F = np.block([[np.eye(6), dt * np.eye(6)], [np.zeros((6, 6)), np.eye(6)]])
+        f.Q = Q
+
+        def to_world(ch, zg, x):
+            # eta channels are measured directly; body velocities are rotated into world rates
+            if ch[0] < 6:
+                return ch, zg, np.diag(R_diag[ch])
+            phi, theta, psi = x[3:6]
+            full = np.full(6, np.nan)
+            full[ch - 6] = zg
+            if set(ch.tolist()) == {6, 7, 8}:
+                T, rows = J1(phi, theta, psi), np.arange(6, 9)
+                zz = T @ full[:3]
+                R = T @ np.diag(R_diag[6:9]) @ T.T
+            elif set(ch.tolist()) == {9, 10, 11}:
+                T, rows = J2(phi, theta), np.arange(9, 12)
+                zz = T @ full[3:]
+                R = T @ np.diag(R_diag[9:12]) @ T.T
+            else:
+                raise ValueError("estimator kind 'kf': body velocities must come as whole groups "
+                                 "(u, v, w) and (p, q, r)")
+            return rows, zz, R
+
+        def filt_step(x, P, z, u):
+            f.x, f.P = x.copy(), P.copy()
+            sel = accepted(z, x, P, to_world)
+            if sel is not None:
+                idx, zz, R = sel
+                f.H = np.eye(12)[idx]
+                y = _residual(zz, f.H @ f.x, idx)
+                # filterpy's update on a residual that wraps angles: z = H x + y
+                f.update(f.H @ f.x + y, R=R, H=f.H)
+            f.predict()
+            return f.x, f.P
+
+    def output(t, xs, u, params):
+        x = xs[:12]
+        if kind == "kf":
+            return np.concatenate((x[:6], J_inv(x[:6]) @ x[6:]))
+        return x.copy()
+
+    def update(t, xs, u, params):
+        z = u[:12]
+        x, P = filt_step(xs[:nx], xs[nx:].reshape(nx, nx), z, u[12:12 + n_u])
+        P = 0.5 * (P + P.T)
+        return np.concatenate((x, P.ravel()))
+
+    def initial_state(x0):
+        x0 = np.asarray(x0, dtype=float)
+        if kind == "kf":
+            x0 = np.concatenate((x0[:6], J1(*x0[3:6]) @ x0[6:9], J2(x0[3], x0[4]) @ x0[9:12]))
+        return np.concatenate((x0, np.zeros(nb), P0.ravel()))
+
+    sys = ct.nlsys(update, output,
+                   inputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6) + signal_labels("u", n_u),
+                   outputs=signal_labels("eta_hat", 6) + signal_labels("nu_hat", 6),
+                   states=signal_labels("x_hat", nx) + signal_labels("P", nx * nx), dt=dt, name=name)
+    sys.direct_feedthrough = False
+    sys.initial_state = initial_state
+    sys.process_model = process_model
+    sys.counters = counters
+    sys.kind = kind
+    sys.Q, sys.R_diag, sys.P0 = Q, R_diag, P0
+    return sys
+
+
+def measurement_hold(dt=0.01, name="hold"):
+    """Raw measurements as feedback: each channel holds its last sample; angles are unwrapped
+    against the held value, so a growing heading stays continuous.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Inputs ``eta_m``, ``nu_m``; outputs ``eta_hat``, ``nu_hat`` (what the controller reads);
+        states ``held[0..11]`` (initial: the vehicle's initial state).
+    """
+    def value(x, u):
+        z = np.asarray(u, dtype=float)
+        ok = np.isfinite(z)
+        y = np.where(ok, z, x)
+        y[3:6] = np.where(ok[3:6], x[3:6] + wrap_angle(z[3:6] - x[3:6]), x[3:6])
+        return y
+
+    sys = ct.nlsys(lambda t, x, u, p: value(x, u), lambda t, x, u, p: value(x, u),
+                   inputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6),
+                   outputs=signal_labels("eta_hat", 6) + signal_labels("nu_hat", 6),
+                   states=signal_labels("held", 12), dt=dt, name=name)
+    sys.direct_feedthrough = True
+    sys.initial_state = lambda x0: np.asarray(x0, dtype=float).copy()
+    return sys

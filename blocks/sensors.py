@@ -1,0 +1,161 @@
+"""Noisy, multi-rate state measurements as a sampled block.
+
+Each sensor group measures some channels of ``eta`` or ``nu`` at its own rate, with white
+Gaussian noise and an optional constant bias; on a step with no new sample its channels are
+NaN (what the estimator reads as "missing"). Attitude channels are wrapped to (-pi, pi], as an
+AHRS reports them.
+"""
+
+from dataclasses import dataclass
+
+import control as ct
+import numpy as np
+
+from ..plant.signals import check_finite, signal_labels
+
+__all__ = ["SensorGroup", "DEFAULT_SUITE", "sensors", "validate_suite", "wrap_angle", "ANGLE_CHANNELS"]
+
+#: Indices of the 12 measured channels ``[eta, nu]`` that are angles (phi, theta, psi).
+ANGLE_CHANNELS = (3, 4, 5)
+
+
+def wrap_angle(a):
+    """Wrap angles to (-pi, pi]."""
+    return np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
+
+
+@dataclass(frozen=True)
+class SensorGroup:
+    """One sensor: which channels, how noisy, how often.
+
+    Attributes
+    ----------
+    name : str
+    channels : tuple of int
+        Indices into ``[eta, nu]`` (0-5: ``eta``, 6-11: ``nu``).
+    std : tuple of float
+        Noise standard deviation per channel (units of the channel).
+    rate_hz : float
+        Sample rate; ``1 / (rate_hz dt)`` must be a whole number of block samples.
+    bias : tuple of float
+        Constant bias per channel (default 0).
+    source : str
+        Where the numbers come from.
+    """
+
+    name: str
+    channels: tuple
+    std: tuple
+    rate_hz: float
+    bias: tuple = None
+    source: str = ""
+
+
+#: An ordinary AUV sensor suite (issue 4's figures; typical of the instruments named).
+DEFAULT_SUITE = (
+    SensorGroup("acoustic position fix (x, y)", (0, 1), (0.05, 0.05), 1.0,
+                source="USBL/LBL fix at short range: about 5 cm at 1 Hz"),
+    SensorGroup("pressure depth (z)", (2,), (0.01,), 10.0,
+                source="pressure sensor: about 1 cm at 10 Hz"),
+    SensorGroup("AHRS roll, pitch", (3, 4), (0.0035, 0.0035), 100.0,
+                source="AHRS: about 0.2 deg at 100 Hz"),
+    SensorGroup("AHRS heading", (5,), (0.0087,), 100.0,
+                source="AHRS heading: about 0.5 deg at 100 Hz"),
+    SensorGroup("DVL body velocity (u, v, w)", (6, 7, 8), (0.01, 0.01, 0.01), 5.0,
+                source="Doppler velocity log: about 1 cm/s at 5 Hz"),
+    SensorGroup("gyro rates (p, q, r)", (9, 10, 11), (0.0017, 0.0017, 0.0017), 100.0,
+                source="MEMS gyro: about 0.1 deg/s at 100 Hz"),
+)
+
+
+def validate_suite(spec, dt):
+    """Check a sensor suite against the block sample time ``dt``.
+
+    Returns
+    -------
+    list of tuple
+        Per group: ``(channels (array), std (array), bias (array), samples_per_measurement)``.
+
+    Raises
+    ------
+    ValueError
+        Naming the group and the item: negative std, a rate that does not divide the sample
+        rate, channels outside 0..11 or repeated, sizes that do not match.
+    """
+    if not dt > 0:
+        raise ValueError(f"sensors: dt must be a positive sample time (got {dt!r})")
+    seen, out = set(), []
+    for g in spec:
+        ch = np.asarray(g.channels, dtype=int)
+        std = np.broadcast_to(np.asarray(g.std, dtype=float), ch.shape).copy()
+        bias = np.zeros(ch.shape) if g.bias is None else np.asarray(g.bias, dtype=float)
+        if ch.ndim != 1 or ch.size == 0 or np.any((ch < 0) | (ch > 11)):
+            raise ValueError(f"sensor '{g.name}': channels must be indices 0..11 of [eta, nu] (got {g.channels})")
+        if seen & set(ch.tolist()):
+            raise ValueError(f"sensor '{g.name}': channel(s) {sorted(seen & set(ch.tolist()))} measured twice")
+        seen |= set(ch.tolist())
+        if bias.shape != ch.shape:
+            raise ValueError(f"sensor '{g.name}': bias must have one value per channel ({ch.size})")
+        if not np.all(np.isfinite(std)) or np.any(std < 0):
+            raise ValueError(f"sensor '{g.name}': std must be >= 0 (got {list(np.atleast_1d(g.std))})")
+        if not (np.isfinite(g.rate_hz) and g.rate_hz > 0):
+            raise ValueError(f"sensor '{g.name}': rate_hz must be > 0 (got {g.rate_hz!r})")
+        ratio = 1.0 / (g.rate_hz * dt)
+        div = int(round(ratio))
+        if div < 1 or abs(ratio - div) > 1e-9 * max(1.0, ratio):
+            raise ValueError(f"sensor '{g.name}': rate {g.rate_hz:g} Hz does not divide the sample rate "
+                             f"{1 / dt:g} Hz; choose a rate of {1 / dt:g}/k Hz")
+        out.append((ch, std, bias, div))
+    return out
+
+
+def sensors(spec=None, dt=0.01, seed=0, name="sensors"):
+    """Noisy multi-rate measurements of the vehicle state.
+
+    Parameters
+    ----------
+    spec : sequence of SensorGroup, optional
+        Defaults to :data:`DEFAULT_SUITE`. Channels no group measures are always NaN.
+    dt : float
+        Sample time (s).
+    seed : int
+        Seed of ``numpy.random.default_rng``. The noise of step ``k`` is drawn from
+        ``default_rng([seed, k])`` in the update function, so a run is reproduced exactly by
+        its seed, however often the block is simulated.
+    name : str
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Inputs ``eta``, ``nu``; outputs ``eta_m[0..5]``, ``nu_m[0..5]``; states ``noise[0..11]``
+        (the noise of the current step; the first step, t = 0, is noise-free).
+    """
+    groups = validate_suite(DEFAULT_SUITE if spec is None else spec, dt)
+    std_all = np.zeros(12)
+    bias_all = np.zeros(12)
+    for ch, std, bias, _ in groups:
+        std_all[ch] = std
+        bias_all[ch] = bias
+    seed = int(seed)
+
+    def output(t, x, u, params):
+        check_finite(name, "input [eta, nu]", u)
+        k = int(round(t / dt))
+        y = np.full(12, np.nan)
+        for ch, _, _, div in groups:
+            if k % div == 0:
+                y[ch] = u[ch] + x[ch] + bias_all[ch]
+        y[3:6] = wrap_angle(y[3:6])  # NaN stays NaN
+        return y
+
+    def update(t, x, u, params):
+        k = int(round(t / dt))
+        return std_all * np.random.default_rng([seed, k + 1]).standard_normal(12)
+
+    sys = ct.nlsys(update, output, inputs=signal_labels("eta", 6) + signal_labels("nu", 6),
+                   outputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6),
+                   states=signal_labels("noise", 12), dt=dt, name=name)
+    sys.direct_feedthrough = True
+    sys.groups = groups
+    sys.std = std_all
+    return sys
