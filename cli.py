@@ -28,6 +28,28 @@ def _cmd_bench(args):
     return 0
 
 
+def _floats6(text):
+    vals = [float(v) for v in text.split(",")]
+    if len(vals) != 6:
+        raise argparse.ArgumentTypeError("give 6 comma-separated numbers: x,y,z,phi,theta,psi")
+    return vals
+
+
+def _cmd_serve(args):
+    from .hil.serve import serve
+
+    return serve(args.vehicle, mode=args.mode, bind=args.bind, port=args.port, dt=args.dt, eta0=args.eta0,
+                 disturbance=args.disturbance, signing_key_file=args.signing_key, publish_hz=args.publish_rate,
+                 command_timeout=args.command_timeout)
+
+
+def _cmd_sitl(args):
+    from .sitl import sitl
+
+    sitl(args.scenario, args.controller, address=args.address, out=args.out, duration=args.duration)
+    return 0
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog="auvtrack", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -57,6 +79,27 @@ def build_parser():
                    help="simulated seconds of the continuous path (default 20)")
     p.add_argument("--profile", action="store_true", help="print where the fused path spends its time")
     p.set_defaults(func=_cmd_bench)
+
+    p = sub.add_parser("serve", help="a simulated vehicle endpoint speaking MAVLink 2 over UDP")
+    p.add_argument("--vehicle", default="odin", help="vehicle name or TOML path (default odin)")
+    p.add_argument("--mode", choices=["lockstep", "realtime"], default="lockstep")
+    p.add_argument("--bind", default="127.0.0.1")
+    p.add_argument("--port", type=int, default=14560, help="UDP port (0: a free one, printed)")
+    p.add_argument("--dt", type=float, default=0.01, help="physics step (s)")
+    p.add_argument("--eta0", type=_floats6, default=[0.0] * 6, help="x,y,z,phi,theta,psi (m, rad)")
+    p.add_argument("--disturbance", choices=["paper", "none"], default="paper")
+    p.add_argument("--signing-key", help="file with the MAVLink 2 signing key: commands must be signed")
+    p.add_argument("--publish-rate", type=float, default=50.0, help="real time: ODOMETRY rate (Hz)")
+    p.add_argument("--command-timeout", type=float, default=0.5, help="real time: zero thrust after (s)")
+    p.set_defaults(func=_cmd_serve)
+
+    p = sub.add_parser("sitl", help="a scenario's controller here, the vehicle behind MAVLink (lockstep)")
+    p.add_argument("--scenario", choices=["line", "helix"], default="line")
+    p.add_argument("--controller", choices=["anitsmc", "apism"], default="anitsmc")
+    p.add_argument("--address", help="udpout:HOST:PORT of a running endpoint (default: start one)")
+    p.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
+    p.add_argument("--out", default="results", help="output folder (default results/)")
+    p.set_defaults(func=_cmd_sitl)
     return parser
 
 

@@ -57,7 +57,8 @@ FEEDBACKS = ("truth", "raw", "kf")
 
 
 def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=False, gains=None,
-        progress=None, rtol=1e-6, atol=1e-8, feedback="truth", estimator_kind="ukf", seed=0):
+        progress=None, rtol=1e-6, atol=1e-8, feedback="truth", estimator_kind="ukf", seed=0,
+        link_address=None, link_options=None):
     """Simulate one scenario with one controller.
 
     Parameters
@@ -82,6 +83,12 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
         The estimator of ``feedback="kf"``.
     seed : int
         The sensors' noise seed.
+    link_address : str, optional
+        ``udpout:HOST:PORT`` of a lockstep vehicle endpoint (``auvtrack serve``, started with
+        the scenario's initial state and ``dt``): the MAVLink link stands for
+        ``thrusters + plant`` and the run's ``feedback`` is ``"sitl"``.
+    link_options : dict, optional
+        Passed to :func:`~auvtrack.links.mavlink_link`.
 
     Returns
     -------
@@ -106,12 +113,24 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
         sens = make_sensors(dt=dt, seed=seed)
         est = (make_estimator(nominal, dt=dt, kind=estimator_kind, bias_std=None if estimator_kind == "kf" else 0.5)
                if feedback == "kf" else None)
+    link_block = None
+    if link_address is not None:
+        from .links import mavlink_link
+
+        link_block = mavlink_link(vehicle, link_address, dt, **(link_options or {}))
     loop = closed_loop(vehicle, ctrl, ref, dt=dt, disturbance=sc.disturbance, substeps=sc.substeps,
-                       sensors=sens, estimator=est)
+                       sensors=sens, estimator=est, plant=link_block,
+                       thrusters=False if link_block is not None else None)
     eta0, nu0 = np.array(sc.eta0, float), np.array(sc.nu0, float)
     r0 = sc.trajectory(0.0)
     xc0 = controller_state0(ctrl.law, eta0, nu0, r0[0], r0[1], zero_s=zero_s)
     x_plant = np.concatenate((eta0, nu0))
+    if link_block is not None:
+        try:
+            x_plant = link_block.link.connect()   # the vehicle's own state at its time 0
+        except Exception:
+            link_block.link.close()
+            raise
     extra_states = {}
     if feedback == "raw":
         extra_states["hold"] = x_plant
@@ -123,7 +142,11 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
     t = np.arange(0.0, T + step / 2, step)
     start = time.perf_counter()
     if dt > 0:
-        resp = fused_response(loop, t, x0, progress=progress)
+        try:
+            resp = fused_response(loop, t, x0, progress=progress)
+        finally:
+            if link_block is not None:
+                link_block.link.close()
     else:
         resp = continuous_response(loop, t, x0, rtol=rtol, atol=atol)
     wall = time.perf_counter() - start
@@ -132,7 +155,8 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
     names = ["eta", "nu", "eta_d", "eta_d_dot", "tau_c", "u", "tau", "tau_d"]
     if feedback != "truth":
         names += ["eta_m", "nu_m", "eta_hat", "nu_hat"]
-    sig = {name: _signal(resp.outputs, labels, name) for name in names}
+    present = {lab.split("[")[0] for lab in labels}
+    sig = {name: _signal(resp.outputs, labels, name) for name in names if name in present}
     xs = np.asarray(resp.states)
     xc = xs[[i for i, lab in enumerate(loop.state_labels) if lab.startswith("controller")]]
     sig["z_eta"], sig["z_nu"], sig["lam"] = xc[:6], xc[6:12], xc[12:15]
@@ -147,10 +171,15 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
     s = sig["z_nu"] + law.K3[:, None] * spow(nt, gains.q1 if controller == "anitsmc" else 1,
                                               gains.q2 if controller == "anitsmc" else 1)
     sig["nu_tilde"], sig["s"] = nt, s
+    if link_block is not None:
+        feedback = "sitl"
+        options_link = dict(link_block.link.stats)
+    else:
+        options_link = {}
     return Run(scenario=sc.name, controller=controller, feedback=feedback, dt=dt, t=t, signals=sig,
                u_max=vehicle.u_max, u_min=vehicle.u_min, wall_s=wall,
                options={"zero_s": zero_s, "leakage": gains.leakage, "deadzone": gains.deadzone,
-                        "sigma": gains.sigma})
+                        "sigma": gains.sigma, **({"link": options_link} if options_link else {})})
 
 
 def settle_time(t, err, band):
@@ -242,7 +271,7 @@ def compute_metrics(r, steady_from=50.0, sat_after=10.0):
         "sat_fraction_after_10s": float(at_limit[after].mean()) if after.any() else 0.0,
         "last_saturation_s": float(sat_times[-1]) if sat_times.size else None,
         "thrust_tv_per_s": float(tv.sum() / duration),
-        "thrust_tv_per_s_after_10s": float(tv[:, after[1:]].sum() / (t[-1] - sat_after)) if after.any() else None,
+        "thrust_tv_per_s_after_10s": float(tv[:, after[1:]].sum() / (t[-1] - sat_after)) if t[-1] > sat_after else None,
         "lam_final": sig["lam"][:, -1].tolist(),
         **(_estimation_metrics(t, sig, sat_after) if "eta_hat" in sig else {}),
         "wall_s": r.wall_s,

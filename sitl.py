@@ -1,0 +1,77 @@
+"""``auvtrack sitl``: the controller in this process, the vehicle behind MAVLink in another."""
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from .experiment import compute_metrics, run
+from .scenarios import get_scenario
+
+__all__ = ["sitl", "start_endpoint"]
+
+
+def start_endpoint(scenario, mode="lockstep", extra_args=(), timeout=20.0):
+    """Start ``auvtrack serve`` for a scenario on a free loopback port.
+
+    Returns
+    -------
+    (subprocess.Popen, str)
+        The process and its ``udpout:127.0.0.1:PORT`` address.
+    """
+    sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    cmd = [sys.executable, "-m", "auvtrack", "serve", "--vehicle", sc.vehicle, "--mode", mode, "--port", "0",
+           "--dt", repr(sc.Ts), "--eta0", ",".join(repr(v) for v in sc.eta0), *extra_args]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + timeout
+    line = proc.stdout.readline()
+    if not line.startswith("listening on") or time.monotonic() > deadline:
+        proc.kill()
+        err = proc.stderr.read()
+        raise RuntimeError(f"the vehicle endpoint did not start: {line.strip()} {err.strip()}")
+    port = int(line.split()[2].rsplit(":", 1)[1])
+    return proc, f"udpout:127.0.0.1:{port}"
+
+
+def stop_endpoint(proc, timeout=5.0):
+    """SIGTERM, wait, and return the endpoint's summary (dict) and its exit code."""
+    proc.terminate()
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, err = proc.communicate()
+    summary = {}
+    for line in out.splitlines():
+        if line.startswith("stopped: "):
+            summary = json.loads(line[len("stopped: "):])
+    return summary, proc.returncode
+
+
+def sitl(scenario="line", controller="anitsmc", address=None, out="results", duration=None, stream=sys.stderr):
+    """Run one scenario over the lockstep link and append its record to ``out/metrics.json``."""
+    proc = None
+    if address is None:
+        proc, address = start_endpoint(scenario)
+    try:
+        print(f"auvtrack sitl: {scenario} / {controller} against the vehicle at {address}", file=stream, flush=True)
+        r = run(scenario, controller, duration=duration, link_address=address,
+                progress=lambda k, n: print(f"\r  step {k}/{n}", end="", file=stream, flush=True))
+        print(file=stream)
+    finally:
+        summary, code = stop_endpoint(proc) if proc is not None else ({}, 0)
+    m = compute_metrics(r)
+    link = r.options["link"]
+    m.update({"variant": "sitl", "link_steps": link["steps"], "link_retransmissions": link["retransmissions"],
+              "link_ignored": link["ignored"], "link_steps_per_s": link["steps"] / r.wall_s,
+              "endpoint": summary})
+    outdir = Path(out)
+    outdir.mkdir(parents=True, exist_ok=True)
+    path = outdir / "metrics.json"
+    records = json.loads(path.read_text()) if path.exists() else []
+    records.append(m)
+    path.write_text(json.dumps(records, indent=2))
+    print(f"  {link['steps']} steps, {m['link_steps_per_s']:.0f} steps/s, {link['retransmissions']} retransmissions; "
+          f"endpoint rejected {summary.get('rejected', '?')}; appended to {path}", file=stream)
+    return m

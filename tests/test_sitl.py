@@ -1,0 +1,306 @@
+"""Software-in-the-loop over real UDP sockets on loopback (ephemeral ports, closed in teardown)."""
+
+import math
+import select
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import auvtrack
+from auvtrack.experiment import run
+from auvtrack.hil.endpoint import VehicleEndpoint
+from auvtrack.links import LinkError, MavlinkLink
+from auvtrack.links.messages import CONTROLLER_SYSID, LOCKSTEP_FLAG, enable_signing, mavlink, new_mavlink, time_usec
+from auvtrack.scenarios import get_scenario
+from auvtrack.sitl import start_endpoint, stop_endpoint
+
+
+class Running:
+    """An endpoint serving in a thread until the test ends."""
+
+    def __init__(self, **kw):
+        sc = get_scenario("line")
+        kw.setdefault("eta0", sc.eta0)
+        self.ep = VehicleEndpoint(auvtrack.load_vehicle("odin"), kw.pop("dt", sc.Ts), **kw)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self.ep.serve, args=(self.stop.is_set,), daemon=True)
+        self.thread.start()
+        self.address = f"udpout:127.0.0.1:{self.ep.port}"
+
+    def close(self):
+        self.stop.set()
+        self.thread.join(timeout=5)
+        self.ep.close()
+
+
+@pytest.fixture
+def endpoint(request):
+    eps = []
+
+    def make(**kw):
+        e = Running(**kw)
+        eps.append(e)
+        return e
+    yield make
+    for e in eps:
+        e.close()
+
+
+class LossyRelay:
+    """Forwards datagrams between a client and the endpoint, dropping a share each way."""
+
+    def __init__(self, target_port, drop=0.1, seed=1):
+        self.sock_client = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock_client.bind(("127.0.0.1", 0))
+        self.sock_vehicle = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock_vehicle.bind(("127.0.0.1", 0))
+        self.target = ("127.0.0.1", target_port)
+        self.rng = np.random.default_rng(seed)
+        self.drop = drop
+        self.client = None
+        self.dropped = [0, 0]
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._loop, daemon=True)
+        self.thread.start()
+        self.address = f"udpout:127.0.0.1:{self.sock_client.getsockname()[1]}"
+
+    def _loop(self):
+        while not self.stop.is_set():
+            ready, _, _ = select.select([self.sock_client, self.sock_vehicle], [], [], 0.05)
+            for s in ready:
+                data, addr = s.recvfrom(65536)
+                up = s is self.sock_client
+                if up:
+                    self.client = addr
+                if self.rng.random() < self.drop:
+                    self.dropped[0 if up else 1] += 1
+                    continue
+                if up:
+                    self.sock_vehicle.sendto(data, self.target)
+                elif self.client is not None:
+                    self.sock_client.sendto(data, self.client)
+
+    def close(self):
+        self.stop.set()
+        self.thread.join(timeout=5)
+        self.sock_client.close()
+        self.sock_vehicle.close()
+
+
+@pytest.fixture(scope="module")
+def in_process():
+    return run("line", "apism", duration=20.0)
+
+
+def _same(a, b, tol=1e-4):
+    for sig in ("eta", "nu"):
+        assert np.abs(a.signals[sig] - b.signals[sig]).max() < tol, sig
+
+
+def test_lockstep_sitl_equals_in_process_run(endpoint, in_process):
+    ep = endpoint()
+    sitl = run("line", "apism", duration=20.0, link_address=ep.address)
+    _same(sitl, in_process)
+    assert sitl.feedback == "sitl" and sitl.options["link"]["steps"] == 2001
+    assert ep.ep.stats["applied"] == 2001 and ep.ep.stats["rejected"] == 0
+
+
+def test_lockstep_sitl_anitsmc_amplifies_the_wire_rounding(endpoint):
+    # ANITSMC's tau1 ~ nu~^(1/3) has an unbounded slope at 0 (the chattering of claims.md), so
+    # the float32 rounding of the wire (1e-7 relative) grows to a few 1e-4 in 20 s: the same
+    # trajectory, to a looser bound than APISM's.
+    ep = endpoint()
+    sitl = run("line", "anitsmc", duration=20.0, link_address=ep.address)
+    ref = run("line", "anitsmc", duration=20.0)
+    _same(sitl, ref, tol=1e-3)
+    assert np.abs(sitl.signals["eta"][:3] - ref.signals["eta"][:3]).max() < 1e-4
+
+
+def test_lockstep_sitl_through_a_lossy_relay(endpoint, in_process):
+    ep = endpoint()
+    relay = LossyRelay(ep.ep.port, drop=0.1)
+    try:
+        sitl = run("line", "apism", duration=20.0, link_address=relay.address, link_options={"retry_s": 0.005})
+    finally:
+        relay.close()
+    _same(sitl, in_process)
+    assert relay.dropped[0] > 100 and relay.dropped[1] > 100        # both directions really lost datagrams
+    assert sitl.options["link"]["retransmissions"] >= sum(relay.dropped) * 0.9
+    assert ep.ep.stats["applied"] == 2001                           # nothing applied twice
+    # lost replies were sent again, not re-applied (a tenth of the downstream datagrams are
+    # ATTITUDE / LOCAL_POSITION_NED, whose loss asks for nothing)
+    assert 0.5 * relay.dropped[1] <= ep.ep.stats["repeated"] <= relay.dropped[1] + relay.dropped[0]
+
+
+def _client():
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    s.settimeout(1.0)
+    return s
+
+
+def _odometry(sock, mav):
+    while True:
+        data, _ = sock.recvfrom(65536)
+        msg = mav.decode(bytearray(data))
+        if msg.get_type() == "ODOMETRY":
+            return msg
+
+
+def _command(mav, t, controls=None, flags=LOCKSTEP_FLAG):
+    c = [0.1] * 8 + [0.0] * 8 if controls is None else list(controls) + [0.0] * (16 - len(controls))
+    return mav.hil_actuator_controls_encode(time_usec(t), c, 0, flags).pack(mav)
+
+
+def test_every_bad_input_is_rejected_and_counted(endpoint):
+    ep = endpoint()
+    addr = ("127.0.0.1", ep.ep.port)
+    sock, mav = _client(), new_mavlink(CONTROLLER_SYSID, 191)
+    try:
+        sock.sendto(mav.heartbeat_encode(18, 8, 0, 0, 4).pack(mav), addr)
+        assert _odometry(sock, mav).time_usec == 0
+        good = _command(mav, 0.0)
+        corrupt = bytearray(good)
+        corrupt[-1] ^= 0xFF                                                   # bad CRC
+        other = new_mavlink(42, 1)                                             # unexpected system id
+        bad = [
+            (b"\x00garbage\xff" * 3, "malformed"),
+            (good[:10], "malformed"),                                          # truncated frame
+            (bytes(corrupt), "malformed"),
+            (mav.attitude_encode(0, 0, 0, 0, 0, 0, 0).pack(mav), "type"),      # another message type
+            (_command(mav, 0.0, [float("nan")] + [0.0] * 7), "nonfinite"),
+            (_command(mav, 0.0, [float("inf")] + [0.0] * 7), "nonfinite"),
+            (_command(mav, 0.0, [1.5] + [0.0] * 7), "range"),
+            (_command(other, 0.0), "sysid"),
+            (_command(mav, 0.05), "time"),                                     # future
+            (_command(mav, 0.0, flags=0), "not_lockstep"),
+        ]
+        for data, _ in bad:
+            sock.sendto(data, addr)
+        sock.sendto(good, addr)                                                # the valid stream goes on
+        assert _odometry(sock, mav).time_usec == time_usec(0.01)
+        sock.sendto(_command(mav, 0.0), addr)                                  # a retransmission: not re-applied
+        assert _odometry(sock, mav).time_usec == time_usec(0.01)
+        sock.sendto(_command(mav, 0.01), addr)
+        assert _odometry(sock, mav).time_usec == time_usec(0.02)
+        sock.sendto(_command(mav, 0.0), addr)                                  # stale: two steps back
+        sock.sendto(_command(mav, 0.02), addr)
+        assert _odometry(sock, mav).time_usec == time_usec(0.03)
+        time.sleep(0.05)
+        s = ep.ep.summary()
+        want = {}
+        for _, why in bad:
+            want[why] = want.get(why, 0) + 1
+        want["time"] += 1
+        assert s["rejected_by_reason"] == want
+        assert s["applied"] == 3 and s["repeated"] == 1
+        assert np.all(np.isfinite(ep.ep.x))
+    finally:
+        sock.close()
+
+
+def test_signing_required_for_commands(endpoint):
+    key, wrong = bytes(range(32)), bytes(range(1, 33))
+    ep = endpoint(signing_key=key)
+    addr = ("127.0.0.1", ep.ep.port)
+    sock = _client()
+    try:
+        plain = new_mavlink(CONTROLLER_SYSID, 191)
+        forged = new_mavlink(CONTROLLER_SYSID, 191)
+        enable_signing(forged, wrong)
+        signed = new_mavlink(CONTROLLER_SYSID, 191)
+        enable_signing(signed, key)
+        sock.sendto(plain.heartbeat_encode(18, 8, 0, 0, 4).pack(plain), addr)     # hellos may be unsigned
+        assert _odometry(sock, plain).time_usec == 0
+        sock.sendto(_command(plain, 0.0), addr)
+        sock.sendto(_command(forged, 0.0), addr)
+        sock.sendto(_command(signed, 0.0), addr)
+        assert _odometry(sock, signed).time_usec == time_usec(0.01)
+        time.sleep(0.05)
+        assert ep.ep.summary()["rejected_by_reason"] == {"signature": 2}
+        assert ep.ep.stats["applied"] == 1
+    finally:
+        sock.close()
+
+
+def test_realtime_rates_and_command_timeout(endpoint):
+    ep = endpoint(mode="realtime", dt=0.01, publish_hz=50.0, command_timeout=0.3)
+    addr = ("127.0.0.1", ep.ep.port)
+    sock, mav = _client(), new_mavlink(CONTROLLER_SYSID, 191)
+    try:
+        sock.sendto(mav.heartbeat_encode(18, 8, 0, 0, 4).pack(mav), addr)
+        _odometry(sock, mav)
+        t0, steps0, received = time.monotonic(), ep.ep.physics_steps, 0
+        next_cmd = t0
+        while time.monotonic() - t0 < 3.0:
+            if time.monotonic() >= next_cmd:
+                sock.sendto(_command(mav, time.monotonic() - t0, [0.2] * 8, flags=0), addr)
+                next_cmd += 0.02
+            ready, _, _ = select.select([sock], [], [], 0.005)
+            if ready:
+                msg = mav.decode(bytearray(sock.recvfrom(65536)[0]))
+                received += msg.get_type() == "ODOMETRY"
+        wall = time.monotonic() - t0
+        physics_rate = (ep.ep.physics_steps - steps0) / wall
+        assert abs(physics_rate - 100.0) < 5.0, physics_rate
+        assert abs(received / wall - 50.0) < 2.5, received / wall
+        assert np.allclose(ep.ep.u, 0.2 * 150.0)                       # the held command
+        time.sleep(0.5)                                                 # commands stop: timeout 0.3 s
+        assert np.all(ep.ep.u == 0.0)
+        sock.sendto(_command(mav, 5.0, [0.1] * 8, flags=0), addr)       # and resume
+        time.sleep(0.1)
+        assert np.allclose(ep.ep.u, 15.0)
+    finally:
+        sock.close()
+
+
+def test_killed_endpoint_raises_within_2_s():
+    proc, address = start_endpoint("line")
+    link = MavlinkLink(auvtrack.load_vehicle("odin"), address, 0.01, give_up_s=1.5)
+    try:
+        link.connect()
+        for k in range(5):
+            link.step(k * 0.01, np.zeros(8))
+        proc.kill()
+        proc.wait(timeout=5)
+        start = time.monotonic()
+        with pytest.raises(LinkError, match="endpoint is gone"):
+            link.step(0.05, np.zeros(8))
+        assert time.monotonic() - start < 2.0
+    finally:
+        link.close()
+        if proc.poll() is None:
+            proc.kill()
+        proc.communicate()
+
+
+def test_sigterm_exits_0_and_frees_the_port():
+    proc, address = start_endpoint("line")
+    port = int(address.rsplit(":", 1)[1])
+    summary, code = stop_endpoint(proc)
+    assert code == 0 and summary["rejected"] == 0 and "received" in summary
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        s.bind(("127.0.0.1", port))                                     # free again
+    finally:
+        s.close()
+
+
+def test_odometry_quaternion_round_trip(rng):
+    from auvtrack.links.messages import euler_to_quaternion, quaternion_to_euler
+    from scipy.spatial.transform import Rotation
+
+    for _ in range(50):
+        e = rng.uniform([-3, -1.5, -3], [3, 1.5, 3])
+        q = euler_to_quaternion(*e)
+        ref = Rotation.from_euler("ZYX", e[::-1]).as_quat()           # (x, y, z, w)
+        assert abs(abs(np.dot(q, [ref[3], *ref[:3]])) - 1) < 1e-12
+        np.testing.assert_allclose(quaternion_to_euler(*q), e, atol=1e-9)
+
+
+def test_bad_address():
+    with pytest.raises(ValueError, match="udpout:HOST:PORT"):
+        MavlinkLink(auvtrack.load_vehicle("odin"), "tcp:localhost", 0.01)
