@@ -17,9 +17,7 @@ import time
 import control as ct
 import numpy as np
 
-from .blocks import anitsmc, closed_loop, controller_state0, initial_state
-from .blocks.reference import reference_block
-from .plant import load_vehicle
+from .experiment import build_loop
 from .scenarios import get_scenario
 from .stepper import continuous_response, fused_response, sampled_response
 
@@ -27,16 +25,8 @@ __all__ = ["bench"]
 
 
 def _loop(dt):
-    sc = get_scenario("line")
-    vehicle = load_vehicle(sc.vehicle)
-    ctrl = anitsmc(vehicle.scaled(sc.model_factor), sc.gains, dt=dt)
-    loop = closed_loop(vehicle, ctrl, reference_block(sc.trajectory, dt=dt), dt=dt,
-                       disturbance=sc.disturbance, substeps=sc.substeps)
-    eta0, nu0 = np.array(sc.eta0), np.array(sc.nu0)
-    r0 = sc.trajectory(0.0)
-    x0 = initial_state(loop, plant=np.r_[eta0, nu0],
-                       controller=controller_state0(ctrl.law, eta0, nu0, r0[0], r0[1]))
-    return loop, x0, sc.Ts
+    built = build_loop("line", "anitsmc", dt=dt)
+    return built.system, built.x0
 
 
 def _time(fn, repeats):
@@ -49,7 +39,19 @@ def _time(fn, repeats):
     return statistics.median(walls), walls, result
 
 
-def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, profile=False,
+def _sitl_once(duration):
+    from .experiment import run
+    from .sitl import start_endpoint, stop_endpoint
+
+    proc, address = start_endpoint("line")
+    try:
+        r = run("line", "anitsmc", duration=duration, link_address=address)
+    finally:
+        stop_endpoint(proc)
+    return r
+
+
+def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, profile=False, sitl=True,
           stream=sys.stdout):
     """Run the benchmark and print its table.
 
@@ -66,15 +68,17 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
         Where to write the figures as JSON.
     profile : bool
         Also print where the fused path spends its time.
+    sitl : bool
+        Also run the lockstep SITL loop over loopback UDP (an endpoint process of its own).
 
     Returns
     -------
     dict
     """
     Ts = get_scenario("line").Ts
-    loop, x0, _ = _loop(Ts)
+    loop, x0 = _loop(Ts)
     t = np.arange(0.0, duration + Ts / 2, Ts)
-    cloop, cx0, _ = _loop(0.0)
+    cloop, cx0 = _loop(0.0)
     tc = np.arange(0.0, continuous_duration + Ts / 2, Ts)
 
     paths = {
@@ -91,10 +95,22 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
         med, walls, res = _time(fn, repeats)
         rows[name] = {"median_wall_s": med, "walls_s": walls, "rt": sim_s / med}
         results[name] = res
+    if sitl:
+        print("  running sitl ...", file=stream, flush=True)
+        runs = [_sitl_once(duration) for _ in range(repeats + 1)][1:]   # the first is the warm-up
+        walls = [r.wall_s for r in runs]                                  # the loop, not the endpoint's start-up
+        med, res = statistics.median(walls), runs[-1]
+        rows["sitl"] = {"median_wall_s": med, "walls_s": walls, "rt": duration / med,
+                        "steps_per_s": t.size / med,
+                        "max_abs_diff": float(np.abs(np.r_[res.signals["eta"], res.signals["nu"]]
+                                                     - np.asarray(results["diagram"].states)[-12:]).max())}
     base = results["diagram"].states
     for name in ("stepper", "fused"):
         rows[name]["max_abs_diff"] = float(np.abs(np.asarray(results[name].states) - np.asarray(base)).max())
 
+    if sitl:
+        print(f"  sitl: {rows['sitl']['steps_per_s']:.0f} steps/s (whole loop; its max state diff is the float32 wire)",
+              file=stream)
     print(f"\n| path | median wall (s) | real-time factor | ratio to diagram | max state diff |", file=stream)
     print("|---|---|---|---|---|", file=stream)
     for name, r in rows.items():
@@ -106,7 +122,7 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
         "continuous_rt": rows["continuous"]["rt"], "fused_rt": rows["fused"]["rt"],
         "stepper_max_abs_diff": rows["stepper"]["max_abs_diff"],
         "fused_max_abs_diff": rows["fused"]["max_abs_diff"],
-        "sitl_steps_per_s": None,  # the MAVLink SITL loop has not landed yet
+        "sitl_steps_per_s": rows["sitl"]["steps_per_s"] if sitl else None,
         "runs": rows, "duration_s": duration, "continuous_duration_s": continuous_duration,
     }
     if json_path:

@@ -24,7 +24,7 @@ def _cmd_bench(args):
     from .bench import bench
 
     bench(duration=args.duration, repeats=args.repeats, continuous_duration=args.continuous_duration,
-          json_path=args.json, profile=args.profile)
+          json_path=args.json, profile=args.profile, sitl=not args.no_sitl)
     return 0
 
 
@@ -78,6 +78,7 @@ def build_parser():
     p.add_argument("--continuous-duration", type=float, default=20.0,
                    help="simulated seconds of the continuous path (default 20)")
     p.add_argument("--profile", action="store_true", help="print where the fused path spends its time")
+    p.add_argument("--no-sitl", action="store_true", help="leave out the SITL loop over loopback UDP")
     p.set_defaults(func=_cmd_bench)
 
     p = sub.add_parser("serve", help="a simulated vehicle endpoint speaking MAVLink 2 over UDP")

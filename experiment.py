@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 
-from .blocks import CONTROLLERS, closed_loop, controller_state0, initial_state
+from .blocks import CONTROLLERS, closed_loop, controller_state0, initial_state, spow
 from .blocks import estimator as make_estimator
 from .blocks import sensors as make_sensors
 from .blocks.reference import reference_block
@@ -14,7 +14,7 @@ from .plant import load_vehicle
 from .scenarios import get_scenario
 from .stepper import continuous_response, fused_response
 
-__all__ = ["Run", "run", "compute_metrics", "settle_time"]
+__all__ = ["Run", "Loop", "build_loop", "run", "compute_metrics", "settle_time"]
 
 
 @dataclasses.dataclass
@@ -56,49 +56,29 @@ def _signal(resp, labels, name):
 FEEDBACKS = ("truth", "raw", "kf")
 
 
-def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=False, gains=None,
-        progress=None, rtol=1e-6, atol=1e-8, feedback="truth", estimator_kind="ukf", seed=0,
-        link_address=None, link_options=None):
-    """Simulate one scenario with one controller.
+@dataclasses.dataclass
+class Loop:
+    """A scenario's closed loop, ready to simulate: the diagram, its initial state and parts."""
 
-    Parameters
-    ----------
-    scenario : str or Scenario
-    controller : {"anitsmc", "apism"}
-    dt : float, optional
-        Controller (and diagram) sample time (s); None: the scenario's; 0: the continuous loop,
-        integrated by ``solve_ivp`` (RK45 with ``rtol``, ``atol``).
-    duration : float, optional
-        Run length (s); None: the scenario's.
-    zero_s : bool, optional
-        Start on the manifold, ``s(0) = 0`` (not the paper's set-up).
-    gains : Gains, optional
-        Replaces the scenario's gains.
-    progress : callable, optional
-        ``progress(k, N)`` for sampled runs.
-    feedback : {"truth", "raw", "kf"}
-        What the controller reads: the true state (the paper), the default sensors' raw
-        measurements (each channel holding its last sample), or their estimate.
-    estimator_kind : {"ukf", "ekf", "kf"}
-        The estimator of ``feedback="kf"``.
-    seed : int
-        The sensors' noise seed.
-    link_address : str, optional
-        ``udpout:HOST:PORT`` of a lockstep vehicle endpoint (``auvtrack serve``, started with
-        the scenario's initial state and ``dt``): the MAVLink link stands for
-        ``thrusters + plant`` and the run's ``feedback`` is ``"sitl"``.
-    link_options : dict, optional
-        Passed to :func:`~auvtrack.links.mavlink_link`.
+    system: object
+    x0: np.ndarray
+    controller: object
+    vehicle: object
+    link: object = None
+
+
+def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gains=None, feedback="truth",
+               estimator_kind="ukf", seed=0, link_address=None, link_options=None):
+    """The closed loop of a scenario and its initial state (the parameters as :func:`run`).
 
     Returns
     -------
-    Run
+    Loop
     """
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; choose one of {sorted(CONTROLLERS)}")
     dt = sc.Ts if dt is None else float(dt)
-    T = sc.duration if duration is None else float(duration)
     gains = sc.gains if gains is None else gains
     vehicle = load_vehicle(sc.vehicle)
     if feedback not in FEEDBACKS:
@@ -138,6 +118,56 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
         extra_states["estimator"] = est.initial_state(x_plant)
     x0 = initial_state(loop, plant=x_plant, controller=xc0, **extra_states)
 
+    return Loop(loop, x0, ctrl, vehicle, link_block)
+
+
+def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=False, gains=None,
+        progress=None, rtol=1e-6, atol=1e-8, feedback="truth", estimator_kind="ukf", seed=0,
+        link_address=None, link_options=None):
+    """Simulate one scenario with one controller.
+
+    Parameters
+    ----------
+    scenario : str or Scenario
+    controller : {"anitsmc", "apism"}
+    dt : float, optional
+        Controller (and diagram) sample time (s); None: the scenario's; 0: the continuous loop,
+        integrated by ``solve_ivp`` (RK45 with ``rtol``, ``atol``).
+    duration : float, optional
+        Run length (s); None: the scenario's.
+    zero_s : bool, optional
+        Start on the manifold, ``s(0) = 0`` (not the paper's set-up).
+    gains : Gains, optional
+        Replaces the scenario's gains.
+    progress : callable, optional
+        ``progress(k, N)`` for sampled runs.
+    feedback : {"truth", "raw", "kf"}
+        What the controller reads: the true state (the paper), the default sensors' raw
+        measurements (each channel holding its last sample), or their estimate.
+    estimator_kind : {"ukf", "ekf", "kf"}
+        The estimator of ``feedback="kf"``.
+    seed : int
+        The sensors' noise seed.
+    link_address : str, optional
+        ``udpout:HOST:PORT`` of a lockstep vehicle endpoint (``auvtrack serve``, started with
+        the scenario's initial state and ``dt``): the MAVLink link stands for
+        ``thrusters + plant`` and the run's ``feedback`` is ``"sitl"``.
+    link_options : dict, optional
+        Passed to :func:`~auvtrack.links.mavlink_link`.
+
+    Returns
+    -------
+    Run
+    """
+    sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    dt = sc.Ts if dt is None else float(dt)
+    T = sc.duration if duration is None else float(duration)
+    gains = sc.gains if gains is None else gains
+    built = build_loop(sc, controller, dt=dt, zero_s=zero_s, gains=gains, feedback=feedback,
+                       estimator_kind=estimator_kind, seed=seed, link_address=link_address,
+                       link_options=link_options)
+    loop, x0, ctrl, vehicle, link_block = built.system, built.x0, built.controller, built.vehicle, built.link
+
     step = dt if dt > 0 else sc.Ts
     t = np.arange(0.0, T + step / 2, step)
     start = time.perf_counter()
@@ -167,9 +197,7 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
         _, nu_c, _ = law.virtual_velocity(sig["eta"][:, k], sig["nu"][:, k], sig["eta_d"][:, k],
                                           sig["eta_d_dot"][:, k], np.zeros(6), sig["z_eta"][:, k])
         nt[:, k] = sig["nu"][:, k] - nu_c
-    from .blocks.controller import spow
-    s = sig["z_nu"] + law.K3[:, None] * spow(nt, gains.q1 if controller == "anitsmc" else 1,
-                                              gains.q2 if controller == "anitsmc" else 1)
+    s = sig["z_nu"] + law.K3[:, None] * spow(nt, law.gains.q1, law.gains.q2)   # (37)
     sig["nu_tilde"], sig["s"] = nt, s
     if link_block is not None:
         feedback = "sitl"

@@ -5,6 +5,7 @@ import auvtrack
 from auvtrack import Gains, spow
 from auvtrack.blocks.controller import ControlLaw, controller_state0
 from auvtrack.plant import J, state_derivative
+from auvtrack.experiment import build_loop
 from auvtrack.experiment import run as run_experiment
 from auvtrack.stepper import sampled_response
 from scipy.linalg import expm
@@ -82,13 +83,9 @@ def _inputs(rng, tilt=0.3):
 def test_nu_c_dot_matches_finite_difference_along_a_trajectory(odin, law):
     # Simulate the closed loop, then compare nu_c_dot with a central difference of nu_c
     Ts = 0.001
-    ref = auvtrack.reference.helix(dt=Ts)
-    ctrl = auvtrack.anitsmc(odin.scaled(0.8), dt=Ts)
-    loop = auvtrack.closed_loop(odin, ctrl, ref, dt=Ts)
-    eta0 = np.array([0.4, 1.3, 0.6, 0.1, 0, 0.2])
-    r0 = ref.trajectory(0)
-    x0 = auvtrack.initial_state(loop, plant=np.r_[eta0, np.zeros(6)],
-                                controller=controller_state0(ctrl.law, eta0, np.zeros(6), r0[0], r0[1]))
+    built = build_loop("helix", "anitsmc", dt=Ts)
+    loop, x0 = built.system, built.x0
+    ref = built.system.syslist[0]
     t = np.arange(0, 2 + Ts / 2, Ts)
     res = sampled_response(loop, t, 0, x0)
     lab = loop.output_labels

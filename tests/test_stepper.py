@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 import auvtrack
+from auvtrack.experiment import build_loop
 from auvtrack.plant import signal_labels
 from auvtrack.stepper import (AlgebraicLoopError, continuous_response, fused_response, has_feedthrough,
                               sampled_response)
@@ -19,13 +20,8 @@ def _compare(sys, T, U, X0):
 
 def test_paper_loop_equals_input_output_response(odin):
     Ts = 0.01
-    ref = auvtrack.reference.helix(dt=Ts)
-    ctrl = auvtrack.anitsmc(odin.scaled(0.8), dt=Ts)
-    loop = auvtrack.closed_loop(odin, ctrl, ref, dt=Ts)
-    eta0 = np.array([0.4, 1.3, 0.6, 0.1, 0, 0.2])
-    r0 = ref.trajectory(0)
-    x0 = auvtrack.initial_state(loop, plant=np.r_[eta0, np.zeros(6)],
-                                controller=auvtrack.controller_state0(ctrl.law, eta0, np.zeros(6), r0[0], r0[1]))
+    built = build_loop("helix", "anitsmc", dt=Ts)
+    loop, x0 = built.system, built.x0
     a, _ = _compare(loop, np.arange(0, 1.0 + Ts / 2, Ts), 0, x0)
     f = fused_response(loop, np.arange(0, 1.0 + Ts / 2, Ts), x0)
     np.testing.assert_allclose(f.states, a.states, rtol=0, atol=1e-9)
@@ -89,13 +85,8 @@ def test_refuses_continuous_and_wrong_spacing(odin):
 
 
 def test_continuous_response_equals_input_output_response(odin):
-    ref = auvtrack.reference.line()
-    ctrl = auvtrack.apism(odin.scaled(0.8))
-    loop = auvtrack.closed_loop(odin, ctrl, ref)
-    eta0 = np.array([0.5, 1.1, 1, 0.2, 0, 0.5])
-    r0 = ref.trajectory(0)
-    x0 = auvtrack.initial_state(loop, plant=np.r_[eta0, np.zeros(6)],
-                                controller=auvtrack.controller_state0(ctrl.law, eta0, np.zeros(6), r0[0], r0[1]))
+    built = build_loop("line", "apism", dt=0)
+    loop, x0 = built.system, built.x0
     T = np.linspace(0, 2, 21)
     kw = dict(rtol=1e-9, atol=1e-11)
     a = ct.input_output_response(loop, T, 0, x0, solve_ivp_kwargs=kw)
