@@ -111,7 +111,7 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
     if sitl:
         print(f"  sitl: {rows['sitl']['steps_per_s']:.0f} steps/s (whole loop; its max state diff is the float32 wire)",
               file=stream)
-    print(f"\n| path | median wall (s) | real-time factor | ratio to diagram | max state diff |", file=stream)
+    print("\n| path | median wall (s) | real-time factor | ratio to diagram | max state diff |", file=stream)
     print("|---|---|---|---|---|", file=stream)
     for name, r in rows.items():
         diff = f"{r['max_abs_diff']:.1e}" if "max_abs_diff" in r else "-"

@@ -2,7 +2,6 @@
 
 from dataclasses import dataclass, field
 
-import numpy as np
 
 from .blocks import Gains, paper_disturbance
 from .blocks.reference import helix_trajectory, line_trajectory

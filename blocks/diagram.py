@@ -4,7 +4,7 @@ wired by signal name with ``control.interconnect``."""
 import control as ct
 import numpy as np
 
-from ..plant import auv_plant, signal_labels, thrusters as thruster_block
+from ..plant import auv_plant, thrusters as thruster_block
 from .allocator import allocator as allocator_block
 from .disturbance import disturbance as disturbance_block, paper_disturbance
 

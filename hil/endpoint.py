@@ -14,7 +14,6 @@ command, publishing ODOMETRY at ``publish_hz``, and dropping to zero thrust when
 command has come for ``command_timeout`` s.
 """
 
-import math
 import select
 import socket
 import time

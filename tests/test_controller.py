@@ -4,7 +4,7 @@ import pytest
 import auvtrack
 from auvtrack import Gains, spow
 from auvtrack.blocks.controller import ControlLaw, controller_state0
-from auvtrack.plant import J, state_derivative
+from auvtrack.plant import state_derivative
 from auvtrack.experiment import build_loop
 from auvtrack.experiment import run as run_experiment
 from auvtrack.stepper import sampled_response

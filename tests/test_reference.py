@@ -1,7 +1,6 @@
 import numpy as np
 import pytest
 
-import auvtrack
 from auvtrack import reference
 
 

@@ -1,6 +1,5 @@
 """Software-in-the-loop over real UDP sockets on loopback (ephemeral ports, closed in teardown)."""
 
-import math
 import select
 import socket
 import threading
@@ -13,7 +12,7 @@ import auvtrack
 from auvtrack.experiment import run
 from auvtrack.hil.endpoint import VehicleEndpoint
 from auvtrack.links import LinkError, MavlinkLink
-from auvtrack.links.messages import CONTROLLER_SYSID, LOCKSTEP_FLAG, enable_signing, mavlink, new_mavlink, time_usec
+from auvtrack.links.messages import CONTROLLER_SYSID, LOCKSTEP_FLAG, enable_signing, new_mavlink, time_usec
 from auvtrack.scenarios import get_scenario
 from auvtrack.sitl import start_endpoint, stop_endpoint
 
