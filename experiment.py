@@ -192,11 +192,9 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
     sig["z_eta"], sig["z_nu"], sig["lam"] = xc[:6], xc[6:12], xc[12:15]
     law = ctrl.law
     nt = np.empty((6, t.size))
-    s = np.empty((6, t.size))
-    for k in range(t.size):  # eqs. (36), (37) from the logged signals
-        _, nu_c, _ = law.virtual_velocity(sig["eta"][:, k], sig["nu"][:, k], sig["eta_d"][:, k],
-                                          sig["eta_d_dot"][:, k], np.zeros(6), sig["z_eta"][:, k])
-        nt[:, k] = sig["nu"][:, k] - nu_c
+    for k in range(t.size):  # eq. (36) from the logged signals
+        nt[:, k] = sig["nu"][:, k] - law.nu_c(sig["eta"][:, k], sig["eta_d"][:, k], sig["eta_d_dot"][:, k],
+                                              sig["z_eta"][:, k])
     s = sig["z_nu"] + law.K3[:, None] * spow(nt, law.gains.q1, law.gains.q2)   # (37)
     sig["nu_tilde"], sig["s"] = nt, s
     if link_block is not None:

@@ -6,7 +6,7 @@ import numpy as np
 
 from ..plant import auv_plant, thrusters as thruster_block
 from .allocator import allocator as allocator_block
-from .disturbance import disturbance as disturbance_block, paper_disturbance
+from .disturbance import disturbance as disturbance_block, no_disturbance, paper_disturbance
 
 __all__ = ["closed_loop", "initial_state", "reading", "LOGGED_SIGNALS"]
 
@@ -82,8 +82,6 @@ def closed_loop(vehicle, controller, reference, dt=0, *, disturbance=paper_distu
         No external inputs; outputs are the signals of :data:`LOGGED_SIGNALS` that the
         blocks produce, named as the signals (``eta[0]``, ..., ``u[7]``, ...).
     """
-    from .disturbance import no_disturbance
-
     if allocator is None:
         allocator = allocator_block(vehicle, dt=dt)
     if thrusters is None:
