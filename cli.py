@@ -28,6 +28,20 @@ def _cmd_bench(args):
     return 0
 
 
+def _positive_int(text):
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1 (got {text})")
+    return value
+
+
+def _positive_float(text):
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be a number > 0 (got {text})")
+    return value
+
+
 def _floats6(text):
     vals = [float(v) for v in text.split(",")]
     if len(vals) != 6:
@@ -57,7 +71,7 @@ def build_parser():
     p = sub.add_parser("simulate", help="open-loop response of a vehicle to a constant commanded "
                                         "wrench, through allocator, thrusters and plant")
     p.add_argument("--vehicle", default="odin", help="vehicle name or TOML path (default odin)")
-    p.add_argument("--duration", type=float, default=20.0, help="simulated time (s)")
+    p.add_argument("--duration", type=_positive_float, default=20.0, help="simulated time (s)")
     p.add_argument("--out", default="results", help="output folder (default results/)")
     p.set_defaults(func=_cmd_simulate)
 
@@ -68,14 +82,14 @@ def build_parser():
                    help="only the paper's four runs, not the sensitivity and option runs")
     p.add_argument("--noisy", action="store_true",
                    help="also close the loop through noisy sensors: raw and through the estimator")
-    p.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
+    p.add_argument("--workers", type=_positive_int, default=2, help="parallel processes (default 2)")
     p.set_defaults(func=_cmd_reproduce)
 
     p = sub.add_parser("bench", help="benchmark the simulation paths side by side (not a test)")
     p.add_argument("--json", help="write the figures to this JSON file")
-    p.add_argument("--duration", type=float, default=100.0, help="simulated seconds (default 100)")
-    p.add_argument("--repeats", type=int, default=5, help="timed runs per path (default 5)")
-    p.add_argument("--continuous-duration", type=float, default=20.0,
+    p.add_argument("--duration", type=_positive_float, default=100.0, help="simulated seconds (default 100)")
+    p.add_argument("--repeats", type=_positive_int, default=5, help="timed runs per path (default 5)")
+    p.add_argument("--continuous-duration", type=_positive_float, default=20.0,
                    help="simulated seconds of the continuous path (default 20)")
     p.add_argument("--profile", action="store_true", help="print where the fused path spends its time")
     p.add_argument("--no-sitl", action="store_true", help="leave out the SITL loop over loopback UDP")
@@ -86,7 +100,7 @@ def build_parser():
     p.add_argument("--mode", choices=["lockstep", "realtime"], default="lockstep")
     p.add_argument("--bind", default="127.0.0.1")
     p.add_argument("--port", type=int, default=14560, help="UDP port (0: a free one, printed)")
-    p.add_argument("--dt", type=float, default=0.01, help="physics step (s)")
+    p.add_argument("--dt", type=_positive_float, default=0.01, help="physics step (s)")
     p.add_argument("--eta0", type=_floats6, default=[0.0] * 6, help="x,y,z,phi,theta,psi (m, rad)")
     p.add_argument("--disturbance", choices=["paper", "none"], default="paper")
     p.add_argument("--signing-key", help="file with the MAVLink 2 signing key: commands must be signed")
@@ -98,7 +112,8 @@ def build_parser():
     p.add_argument("--scenario", choices=["line", "helix"], default="line")
     p.add_argument("--controller", choices=["anitsmc", "apism"], default="anitsmc")
     p.add_argument("--address", help="udpout:HOST:PORT of a running endpoint (default: start one)")
-    p.add_argument("--duration", type=float, default=None, help="simulated seconds (default: the scenario's)")
+    p.add_argument("--duration", type=_positive_float, default=None,
+                   help="simulated seconds (default: the scenario's)")
     p.add_argument("--out", default="results", help="output folder (default results/)")
     p.set_defaults(func=_cmd_sitl)
     return parser
