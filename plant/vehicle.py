@@ -104,12 +104,9 @@ class Vehicle:
         for name in ("r_G", "r_B", "inertia", "added_mass", "D_lin", "D_quad",
                      "thruster_positions", "thruster_directions", "u_min", "u_max"):
             object.__setattr__(self, name, _frozen(getattr(self, name)))
-        _validate(self)
-        M_RB = rigid_body_mass(self.mass, self.r_G, self.inertia)
+        M_RB, B = _validate(self)
         M_A = np.diag(self.added_mass)
         M = M_RB + M_A
-        e, p = self.thruster_directions, self.thruster_positions
-        B = np.vstack((e.T, np.cross(p, e).T))
         derived = {
             "weight": self.mass * self.g,
             "M_RB": _frozen(M_RB),
@@ -166,6 +163,7 @@ def _fail(where, fieldname, message):
 
 
 def _validate(v):
+    """Check every field; return ``M_RB`` and ``B``, which the checks build anyway."""
     where = f"vehicle '{v.name}'" + (f" ({v.path})" if v.path else "")
     for fname in ("rho", "g", "mass", "buoyancy"):
         val = getattr(v, fname)
@@ -185,7 +183,8 @@ def _validate(v):
     eig = np.linalg.eigvalsh(I)
     if eig.min() <= 0:
         _fail(where, "inertia", f"must be positive definite (got eigenvalue {eig.min():g})")
-    M = rigid_body_mass(v.mass, v.r_G, v.inertia) + np.diag(v.added_mass)
+    M_RB = rigid_body_mass(v.mass, v.r_G, v.inertia)
+    M = M_RB + np.diag(v.added_mass)
     eig = np.linalg.eigvalsh(0.5 * (M + M.T))
     if eig.min() <= 0:
         _fail(where, "mass matrix M = M_RB + M_A",
@@ -212,6 +211,7 @@ def _validate(v):
     if rank < 6:
         _fail(where, "thrusters", f"the configuration matrix B has rank {rank} < 6: the thrusters "
                                   "cannot produce every force and moment; add or re-orient thrusters")
+    return M_RB, B
 
 
 def vehicle_names():
