@@ -23,7 +23,7 @@ import numpy as np
 from ..blocks.disturbance import no_disturbance, paper_disturbance
 from ..links.messages import (CONTROLLER_SYSID, LOCKSTEP_FLAG, MSG_HIL_ACTUATOR_CONTROLS, VEHICLE_SYSID,
                               enable_signing, euler_to_quaternion, mavlink, new_mavlink, time_usec)
-from ..plant import rk4_step, state_derivative
+from ..plant import J1, rk4_step, state_derivative
 
 __all__ = ["VehicleEndpoint", "DISTURBANCES"]
 
@@ -76,8 +76,7 @@ class VehicleEndpoint:
         self.limits = np.maximum(np.abs(vehicle.u_min), np.abs(vehicle.u_max))
         self.u = np.zeros(vehicle.n_thrusters)          # the thrust being applied (N)
         self.mav = new_mavlink(VEHICLE_SYSID, mavlink.MAV_COMP_ID_AUTOPILOT1)
-        self.signing = signing_key is not None
-        if self.signing:
+        if signing_key is not None:
             enable_signing(self.mav, signing_key, require_for=(MSG_HIL_ACTUATOR_CONTROLS,))
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(bind)
@@ -129,8 +128,7 @@ class VehicleEndpoint:
         if self.published % 10 == 1:  # for ground stations, at a tenth of the rate
             ms = int(self.t * 1e3) & 0xFFFFFFFF
             self._send(self.mav.attitude_encode(ms, *eta[3:6], *nu[3:6]), addr)
-            R = _rotation(*eta[3:6])
-            v = R @ nu[:3]
+            v = J1(*eta[3:6]) @ nu[:3]          # NED velocity
             self._send(self.mav.local_position_ned_encode(ms, *eta[:3], *v), addr)
 
     def _heartbeat(self, now):
@@ -255,9 +253,3 @@ class VehicleEndpoint:
 
     def close(self):
         self.sock.close()
-
-
-def _rotation(phi, theta, psi):
-    from ..plant import J1
-
-    return J1(phi, theta, psi)
