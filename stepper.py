@@ -141,6 +141,21 @@ def _inputs(sys, U, N):
     return U
 
 
+def _drive(step, T, x, noutputs, progress):
+    """The fixed-step loop both sampled paths share: ``step(k, t, x) -> (y, x_next)``;
+    returns the states and outputs at every ``T[k]``, calling ``progress`` every 1%."""
+    N = T.size
+    X = np.empty((x.size, N))
+    Y = np.empty((noutputs, N))
+    every = max(1, N // 100)
+    for k in range(N):
+        X[:, k] = x
+        Y[:, k], x = step(k, T[k], x)
+        if progress is not None and (k % every == 0 or k == N - 1):
+            progress(k + 1, N)
+    return X, Y
+
+
 def sampled_response(sys, T, U=0.0, X0=0.0, params=None, progress=None):
     """Simulate a sampled (``dt > 0``) python-control system, block by block.
 
@@ -188,16 +203,10 @@ def sampled_response(sys, T, U=0.0, X0=0.0, params=None, progress=None):
 
     sys._update_params(params or {})
     plan = _Plan(sys, x, T[0])
-    X = np.empty((sys.nstates, N))
-    Y = np.empty((sys.noutputs, N))
-    every = max(1, N // 100)
-    for k in range(N):
-        t, u_ext = T[k], U[:, k]
-        X[:, k] = x
-        Y[:, k] = plan.outputs(t, x, u_ext)
-        x = plan.advance(t, x)
-        if progress is not None and (k % every == 0 or k == N - 1):
-            progress(k + 1, N)
+    def step(k, t, x):
+        return plan.outputs(t, x, U[:, k]), plan.advance(t, x)
+
+    X, Y = _drive(step, T, x, sys.noutputs, progress)
 
     return ct.TimeResponseData(
         T, Y, X, U, issiso=sys.issiso(), output_labels=sys.output_labels,
@@ -320,14 +329,7 @@ def fused_response(sys, T, X0=0.0, params=None, progress=None):
     x = np.broadcast_to(np.asarray(X0, dtype=float), (sys.nstates,)).astype(float)
     step = fused_step(sys, x, params)
     N = T.size
-    X = np.empty((sys.nstates, N))
-    Y = np.empty((sys.noutputs, N))
-    every = max(1, N // 100)
-    for k in range(N):
-        X[:, k] = x
-        Y[:, k], x = step(T[k], x)
-        if progress is not None and (k % every == 0 or k == N - 1):
-            progress(k + 1, N)
+    X, Y = _drive(lambda k, t, xk: step(t, xk), T, x, sys.noutputs, progress)
     return ct.TimeResponseData(
         T, Y, X, np.zeros((0, N)), issiso=False, output_labels=sys.output_labels,
         input_labels=sys.input_labels, state_labels=sys.state_labels, sysname=sys.name,
