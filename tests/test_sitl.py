@@ -12,7 +12,8 @@ import auvtrack
 from auvtrack.experiment import run
 from auvtrack.hil.endpoint import VehicleEndpoint
 from auvtrack.links import LinkError, MavlinkLink
-from auvtrack.links.messages import CONTROLLER_SYSID, LOCKSTEP_FLAG, enable_signing, new_mavlink, time_usec
+from auvtrack.links.messages import (CONTROLLER_SYSID, LOCKSTEP_FLAG, MSG_ODOMETRY, enable_signing, new_mavlink,
+                                     time_usec)
 from auvtrack.scenarios import get_scenario
 from auvtrack.sitl import start_endpoint, stop_endpoint
 
@@ -48,6 +49,11 @@ def endpoint(request):
         e.close()
 
 
+def _msgid(frame):
+    """The message id of a MAVLink 2 frame (bytes 7-9, little endian), or -1."""
+    return int.from_bytes(frame[7:10], "little") if len(frame) >= 10 and frame[0] == 0xFD else -1
+
+
 class LossyRelay:
     """Forwards datagrams between a client and the endpoint, dropping a share each way."""
 
@@ -61,6 +67,7 @@ class LossyRelay:
         self.drop = drop
         self.client = None
         self.dropped = [0, 0]
+        self.dropped_down_odometry = 0
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self._loop, daemon=True)
         self.thread.start()
@@ -76,6 +83,8 @@ class LossyRelay:
                     self.client = addr
                 if self.rng.random() < self.drop:
                     self.dropped[0 if up else 1] += 1
+                    if not up and _msgid(data) == MSG_ODOMETRY:
+                        self.dropped_down_odometry += 1
                     continue
                 if up:
                     self.sock_vehicle.sendto(data, self.target)
@@ -126,12 +135,27 @@ def test_lockstep_sitl_through_a_lossy_relay(endpoint, in_process):
     finally:
         relay.close()
     _same(sitl, in_process)
-    assert relay.dropped[0] > 100 and relay.dropped[1] > 100        # both directions really lost datagrams
-    assert sitl.options["link"]["retransmissions"] >= sum(relay.dropped) * 0.9
-    assert ep.ep.stats["applied"] == 2001                           # nothing applied twice
-    # lost replies were sent again, not re-applied (a tenth of the downstream datagrams are
-    # ATTITUDE / LOCAL_POSITION_NED, whose loss asks for nothing)
-    assert 0.5 * relay.dropped[1] <= ep.ep.stats["repeated"] <= relay.dropped[1] + relay.dropped[0]
+    link = sitl.options["link"]
+    up, down = relay.dropped[0], relay.dropped_down_odometry
+    assert up > 100 and down > 100                       # both directions really lost datagrams
+    # Exact accounting, whatever the timing: every datagram the link sent (a hello, one command
+    # per step, the retransmissions) either reached the endpoint or was dropped by the relay.
+    sent = 1 + link["steps"] + link["retransmissions"]
+    deadline = time.monotonic() + 2.0                    # a last retransmission may still be in flight
+    while ep.ep.stats["received"] < sent - up and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert ep.ep.stats["received"] == sent - up
+    assert ep.ep.stats["applied"] == link["steps"] == 2001      # nothing applied twice
+    # Each transmission that arrives gets one ODOMETRY; a step ends on the first that comes back.
+    # So per step, lost commands + lost replies <= retransmissions, and a lost reply means the
+    # command came again and was answered without being applied again (ATTITUDE and
+    # LOCAL_POSITION_NED also cross the relay, and their loss asks for nothing).
+    stats = ep.ep.stats
+    hellos = stats["received"] - stats["applied"] - stats["repeated"] - stats["rejected"]
+    assert stats["rejected"] == 0 and hellos >= 1
+    assert link["retransmissions"] >= up + down
+    assert down <= stats["repeated"] + hellos - 1               # a lost hello reply brings a hello
+    assert stats["repeated"] + hellos - 1 == link["retransmissions"] - up
 
 
 def _client():
