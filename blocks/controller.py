@@ -8,9 +8,18 @@ import control as ct
 import numpy as np
 
 from ..plant import J, J_dot, J_inv, coriolis, damping, restoring, signal_labels, check_finite
+from ..plant.jit import mat_vec, njit
 from .gains import Gains
 
-__all__ = ["spow", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0"]
+__all__ = ["spow", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "control_law"]
+
+
+@njit
+def _spow(x, num, den):
+    mag = np.abs(x) ** (num / den)
+    if num % 2 == 0:
+        return mag
+    return np.sign(x) * mag
 
 
 def spow(x, num, den):
@@ -32,16 +41,108 @@ def spow(x, num, den):
     """
     if den <= 0 or den % 2 == 0:
         raise ValueError(f"spow: den must be a positive odd integer (got {den})")
-    x = np.asarray(x, dtype=float)
-    mag = np.abs(x) ** (num / den)
-    return mag if num % 2 == 0 else np.sign(x) * mag
+    return _spow(np.asarray(x, dtype=float), int(num), int(den))
+
+
+@njit
+def virtual_velocity(gains, eta, nu, eta_d, eta_d_dot, eta_d_ddot, z_eta):
+    """``eta~``, the virtual velocity ``nu_c = J^-1 w`` (35) and its analytic time derivative.
+
+    ``w = eta_d_dot - K1 eta~ - K2 int eta~`` and, along ``eta_dot = J nu``,
+    ``nu_c_dot = -J^-1 Jdot J^-1 w + J^-1 (eta_d_ddot - K1 (J nu - eta_d_dot) - K2 eta~)``
+    (PAPER-SPEC.md; not in the paper).
+
+    Parameters
+    ----------
+    gains : GainArrays
+    eta, nu, eta_d, eta_d_dot, eta_d_ddot, z_eta : ndarray, shape (6,)
+
+    Returns
+    -------
+    eta_tilde, nu_c, nu_c_dot : ndarray, shape (6,)
+    """
+    e = eta - eta_d
+    Ji = J_inv(eta)
+    w = eta_d_dot - gains.K1 * e - gains.K2 * z_eta
+    w_dot = eta_d_ddot - gains.K1 * (mat_vec(J(eta), nu) - eta_d_dot) - gains.K2 * e
+    nu_c = mat_vec(Ji, w)
+    return e, nu_c, mat_vec(Ji, w_dot - mat_vec(J_dot(eta, nu), nu_c))
+
+
+@njit
+def control_law(model, gains, xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
+    """The control law of eqs. (35)-(45): control force and controller-state derivative.
+
+    Parameters
+    ----------
+    model : Model
+        The controller's nominal model ``M^, C^, D^, g^`` (``vehicle_nominal.model``).
+    gains : GainArrays
+        ``Gains(...).arrays``.
+    xc : ndarray, shape (15,)
+        ``[z_eta, z_nu, lam]``.
+    eta, nu : ndarray, shape (6,)
+        Measured (or estimated) pose and body velocity.
+    eta_d, eta_d_dot, eta_d_ddot : ndarray, shape (6,)
+        Reference and its derivatives.
+
+    Returns
+    -------
+    tau_c : ndarray, shape (6,)
+        ``tau0 + tau1 + tau2`` (38) (N, N m).
+    xc_dot : ndarray, shape (15,)
+        ``[eta~, nu~, lam_dot]`` (43-45).
+    s, nu_tilde, nu_c, Psi, tau0, tau1, tau2 : ndarray, shape (6,)
+        The intermediate terms, for analysis.
+    """
+    q1, q2 = gains.q1, gains.q2
+    z_nu, lam = xc[6:12], xc[12:15]
+    e, nu_c, nu_c_dot = virtual_velocity(gains, eta, nu, eta_d, eta_d_dot, eta_d_ddot, xc[:6])  # (35)
+    nt = nu - nu_c                                                          # (36)
+    s = z_nu + gains.K3 * _spow(nt, q1, q2)                                 # (37)
+
+    M = model.M
+    tau0 = (mat_vec(M, nu_c_dot) + mat_vec(coriolis(M, nu), nu)             # (39)
+            + damping(nu, model.D_lin, model.D_quad) * nu
+            + restoring(eta, model.weight, model.buoyancy, model.r_G, model.r_B))
+    tau1 = -(q2 / q1) * mat_vec(M, _spow(nt, 2 * q2 - q1, q2) / gains.K3)  # (40)
+
+    A = (gains.K3 * _spow(nt, q1 - q2, q2)).reshape((6, 1)) * model.M_inv  # K3 diag(nu~^(q1/q2-1)) M^-1
+    A_norm = np.linalg.norm(A, 2)
+    s_norm = np.linalg.norm(s)
+    nu_norm = np.linalg.norm(nu)
+    powers = np.array((1.0, nu_norm, nu_norm**2))
+    Omega = s_norm * A_norm * np.sum(lam * powers)                          # (42)
+    Psi = mat_vec(A.T, s)                                                   # s^T A
+    Psi_norm = np.linalg.norm(Psi)
+    if not np.any(nt):
+        tau2 = np.zeros(6)                                                  # nu~ = 0
+    elif Psi_norm >= gains.sigma:
+        tau2 = -Psi * (Omega / Psi_norm**2)                                 # (67), erratum: sign
+    else:
+        tau2 = -Psi * (Omega / gains.sigma**2)
+
+    lam_dot = gains.chi * (q1 / q2) * s_norm * A_norm * powers              # (43)-(45)
+    if gains.deadzone > 0.0 and s_norm < gains.deadzone:
+        lam_dot = np.zeros(3)
+    if gains.leakage > 0.0:
+        lam_dot = lam_dot - gains.leakage * (lam - gains.lam0)
+    xc_dot = np.concatenate((e, nt, lam_dot))
+    return tau0 + tau1 + tau2, xc_dot, s, nt, nu_c, Psi, tau0, tau1, tau2
+
+
+@njit
+def _control_rates(model, gains, xc, u):
+    # the block's view: u = [eta, nu, eta_d, eta_d_dot, eta_d_ddot]; only what the loop needs
+    out = control_law(model, gains, xc, u[0:6], u[6:12], u[12:18], u[18:24], u[24:30])
+    return out[0], out[1]
 
 
 class ControlLaw:
     """The control law of eqs. (35)-(45) for one nominal vehicle and one set of gains.
 
     Pure functions of the controller state ``xc = [z_eta (6), z_nu (6), lam (3)]`` and the
-    inputs; the blocks of :func:`anitsmc` call :meth:`evaluate`.
+    inputs, all through :func:`control_law`; the blocks of :func:`anitsmc` call the same.
 
     Parameters
     ----------
@@ -53,91 +154,39 @@ class ControlLaw:
     def __init__(self, vehicle_nominal, gains):
         self.vehicle = vehicle_nominal
         self.gains = gains
-        g = gains
-        self.K1, self.K2, self.K3 = g.K1, g.K2, g.K3
-        self.ratio = g.q1 / g.q2
+        self.model = vehicle_nominal.model
+        self.arrays = gains.arrays
+        self.K1, self.K2, self.K3 = gains.K1, gains.K2, gains.K3
         self.M = vehicle_nominal.M
-        self.M_inv = vehicle_nominal.M_inv
-        self.K3_inv = 1.0 / g.K3
-        self._pow = (g.q1, g.q2)
 
     def nu_c(self, eta, eta_d, eta_d_dot, z_eta):
         """Virtual velocity ``nu_c = J^-1 (eta_d_dot - K1 eta~ - K2 int eta~)`` (35)."""
-        return J_inv(eta) @ (eta_d_dot - self.K1 * (eta - eta_d) - self.K2 * z_eta)
+        z = np.zeros(6)
+        return virtual_velocity(self.arrays, *(np.asarray(a, dtype=float) for a in (eta, z, eta_d, eta_d_dot, z,
+                                                                                   z_eta)))[1]
 
     def virtual_velocity(self, eta, nu, eta_d, eta_d_dot, eta_d_ddot, z_eta):
-        """``eta~``, ``nu_c`` (35) and its analytic time derivative along ``eta_dot = J nu``.
-
-        ``nu_c_dot = -J^-1 Jdot J^-1 w + J^-1 (eta_d_ddot - K1 (J nu - eta_d_dot) - K2 eta~)``
-        with ``w = eta_d_dot - K1 eta~ - K2 int eta~`` (PAPER-SPEC.md; not in the paper).
-
-        Returns
-        -------
-        eta_tilde, nu_c, nu_c_dot : ndarray, shape (6,)
-        """
-        e = eta - eta_d
-        Ji = J_inv(eta)
-        w = eta_d_dot - self.K1 * e - self.K2 * z_eta
-        w_dot = eta_d_ddot - self.K1 * (J(eta) @ nu - eta_d_dot) - self.K2 * e
-        Ji_w = Ji @ w
-        return e, Ji_w, Ji @ (w_dot - J_dot(eta, nu) @ Ji_w)
+        """``eta~``, ``nu_c`` (35) and ``nu_c_dot``: :func:`virtual_velocity`."""
+        return virtual_velocity(self.arrays, *(np.asarray(a, dtype=float) for a in (eta, nu, eta_d, eta_d_dot,
+                                                                                   eta_d_ddot, z_eta)))
 
     def evaluate(self, xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
-        """Control force and controller-state derivative.
-
-        Parameters
-        ----------
-        xc : ndarray, shape (15,)
-            ``[z_eta, z_nu, lam]``.
-        eta, nu : ndarray, shape (6,)
-            Measured (or estimated) pose and body velocity.
-        eta_d, eta_d_dot, eta_d_ddot : ndarray, shape (6,)
-            Reference and its derivatives.
+        """Control force, controller-state derivative and the intermediate terms.
 
         Returns
         -------
         tau_c : ndarray, shape (6,)
-            ``tau0 + tau1 + tau2`` (38) (N, N m).
         xc_dot : ndarray, shape (15,)
-            ``[eta~, nu~, lam_dot]`` (43-45).
         info : dict
-            ``s``, ``nu_tilde``, ``Psi``, ``tau0``, ``tau1``, ``tau2`` for analysis.
+            ``s``, ``nu_tilde``, ``nu_c``, ``Psi``, ``tau0``, ``tau1``, ``tau2``.
+
+        See Also
+        --------
+        control_law
         """
-        g, v = self.gains, self.vehicle
-        q1, q2 = self._pow
-        z_eta, z_nu, lam = xc[:6], xc[6:12], xc[12:15]
-        e, nu_c, nu_c_dot = self.virtual_velocity(eta, nu, eta_d, eta_d_dot, eta_d_ddot, z_eta)  # (35)
-        nt = nu - nu_c                                                       # (36)
-        s = z_nu + self.K3 * spow(nt, q1, q2)                                # (37)
-
-        tau0 = (self.M @ nu_c_dot + coriolis(self.M, nu) @ nu                # (39)
-                + damping(nu, v.D_lin, v.D_quad) * nu
-                + restoring(eta, v.weight, v.buoyancy, v.r_G, v.r_B))
-        tau1 = -(q2 / q1) * (self.M @ (self.K3_inv * spow(nt, 2 * q2 - q1, q2)))   # (40)
-
-        A = (self.K3 * spow(nt, q1 - q2, q2))[:, None] * self.M_inv          # K3 diag(nu~^(q1/q2-1)) M^-1
-        A_norm = np.linalg.norm(A, 2)
-        s_norm = np.linalg.norm(s)
-        nu_norm = np.linalg.norm(nu)
-        powers = np.array([1.0, nu_norm, nu_norm**2])
-        Omega = s_norm * A_norm * (lam @ powers)                             # (42)
-        Psi = s @ A
-        Psi_norm = np.linalg.norm(Psi)
-        if not np.any(nt):
-            tau2 = np.zeros(6)                                               # nu~ = 0
-        elif Psi_norm >= g.sigma:
-            tau2 = -Psi * (Omega / Psi_norm**2)                              # (67), erratum: sign
-        else:
-            tau2 = -Psi * (Omega / g.sigma**2)
-
-        lam_dot = g.chi * self.ratio * s_norm * A_norm * powers              # (43)-(45)
-        if g.deadzone and s_norm < g.deadzone:
-            lam_dot = np.zeros(3)
-        if g.leakage:
-            lam_dot = lam_dot - g.leakage * (lam - g.lam0)
-        xc_dot = np.concatenate((e, nt, lam_dot))
-        info = {"s": s, "nu_tilde": nt, "nu_c": nu_c, "Psi": Psi, "tau0": tau0, "tau1": tau1, "tau2": tau2}
-        return tau0 + tau1 + tau2, xc_dot, info
+        args = (np.asarray(a, dtype=float) for a in (xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot))
+        tau, xc_dot, *terms = control_law(self.model, self.arrays, *args)
+        return tau, xc_dot, dict(zip(("s", "nu_tilde", "nu_c", "Psi", "tau0", "tau1", "tau2"), terms))
 
 
 def controller_state0(law, eta0, nu0, eta_d0, eta_d_dot0, zero_s=False):
@@ -202,17 +251,15 @@ def anitsmc(vehicle_nominal, gains=None, dt=0, name="controller"):
         raise ValueError(f"dt must be 0 (continuous) or a positive sample time (got {dt!r})")
     law = ControlLaw(vehicle_nominal, gains)
 
-    def split(u):
-        check_finite(name, "input [eta, nu, eta_d, eta_d_dot, eta_d_ddot]", u)
-        return u[0:6], u[6:12], u[12:18], u[18:24], u[24:30]
-
     last = {"key": None, "value": None}
+    model, arrays = law.model, law.arrays
 
     def evaluate(x, u):
         # The output and the update of one step see the same (x, u): evaluate the law once.
         key = (x.tobytes(), u.tobytes())
         if key != last["key"]:
-            last["value"] = law.evaluate(x, *split(u))
+            check_finite(name, "input [eta, nu, eta_d, eta_d_dot, eta_d_ddot]", u)
+            last["value"] = _control_rates(model, arrays, x, u)
             last["key"] = key
         return last["value"]
 

@@ -127,7 +127,7 @@ def estimator(vehicle_nominal, dt=0.01, kind="ukf", suite=None, Q=None, P0=None,
 
     def process_model(x, u):
         tau = B @ saturate(u, lo, hi)
-        xdot = state_derivative(vehicle_nominal, x[:12], tau, zero6)
+        xdot = state_derivative(vehicle_nominal.model, x[:12], tau, zero6)
         if nb:
             xdot = np.concatenate((xdot[:6], xdot[6:] + x[12:], zero6))     # b: a random walk
         return x + dt * xdot                                                 # one Euler step

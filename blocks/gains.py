@@ -2,10 +2,26 @@
 
 import dataclasses
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Gains"]
+__all__ = ["Gains", "GainArrays"]
+
+
+class GainArrays(NamedTuple):
+    """:class:`Gains` as the compiled control law takes them (numbers and arrays only)."""
+
+    K1: np.ndarray
+    K2: np.ndarray
+    K3: np.ndarray
+    q1: int
+    q2: int
+    sigma: float
+    chi: np.ndarray
+    lam0: np.ndarray
+    leakage: float
+    deadzone: float
 
 
 def _vec(name, value, n, positive=True):
@@ -84,6 +100,12 @@ class Gains:
             val = getattr(self, name)
             if not (np.isfinite(val) and val >= 0):
                 raise ValueError(f"option {name}: must be >= 0 (got {val!r})")
+
+    @property
+    def arrays(self):
+        """The :class:`GainArrays` of these gains."""
+        return GainArrays(self.K1, self.K2, self.K3, int(self.q1), int(self.q2), float(self.sigma), self.chi,
+                          self.lam0, float(self.leakage), float(self.deadzone))
 
     def replace(self, **changes):
         """A copy with some fields changed (validated again)."""

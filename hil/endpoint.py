@@ -23,7 +23,7 @@ import numpy as np
 from ..blocks.disturbance import no_disturbance, paper_disturbance
 from ..links.messages import (CONTROLLER_SYSID, LOCKSTEP_FLAG, MSG_HIL_ACTUATOR_CONTROLS, VEHICLE_SYSID,
                               enable_signing, euler_to_quaternion, mavlink, new_mavlink, time_usec)
-from ..plant import J1, rk4_step, state_derivative
+from ..plant import J1, plant_step
 
 __all__ = ["VehicleEndpoint", "DISTURBANCES"]
 
@@ -100,7 +100,7 @@ class VehicleEndpoint:
         t = self.t
         tau = self.vehicle.B @ np.clip(u, self.vehicle.u_min, self.vehicle.u_max)
         tau_d = np.asarray(self.disturbance(t), float)
-        x = rk4_step(lambda xx: state_derivative(self.vehicle, xx, tau, tau_d), self.x, self.dt, self.substeps)
+        x = plant_step(self.vehicle.model, self.x, tau, tau_d, self.dt, self.substeps)
         if not np.all(np.isfinite(x)):
             raise FloatingPointError(f"vehicle state became non-finite at t = {t:.3f} s")
         self.x = x

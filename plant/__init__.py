@@ -3,9 +3,9 @@
 Imports nothing else of auvtrack (ARCHITECTURE.md: arrows point one way).
 """
 
-from .dynamics import body_acceleration, coriolis, damping, restoring, rigid_body_mass, state_derivative
+from .dynamics import Model, body_acceleration, coriolis, damping, restoring, rigid_body_mass, state_derivative
 from .kinematics import THETA_MARGIN, J, J1, J2, J_dot, J_inv, KinematicSingularityError, skew
-from .plant_block import auv_plant, rk4_step
+from .plant_block import auv_plant, plant_step, rk4_step
 from .signals import check_finite, signal_labels
 from .thrusters import thrusters
 from .vehicle import VEHICLE_DIR, Vehicle, load_vehicle, vehicle_names
@@ -13,6 +13,6 @@ from .vehicle import VEHICLE_DIR, Vehicle, load_vehicle, vehicle_names
 __all__ = [
     "Vehicle", "load_vehicle", "vehicle_names", "VEHICLE_DIR",
     "J", "J1", "J2", "J_inv", "J_dot", "skew", "THETA_MARGIN", "KinematicSingularityError",
-    "rigid_body_mass", "coriolis", "damping", "restoring", "body_acceleration", "state_derivative",
-    "auv_plant", "rk4_step", "thrusters", "signal_labels", "check_finite",
+    "Model", "rigid_body_mass", "coriolis", "damping", "restoring", "body_acceleration", "state_derivative",
+    "auv_plant", "plant_step", "rk4_step", "thrusters", "signal_labels", "check_finite",
 ]

@@ -8,12 +8,15 @@ never write into their arguments.
 """
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
+from .jit import mat_vec, njit
 from .kinematics import J, skew
 
 __all__ = [
+    "Model",
     "rigid_body_mass",
     "coriolis",
     "damping",
@@ -21,6 +24,23 @@ __all__ = [
     "body_acceleration",
     "state_derivative",
 ]
+
+
+class Model(NamedTuple):
+    """The arrays and numbers that eq. (29) needs, as the compiled kernels take them.
+
+    A vehicle's is :attr:`Vehicle.model`. A named tuple of arrays and floats, so that numba
+    passes it to compiled code as it is (a ``Vehicle`` holds strings and dictionaries too).
+    """
+
+    M: np.ndarray        #: (6, 6) ``M_RB + M_A`` about the body origin (kg, kg m, kg m^2)
+    M_inv: np.ndarray    #: (6, 6) its inverse
+    D_lin: np.ndarray    #: (6,) linear damping magnitudes (N s/m, N m s/rad)
+    D_quad: np.ndarray   #: (6,) quadratic damping magnitudes (N s^2/m^2, N m s^2/rad^2)
+    weight: float        #: ``W = m g`` (N)
+    buoyancy: float      #: ``B`` (N)
+    r_G: np.ndarray      #: (3,) centre of gravity, body axes (m)
+    r_B: np.ndarray      #: (3,) centre of buoyancy, body axes (m)
 
 
 def rigid_body_mass(m, r_G, I_o):
@@ -50,6 +70,7 @@ def rigid_body_mass(m, r_G, I_o):
     return M
 
 
+@njit
 def coriolis(M, nu):
     """Coriolis-centripetal matrix ``C(nu)`` of a symmetric mass matrix (Fossen 2011, eq. 3.46).
 
@@ -68,9 +89,8 @@ def coriolis(M, nu):
     -------
     C : ndarray, shape (6, 6)
     """
-    nu1, nu2 = nu[:3], nu[3:]
-    a = M[:3, :3] @ nu1 + M[:3, 3:] @ nu2
-    b = M[3:, :3] @ nu1 + M[3:, 3:] @ nu2
+    Mnu = mat_vec(M, nu)
+    a, b = Mnu[:3], Mnu[3:]             # M11 nu1 + M12 nu2, M21 nu1 + M22 nu2
     Sa = skew(a)
     C = np.zeros((6, 6))
     C[:3, 3:] = -Sa
@@ -79,6 +99,7 @@ def coriolis(M, nu):
     return C
 
 
+@njit
 def damping(nu, D_lin, D_quad):
     """Diagonal of the damping matrix ``D(nu) = D_lin + D_quad |nu|``.
 
@@ -97,6 +118,7 @@ def damping(nu, D_lin, D_quad):
     return D_lin + D_quad * np.abs(nu)
 
 
+@njit
 def restoring(eta, W, B, r_G, r_B):
     """Restoring forces and moments ``g(eta)`` (Fossen 2011, eq. 4.6).
 
@@ -115,24 +137,26 @@ def restoring(eta, W, B, r_G, r_B):
     """
     sf, cf = math.sin(eta[3]), math.cos(eta[3])
     st, ct = math.sin(eta[4]), math.cos(eta[4])
-    xg, yg, zg = r_G
-    xb, yb, zb = r_B
-    return np.array([
+    xg, yg, zg = r_G[0], r_G[1], r_G[2]
+    xb, yb, zb = r_B[0], r_B[1], r_B[2]
+    return np.array((
         (W - B) * st,
         -(W - B) * ct * sf,
         -(W - B) * ct * cf,
         -(yg * W - yb * B) * ct * cf + (zg * W - zb * B) * ct * sf,
         (zg * W - zb * B) * st + (xg * W - xb * B) * ct * cf,
         -(xg * W - xb * B) * ct * sf - (yg * W - yb * B) * st,
-    ])
+    ))
 
 
-def body_acceleration(vehicle, eta, nu, tau, tau_d):
+@njit
+def body_acceleration(model, eta, nu, tau, tau_d):
     """``nu_dot = M^-1 (tau - C(nu) nu - D(nu) nu - g(eta) - tau_d)`` (eq. 29).
 
     Parameters
     ----------
-    vehicle : Vehicle
+    model : Model
+        ``vehicle.model``.
     eta, nu : ndarray, shape (6,)
     tau, tau_d : ndarray, shape (6,)
         Control and disturbance forces (N, N m).
@@ -142,18 +166,20 @@ def body_acceleration(vehicle, eta, nu, tau, tau_d):
     nu_dot : ndarray, shape (6,)
     """
     rhs = (tau - tau_d
-           - coriolis(vehicle.M, nu) @ nu
-           - damping(nu, vehicle.D_lin, vehicle.D_quad) * nu
-           - restoring(eta, vehicle.weight, vehicle.buoyancy, vehicle.r_G, vehicle.r_B))
-    return vehicle.M_inv @ rhs
+           - mat_vec(coriolis(model.M, nu), nu)
+           - damping(nu, model.D_lin, model.D_quad) * nu
+           - restoring(eta, model.weight, model.buoyancy, model.r_G, model.r_B))
+    return mat_vec(model.M_inv, rhs)
 
 
-def state_derivative(vehicle, x, tau, tau_d):
+@njit
+def state_derivative(model, x, tau, tau_d):
     """Right-hand side of the 12-state model ``x = [eta, nu]`` (eqs. 27 and 29).
 
     Parameters
     ----------
-    vehicle : Vehicle
+    model : Model
+        ``vehicle.model``.
     x : ndarray, shape (12,)
     tau, tau_d : ndarray, shape (6,)
 
@@ -162,4 +188,4 @@ def state_derivative(vehicle, x, tau, tau_d):
     x_dot : ndarray, shape (12,)
     """
     eta, nu = x[:6], x[6:]
-    return np.concatenate((J(eta) @ nu, body_acceleration(vehicle, eta, nu, tau, tau_d)))
+    return np.concatenate((mat_vec(J(eta), nu), body_acceleration(model, eta, nu, tau, tau_d)))

@@ -14,6 +14,8 @@ import math
 
 import numpy as np
 
+from .jit import mat_mat, mat_vec, njit
+
 __all__ = [
     "THETA_MARGIN",
     "KinematicSingularityError",
@@ -34,18 +36,22 @@ class KinematicSingularityError(ValueError):
 
 
 _COS_MARGIN = math.sin(THETA_MARGIN)
+_NONFINITE = "pitch theta must be finite (got NaN or inf): check the state fed to the kinematics"
+_SINGULAR = (f"pitch theta is within {THETA_MARGIN} rad of +-90 deg, where the Euler-angle kinematics J2 "
+             f"(eq. 28) are singular; keep |theta| below {math.degrees(math.pi / 2 - THETA_MARGIN):.3f} deg "
+             "or use a quaternion model")
 
 
+@njit
 def _check_pitch(theta):
+    # fixed messages: numba's compiled code can raise only constant arguments
     if not math.isfinite(theta):
-        raise ValueError(f"pitch theta must be finite (got {theta!r})")
+        raise ValueError(_NONFINITE)
     if abs(math.cos(theta)) < _COS_MARGIN:
-        raise KinematicSingularityError(
-            f"pitch theta = {np.degrees(theta):.4f} deg is within {THETA_MARGIN} rad of +-90 deg, "
-            "where the Euler-angle kinematics J2 (eq. 28) are singular; keep |theta| below "
-            f"{np.degrees(np.pi / 2 - THETA_MARGIN):.3f} deg or use a quaternion model")
+        raise KinematicSingularityError(_SINGULAR)
 
 
+@njit
 def skew(a):
     """Skew-symmetric matrix ``S(a)`` with ``S(a) b = a x b``.
 
@@ -57,11 +63,12 @@ def skew(a):
     -------
     S : ndarray, shape (3, 3)
     """
-    return np.array([[0.0, -a[2], a[1]],
-                     [a[2], 0.0, -a[0]],
-                     [-a[1], a[0], 0.0]])
+    return np.array(((0.0, -a[2], a[1]),
+                     (a[2], 0.0, -a[0]),
+                     (-a[1], a[0], 0.0)))
 
 
+@njit
 def J1(phi, theta, psi):
     """Rotation matrix from body FRD to NED, ``Rz(psi) Ry(theta) Rx(phi)`` (eq. 28).
 
@@ -77,13 +84,14 @@ def J1(phi, theta, psi):
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)
-    return np.array([
-        [cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st],
-        [sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf],
-        [-st, ct * sf, ct * cf],
-    ])
+    return np.array((
+        (cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st),
+        (sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf),
+        (-st, ct * sf, ct * cf),
+    ))
 
 
+@njit
 def J2(phi, theta):
     """Transformation from body rates ``[p, q, r]`` to Euler-angle rates (eq. 28).
 
@@ -104,23 +112,25 @@ def J2(phi, theta):
     _check_pitch(theta)
     cf, sf = math.cos(phi), math.sin(phi)
     ct, tt = math.cos(theta), math.tan(theta)
-    return np.array([
-        [1.0, sf * tt, cf * tt],
-        [0.0, cf, -sf],
-        [0.0, sf / ct, cf / ct],
-    ])
+    return np.array((
+        (1.0, sf * tt, cf * tt),
+        (0.0, cf, -sf),
+        (0.0, sf / ct, cf / ct),
+    ))
 
 
+@njit
 def _J2_inv(phi, theta):
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
-    return np.array([
-        [1.0, 0.0, -st],
-        [0.0, cf, ct * sf],
-        [0.0, -sf, ct * cf],
-    ])
+    return np.array((
+        (1.0, 0.0, -st),
+        (0.0, cf, ct * sf),
+        (0.0, -sf, ct * cf),
+    ))
 
 
+@njit
 def J(eta):
     """The 6x6 kinematic transformation ``J(eta) = blockdiag(J1, J2)`` (eq. 28).
 
@@ -139,6 +149,7 @@ def J(eta):
     return out
 
 
+@njit
 def J_inv(eta):
     """The inverse ``J(eta)^-1 = blockdiag(J1^T, J2^-1)``, in closed form.
 
@@ -157,6 +168,7 @@ def J_inv(eta):
     return out
 
 
+@njit
 def J_dot(eta, nu):
     """Time derivative of ``J(eta)`` along ``eta_dot = J(eta) nu``.
 
@@ -172,23 +184,23 @@ def J_dot(eta, nu):
     Jdot : ndarray, shape (6, 6)
     """
     phi, theta = eta[3], eta[4]
-    T = J2(phi, theta)
-    omega = np.asarray(nu[3:6], dtype=float)
-    phi_dot, theta_dot, _ = T @ omega
+    omega = nu[3:6]
+    euler_rates = mat_vec(J2(phi, theta), omega)
+    phi_dot, theta_dot = euler_rates[0], euler_rates[1]
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st, tt = math.cos(theta), math.sin(theta), math.tan(theta)
     sec2 = 1.0 / ct**2
-    dT_dphi = np.array([
-        [0.0, cf * tt, -sf * tt],
-        [0.0, -sf, -cf],
-        [0.0, cf / ct, -sf / ct],
-    ])
-    dT_dtheta = np.array([
-        [0.0, sf * sec2, cf * sec2],
-        [0.0, 0.0, 0.0],
-        [0.0, sf * st * sec2, cf * st * sec2],
-    ])
+    dT_dphi = np.array((
+        (0.0, cf * tt, -sf * tt),
+        (0.0, -sf, -cf),
+        (0.0, cf / ct, -sf / ct),
+    ))
+    dT_dtheta = np.array((
+        (0.0, sf * sec2, cf * sec2),
+        (0.0, 0.0, 0.0),
+        (0.0, sf * st * sec2, cf * st * sec2),
+    ))
     out = np.zeros((6, 6))
-    out[:3, :3] = J1(phi, theta, eta[5]) @ skew(omega)
+    out[:3, :3] = mat_mat(J1(phi, theta, eta[5]), skew(omega))
     out[3:, 3:] = dT_dphi * phi_dot + dT_dtheta * theta_dot
     return out

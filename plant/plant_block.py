@@ -4,9 +4,10 @@ import control as ct
 import numpy as np
 
 from .dynamics import state_derivative
+from .jit import njit
 from .signals import check_finite, signal_labels
 
-__all__ = ["auv_plant", "rk4_step"]
+__all__ = ["auv_plant", "rk4_step", "plant_step"]
 
 
 def rk4_step(f, x, h, substeps=1):
@@ -31,6 +32,38 @@ def rk4_step(f, x, h, substeps=1):
         k2 = f(x + 0.5 * dt * k1)
         k3 = f(x + 0.5 * dt * k2)
         k4 = f(x + dt * k3)
+        x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
+
+
+@njit
+def plant_step(model, x, tau, tau_d, h, substeps):
+    """Advance the 6-DOF model (eqs. 27, 29) by ``h`` with ``substeps`` RK4 steps, inputs held.
+
+    :func:`rk4_step` on :func:`~auvtrack.plant.dynamics.state_derivative`, in one compiled call.
+
+    Parameters
+    ----------
+    model : Model
+        ``vehicle.model``.
+    x : ndarray, shape (12,)
+        ``[eta, nu]``.
+    tau, tau_d : ndarray, shape (6,)
+        Control and disturbance forces (N, N m), held over the step.
+    h : float
+        Step (s).
+    substeps : int
+
+    Returns
+    -------
+    x_next : ndarray, shape (12,)
+    """
+    dt = h / substeps
+    for _ in range(substeps):
+        k1 = state_derivative(model, x, tau, tau_d)
+        k2 = state_derivative(model, x + 0.5 * dt * k1, tau, tau_d)
+        k3 = state_derivative(model, x + 0.5 * dt * k2, tau, tau_d)
+        k4 = state_derivative(model, x + dt * k3, tau, tau_d)
         x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     return x
 
@@ -66,8 +99,7 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant"):
     if substeps < 1:
         raise ValueError(f"substeps must be a positive integer (got {substeps})")
 
-    def rhs(x, u):
-        return state_derivative(vehicle, x, u[:6], u[6:])
+    model = vehicle.model
 
     def checked(x, u):
         check_finite(name, "input [tau, tau_d]", u)
@@ -76,11 +108,11 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant"):
     if dt == 0:
         def update(t, x, u, params):
             checked(x, u)
-            return rhs(x, u)
+            return state_derivative(model, x, u[:6], u[6:])
     else:
         def update(t, x, u, params):
             checked(x, u)
-            return rk4_step(lambda xx: rhs(xx, u), x, dt, substeps)
+            return plant_step(model, x, u[:6], u[6:], dt, substeps)
 
     def output(t, x, u, params):
         return x

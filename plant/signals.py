@@ -4,6 +4,8 @@ python-control names vector signals ``name[i]``; the factories build those lists
 that every block spells them the same way and ``control.interconnect`` can wire by name.
 """
 
+import math
+
 import numpy as np
 
 __all__ = ["signal_labels", "check_finite"]
@@ -25,8 +27,11 @@ def check_finite(block, what, values):
         Which signal or state, for the message.
     values : ndarray
     """
-    if not np.all(np.isfinite(values)):
-        bad = np.flatnonzero(~np.isfinite(values)).tolist()
+    values = np.asarray(values)
+    if math.isfinite(values.sum()):     # one reduction: a NaN or an inf makes the sum non-finite
+        return
+    bad = np.flatnonzero(~np.isfinite(values)).tolist()
+    if bad:                             # (an empty list: finite values whose sum overflowed)
         raise ValueError(f"block '{block}': {what} is not finite at index {bad} "
                          f"(values {np.asarray(values)[bad].tolist()}); a NaN or inf upstream "
                          "would otherwise propagate silently")

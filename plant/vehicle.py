@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .dynamics import rigid_body_mass
+from .dynamics import Model, rigid_body_mass
 
 __all__ = ["Vehicle", "load_vehicle", "vehicle_names", "VEHICLE_DIR"]
 
@@ -78,7 +78,8 @@ class Vehicle:
 
     Derived (computed once): ``weight = mass g`` (N), ``M_RB``, ``M_A``, ``M = M_RB + M_A``,
     ``M_inv`` (6x6), ``B`` (6 x n, columns ``[e_i; p_i x e_i]``), ``B_pinv`` (n x 6,
-    ``B^T (B B^T)^-1``, eq. 80), ``n_thrusters``.
+    ``B^T (B B^T)^-1``, eq. 80), ``n_thrusters``, and ``model``: the :class:`Model` (a named
+    tuple of the arrays above) that the compiled dynamics take.
     """
 
     name: str
@@ -119,6 +120,8 @@ class Vehicle:
         }
         for k, v in derived.items():
             object.__setattr__(self, k, v)
+        object.__setattr__(self, "model", Model(self.M, self.M_inv, self.D_lin, self.D_quad, float(self.weight),
+                                                float(self.buoyancy), self.r_G, self.r_B))
 
     def scaled(self, factor, name=None):
         """The same vehicle with its mass-like and force-like parameters times ``factor``.

@@ -101,7 +101,7 @@ def test_nu_c_dot_matches_finite_difference_along_a_trajectory(odin, law):
         for h in (-1e-5, 1e-5):
             xk = np.r_[eta[:, k], nu[:, k]]
             u = np.r_[get("tau")[:, k], get("tau_d")[:, k]]
-            x = xk + h * state_derivative(odin, xk, u[:6], u[6:])
+            x = xk + h * state_derivative(odin.model, xk, u[:6], u[6:])
             rr = ref.trajectory(t[k] + h)
             nus.append(law.nu_c(x[:6], rr[0], rr[1], z_eta[:, k] + h * (eta[:, k] - r[0])))
         fd = (nus[1] - nus[0]) / 2e-5

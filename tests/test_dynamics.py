@@ -44,7 +44,7 @@ def _conservative(v):
 def test_kinetic_energy_conserved_without_damping(which, request):
     v = _conservative(request.getfixturevalue(which))
     x0 = np.concatenate((np.zeros(6), [0.5, -0.3, 0.2, 0.4, -0.2, 0.6]))
-    sol = solve_ivp(lambda t, x: state_derivative(v, x, np.zeros(6), np.zeros(6)), (0, 20), x0,
+    sol = solve_ivp(lambda t, x: state_derivative(v.model, x, np.zeros(6), np.zeros(6)), (0, 20), x0,
                     rtol=1e-11, atol=1e-12, method="DOP853", dense_output=True)
     E = np.array([0.5 * x[6:] @ v.M @ x[6:] for x in sol.sol(np.linspace(0, 20, 200)).T])
     assert np.max(np.abs(E - E[0])) < 1e-8 * E[0]
@@ -55,7 +55,7 @@ def test_kinetic_energy_conserved_without_damping(which, request):
 def test_kinetic_energy_decreases_with_damping(odin):
     v = dataclasses.replace(odin, buoyancy=odin.mass * odin.g, r_B=odin.r_G)
     x0 = np.concatenate((np.zeros(6), [0.5, -0.3, 0.2, 0.4, -0.2, 0.6]))
-    sol = solve_ivp(lambda t, x: state_derivative(v, x, np.zeros(6), np.zeros(6)), (0, 20), x0,
+    sol = solve_ivp(lambda t, x: state_derivative(v.model, x, np.zeros(6), np.zeros(6)), (0, 20), x0,
                     rtol=1e-10, atol=1e-12, t_eval=np.linspace(0, 20, 400))
     E = np.array([0.5 * x[6:] @ v.M @ x[6:] for x in sol.y.T])
     assert np.all(np.diff(E) < 0)
@@ -77,8 +77,8 @@ def test_disturbance_enters_with_the_sign_of_eq_29(odin):
     # M nu_dot + ... + tau_d = tau: equal tau and tau_d cancel exactly
     x = np.concatenate((np.zeros(6), np.zeros(6)))
     tau = np.array([10.0, -3, 2, 1, 0.5, -1])
-    a = state_derivative(odin, x, tau, tau)
-    b = state_derivative(odin, x, np.zeros(6), np.zeros(6))
+    a = state_derivative(odin.model, x, tau, tau)
+    b = state_derivative(odin.model, x, np.zeros(6), np.zeros(6))
     np.testing.assert_allclose(a, b, atol=1e-12)
-    c = state_derivative(odin, x, np.zeros(6), tau)
+    c = state_derivative(odin.model, x, np.zeros(6), tau)
     np.testing.assert_allclose(c[6:] - b[6:], -odin.M_inv @ tau, atol=1e-12)

@@ -1,0 +1,98 @@
+"""The compiled kernels against the same functions run as Python (NUMBA_DISABLE_JIT=1)."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import auvtrack
+from auvtrack.blocks.controller import control_law
+from auvtrack.blocks.gains import Gains
+from auvtrack.plant import KinematicSingularityError, J_dot, plant_step, state_derivative
+from auvtrack.plant.jit import JIT_ENABLED, mat_mat, mat_vec
+
+# A child process evaluates the kernels with numba's JIT switched off: the very same functions,
+# interpreted. It prints the results as JSON (floats round-trip exactly through repr).
+_CHILD = r"""
+import json, sys
+import numpy as np
+import auvtrack
+from auvtrack.blocks.controller import control_law
+from auvtrack.blocks.gains import Gains
+from auvtrack.plant import plant_step, state_derivative
+from auvtrack.plant.jit import JIT_ENABLED
+from auvtrack.experiment import run
+assert not JIT_ENABLED
+cases = json.loads(sys.stdin.read())
+out = {"jit": JIT_ENABLED, "xdot": [], "x_next": [], "tau": [], "xc_dot": []}
+for vname, x, tau, tau_d, xc, ref in cases:
+    v = auvtrack.load_vehicle(vname)
+    x, tau, tau_d, xc, ref = (np.array(a) for a in (x, tau, tau_d, xc, ref))
+    out["xdot"].append(state_derivative(v.model, x, tau, tau_d).tolist())
+    out["x_next"].append(plant_step(v.model, x, tau, tau_d, 0.01, 2).tolist())
+    law = control_law(v.scaled(0.8).model, Gains().arrays, xc, x[:6], x[6:], ref[0:6], ref[6:12], ref[12:18])
+    out["tau"].append(law[0].tolist())
+    out["xc_dot"].append(law[1].tolist())
+r = run("line", "apism", duration=2.0)
+out["run_eta"] = r.signals["eta"].tolist()
+print(json.dumps(out))
+"""
+
+
+def _cases(rng, n=6):
+    cases = []
+    for k in range(n):
+        x = np.r_[rng.normal(0, 2, 3), rng.uniform(-0.6, 0.6, 3), rng.normal(0, 0.5, 6)]
+        cases.append(("odin" if k % 2 else "bluerov2_heavy", x.tolist(), rng.normal(0, 50, 6).tolist(),
+                      rng.normal(0, 10, 6).tolist(), np.r_[rng.normal(0, 0.1, 12), rng.uniform(0.01, 2, 3)].tolist(),
+                      rng.normal(0, 1, 18).tolist()))
+    return cases
+
+
+@pytest.mark.skipif(not JIT_ENABLED, reason="numba is not installed: the kernels already run as Python")
+def test_compiled_kernels_equal_the_interpreted_functions():
+    cases = _cases(np.random.default_rng(7))
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+    proc = subprocess.run([sys.executable, "-c", _CHILD], input=json.dumps(cases), capture_output=True, text=True,
+                          env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    py = json.loads(proc.stdout)
+    assert py["jit"] is False
+    for k, (vname, x, tau, tau_d, xc, ref) in enumerate(cases):
+        v = auvtrack.load_vehicle(vname)
+        x, tau, tau_d, xc, ref = (np.array(a) for a in (x, tau, tau_d, xc, ref))
+        # compiled loops and NumPy's BLAS sum in different orders: equal to rounding
+        np.testing.assert_allclose(state_derivative(v.model, x, tau, tau_d), py["xdot"][k], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(plant_step(v.model, x, tau, tau_d, 0.01, 2), py["x_next"][k], rtol=1e-12,
+                                   atol=1e-13)
+        law = control_law(v.scaled(0.8).model, Gains().arrays, xc, x[:6], x[6:], ref[0:6], ref[6:12], ref[12:18])
+        np.testing.assert_allclose(law[0], py["tau"][k], rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(law[1], py["xc_dot"][k], rtol=1e-10, atol=1e-12)
+    # and a closed loop (APISM, which does not amplify rounding) stays on the same trajectory
+    from auvtrack.experiment import run
+    eta = run("line", "apism", duration=2.0).signals["eta"]
+    np.testing.assert_allclose(eta, py["run_eta"], atol=1e-9)
+
+
+def test_small_matrix_products_equal_numpy():
+    rng = np.random.default_rng(3)
+    for n, m in ((3, 3), (6, 6), (6, 8), (8, 6)):
+        A, x, B = rng.normal(size=(n, m)), rng.normal(size=m), rng.normal(size=(m, 4))
+        np.testing.assert_allclose(mat_vec(A, x), A @ x, rtol=1e-13, atol=1e-14)
+        y = rng.normal(size=n)
+        np.testing.assert_allclose(mat_vec(A.T, y), A.T @ y, rtol=1e-13, atol=1e-14)   # a transposed view
+        np.testing.assert_allclose(mat_mat(A, B), A @ B, rtol=1e-13, atol=1e-14)
+
+
+def test_compiled_kinematics_refuse_the_singularity_and_nan():
+    eta = np.array([0, 0, 0, 0.1, np.pi / 2, 0.2])
+    with pytest.raises(KinematicSingularityError, match="theta is within 0.001 rad of"):
+        J_dot(eta, np.ones(6))
+    v = auvtrack.load_vehicle("odin")
+    with pytest.raises(KinematicSingularityError, match="quaternion"):
+        plant_step(v.model, np.r_[eta, np.zeros(6)], np.zeros(6), np.zeros(6), 0.01, 1)
+    with pytest.raises(ValueError, match="finite"):
+        state_derivative(v.model, np.r_[0, 0, 0, 0, np.nan, 0, np.zeros(6)], np.zeros(6), np.zeros(6))
