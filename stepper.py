@@ -261,6 +261,31 @@ def continuous_response(sys, T, X0=0.0, params=None, method="RK45", rtol=1e-6, a
         title="Continuous response of " + sys.name, success=True)
 
 
+class _FusedMaps:
+    """Where each block of a name-wired sampled diagram reads its inputs from, computed once."""
+
+    def __init__(self, sys, X0, params):
+        if not sys.isdtime(strict=True) or sys.ninputs:
+            raise ValueError("fused_step: needs a sampled diagram without external inputs")
+        x0 = np.broadcast_to(np.asarray(X0, dtype=float), (sys.nstates,)).astype(float)
+        sys._update_params(params or {})
+        plan = _Plan(sys, x0, 0.0)
+        cm = sparse.vstack(plan.cm_rows).toarray() if plan.cm_rows else np.zeros((0, plan.n_out))
+        if cm.size and not (np.all((cm == 0) | (cm == 1)) and np.all(cm.sum(axis=1) == 1)):
+            raise ValueError("fused_step: every block input must be driven by exactly one output with gain 1")
+        self.plan = plan
+        #: per block, the indices in the flat signal vector of its inputs
+        self.sources = [np.argmax(plan.cm_rows[i].toarray(), axis=1) if plan.cm_rows[i].shape[0]
+                        else np.zeros(0, int) for i in range(len(plan.blocks))]
+        om = plan.om.toarray()
+        om_out = om[:, :plan.n_out]
+        if np.any(om[:, plan.n_out:]):
+            # outputs that read block inputs: map them to the outputs that drive those inputs
+            om_out = om_out + om[:, plan.n_out:] @ cm
+        #: the system's outputs, as indices in the signal vector
+        self.y_index = np.argmax(om_out, axis=1)
+
+
 def fused_step(sys, X0=0.0, params=None):
     """One step function ``step(t, x) -> (y, x_next)`` fused from a sampled diagram's own blocks.
 
@@ -283,28 +308,14 @@ def fused_step(sys, X0=0.0, params=None):
     step : callable
         ``step(t, x) -> (y, x_next)``, ``y`` the system's outputs at ``(t, x)``.
     """
-    if not sys.isdtime(strict=True) or sys.ninputs:
-        raise ValueError("fused_step: needs a sampled diagram without external inputs")
-    x0 = np.broadcast_to(np.asarray(X0, dtype=float), (sys.nstates,)).astype(float)
-    sys._update_params(params or {})
-    plan = _Plan(sys, x0, 0.0)
-    cm = sparse.vstack(plan.cm_rows).toarray() if plan.cm_rows else np.zeros((0, plan.n_out))
-    if cm.size and not (np.all((cm == 0) | (cm == 1)) and np.all(cm.sum(axis=1) == 1)):
-        raise ValueError("fused_step: every block input must be driven by exactly one output with gain 1")
-    sources = [np.argmax(plan.cm_rows[i].toarray(), axis=1) if plan.cm_rows[i].shape[0] else np.zeros(0, int)
-               for i in range(len(plan.blocks))]
+    maps = _FusedMaps(sys, X0, params)
+    plan, sources, y_index = maps.plan, maps.sources, maps.y_index
     blocks = plan.blocks
     out_fns = [b.outfcn for b in blocks]
     upd_fns = [b.updfcn for b in blocks]
     prm = [b._current_params for b in blocks]
     xs, ys = plan.xs, plan.ys
     order, stateful = plan.order, plan.stateful
-    om = plan.om.toarray()
-    om_out = om[:, :plan.n_out]
-    if np.any(om[:, plan.n_out:]):
-        # outputs that read block inputs: map them to the outputs that drive those inputs
-        om_out = om_out + om[:, plan.n_out:] @ cm
-    y_index = np.argmax(om_out, axis=1)
     n_out = plan.n_out
 
     def step(t, x):
@@ -323,14 +334,44 @@ def fused_step(sys, X0=0.0, params=None):
     return step
 
 
-def fused_response(sys, T, X0=0.0, params=None, progress=None):
-    """:func:`sampled_response` through :func:`fused_step`: a plain loop, the same result."""
+def fused_response(sys, T, X0=0.0, params=None, progress=None, compiled=None):
+    """:func:`sampled_response` through :func:`fused_step`: a plain loop, the same result.
+
+    Parameters
+    ----------
+    sys, T, X0, params, progress
+        As :func:`sampled_response` (no external inputs).
+    compiled : bool, optional
+        Run the loop compiled (:mod:`auvtrack.compiled`: the blocks' kernels composed into one
+        numba function). None (default): when every block has a kernel and numba is there;
+        True: insist (``ValueError`` saying which block has none); False: the Python loop.
+        Both give the same numbers; a compiled run that meets an error or a NaN replays that
+        stretch in Python, so errors name the block as they always do.
+
+    Returns
+    -------
+    control.TimeResponseData
+        With two more attributes: ``compiled`` (bool) and ``replayed_from`` (the step from
+        which a compiled run went on in Python, or None).
+    """
+    from .compiled import compiled_loop, missing_kernels
+
     T = np.asarray(T, dtype=float)
     x = np.broadcast_to(np.asarray(X0, dtype=float), (sys.nstates,)).astype(float)
-    step = fused_step(sys, x, params)
     N = T.size
-    X, Y = _drive(lambda k, t, xk: step(t, xk), T, x, sys.noutputs, progress)
-    return ct.TimeResponseData(
+    step = fused_step(sys, x, params)
+    if compiled is None:
+        compiled = not missing_kernels(sys)
+    replayed_from = None
+    if compiled:
+        run = compiled_loop(sys, x, params)
+        X, Y = run(T, x, step, progress)
+        replayed_from = run.replayed_from
+    else:
+        X, Y = _drive(lambda k, t, xk: step(t, xk), T, x, sys.noutputs, progress)
+    resp = ct.TimeResponseData(
         T, Y, X, np.zeros((0, N)), issiso=False, output_labels=sys.output_labels,
         input_labels=sys.input_labels, state_labels=sys.state_labels, sysname=sys.name,
         title="Fused response of " + sys.name, success=True)
+    resp.compiled, resp.replayed_from = bool(compiled), replayed_from
+    return resp

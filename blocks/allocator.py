@@ -3,7 +3,9 @@
 import control as ct
 import numpy as np
 
+from ..plant.jit import BlockKernel, mat_vec, njit
 from ..plant.signals import check_finite, signal_labels
+from ..plant.thrusters import clip_thrust
 
 __all__ = ["allocator", "allocation_matrix", "saturate", "SATURATIONS"]
 
@@ -32,24 +34,42 @@ def allocation_matrix(B, weights=None):
     return W_inv @ B.T @ np.linalg.inv(B @ W_inv @ B.T)
 
 
-def _clip(u, lo, hi):
-    return np.minimum(np.maximum(u, lo), hi)
-
-
+@njit
 def _scale(u, lo, hi):
     # Largest factor in (0, 1] that brings every thruster within its limits: the direction of
     # u, and so of the wrench B u, is kept.
-    with np.errstate(divide="ignore", invalid="ignore"):
-        room = np.where(u > hi, hi / u, np.where(u < lo, lo / u, 1.0))
-    return u * min(1.0, float(room.min()))
+    factor = 1.0
+    for i in range(u.size):
+        if u[i] > hi[i]:
+            factor = min(factor, hi[i] / u[i])
+        elif u[i] < lo[i]:
+            factor = min(factor, lo[i] / u[i])
+    return u * factor
+
+
+@njit
+def _no_saturation(u, lo, hi):
+    return u.copy()
 
 
 #: Saturation choices of :func:`allocator`.
 SATURATIONS = {
-    "clip": _clip,      # per thruster, as the paper
-    "scale": _scale,    # the whole vector, keeping the commanded wrench's direction
-    "none": lambda u, lo, hi: u,
+    "clip": clip_thrust,        # per thruster, as the paper
+    "scale": _scale,            # the whole vector, keeping the commanded wrench's direction
+    "none": _no_saturation,
 }
+_SATURATION_CODES = {"clip": 0, "scale": 1, "none": 2}
+
+
+@njit
+def _allocate(t, x, tau_c, p):
+    B_pinv, lo, hi, mode = p
+    u = mat_vec(B_pinv, tau_c)                                  # (80)
+    if mode == 0:
+        return clip_thrust(u, lo, hi)
+    if mode == 1:
+        return _scale(u, lo, hi)
+    return u
 
 
 def saturate(u, u_min, u_max, mode="clip"):
@@ -72,7 +92,7 @@ def saturate(u, u_min, u_max, mode="clip"):
         fn = SATURATIONS[mode]
     except KeyError:
         raise ValueError(f"saturation must be one of {sorted(SATURATIONS)} (got {mode!r})") from None
-    return fn(u, u_min, u_max)
+    return fn(np.asarray(u, dtype=float), np.asarray(u_min, dtype=float), np.asarray(u_max, dtype=float))
 
 
 def allocator(vehicle, dt=0, name="allocator", weights=None, saturation="clip"):
@@ -98,13 +118,15 @@ def allocator(vehicle, dt=0, name="allocator", weights=None, saturation="clip"):
     if saturation not in SATURATIONS:
         raise ValueError(f"saturation must be one of {sorted(SATURATIONS)} (got {saturation!r})")
     B_pinv = vehicle.B_pinv if weights is None else allocation_matrix(vehicle.B, weights)
-    lo, hi, sat = vehicle.u_min, vehicle.u_max, SATURATIONS[saturation]
+    kernel = BlockKernel(_allocate, None, (B_pinv, vehicle.u_min, vehicle.u_max, _SATURATION_CODES[saturation]))
 
     def output(t, x, tau_c, params):
         check_finite(name, "input tau_c", tau_c)
-        return sat(B_pinv @ tau_c, lo, hi)
+        return _allocate(t, x, tau_c, kernel.params)
 
     sys = ct.nlsys(None, output, inputs=signal_labels("tau_c", 6),
                    outputs=signal_labels("u", vehicle.n_thrusters), dt=dt, name=name)
     sys.direct_feedthrough = True
+    if dt:
+        sys.kernel = kernel
     return sys

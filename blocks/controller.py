@@ -8,7 +8,7 @@ import control as ct
 import numpy as np
 
 from ..plant import J, J_dot, J_inv, coriolis, damping, restoring, signal_labels, check_finite
-from ..plant.jit import mat_vec, njit
+from ..plant.jit import BlockKernel, mat_vec, njit
 from .gains import Gains
 
 __all__ = ["spow", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "control_law"]
@@ -136,6 +136,22 @@ def _control_rates(model, gains, xc, u):
     # the block's view: u = [eta, nu, eta_d, eta_d_dot, eta_d_ddot]; only what the loop needs
     out = control_law(model, gains, xc, u[0:6], u[6:12], u[12:18], u[18:24], u[24:30])
     return out[0], out[1]
+
+
+@njit
+def _controller_output(t, x, u, p):
+    return _control_rates(p[0], p[1], x, u)[0]
+
+
+@njit
+def _controller_update(t, x, u, p):
+    return x + p[2] * _control_rates(p[0], p[1], x, u)[1]      # forward Euler over the sample
+
+
+@njit
+def _controller_output_update(t, x, u, p):
+    tau_c, xc_dot = _control_rates(p[0], p[1], x, u)
+    return tau_c, x + p[2] * xc_dot
 
 
 class ControlLaw:
@@ -271,12 +287,15 @@ def anitsmc(vehicle_nominal, gains=None, dt=0, name="controller"):
             return evaluate(x, u)[1]
     else:
         def update(t, x, u, params):
-            return x + dt * evaluate(x, u)[1]
+            return x + dt * evaluate(x, u)[1]      # as _controller_update
 
     sys = ct.nlsys(update, output, inputs=_INPUTS, outputs=signal_labels("tau_c", 6),
                    states=_STATES, dt=dt, name=name)
     sys.law = law
     sys.direct_feedthrough = True
+    if dt:
+        sys.kernel = BlockKernel(_controller_output, _controller_update, (model, arrays, float(dt)),
+                                 _controller_output_update)
     return sys
 
 

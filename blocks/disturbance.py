@@ -3,11 +3,13 @@
 import control as ct
 import numpy as np
 
+from ..plant.jit import BlockKernel, njit
 from ..plant.signals import check_finite, signal_labels
 
 __all__ = ["disturbance", "paper_disturbance", "no_disturbance"]
 
 
+@njit
 def paper_disturbance(t):
     """The time-varying disturbance of the paper's Section 5.
 
@@ -24,16 +26,17 @@ def paper_disturbance(t):
     -------
     tau_d : ndarray, shape (6,)
     """
-    return np.array([
+    return np.array((
         4.0 + 3.0 * np.sin(0.3 * t),
         5.0 * np.sin(0.2 * t),
         2.0 + 4.0 * np.sin(0.1 * t),
         3.0 + 2.0 * np.cos(0.1 * t),
         4.0 * np.cos(0.2 * t),
         4.0 + np.cos(0.3 * t),
-    ])
+    ))
 
 
+@njit
 def no_disturbance(t):
     """Zero disturbance: ``tau_d = 0``."""
     return np.zeros(6)
@@ -53,7 +56,8 @@ def disturbance(func=paper_disturbance, dt=0, name="disturbance"):
     Returns
     -------
     control.NonlinearIOSystem
-        No inputs; output ``tau_d[0..5]``.
+        No inputs; output ``tau_d[0..5]``. Sampled, with a ``kernel`` when ``func`` is
+        compiled (numba), as :func:`paper_disturbance` and :func:`no_disturbance` are.
     """
     if not callable(func):
         raise ValueError(f"func must be a callable func(t) -> 6 numbers (got {func!r})")
@@ -65,4 +69,7 @@ def disturbance(func=paper_disturbance, dt=0, name="disturbance"):
         check_finite(name, "output tau_d", tau_d)
         return tau_d
 
-    return ct.nlsys(None, output, inputs=0, outputs=signal_labels("tau_d", 6), dt=dt, name=name)
+    sys = ct.nlsys(None, output, inputs=0, outputs=signal_labels("tau_d", 6), dt=dt, name=name)
+    if dt and hasattr(func, "py_func"):                # a numba dispatcher: a compiled func(t)
+        sys.kernel = BlockKernel(func, None, None)     # params None: the output is func(t)
+    return sys

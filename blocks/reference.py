@@ -11,6 +11,7 @@ import control as ct
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from ..plant.jit import BlockKernel, njit
 from ..plant.signals import check_finite, signal_labels
 
 __all__ = ["line", "helix", "from_function", "waypoints", "line_trajectory", "helix_trajectory",
@@ -34,6 +35,9 @@ def reference_block(trajectory, dt=0, name="reference"):
     Returns
     -------
     control.NonlinearIOSystem
+        With a ``kernel`` (:class:`~auvtrack.plant.jit.BlockKernel`) when sampled and
+        ``trajectory`` carries one (``trajectory.kernel = (output, params)``: the line and
+        the helix do).
     """
     def output(t, x, u, params):
         r = np.asarray(trajectory(t), dtype=float)
@@ -45,7 +49,38 @@ def reference_block(trajectory, dt=0, name="reference"):
 
     sys = ct.nlsys(None, output, inputs=0, outputs=OUTPUTS, dt=dt, name=name)
     sys.trajectory = trajectory
+    if dt and getattr(trajectory, "kernel", None) is not None:
+        sys.kernel = BlockKernel(trajectory.kernel[0], None, trajectory.kernel[1])
     return sys
+
+
+@njit
+def _line_at(t, p0, v, att):
+    r = np.zeros((3, 6))
+    r[0, :3] = p0 + v * t
+    r[0, 3:] = att
+    r[1, :3] = v
+    return r
+
+
+@njit
+def _line_output(t, x, u, p):
+    return _line_at(t, p[0], p[1], p[2]).ravel()
+
+
+@njit
+def _helix_at(t, R, w, climb, z0, theta):
+    s, c = np.sin(w * t), np.cos(w * t)
+    return np.array((
+        (R * s, R * c, climb * t + z0, 0.0, theta, w * t),
+        (R * w * c, -R * w * s, climb, 0.0, 0.0, w),
+        (-R * w * w * s, -R * w * w * c, 0.0, 0.0, 0.0, 0.0),
+    ))
+
+
+@njit
+def _helix_output(t, x, u, p):
+    return _helix_at(t, p[0], p[1], p[2], p[3], p[4]).ravel()
 
 
 def line_trajectory(start=(0.0, 0.5, 1.5), velocity=(0.1, 0.1, 0.2),
@@ -70,9 +105,8 @@ def line_trajectory(start=(0.0, 0.5, 1.5), velocity=(0.1, 0.1, 0.2),
     att = np.asarray(attitude, float)
 
     def trajectory(t):
-        return np.array([np.concatenate((p0 + v * t, att)),
-                         np.concatenate((v, np.zeros(3))),
-                         np.zeros(6)])
+        return _line_at(float(t), p0, v, att)
+    trajectory.kernel = (_line_output, (p0, v, att))
     return trajectory
 
 
@@ -99,15 +133,11 @@ def helix_trajectory(radius=1.0, omega=0.2, climb=0.1, z0=1.0, theta=-np.arctan(
     -------
     callable ``t -> ndarray (3, 6)``
     """
-    R, w = float(radius), float(omega)
+    params = (float(radius), float(omega), float(climb), float(z0), float(theta))
 
     def trajectory(t):
-        s, c = np.sin(w * t), np.cos(w * t)
-        return np.array([
-            [R * s, R * c, climb * t + z0, 0.0, theta, w * t],
-            [R * w * c, -R * w * s, climb, 0.0, 0.0, w],
-            [-R * w * w * s, -R * w * w * c, 0.0, 0.0, 0.0, 0.0],
-        ])
+        return _helix_at(float(t), *params)
+    trajectory.kernel = (_helix_output, params)
     return trajectory
 
 

@@ -13,10 +13,11 @@ that call them check their inputs first and name the block and the index in thei
 """
 
 import os
+from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["njit", "JIT_ENABLED", "mat_vec", "mat_mat"]
+__all__ = ["njit", "JIT_ENABLED", "mat_vec", "mat_mat", "BlockKernel"]
 
 try:
     import numba as _numba
@@ -70,3 +71,29 @@ mat_vec = njit(_mat_vec_loops) if JIT_ENABLED else _mat_vec_numpy
 _mat_vec_loops = mat_vec if JIT_ENABLED else _mat_vec_loops   # what _mat_mat_loops calls, compiled
 #: ``mat_mat(A, B) = A @ B``, the same way.
 mat_mat = njit(_mat_mat_loops) if JIT_ENABLED else _mat_mat_numpy
+
+
+class BlockKernel(NamedTuple):
+    """A sampled block's functions in compilable form, for :func:`auvtrack.stepper.fused_response`.
+
+    The block's own ``outfcn`` and ``updfcn`` call these same functions (after checking their
+    inputs), so a diagram composed from kernels computes what the diagram of blocks does.
+    Each function takes ``(t, x, u, params)`` with ``params`` the tuple below.
+
+    Attributes
+    ----------
+    output : callable
+        ``output(t, x, u, params) -> y``; with ``params`` None, a source's ``output(t) -> y``.
+    update : callable or None
+        ``update(t, x, u, params) -> x_next``; None for a block without states.
+    params : tuple or None
+        The block's constant arrays and numbers.
+    output_update : callable or None
+        ``output_update(t, x, u, params) -> (y, x_next)`` in one evaluation, for a block whose
+        output and update share their work (the controller); None otherwise.
+    """
+
+    output: object
+    update: object
+    params: tuple
+    output_update: object = None

@@ -4,7 +4,7 @@ import control as ct
 import numpy as np
 
 from .dynamics import state_derivative
-from .jit import njit
+from .jit import BlockKernel, njit
 from .signals import check_finite, signal_labels
 
 __all__ = ["auv_plant", "rk4_step", "plant_step"]
@@ -68,6 +68,16 @@ def plant_step(model, x, tau, tau_d, h, substeps):
     return x
 
 
+@njit
+def _plant_output(t, x, u, p):
+    return x.copy()                                     # the outputs are the states
+
+
+@njit
+def _plant_update(t, x, u, p):
+    return plant_step(p[0], x, u[:6], u[6:], p[1], p[2])
+
+
 def auv_plant(vehicle, dt=0, substeps=1, name="plant"):
     """The vehicle's 6-DOF dynamics as a block.
 
@@ -110,9 +120,11 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant"):
             checked(x, u)
             return state_derivative(model, x, u[:6], u[6:])
     else:
+        kernel = BlockKernel(_plant_output, _plant_update, (model, float(dt), substeps))
+
         def update(t, x, u, params):
             checked(x, u)
-            return plant_step(model, x, u[:6], u[6:], dt, substeps)
+            return _plant_update(t, x, u, kernel.params)
 
     def output(t, x, u, params):
         return x
@@ -121,4 +133,6 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant"):
     sys = ct.nlsys(update, output, inputs=signal_labels("tau", 6) + signal_labels("tau_d", 6),
                    outputs=states, states=states, dt=dt, name=name)
     sys.direct_feedthrough = False  # the output is the state (read by auvtrack.stepper)
+    if dt:
+        sys.kernel = kernel
     return sys

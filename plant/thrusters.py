@@ -3,9 +3,31 @@
 import control as ct
 import numpy as np
 
+from .jit import BlockKernel, mat_vec, njit
 from .signals import check_finite, signal_labels
 
-__all__ = ["thrusters"]
+__all__ = ["thrusters", "clip_thrust"]
+
+
+@njit
+def clip_thrust(u, u_min, u_max):
+    """Each thruster's command clipped to its limits: ``min(max(u, u_min), u_max)`` (N)."""
+    return np.minimum(np.maximum(u, u_min), u_max)
+
+
+@njit
+def _direct_output(t, x, u, p):
+    return mat_vec(p[0], clip_thrust(u, p[1], p[2]))        # tau = B sat(u)
+
+
+@njit
+def _lag_output(t, x, u, p):
+    return mat_vec(p[0], x)                                  # tau = B f
+
+
+@njit
+def _lag_update(t, x, u, p):
+    return x + p[3] * (clip_thrust(u, p[1], p[2]) - x)       # exact ZOH step of the lag
 
 
 def thrusters(vehicle, dt=0, time_constant=None, name="thrusters"):
@@ -37,27 +59,39 @@ def thrusters(vehicle, dt=0, time_constant=None, name="thrusters"):
 
     def sat(u):
         check_finite(name, "input u", u)
-        return np.minimum(np.maximum(u, lo), hi)
+        return clip_thrust(u, lo, hi)
 
     if time_constant is None:
-        sys = ct.nlsys(None, lambda t, x, u, params: B @ sat(u),
-                       inputs=inputs, outputs=outputs, dt=dt, name=name)
+        kernel = BlockKernel(_direct_output, None, (B, lo, hi))
+
+        def output(t, x, u, params):
+            check_finite(name, "input u", u)
+            return _direct_output(t, x, u, kernel.params)
+        sys = ct.nlsys(None, output, inputs=inputs, outputs=outputs, dt=dt, name=name)
         sys.direct_feedthrough = True
+        if dt:
+            sys.kernel = kernel
         return sys
 
     T = float(time_constant)
     if not (np.isfinite(T) and T > 0):
         raise ValueError(f"time_constant must be a positive number of seconds (got {time_constant!r})")
+    # sampled: the exact discretisation of the lag under zero-order hold, f += a (sat(u) - f)
+    kernel = BlockKernel(_lag_output, _lag_update, (B, lo, hi, 1.0 - np.exp(-dt / T) if dt else 0.0))
     if dt == 0:
         def update(t, x, u, params):
             return (sat(u) - x) / T
     else:
-        a = 1.0 - np.exp(-dt / T)
-
         def update(t, x, u, params):
-            return x + a * (sat(u) - x)
+            check_finite(name, "input u", u)
+            return _lag_update(t, x, u, kernel.params)
 
-    sys = ct.nlsys(update, lambda t, x, u, params: B @ x, inputs=inputs, outputs=outputs,
-                   states=signal_labels("thrust", n), dt=dt, name=name)
+    def output(t, x, u, params):
+        return _lag_output(t, x, u, kernel.params)
+
+    sys = ct.nlsys(update, output, inputs=inputs, outputs=outputs, states=signal_labels("thrust", n), dt=dt,
+                   name=name)
     sys.direct_feedthrough = False
+    if dt:
+        sys.kernel = kernel
     return sys

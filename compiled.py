@@ -1,0 +1,234 @@
+"""The fused loop, compiled: one numba function composed from the blocks' own kernels.
+
+Every sampled auvtrack block carries a :class:`~auvtrack.plant.jit.BlockKernel`: the compiled
+functions its ``outfcn`` and ``updfcn`` call. :func:`compiled_loop` writes, for one diagram,
+the loop that :func:`auvtrack.stepper.fused_step` runs in Python (blocks in dependency order,
+each block's inputs gathered by index from one flat signal vector, then the updates) as the
+source of a single function calling those kernels, and compiles it with numba. Nothing of the
+model or the law is written twice: the generated code is only the wiring.
+
+The generated function is compiled once per process and diagram shape (the same kernels and
+index maps; parameter values are arguments, so another vehicle or other gains reuse it).
+"""
+
+import hashlib
+import importlib.util
+import os
+from pathlib import Path
+from sys import modules as _loaded_modules
+
+import numpy as np
+
+from .plant.jit import JIT_ENABLED
+
+__all__ = ["compiled_loop", "missing_kernels"]
+
+_CACHE = {}
+
+
+def missing_kernels(sys):
+    """Why ``sys`` cannot run compiled: a list of reasons, empty when it can.
+
+    Parameters
+    ----------
+    sys : control.InterconnectedSystem or control.NonlinearIOSystem
+
+    Returns
+    -------
+    list of str
+    """
+    if not JIT_ENABLED:
+        return ["numba is not installed or NUMBA_DISABLE_JIT is set (pip install 'auvtrack[fast]')"]
+    blocks = getattr(sys, "syslist", [sys])
+    return [f"block '{b.name}' has no compiled kernel" for b in blocks if getattr(b, "kernel", None) is None]
+
+
+def _generate(maps):
+    """Source of ``run_steps`` and the globals it needs."""
+    plan = maps.plan
+    blocks = plan.blocks
+    g = {"np": np, "N_OUT": plan.n_out, "NX": plan.nstates, "Y_INDEX": maps.y_index}
+    lines = ["def run_steps(T, k0, k1, x, X, Y, P, done):",
+             "    for k in range(k0, k1):",
+             "        done[0] = k",
+             "        t = T[k]",
+             "        X[:, k] = x",
+             "        sig = np.zeros(N_OUT)",
+             "        x_next = np.empty(NX)"]
+    params, updated = [], set()
+    for i in plan.order:
+        b, kern = blocks[i], blocks[i].kernel
+        xs, ys = plan.xs[i], plan.ys[i]
+        g[f"S{i}"] = maps.sources[i]
+        call_args = f"t, x[{xs.start}:{xs.stop}], sig[S{i}], P[{len(params)}]"
+        lines.append(f"        # {b.name}")
+        if kern.params is None:                       # a source: output(t)
+            g[f"F{i}"] = kern.output
+            lines.append(f"        sig[{ys.start}:{ys.stop}] = F{i}(t)")
+            continue
+        params.append(kern.params)
+        if kern.output_update is not None and b.nstates:
+            g[f"B{i}"] = kern.output_update
+            lines.append(f"        y, xn = B{i}({call_args})")
+            lines.append(f"        sig[{ys.start}:{ys.stop}] = y")
+            lines.append(f"        x_next[{xs.start}:{xs.stop}] = xn")
+            updated.add(i)
+        else:
+            g[f"F{i}"] = kern.output
+            lines.append(f"        sig[{ys.start}:{ys.stop}] = F{i}({call_args})")
+    p_index = {i: n for n, i in enumerate(j for j in plan.order if blocks[j].kernel.params is not None)}
+    for i in plan.stateful:
+        if i in updated:
+            continue
+        kern, xs = blocks[i].kernel, plan.xs[i]
+        g[f"U{i}"] = kern.update
+        lines.append(f"        x_next[{xs.start}:{xs.stop}] = U{i}(t, x[{xs.start}:{xs.stop}], sig[S{i}], "
+                     f"P[{p_index[i]}])")
+    lines += ["        Y[:, k] = sig[Y_INDEX]",
+              "        for v in x_next:",
+              "            if not np.isfinite(v):",        # stop: Python replays the step and reports
+              "                return k, x",
+              "        x = x_next",
+              "    done[0] = k1",
+              "    return k1, x"]
+    return "\n".join(lines) + "\n", g, tuple(params)
+
+
+def _importable(fn):
+    """``(module, name)`` by which a kernel can be imported, or None (a closure, ``__main__``)."""
+    py = getattr(fn, "py_func", fn)
+    mod, name = getattr(py, "__module__", None), getattr(py, "__qualname__", "")
+    if not mod or mod == "__main__" or "<" in name or "." in name:
+        return None
+    return mod, name
+
+
+def _package_digest():
+    """A digest of auvtrack's own sources and numba's version: what a cached loop depends on."""
+    h = hashlib.sha256(numba_version().encode())
+    root = Path(__file__).resolve().parent
+    for path in sorted(root.glob("**/*.py")):
+        if "tests" not in path.parts and ".venv" not in path.parts:
+            h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def numba_version():
+    import numba
+    return numba.__version__
+
+
+def _compile(source, g, name):
+    """Compile ``run_steps``, from a module file on disk when every kernel can be imported.
+
+    numba caches compiled code only for functions defined in files; the generated loop is
+    written once to ``<user cache>/auvtrack/loops/loop_<hash>.py`` (the hash covers the
+    source, auvtrack's code and numba's version), so later processes load it instead of
+    compiling it again (about 7 s).
+    """
+    import numba
+
+    funcs = {k: v for k, v in g.items() if callable(v) and k != "np"}
+    where = {k: _importable(v) for k, v in funcs.items()}
+    if all(where.values()):
+        header = ["import numpy as np", "from numpy import array, int64", "import numba"]
+        header += [f"from {mod} import {attr} as {k}" for k, (mod, attr) in sorted(where.items())]
+        for k, v in sorted(g.items()):
+            if isinstance(v, np.ndarray):
+                header.append(f"{k} = array({v.tolist()!r}, dtype={v.dtype.name})")
+            elif isinstance(v, (int, np.integer)):
+                header.append(f"{k} = {int(v)}")
+        text = "\n".join(header) + "\n\n\n" + source.replace(
+            "def run_steps", "@numba.njit(cache=True, error_model='numpy')\ndef run_steps", 1)
+        digest = hashlib.sha256((text + _package_digest()).encode()).hexdigest()[:20]
+        try:
+            folder = _cache_dir()
+            path = folder / f"loop_{digest}.py"
+            if not path.exists():
+                tmp = path.with_suffix(f".{os.getpid()}.tmp")
+                tmp.write_text(text)
+                os.replace(tmp, path)             # atomic: parallel workers may race here
+            spec = importlib.util.spec_from_file_location(f"auvtrack_loop_{digest}", path)
+            module = importlib.util.module_from_spec(spec)
+            _loaded_modules[spec.name] = module       # numba's cache finds the function by its module
+            spec.loader.exec_module(module)
+            return module.run_steps
+        except OSError:
+            pass                                  # no writable cache: compile in memory below
+    namespace = dict(g)
+    exec(compile(source, f"<auvtrack compiled loop of {name}>", "exec"), namespace)  # noqa: S102
+    return numba.njit(error_model="numpy")(namespace["run_steps"])
+
+
+def _cache_dir():
+    base = os.environ.get("AUVTRACK_CACHE_DIR") or os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    folder = Path(base) / "auvtrack" / "loops" if not os.environ.get("AUVTRACK_CACHE_DIR") else Path(base)
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+def compiled_loop(sys, X0=0.0, params=None):
+    """The compiled fixed-step loop of a sampled diagram whose blocks all have kernels.
+
+    Parameters
+    ----------
+    sys : control.InterconnectedSystem
+        Sampled, wired by name, no external inputs (as :func:`auvtrack.stepper.fused_step`).
+    X0 : array_like, optional
+    params : dict, optional
+
+    Returns
+    -------
+    run : callable
+        ``run(T, x0, step, progress) -> (X, Y)``: states and outputs at every ``T[k]``.
+        ``step`` is the Python :func:`~auvtrack.stepper.fused_step` of the same diagram: from
+        a step that raises or turns a state non-finite the run goes on with it, so that errors
+        are the blocks' own; ``run.replayed_from`` is then that step's index (else None).
+
+    Raises
+    ------
+    ValueError
+        If a block has no kernel or numba is missing (:func:`missing_kernels` says which).
+    """
+    from .stepper import _FusedMaps
+
+    why = missing_kernels(sys)
+    if why:
+        raise ValueError("compiled_loop: " + "; ".join(why) + "; use fused_response(..., compiled=False)")
+    maps = _FusedMaps(sys, X0, params)
+    source, g, kernel_params = _generate(maps)
+    key = (source, tuple((k, id(v)) for k, v in sorted(g.items()) if not isinstance(v, (int, np.ndarray))),
+           tuple(v.tobytes() for k, v in sorted(g.items()) if isinstance(v, np.ndarray)))
+    if key not in _CACHE:
+        _CACHE[key] = _compile(source, g, sys.name)
+    run_steps = _CACHE[key]
+    n_out = sys.noutputs
+
+    def run(T, x0, step, progress=None):
+        run.replayed_from = None
+        N = T.size
+        X, Y = np.empty((x0.size, N)), np.empty((n_out, N))
+        done = np.zeros(1, dtype=np.int64)
+        chunk = max(1, N // 100)
+        k, x = 0, np.array(x0, dtype=float)
+        while k < N:
+            stop = min(N, k + chunk)
+            X[:, k], done[0] = x, k                 # where a replay starts if the call fails at once
+            try:
+                k, x = run_steps(T, k, stop, x, X, Y, kernel_params, done)
+            except Exception:  # noqa: BLE001 - replayed in Python below, which raises the block's own error
+                k = int(done[0])
+                x = X[:, k].copy()
+            if k < stop:
+                # an error or a non-finite state at step k: from there on in Python, which
+                # reports it (or carries on) exactly as the blocks do
+                run.replayed_from = k
+                for j in range(k, N):
+                    X[:, j] = x
+                    Y[:, j], x = step(T[j], x)
+                return X, Y
+            if progress is not None:
+                progress(k, N)
+        return X, Y
+
+    return run

@@ -1,0 +1,122 @@
+"""The compiled fused loop against the Python loops it must equal, and its failure paths."""
+
+import os
+import subprocess
+import sys
+
+import control as ct
+import numba
+import numpy as np
+import pytest
+
+import auvtrack
+from auvtrack import reference
+from auvtrack.compiled import compiled_loop, missing_kernels
+from auvtrack.experiment import build_loop
+from auvtrack.plant import KinematicSingularityError
+from auvtrack.plant.jit import JIT_ENABLED
+from auvtrack.stepper import fused_response, sampled_response
+
+pytestmark = pytest.mark.skipif(not JIT_ENABLED, reason="numba is not installed")
+
+Ts = 0.01
+
+
+@pytest.mark.parametrize("scenario,controller", [("line", "anitsmc"), ("helix", "apism")])
+def test_compiled_equals_the_python_loops_and_input_output_response(scenario, controller):
+    built = build_loop(scenario, controller, dt=Ts)
+    loop, x0 = built.system, built.x0
+    T = np.arange(0, 1.0 + Ts / 2, Ts)
+    assert missing_kernels(loop) == []
+    c = fused_response(loop, T, x0, compiled=True)
+    assert c.compiled and c.replayed_from is None                      # really ran compiled, to the end
+    p = fused_response(loop, T, x0, compiled=False)
+    s = sampled_response(loop, T, 0, x0)
+    a = ct.input_output_response(loop, T, 0, x0)
+    for other in (p, s, a):
+        np.testing.assert_array_equal(c.states, other.states)        # the same kernels: to the bit
+        np.testing.assert_array_equal(c.outputs, other.outputs)
+
+
+@pytest.mark.parametrize("options", [{"saturation": "scale"}, {"time_constant": 0.05}, {"substeps": 3}])
+def test_compiled_covers_the_block_options(odin, options):
+    # thruster lag (a stateful block without feedthrough), the scaling allocator, RK4 substeps
+    alloc = auvtrack.allocator(odin, dt=Ts, saturation=options.get("saturation", "clip"))
+    thr = auvtrack.thrusters(odin, dt=Ts, time_constant=options.get("time_constant"))
+    ctrl = auvtrack.anitsmc(odin.scaled(0.8), dt=Ts)
+    loop = auvtrack.closed_loop(odin, ctrl, reference.helix(dt=Ts), dt=Ts, allocator=alloc, thrusters=thr,
+                                substeps=options.get("substeps", 1))
+    x0 = np.zeros(loop.nstates)
+    x0[[i for i, s in enumerate(loop.state_labels) if "lam" in s]] = 0.01
+    x0[[i for i, s in enumerate(loop.state_labels) if s.endswith("eta[2]")]] = 0.5
+    T = np.arange(0, 2.0 + Ts / 2, Ts)
+    c = fused_response(loop, T, x0, compiled=True)
+    assert c.replayed_from is None
+    s = sampled_response(loop, T, 0, x0)
+    np.testing.assert_array_equal(c.states, s.states)
+    assert np.abs(c.states).max() > 0.4                                  # it moved
+
+
+def test_a_nan_inside_the_compiled_loop_is_reported_by_the_block(odin):
+    @numba.njit
+    def gusty(t):                       # a user's compiled disturbance that fails at t = 0.5 s
+        out = np.zeros(6)
+        if t >= 0.5:
+            out[2] = np.nan
+        return out
+
+    ctrl = auvtrack.apism(odin.scaled(0.8), dt=Ts)
+    loop = auvtrack.closed_loop(odin, ctrl, reference.line(dt=Ts), dt=Ts, disturbance=gusty)
+    assert missing_kernels(loop) == []                                   # the compiled function is a kernel
+    T = np.arange(0, 1.0, Ts)
+    x0 = np.zeros(loop.nstates)
+    x0[[i for i, s in enumerate(loop.state_labels) if "lam" in s]] = 0.01
+    ok = fused_response(loop, T[:50], x0, compiled=True)                  # up to 0.49 s: compiled throughout
+    assert ok.replayed_from is None and np.all(np.isfinite(ok.states))
+    for compiled in (True, False):
+        with pytest.raises(ValueError, match=r"disturbance.*not finite at index \[2\]"):
+            fused_response(loop, T, x0, compiled=compiled)
+
+
+def test_an_exception_inside_a_kernel_is_the_blocks_own(odin):
+    # the reference pitches the vehicle to 89.97 deg: the controller's J^-1 refuses it
+    ctrl = auvtrack.apism(odin.scaled(0.8), dt=Ts)
+    ref = reference.line(dt=Ts, attitude=(0.0, np.pi / 2 - 5e-4, 0.0))
+    loop = auvtrack.closed_loop(odin, ctrl, ref, dt=Ts)
+    x0 = np.zeros(loop.nstates)
+    x0[[i for i, s in enumerate(loop.state_labels) if s.endswith("eta[4]")]] = np.pi / 2 - 5e-4
+    for compiled in (True, False):
+        with pytest.raises(KinematicSingularityError, match="theta"):
+            fused_response(loop, np.arange(0, 0.2, Ts), x0, compiled=compiled)
+
+
+def test_a_block_without_kernel_runs_in_python_or_is_refused_by_name():
+    built = build_loop("line", "apism", feedback="raw", dt=Ts)
+    why = missing_kernels(built.system)
+    assert any("'sensors'" in w for w in why)
+    T = np.arange(0, 0.5, Ts)
+    auto = fused_response(built.system, T, built.x0)                      # compiled=None: Python
+    assert not auto.compiled
+    ref = sampled_response(built.system, T, 0, built.x0)
+    np.testing.assert_array_equal(auto.states, ref.states)
+    with pytest.raises(ValueError, match="block 'sensors' has no compiled kernel"):
+        compiled_loop(built.system, built.x0)
+
+
+def test_a_second_process_loads_the_compiled_loop_from_the_cache(tmp_path):
+    code = ("import numpy as np; from auvtrack.experiment import build_loop; "
+            "from auvtrack.stepper import fused_response; b = build_loop('line', 'apism', dt=0.01); "
+            "r = fused_response(b.system, np.arange(0, 0.5, 0.01), b.x0, compiled=True); "
+            "print(repr(float(r.states[:, -1].sum())))")
+    env = {**os.environ, "AUVTRACK_CACHE_DIR": str(tmp_path)}
+    first = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert first.returncode == 0, first.stderr[-2000:]
+    loops = list(tmp_path.glob("loop_*.py"))
+    assert len(loops) == 1
+    cached = list((tmp_path / "__pycache__").glob("*.nbi"))             # numba's index of compiled code
+    assert cached, "numba wrote no cache for the generated loop"
+    stamp = [p.stat().st_mtime_ns for p in cached]
+    second = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert second.returncode == 0, second.stderr[-2000:]
+    assert second.stdout == first.stdout
+    assert [p.stat().st_mtime_ns for p in cached] == stamp               # loaded, not compiled again
