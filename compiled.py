@@ -19,7 +19,7 @@ from sys import modules as _loaded_modules
 
 import numpy as np
 
-from .plant.jit import JIT_ENABLED
+from .plant.jit import JIT_ENABLED, package_digest
 
 __all__ = ["compiled_loop", "missing_kernels"]
 
@@ -103,21 +103,6 @@ def _importable(fn):
     return mod, name
 
 
-def _package_digest():
-    """A digest of auvtrack's own sources and numba's version: what a cached loop depends on."""
-    h = hashlib.sha256(numba_version().encode())
-    root = Path(__file__).resolve().parent
-    for path in sorted(root.glob("**/*.py")):
-        if "tests" not in path.parts and ".venv" not in path.parts:
-            h.update(path.read_bytes())
-    return h.hexdigest()[:16]
-
-
-def numba_version():
-    import numba
-    return numba.__version__
-
-
 def _compile(source, g, name):
     """Compile ``run_steps``, from a module file on disk when every kernel can be imported.
 
@@ -140,7 +125,7 @@ def _compile(source, g, name):
                 header.append(f"{k} = {int(v)}")
         text = "\n".join(header) + "\n\n\n" + source.replace(
             "def run_steps", "@numba.njit(cache=True, error_model='numpy')\ndef run_steps", 1)
-        digest = hashlib.sha256((text + _package_digest()).encode()).hexdigest()[:20]
+        digest = hashlib.sha256((text + package_digest()).encode()).hexdigest()[:20]
         try:
             folder = _cache_dir()
             path = folder / f"loop_{digest}.py"

@@ -7,8 +7,8 @@ One implementation serves both: APISM is ANITSMC with ``q1 = q2`` (exponent 1).
 import control as ct
 import numpy as np
 
-from ..plant import J, J_dot, J_inv, coriolis, damping, restoring, signal_labels, check_finite
-from ..plant.jit import BlockKernel, mat_vec, njit
+from ..plant import J, J_dot, J_inv, coriolis_force, damping, restoring, signal_labels, check_finite
+from ..plant.jit import BlockKernel, mat_vec, njit, spectral_norm
 from .gains import Gains
 
 __all__ = ["spow", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "control_law"]
@@ -102,13 +102,13 @@ def control_law(model, gains, xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
     s = z_nu + gains.K3 * _spow(nt, q1, q2)                                 # (37)
 
     M = model.M
-    tau0 = (mat_vec(M, nu_c_dot) + mat_vec(coriolis(M, nu), nu)             # (39)
+    tau0 = (mat_vec(M, nu_c_dot) + coriolis_force(M, nu)                     # (39)
             + damping(nu, model.D_lin, model.D_quad) * nu
             + restoring(eta, model.weight, model.buoyancy, model.r_G, model.r_B))
     tau1 = -(q2 / q1) * mat_vec(M, _spow(nt, 2 * q2 - q1, q2) / gains.K3)  # (40)
 
     A = (gains.K3 * _spow(nt, q1 - q2, q2)).reshape((6, 1)) * model.M_inv  # K3 diag(nu~^(q1/q2-1)) M^-1
-    A_norm = np.linalg.norm(A, 2)
+    A_norm = spectral_norm(A)
     s_norm = np.linalg.norm(s)
     nu_norm = np.linalg.norm(nu)
     powers = np.array((1.0, nu_norm, nu_norm**2))

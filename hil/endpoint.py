@@ -75,6 +75,10 @@ class VehicleEndpoint:
         self.publish_hz, self.command_timeout = float(publish_hz), float(command_timeout)
         self.limits = np.maximum(np.abs(vehicle.u_min), np.abs(vehicle.u_max))
         self.u = np.zeros(vehicle.n_thrusters)          # the thrust being applied (N)
+        # compile (or load) the physics now, not at the first command: a real-time vehicle
+        # must not stall for seconds once a controller starts talking to it
+        plant_step(vehicle.model, self.x, np.zeros(6), np.asarray(disturbance(0.0), float), self.dt, self.substeps)
+        J1(*self.x[3:6])
         self.mav = new_mavlink(VEHICLE_SYSID, mavlink.MAV_COMP_ID_AUTOPILOT1)
         if signing_key is not None:
             enable_signing(self.mav, signing_key, require_for=(MSG_HIL_ACTUATOR_CONTROLS,))

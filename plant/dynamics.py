@@ -13,12 +13,13 @@ from typing import NamedTuple
 import numpy as np
 
 from .jit import mat_vec, njit
-from .kinematics import J, skew
+from .kinematics import J1, J2, cross, skew
 
 __all__ = [
     "Model",
     "rigid_body_mass",
     "coriolis",
+    "coriolis_force",
     "damping",
     "restoring",
     "body_acceleration",
@@ -100,6 +101,33 @@ def coriolis(M, nu):
 
 
 @njit
+def coriolis_force(M, nu):
+    """``C(nu) nu`` of :func:`coriolis` without forming the matrix.
+
+    With ``a = M11 nu1 + M12 nu2``, ``b = M21 nu1 + M22 nu2`` and ``S(a) v = a x v``,
+    ``C nu = [-S(a) nu2, -S(a) nu1 - S(b) nu2] = [nu2 x a, nu1 x a + nu2 x b]``.
+
+    Parameters
+    ----------
+    M : ndarray, shape (6, 6)
+        Symmetric mass matrix.
+    nu : ndarray, shape (6,)
+
+    Returns
+    -------
+    ndarray, shape (6,)
+        Coriolis-centripetal forces and moments (N, N m).
+    """
+    Mnu = mat_vec(M, nu)
+    a, b = Mnu[:3], Mnu[3:]
+    nu1, nu2 = nu[:3], nu[3:]
+    out = np.empty(6)
+    out[:3] = cross(nu2, a)
+    out[3:] = cross(nu1, a) + cross(nu2, b)
+    return out
+
+
+@njit
 def damping(nu, D_lin, D_quad):
     """Diagonal of the damping matrix ``D(nu) = D_lin + D_quad |nu|``.
 
@@ -166,7 +194,7 @@ def body_acceleration(model, eta, nu, tau, tau_d):
     nu_dot : ndarray, shape (6,)
     """
     rhs = (tau - tau_d
-           - mat_vec(coriolis(model.M, nu), nu)
+           - coriolis_force(model.M, nu)
            - damping(nu, model.D_lin, model.D_quad) * nu
            - restoring(eta, model.weight, model.buoyancy, model.r_G, model.r_B))
     return mat_vec(model.M_inv, rhs)
@@ -188,4 +216,8 @@ def state_derivative(model, x, tau, tau_d):
     x_dot : ndarray, shape (12,)
     """
     eta, nu = x[:6], x[6:]
-    return np.concatenate((mat_vec(J(eta), nu), body_acceleration(model, eta, nu, tau, tau_d)))
+    out = np.empty(12)
+    out[:3] = mat_vec(J1(eta[3], eta[4], eta[5]), nu[:3])          # eta_dot = J(eta) nu (27)
+    out[3:6] = mat_vec(J2(eta[3], eta[4]), nu[3:])
+    out[6:] = body_acceleration(model, eta, nu, tau, tau_d)
+    return out

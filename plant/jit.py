@@ -12,12 +12,16 @@ Compiled kernels raise exceptions with fixed messages only (a numba restriction)
 that call them check their inputs first and name the block and the index in their own errors.
 """
 
+import functools
+import hashlib
 import os
+import warnings
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["njit", "JIT_ENABLED", "mat_vec", "mat_mat", "BlockKernel"]
+__all__ = ["njit", "JIT_ENABLED", "mat_vec", "mat_mat", "spectral_norm", "BlockKernel", "package_digest"]
 
 try:
     import numba as _numba
@@ -26,6 +30,64 @@ except ImportError:  # the pure-Python fallback: same functions, slower
 
 #: True when the kernels are compiled (numba importable and not disabled).
 JIT_ENABLED = _numba is not None and os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
+
+#: Where the kernels live: every compiled function is in these folders, and calls only them.
+_PACKAGE_DIRS = (Path(__file__).resolve().parent, Path(__file__).resolve().parent.parent / "blocks")
+
+
+@functools.lru_cache(maxsize=1)
+def package_digest():
+    """A digest of the kernels' sources (``plant/``, ``blocks/``) and numba's version: what any
+    compiled kernel depends on.
+
+    Returns
+    -------
+    str
+        16 hexadecimal digits.
+    """
+    h = hashlib.sha256((_numba.__version__ if _numba else "").encode())
+    for folder in _PACKAGE_DIRS:
+        for path in sorted(folder.glob("*.py")):
+            h.update(path.name.encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _stamp_caches_with_the_package():
+    # numba invalidates a cached function when its own file changes, not when a function it
+    # calls from another file does: a stale dynamics cache would keep an old J1 inlined (and,
+    # seen here, break J1's own boxing). auvtrack's kernels are stamped with the digest of all
+    # the kernels' sources instead; other code's caches are left as numba makes them.
+    try:
+        from numba.core import caching
+    except ImportError:
+        return
+
+    class _PackageStamp:
+        def get_source_stamp(self):
+            return package_digest()
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            if Path(py_file).resolve().parent not in _PACKAGE_DIRS:
+                return None
+            return super().from_function(py_func, py_file)
+
+    in_tree = type("AuvtrackInTreeLocator", (_PackageStamp, caching.InTreeCacheLocator), {})
+    user_wide = type("AuvtrackUserWideLocator", (_PackageStamp, caching.UserWideCacheLocator), {})
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)   # numba >= 0.61 / older
+    locators = getattr(impl, "_locator_classes", None)
+    if not isinstance(locators, list):
+        warnings.warn("auvtrack: this numba version's cache locators were not found; after changing auvtrack's "
+                      "sources delete its __pycache__/*.nbi files, or numba may reuse stale compiled kernels",
+                      RuntimeWarning, stacklevel=2)
+        return
+    if not any(c.__name__ == in_tree.__name__ for c in locators):
+        locators[:0] = [in_tree, user_wide]
+
+
+if JIT_ENABLED:
+    _stamp_caches_with_the_package()
 
 
 def njit(fn):
@@ -71,6 +133,54 @@ mat_vec = njit(_mat_vec_loops) if JIT_ENABLED else _mat_vec_numpy
 _mat_vec_loops = mat_vec if JIT_ENABLED else _mat_vec_loops   # what _mat_mat_loops calls, compiled
 #: ``mat_mat(A, B) = A @ B``, the same way.
 mat_mat = njit(_mat_mat_loops) if JIT_ENABLED else _mat_mat_numpy
+_mat_mat_loops = mat_mat if JIT_ENABLED else _mat_mat_loops    # what _spectral_norm_jacobi calls
+
+
+def _spectral_norm_jacobi(A):
+    # sqrt of the largest eigenvalue of G = A A^T by cyclic Jacobi rotations (Golub & Van Loan,
+    # Matrix Computations, 4th ed., sec. 8.5): converges quadratically, to rounding, in a few
+    # sweeps for the 6x6 matrices here, and is ten times cheaper than LAPACK's SVD at this size.
+    G = _mat_mat_loops(A, A.T)
+    n = G.shape[0]
+    scale = 0.0
+    for i in range(n):
+        scale += G[i, i]
+    for _ in range(50):
+        off = 0.0
+        for p in range(n):
+            for q in range(p + 1, n):
+                off += G[p, q] * G[p, q]
+        if off <= (1e-17 * scale) ** 2:
+            break
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                if G[p, q] == 0.0:
+                    continue
+                theta = (G[q, q] - G[p, p]) / (2.0 * G[p, q])
+                t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + np.sqrt(theta * theta + 1.0))
+                c = 1.0 / np.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(n):              # G <- G R
+                    gkp, gkq = G[k, p], G[k, q]
+                    G[k, p] = c * gkp - s * gkq
+                    G[k, q] = s * gkp + c * gkq
+                for k in range(n):              # G <- R^T G
+                    gpk, gqk = G[p, k], G[q, k]
+                    G[p, k] = c * gpk - s * gqk
+                    G[q, k] = s * gpk + c * gqk
+    largest = 0.0
+    for i in range(n):
+        largest = max(largest, G[i, i])
+    return np.sqrt(largest)
+
+
+def _spectral_norm_numpy(A):
+    return np.linalg.norm(A, 2)
+
+
+#: ``spectral_norm(A) = ||A||_2``, the largest singular value. Compiled, Jacobi on ``A A^T``;
+#: in Python, NumPy's SVD. The two agree to rounding (tests/test_jit.py).
+spectral_norm = njit(_spectral_norm_jacobi) if JIT_ENABLED else _spectral_norm_numpy
 
 
 class BlockKernel(NamedTuple):

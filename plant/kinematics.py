@@ -20,6 +20,7 @@ __all__ = [
     "THETA_MARGIN",
     "KinematicSingularityError",
     "skew",
+    "cross",
     "J1",
     "J2",
     "J",
@@ -66,6 +67,12 @@ def skew(a):
     return np.array(((0.0, -a[2], a[1]),
                      (a[2], 0.0, -a[0]),
                      (-a[1], a[0], 0.0)))
+
+
+@njit
+def cross(a, b):
+    """``a x b`` for 3-vectors (``numpy.cross`` is general and slow on these in compiled code)."""
+    return np.array((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]))
 
 
 @njit

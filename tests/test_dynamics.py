@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from auvtrack.plant import coriolis, restoring, state_derivative
+from auvtrack.plant import coriolis, coriolis_force, restoring, state_derivative
 
 
 def test_coriolis_is_skew_in_effect(odin, bluerov, rng):
@@ -14,6 +14,13 @@ def test_coriolis_is_skew_in_effect(odin, bluerov, rng):
             C = coriolis(v.M, nu)
             assert abs(nu @ C @ nu) < 1e-10 * (1 + np.abs(C).max())
             np.testing.assert_allclose(C, -C.T, atol=1e-12)
+
+
+def test_coriolis_force_is_the_matrix_times_nu(odin, bluerov, rng):
+    for v in (odin, bluerov):
+        for _ in range(20):
+            nu = rng.normal(size=6)
+            np.testing.assert_allclose(coriolis_force(v.M, nu), coriolis(v.M, nu) @ nu, rtol=1e-13, atol=1e-12)
 
 
 def test_coriolis_is_C_RB_plus_C_A(odin, rng):

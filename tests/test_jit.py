@@ -12,7 +12,7 @@ import auvtrack
 from auvtrack.blocks.controller import control_law
 from auvtrack.blocks.gains import Gains
 from auvtrack.plant import KinematicSingularityError, J_dot, plant_step, state_derivative
-from auvtrack.plant.jit import JIT_ENABLED, mat_mat, mat_vec
+from auvtrack.plant.jit import JIT_ENABLED, mat_mat, mat_vec, spectral_norm
 
 # A child process evaluates the kernels with numba's JIT switched off: the very same functions,
 # interpreted. It prints the results as JSON (floats round-trip exactly through repr).
@@ -96,3 +96,27 @@ def test_compiled_kinematics_refuse_the_singularity_and_nan():
         plant_step(v.model, np.r_[eta, np.zeros(6)], np.zeros(6), np.zeros(6), 0.01, 1)
     with pytest.raises(ValueError, match="finite"):
         state_derivative(v.model, np.r_[0, 0, 0, 0, np.nan, 0, np.zeros(6)], np.zeros(6), np.zeros(6))
+
+
+def test_spectral_norm_equals_the_largest_singular_value():
+    rng = np.random.default_rng(11)
+    v = auvtrack.load_vehicle("odin")
+    mats = [rng.normal(size=(6, 6)) for _ in range(20)] + [np.diag(rng.uniform(0, 3, 6)) @ v.M_inv,
+                                                          np.zeros((6, 6)), np.eye(6), np.diag([1e-9, 1, 1, 1, 1, 1e9])]
+    mats.append(np.ones((6, 6)))                                   # rank 1, repeated zero eigenvalues
+    for A in mats:
+        assert spectral_norm(A) == pytest.approx(np.linalg.norm(A, 2), rel=1e-13, abs=1e-300)
+
+
+@pytest.mark.skipif(not JIT_ENABLED, reason="numba is not installed")
+def test_kernel_caches_are_stamped_with_all_the_kernel_sources():
+    # numba would reuse dynamics' cache after kinematics changed (it stamps a function with its
+    # own file only); auvtrack's locator stamps every kernel with the digest of all of them
+    from auvtrack.blocks.controller import control_law
+    from auvtrack.plant import J1
+    from auvtrack.plant.jit import package_digest
+
+    for fn in (J1, state_derivative, control_law):
+        locator = fn._cache._impl.locator
+        assert type(locator).__name__.startswith("Auvtrack")
+        assert locator.get_source_stamp() == package_digest()
