@@ -14,6 +14,7 @@ command, publishing ODOMETRY at ``publish_hz``, and dropping to zero thrust when
 command has come for ``command_timeout`` s.
 """
 
+import math
 import select
 import socket
 import time
@@ -24,6 +25,7 @@ from ..blocks.disturbance import no_disturbance, paper_disturbance
 from ..links.messages import (CONTROLLER_SYSID, LOCKSTEP_FLAG, MSG_HIL_ACTUATOR_CONTROLS, VEHICLE_SYSID,
                               enable_signing, euler_to_quaternion, mavlink, new_mavlink, time_usec)
 from ..plant import J1, plant_step
+from ..plant.thrusters import thrust_wrench
 
 __all__ = ["VehicleEndpoint", "DISTURBANCES"]
 
@@ -77,7 +79,8 @@ class VehicleEndpoint:
         self.u = np.zeros(vehicle.n_thrusters)          # the thrust being applied (N)
         # compile (or load) the physics now, not at the first command: a real-time vehicle
         # must not stall for seconds once a controller starts talking to it
-        plant_step(vehicle.model, self.x, np.zeros(6), np.asarray(disturbance(0.0), float), self.dt, self.substeps)
+        tau = thrust_wrench(vehicle.B, self.u, vehicle.u_min, vehicle.u_max)
+        plant_step(vehicle.model, self.x, tau, np.asarray(disturbance(0.0), float), self.dt, self.substeps)
         J1(*self.x[3:6])
         self.mav = new_mavlink(VEHICLE_SYSID, mavlink.MAV_COMP_ID_AUTOPILOT1)
         if signing_key is not None:
@@ -102,10 +105,11 @@ class VehicleEndpoint:
 
     def _advance(self, u):
         t = self.t
-        tau = self.vehicle.B @ np.clip(u, self.vehicle.u_min, self.vehicle.u_max)
+        v = self.vehicle
+        tau = thrust_wrench(v.B, u, v.u_min, v.u_max)                      # the thrusters block's own
         tau_d = np.asarray(self.disturbance(t), float)
-        x = plant_step(self.vehicle.model, self.x, tau, tau_d, self.dt, self.substeps)
-        if not np.all(np.isfinite(x)):
+        x = plant_step(v.model, self.x, tau, tau_d, self.dt, self.substeps)  # and the plant's
+        if not math.isfinite(x.sum()):
             raise FloatingPointError(f"vehicle state became non-finite at t = {t:.3f} s")
         self.x = x
         self.k += 1
@@ -176,14 +180,14 @@ class VehicleEndpoint:
             self._reject("sysid")
             return "rejected:sysid"
         n = self.vehicle.n_thrusters
-        controls = np.asarray(msg.controls[:n], dtype=float)
-        if not np.all(np.isfinite(controls)):
+        controls = msg.controls[:n]
+        if not all(map(math.isfinite, controls)):
             self._reject("nonfinite")
             return "rejected:nonfinite"
-        if np.any(np.abs(controls) > 1.0):
+        if max(map(abs, controls)) > 1.0:
             self._reject("range")
             return "rejected:range"
-        u = controls * self.limits
+        u = np.array(controls) * self.limits
         if self.mode == "lockstep":
             if not msg.flags & LOCKSTEP_FLAG:
                 self._reject("not_lockstep")

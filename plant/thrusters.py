@@ -6,7 +6,7 @@ import numpy as np
 from .jit import BlockKernel, mat_vec, njit
 from .signals import check_finite, signal_labels
 
-__all__ = ["thrusters", "clip_thrust"]
+__all__ = ["thrusters", "clip_thrust", "thrust_wrench"]
 
 
 @njit
@@ -16,8 +16,14 @@ def clip_thrust(u, u_min, u_max):
 
 
 @njit
+def thrust_wrench(B, u, u_min, u_max):
+    """``tau = B sat(u)`` (eq. 79): the generalised force of clipped thrust commands (N, N m)."""
+    return mat_vec(B, clip_thrust(u, u_min, u_max))
+
+
+@njit
 def _direct_output(t, x, u, p):
-    return mat_vec(p[0], clip_thrust(u, p[1], p[2]))        # tau = B sat(u)
+    return thrust_wrench(p[0], u, p[1], p[2])
 
 
 @njit
