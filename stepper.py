@@ -77,6 +77,11 @@ class _Plan:
         self.cm_rows = [sparse.csr_matrix(cm[s]) for s in us]
         self.im_rows = [sparse.csr_matrix(im[s]) for s in us]
         self.om = sparse.csr_matrix(om)
+        # a block input wired by name reads exactly one output with gain 1: an index gather,
+        # which gives the sparse product's numbers a tenth of the time
+        self.gathers = [_selection(self.cm_rows[i]) if self.im_rows[i].nnz == 0 else None
+                        for i in range(len(blocks))]
+        self.out_gather = _selection(self.om)
         feed = [has_feedthrough(b, x0[xs[i]], t0) for i, b in enumerate(blocks)]
         self.order = self._order(blocks, feed, cm)
         self.no_feedthrough = [i for i in range(len(blocks)) if not feed[i]]
@@ -84,24 +89,41 @@ class _Plan:
         self.stateful = [i for i, b in enumerate(blocks) if b.nstates]
         self.ylist = np.zeros(self.n_out + self.n_in)  # [block outputs, block inputs], as python-control
 
+        # what one step touches, bound once: (index, _out, state slice, output slice, gather)
+        self._out_plan = [(i, blocks[i]._out, xs[i], ys[i], self.gathers[i]) for i in self.order]
+        self._late_inputs = [(i, self.gathers[i]) for i in self.no_feedthrough]
+        self._upd_plan = [(i, blocks[i]._rhs, xs[i]) for i in self.stateful]
+        self._inputs = [np.zeros(b.ninputs) for b in blocks]
+        # the staged block inputs are needed only by system outputs that read them
+        self._stage_inputs = self.out_gather is None or bool(np.any(self.out_gather >= self.n_out))
+
     def outputs(self, t, x, u_ext):
         """Every block's output, once, in dependency order; returns the system's outputs."""
         yout, uin = self.ylist[:self.n_out], self.ylist[self.n_out:]
-        blocks, xs, us, ys = self.blocks, self.xs, self.us, self.ys
-        for i in self.order:
-            uin[us[i]] = self.cm_rows[i] @ yout + self.im_rows[i] @ u_ext
-            yout[ys[i]] = blocks[i]._out(t, x[xs[i]], uin[us[i]])
-        for i in self.no_feedthrough:  # their inputs, now that every output exists
-            uin[us[i]] = self.cm_rows[i] @ yout + self.im_rows[i] @ u_ext
+        inputs = self._inputs
+        for i, out, xs, ys, g in self._out_plan:
+            u = yout[g] if g is not None else self._sparse_input(i, yout, u_ext)
+            inputs[i] = u
+            yout[ys] = out(t, x[xs], u)
+        for i, g in self._late_inputs:   # inputs of blocks without feedthrough, now that every output exists
+            inputs[i] = yout[g] if g is not None else self._sparse_input(i, yout, u_ext)
+        if self._stage_inputs:
+            for i, u in enumerate(inputs):
+                uin[self.us[i]] = u
+        if self.out_gather is not None:
+            return self.ylist[self.out_gather]
         return self.om @ self.ylist
+
+    def _sparse_input(self, i, yout, u_ext):
+        return self.cm_rows[i] @ yout + self.im_rows[i] @ u_ext
 
     def advance(self, t, x):
         """Every stateful block's update (next state, or derivative if continuous), with the
         inputs of the last :meth:`outputs` call."""
-        uin = self.ylist[self.n_out:]
         out = np.empty(self.nstates)
-        for i in self.stateful:
-            out[self.xs[i]] = self.blocks[i]._rhs(t, x[self.xs[i]], uin[self.us[i]])
+        inputs = self._inputs
+        for i, rhs, xs in self._upd_plan:
+            out[xs] = rhs(t, x[xs], inputs[i])
         return out
 
     def _order(self, blocks, feed, cm):
@@ -126,6 +148,14 @@ class _Plan:
                 done.add(j)
                 pending.remove(j)
         return order
+
+
+def _selection(m):
+    """The column each row of the sparse ``m`` selects, if every row is one 1 and zeros; else None."""
+    m = m.tocsr()
+    if np.all(np.diff(m.indptr) == 1) and np.all(m.data == 1.0):     # (true for no rows at all)
+        return m.indices.astype(np.intp)     # scipy's int32 indices make NumPy convert at each use
+    return None
 
 
 def _inputs(sys, U, N):

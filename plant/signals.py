@@ -8,7 +8,25 @@ import math
 
 import numpy as np
 
+from .jit import JIT_ENABLED, njit
+
 __all__ = ["signal_labels", "check_finite"]
+
+
+def _finite_by_loop(a):
+    for v in a.flat:
+        if not np.isfinite(v):
+            return False
+    return True
+
+
+def _finite_by_sum(a):
+    return math.isfinite(a.sum())       # a NaN or an inf makes the sum non-finite
+
+
+# Every block checks its inputs each step: compiled, the loop costs 0.5 us; in Python one
+# reduction is the cheapest (a finite sum that overflows is told apart below).
+_looks_finite = njit(_finite_by_loop) if JIT_ENABLED else _finite_by_sum
 
 
 def signal_labels(name, n):
@@ -28,7 +46,7 @@ def check_finite(block, what, values):
     values : ndarray
     """
     values = np.asarray(values)
-    if math.isfinite(values.sum()):     # one reduction: a NaN or an inf makes the sum non-finite
+    if values.dtype.kind in "fiu" and _looks_finite(values):
         return
     bad = np.flatnonzero(~np.isfinite(values)).tolist()
     if bad:                             # (an empty list: finite values whose sum overflowed)
