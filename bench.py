@@ -19,6 +19,7 @@ import numpy as np
 
 from .experiment import build_loop
 from .scenarios import get_scenario
+from .compiled import missing_kernels
 from .stepper import continuous_response, fused_response, sampled_response
 
 __all__ = ["bench"]
@@ -67,7 +68,7 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
     json_path : path, optional
         Where to write the figures as JSON.
     profile : bool
-        Also print where the fused path spends its time.
+        Also print where the Python fused path spends its time.
     sitl : bool
         Also run the lockstep SITL loop over loopback UDP (an endpoint process of its own).
 
@@ -77,6 +78,7 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
     """
     Ts = get_scenario("line").Ts
     loop, x0 = _loop(Ts)
+    compiled = not missing_kernels(loop)     # the fused path compiled when numba is there
     t = np.arange(0.0, duration + Ts / 2, Ts)
     cloop, cx0 = _loop(0.0)
     tc = np.arange(0.0, continuous_duration + Ts / 2, Ts)
@@ -85,7 +87,8 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
         "diagram": (lambda: ct.input_output_response(loop, t, 0.0, x0), duration),
         "stepper": (lambda: sampled_response(loop, t, 0.0, x0), duration),
         "continuous": (lambda: continuous_response(cloop, tc, cx0, rtol=1e-4, atol=1e-6), continuous_duration),
-        "fused": (lambda: fused_response(loop, t, x0), duration),
+        "fused-python": (lambda: fused_response(loop, t, x0, compiled=False), duration),
+        "fused": (lambda: fused_response(loop, t, x0, compiled=compiled), duration),
     }
     print(f"auvtrack bench: line scenario, ANITSMC, {duration:g} s at {1 / Ts:g} Hz "
           f"(continuous: {continuous_duration:g} s), median of {repeats} runs after a warm-up", file=stream)
@@ -105,9 +108,11 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
                         "max_abs_diff": float(np.abs(np.r_[res.signals["eta"], res.signals["nu"]]
                                                      - np.asarray(results["diagram"].states)[-12:]).max())}
     base = results["diagram"].states
-    for name in ("stepper", "fused"):
+    for name in ("stepper", "fused-python", "fused"):
         rows[name]["max_abs_diff"] = float(np.abs(np.asarray(results[name].states) - np.asarray(base)).max())
 
+    print("  fused: " + ("compiled (numba; the first call in a process loads or compiles the loop)" if compiled
+                         else "Python loop (" + "; ".join(missing_kernels(loop)) + ")"), file=stream)
     if sitl:
         print(f"  sitl: {rows['sitl']['steps_per_s']:.0f} steps/s (whole loop; its max state diff is the float32 wire)",
               file=stream)
@@ -120,6 +125,7 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
     summary = {
         "diagram_rt": rows["diagram"]["rt"], "stepper_rt": rows["stepper"]["rt"],
         "continuous_rt": rows["continuous"]["rt"], "fused_rt": rows["fused"]["rt"],
+        "fused_compiled": compiled, "fused_python_rt": rows["fused-python"]["rt"],
         "stepper_max_abs_diff": rows["stepper"]["max_abs_diff"],
         "fused_max_abs_diff": rows["fused"]["max_abs_diff"],
         "sitl_steps_per_s": rows["sitl"]["steps_per_s"] if sitl else None,
@@ -130,9 +136,10 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
             json.dump(summary, fh, indent=2)
     if profile:
         prof = cProfile.Profile()
-        prof.runcall(lambda: fused_response(loop, t[: max(2, t.size // 10)], x0))
+        prof.runcall(lambda: fused_response(loop, t[: max(2, t.size // 10)], x0, compiled=False))
         buf = io.StringIO()
         pstats.Stats(prof, stream=buf).sort_stats("tottime").print_stats(15)
-        print("\nwhere the fused path spends its time (a tenth of the run, by own time):", file=stream)
+        print("\nwhere the Python fused path spends its time (a tenth of the run, by own time; the compiled "
+              "path runs the same kernels, invisible to cProfile):", file=stream)
         print(buf.getvalue(), file=stream)
     return summary

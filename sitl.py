@@ -1,9 +1,9 @@
 """``auvtrack sitl``: the controller in this process, the vehicle behind MAVLink in another."""
 
 import json
+import select
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 from .experiment import compute_metrics, run
@@ -12,21 +12,36 @@ from .scenarios import get_scenario
 __all__ = ["sitl", "start_endpoint"]
 
 
-def start_endpoint(scenario, mode="lockstep", extra_args=(), timeout=20.0):
+def start_endpoint(scenario, mode="lockstep", extra_args=(), timeout=120.0):
     """Start ``auvtrack serve`` for a scenario on a free loopback port.
+
+    Parameters
+    ----------
+    scenario : str or Scenario
+    mode : {"lockstep", "realtime"}
+    extra_args : sequence of str
+        More ``auvtrack serve`` options.
+    timeout : float
+        Seconds to wait for it to listen. The endpoint compiles its physics before it
+        listens; on a fresh installation (no numba cache yet) that takes tens of seconds.
 
     Returns
     -------
     (subprocess.Popen, str)
         The process and its ``udpout:127.0.0.1:PORT`` address.
+
+    Raises
+    ------
+    RuntimeError
+        If it exits or does not listen within ``timeout`` (it is killed then).
     """
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     cmd = [sys.executable, "-m", "auvtrack", "serve", "--vehicle", sc.vehicle, "--mode", mode, "--port", "0",
            "--dt", repr(sc.Ts), "--eta0", ",".join(repr(v) for v in sc.eta0), *extra_args]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + timeout
-    line = proc.stdout.readline()
-    if not line.startswith("listening on") or time.monotonic() > deadline:
+    ready, _, _ = select.select([proc.stdout], [], [], timeout)     # never wait forever for a line
+    line = proc.stdout.readline() if ready else f"(nothing within {timeout:g} s)"
+    if not line.startswith("listening on"):
         proc.kill()
         err = proc.stderr.read()
         raise RuntimeError(f"the vehicle endpoint did not start: {line.strip()} {err.strip()}")
