@@ -7,8 +7,9 @@ each block's inputs gathered by index from one flat signal vector, then the upda
 source of a single function calling those kernels, and compiles it with numba. Nothing of the
 model or the law is written twice: the generated code is only the wiring.
 
-The generated function is compiled once per process and diagram shape (the same kernels and
-index maps; parameter values are arguments, so another vehicle or other gains reuse it).
+The generated function is compiled once per diagram shape (the same kernels and index maps;
+parameter values are arguments, so another vehicle or other gains reuse it) and cached on disk
+(``~/.cache/auvtrack/loops``, or ``$AUVTRACK_CACHE_DIR``), so later processes load it.
 """
 
 import hashlib
@@ -107,9 +108,10 @@ def _compile(source, g, name):
     """Compile ``run_steps``, from a module file on disk when every kernel can be imported.
 
     numba caches compiled code only for functions defined in files; the generated loop is
-    written once to ``<user cache>/auvtrack/loops/loop_<hash>.py`` (the hash covers the
-    source, auvtrack's code and numba's version), so later processes load it instead of
-    compiling it again (about 7 s).
+    written once to ``loop_<hash>.py`` in :func:`_cache_dir` (the hash covers the source, the
+    kernels' sources and numba's version), so later processes load it instead of compiling
+    it again (about 7 s). A closure or a ``__main__`` function cannot be imported from such a
+    file: then the loop is compiled in memory, every process.
     """
     import numba
 
@@ -146,8 +148,12 @@ def _compile(source, g, name):
 
 
 def _cache_dir():
-    base = os.environ.get("AUVTRACK_CACHE_DIR") or os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    folder = Path(base) / "auvtrack" / "loops" if not os.environ.get("AUVTRACK_CACHE_DIR") else Path(base)
+    """``$AUVTRACK_CACHE_DIR``, else ``$XDG_CACHE_HOME/auvtrack/loops`` (``~/.cache`` by default)."""
+    explicit = os.environ.get("AUVTRACK_CACHE_DIR")
+    if explicit:
+        folder = Path(explicit)
+    else:
+        folder = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "auvtrack" / "loops"
     folder.mkdir(parents=True, exist_ok=True)
     return folder
 
