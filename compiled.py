@@ -217,6 +217,8 @@ def compiled_loop(sys, X0=0.0, params=None):
                 for j in range(k, N):
                     X[:, j] = x
                     Y[:, j], x = step(T[j], x)
+                    if progress is not None and ((j + 1) % chunk == 0 or j == N - 1):
+                        progress(j + 1, N)
                 return X, Y
             if progress is not None:
                 progress(k, N)

@@ -103,6 +103,9 @@ def line_trajectory(start=(0.0, 0.5, 1.5), velocity=(0.1, 0.1, 0.2),
     """
     p0, v = np.asarray(start, float), np.asarray(velocity, float)
     att = np.asarray(attitude, float)
+    for name, a in (("start", p0), ("velocity", v), ("attitude", att)):
+        if a.shape != (3,) or not np.all(np.isfinite(a)):
+            raise ValueError(f"line_trajectory: {name} must be 3 finite numbers (got {a.tolist()})")
 
     def trajectory(t):
         return _line_at(float(t), p0, v, att)
@@ -134,6 +137,8 @@ def helix_trajectory(radius=1.0, omega=0.2, climb=0.1, z0=1.0, theta=-np.arctan(
     callable ``t -> ndarray (3, 6)``
     """
     params = (float(radius), float(omega), float(climb), float(z0), float(theta))
+    if not np.all(np.isfinite(params)):
+        raise ValueError(f"helix_trajectory: radius, omega, climb, z0, theta must be finite (got {params})")
 
     def trajectory(t):
         return _helix_at(float(t), *params)

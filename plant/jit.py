@@ -6,7 +6,8 @@ mode run. :func:`njit` compiles them when numba is installed (``pip install "auv
 and leaves them as ordinary Python functions when it is not, or when the environment sets
 ``NUMBA_DISABLE_JIT=1`` (numba's own switch, which the tests use to check that both give the
 same numbers). Compiled code is cached on disk next to the sources (``cache=True``), so a
-process pays the compilation once per installation, not once per run.
+process pays the compilation once per installation, not once per run; each kernel's cache is
+stamped with :func:`package_digest`, so that a change to any kernel recompiles them all.
 
 Compiled kernels raise exceptions with fixed messages only (a numba restriction); the blocks
 that call them check their inputs first and name the block and the index in their own errors.
@@ -75,7 +76,7 @@ def _stamp_caches_with_the_package():
 
     in_tree = type("AuvtrackInTreeLocator", (_PackageStamp, caching.InTreeCacheLocator), {})
     user_wide = type("AuvtrackUserWideLocator", (_PackageStamp, caching.UserWideCacheLocator), {})
-    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)   # numba >= 0.61 / older
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)   # named either way
     locators = getattr(impl, "_locator_classes", None)
     if not isinstance(locators, list):
         warnings.warn("auvtrack: this numba version's cache locators were not found; after changing auvtrack's "

@@ -71,3 +71,14 @@ def test_reference_wrong_shape_is_reported():
     ref = reference.reference_block(lambda t: np.zeros(6))
     with pytest.raises(ValueError, match=r"shape \(3, 6\)"):
         ref.output(0, [], [])
+
+
+def test_bad_line_and_helix_parameters_are_refused_by_name():
+    from auvtrack.blocks.reference import helix_trajectory, line_trajectory
+
+    with pytest.raises(ValueError, match="start must be 3 finite numbers"):
+        line_trajectory(start=(0.0, 1.0))
+    with pytest.raises(ValueError, match="velocity must be 3 finite numbers"):
+        line_trajectory(velocity=(0.1, np.nan, 0.2))
+    with pytest.raises(ValueError, match="helix_trajectory: .* must be finite"):
+        helix_trajectory(radius=np.inf)
