@@ -94,3 +94,15 @@ def test_bad_dt_and_substeps(odin):
         auvtrack.auv_plant(odin, dt=-1)
     with pytest.raises(ValueError, match="substeps"):
         auvtrack.auv_plant(odin, dt=0.1, substeps=0)
+
+
+def test_compiled_plant_step_is_rk4_on_the_state_derivative(odin, rng):
+    # plant_step is rk4_step specialised to eq. (29), so that numba can compile it whole
+    from auvtrack.plant import plant_step, rk4_step
+
+    for substeps in (1, 3):
+        x = np.r_[rng.normal(0, 1, 3), rng.uniform(-0.5, 0.5, 3), rng.normal(0, 0.3, 6)]
+        tau, tau_d = rng.normal(0, 40, 6), rng.normal(0, 5, 6)
+        want = rk4_step(lambda xx: state_derivative(odin.model, xx, tau, tau_d), x, 0.02, substeps)
+        np.testing.assert_allclose(plant_step(odin.model, x, tau, tau_d, 0.02, substeps), want, rtol=1e-14,
+                                   atol=1e-15)
