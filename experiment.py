@@ -10,6 +10,7 @@ from .blocks import CONTROLLERS, closed_loop, controller_state0, initial_state, 
 from .blocks import estimator as make_estimator
 from .blocks import sensors as make_sensors
 from .blocks.reference import reference_block
+from .compiled import compiled_loop, missing_kernels
 from .plant import load_vehicle
 from .scenarios import get_scenario
 from .stepper import continuous_response, fused_response
@@ -33,7 +34,10 @@ class Run:
     u_max : ndarray
         Thrust limits (N), for the saturation measure.
     wall_s : float
+        Wall time of the simulation (s).
     options : dict
+    compile_s : float
+        Wall time spent before it compiling (or loading) the compiled loop (s); 0 if none.
     """
 
     scenario: str
@@ -46,6 +50,7 @@ class Run:
     u_min: np.ndarray
     wall_s: float
     options: dict
+    compile_s: float = 0.0
 
 
 def _signal(resp, labels, name):
@@ -170,6 +175,10 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
 
     step = dt if dt > 0 else sc.Ts
     t = np.arange(0.0, T + step / 2, step)
+    compile_start = time.perf_counter()
+    if dt > 0 and not missing_kernels(loop):
+        compiled_loop(loop, x0)      # compile or load it now, so that wall_s is the simulation's
+    compile_s = time.perf_counter() - compile_start
     start = time.perf_counter()
     if dt > 0:
         try:
@@ -203,7 +212,7 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
     else:
         options_link = {}
     return Run(scenario=sc.name, controller=controller, feedback=feedback, dt=dt, t=t, signals=sig,
-               u_max=vehicle.u_max, u_min=vehicle.u_min, wall_s=wall,
+               u_max=vehicle.u_max, u_min=vehicle.u_min, wall_s=wall, compile_s=compile_s,
                options={"zero_s": zero_s, "leakage": gains.leakage, "deadzone": gains.deadzone,
                         "sigma": gains.sigma, **({"link": options_link} if options_link else {})})
 
@@ -301,5 +310,6 @@ def compute_metrics(r, steady_from=50.0, sat_after=10.0):
         "lam_final": sig["lam"][:, -1].tolist(),
         **(_estimation_metrics(t, sig, sat_after) if "eta_hat" in sig else {}),
         "wall_s": r.wall_s,
+        "compile_s": r.compile_s,
         **{k: v for k, v in r.options.items()},
     }
