@@ -5,7 +5,6 @@ import subprocess
 import sys
 
 import control as ct
-import numba
 import numpy as np
 import pytest
 
@@ -18,6 +17,7 @@ from auvtrack.plant.jit import JIT_ENABLED
 from auvtrack.stepper import fused_response, sampled_response
 
 pytestmark = pytest.mark.skipif(not JIT_ENABLED, reason="numba is not installed")
+numba = pytest.importorskip("numba")
 
 Ts = 0.01
 
