@@ -16,7 +16,7 @@ from auvtrack.plant import KinematicSingularityError
 from auvtrack.plant.jit import JIT_ENABLED
 from auvtrack.stepper import fused_response, sampled_response
 
-pytestmark = pytest.mark.skipif(not JIT_ENABLED, reason="numba is not installed")
+pytestmark = pytest.mark.skipif(not JIT_ENABLED, reason="numba is not installed or NUMBA_DISABLE_JIT is set")
 numba = pytest.importorskip("numba")
 
 Ts = 0.01

@@ -108,7 +108,7 @@ def test_spectral_norm_equals_the_largest_singular_value():
         assert spectral_norm(A) == pytest.approx(np.linalg.norm(A, 2), rel=1e-13, abs=1e-300)
 
 
-@pytest.mark.skipif(not JIT_ENABLED, reason="numba is not installed")
+@pytest.mark.skipif(not JIT_ENABLED, reason="numba is not installed or NUMBA_DISABLE_JIT is set")
 def test_kernel_caches_are_stamped_with_all_the_kernel_sources():
     # numba would reuse dynamics' cache after kinematics changed (it stamps a function with its
     # own file only); auvtrack's locator stamps every kernel with the digest of all of them
