@@ -120,7 +120,7 @@ def _mat_vec_numpy(A, x):
 def _mat_mat_loops(A, B):
     out = np.empty((A.shape[0], B.shape[1]))
     for j in range(B.shape[1]):
-        out[:, j] = _mat_vec_loops(A, B[:, j])
+        out[:, j] = mat_vec(A, B[:, j])
     return out
 
 
@@ -128,20 +128,19 @@ def _mat_mat_numpy(A, B):
     return A @ B
 
 
+# The loop versions run only compiled, and call the compiled mat_vec / mat_mat.
 #: ``mat_vec(A, x) = A @ x``. Compiled, a plain loop: BLAS costs about a microsecond a call on
 #: the 3x3 and 6x6 matrices of a vehicle model, the loop a few nanoseconds. In Python, NumPy.
 mat_vec = njit(_mat_vec_loops) if JIT_ENABLED else _mat_vec_numpy
-_mat_vec_loops = mat_vec if JIT_ENABLED else _mat_vec_loops   # what _mat_mat_loops calls, compiled
 #: ``mat_mat(A, B) = A @ B``, the same way.
 mat_mat = njit(_mat_mat_loops) if JIT_ENABLED else _mat_mat_numpy
-_mat_mat_loops = mat_mat if JIT_ENABLED else _mat_mat_loops    # what _spectral_norm_jacobi calls
 
 
 def _spectral_norm_jacobi(A):
     # sqrt of the largest eigenvalue of G = A A^T by cyclic Jacobi rotations (Golub & Van Loan,
     # Matrix Computations, 4th ed., sec. 8.5): converges quadratically, to rounding, in a few
     # sweeps for the 6x6 matrices here, and is ten times cheaper than LAPACK's SVD at this size.
-    G = _mat_mat_loops(A, A.T)
+    G = mat_mat(A, A.T)
     n = G.shape[0]
     scale = 0.0
     for i in range(n):
