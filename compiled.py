@@ -22,7 +22,7 @@ import numpy as np
 
 from .plant.jit import JIT_ENABLED, package_digest
 
-__all__ = ["compiled_loop", "missing_kernels"]
+__all__ = ["compiled_loop", "compiled_loop_of", "missing_kernels"]
 
 _CACHE = {}
 
@@ -183,10 +183,15 @@ def compiled_loop(sys, X0=0.0, params=None):
     """
     from .stepper import _FusedMaps
 
+    return compiled_loop_of(sys, _FusedMaps(sys, X0, params))
+
+
+def compiled_loop_of(sys, maps):
+    """:func:`compiled_loop` from the index maps :func:`auvtrack.stepper.fused_response` has
+    already built for its Python step."""
     why = missing_kernels(sys)
     if why:
         raise ValueError("compiled_loop: " + "; ".join(why) + "; use fused_response(..., compiled=False)")
-    maps = _FusedMaps(sys, X0, params)
     source, g, kernel_params = _generate(maps)
     key = (source, tuple((k, id(v)) for k, v in sorted(g.items()) if not isinstance(v, (int, np.ndarray))),
            tuple(v.tobytes() for k, v in sorted(g.items()) if isinstance(v, np.ndarray)))

@@ -10,7 +10,6 @@ from .blocks import CONTROLLERS, closed_loop, controller_state0, initial_state, 
 from .blocks import estimator as make_estimator
 from .blocks import sensors as make_sensors
 from .blocks.reference import reference_block
-from .compiled import compiled_loop, missing_kernels
 from .plant import load_vehicle
 from .scenarios import get_scenario
 from .stepper import continuous_response, fused_response
@@ -175,20 +174,18 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
 
     step = dt if dt > 0 else sc.Ts
     t = np.arange(0.0, T + step / 2, step)
-    compile_start = time.perf_counter()
-    if dt > 0 and not missing_kernels(loop):
-        compiled_loop(loop, x0)      # compile or load it now, so that wall_s is the simulation's
-    compile_s = time.perf_counter() - compile_start
     start = time.perf_counter()
+    compile_s = 0.0
     if dt > 0:
         try:
             resp = fused_response(loop, t, x0, progress=progress)
+            compile_s = resp.compile_s
         finally:
             if link_block is not None:
                 link_block.link.close()
     else:
         resp = continuous_response(loop, t, x0, rtol=rtol, atol=atol)
-    wall = time.perf_counter() - start
+    wall = time.perf_counter() - start - compile_s      # the simulation's, not numba's
 
     labels = loop.output_labels
     names = ["eta", "nu", "eta_d", "eta_d_dot", "tau_c", "u", "tau", "tau_d"]

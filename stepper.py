@@ -12,6 +12,8 @@ It drives python-control's own objects through their evaluation methods ``_out``
 (the ones ``input_output_response`` calls; python-control 0.10.x).
 """
 
+import time
+
 import control as ct
 import numpy as np
 from scipy import sparse
@@ -300,20 +302,19 @@ class _FusedMaps:
         x0 = np.broadcast_to(np.asarray(X0, dtype=float), (sys.nstates,)).astype(float)
         sys._update_params(params or {})
         plan = _Plan(sys, x0, 0.0)
-        cm = sparse.vstack(plan.cm_rows).toarray() if plan.cm_rows else np.zeros((0, plan.n_out))
-        if cm.size and not (np.all((cm == 0) | (cm == 1)) and np.all(cm.sum(axis=1) == 1)):
+        if any(g is None for g in plan.gathers):
             raise ValueError("fused_step: every block input must be driven by exactly one output with gain 1")
         self.plan = plan
-        #: per block, the indices in the flat signal vector of its inputs
-        self.sources = [np.argmax(plan.cm_rows[i].toarray(), axis=1) if plan.cm_rows[i].shape[0]
-                        else np.zeros(0, int) for i in range(len(plan.blocks))]
-        om = plan.om.toarray()
-        om_out = om[:, :plan.n_out]
-        if np.any(om[:, plan.n_out:]):
-            # outputs that read block inputs: map them to the outputs that drive those inputs
-            om_out = om_out + om[:, plan.n_out:] @ cm
-        #: the system's outputs, as indices in the signal vector
-        self.y_index = np.argmax(om_out, axis=1)
+        #: per block, the indices in the flat signal vector of its inputs (the plan's gathers)
+        self.sources = plan.gathers
+        #: the system's outputs, as indices in the signal vector; an output that reads a block
+        #: input reads the output that drives it
+        y_index = np.argmax(plan.om.toarray(), axis=1)
+        from_inputs = y_index >= plan.n_out
+        if np.any(from_inputs):
+            input_sources = np.concatenate(self.sources)
+            y_index[from_inputs] = input_sources[y_index[from_inputs] - plan.n_out]
+        self.y_index = y_index
 
 
 def fused_step(sys, X0=0.0, params=None):
@@ -338,7 +339,10 @@ def fused_step(sys, X0=0.0, params=None):
     step : callable
         ``step(t, x) -> (y, x_next)``, ``y`` the system's outputs at ``(t, x)``.
     """
-    maps = _FusedMaps(sys, X0, params)
+    return _fused_step(_FusedMaps(sys, X0, params))
+
+
+def _fused_step(maps):
     plan, sources, y_index = maps.plan, maps.sources, maps.y_index
     blocks = plan.blocks
     out_fns = [b.outfcn for b in blocks]
@@ -381,20 +385,24 @@ def fused_response(sys, T, X0=0.0, params=None, progress=None, compiled=None):
     Returns
     -------
     control.TimeResponseData
-        With two more attributes: ``compiled`` (bool) and ``replayed_from`` (the step from
-        which a compiled run went on in Python, or None).
+        With three more attributes: ``compiled`` (bool), ``replayed_from`` (the step from
+        which a compiled run went on in Python, or None) and ``compile_s`` (wall time spent
+        compiling or loading the compiled loop before it ran, s).
     """
-    from .compiled import compiled_loop, missing_kernels
+    from .compiled import compiled_loop_of, missing_kernels
 
     T = np.asarray(T, dtype=float)
     x = np.broadcast_to(np.asarray(X0, dtype=float), (sys.nstates,)).astype(float)
     N = T.size
-    step = fused_step(sys, x, params)
+    maps = _FusedMaps(sys, x, params)
+    step = _fused_step(maps)
     if compiled is None:
         compiled = not missing_kernels(sys)
-    replayed_from = None
+    replayed_from, compile_s = None, 0.0
     if compiled:
-        run = compiled_loop(sys, x, params)
+        start = time.perf_counter()
+        run = compiled_loop_of(sys, maps)
+        compile_s = time.perf_counter() - start
         X, Y = run(T, x, step, progress)
         replayed_from = run.replayed_from
     else:
@@ -403,5 +411,5 @@ def fused_response(sys, T, X0=0.0, params=None, progress=None, compiled=None):
         T, Y, X, np.zeros((0, N)), issiso=False, output_labels=sys.output_labels,
         input_labels=sys.input_labels, state_labels=sys.state_labels, sysname=sys.name,
         title="Fused response of " + sys.name, success=True)
-    resp.compiled, resp.replayed_from = bool(compiled), replayed_from
+    resp.compiled, resp.replayed_from, resp.compile_s = bool(compiled), replayed_from, compile_s
     return resp
