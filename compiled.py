@@ -44,30 +44,60 @@ def missing_kernels(sys):
     return [f"block '{b.name}' has no compiled kernel" for b in blocks if getattr(b, "kernel", None) is None]
 
 
+def _contiguous(index):
+    """``(start, stop)`` when ``index`` is ``start, start + 1, ..., stop - 1``, else None."""
+    if index.size and np.array_equal(index, np.arange(index[0], index[0] + index.size)):
+        return int(index[0]), int(index[0] + index.size)
+    return None
+
+
 def _generate(maps):
-    """Source of ``run_steps`` and the globals it needs."""
+    """Source of ``run_steps`` and the globals it needs.
+
+    Every buffer is allocated once, before the loop: a small array costs a heap allocation,
+    more than most kernels' arithmetic. A block input gathered from consecutive signals is a
+    slice of the signal vector (a view); any other is copied into a buffer of its own.
+    """
     plan = maps.plan
     blocks = plan.blocks
     g = {"np": np, "N_OUT": plan.n_out, "NX": plan.nstates, "Y_INDEX": maps.y_index}
     lines = ["def run_steps(T, k0, k1, x, X, Y, P, done):",
-             "    for k in range(k0, k1):",
-             "        done[0] = k",
-             "        t = T[k]",
-             "        X[:, k] = x",
-             "        sig = np.zeros(N_OUT)",
-             "        x_next = np.empty(NX)"]
+             "    sig = np.empty(N_OUT)",
+             "    x = x.copy()",
+             "    x_next = np.empty(NX)"]
+    gathers, inputs = [], {}
+    for i in plan.order:
+        src = maps.sources[i]
+        span = _contiguous(src)
+        if span is not None:
+            inputs[i] = f"sig[{span[0]}:{span[1]}]"
+        elif src.size:
+            g[f"S{i}"] = src
+            lines.append(f"    u{i} = np.empty({src.size})")
+            gathers.append(i)
+            inputs[i] = f"u{i}"
+        else:
+            inputs[i] = "sig[0:0]"
+    lines += ["    for k in range(k0, k1):",
+              "        done[0] = k",
+              "        t = T[k]",
+              "        X[:, k] = x"]
     params, updated = [], set()
+    p_index = {}
     for i in plan.order:
         b, kern = blocks[i], blocks[i].kernel
         xs, ys = plan.xs[i], plan.ys[i]
-        g[f"S{i}"] = maps.sources[i]
-        call_args = f"t, x[{xs.start}:{xs.stop}], sig[S{i}], P[{len(params)}]"
         lines.append(f"        # {b.name}")
+        if i in gathers:
+            lines.append(f"        for j in range({maps.sources[i].size}):")
+            lines.append(f"            u{i}[j] = sig[S{i}[j]]")
         if kern.params is None:                       # a source: output(t)
             g[f"F{i}"] = kern.output
             lines.append(f"        sig[{ys.start}:{ys.stop}] = F{i}(t)")
             continue
+        p_index[i] = len(params)
         params.append(kern.params)
+        call_args = f"t, x[{xs.start}:{xs.stop}], {inputs[i]}, P[{p_index[i]}]"
         if kern.output_update is not None and b.nstates:
             g[f"B{i}"] = kern.output_update
             lines.append(f"        y, xn = B{i}({call_args})")
@@ -77,19 +107,22 @@ def _generate(maps):
         else:
             g[f"F{i}"] = kern.output
             lines.append(f"        sig[{ys.start}:{ys.stop}] = F{i}({call_args})")
-    p_index = {i: n for n, i in enumerate(j for j in plan.order if blocks[j].kernel.params is not None)}
     for i in plan.stateful:
         if i in updated:
             continue
         kern, xs = blocks[i].kernel, plan.xs[i]
         g[f"U{i}"] = kern.update
-        lines.append(f"        x_next[{xs.start}:{xs.stop}] = U{i}(t, x[{xs.start}:{xs.stop}], sig[S{i}], "
+        if i in gathers and i in plan.no_feedthrough:   # its inputs as they are after every output
+            lines.append(f"        for j in range({maps.sources[i].size}):")
+            lines.append(f"            u{i}[j] = sig[S{i}[j]]")
+        lines.append(f"        x_next[{xs.start}:{xs.stop}] = U{i}(t, x[{xs.start}:{xs.stop}], {inputs[i]}, "
                      f"P[{p_index[i]}])")
-    lines += ["        Y[:, k] = sig[Y_INDEX]",
+    lines += ["        for j in range(Y_INDEX.size):",
+              "            Y[j, k] = sig[Y_INDEX[j]]",
               "        for v in x_next:",
               "            if not np.isfinite(v):",        # stop: Python replays the step and reports
               "                return k, x",
-              "        x = x_next",
+              "        x[:] = x_next",
               "    done[0] = k1",
               "    return k1, x"]
     return "\n".join(lines) + "\n", g, tuple(params)
@@ -198,7 +231,12 @@ def compiled_loop_of(sys, maps):
     if key not in _CACHE:
         _CACHE[key] = _compile(source, g, sys.name)
     run_steps = _CACHE[key]
-    n_out = sys.noutputs
+    n_out, nx = sys.noutputs, sys.nstates
+    if not run_steps.signatures:
+        # compile (or load from the cache) now, with a run of no steps, so that the time it
+        # takes is not counted as the simulation's
+        run_steps(np.zeros(1), 0, 0, np.zeros(nx), np.empty((nx, 1)), np.empty((n_out, 1)), kernel_params,
+                  np.zeros(1, dtype=np.int64))
 
     def run(T, x0, step, progress=None):
         run.replayed_from = None

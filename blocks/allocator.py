@@ -66,7 +66,7 @@ def _allocate(t, x, tau_c, p):
     B_pinv, lo, hi, mode = p
     u = mat_vec(B_pinv, tau_c)                                  # (80)
     if mode == 0:
-        return clip_thrust(u, lo, hi)
+        return clip_thrust(u, lo, hi, u)
     if mode == 1:
         return _scale(u, lo, hi)
     return u

@@ -7,19 +7,35 @@ One implementation serves both: APISM is ANITSMC with ``q1 = q2`` (exponent 1).
 import control as ct
 import numpy as np
 
-from ..plant import J, J_dot, J_inv, coriolis_force, damping, restoring, signal_labels, check_finite
-from ..plant.jit import BlockKernel, mat_vec, njit, spectral_norm
+from ..plant import check_finite, signal_labels
+from ..plant.dynamics import _model_forces
+from ..plant.jit import BlockKernel, mat_vec, njit, spectral_norm, vector_norm
+from ..plant.kinematics import _attitude, _J_dot_times, _J_inv_times, _J_times
 from .gains import Gains
 
 __all__ = ["spow", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "control_law"]
 
 
 @njit
-def _spow(x, num, den):
-    mag = np.abs(x) ** (num / den)
+def _spow_of_root(x, root, num):
+    # x^(num/den) from root = |x|^(1/den): an integer power, cheaper than pow (spow)
+    mag = root**num
     if num % 2 == 0:
         return mag
     return np.sign(x) * mag
+
+
+@njit
+def _spow(x, num, den):
+    # x^(num/den) for one real x (spow)
+    return _spow_of_root(x, abs(x) ** (1.0 / den), num)
+
+
+@njit
+def _spow_each(x, num, den, out):
+    for i in range(x.size):
+        out[i] = _spow(x[i], num, den)
+    return out
 
 
 def spow(x, num, den):
@@ -41,7 +57,8 @@ def spow(x, num, den):
     """
     if den <= 0 or den % 2 == 0:
         raise ValueError(f"spow: den must be a positive odd integer (got {den})")
-    return _spow(np.asarray(x, dtype=float), int(num), int(den))
+    x = np.asarray(x, dtype=float)
+    return _spow_each(x.ravel(), int(num), int(den), np.empty(x.size)).reshape(x.shape)
 
 
 @njit
@@ -61,12 +78,22 @@ def virtual_velocity(gains, eta, nu, eta_d, eta_d_dot, eta_d_ddot, z_eta):
     -------
     eta_tilde, nu_c, nu_c_dot : ndarray, shape (6,)
     """
-    e = eta - eta_d
-    Ji = J_inv(eta)
-    w = eta_d_dot - gains.K1 * e - gains.K2 * z_eta
-    w_dot = eta_d_ddot - gains.K1 * (mat_vec(J(eta), nu) - eta_d_dot) - gains.K2 * e
-    nu_c = mat_vec(Ji, w)
-    return e, nu_c, mat_vec(Ji, w_dot - mat_vec(J_dot(eta, nu), nu_c))
+    rows = np.empty((5, 6))                # one allocation: the results and two work rows
+    e, nu_c, nu_c_dot, w, w_dot = rows[0], rows[1], rows[2], rows[3], rows[4]
+    K1, K2 = gains.K1, gains.K2
+    att = _attitude(eta[3], eta[4], eta[5])          # shared by the four products below
+    for i in range(6):
+        e[i] = eta[i] - eta_d[i]
+        w[i] = eta_d_dot[i] - K1[i] * e[i] - K2[i] * z_eta[i]
+    _J_inv_times(att, w, nu_c)                                               # (35)
+    _J_times(att, nu, w_dot)                                                 # eta_dot
+    for i in range(6):
+        w_dot[i] = eta_d_ddot[i] - K1[i] * (w_dot[i] - eta_d_dot[i]) - K2[i] * e[i]
+    _J_dot_times(att, nu, nu_c, w)                                           # Jdot nu_c, over w
+    for i in range(6):
+        w_dot[i] -= w[i]
+    _J_inv_times(att, w_dot, nu_c_dot)
+    return e, nu_c, nu_c_dot
 
 
 @njit
@@ -95,40 +122,63 @@ def control_law(model, gains, xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
     s, nu_tilde, nu_c, Psi, tau0, tau1, tau2 : ndarray, shape (6,)
         The intermediate terms, for analysis.
     """
-    q1, q2 = gains.q1, gains.q2
+    q1, q2, K3 = gains.q1, gains.q2, gains.K3
     z_nu, lam = xc[6:12], xc[12:15]
     e, nu_c, nu_c_dot = virtual_velocity(gains, eta, nu, eta_d, eta_d_dot, eta_d_ddot, xc[:6])  # (35)
-    nt = nu - nu_c                                                          # (36)
-    s = z_nu + gains.K3 * _spow(nt, q1, q2)                                 # (37)
+    terms = np.empty((7, 6))               # few allocations: each costs more than its arithmetic
+    nt, s, Psi, tau0, tau1, tau2, tau_c = terms[0], terms[1], terms[2], terms[3], terms[4], terms[5], terms[6]
+    A = np.empty((6, 6))
+    moving = False
+    M_inv = model.M_inv
+    for i in range(6):
+        nt[i] = nu[i] - nu_c[i]                                              # (36)
+        moving = moving or nt[i] != 0.0
+        root = abs(nt[i]) ** (1.0 / q2)                                      # one pow for the three powers
+        s[i] = z_nu[i] + K3[i] * _spow_of_root(nt[i], root, q1)              # (37)
+        tau2[i] = _spow_of_root(nt[i], root, 2 * q2 - q1) / K3[i]            # work: tau1's argument
+        a_i = K3[i] * _spow_of_root(nt[i], root, q1 - q2)   # A = K3 diag(nu~^(q1/q2-1)) M^-1
+        for j in range(6):
+            A[i, j] = a_i * M_inv[i, j]
 
-    M = model.M
-    tau0 = (mat_vec(M, nu_c_dot) + coriolis_force(M, nu)                     # (39)
-            + damping(nu, model.D_lin, model.D_quad) * nu
-            + restoring(eta, model.weight, model.buoyancy, model.r_G, model.r_B))
-    tau1 = -(q2 / q1) * mat_vec(M, _spow(nt, 2 * q2 - q1, q2) / gains.K3)  # (40)
+    mat_vec(model.M, nu_c_dot, tau0)
+    _model_forces(model, _attitude(eta[3], eta[4], eta[5]), nu, tau1)        # work: C nu + D nu + g
+    for i in range(6):
+        tau0[i] += tau1[i]                                                   # (39)
+    mat_vec(model.M, tau2, tau1)
+    for i in range(6):
+        tau1[i] *= -(q2 / q1)                                                # (40)
 
-    A = (gains.K3 * _spow(nt, q1 - q2, q2)).reshape((6, 1)) * model.M_inv  # K3 diag(nu~^(q1/q2-1)) M^-1
     A_norm = spectral_norm(A)
-    s_norm = np.linalg.norm(s)
-    nu_norm = np.linalg.norm(nu)
-    powers = np.array((1.0, nu_norm, nu_norm**2))
-    Omega = s_norm * A_norm * np.sum(lam * powers)                          # (42)
-    Psi = mat_vec(A.T, s)                                                   # s^T A
-    Psi_norm = np.linalg.norm(Psi)
-    if not np.any(nt):
-        tau2 = np.zeros(6)                                                  # nu~ = 0
+    s_norm, nu_norm = vector_norm(s), vector_norm(nu)
+    powers = (1.0, nu_norm, nu_norm**2)
+    Omega = s_norm * A_norm * (lam[0] * powers[0] + lam[1] * powers[1] + lam[2] * powers[2])  # (42)
+    for j in range(6):
+        acc = 0.0
+        for i in range(6):
+            acc += s[i] * A[i, j]
+        Psi[j] = acc                                                         # s^T A
+    Psi_norm = vector_norm(Psi)
+    if not moving:
+        gain = 0.0                                                           # nu~ = 0: tau2 = 0
     elif Psi_norm >= gains.sigma:
-        tau2 = -Psi * (Omega / Psi_norm**2)                                 # (67), erratum: sign
+        gain = Omega / Psi_norm**2                                           # (67), erratum: sign
     else:
-        tau2 = -Psi * (Omega / gains.sigma**2)
+        gain = Omega / gains.sigma**2
+    for i in range(6):
+        tau2[i] = -Psi[i] * gain
+        tau_c[i] = tau0[i] + tau1[i] + tau2[i]                               # (38)
 
-    lam_dot = gains.chi * (q1 / q2) * s_norm * A_norm * powers              # (43)-(45)
-    if gains.deadzone > 0.0 and s_norm < gains.deadzone:
-        lam_dot = np.zeros(3)
-    if gains.leakage > 0.0:
-        lam_dot = lam_dot - gains.leakage * (lam - gains.lam0)
-    xc_dot = np.concatenate((e, nt, lam_dot))
-    return tau0 + tau1 + tau2, xc_dot, s, nt, nu_c, Psi, tau0, tau1, tau2
+    xc_dot = np.empty(15)
+    xc_dot[:6] = e
+    xc_dot[6:12] = nt
+    for m in range(3):                                                       # (43)-(45)
+        lam_dot = gains.chi[m] * (q1 / q2) * s_norm * A_norm * powers[m]
+        if gains.deadzone > 0.0 and s_norm < gains.deadzone:
+            lam_dot = 0.0
+        if gains.leakage > 0.0:
+            lam_dot = lam_dot - gains.leakage * (lam[m] - gains.lam0[m])
+        xc_dot[12 + m] = lam_dot
+    return tau_c, xc_dot, s, nt, nu_c, Psi, tau0, tau1, tau2
 
 
 @njit

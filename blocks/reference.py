@@ -57,9 +57,10 @@ def reference_block(trajectory, dt=0, name="reference"):
 @njit
 def _line_at(t, p0, v, att):
     r = np.zeros((3, 6))
-    r[0, :3] = p0 + v * t
-    r[0, 3:] = att
-    r[1, :3] = v
+    for i in range(3):
+        r[0, i] = p0[i] + v[i] * t
+        r[0, 3 + i] = att[i]
+        r[1, i] = v[i]
     return r
 
 

@@ -3,9 +3,10 @@
 Imports nothing else of auvtrack (ARCHITECTURE.md: arrows point one way).
 """
 
-from .dynamics import (Model, body_acceleration, coriolis, coriolis_force, damping, restoring, rigid_body_mass,
-                       state_derivative)
-from .kinematics import THETA_MARGIN, J, J1, J2, J_dot, J_inv, KinematicSingularityError, skew
+from .dynamics import (Model, body_acceleration, coriolis, coriolis_force, damping, model_forces, restoring,
+                       rigid_body_mass, state_derivative)
+from .kinematics import (THETA_MARGIN, J, J1, J2, J_dot, J_dot_times, J_inv, J_inv_times, J_times,
+                         KinematicSingularityError, skew)
 from .plant_block import auv_plant, plant_step, rk4_step
 from .signals import check_finite, signal_labels
 from .thrusters import thrusters
@@ -13,8 +14,10 @@ from .vehicle import VEHICLE_DIR, Vehicle, load_vehicle, vehicle_names
 
 __all__ = [
     "Vehicle", "load_vehicle", "vehicle_names", "VEHICLE_DIR",
-    "J", "J1", "J2", "J_inv", "J_dot", "skew", "THETA_MARGIN", "KinematicSingularityError",
-    "Model", "rigid_body_mass", "coriolis", "coriolis_force", "damping", "restoring", "body_acceleration",
+    "J", "J1", "J2", "J_inv", "J_dot", "J_times", "J_inv_times", "J_dot_times", "skew", "THETA_MARGIN",
+    "KinematicSingularityError",
+    "Model", "rigid_body_mass", "coriolis", "coriolis_force", "damping", "restoring", "model_forces",
+    "body_acceleration",
     "state_derivative",
     "auv_plant", "plant_step", "rk4_step", "thrusters", "signal_labels", "check_finite",
 ]

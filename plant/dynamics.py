@@ -3,17 +3,16 @@
     M nu_dot + C(nu) nu + D(nu) nu + g(eta) + tau_d = tau                        (29)
 
 (PAPER-SPEC.md: eq. (29) as printed has a typo; ``tau_d`` stands on the left, so a positive
-disturbance opposes a positive control.) All functions are pure: they return new arrays and
-never write into their arguments.
+disturbance opposes a positive control.) The functions are pure: they write only into the
+optional ``out`` array (as NumPy's do), which must not be one of their inputs.
 """
 
-import math
 from typing import NamedTuple
 
 import numpy as np
 
 from .jit import mat_vec, njit
-from .kinematics import J1, J2, cross, skew
+from .kinematics import _attitude, _cross, _J_times, skew
 
 __all__ = [
     "Model",
@@ -22,6 +21,7 @@ __all__ = [
     "coriolis_force",
     "damping",
     "restoring",
+    "model_forces",
     "body_acceleration",
     "state_derivative",
 ]
@@ -101,7 +101,7 @@ def coriolis(M, nu):
 
 
 @njit
-def coriolis_force(M, nu):
+def coriolis_force(M, nu, out=None):
     """``C(nu) nu`` of :func:`coriolis` without forming the matrix.
 
     With ``a = M11 nu1 + M12 nu2``, ``b = M21 nu1 + M22 nu2`` and ``S(a) v = a x v``,
@@ -112,23 +112,35 @@ def coriolis_force(M, nu):
     M : ndarray, shape (6, 6)
         Symmetric mass matrix.
     nu : ndarray, shape (6,)
+    out : ndarray, shape (6,), optional
 
     Returns
     -------
     ndarray, shape (6,)
         Coriolis-centripetal forces and moments (N, N m).
     """
-    Mnu = mat_vec(M, nu)
-    a, b = Mnu[:3], Mnu[3:]
-    nu1, nu2 = nu[:3], nu[3:]
-    out = np.empty(6)
-    out[:3] = cross(nu2, a)
-    out[3:] = cross(nu1, a) + cross(nu2, b)
+    if out is None:
+        out = np.empty(6)
+    a0 = a1 = a2 = b0 = b1 = b2 = 0.0   # M nu, in scalars: a small array would cost an allocation
+    for j in range(6):
+        a0 += M[0, j] * nu[j]
+        a1 += M[1, j] * nu[j]
+        a2 += M[2, j] * nu[j]
+        b0 += M[3, j] * nu[j]
+        b1 += M[4, j] * nu[j]
+        b2 += M[5, j] * nu[j]
+    a, b = (a0, a1, a2), (b0, b1, b2)
+    nu1, nu2 = (nu[0], nu[1], nu[2]), (nu[3], nu[4], nu[5])
+    f = _cross(nu2, a)
+    m1, m2 = _cross(nu1, a), _cross(nu2, b)
+    for i in range(3):
+        out[i] = f[i]
+        out[3 + i] = m1[i] + m2[i]
     return out
 
 
 @njit
-def damping(nu, D_lin, D_quad):
+def damping(nu, D_lin, D_quad, out=None):
     """Diagonal of the damping matrix ``D(nu) = D_lin + D_quad |nu|``.
 
     Parameters
@@ -137,17 +149,36 @@ def damping(nu, D_lin, D_quad):
         Body velocities (m/s, rad/s).
     D_lin, D_quad : ndarray, shape (6,)
         Linear and quadratic coefficients as positive magnitudes.
+    out : ndarray, shape (6,), optional
 
     Returns
     -------
     d : ndarray, shape (6,)
         ``D(nu) = diag(d)``; the damping force is ``d * nu``.
     """
-    return D_lin + D_quad * np.abs(nu)
+    if out is None:
+        out = np.empty(6)
+    for i in range(6):
+        out[i] = D_lin[i] + D_quad[i] * abs(nu[i])
+    return out
 
 
 @njit
-def restoring(eta, W, B, r_G, r_B):
+def _restoring(att, W, B, r_G, r_B):
+    # g(eta) as a tuple (Fossen 2011, eq. 4.6), from the attitude's cosines and sines
+    cf, sf, ct, st = att[0], att[1], att[2], att[3]
+    xg, yg, zg = r_G[0], r_G[1], r_G[2]
+    xb, yb, zb = r_B[0], r_B[1], r_B[2]
+    return ((W - B) * st,
+            -(W - B) * ct * sf,
+            -(W - B) * ct * cf,
+            -(yg * W - yb * B) * ct * cf + (zg * W - zb * B) * ct * sf,
+            (zg * W - zb * B) * st + (xg * W - xb * B) * ct * cf,
+            -(xg * W - xb * B) * ct * sf - (yg * W - yb * B) * st)
+
+
+@njit
+def restoring(eta, W, B, r_G, r_B, out=None):
     """Restoring forces and moments ``g(eta)`` (Fossen 2011, eq. 4.6).
 
     Parameters
@@ -158,27 +189,62 @@ def restoring(eta, W, B, r_G, r_B):
         Weight ``m g`` and buoyancy ``rho g V`` (N).
     r_G, r_B : array_like, shape (3,)
         Centres of gravity and buoyancy in body axes (m).
+    out : ndarray, shape (6,), optional
 
     Returns
     -------
     g : ndarray, shape (6,)
     """
-    sf, cf = math.sin(eta[3]), math.cos(eta[3])
-    st, ct = math.sin(eta[4]), math.cos(eta[4])
-    xg, yg, zg = r_G[0], r_G[1], r_G[2]
-    xb, yb, zb = r_B[0], r_B[1], r_B[2]
-    return np.array((
-        (W - B) * st,
-        -(W - B) * ct * sf,
-        -(W - B) * ct * cf,
-        -(yg * W - yb * B) * ct * cf + (zg * W - zb * B) * ct * sf,
-        (zg * W - zb * B) * st + (xg * W - xb * B) * ct * cf,
-        -(xg * W - xb * B) * ct * sf - (yg * W - yb * B) * st,
-    ))
+    if out is None:
+        out = np.empty(6)
+    g = _restoring(_attitude(eta[3], eta[4], 0.0), W, B, r_G, r_B)
+    for i in range(6):
+        out[i] = g[i]
+    return out
 
 
 @njit
-def body_acceleration(model, eta, nu, tau, tau_d):
+def model_forces(model, eta, nu, out=None):
+    """``C(nu) nu + D(nu) nu + g(eta)``: the forces of eq. (29) that the model itself produces.
+
+    Parameters
+    ----------
+    model : Model
+        ``vehicle.model``.
+    eta, nu : ndarray, shape (6,)
+    out : ndarray, shape (6,), optional
+
+    Returns
+    -------
+    ndarray, shape (6,)
+        (N, N m); ``M nu_dot = tau - tau_d - model_forces``.
+    """
+    if out is None:
+        out = np.empty(6)
+    return _model_forces(model, _attitude(eta[3], eta[4], eta[5]), nu, out)
+
+
+@njit
+def _model_forces(model, att, nu, out):
+    coriolis_force(model.M, nu, out)
+    g = _restoring(att, model.weight, model.buoyancy, model.r_G, model.r_B)
+    D_lin, D_quad = model.D_lin, model.D_quad
+    for i in range(6):
+        out[i] += (D_lin[i] + D_quad[i] * abs(nu[i])) * nu[i] + g[i]
+    return out
+
+
+@njit
+def _force_balance(model, att, nu, tau, tau_d, out):
+    # M nu_dot = tau - tau_d - C(nu) nu - D(nu) nu - g(eta)  (29)
+    _model_forces(model, att, nu, out)
+    for i in range(6):
+        out[i] = tau[i] - tau_d[i] - out[i]
+    return out
+
+
+@njit
+def body_acceleration(model, eta, nu, tau, tau_d, out=None):
     """``nu_dot = M^-1 (tau - C(nu) nu - D(nu) nu - g(eta) - tau_d)`` (eq. 29).
 
     Parameters
@@ -188,20 +254,18 @@ def body_acceleration(model, eta, nu, tau, tau_d):
     eta, nu : ndarray, shape (6,)
     tau, tau_d : ndarray, shape (6,)
         Control and disturbance forces (N, N m).
+    out : ndarray, shape (6,), optional
 
     Returns
     -------
     nu_dot : ndarray, shape (6,)
     """
-    rhs = (tau - tau_d
-           - coriolis_force(model.M, nu)
-           - damping(nu, model.D_lin, model.D_quad) * nu
-           - restoring(eta, model.weight, model.buoyancy, model.r_G, model.r_B))
-    return mat_vec(model.M_inv, rhs)
+    att = _attitude(eta[3], eta[4], eta[5])
+    return mat_vec(model.M_inv, _force_balance(model, att, nu, tau, tau_d, np.empty(6)), out)
 
 
 @njit
-def state_derivative(model, x, tau, tau_d):
+def state_derivative(model, x, tau, tau_d, out=None):
     """Right-hand side of the 12-state model ``x = [eta, nu]`` (eqs. 27 and 29).
 
     Parameters
@@ -210,14 +274,17 @@ def state_derivative(model, x, tau, tau_d):
         ``vehicle.model``.
     x : ndarray, shape (12,)
     tau, tau_d : ndarray, shape (6,)
+    out : ndarray, shape (12,), optional
+        Must not be ``x``.
 
     Returns
     -------
     x_dot : ndarray, shape (12,)
     """
-    eta, nu = x[:6], x[6:]
-    out = np.empty(12)
-    out[:3] = mat_vec(J1(eta[3], eta[4], eta[5]), nu[:3])          # eta_dot = J(eta) nu (27)
-    out[3:6] = mat_vec(J2(eta[3], eta[4]), nu[3:])
-    out[6:] = body_acceleration(model, eta, nu, tau, tau_d)
+    if out is None:
+        out = np.empty(12)
+    nu = x[6:]
+    att = _attitude(x[3], x[4], x[5])
+    mat_vec(model.M_inv, _force_balance(model, att, nu, tau, tau_d, out[:6]), out[6:])  # nu_dot (29);
+    _J_times(att, nu, out[:6])                    # then eta_dot = J(eta) nu (27) where the force was
     return out

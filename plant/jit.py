@@ -22,7 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["njit", "JIT_ENABLED", "mat_vec", "mat_mat", "spectral_norm", "BlockKernel", "package_digest"]
+__all__ = ["njit", "JIT_ENABLED", "mat_vec", "mat_mat", "vector_norm", "spectral_norm", "BlockKernel", "package_digest"]
 
 try:
     import numba as _numba
@@ -99,12 +99,13 @@ def njit(fn):
     """
     if _numba is None:
         return fn
-    return _numba.njit(cache=True, error_model="numpy")(fn)
+    return _numba.njit(cache=True, error_model="numpy", inline="always")(fn)
 
 
-def _mat_vec_loops(A, x):
+def _mat_vec_loops(A, x, out=None):
     n, m = A.shape
-    out = np.empty(n)
+    if out is None:
+        out = np.empty(n)
     for i in range(n):
         acc = 0.0
         for j in range(m):
@@ -113,35 +114,59 @@ def _mat_vec_loops(A, x):
     return out
 
 
-def _mat_vec_numpy(A, x):
-    return A @ x
+def _mat_vec_numpy(A, x, out=None):
+    return np.matmul(A, x, out=out)
 
 
-def _mat_mat_loops(A, B):
-    out = np.empty((A.shape[0], B.shape[1]))
-    for j in range(B.shape[1]):
-        out[:, j] = mat_vec(A, B[:, j])
+def _mat_mat_loops(A, B, out=None):
+    n, m, p = A.shape[0], A.shape[1], B.shape[1]
+    if out is None:
+        out = np.empty((n, p))
+    for i in range(n):
+        for j in range(p):
+            acc = 0.0
+            for k in range(m):
+                acc += A[i, k] * B[k, j]
+            out[i, j] = acc
     return out
 
 
-def _mat_mat_numpy(A, B):
-    return A @ B
+def _mat_mat_numpy(A, B, out=None):
+    return np.matmul(A, B, out=out)
 
 
-# The loop versions run only compiled, and call the compiled mat_vec / mat_mat.
-#: ``mat_vec(A, x) = A @ x``. Compiled, a plain loop: BLAS costs about a microsecond a call on
-#: the 3x3 and 6x6 matrices of a vehicle model, the loop a few nanoseconds. In Python, NumPy.
+# The loop versions run only compiled.
+#: ``mat_vec(A, x, out=None) = A @ x``. Compiled, a plain loop: BLAS costs about a microsecond a
+#: call on the 3x3 and 6x6 matrices of a vehicle model, the loop a few nanoseconds. In Python,
+#: NumPy. ``out`` must not be ``x``.
 mat_vec = njit(_mat_vec_loops) if JIT_ENABLED else _mat_vec_numpy
-#: ``mat_mat(A, B) = A @ B``, the same way.
+#: ``mat_mat(A, B, out=None) = A @ B``, the same way.
 mat_mat = njit(_mat_mat_loops) if JIT_ENABLED else _mat_mat_numpy
+
+
+def _vector_norm_loop(v):
+    acc = 0.0
+    for i in range(v.size):
+        acc += v[i] * v[i]
+    return np.sqrt(acc)
+
+
+#: ``vector_norm(v) = ||v||_2``: a loop compiled (no call out to BLAS), ``np.linalg.norm`` in Python.
+vector_norm = njit(_vector_norm_loop) if JIT_ENABLED else np.linalg.norm
 
 
 def _spectral_norm_jacobi(A):
     # sqrt of the largest eigenvalue of G = A A^T by cyclic Jacobi rotations (Golub & Van Loan,
     # Matrix Computations, 4th ed., sec. 8.5): converges quadratically, to rounding, in a few
     # sweeps for the 6x6 matrices here, and is ten times cheaper than LAPACK's SVD at this size.
-    G = mat_mat(A, A.T)
-    n = G.shape[0]
+    n = A.shape[0]
+    G = np.empty((n, n))
+    for i in range(n):
+        for j in range(i, n):
+            acc = 0.0
+            for k in range(A.shape[1]):
+                acc += A[i, k] * A[j, k]
+            G[i, j] = G[j, i] = acc
     scale = 0.0
     for i in range(n):
         scale += G[i, i]

@@ -37,10 +37,11 @@ def rk4_step(f, x, h, substeps=1):
 
 
 @njit
-def plant_step(model, x, tau, tau_d, h, substeps):
+def plant_step(model, x, tau, tau_d, h, substeps, out=None):
     """Advance the 6-DOF model (eqs. 27, 29) by ``h`` with ``substeps`` RK4 steps, inputs held.
 
-    :func:`rk4_step` on :func:`~auvtrack.plant.dynamics.state_derivative`, in one compiled call.
+    :func:`rk4_step` on :func:`~auvtrack.plant.dynamics.state_derivative`, in one compiled call
+    that allocates its stages once.
 
     Parameters
     ----------
@@ -53,19 +54,30 @@ def plant_step(model, x, tau, tau_d, h, substeps):
     h : float
         Step (s).
     substeps : int
+    out : ndarray, shape (12,), optional
+        Where to write ``x_next``; must not be ``x``.
 
     Returns
     -------
     x_next : ndarray, shape (12,)
     """
+    if out is None:
+        out = np.empty(12)
+    out[:] = x
     dt = h / substeps
+    k = np.empty((4, 12))                  # k1..k4
+    stage = np.empty(12)
     for _ in range(substeps):
-        k1 = state_derivative(model, x, tau, tau_d)
-        k2 = state_derivative(model, x + 0.5 * dt * k1, tau, tau_d)
-        k3 = state_derivative(model, x + 0.5 * dt * k2, tau, tau_d)
-        k4 = state_derivative(model, x + dt * k3, tau, tau_d)
-        x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return x
+        stage[:] = out
+        for j in range(4):                 # one call site: compiled once, not four times
+            state_derivative(model, stage, tau, tau_d, k[j])
+            if j < 3:
+                a = dt if j == 2 else 0.5 * dt
+                for i in range(12):
+                    stage[i] = out[i] + a * k[j, i]
+        for i in range(12):
+            out[i] = out[i] + (dt / 6.0) * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
+    return out
 
 
 @njit

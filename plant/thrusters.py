@@ -10,15 +10,26 @@ __all__ = ["thrusters", "clip_thrust", "thrust_wrench"]
 
 
 @njit
-def clip_thrust(u, u_min, u_max):
+def clip_thrust(u, u_min, u_max, out=None):
     """Each thruster's command clipped to its limits: ``min(max(u, u_min), u_max)`` (N)."""
-    return np.minimum(np.maximum(u, u_min), u_max)
+    if out is None:
+        out = np.empty(u.size)
+    for j in range(u.size):
+        out[j] = min(max(u[j], u_min[j]), u_max[j])
+    return out
 
 
 @njit
-def thrust_wrench(B, u, u_min, u_max):
+def thrust_wrench(B, u, u_min, u_max, out=None):
     """``tau = B sat(u)`` (eq. 79): the generalised force of clipped thrust commands (N, N m)."""
-    return mat_vec(B, clip_thrust(u, u_min, u_max))
+    if out is None:
+        out = np.empty(B.shape[0])
+    out[:] = 0.0
+    for j in range(u.size):                 # column by column: no array for sat(u)
+        f = min(max(u[j], u_min[j]), u_max[j])
+        for i in range(B.shape[0]):
+            out[i] += B[i, j] * f
+    return out
 
 
 @njit

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from auvtrack.plant import coriolis, coriolis_force, restoring, state_derivative
+from auvtrack.plant import (J, body_acceleration, coriolis, coriolis_force, damping, model_forces, restoring,
+                            state_derivative)
 
 
 def test_coriolis_is_skew_in_effect(odin, bluerov, rng):
@@ -89,3 +90,19 @@ def test_disturbance_enters_with_the_sign_of_eq_29(odin):
     np.testing.assert_allclose(a, b, atol=1e-12)
     c = state_derivative(odin.model, x, np.zeros(6), tau)
     np.testing.assert_allclose(c[6:] - b[6:], -odin.M_inv @ tau, atol=1e-12)
+
+
+def test_model_forces_and_state_derivative_are_eq_29_term_by_term(odin, bluerov, rng):
+    # the fused kernels (no intermediate arrays) against eq. (29) written with the matrices
+    for v in (odin, bluerov):
+        for _ in range(20):
+            eta, nu = rng.normal(size=6), rng.normal(size=6)
+            tau, tau_d = rng.normal(size=6) * 50, rng.normal(size=6) * 5
+            n = coriolis(v.M, nu) @ nu + damping(nu, v.D_lin, v.D_quad) * nu + restoring(
+                eta, v.weight, v.buoyancy, v.r_G, v.r_B)
+            np.testing.assert_allclose(model_forces(v.model, eta, nu), n, rtol=1e-12, atol=1e-9)
+            nu_dot = np.linalg.solve(v.M, tau - tau_d - n)
+            np.testing.assert_allclose(body_acceleration(v.model, eta, nu, tau, tau_d), nu_dot, rtol=1e-9, atol=1e-9)
+            out = np.full(12, np.nan)
+            state_derivative(v.model, np.r_[eta, nu], tau, tau_d, out)
+            np.testing.assert_allclose(out, np.r_[J(eta) @ nu, nu_dot], rtol=1e-9, atol=1e-9)

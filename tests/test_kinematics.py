@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from auvtrack.plant import THETA_MARGIN, J, J1, J2, J_dot, J_inv, KinematicSingularityError, skew
+from auvtrack.plant import (THETA_MARGIN, J, J1, J2, J_dot, J_dot_times, J_inv, J_inv_times, J_times,
+                            KinematicSingularityError, skew)
 
 
 def random_eta(rng):
@@ -53,7 +54,8 @@ def test_J_dot_matches_central_difference_along_motion(rng):
                                    -np.pi / 2 + 0.9 * THETA_MARGIN])
 def test_singular_pitch_is_refused(theta):
     eta = np.array([0, 0, 0, 0.1, theta, 0.2])
-    for f in (lambda: J(eta), lambda: J_inv(eta), lambda: J_dot(eta, np.ones(6))):
+    for f in (lambda: J(eta), lambda: J_inv(eta), lambda: J_dot(eta, np.ones(6)), lambda: J_times(eta, np.ones(6)),
+              lambda: J_inv_times(eta, np.ones(6)), lambda: J_dot_times(eta, np.ones(6), np.ones(6))):
         with pytest.raises(KinematicSingularityError, match="theta"):
             f()
 
@@ -66,3 +68,30 @@ def test_pitch_just_outside_margin_is_finite():
 def test_nan_pitch_is_refused():
     with pytest.raises(ValueError, match="finite"):
         J(np.array([0, 0, 0, 0, np.nan, 0]))
+
+
+def test_the_products_equal_the_matrices_times_the_vector(rng):
+    # J_times and friends apply the matrices' entries without forming them: the loop's path
+    for _ in range(50):
+        eta, nu, v = random_eta(rng), rng.normal(size=6), rng.normal(size=6)
+        np.testing.assert_allclose(J_times(eta, v), J(eta) @ v, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(J_inv_times(eta, v), J_inv(eta) @ v, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(J_dot_times(eta, nu, v), J_dot(eta, nu) @ v, rtol=1e-12, atol=1e-12)
+
+
+def test_out_receives_the_result_and_the_inputs_are_untouched(rng):
+    eta, nu, v = random_eta(rng), rng.normal(size=6), rng.normal(size=6)
+    before = (eta.copy(), nu.copy(), v.copy())
+    for f, want in ((lambda o: J_times(eta, v, o), J(eta) @ v), (lambda o: J_inv_times(eta, v, o), J_inv(eta) @ v),
+                    (lambda o: J_dot_times(eta, nu, v, o), J_dot(eta, nu) @ v)):
+        out = np.full(6, np.nan)
+        f(out)
+        np.testing.assert_allclose(out, want, rtol=1e-12, atol=1e-12)
+    M = np.full((6, 6), np.nan)
+    J(eta, M)
+    np.testing.assert_array_equal(M, J(eta))                 # the zero blocks are written too
+    R = np.full((3, 3), np.nan)
+    np.testing.assert_array_equal(J1(*eta[3:], R), R)
+    np.testing.assert_array_equal(R, J1(*eta[3:]))
+    for a, b in zip(before, (eta, nu, v)):
+        np.testing.assert_array_equal(a, b)

@@ -95,3 +95,17 @@ def test_paper_disturbance_block():
     np.testing.assert_allclose(d.output(t, [], [])[2], 2 + 4 * np.sin(0.1 * t))
     with pytest.raises(ValueError, match="6 numbers"):
         auvtrack.disturbance(lambda t: [1, 2]).output(0, [], [])
+
+
+def test_thrust_wrench_is_B_times_the_clipped_commands(odin, rng):
+    from auvtrack.plant.thrusters import clip_thrust, thrust_wrench
+
+    for _ in range(20):
+        u = rng.normal(size=odin.B.shape[1]) * 200          # beyond the 150 N limits, often
+        clipped = np.clip(u, odin.u_min, odin.u_max)
+        np.testing.assert_array_equal(clip_thrust(u, odin.u_min, odin.u_max), clipped)
+        np.testing.assert_allclose(thrust_wrench(odin.B, u, odin.u_min, odin.u_max), odin.B @ clipped,
+                                   rtol=1e-13, atol=1e-11)
+    u = np.full(odin.B.shape[1], 10.0)
+    u[2] = np.nan
+    assert np.isnan(clip_thrust(u, odin.u_min, odin.u_max)[2])          # a NaN is not clipped away
