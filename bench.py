@@ -120,7 +120,7 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
     print("|---|---|---|---|---|", file=stream)
     for name, r in rows.items():
         diff = f"{r['max_abs_diff']:.1e}" if "max_abs_diff" in r else "-"
-        print(f"| {name} | {r['median_wall_s']:.2f} | {r['rt']:.1f}x | {r['rt'] / rows['diagram']['rt']:.2f} | {diff} |",
+        print(f"| {name} | {r['median_wall_s']:.3g} | {r['rt']:.1f}x | {r['rt'] / rows['diagram']['rt']:.2f} | {diff} |",
               file=stream)
     summary = {
         "diagram_rt": rows["diagram"]["rt"], "stepper_rt": rows["stepper"]["rt"],

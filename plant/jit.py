@@ -96,6 +96,12 @@ def njit(fn):
 
     ``error_model="numpy"``: a division by zero gives inf or NaN as in NumPy instead of
     raising, so the compiled and the Python kernels agree on every input.
+
+    ``inline="always"``: numba inlines the function into its compiled callers. A call between
+    compiled functions that passes arrays, or the ``Model`` tuple of arrays, pays reference
+    counts on each (about 150 ns a call site for the model, more than the arithmetic of most
+    kernels); inlined, numba prunes them. The price is compile time: the generated loop of a
+    diagram is one large function (about 40 s to compile once, then loaded from the cache).
     """
     if _numba is None:
         return fn
