@@ -121,6 +121,11 @@ def control_law(model, gains, xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
         ``[eta~, nu~, lam_dot]`` (43-45).
     s, nu_tilde, nu_c, Psi, tau0, tau1, tau2 : ndarray, shape (6,)
         The intermediate terms, for analysis.
+
+    Notes
+    -----
+    The vectors returned are rows of the few arrays the call allocates (allocations cost more
+    than this arithmetic when compiled); each call returns new ones.
     """
     q1, q2, K3 = gains.q1, gains.q2, gains.K3
     z_nu, lam = xc[6:12], xc[12:15]
