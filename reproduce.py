@@ -94,6 +94,22 @@ def _save_run(r, path):
     np.savez_compressed(path, t=r.t, **r.signals)
 
 
+def _interleaved(specs):
+    """``specs`` with the scenarios taken in turn: on a fresh installation each diagram's loop is
+    compiled once, and the workers compile different ones (the line and the helix) at once
+    instead of the same one twice."""
+    by_scenario = {}
+    for spec in specs:
+        by_scenario.setdefault(spec.scenario, []).append(spec)
+    queues = list(by_scenario.values())
+    order = []
+    while any(queues):
+        for q in queues:
+            if q:
+                order.append(q.pop(0))
+    return order
+
+
 def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.stderr):
     """Run the experiments and write everything into ``out``.
 
@@ -124,7 +140,7 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
           f"{', the rest sensitivity and options' if extras else ''}) on {workers} process(es) -> {outdir}/",
           file=stream, flush=True)
     with cf.ProcessPoolExecutor(max_workers=workers) as pool:
-        pending = {pool.submit(_execute, s): s for s in specs}
+        pending = {pool.submit(_execute, s): s for s in _interleaved(specs)}
         last_tick = time.perf_counter()
         while pending:
             done, _ = cf.wait(pending, timeout=5.0, return_when=cf.FIRST_COMPLETED)
