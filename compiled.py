@@ -82,6 +82,9 @@ def _generate(maps):
               "        done[0] = k",
               "        t = T[k]",
               "        X[:, k] = x"]
+    def gather(i):                    # copy block i's inputs from the signal vector into u{i}
+        return [f"        for j in range({maps.sources[i].size}):", f"            u{i}[j] = sig[S{i}[j]]"]
+
     params, updated = [], set()
     p_index = {}
     for i in plan.order:
@@ -89,8 +92,7 @@ def _generate(maps):
         xs, ys = plan.xs[i], plan.ys[i]
         lines.append(f"        # {b.name}")
         if i in gathers:
-            lines.append(f"        for j in range({maps.sources[i].size}):")
-            lines.append(f"            u{i}[j] = sig[S{i}[j]]")
+            lines += gather(i)
         if kern.params is None:                       # a source: output(t)
             g[f"F{i}"] = kern.output
             lines.append(f"        sig[{ys.start}:{ys.stop}] = F{i}(t)")
@@ -113,8 +115,7 @@ def _generate(maps):
         kern, xs = blocks[i].kernel, plan.xs[i]
         g[f"U{i}"] = kern.update
         if i in gathers and i in plan.no_feedthrough:   # its inputs as they are after every output
-            lines.append(f"        for j in range({maps.sources[i].size}):")
-            lines.append(f"            u{i}[j] = sig[S{i}[j]]")
+            lines += gather(i)
         lines.append(f"        x_next[{xs.start}:{xs.stop}] = U{i}(t, x[{xs.start}:{xs.stop}], {inputs[i]}, "
                      f"P[{p_index[i]}])")
     lines += ["        for j in range(Y_INDEX.size):",

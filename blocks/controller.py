@@ -78,10 +78,16 @@ def virtual_velocity(gains, eta, nu, eta_d, eta_d_dot, eta_d_ddot, z_eta):
     -------
     eta_tilde, nu_c, nu_c_dot : ndarray, shape (6,)
     """
+    return _virtual_velocity(gains, _attitude(eta[3], eta[4], eta[5]), eta, nu, eta_d, eta_d_dot, eta_d_ddot,
+                             z_eta)
+
+
+@njit
+def _virtual_velocity(gains, att, eta, nu, eta_d, eta_d_dot, eta_d_ddot, z_eta):
+    # virtual_velocity, with the attitude's cosines and sines (_attitude) given by the caller
     rows = np.empty((5, 6))                # one allocation: the results and two work rows
     e, nu_c, nu_c_dot, w, w_dot = rows[0], rows[1], rows[2], rows[3], rows[4]
     K1, K2 = gains.K1, gains.K2
-    att = _attitude(eta[3], eta[4], eta[5])          # shared by the four products below
     for i in range(6):
         e[i] = eta[i] - eta_d[i]
         w[i] = eta_d_dot[i] - K1[i] * e[i] - K2[i] * z_eta[i]
@@ -129,7 +135,8 @@ def control_law(model, gains, xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
     """
     q1, q2, K3 = gains.q1, gains.q2, gains.K3
     z_nu, lam = xc[6:12], xc[12:15]
-    e, nu_c, nu_c_dot = virtual_velocity(gains, eta, nu, eta_d, eta_d_dot, eta_d_ddot, xc[:6])  # (35)
+    att = _attitude(eta[3], eta[4], eta[5])       # shared by every term that depends on the pose
+    e, nu_c, nu_c_dot = _virtual_velocity(gains, att, eta, nu, eta_d, eta_d_dot, eta_d_ddot, xc[:6])  # (35)
     terms = np.empty((7, 6))               # few allocations: each costs more than its arithmetic
     nt, s, Psi, tau0, tau1, tau2, tau_c = terms[0], terms[1], terms[2], terms[3], terms[4], terms[5], terms[6]
     A = np.empty((6, 6))
@@ -146,7 +153,7 @@ def control_law(model, gains, xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
             A[i, j] = a_i * M_inv[i, j]
 
     mat_vec(model.M, nu_c_dot, tau0)
-    _model_forces(model, _attitude(eta[3], eta[4], eta[5]), nu, tau1)        # work: C nu + D nu + g
+    _model_forces(model, att, nu, tau1)                                      # work: C nu + D nu + g
     for i in range(6):
         tau0[i] += tau1[i]                                                   # (39)
     mat_vec(model.M, tau2, tau1)

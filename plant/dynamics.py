@@ -159,8 +159,14 @@ def damping(nu, D_lin, D_quad, out=None):
     if out is None:
         out = np.empty(6)
     for i in range(6):
-        out[i] = D_lin[i] + D_quad[i] * abs(nu[i])
+        out[i] = _damping(D_lin, D_quad, nu, i)
     return out
+
+
+@njit
+def _damping(D_lin, D_quad, nu, i):
+    # the i-th diagonal entry of D(nu)
+    return D_lin[i] + D_quad[i] * abs(nu[i])
 
 
 @njit
@@ -230,7 +236,7 @@ def _model_forces(model, att, nu, out):
     g = _restoring(att, model.weight, model.buoyancy, model.r_G, model.r_B)
     D_lin, D_quad = model.D_lin, model.D_quad
     for i in range(6):
-        out[i] += (D_lin[i] + D_quad[i] * abs(nu[i])) * nu[i] + g[i]
+        out[i] += _damping(D_lin, D_quad, nu, i) * nu[i] + g[i]
     return out
 
 
