@@ -1,18 +1,20 @@
 """auvtrack: AUV trajectory-tracking control as python-control block diagrams.
 
-Every part of the paper's Fig. 2 is a factory returning a ``control.NonlinearIOSystem`` with
-named signals (``eta[i]``, ``nu[i]``, ``tau[i]``, ``u[j]``, ...), continuous with ``dt=0`` or
-sampled with ``dt=Ts``; diagrams are ``control.interconnect`` of blocks, wired by name.
+Every part of the paper's Fig. 2 is a factory returning a :class:`~auvtrack.core.Block` (a
+``control.NonlinearIOSystem``) with named signals (``eta[i]``, ``nu[i]``, ``tau[i]``, ``u[j]``,
+...), continuous with ``dt=0`` or sampled with ``dt=Ts``; diagrams are ``control.interconnect``
+of blocks, wired by name, and :func:`simulate` runs any python-control system with
+``control.input_output_response``'s answer, by a method of choice.
 
-Importing this package has no side effects (pymavlink is imported only by the link blocks).
+Importing this package has no side effects (pymavlink is imported only by :mod:`auvtrack.links`).
 """
 
-from .blocks import (CONTROLLERS, SATURATIONS, ControlLaw, Gains, allocation_matrix, allocator,
-                     anitsmc, apism, closed_loop, controller_state0, disturbance, initial_state,
-                     no_disturbance, paper_disturbance, reference, saturate, spow, sensors, estimator,
-                     SensorGroup, DEFAULT_SUITE)
-from .plant import (KinematicSingularityError, Vehicle, auv_plant, load_vehicle, thrusters,
-                    vehicle_names)
+from .blocks import (CONTROLLERS, DEFAULT_SUITE, SATURATIONS, ControlLaw, Gains, SensorGroup, allocation_matrix,
+                     allocator, anitsmc, apism, closed_loop, controller_state0, disturbance, estimator,
+                     initial_state, no_disturbance, paper_disturbance, reference, saturate, sensors, spow)
+from .core import Block, BlockKernel
+from .plant import KinematicSingularityError, Vehicle, auv_plant, load_vehicle, thrusters, vehicle_names
+from .sim import METHODS, AlgebraicLoopError, MethodError, simulate
 
 __version__ = "0.1.0"
 
@@ -24,4 +26,5 @@ __all__ = [
     "reference", "Gains", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "spow",
     "closed_loop", "initial_state",
     "sensors", "estimator", "SensorGroup", "DEFAULT_SUITE",
+    "Block", "BlockKernel", "simulate", "METHODS", "MethodError", "AlgebraicLoopError",
 ]

@@ -4,16 +4,20 @@ Remarks 7-8), with the boundary-layer robust term of Section 5 and the errata of
 One implementation serves both: APISM is ANITSMC with ``q1 = q2`` (exponent 1).
 """
 
-import control as ct
+from typing import NamedTuple
+
 import numpy as np
 
-from ..plant import check_finite, signal_labels
-from ..plant.dynamics import _model_forces
-from ..plant.jit import BlockKernel, mat_vec, njit, spectral_norm, vector_norm
+from ..core.block import Block, BlockKernel
+from ..core.integrators import euler_step
+from ..core.jit import mat_vec, njit, spectral_norm, vector_norm
+from ..core.signals import check_finite, signal_labels
+from ..plant.dynamics import Model, _model_forces
 from ..plant.kinematics import _attitude, _J_dot_times, _J_inv_times, _J_times
-from .gains import Gains
+from .gains import GainArrays, Gains
 
-__all__ = ["spow", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "control_law"]
+__all__ = ["spow", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "control_law",
+           "ControllerParams"]
 
 
 @njit
@@ -137,8 +141,9 @@ def control_law(model, gains, xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
     z_nu, lam = xc[6:12], xc[12:15]
     att = _attitude(eta[3], eta[4], eta[5])       # shared by every term that depends on the pose
     e, nu_c, nu_c_dot = _virtual_velocity(gains, att, eta, nu, eta_d, eta_d_dot, eta_d_ddot, xc[:6])  # (35)
-    terms = np.empty((7, 6))               # few allocations: each costs more than its arithmetic
-    nt, s, Psi, tau0, tau1, tau2, tau_c = terms[0], terms[1], terms[2], terms[3], terms[4], terms[5], terms[6]
+    rows = np.empty((9, 6))                # one allocation for every vector: each costs more than its arithmetic
+    nt, s, Psi, tau0, tau1, tau2, tau_c = rows[0], rows[1], rows[2], rows[3], rows[4], rows[5], rows[6]
+    nt_power, forces = rows[7], rows[8]    # nu~^(2 - q1/q2) / K3 (40), C nu + D nu + g (39)
     A = np.empty((6, 6))
     moving = False
     M_inv = model.M_inv
@@ -147,16 +152,16 @@ def control_law(model, gains, xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
         moving = moving or nt[i] != 0.0
         root = abs(nt[i]) ** (1.0 / q2)                                      # one pow for the three powers
         s[i] = z_nu[i] + K3[i] * _spow_of_root(nt[i], root, q1)              # (37)
-        tau2[i] = _spow_of_root(nt[i], root, 2 * q2 - q1) / K3[i]            # work: tau1's argument
-        a_i = K3[i] * _spow_of_root(nt[i], root, q1 - q2)   # A = K3 diag(nu~^(q1/q2-1)) M^-1
+        nt_power[i] = _spow_of_root(nt[i], root, 2 * q2 - q1) / K3[i]
+        a_i = K3[i] * _spow_of_root(nt[i], root, q1 - q2)   # A = K3 diag(nu~^(q1/q2-1)) M^-1 (41)
         for j in range(6):
             A[i, j] = a_i * M_inv[i, j]
 
     mat_vec(model.M, nu_c_dot, tau0)
-    _model_forces(model, att, nu, tau1)                                      # work: C nu + D nu + g
+    _model_forces(model, att, nu, forces)
     for i in range(6):
-        tau0[i] += tau1[i]                                                   # (39)
-    mat_vec(model.M, tau2, tau1)
+        tau0[i] += forces[i]                                                 # (39)
+    mat_vec(model.M, nt_power, tau1)
     for i in range(6):
         tau1[i] *= -(q2 / q1)                                                # (40)
 
@@ -175,7 +180,7 @@ def control_law(model, gains, xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
     elif Psi_norm >= gains.sigma:
         gain = Omega / Psi_norm**2                                           # (67), erratum: sign
     else:
-        gain = Omega / gains.sigma**2
+        gain = Omega / gains.sigma**2                                        # boundary layer (Section 5)
     for i in range(6):
         tau2[i] = -Psi[i] * gain
         tau_c[i] = tau0[i] + tau1[i] + tau2[i]                               # (38)
@@ -200,20 +205,29 @@ def _control_rates(model, gains, xc, u):
     return out[0], out[1]
 
 
-@njit
-def _controller_output(t, x, u, p):
-    return _control_rates(p[0], p[1], x, u)[0]
+class ControllerParams(NamedTuple):
+    """The sampled controller's kernel constants."""
 
-
-@njit
-def _controller_update(t, x, u, p):
-    return x + p[2] * _control_rates(p[0], p[1], x, u)[1]      # forward Euler over the sample
+    model: Model           # the controller's nominal model
+    gains: GainArrays
+    dt: float              # sample time (s)
 
 
 @njit
 def _controller_output_update(t, x, u, p):
-    tau_c, xc_dot = _control_rates(p[0], p[1], x, u)
-    return tau_c, x + p[2] * xc_dot
+    # the one sampled step: tau_c now, and the states over the sample by forward Euler
+    tau_c, xc_dot = _control_rates(p.model, p.gains, x, u)
+    return tau_c, euler_step(x, xc_dot, p.dt)
+
+
+@njit
+def _controller_output(t, x, u, p):
+    return _controller_output_update(t, x, u, p)[0]
+
+
+@njit
+def _controller_update(t, x, u, p):
+    return _controller_output_update(t, x, u, p)[1]
 
 
 class ControlLaw:
@@ -301,7 +315,7 @@ _INPUTS = (signal_labels("eta", 6) + signal_labels("nu", 6) + signal_labels("eta
 _STATES = signal_labels("z_eta", 6) + signal_labels("z_nu", 6) + signal_labels("lam", 3)
 
 
-def anitsmc(vehicle_nominal, gains=None, dt=0, name="controller"):
+def anitsmc(vehicle_nominal, gains=None, dt=0, name="controller", zero_s=False):
     """ANITSMC (eqs. 34-45) as a block.
 
     Parameters
@@ -314,13 +328,17 @@ def anitsmc(vehicle_nominal, gains=None, dt=0, name="controller"):
         0: continuous states. ``Ts``: a digital controller whose states are integrated once
         per sample (forward Euler) and whose output is held over the sample.
     name : str, optional
+    zero_s : bool, optional
+        How :meth:`~auvtrack.core.Block.initial_state` starts the block: False (the paper),
+        ``z_nu(0) = 0``; True, on the manifold, ``s(0) = 0`` (:func:`controller_state0`).
 
     Returns
     -------
-    control.NonlinearIOSystem
+    Block
         Inputs ``eta, nu, eta_d, eta_d_dot, eta_d_ddot`` (6 each); states ``z_eta[0..5]``
         (integral of ``eta~``), ``z_nu[0..5]`` (integral of ``nu~``), ``lam[0..2]``; output
-        ``tau_c[0..5]`` (N, N m). The :class:`ControlLaw` is the block's ``law`` attribute.
+        ``tau_c[0..5]`` (N, N m); feedthrough. Its ``parameters``: ``vehicle``, ``gains``,
+        ``law`` (the :class:`ControlLaw`), ``zero_s``.
     """
     gains = Gains() if gains is None else gains
     if not isinstance(gains, Gains):
@@ -328,46 +346,48 @@ def anitsmc(vehicle_nominal, gains=None, dt=0, name="controller"):
     if dt < 0 or not np.isfinite(dt):
         raise ValueError(f"dt must be 0 (continuous) or a positive sample time (got {dt!r})")
     law = ControlLaw(vehicle_nominal, gains)
-
+    params = ControllerParams(law.model, law.arrays, float(dt))
     last = {"key": None, "value": None}
-    model, arrays = law.model, law.arrays
 
     def evaluate(x, u):
-        # The output and the update of one step see the same (x, u): evaluate the law once.
+        # a cache of the last (x, u), not memory: the output and the update of one step see the
+        # same (x, u), so the law is evaluated once; its value depends on (x, u) alone
         key = (x.tobytes(), u.tobytes())
         if key != last["key"]:
             check_finite(name, "input [eta, nu, eta_d, eta_d_dot, eta_d_ddot]", u)
-            last["value"] = _control_rates(model, arrays, x, u)
+            last["value"] = (_controller_output_update(0.0, x, u, params) if dt
+                             else _control_rates(params.model, params.gains, x, u))
             last["key"] = key
         return last["value"]
 
-    def output(t, x, u, params):
+    def output(t, x, u, _):
         return evaluate(x, u)[0]
 
-    if dt == 0:
-        def update(t, x, u, params):
-            return evaluate(x, u)[1]
-    else:
-        def update(t, x, u, params):
-            return x + dt * evaluate(x, u)[1]      # as _controller_update
+    def update(t, x, u, _):
+        return evaluate(x, u)[1]           # continuous: xc_dot; sampled: the next state
 
-    sys = ct.nlsys(update, output, inputs=_INPUTS, outputs=signal_labels("tau_c", 6),
-                   states=_STATES, dt=dt, name=name)
-    sys.law = law
-    sys.direct_feedthrough = True
-    if dt:
-        sys.kernel = BlockKernel(_controller_output, _controller_update, (model, arrays, float(dt)),
-                                 _controller_output_update)
-    return sys
+    def initial_state(vehicle_state, reference):
+        if vehicle_state is None:
+            return np.concatenate((np.zeros(12), gains.lam0))
+        vehicle_state = np.asarray(vehicle_state, dtype=float)
+        if zero_s and reference is None:
+            raise ValueError(f"block '{name}': zero_s needs the reference at t = 0 (eta_d, eta_d_dot)")
+        r = (None, None) if reference is None else reference
+        return controller_state0(law, vehicle_state[:6], vehicle_state[6:], r[0], r[1], zero_s=zero_s)
+
+    kernel = BlockKernel(_controller_output, _controller_update, params, _controller_output_update) if dt else None
+    return Block(update, output, inputs=_INPUTS, outputs=signal_labels("tau_c", 6), states=_STATES, dt=dt,
+                 name=name, direct_feedthrough=True, kernel=kernel, initial_state=initial_state,
+                 parameters={"vehicle": vehicle_nominal, "gains": gains, "law": law, "zero_s": zero_s})
 
 
-def apism(vehicle_nominal, gains=None, dt=0, name="controller"):
+def apism(vehicle_nominal, gains=None, dt=0, name="controller", zero_s=False):
     """APISM (Remark 8, eqs. 77-78): :func:`anitsmc` with ``q1 = q2 = 1``.
 
     ``gains`` (default Table 1) keeps its other entries; its ``q1``, ``q2`` are replaced.
     """
     gains = Gains() if gains is None else gains
-    return anitsmc(vehicle_nominal, gains.replace(q1=1, q2=1), dt=dt, name=name)
+    return anitsmc(vehicle_nominal, gains.replace(q1=1, q2=1), dt=dt, name=name, zero_s=zero_s)
 
 
 #: Controllers by name.

@@ -4,9 +4,11 @@ wired by signal name with ``control.interconnect``."""
 import control as ct
 import numpy as np
 
+from ..core.block import initial_state_of
 from ..plant import auv_plant, thrusters as thruster_block
-from .allocator import allocator as allocator_block
-from .disturbance import disturbance as disturbance_block, no_disturbance, paper_disturbance
+from .allocation import allocator as allocator_block
+from .disturbances import disturbance as disturbance_block, no_disturbance, paper_disturbance
+from .estimation import measurement_hold
 
 __all__ = ["closed_loop", "initial_state", "reading", "LOGGED_SIGNALS"]
 
@@ -18,8 +20,8 @@ LOGGED_SIGNALS = ("eta", "nu", "eta_d", "eta_d_dot", "tau_c", "u", "tau", "tau_d
 def reading(block, renames):
     """A copy of a block whose inputs read other signals: ``renames = {"eta": "eta_hat", ...}``.
 
-    The copy shares the block's functions (and its ``law``, ``direct_feedthrough``), so it is
-    the same block listening elsewhere; the original is left as it was.
+    python-control's own ``copy()`` and ``update_names()``: the copy keeps everything the
+    block declares (kernel, feedthrough, parameters, initial state); the original is left as it was.
     """
     if not isinstance(block, ct.NonlinearIOSystem) or isinstance(block, ct.InterconnectedSystem):
         raise ValueError(f"block '{block.name}': only a NonlinearIOSystem can be re-pointed to other signals")
@@ -28,12 +30,8 @@ def reading(block, renames):
         base, _, rest = label.partition("[")
         return renames.get(base, base) + ("[" + rest if rest else "")
 
-    copy = ct.nlsys(block.updfcn, block.outfcn, inputs=[rename(lab) for lab in block.input_labels],
-                    outputs=block.output_labels, states=block.state_labels or None, dt=block.dt,
-                    name=block.name, params=block.params)
-    for attr in ("law", "direct_feedthrough"):
-        if hasattr(block, attr):
-            setattr(copy, attr, getattr(block, attr))
+    copy = block.copy(name=block.name)
+    copy.update_names(inputs=[rename(lab) for lab in block.input_labels])
     return copy
 
 
@@ -102,8 +100,6 @@ def closed_loop(vehicle, controller, reference, dt=0, *, disturbance=paper_distu
     if estimator is not None and sensors is None:
         raise ValueError("closed_loop: an estimator needs sensors (give sensors=auvtrack.sensors(dt=...))")
     if sensors is not None:
-        from .estimator import measurement_hold
-
         feedback = estimator if estimator is not None else measurement_hold(dt=dt)
         blocks[1] = reading(controller, {"eta": "eta_hat", "nu": "nu_hat"})
         blocks.extend([sensors, feedback])
@@ -126,14 +122,22 @@ def closed_loop(vehicle, controller, reference, dt=0, *, disturbance=paper_distu
     return ct.interconnect(blocks, inplist=[], outlist=outlist, outputs=outputs, name=name)
 
 
-def initial_state(loop, **block_states):
-    """The diagram's initial state from the blocks' own, by block name.
+def initial_state(loop, vehicle_state=None, t0=0.0, **block_states):
+    """The diagram's initial state, from each block's own ``initial_state``.
+
+    Every :class:`~auvtrack.core.Block` is asked for its state given the vehicle's
+    ``vehicle_state`` and the reference at ``t0`` (the outputs ``eta_d``, ``eta_d_dot``,
+    ``eta_d_ddot`` of a block named ``reference``, if there is one); other blocks start at zero.
 
     Parameters
     ----------
     loop : control.InterconnectedSystem
+    vehicle_state : array_like, shape (12,), optional
+        ``[eta0, nu0]``.
+    t0 : float, optional
+        Start time (s), for the reference.
     **block_states : array_like
-        ``plant=[eta0, nu0]``, ``controller=xc0``, ...; blocks not named start at zero.
+        By block name, states that replace what the block would say: ``controller=xc0``, ...
 
     Returns
     -------
@@ -143,9 +147,18 @@ def initial_state(loop, **block_states):
     unknown = set(block_states) - names
     if unknown:
         raise ValueError(f"initial_state: no block named {sorted(unknown)} in the diagram (blocks: {sorted(names)})")
+    reference = None
+    ref_block = next((b for b in loop.syslist if b.name == "reference" and b.ninputs == 0), None)
+    if ref_block is not None:
+        r = np.asarray(ref_block._out(t0, np.zeros(ref_block.nstates), np.zeros(0))).reshape(-1)
+        if r.size == 18:
+            reference = (r[:6], r[6:12], r[12:18])
     parts = []
     for b in loop.syslist:
-        x = np.zeros(b.nstates) if b.name not in block_states else np.asarray(block_states[b.name], float).ravel()
+        if b.name in block_states:
+            x = np.asarray(block_states[b.name], float).ravel()
+        else:
+            x = initial_state_of(b, vehicle_state, reference)
         if x.shape != (b.nstates,):
             raise ValueError(f"initial_state: block '{b.name}' has {b.nstates} states (got {x.size})")
         parts.append(x)

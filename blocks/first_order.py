@@ -6,10 +6,11 @@ with the nominal ``f^`` and ``b`` known and ``f~ + d`` bounded by ``h0 + h1 |x| 
 (eq. 7) with unknown ``h_i``.
 """
 
-import control as ct
 import numpy as np
 
-from ..plant.signals import check_finite
+from ..core.block import Block
+from ..core.integrators import euler_step, rk4
+from ..core.signals import check_finite
 from .controller import spow
 
 __all__ = ["anitsmc_first_order", "first_order_plant", "convergence_time"]
@@ -24,7 +25,7 @@ def convergence_time(e_s, alpha, p1, p2):
 
 
 def anitsmc_first_order(f_hat, b, alpha=1.0, p1=5, p2=3, rho=(1.0, 1.0, 1.0), h0=(0.1, 0.1, 0.1),
-                        boundary_layer=None, dt=0, name="controller"):
+                        boundary_layer=None, on_manifold=False, dt=0, name="controller"):
     """ANITSMC of Theorem 1 as a block.
 
     ``e = x - x_d``, ``s = int e + alpha e^(p1/p2)`` (8),
@@ -49,14 +50,19 @@ def anitsmc_first_order(f_hat, b, alpha=1.0, p1=5, p2=3, rho=(1.0, 1.0, 1.0), h0
     boundary_layer : float, optional
         None: the discontinuous ``sign(s)`` of eq. (10), as in the theorem. A width ``eps``
         replaces it by ``sat(s / eps)`` (not in Theorem 1; Section 5 uses a boundary layer).
+    on_manifold : bool, optional
+        The initial state: False (the theorem), ``z(0) = 0``; True, ``z(0) = -alpha e0^(p1/p2)``
+        so that ``s(0) = 0`` and ``t_s = 0``.
     dt : float
         0 or the sample time (s); sampled states are integrated by forward Euler.
     name : str
 
     Returns
     -------
-    control.NonlinearIOSystem
-        Inputs ``x``, ``x_d``, ``x_d_dot``; states ``z`` (``int e``), ``h[0..2]``; output ``u``.
+    Block
+        Inputs ``x``, ``x_d``, ``x_d_dot``; states ``z`` (``int e``), ``h[0..2]``; output ``u``
+        (feedthrough). ``initial_state([x0], (x_d0,))`` gives the state for a plant starting
+        at ``x0`` and a reference at ``x_d0``.
     """
     if not callable(f_hat):
         raise ValueError("f_hat must be a callable f_hat(x)")
@@ -99,14 +105,22 @@ def anitsmc_first_order(f_hat, b, alpha=1.0, p1=5, p2=3, rho=(1.0, 1.0, 1.0), h0
             return law(x, u)[1]
     else:
         def update(t, x, u, params):
-            return x + dt * law(x, u)[1]
+            return euler_step(x, law(x, u)[1], dt)
 
-    sys = ct.nlsys(update, output, inputs=["x", "x_d", "x_d_dot"], outputs=["u"],
-                   states=["z", "h[0]", "h[1]", "h[2]"], dt=dt, name=name)
-    sys.direct_feedthrough = True
-    sys.initial_state = lambda e0=0.0, on_manifold=False: np.concatenate(
-        ([-alpha * float(spow(e0, p1, p2)) if on_manifold else 0.0], h0))
-    return sys
+    def initial_state(vehicle_state, reference):
+        z0 = 0.0
+        if on_manifold:
+            if vehicle_state is None or reference is None:
+                raise ValueError(f"block '{name}': on_manifold needs the plant's and the reference's "
+                                 "initial values: initial_state([x0], (x_d0,))")
+            e0 = float(np.ravel(vehicle_state)[0]) - float(np.ravel(reference[0])[0])
+            z0 = -alpha * float(spow(e0, p1, p2))                                 # s(0) = 0 (8)
+        return np.concatenate(([z0], h0))
+
+    return Block(update, output, inputs=["x", "x_d", "x_d_dot"], outputs=["u"],
+                 states=["z", "h[0]", "h[1]", "h[2]"], dt=dt, name=name, direct_feedthrough=True,
+                 initial_state=initial_state,
+                 parameters={"alpha": alpha, "p1": p1, "p2": p2, "rho": rho, "h0": h0, "b": b})
 
 
 def first_order_plant(f, b, dt=0, substeps=1, name="plant"):
@@ -124,23 +138,20 @@ def first_order_plant(f, b, dt=0, substeps=1, name="plant"):
 
     Returns
     -------
-    control.NonlinearIOSystem
-        Input ``u``, state and output ``x``.
+    Block
+        Input ``u``, state and output ``x``; no feedthrough.
     """
-    from ..plant import rk4_step
+    def rate(t, x, args, out):
+        out[0] = f(t, x[0]) + b * args[0]
+        return out
 
     if dt == 0:
         def update(t, x, u, params):
-            return np.array([f(t, x[0]) + b * u[0]])
+            return rate(t, x, (u[0],), np.empty(1))
     else:
         def update(t, x, u, params):
-            h = dt / substeps
-            for k in range(substeps):
-                tk = t + k * h
-                x = rk4_step(lambda xx, tk=tk: np.array([f(tk, xx[0]) + b * u[0]]), x, h)
-            return x
+            return rk4(rate, t, x, dt, substeps, (u[0],))     # f's time advances through the stages
 
-    sys = ct.nlsys(update, lambda t, x, u, params: x, inputs=["u"], outputs=["x"], states=["x"],
-                   dt=dt, name=name)
-    sys.direct_feedthrough = False
-    return sys
+    return Block(update, lambda t, x, u, params: x, inputs=["u"], outputs=["x"], states=["x"], dt=dt, name=name,
+                 direct_feedthrough=False, initial_state=lambda vehicle_state, reference: (
+                     np.zeros(1) if vehicle_state is None else vehicle_state))

@@ -1,18 +1,20 @@
 """Reference trajectories as source blocks: ``eta_d``, ``eta_d_dot``, ``eta_d_ddot`` with
 analytic derivatives.
 
-Each factory returns a ``control.NonlinearIOSystem`` with no inputs and outputs
+Each factory returns a :class:`~auvtrack.core.Block` with no inputs and outputs
 ``eta_d[0..5]``, ``eta_d_dot[0..5]``, ``eta_d_ddot[0..5]``; the trajectory itself, a function
-``t -> ndarray (3, 6)`` (rows: value, first and second derivative), is the block's
-``trajectory`` attribute.
+``t -> ndarray (3, 6)`` (rows: value, first and second derivative), is
+``block.parameters["trajectory"]``.
 """
 
-import control as ct
+from typing import NamedTuple
+
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ..plant.jit import BlockKernel, njit
-from ..plant.signals import check_finite, signal_labels
+from ..core.block import Block, BlockKernel
+from ..core.jit import njit
+from ..core.signals import check_finite, signal_labels
 
 __all__ = ["line", "helix", "from_function", "waypoints", "line_trajectory", "helix_trajectory",
            "reference_block", "OUTPUTS"]
@@ -34,10 +36,9 @@ def reference_block(trajectory, dt=0, name="reference"):
 
     Returns
     -------
-    control.NonlinearIOSystem
-        With a ``kernel`` (:class:`~auvtrack.plant.jit.BlockKernel`) when sampled and
-        ``trajectory`` carries one (``trajectory.kernel = (output, params)``: the line and
-        the helix do).
+    Block
+        No feedthrough (no inputs). With a ``kernel`` when sampled and ``trajectory`` carries
+        one (``trajectory.kernel = (output, params)``: the line and the helix do).
     """
     def output(t, x, u, params):
         r = np.asarray(trajectory(t), dtype=float)
@@ -47,11 +48,28 @@ def reference_block(trajectory, dt=0, name="reference"):
         check_finite(name, "reference", r)
         return r.ravel()
 
-    sys = ct.nlsys(None, output, inputs=0, outputs=OUTPUTS, dt=dt, name=name)
-    sys.trajectory = trajectory
-    if dt and getattr(trajectory, "kernel", None) is not None:
-        sys.kernel = BlockKernel(trajectory.kernel[0], None, trajectory.kernel[1])
-    return sys
+    compiled = getattr(trajectory, "kernel", None) if dt else None
+    return Block(None, output, inputs=0, outputs=OUTPUTS, dt=dt, name=name, direct_feedthrough=False,
+                 kernel=BlockKernel(compiled[0], None, compiled[1]) if compiled else None,
+                 parameters={"trajectory": trajectory})
+
+
+class LineParams(NamedTuple):
+    """The straight line's constants (m, m/s, rad)."""
+
+    start: np.ndarray
+    velocity: np.ndarray
+    attitude: np.ndarray
+
+
+class HelixParams(NamedTuple):
+    """The helix's constants: radius (m), rate (rad/s), climb (m/s), start depth (m), pitch (rad)."""
+
+    radius: float
+    omega: float
+    climb: float
+    z0: float
+    theta: float
 
 
 @njit
@@ -66,7 +84,7 @@ def _line_at(t, p0, v, att):
 
 @njit
 def _line_output(t, x, u, p):
-    return _line_at(t, p[0], p[1], p[2]).ravel()
+    return _line_at(t, p.start, p.velocity, p.attitude).ravel()
 
 
 @njit
@@ -81,7 +99,7 @@ def _helix_at(t, R, w, climb, z0, theta):
 
 @njit
 def _helix_output(t, x, u, p):
-    return _helix_at(t, p[0], p[1], p[2], p[3], p[4]).ravel()
+    return _helix_at(t, p.radius, p.omega, p.climb, p.z0, p.theta).ravel()
 
 
 def line_trajectory(start=(0.0, 0.5, 1.5), velocity=(0.1, 0.1, 0.2),
@@ -110,7 +128,7 @@ def line_trajectory(start=(0.0, 0.5, 1.5), velocity=(0.1, 0.1, 0.2),
 
     def trajectory(t):
         return _line_at(float(t), p0, v, att)
-    trajectory.kernel = (_line_output, (p0, v, att))
+    trajectory.kernel = (_line_output, LineParams(p0, v, att))
     return trajectory
 
 
@@ -137,7 +155,7 @@ def helix_trajectory(radius=1.0, omega=0.2, climb=0.1, z0=1.0, theta=-np.arctan(
     -------
     callable ``t -> ndarray (3, 6)``
     """
-    params = (float(radius), float(omega), float(climb), float(z0), float(theta))
+    params = HelixParams(float(radius), float(omega), float(climb), float(z0), float(theta))
     if not np.all(np.isfinite(params)):
         raise ValueError(f"helix_trajectory: radius, omega, climb, z0, theta must be finite (got {params})")
 

@@ -11,7 +11,7 @@ import numpy as np
 
 import auvtrack
 from auvtrack.blocks.reference import helix_trajectory, reference_block
-from auvtrack.stepper import sampled_response
+from auvtrack.sim import simulate
 
 
 def main(duration=60.0, Ts=0.01, plot=True):
@@ -26,9 +26,9 @@ def main(duration=60.0, Ts=0.01, plot=True):
     eta0, nu0 = np.array([0.2, 0.3, 0.8, 0.0, 0.0, 0.0]), np.zeros(6)
     r0 = traj(0.0)
     x0 = auvtrack.initial_state(loop, plant=np.r_[eta0, nu0],
-                                controller=auvtrack.controller_state0(ctrl.law, eta0, nu0, r0[0], r0[1]))
+                                controller=auvtrack.controller_state0(ctrl.parameters["law"], eta0, nu0, r0[0], r0[1]))
     t = np.arange(0, duration + Ts / 2, Ts)
-    res = sampled_response(loop, t, 0, x0)
+    res = simulate(loop, t, 0, x0, method="stepper")
     eta, eta_d = res.outputs[:6], res.outputs[12:18]
     u = res.outputs[[i for i, s in enumerate(loop.output_labels) if s.startswith("u[")]]
     err = np.linalg.norm(eta[:3] - eta_d[:3], axis=0)

@@ -7,7 +7,7 @@ auvtrack.CONTROLLERS names the two of the paper. Run: python examples/controller
 import numpy as np
 
 import auvtrack
-from auvtrack.stepper import sampled_response
+from auvtrack.sim import simulate
 
 
 def main(duration=30.0, Ts=0.01):
@@ -20,10 +20,10 @@ def main(duration=30.0, Ts=0.01):
         ref = auvtrack.reference.helix(dt=Ts)
         ctrl = factory(odin.scaled(0.8), helix_gains, dt=Ts)
         loop = auvtrack.closed_loop(odin, ctrl, ref, dt=Ts)
-        r0 = ref.trajectory(0.0)
+        r0 = ref.parameters["trajectory"](0.0)
         x0 = auvtrack.initial_state(loop, plant=np.r_[eta0, nu0],
-                                    controller=auvtrack.controller_state0(ctrl.law, eta0, nu0, r0[0], r0[1]))
-        res = sampled_response(loop, t, 0, x0)          # same result as ct.input_output_response, faster
+                                    controller=auvtrack.controller_state0(ctrl.parameters["law"], eta0, nu0, r0[0], r0[1]))
+        res = simulate(loop, t, 0, x0, method="stepper")          # same result as ct.input_output_response, faster
         eta = res.outputs[:6]
         eta_d = res.outputs[12:18]
         err = np.linalg.norm(eta[:3] - eta_d[:3], axis=0)

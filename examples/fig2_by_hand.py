@@ -25,7 +25,7 @@ def main(duration=20.0, Ts=0.01):
                            outputs=[f"eta[{i}]" for i in range(6)] + [f"eta_d[{i}]" for i in range(6)])
 
     eta0, nu0 = np.array([0.5, 1.1, 1.0, 0.2, 0.0, 0.5]), np.zeros(6)
-    xc0 = np.r_[np.zeros(12), blocks[1].law.gains.lam0]  # z_eta(0) = z_nu(0) = 0, lam(0)
+    xc0 = np.r_[np.zeros(12), blocks[1].parameters["law"].gains.lam0]  # z_eta(0) = z_nu(0) = 0, lam(0)
     x0 = np.r_[xc0, eta0, nu0]                            # states stack in block order
     t = np.arange(0, duration + Ts / 2, Ts)
     res = ct.input_output_response(loop, t, 0, x0)

@@ -10,7 +10,7 @@ import control as ct
 import numpy as np
 
 from auvtrack.blocks.first_order import anitsmc_first_order, first_order_plant
-from auvtrack.stepper import sampled_response
+from auvtrack.sim import simulate
 
 
 def main(duration=10.0, Ts=1e-3, plot=True):
@@ -24,7 +24,7 @@ def main(duration=10.0, Ts=1e-3, plot=True):
     plant = first_order_plant(f_true, b, dt=Ts, substeps=2)
     loop = ct.interconnect([ref, ctrl, plant], inplist=[], outlist=["x", "x_d", "u"])
     t = np.arange(0, duration + Ts / 2, Ts)
-    res = sampled_response(loop, t, 0, np.r_[ctrl.initial_state(), 1.0])
+    res = simulate(loop, t, 0, np.r_[ctrl.initial_state(), 1.0], method="stepper")
     e = res.outputs[0] - res.outputs[1]
     print(f"tracking error {abs(e[0]):.2f} at t = 0, max |e| over the last 2 s {np.abs(e[t > t[-1] - 2]).max():.4f}; "
           f"h^ = {np.round(res.states[1:4, -1], 3).tolist()}")

@@ -1,1 +1,2 @@
-"""The vehicle side of a link: the simulated vehicle endpoint. Imported only by the CLI."""
+"""The vehicle side of a link: the simulated vehicle endpoint and ``auvtrack serve``. Imports
+:mod:`auvtrack.core`, ``plant``, ``links`` and ``sim``."""

@@ -21,15 +21,14 @@ import time
 
 import numpy as np
 
-from ..blocks.disturbance import no_disturbance, paper_disturbance
 from ..links.messages import (CONTROLLER_SYSID, LOCKSTEP_FLAG, MSG_HIL_ACTUATOR_CONTROLS, VEHICLE_SYSID,
-                              enable_signing, euler_to_quaternion, mavlink, new_mavlink, time_usec)
+                              enable_signing, euler_to_quaternion, mavlink, new_mavlink, thrust_from_controls,
+                              thrust_scale, time_usec)
 from ..plant import J1, plant_step
-from ..plant.thrusters import thrust_wrench
+from ..plant.disturbances import DISTURBANCES, paper_disturbance
+from ..plant.propulsion import thrust_wrench
 
 __all__ = ["VehicleEndpoint", "DISTURBANCES"]
-
-DISTURBANCES = {"paper": paper_disturbance, "none": no_disturbance}
 _MAX_PEERS = 8
 _NAN_COV = [float("nan")] + [0.0] * 20
 
@@ -75,7 +74,7 @@ class VehicleEndpoint:
         self.disturbance, self.substeps = disturbance, int(substeps)
         self.controller_sysid = controller_sysid
         self.publish_hz, self.command_timeout = float(publish_hz), float(command_timeout)
-        self.limits = np.maximum(np.abs(vehicle.u_min), np.abs(vehicle.u_max))
+        self.scale = thrust_scale(vehicle)
         self.u = np.zeros(vehicle.n_thrusters)          # the thrust being applied (N)
         # compile (or load) the physics now, not at the first command: a real-time vehicle
         # must not stall for seconds once a controller starts talking to it
@@ -179,15 +178,14 @@ class VehicleEndpoint:
         if msg.get_srcSystem() != self.controller_sysid:
             self._reject("sysid")
             return "rejected:sysid"
-        n = self.vehicle.n_thrusters
-        controls = msg.controls[:n]
+        controls = msg.controls[:self.vehicle.n_thrusters]
         if not all(map(math.isfinite, controls)):
             self._reject("nonfinite")
             return "rejected:nonfinite"
         if max(map(abs, controls)) > 1.0:
             self._reject("range")
             return "rejected:range"
-        u = np.array(controls) * self.limits
+        u = thrust_from_controls(controls, self.scale)
         if self.mode == "lockstep":
             if not msg.flags & LOCKSTEP_FLAG:
                 self._reject("not_lockstep")

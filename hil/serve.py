@@ -6,7 +6,8 @@ import sys
 
 from ..links.messages import load_signing_key
 from ..plant import load_vehicle
-from .endpoint import DISTURBANCES, VehicleEndpoint
+from ..plant.disturbances import DISTURBANCES
+from .endpoint import VehicleEndpoint
 
 __all__ = ["serve"]
 

@@ -10,12 +10,10 @@ import select
 import socket
 import time
 
-import control as ct
-import numpy as np
-
-from ..plant.signals import check_finite, signal_labels
-from .messages import (CONTROLLER_SYSID, LOCKSTEP_FLAG, MSG_ODOMETRY, enable_signing, mavlink, new_mavlink,
-                       odometry_state, time_usec)
+from ..core.block import Block
+from ..core.signals import check_finite, signal_labels
+from .messages import (CONTROLLER_SYSID, LOCKSTEP_FLAG, MSG_ODOMETRY, controls_from_thrust, enable_signing, mavlink,
+                       new_mavlink, odometry_state, thrust_scale, time_usec)
 
 __all__ = ["mavlink_link", "MavlinkLink", "LinkError", "parse_address"]
 
@@ -69,9 +67,8 @@ class MavlinkLink:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1" if self.address[0] in ("127.0.0.1", "localhost") else "0.0.0.0", 0))
         self.sock.setblocking(False)
-        self.limits = np.maximum(np.abs(vehicle.u_min), np.abs(vehicle.u_max))
+        self.scale = thrust_scale(vehicle)
         self.stats = {"steps": 0, "retransmissions": 0, "ignored": 0, "wall_s": 0.0}
-        self.last_psi = None
 
     def close(self):
         self.sock.close()
@@ -132,17 +129,30 @@ class MavlinkLink:
         hello = self.mav.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                                           mavlink.MAV_STATE_ACTIVE)
         reply = self._exchange(hello, 0 if self.mode == "lockstep" else None)
-        x = odometry_state(reply)
-        self.last_psi = x[5]
-        return x
+        return odometry_state(reply)
 
-    def step(self, t, u):
-        """Send the command of time ``t`` and return the state at ``t + dt``."""
+    def step(self, t, u, previous_psi=None):
+        """Send the command of time ``t`` and return the state at ``t + dt``.
+
+        Parameters
+        ----------
+        t : float
+            Controller time (s).
+        u : ndarray, shape (n,)
+            Thrust commands (N).
+        previous_psi : float, optional
+            The heading of the last state (rad): the new one is unwrapped against it (the wire
+            carries a quaternion). The block passes its own state's, so the link remembers
+            nothing between steps that is not block state.
+
+        Returns
+        -------
+        ndarray, shape (12,)
+        """
         check_finite("link", "input u", u)
-        controls = np.zeros(16, dtype=np.float32)
-        controls[:u.size] = np.clip(u / self.limits, -1.0, 1.0)
         flags = LOCKSTEP_FLAG if self.mode == "lockstep" else 0
-        msg = self.mav.hil_actuator_controls_encode(time_usec(t), controls.tolist(), 0, flags)
+        msg = self.mav.hil_actuator_controls_encode(time_usec(t), controls_from_thrust(u, self.scale).tolist(), 0,
+                                                    flags)
         start = time.perf_counter()
         if self.mode == "lockstep":
             reply = self._exchange(msg, time_usec(t + self.dt))
@@ -153,9 +163,7 @@ class MavlinkLink:
                 raise LinkError(f"no ODOMETRY from udp:{self.address[0]}:{self.address[1]} for {self.give_up_s:g} s")
         self.stats["wall_s"] += time.perf_counter() - start
         self.stats["steps"] += 1
-        x = odometry_state(reply, self.last_psi)
-        self.last_psi = x[5]
-        return x
+        return odometry_state(reply, previous_psi)
 
 
 def mavlink_link(vehicle, address, dt, mode="lockstep", name="plant", **options):
@@ -175,15 +183,15 @@ def mavlink_link(vehicle, address, dt, mode="lockstep", name="plant", **options)
 
     Returns
     -------
-    control.NonlinearIOSystem
-        Input ``u[0..n-1]``; states and outputs ``eta[0..5]``, ``nu[0..5]``. Its ``link`` is
-        the :class:`MavlinkLink` (``link.connect()`` gives the initial state; ``link.stats``;
-        ``link.close()``).
+    Block
+        Input ``u[0..n-1]``; states and outputs ``eta[0..5]``, ``nu[0..5]``; no feedthrough.
+        ``parameters["link"]`` is the :class:`MavlinkLink` (``link.connect()`` gives the
+        vehicle's state; ``link.stats``; ``link.close()``); ``initial_state()`` asks the
+        vehicle for its state (lockstep: at its time 0).
     """
     link = MavlinkLink(vehicle, address, dt, mode=mode, **options)
     states = signal_labels("eta", 6) + signal_labels("nu", 6)
-    sys = ct.nlsys(lambda t, x, u, p: link.step(t, u), lambda t, x, u, p: x,
-                   inputs=signal_labels("u", vehicle.n_thrusters), outputs=states, states=states, dt=dt, name=name)
-    sys.direct_feedthrough = False
-    sys.link = link
-    return sys
+    return Block(lambda t, x, u, p: link.step(t, u, previous_psi=x[5]), lambda t, x, u, p: x,
+                 inputs=signal_labels("u", vehicle.n_thrusters), outputs=states, states=states, dt=dt, name=name,
+                 direct_feedthrough=False, parameters={"link": link, "vehicle": vehicle},
+                 initial_state=lambda vehicle_state, reference: link.connect())

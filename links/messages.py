@@ -14,8 +14,11 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from ..core.angles import unwrap_angle
+
 __all__ = ["mavlink", "new_mavlink", "euler_to_quaternion", "quaternion_to_euler", "time_usec",
            "odometry_state", "load_signing_key", "enable_signing", "CONTROLLER_SYSID", "VEHICLE_SYSID",
+           "thrust_scale", "controls_from_thrust", "thrust_from_controls", "N_CONTROLS",
            "LOCKSTEP_FLAG", "MSG_HIL_ACTUATOR_CONTROLS", "MSG_ODOMETRY", "MSG_HEARTBEAT"]
 
 CONTROLLER_SYSID = 255     # a ground-control / offboard controller
@@ -25,6 +28,25 @@ MSG_HIL_ACTUATOR_CONTROLS = mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS
 MSG_ODOMETRY = mavlink.MAVLINK_MSG_ID_ODOMETRY
 MSG_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 _SIGNING_EPOCH = 1420070400  # 2015-01-01, MAVLink 2 signing timestamps count 10 us from here
+#: HIL_ACTUATOR_CONTROLS carries this many normalised controls.
+N_CONTROLS = 16
+
+
+def thrust_scale(vehicle):
+    """The thrust (N) that ``controls[j] = 1`` stands for, per thruster: ``max(|u_min|, |u_max|)``."""
+    return np.maximum(np.abs(vehicle.u_min), np.abs(vehicle.u_max))
+
+
+def controls_from_thrust(u, scale):
+    """``HIL_ACTUATOR_CONTROLS.controls`` (16 float32 in [-1, 1]) from thrust commands ``u`` (N)."""
+    controls = np.zeros(N_CONTROLS, dtype=np.float32)
+    controls[:u.size] = np.clip(u / scale, -1.0, 1.0)
+    return controls
+
+
+def thrust_from_controls(controls, scale):
+    """Thrust commands (N) from the first ``scale.size`` normalised controls."""
+    return np.asarray(controls[:scale.size], dtype=float) * scale
 
 
 def new_mavlink(system, component):
@@ -59,7 +81,7 @@ def odometry_state(msg, previous_psi=None):
     (the wire carries a quaternion, so a heading that keeps growing must be unwrapped)."""
     phi, theta, psi = quaternion_to_euler(*msg.q)
     if previous_psi is not None:
-        psi = previous_psi + math.remainder(psi - previous_psi, 2 * math.pi)
+        psi = float(unwrap_angle(psi, previous_psi))
     return np.array([msg.x, msg.y, msg.z, phi, theta, psi,
                      msg.vx, msg.vy, msg.vz, msg.rollspeed, msg.pitchspeed, msg.yawspeed], dtype=float)
 

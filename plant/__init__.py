@@ -1,15 +1,15 @@
 """The vehicle side: data files, the validated vehicle, kinematics, dynamics, plant and thrusters.
 
-Imports nothing else of auvtrack (ARCHITECTURE.md: arrows point one way).
+Imports only :mod:`auvtrack.core` (ARCHITECTURE.md: arrows point one way).
 """
 
 from .dynamics import (Model, body_acceleration, coriolis, coriolis_force, damping, model_forces, restoring,
                        rigid_body_mass, state_derivative)
 from .kinematics import (THETA_MARGIN, J, J1, J2, J_dot, J_dot_times, J_inv, J_inv_times, J_times,
                          KinematicSingularityError, skew)
-from .plant_block import auv_plant, plant_step, rk4_step
-from .signals import check_finite, signal_labels
-from .thrusters import thrusters
+from .disturbances import no_disturbance, paper_disturbance
+from .plant_block import auv_plant, plant_step
+from .propulsion import thrusters
 from .vehicle import VEHICLE_DIR, Vehicle, load_vehicle, vehicle_names
 
 __all__ = [
@@ -19,5 +19,5 @@ __all__ = [
     "Model", "rigid_body_mass", "coriolis", "coriolis_force", "damping", "restoring", "model_forces",
     "body_acceleration",
     "state_derivative",
-    "auv_plant", "plant_step", "rk4_step", "thrusters", "signal_labels", "check_finite",
+    "auv_plant", "plant_step", "thrusters", "paper_disturbance", "no_disturbance",
 ]

@@ -11,7 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .jit import mat_vec, njit
+from ..core.jit import mat_vec, njit
 from .kinematics import _attitude, _cross, _J_times, skew
 
 __all__ = [

@@ -1,47 +1,37 @@
 """The 6-DOF vehicle as a python-control block (eqs. 27 and 29)."""
 
-import control as ct
+from typing import NamedTuple
+
 import numpy as np
 
-from .dynamics import state_derivative
-from .jit import BlockKernel, njit
-from .signals import check_finite, signal_labels
+from ..core.block import Block, BlockKernel
+from ..core.jit import njit
+from ..core.integrators import rk4_step
+from ..core.signals import check_finite, signal_labels
+from .dynamics import Model, state_derivative
 
-__all__ = ["auv_plant", "rk4_step", "plant_step"]
+__all__ = ["auv_plant", "plant_step", "PlantParams"]
 
 
-def rk4_step(f, x, h, substeps=1):
-    """Advance ``x_dot = f(x)`` by ``h`` with ``substeps`` classic fourth-order Runge-Kutta steps.
+class PlantParams(NamedTuple):
+    """The sampled plant's kernel constants."""
 
-    Parameters
-    ----------
-    f : callable
-        ``f(x) -> x_dot``; the input is held constant over the step (zero-order hold).
-    x : ndarray
-    h : float
-        Total step (s).
-    substeps : int
+    model: Model          # vehicle.model
+    dt: float             # sample time (s)
+    substeps: int         # RK4 steps per sample
 
-    Returns
-    -------
-    x_next : ndarray
-    """
-    dt = h / substeps
-    for _ in range(substeps):
-        k1 = f(x)
-        k2 = f(x + 0.5 * dt * k1)
-        k3 = f(x + 0.5 * dt * k2)
-        k4 = f(x + dt * k3)
-        x = x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    return x
+
+@njit
+def _plant_rate(t, x, args, out):
+    # eq. (27), (29) as core.rk4's f(t, x, args, out), inputs held: args = (model, tau, tau_d)
+    return state_derivative(args[0], x, args[1], args[2], out)
 
 
 @njit
 def plant_step(model, x, tau, tau_d, h, substeps, out=None):
     """Advance the 6-DOF model (eqs. 27, 29) by ``h`` with ``substeps`` RK4 steps, inputs held.
 
-    :func:`rk4_step` on :func:`~auvtrack.plant.dynamics.state_derivative`, in one compiled call
-    that allocates its stages once.
+    :func:`auvtrack.core.rk4_step` on :func:`~auvtrack.plant.dynamics.state_derivative`.
 
     Parameters
     ----------
@@ -63,21 +53,7 @@ def plant_step(model, x, tau, tau_d, h, substeps, out=None):
     """
     if out is None:
         out = np.empty(12)
-    out[:] = x
-    dt = h / substeps
-    k = np.empty((4, 12))                  # k1..k4
-    stage = np.empty(12)
-    for _ in range(substeps):
-        stage[:] = out
-        for j in range(4):                 # one call site: compiled once, not four times
-            state_derivative(model, stage, tau, tau_d, k[j])
-            if j < 3:
-                a = dt if j == 2 else 0.5 * dt
-                for i in range(12):
-                    stage[i] = out[i] + a * k[j, i]
-        for i in range(12):
-            out[i] = out[i] + (dt / 6.0) * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
-    return out
+    return rk4_step(_plant_rate, 0.0, x, h, substeps, (model, tau, tau_d), out)
 
 
 @njit
@@ -87,7 +63,7 @@ def _plant_output(t, x, u, p):
 
 @njit
 def _plant_update(t, x, u, p):
-    return plant_step(p[0], x, u[:6], u[6:], p[1], p[2])
+    return plant_step(p.model, x, u[:6], u[6:], p.dt, p.substeps)
 
 
 def auv_plant(vehicle, dt=0, substeps=1, name="plant"):
@@ -105,10 +81,12 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant"):
 
     Returns
     -------
-    control.NonlinearIOSystem
+    Block
         Inputs ``tau[0..5]`` (N, N m, delivered by the thrusters) and ``tau_d[0..5]``
         (disturbance, entering as ``M nu_dot + ... + tau_d = tau``); states and outputs
-        ``eta[0..5]`` (m, rad) and ``nu[0..5]`` (m/s, rad/s).
+        ``eta[0..5]`` (m, rad) and ``nu[0..5]`` (m/s, rad/s); no feedthrough. Its
+        ``parameters``: ``vehicle``. Its ``initial_state(vehicle_state)`` is
+        ``vehicle_state``.
 
     Raises
     ------
@@ -127,12 +105,13 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant"):
         check_finite(name, "input [tau, tau_d]", u)
         check_finite(name, "state [eta, nu]", x)
 
+    kernel = None
     if dt == 0:
         def update(t, x, u, params):
             checked(x, u)
             return state_derivative(model, x, u[:6], u[6:])
     else:
-        kernel = BlockKernel(_plant_output, _plant_update, (model, float(dt), substeps))
+        kernel = BlockKernel(_plant_output, _plant_update, PlantParams(model, float(dt), substeps))
 
         def update(t, x, u, params):
             checked(x, u)
@@ -141,10 +120,10 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant"):
     def output(t, x, u, params):
         return x
 
+    def initial_state(vehicle_state, reference):
+        return np.zeros(12) if vehicle_state is None else vehicle_state
+
     states = signal_labels("eta", 6) + signal_labels("nu", 6)
-    sys = ct.nlsys(update, output, inputs=signal_labels("tau", 6) + signal_labels("tau_d", 6),
-                   outputs=states, states=states, dt=dt, name=name)
-    sys.direct_feedthrough = False  # the output is the state (read by auvtrack.stepper)
-    if dt:
-        sys.kernel = kernel
-    return sys
+    return Block(update, output, inputs=signal_labels("tau", 6) + signal_labels("tau_d", 6),
+                 outputs=states, states=states, dt=dt, name=name, direct_feedthrough=False, kernel=kernel,
+                 parameters={"vehicle": vehicle, "substeps": substeps}, initial_state=initial_state)

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from auvtrack.cli import main
+from auvtrack.apps.cli import main
 
 
 @pytest.mark.parametrize("argv, match", [

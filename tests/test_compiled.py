@@ -10,11 +10,11 @@ import pytest
 
 import auvtrack
 from auvtrack import reference
-from auvtrack.compiled import compiled_loop, missing_kernels
-from auvtrack.experiment import build_loop
+from auvtrack.sim import MethodError, missing_kernels
+from auvtrack.experiments import build_loop
 from auvtrack.plant import KinematicSingularityError
-from auvtrack.plant.jit import JIT_ENABLED
-from auvtrack.stepper import fused_response, sampled_response
+from auvtrack.core.jit import JIT_ENABLED
+from auvtrack.sim import simulate
 
 pytestmark = pytest.mark.skipif(not JIT_ENABLED, reason="numba is not installed or NUMBA_DISABLE_JIT is set")
 numba = pytest.importorskip("numba")
@@ -22,22 +22,34 @@ numba = pytest.importorskip("numba")
 Ts = 0.01
 
 
+@numba.njit
+def gusty(t):                           # a user's compiled disturbance that fails at t = 0.5 s
+    out = np.zeros(6)
+    if t >= 0.5:
+        out[2] = np.nan
+    return out
+
+
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario,controller", [("line", "anitsmc"), ("helix", "apism")])
 def test_compiled_equals_the_python_loops_and_input_output_response(scenario, controller):
     built = build_loop(scenario, controller, dt=Ts)
     loop, x0 = built.system, built.x0
     T = np.arange(0, 1.0 + Ts / 2, Ts)
     assert missing_kernels(loop) == []
-    c = fused_response(loop, T, x0, compiled=True)
-    assert c.compiled and c.replayed_from is None                      # really ran compiled, to the end
-    p = fused_response(loop, T, x0, compiled=False)
-    s = sampled_response(loop, T, 0, x0)
+    c = simulate(loop, T, 0, x0, method="compiled")
+    assert c.method == "compiled" and c.replayed_from is None          # really ran compiled, to the end
+    p = simulate(loop, T, 0, x0, method="fused")
+    s = simulate(loop, T, 0, x0, method="stepper")
     a = ct.input_output_response(loop, T, 0, x0)
     for other in (p, s, a):
         np.testing.assert_array_equal(c.states, other.states)        # the same kernels: to the bit
         np.testing.assert_array_equal(c.outputs, other.outputs)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("options", [{"saturation": "scale"}, {"time_constant": 0.05}, {"substeps": 3}])
 def test_compiled_covers_the_block_options(odin, options):
     # thruster lag (a stateful block without feedthrough), the scaling allocator, RK4 substeps
@@ -50,34 +62,29 @@ def test_compiled_covers_the_block_options(odin, options):
     x0[[i for i, s in enumerate(loop.state_labels) if "lam" in s]] = 0.01
     x0[[i for i, s in enumerate(loop.state_labels) if s.endswith("eta[2]")]] = 0.5
     T = np.arange(0, 2.0 + Ts / 2, Ts)
-    c = fused_response(loop, T, x0, compiled=True)
+    c = simulate(loop, T, 0, x0, method="compiled")
     assert c.replayed_from is None
-    s = sampled_response(loop, T, 0, x0)
+    s = simulate(loop, T, 0, x0, method="stepper")
     np.testing.assert_array_equal(c.states, s.states)
     assert np.abs(c.states).max() > 0.4                                  # it moved
 
 
+@pytest.mark.slow
 def test_a_nan_inside_the_compiled_loop_is_reported_by_the_block(odin):
-    @numba.njit
-    def gusty(t):                       # a user's compiled disturbance that fails at t = 0.5 s
-        out = np.zeros(6)
-        if t >= 0.5:
-            out[2] = np.nan
-        return out
-
     ctrl = auvtrack.apism(odin.scaled(0.8), dt=Ts)
     loop = auvtrack.closed_loop(odin, ctrl, reference.line(dt=Ts), dt=Ts, disturbance=gusty)
     assert missing_kernels(loop) == []                                   # the compiled function is a kernel
     T = np.arange(0, 1.0, Ts)
     x0 = np.zeros(loop.nstates)
     x0[[i for i, s in enumerate(loop.state_labels) if "lam" in s]] = 0.01
-    ok = fused_response(loop, T[:50], x0, compiled=True)                  # up to 0.49 s: compiled throughout
+    ok = simulate(loop, T[:50], 0, x0, method="compiled")                  # up to 0.49 s: compiled throughout
     assert ok.replayed_from is None and np.all(np.isfinite(ok.states))
     for compiled in (True, False):
         with pytest.raises(ValueError, match=r"disturbance.*not finite at index \[2\]"):
-            fused_response(loop, T, x0, compiled=compiled)
+            simulate(loop, T, 0, x0, method=("compiled" if compiled else "fused"))
 
 
+@pytest.mark.slow
 def test_an_exception_inside_a_kernel_is_the_blocks_own(odin):
     # the reference pitches the vehicle to 89.97 deg: the controller's J^-1 refuses it
     ctrl = auvtrack.apism(odin.scaled(0.8), dt=Ts)
@@ -87,7 +94,7 @@ def test_an_exception_inside_a_kernel_is_the_blocks_own(odin):
     x0[[i for i, s in enumerate(loop.state_labels) if s.endswith("eta[4]")]] = np.pi / 2 - 5e-4
     for compiled in (True, False):
         with pytest.raises(KinematicSingularityError, match="theta"):
-            fused_response(loop, np.arange(0, 0.2, Ts), x0, compiled=compiled)
+            simulate(loop, np.arange(0, 0.2, Ts), 0, x0, method=("compiled" if compiled else "fused"))
 
 
 def test_a_block_without_kernel_runs_in_python_or_is_refused_by_name():
@@ -95,19 +102,52 @@ def test_a_block_without_kernel_runs_in_python_or_is_refused_by_name():
     why = missing_kernels(built.system)
     assert any("'sensors'" in w for w in why)
     T = np.arange(0, 0.5, Ts)
-    auto = fused_response(built.system, T, built.x0)                      # compiled=None: Python
-    assert not auto.compiled
-    ref = sampled_response(built.system, T, 0, built.x0)
+    auto = simulate(built.system, T, 0, built.x0, method="auto")
+    assert auto.method == "fused" and "block 'sensors' has no compiled kernel" in auto.method_note
+    ref = simulate(built.system, T, 0, built.x0, method="stepper")
     np.testing.assert_array_equal(auto.states, ref.states)
-    with pytest.raises(ValueError, match="block 'sensors' has no compiled kernel"):
-        compiled_loop(built.system, built.x0)
+    with pytest.raises(MethodError, match="block 'sensors' has no compiled kernel"):
+        simulate(built.system, T, 0, built.x0, method="compiled")
+
+
+def test_a_closure_kernel_is_refused_with_the_reason_not_recompiled():
+    # a compiled function defined inside a function cannot be imported by the cached loop file:
+    # compiling the loop in memory would cost tens of seconds on every run; it is refused instead
+    @numba.njit
+    def local(t):
+        return np.zeros(6)
+
+    block = auvtrack.disturbance(local, dt=Ts)
+    why = missing_kernels(block)
+    assert len(why) == 1 and "closure" in why[0] and "'disturbance'" in why[0]
+    T = np.arange(0, 0.1, Ts)
+    with pytest.raises(MethodError, match="closure or lives in __main__"):
+        simulate(block, T, method="compiled")
+    auto = simulate(block, T)                                            # the exact Python path instead
+    assert auto.method == "fused" and "closure" in auto.method_note
+    np.testing.assert_array_equal(auto.outputs, ct.input_output_response(block, T).outputs)
+
+
+def test_a_tiny_diagram_compiles_with_external_inputs_and_output_gains(odin):
+    # thrusters fed from outside, an output with a gain and one that reads a block input:
+    # the compiled loop against input_output_response, bit for bit
+    thr = auvtrack.thrusters(odin, dt=Ts)
+    dist = auvtrack.disturbance(dt=Ts)
+    sys = ct.interconnect([thr, dist], inplist=["thrusters.u"], outlist=["tau", "-tau_d", "thrusters.u[0]"],
+                          outputs=12 + 1)
+    T = np.arange(0, 0.3, Ts)
+    U = 200 * np.sin(np.outer(np.arange(1, 9), T))                       # beyond the limits: clipped
+    a = ct.input_output_response(sys, T, U)
+    c = simulate(sys, T, U, method="compiled")
+    assert c.method == "compiled"
+    np.testing.assert_array_equal(c.outputs, a.outputs)
+    np.testing.assert_array_equal(c.inputs, a.inputs)
 
 
 def test_a_second_process_loads_the_compiled_loop_from_the_cache(tmp_path):
-    code = ("import numpy as np; from auvtrack.experiment import build_loop; "
-            "from auvtrack.stepper import fused_response; b = build_loop('line', 'apism', dt=0.01); "
-            "r = fused_response(b.system, np.arange(0, 0.5, 0.01), b.x0, compiled=True); "
-            "print(repr(float(r.states[:, -1].sum())))")
+    code = ("import numpy as np; import auvtrack; "
+            "r = auvtrack.simulate(auvtrack.reference.helix(dt=0.01), np.arange(0, 0.5, 0.01), method='compiled'); "
+            "print(repr(float(r.outputs[:, -1].sum())))")
     env = {**os.environ, "AUVTRACK_CACHE_DIR": str(tmp_path)}
     first = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
     assert first.returncode == 0, first.stderr[-2000:]

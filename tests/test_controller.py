@@ -5,9 +5,9 @@ import auvtrack
 from auvtrack import Gains, spow
 from auvtrack.blocks.controller import ControlLaw, controller_state0
 from auvtrack.plant import state_derivative
-from auvtrack.experiment import build_loop
-from auvtrack.experiment import run as run_experiment
-from auvtrack.stepper import sampled_response
+from auvtrack.experiments import build_loop
+from auvtrack.experiments import run as run_experiment
+from auvtrack.sim import simulate
 from scipy.linalg import expm
 
 
@@ -87,14 +87,14 @@ def test_nu_c_dot_matches_finite_difference_along_a_trajectory(odin, law):
     loop, x0 = built.system, built.x0
     ref = built.system.syslist[0]
     t = np.arange(0, 2 + Ts / 2, Ts)
-    res = sampled_response(loop, t, 0, x0)
+    res = simulate(loop, t, 0, x0, method="stepper")
     lab = loop.output_labels
     get = lambda name: res.outputs[[i for i, s in enumerate(lab) if s.startswith(name + "[")]]
     eta, nu = get("eta"), get("nu")
     z_eta = res.states[[i for i, s in enumerate(loop.state_labels) if "z_eta" in s]]
     checked = 0
     for k in range(200, t.size - 1, 150):
-        r = ref.trajectory(t[k])
+        r = ref.parameters["trajectory"](t[k])
         _, _, ncd = law.virtual_velocity(eta[:, k], nu[:, k], r[0], r[1], r[2], z_eta[:, k])
         # nu_c along the smooth trajectory of the plant between samples
         nus = []
@@ -102,7 +102,7 @@ def test_nu_c_dot_matches_finite_difference_along_a_trajectory(odin, law):
             xk = np.r_[eta[:, k], nu[:, k]]
             u = np.r_[get("tau")[:, k], get("tau_d")[:, k]]
             x = xk + h * state_derivative(odin.model, xk, u[:6], u[6:])
-            rr = ref.trajectory(t[k] + h)
+            rr = ref.parameters["trajectory"](t[k] + h)
             nus.append(law.nu_c(x[:6], rr[0], rr[1], z_eta[:, k] + h * (eta[:, k] - r[0])))
         fd = (nus[1] - nus[0]) / 2e-5
         # along eta_dot = J nu, the plant's eta_dot at x_k is J(eta) nu exactly
@@ -219,19 +219,19 @@ def _exact_run(odin, controller, T, Ts, eta0):
     gains = Gains(chi=(1e-9,) * 3, lam0=(1e-9,) * 3)      # no robust term: tau0 + tau1 alone
     ctrl = auvtrack.CONTROLLERS[controller](odin, gains, dt=Ts)
     loop = auvtrack.closed_loop(odin, ctrl, ref, dt=Ts, disturbance=None, substeps=2)
-    r0 = ref.trajectory(0)
+    r0 = ref.parameters["trajectory"](0)
     nu0 = np.zeros(6)
-    xc0 = controller_state0(ctrl.law, eta0, nu0, r0[0], r0[1], zero_s=True)
+    xc0 = controller_state0(ctrl.parameters["law"], eta0, nu0, r0[0], r0[1], zero_s=True)
     x0 = auvtrack.initial_state(loop, plant=np.r_[eta0, nu0], controller=xc0)
     t = np.arange(0, T + Ts / 2, Ts)
-    res = sampled_response(loop, t, 0, x0)
+    res = simulate(loop, t, 0, x0, method="stepper")
     lab = loop.output_labels
     get = lambda name: res.outputs[[i for i, s in enumerate(lab) if s.startswith(name + "[")]]
     z = res.states[[i for i, s in enumerate(loop.state_labels) if "z_eta" in s]]
     eta, nu, eta_d, eta_d_dot = get("eta"), get("nu"), get("eta_d"), get("eta_d_dot")
-    nt = np.array([nu[:, k] - ctrl.law.nu_c(eta[:, k], eta_d[:, k], eta_d_dot[:, k], z[:, k])
+    nt = np.array([nu[:, k] - ctrl.parameters["law"].nu_c(eta[:, k], eta_d[:, k], eta_d_dot[:, k], z[:, k])
                    for k in range(t.size)]).T
-    return t, nt, eta - eta_d, ctrl.law, xc0
+    return t, nt, eta - eta_d, ctrl.parameters["law"], xc0
 
 
 def test_apism_velocity_error_decays_at_rate_one_over_k3(odin):

@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 
 import auvtrack
-from auvtrack.experiment import run
-from auvtrack.plant import signal_labels
-from auvtrack.stepper import sampled_response
+from auvtrack.experiments import run
+from auvtrack.core import signal_labels
+from auvtrack.sim import simulate
 
 
 def test_closed_loop_wires_fig_2_by_name(odin):
@@ -28,11 +28,11 @@ def test_hand_built_interconnect_equals_closed_loop(odin):
     by_hand = ct.interconnect(blocks, inplist=[], outlist=["eta", "nu"])
     loop = auvtrack.closed_loop(odin, auvtrack.anitsmc(nom, dt=Ts), auvtrack.reference.line(dt=Ts), dt=Ts)
     eta0 = np.array([0.5, 1.1, 1, 0.2, 0, 0.5])
-    xc0 = auvtrack.controller_state0(blocks[1].law, eta0, np.zeros(6), *ref.trajectory(0)[:2])
+    xc0 = auvtrack.controller_state0(blocks[1].parameters["law"], eta0, np.zeros(6), *ref.parameters["trajectory"](0)[:2])
     x0 = np.r_[xc0, eta0, np.zeros(6)]
     T = np.arange(0, 1 + Ts / 2, Ts)
-    a = sampled_response(by_hand, T, 0, x0)
-    b = sampled_response(loop, T, 0, auvtrack.initial_state(loop, plant=np.r_[eta0, np.zeros(6)], controller=xc0))
+    a = simulate(by_hand, T, 0, x0, method="stepper")
+    b = simulate(loop, T, 0, auvtrack.initial_state(loop, plant=np.r_[eta0, np.zeros(6)], controller=xc0), method="stepper")
     np.testing.assert_array_equal(a.outputs, b.outputs[:12])
 
 

@@ -5,11 +5,12 @@ from scipy.stats import chi2
 
 import auvtrack
 from auvtrack import SensorGroup
-from auvtrack.blocks.estimator import default_process_noise
-from auvtrack.blocks.sensors import DEFAULT_SUITE, wrap_angle
-from auvtrack.experiment import compute_metrics, run
-from auvtrack.plant import signal_labels
-from auvtrack.stepper import sampled_response
+from auvtrack.blocks.estimation import default_process_noise
+from auvtrack.blocks.sensing import DEFAULT_SUITE
+from auvtrack.core import wrap_angle
+from auvtrack.experiments import compute_metrics, run
+from auvtrack.core import signal_labels
+from auvtrack.sim import simulate
 
 DT = 0.01
 
@@ -26,11 +27,11 @@ def test_kf_variant_reproduces_filterpys_kalman_filter(odin, rng):
     est = auvtrack.estimator(odin, dt=DT, kind="kf", gate=None)
     ref = KalmanFilter(dim_x=12, dim_z=12)
     ref.F = np.block([[np.eye(6), DT * np.eye(6)], [np.zeros((6, 6)), np.eye(6)]])
-    ref.Q, ref.P = est.Q.copy(), est.P0.copy()
+    ref.Q, ref.P = est.parameters["Q"].copy(), est.parameters["P0"].copy()
     ref.x = np.zeros(12)
     xs = est.initial_state(np.zeros(12))
     sens = auvtrack.sensors(dt=DT)
-    groups = sens.groups
+    groups = sens.parameters["groups"]
     for k in range(300):
         t = k * DT
         truth = np.r_[0.1 * t, -0.05 * t, 0.2 * t, 0, 0, 0, 0.1, -0.05, 0.2, 0, 0, 0]
@@ -45,7 +46,7 @@ def test_kf_variant_reproduces_filterpys_kalman_filter(odin, rng):
         np.testing.assert_allclose(y[:6], ref.x[:6], atol=1e-12)
         idx = np.flatnonzero(np.isfinite(z))
         if idx.size:
-            ref.update(z[idx], R=np.diag(est.R_diag[idx]), H=np.eye(12)[idx])
+            ref.update(z[idx], R=np.diag(est.parameters["R_diag"][idx]), H=np.eye(12)[idx])
         ref.predict()
     assert np.abs(xs[:12] - ref.x).max() < 1e-12
 
@@ -63,7 +64,7 @@ def _open_loop(vehicle, T=20.0, seed=3, kind="ukf"):
     x0 = np.r_[0, 0, 1.0, 0, 0, 0.3, np.zeros(6)]
     X0 = np.r_[x0, np.zeros(12), est.initial_state(x0)]   # states in block order: plant, sensors, estimator
     t = np.arange(0, T + Ts / 2, Ts)
-    res = sampled_response(loop, t, 0, X0)
+    res = simulate(loop, t, 0, X0, method="stepper")
     y = res.outputs
     return t, y[0:6], y[6:12], y[12:18], y[18:24], y[24:30], y[30:36]
 
@@ -95,17 +96,17 @@ def test_nees_is_consistent(odin):
     x_true = np.r_[0, 0, 1, 0.1, 0, 0.2, 0.1, 0, 0, 0, 0, 0.05] + L @ rng.standard_normal(12)
     xs = est.initial_state(np.r_[0, 0, 1, 0.1, 0, 0.2, 0.1, 0, 0, 0, 0, 0.05])
     u = np.array([10, 10, -10, -10, 20, 0, 20, 0.0])
-    R = np.sqrt(est.R_diag)
+    R = np.sqrt(est.parameters["R_diag"])
     nees = []
     N = 400
     for k in range(N):
         z = x_true + R * rng.standard_normal(12)
         z[3:6] = wrap_angle(z[3:6])
         e = x_true - xs[:12]
-        P = xs[12:].reshape(12, 12)
+        P = xs[12:156].reshape(12, 12)
         nees.append(e @ np.linalg.solve(P, e))
         _, xs = _step(est, xs, k * DT, z, u)
-        x_true = est.process_model(x_true, u) + Lq @ rng.standard_normal(12)
+        x_true = est.parameters["process_model"](x_true, u) + Lq @ rng.standard_normal(12)
     lo, hi = chi2.ppf([0.025, 0.975], 12 * N) / N
     assert lo < np.mean(nees) < hi, (np.mean(nees), lo, hi)
 
@@ -149,9 +150,12 @@ def test_dropout_and_outlier_leave_the_prediction(odin, kind):
     _, b = _step(est, xs.copy(), 0.5, outlier, np.zeros(8))
     _, c = _step(est, xs.copy(), 0.5, inf, np.zeros(8))
     assert np.all(np.isfinite(b)) and np.all(np.isfinite(c))
-    np.testing.assert_allclose(b, a, atol=1e-12)              # the outlier is gated: as if missing
-    np.testing.assert_allclose(c, a, atol=1e-12)
-    assert est.counters["rejected"] >= 1
+    filt = [i for i, lab in enumerate(est.state_labels) if lab.startswith(("x_hat", "P["))]
+    rejected = [i for i, lab in enumerate(est.state_labels) if lab.startswith("rejected")]
+    np.testing.assert_allclose(b[filt], a[filt], atol=1e-12)  # the outlier is gated: as if missing
+    np.testing.assert_allclose(c[filt], a[filt], atol=1e-12)
+    assert b[rejected].sum() == a[rejected].sum() + 1         # counted, in the block's state
+    assert b[rejected][0] == a[rejected][0] + 1               # against the position fix's group
 
 
 @pytest.mark.parametrize("bad, match", [

@@ -12,7 +12,7 @@ import auvtrack
 from auvtrack.blocks.controller import control_law
 from auvtrack.blocks.gains import Gains
 from auvtrack.plant import KinematicSingularityError, J_dot, plant_step, state_derivative
-from auvtrack.plant.jit import JIT_ENABLED, mat_mat, mat_vec, spectral_norm
+from auvtrack.core.jit import JIT_ENABLED, mat_mat, mat_vec, spectral_norm
 
 # A child process evaluates the kernels with numba's JIT switched off: the very same functions,
 # interpreted. It prints the results as JSON (floats round-trip exactly through repr).
@@ -23,8 +23,8 @@ import auvtrack
 from auvtrack.blocks.controller import control_law
 from auvtrack.blocks.gains import Gains
 from auvtrack.plant import plant_step, state_derivative
-from auvtrack.plant.jit import JIT_ENABLED
-from auvtrack.experiment import run
+from auvtrack.core.jit import JIT_ENABLED
+from auvtrack.experiments import run
 assert not JIT_ENABLED
 cases = json.loads(sys.stdin.read())
 out = {"jit": JIT_ENABLED, "xdot": [], "x_next": [], "tau": [], "xc_dot": []}
@@ -72,7 +72,7 @@ def test_compiled_kernels_equal_the_interpreted_functions():
         np.testing.assert_allclose(law[0], py["tau"][k], rtol=1e-10, atol=1e-10)
         np.testing.assert_allclose(law[1], py["xc_dot"][k], rtol=1e-10, atol=1e-12)
     # and a closed loop (APISM, which does not amplify rounding) stays on the same trajectory
-    from auvtrack.experiment import run
+    from auvtrack.experiments import run
     eta = run("line", "apism", duration=2.0).signals["eta"]
     np.testing.assert_allclose(eta, py["run_eta"], atol=1e-9)
 
@@ -114,7 +114,7 @@ def test_kernel_caches_are_stamped_with_all_the_kernel_sources():
     # own file only); auvtrack's locator stamps every kernel with the digest of all of them
     from auvtrack.blocks.controller import control_law
     from auvtrack.plant import J1
-    from auvtrack.plant.jit import package_digest
+    from auvtrack.core.jit import package_digest
 
     for fn in (J1, state_derivative, control_law):
         locator = fn._cache._impl.locator

@@ -4,7 +4,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import auvtrack
-from auvtrack.plant import restoring, signal_labels, state_derivative
+from auvtrack.core import signal_labels
+from auvtrack.plant import restoring, state_derivative
 
 
 def test_signals(odin):
@@ -96,13 +97,43 @@ def test_bad_dt_and_substeps(odin):
         auvtrack.auv_plant(odin, dt=0.1, substeps=0)
 
 
-def test_compiled_plant_step_is_rk4_on_the_state_derivative(odin, rng):
-    # plant_step is rk4_step specialised to eq. (29), so that numba can compile it whole
-    from auvtrack.plant import plant_step, rk4_step
+def test_plant_step_is_the_one_rk4_on_the_state_derivative(odin, rng):
+    # plant_step is core.rk4_step on eq. (29): checked against RK4 written out here, with NumPy
+    from auvtrack.plant import plant_step
+
+    def f(x, tau, tau_d):
+        return state_derivative(odin.model, x, tau, tau_d)
 
     for substeps in (1, 3):
-        x = np.r_[rng.normal(0, 1, 3), rng.uniform(-0.5, 0.5, 3), rng.normal(0, 0.3, 6)]
-        tau, tau_d = rng.normal(0, 40, 6), rng.normal(0, 5, 6)
-        want = rk4_step(lambda xx: state_derivative(odin.model, xx, tau, tau_d), x, 0.02, substeps)
+        x = np.r_[rng.normal(0, 0.5, 6), rng.normal(0, 0.3, 6)]
+        tau, tau_d = rng.normal(0, 20, 6), rng.normal(0, 5, 6)
+        h = 0.02 / substeps
+        want = x.copy()
+        for _ in range(substeps):
+            k1 = f(want, tau, tau_d)
+            k2 = f(want + 0.5 * h * k1, tau, tau_d)
+            k3 = f(want + 0.5 * h * k2, tau, tau_d)
+            k4 = f(want + h * k3, tau, tau_d)
+            want = want + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         np.testing.assert_allclose(plant_step(odin.model, x, tau, tau_d, 0.02, substeps), want, rtol=1e-14,
-                                   atol=1e-15)
+                                   atol=1e-14)
+
+
+def test_rk4_keeps_fourth_order_on_a_time_varying_right_hand_side():
+    # x' = cos(t) x: x(t) = exp(sin t). Holding t fixed across the stages (the old first-order
+    # plant's RK4) loses the order; the stages at t, t + h/2, t + h keep it: error ~ h^4
+    from auvtrack.core import rk4
+
+    def f(t, x, args, out):
+        out[0] = np.cos(t) * x[0]
+        return out
+
+    errors = []
+    for n in (20, 40, 80):
+        h, x, t = 2.0 / n, np.array([1.0]), 0.0
+        for _ in range(n):
+            x = rk4(f, t, x, h)
+            t += h
+        errors.append(abs(x[0] - np.exp(np.sin(2.0))))
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all(orders > 3.8), orders

@@ -30,14 +30,14 @@ def test_reference_block_signals():
     assert ref.ninputs == 0 and ref.nstates == 0
     assert ref.output_labels[:6] == [f"eta_d[{i}]" for i in range(6)]
     assert ref.output_labels[-1] == "eta_d_ddot[5]"
-    np.testing.assert_allclose(ref.output(5.0, [], []), ref.trajectory(5.0).ravel())
+    np.testing.assert_allclose(ref.output(5.0, [], []), ref.parameters["trajectory"](5.0).ravel())
 
 
 def test_from_function():
     def f(t):
         return (np.full(6, np.sin(t)), np.full(6, np.cos(t)), np.full(6, -np.sin(t)))
     ref = reference.from_function(f)
-    _fd_check(ref.trajectory, [0.3, 2.0])
+    _fd_check(ref.parameters["trajectory"], [0.3, 2.0])
     with pytest.raises(ValueError, match="callable"):
         reference.from_function(3)
 
@@ -46,7 +46,7 @@ def test_waypoints_are_c2_and_pass_through_the_points():
     times = [0, 10, 25, 40]
     pts = np.array([[0, 0, 1, 0, 0, 0], [2, 1, 2, 0, 0.1, 0.5], [3, 4, 2.5, 0, 0, 1.5], [5, 5, 3, 0, 0, 3.5]], float)
     ref = reference.waypoints(times, pts)
-    traj = ref.trajectory
+    traj = ref.parameters["trajectory"]
     for tk, p in zip(times, pts):
         np.testing.assert_allclose(traj(tk)[0], p, atol=1e-12)
     _fd_check(traj, [1.0, 12.0, 30.0], tol=1e-6)

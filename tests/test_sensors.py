@@ -3,8 +3,9 @@ import pytest
 
 import auvtrack
 from auvtrack import SensorGroup
-from auvtrack.blocks.sensors import DEFAULT_SUITE, wrap_angle
-from auvtrack.stepper import sampled_response
+from auvtrack.blocks.sensing import DEFAULT_SUITE
+from auvtrack.core import wrap_angle
+from auvtrack.sim import simulate
 
 
 def _measure(seed, T=3.0, dt=0.01, x=None):
@@ -12,7 +13,7 @@ def _measure(seed, T=3.0, dt=0.01, x=None):
     t = np.arange(0, T + dt / 2, dt)
     x = np.r_[1.0, 2.0, 3.0, 0.1, -0.2, 3.1, 0.5, 0.1, 0.0, 0.01, 0.02, 0.03] if x is None else x
     U = np.tile(x[:, None], (1, t.size))
-    return t, sampled_response(s, t, U, 0).outputs, x
+    return t, simulate(s, t, U, 0, method="stepper").outputs, x
 
 
 def test_rates_and_noise_levels():

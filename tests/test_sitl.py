@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 import auvtrack
-from auvtrack.experiment import run
+from auvtrack.experiments import run
 from auvtrack.hil.endpoint import VehicleEndpoint
 from auvtrack.links import LinkError, MavlinkLink
 from auvtrack.links.messages import (CONTROLLER_SYSID, LOCKSTEP_FLAG, MSG_ODOMETRY, enable_signing, new_mavlink,
                                      time_usec)
-from auvtrack.scenarios import get_scenario
-from auvtrack.sitl import start_endpoint, stop_endpoint
+from auvtrack.experiments import get_scenario
+from auvtrack.apps.sitl import start_endpoint, stop_endpoint
 
 
 class Running:

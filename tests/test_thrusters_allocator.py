@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 import auvtrack
-from auvtrack.plant import signal_labels
+from auvtrack.core import signal_labels
 
 
 @pytest.mark.parametrize("which", ["odin", "bluerov"])
@@ -98,7 +98,7 @@ def test_paper_disturbance_block():
 
 
 def test_thrust_wrench_is_B_times_the_clipped_commands(odin, rng):
-    from auvtrack.plant.thrusters import clip_thrust, thrust_wrench
+    from auvtrack.plant.propulsion import clip_thrust, thrust_wrench
 
     for _ in range(20):
         u = rng.normal(size=odin.B.shape[1]) * 200          # beyond the 150 N limits, often

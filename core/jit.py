@@ -18,11 +18,9 @@ import hashlib
 import os
 import warnings
 from pathlib import Path
-from typing import NamedTuple
-
 import numpy as np
 
-__all__ = ["njit", "JIT_ENABLED", "mat_vec", "mat_mat", "vector_norm", "spectral_norm", "BlockKernel", "package_digest"]
+__all__ = ["njit", "JIT_ENABLED", "mat_vec", "mat_mat", "vector_norm", "spectral_norm", "package_digest", "KERNEL_PACKAGES"]
 
 try:
     import numba as _numba
@@ -32,14 +30,17 @@ except ImportError:  # the pure-Python fallback: same functions, slower
 #: True when the kernels are compiled (numba importable and not disabled).
 JIT_ENABLED = _numba is not None and os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
 
-#: Where the kernels live: every compiled function is in these folders, and calls only them.
-_PACKAGE_DIRS = (Path(__file__).resolve().parent, Path(__file__).resolve().parent.parent / "blocks")
+#: The layers whose modules hold compiled kernels: every compiled function of auvtrack is in one
+#: of these folders of the package, and calls only functions of these folders.
+KERNEL_PACKAGES = ("core", "plant", "blocks")
+_ROOT = Path(__file__).resolve().parent.parent
+_PACKAGE_DIRS = tuple(_ROOT / name for name in KERNEL_PACKAGES)
 
 
 @functools.lru_cache(maxsize=1)
 def package_digest():
-    """A digest of the kernels' sources (``plant/``, ``blocks/``) and numba's version: what any
-    compiled kernel depends on.
+    """A digest of the kernels' sources (the folders of :data:`KERNEL_PACKAGES`) and numba's
+    version: what any compiled kernel depends on.
 
     Returns
     -------
@@ -212,29 +213,3 @@ def _spectral_norm_numpy(A):
 #: ``spectral_norm(A) = ||A||_2``, the largest singular value. Compiled, Jacobi on ``A A^T``;
 #: in Python, NumPy's SVD. The two agree to rounding (tests/test_jit.py).
 spectral_norm = njit(_spectral_norm_jacobi) if JIT_ENABLED else _spectral_norm_numpy
-
-
-class BlockKernel(NamedTuple):
-    """A sampled block's functions in compilable form, for :func:`auvtrack.stepper.fused_response`.
-
-    The block's own ``outfcn`` and ``updfcn`` call these same functions (after checking their
-    inputs), so a diagram composed from kernels computes what the diagram of blocks does.
-    Each function takes ``(t, x, u, params)`` with ``params`` the tuple below.
-
-    Attributes
-    ----------
-    output : callable
-        ``output(t, x, u, params) -> y``; with ``params`` None, a source's ``output(t) -> y``.
-    update : callable or None
-        ``update(t, x, u, params) -> x_next``; None for a block without states.
-    params : tuple or None
-        The block's constant arrays and numbers.
-    output_update : callable or None
-        ``output_update(t, x, u, params) -> (y, x_next)`` in one evaluation, for a block whose
-        output and update share their work (the controller); None otherwise.
-    """
-
-    output: object
-    update: object
-    params: tuple
-    output_update: object = None

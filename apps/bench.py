@@ -14,13 +14,11 @@ import statistics
 import sys
 import time
 
-import control as ct
 import numpy as np
 
-from .experiment import build_loop
-from .scenarios import get_scenario
-from .compiled import missing_kernels
-from .stepper import continuous_response, fused_response, sampled_response
+from ..experiments import build_loop, get_scenario, run
+from ..sim import missing_kernels, simulate
+from .sitl import start_endpoint, stop_endpoint
 
 __all__ = ["bench"]
 
@@ -41,9 +39,6 @@ def _time(fn, repeats):
 
 
 def _sitl_once(duration):
-    from .experiment import run
-    from .sitl import start_endpoint, stop_endpoint
-
     proc, address = start_endpoint("line")
     try:
         r = run("line", "anitsmc", duration=duration, link_address=address)
@@ -84,11 +79,12 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
     tc = np.arange(0.0, continuous_duration + Ts / 2, Ts)
 
     paths = {
-        "diagram": (lambda: ct.input_output_response(loop, t, 0.0, x0), duration),
-        "stepper": (lambda: sampled_response(loop, t, 0.0, x0), duration),
-        "continuous": (lambda: continuous_response(cloop, tc, cx0, rtol=1e-4, atol=1e-6), continuous_duration),
-        "fused-python": (lambda: fused_response(loop, t, x0, compiled=False), duration),
-        "fused": (lambda: fused_response(loop, t, x0, compiled=compiled), duration),
+        "diagram": (lambda: simulate(loop, t, 0.0, x0, method="diagram"), duration),
+        "stepper": (lambda: simulate(loop, t, 0.0, x0, method="stepper"), duration),
+        "solve_ivp": (lambda: simulate(cloop, tc, 0.0, cx0, method="solve_ivp",
+                                       solve_ivp_kwargs={"rtol": 1e-4, "atol": 1e-6}), continuous_duration),
+        "fused": (lambda: simulate(loop, t, 0.0, x0, method="fused"), duration),
+        "compiled": (lambda: simulate(loop, t, 0.0, x0, method="compiled" if compiled else "fused"), duration),
     }
     print(f"auvtrack bench: line scenario, ANITSMC, {duration:g} s at {1 / Ts:g} Hz "
           f"(continuous: {continuous_duration:g} s), median of {repeats} runs after a warm-up", file=stream)
@@ -108,11 +104,12 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
                         "max_abs_diff": float(np.abs(np.r_[res.signals["eta"], res.signals["nu"]]
                                                      - np.asarray(results["diagram"].states)[-12:]).max())}
     base = results["diagram"].states
-    for name in ("stepper", "fused-python", "fused"):
+    for name in ("stepper", "fused", "compiled"):
         rows[name]["max_abs_diff"] = float(np.abs(np.asarray(results[name].states) - np.asarray(base)).max())
 
-    print("  fused: " + ("compiled (numba; the first call in a process loads or compiles the loop)" if compiled
-                         else "Python loop (" + "; ".join(missing_kernels(loop)) + ")"), file=stream)
+    print("  compiled: " + ("numba (the first call in a process loads or compiles the loop)" if compiled
+                            else "ran as fused, the Python loop (" + "; ".join(missing_kernels(loop)) + ")"),
+          file=stream)
     if sitl:
         print(f"  sitl: {rows['sitl']['steps_per_s']:.0f} steps/s (whole loop; its max state diff is the float32 wire)",
               file=stream)
@@ -124,10 +121,11 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
               file=stream)
     summary = {
         "diagram_rt": rows["diagram"]["rt"], "stepper_rt": rows["stepper"]["rt"],
-        "continuous_rt": rows["continuous"]["rt"], "fused_rt": rows["fused"]["rt"],
-        "fused_compiled": compiled, "fused_python_rt": rows["fused-python"]["rt"],
+        "solve_ivp_rt": rows["solve_ivp"]["rt"], "fused_rt": rows["fused"]["rt"],
+        "compiled_rt": rows["compiled"]["rt"], "compiled": compiled,
         "stepper_max_abs_diff": rows["stepper"]["max_abs_diff"],
         "fused_max_abs_diff": rows["fused"]["max_abs_diff"],
+        "compiled_max_abs_diff": rows["compiled"]["max_abs_diff"],
         "sitl_steps_per_s": rows["sitl"]["steps_per_s"] if sitl else None,
         "runs": rows, "duration_s": duration, "continuous_duration_s": continuous_duration,
     }
@@ -136,7 +134,7 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
             json.dump(summary, fh, indent=2)
     if profile:
         prof = cProfile.Profile()
-        prof.runcall(lambda: fused_response(loop, t[: max(2, t.size // 10)], x0, compiled=False))
+        prof.runcall(lambda: simulate(loop, t[: max(2, t.size // 10)], 0.0, x0, method="fused"))
         buf = io.StringIO()
         pstats.Stats(prof, stream=buf).sort_stats("tottime").print_stats(15)
         print("\nwhere the Python fused path spends its time (a tenth of the run, by own time; the compiled "

@@ -1,12 +1,23 @@
 """Thrusters as a block: saturation, optional first-order lag, and ``tau = B u`` (eq. 79)."""
 
-import control as ct
+from typing import NamedTuple
+
 import numpy as np
 
-from .jit import BlockKernel, mat_vec, njit
-from .signals import check_finite, signal_labels
+from ..core.block import Block, BlockKernel
+from ..core.jit import mat_vec, njit
+from ..core.signals import check_finite, signal_labels
 
-__all__ = ["thrusters", "clip_thrust", "thrust_wrench"]
+__all__ = ["thrusters", "clip_thrust", "thrust_wrench", "ThrusterParams"]
+
+
+class ThrusterParams(NamedTuple):
+    """The sampled thrusters' kernel constants."""
+
+    B: np.ndarray          # thruster configuration matrix, 6 x n
+    u_min: np.ndarray      # thrust limits (N)
+    u_max: np.ndarray
+    lag_step: float        # exact ZOH factor of the lag over one sample, 1 - exp(-dt / T); 0 without a lag
 
 
 @njit
@@ -34,17 +45,17 @@ def thrust_wrench(B, u, u_min, u_max, out=None):
 
 @njit
 def _direct_output(t, x, u, p):
-    return thrust_wrench(p[0], u, p[1], p[2])
+    return thrust_wrench(p.B, u, p.u_min, p.u_max)
 
 
 @njit
 def _lag_output(t, x, u, p):
-    return mat_vec(p[0], x)                                  # tau = B f
+    return mat_vec(p.B, x)                                        # tau = B f
 
 
 @njit
 def _lag_update(t, x, u, p):
-    return x + p[3] * (clip_thrust(u, p[1], p[2]) - x)       # exact ZOH step of the lag
+    return x + p.lag_step * (clip_thrust(u, p.u_min, p.u_max) - x)      # exact ZOH step of the lag
 
 
 def thrusters(vehicle, dt=0, time_constant=None, name="thrusters"):
@@ -66,49 +77,41 @@ def thrusters(vehicle, dt=0, time_constant=None, name="thrusters"):
 
     Returns
     -------
-    control.NonlinearIOSystem
+    Block
         Input ``u[0..n-1]`` (N); output ``tau[0..5]`` (N, N m); with a lag, states
-        ``thrust[0..n-1]`` (N).
+        ``thrust[0..n-1]`` (N) and no feedthrough, else no states and feedthrough. Its
+        ``parameters``: ``vehicle``, ``time_constant``.
     """
     n = vehicle.n_thrusters
-    B, lo, hi = vehicle.B, vehicle.u_min, vehicle.u_max
     inputs, outputs = signal_labels("u", n), signal_labels("tau", 6)
-
-    def sat(u):
-        check_finite(name, "input u", u)
-        return clip_thrust(u, lo, hi)
+    parameters = {"vehicle": vehicle, "time_constant": time_constant}
 
     if time_constant is None:
-        kernel = BlockKernel(_direct_output, None, (B, lo, hi))
+        params = ThrusterParams(vehicle.B, vehicle.u_min, vehicle.u_max, 0.0)
 
-        def output(t, x, u, params):
+        def output(t, x, u, _):
             check_finite(name, "input u", u)
-            return _direct_output(t, x, u, kernel.params)
-        sys = ct.nlsys(None, output, inputs=inputs, outputs=outputs, dt=dt, name=name)
-        sys.direct_feedthrough = True
-        if dt:
-            sys.kernel = kernel
-        return sys
+            return _direct_output(t, x, u, params)
+        return Block(None, output, inputs=inputs, outputs=outputs, dt=dt, name=name, direct_feedthrough=True,
+                     kernel=BlockKernel(_direct_output, None, params) if dt else None, parameters=parameters)
 
     T = float(time_constant)
     if not (np.isfinite(T) and T > 0):
         raise ValueError(f"time_constant must be a positive number of seconds (got {time_constant!r})")
     # sampled: the exact discretisation of the lag under zero-order hold, f += a (sat(u) - f)
-    kernel = BlockKernel(_lag_output, _lag_update, (B, lo, hi, 1.0 - np.exp(-dt / T) if dt else 0.0))
+    params = ThrusterParams(vehicle.B, vehicle.u_min, vehicle.u_max, 1.0 - np.exp(-dt / T) if dt else 0.0)
     if dt == 0:
-        def update(t, x, u, params):
-            return (sat(u) - x) / T
-    else:
-        def update(t, x, u, params):
+        def update(t, x, u, _):
             check_finite(name, "input u", u)
-            return _lag_update(t, x, u, kernel.params)
+            return (clip_thrust(u, params.u_min, params.u_max) - x) / T
+    else:
+        def update(t, x, u, _):
+            check_finite(name, "input u", u)
+            return _lag_update(t, x, u, params)
 
-    def output(t, x, u, params):
-        return _lag_output(t, x, u, kernel.params)
+    def output(t, x, u, _):
+        return _lag_output(t, x, u, params)
 
-    sys = ct.nlsys(update, output, inputs=inputs, outputs=outputs, states=signal_labels("thrust", n), dt=dt,
-                   name=name)
-    sys.direct_feedthrough = False
-    if dt:
-        sys.kernel = kernel
-    return sys
+    return Block(update, output, inputs=inputs, outputs=outputs, states=signal_labels("thrust", n), dt=dt,
+                 name=name, direct_feedthrough=False,
+                 kernel=BlockKernel(_lag_output, _lag_update, params) if dt else None, parameters=parameters)

@@ -1,11 +1,12 @@
-"""The fused loop, compiled: one numba function composed from the blocks' own kernels.
+"""The compiled loop: one numba function composed from the blocks' own kernels.
 
-Every sampled auvtrack block carries a :class:`~auvtrack.plant.jit.BlockKernel`: the compiled
+Every sampled auvtrack block carries a :class:`~auvtrack.core.BlockKernel`: the compiled
 functions its ``outfcn`` and ``updfcn`` call. :func:`compiled_loop` writes, for one diagram,
-the loop that :func:`auvtrack.stepper.fused_step` runs in Python (blocks in dependency order,
-each block's inputs gathered by index from one flat signal vector, then the updates) as the
-source of a single function calling those kernels, and compiles it with numba. Nothing of the
-model or the law is written twice: the generated code is only the wiring.
+the loop that ``simulate(method="fused")`` runs in Python (the :class:`~auvtrack.sim.plan.Plan`:
+blocks in dependency order, each block's inputs gathered by index from one flat signal vector
+of block outputs and external inputs, then the updates) as the source of a single function
+calling those kernels, and compiles it with numba. Nothing of the model or the law is written
+twice: the generated code is only the wiring.
 
 The generated function is compiled once per diagram shape (the same kernels and index maps;
 parameter values are arguments, so another vehicle or other gains reuse it) and cached on disk
@@ -20,9 +21,9 @@ from sys import modules as _loaded_modules
 
 import numpy as np
 
-from .plant.jit import JIT_ENABLED, package_digest
+from ..core.jit import JIT_ENABLED, package_digest
 
-__all__ = ["compiled_loop", "compiled_loop_of", "missing_kernels"]
+__all__ = ["compiled_loop", "missing_kernels"]
 
 _CACHE = {}
 
@@ -40,8 +41,20 @@ def missing_kernels(sys):
     """
     if not JIT_ENABLED:
         return ["numba is not installed or NUMBA_DISABLE_JIT is set (pip install 'auvtrack[fast]')"]
-    blocks = getattr(sys, "syslist", [sys])
-    return [f"block '{b.name}' has no compiled kernel" for b in blocks if getattr(b, "kernel", None) is None]
+    why = []
+    for b in getattr(sys, "syslist", [sys]):
+        kernel = getattr(b, "kernel", None)
+        if kernel is None:
+            why.append(f"block '{b.name}' has no compiled kernel")
+            continue
+        for fn in (kernel.output, kernel.update, kernel.output_update):
+            if fn is not None and _importable(fn) is None:
+                why.append(f"block '{b.name}' has a kernel that is a closure or lives in __main__ "
+                           f"({getattr(fn, '__qualname__', fn)}): numba cannot cache its loop, and compiling it "
+                           "afresh would take tens of seconds every run; define it at module level in an "
+                           "importable module")
+                break
+    return why
 
 
 def _contiguous(index):
@@ -51,23 +64,24 @@ def _contiguous(index):
     return None
 
 
-def _generate(maps):
+def _generate(plan, y_index):
     """Source of ``run_steps`` and the globals it needs.
 
     Every buffer is allocated once, before the loop: a small array costs a heap allocation,
     more than most kernels' arithmetic. A block input gathered from consecutive signals is a
     slice of the signal vector (a view); any other is copied into a buffer of its own.
     """
-    plan = maps.plan
     blocks = plan.blocks
-    g = {"np": np, "N_OUT": plan.n_out, "NX": plan.nstates, "Y_INDEX": maps.y_index}
-    lines = ["def run_steps(T, k0, k1, x, X, Y, P, done):",
-             "    sig = np.empty(N_OUT)",
+    n_sig = plan.n_out + plan.n_ext
+    g = {"np": np, "N_OUT": plan.n_out, "N_EXT": plan.n_ext, "N_SIG": n_sig, "NX": plan.nstates,
+         "Y_INDEX": y_index}
+    lines = ["def run_steps(T, k0, k1, x, X, Y, P, done, U):",
+             "    sig = np.zeros(N_SIG)",
              "    x = x.copy()",
              "    x_next = np.empty(NX)"]
     gathers, inputs = [], {}
     for i in plan.order:
-        src = maps.sources[i]
+        src = plan.sources[i]
         span = _contiguous(src)
         if span is not None:
             inputs[i] = f"sig[{span[0]}:{span[1]}]"
@@ -81,9 +95,12 @@ def _generate(maps):
     lines += ["    for k in range(k0, k1):",
               "        done[0] = k",
               "        t = T[k]",
-              "        X[:, k] = x"]
+              "        X[:, k] = x",
+              "        for j in range(N_EXT):",
+              "            sig[N_OUT + j] = U[j, k]"]
+
     def gather(i):                    # copy block i's inputs from the signal vector into u{i}
-        return [f"        for j in range({maps.sources[i].size}):", f"            u{i}[j] = sig[S{i}[j]]"]
+        return [f"        for j in range({plan.sources[i].size}):", f"            u{i}[j] = sig[S{i}[j]]"]
 
     params, updated = [], set()
     p_index = {}
@@ -91,7 +108,7 @@ def _generate(maps):
         b, kern = blocks[i], blocks[i].kernel
         xs, ys = plan.xs[i], plan.ys[i]
         lines.append(f"        # {b.name}")
-        if i in gathers:
+        if i in gathers and plan.feedthrough[i]:
             lines += gather(i)
         if kern.params is None:                       # a source: output(t)
             g[f"F{i}"] = kern.output
@@ -100,7 +117,7 @@ def _generate(maps):
         p_index[i] = len(params)
         params.append(kern.params)
         call_args = f"t, x[{xs.start}:{xs.stop}], {inputs[i]}, P[{p_index[i]}]"
-        if kern.output_update is not None and b.nstates:
+        if kern.output_update is not None and b.nstates and plan.feedthrough[i]:
             g[f"B{i}"] = kern.output_update
             lines.append(f"        y, xn = B{i}({call_args})")
             lines.append(f"        sig[{ys.start}:{ys.stop}] = y")
@@ -114,7 +131,7 @@ def _generate(maps):
             continue
         kern, xs = blocks[i].kernel, plan.xs[i]
         g[f"U{i}"] = kern.update
-        if i in gathers and i in plan.no_feedthrough:   # its inputs as they are after every output
+        if i in gathers and not plan.feedthrough[i]:   # its inputs as they are after every output
             lines += gather(i)
         lines.append(f"        x_next[{xs.start}:{xs.stop}] = U{i}(t, x[{xs.start}:{xs.stop}], {inputs[i]}, "
                      f"P[{p_index[i]}])")
@@ -139,13 +156,13 @@ def _importable(fn):
 
 
 def _compile(source, g, name):
-    """Compile ``run_steps``, from a module file on disk when every kernel can be imported.
+    """Compile ``run_steps`` from a module file on disk (every kernel can be imported:
+    :func:`missing_kernels` refuses closures and ``__main__`` functions first).
 
     numba caches compiled code only for functions defined in files; the generated loop is
     written once to ``loop_<hash>.py`` in :func:`_cache_dir` (the hash covers the source, the
     kernels' sources and numba's version), so later processes load it instead of compiling
-    it again (about 7 s). A closure or a ``__main__`` function cannot be imported from such a
-    file: then the loop is compiled in memory, every process.
+    it again. Without a writable cache folder the loop is compiled in memory, once a process.
     """
     import numba
 
@@ -192,57 +209,89 @@ def _cache_dir():
     return folder
 
 
-def compiled_loop(sys, X0=0.0, params=None):
+def _output_map(plan):
+    """Where the compiled loop reads each system output in ``sig``, and how to finish them:
+    ``(y_index, finish)``; ``finish`` is None when the outputs are read directly, else a
+    function of the logged signal vectors (outputs with gains or sums, as python-control)."""
+    if plan.y_index is not None:
+        in_sources = [plan.sources[i] for i in range(len(plan.blocks))]
+        if not plan.reads_inputs:
+            return plan.y_index, None
+        if all(src is not None for src in in_sources):     # an output that reads a block input
+            flat = np.concatenate(in_sources) if in_sources else np.zeros(0, dtype=np.intp)
+            y = plan.y_index.copy()
+            from_inputs = y >= plan.n_out
+            y[from_inputs] = flat[y[from_inputs] - plan.n_out]
+            return y, None
+    n_sig = plan.n_out + plan.n_ext
+
+    def finish(S):
+        # python-control's output_map @ [block outputs, block inputs], step by step
+        Y = np.empty((plan.om.shape[0], S.shape[1]))
+        for k in range(S.shape[1]):
+            sig = S[:, k]
+            ylist = np.concatenate([sig[:plan.n_out]] + [plan._input(i, sig, sig[:plan.n_out], sig[plan.n_out:])
+                                                         for i in range(len(plan.blocks))])
+            Y[:, k] = plan.om @ ylist
+        return Y
+    return np.arange(n_sig, dtype=np.intp), finish
+
+
+def compiled_loop(sys, plan):
     """The compiled fixed-step loop of a sampled diagram whose blocks all have kernels.
 
     Parameters
     ----------
-    sys : control.InterconnectedSystem
-        Sampled, wired by name, no external inputs (as :func:`auvtrack.stepper.fused_step`).
-    X0 : array_like, optional
-    params : dict, optional
+    sys : control.InterconnectedSystem or Block
+        Sampled; every block input one signal with gain 1 (external inputs too).
+    plan : Plan
+        ``Plan(sys, direct=True)``: the Python loop of the same diagram, which reports an
+        error or a non-finite state met by the compiled loop with the blocks' own messages.
 
     Returns
     -------
     run : callable
-        ``run(T, x0, step, progress) -> (X, Y)``: states and outputs at every ``T[k]``.
-        ``step`` is the Python :func:`~auvtrack.stepper.fused_step` of the same diagram: from
-        a step that raises or turns a state non-finite the run goes on with it, so that errors
-        are the blocks' own; ``run.replayed_from`` is then that step's index (else None).
+        ``run(T, x0, U, progress) -> (X, Y)``: states and outputs at every ``T[k]``, external
+        inputs ``U[:, k]``. ``run.replayed_from`` is the step from which a run went on in
+        Python (an error or a non-finite state), else None.
 
     Raises
     ------
     ValueError
-        If a block has no kernel or numba is missing (:func:`missing_kernels` says which).
+        If a block has no importable kernel or numba is missing (:func:`missing_kernels`), a
+        block input is a weighted sum, or blocks form a group swept to a fixed point.
     """
-    from .stepper import _FusedMaps
-
-    return compiled_loop_of(sys, _FusedMaps(sys, X0, params))
-
-
-def compiled_loop_of(sys, maps):
-    """:func:`compiled_loop` from the index maps :func:`auvtrack.stepper.fused_response` has
-    already built for its Python step."""
     why = missing_kernels(sys)
     if why:
-        raise ValueError("compiled_loop: " + "; ".join(why) + "; use fused_response(..., compiled=False)")
-    source, g, kernel_params = _generate(maps)
+        raise ValueError("compiled_loop: " + "; ".join(why) + "; use simulate(method='fused')")
+    for i, b in enumerate(plan.blocks):
+        if plan.sources[i] is None:
+            raise ValueError(f"compiled_loop: block '{b.name}' reads a weighted sum of signals (a gain or a sum "
+                             "in the connections): the compiled loop gathers inputs by index; use "
+                             "simulate(method='fused'), or put the gain in a block")
+    for group, swept in zip(plan.groups, plan._swept):
+        if swept:
+            raise ValueError(f"compiled_loop: blocks {plan.describe_group(group)} feed each other through "
+                             "feedthrough; use simulate(method='fused')")
+    y_index, finish = _output_map(plan)
+    source, g, kernel_params = _generate(plan, y_index)
     key = (source, tuple((k, id(v)) for k, v in sorted(g.items()) if not isinstance(v, (int, np.ndarray))),
            tuple(v.tobytes() for k, v in sorted(g.items()) if isinstance(v, np.ndarray)))
     if key not in _CACHE:
         _CACHE[key] = _compile(source, g, sys.name)
     run_steps = _CACHE[key]
-    n_out, nx = sys.noutputs, sys.nstates
+    n_y, nx, n_ext = y_index.size, plan.nstates, plan.n_ext
     if not run_steps.signatures:
         # compile (or load from the cache) now, with a run of no steps, so that the time it
         # takes is not counted as the simulation's
-        run_steps(np.zeros(1), 0, 0, np.zeros(nx), np.empty((nx, 1)), np.empty((n_out, 1)), kernel_params,
-                  np.zeros(1, dtype=np.int64))
+        run_steps(np.zeros(1), 0, 0, np.zeros(nx), np.empty((nx, 1)), np.empty((n_y, 1)), kernel_params,
+                  np.zeros(1, dtype=np.int64), np.zeros((n_ext, 1)))
 
-    def run(T, x0, step, progress=None):
+    def run(T, x0, U, progress=None):
         run.replayed_from = None
         N = T.size
-        X, Y = np.empty((x0.size, N)), np.empty((n_out, N))
+        X, Y = np.empty((x0.size, N)), np.empty((n_y, N))
+        U = np.ascontiguousarray(U, dtype=float).reshape(n_ext, N)
         done = np.zeros(1, dtype=np.int64)
         chunk = max(1, N // 100)
         k, x = 0, np.array(x0, dtype=float)
@@ -250,7 +299,7 @@ def compiled_loop_of(sys, maps):
             stop = min(N, k + chunk)
             X[:, k], done[0] = x, k                 # where a replay starts if the call fails at once
             try:
-                k, x = run_steps(T, k, stop, x, X, Y, kernel_params, done)
+                k, x = run_steps(T, k, stop, x, X, Y, kernel_params, done, U)
             except Exception:  # noqa: BLE001 - replayed in Python below, which raises the block's own error
                 k = int(done[0])
                 x = X[:, k].copy()
@@ -260,12 +309,14 @@ def compiled_loop_of(sys, maps):
                 run.replayed_from = k
                 for j in range(k, N):
                     X[:, j] = x
-                    Y[:, j], x = step(T[j], x)
+                    sig = plan.outputs(T[j], x, U[:, j])
+                    Y[:, j] = sig[y_index]
+                    x = plan.advance(T[j], x)
                     if progress is not None and ((j + 1) % chunk == 0 or j == N - 1):
                         progress(j + 1, N)
-                return X, Y
+                break
             if progress is not None:
                 progress(k, N)
-        return X, Y
+        return X, (Y if finish is None else finish(Y))
 
     return run

@@ -1,20 +1,19 @@
-"""Run one closed-loop experiment and measure it (the metrics of ``metrics.json``)."""
+"""Run one closed-loop experiment of a scenario: build its diagram, simulate it, log its signals."""
 
 import dataclasses
-import math
-import time
 
 import numpy as np
 
-from .blocks import CONTROLLERS, closed_loop, controller_state0, initial_state, spow
-from .blocks import estimator as make_estimator
-from .blocks import sensors as make_sensors
-from .blocks.reference import reference_block
-from .plant import load_vehicle
+from ..blocks import CONTROLLERS, closed_loop, initial_state, spow
+from ..blocks import estimator as make_estimator
+from ..blocks import sensors as make_sensors
+from ..blocks.reference import reference_block
+from ..links import mavlink_link
+from ..plant import load_vehicle
+from ..sim import simulate
 from .scenarios import get_scenario
-from .stepper import continuous_response, fused_response
 
-__all__ = ["Run", "Loop", "build_loop", "run", "compute_metrics", "settle_time"]
+__all__ = ["Run", "Loop", "build_loop", "run", "FEEDBACKS"]
 
 
 @dataclasses.dataclass
@@ -37,6 +36,8 @@ class Run:
     options : dict
     compile_s : float
         Wall time spent before it compiling (or loading) the compiled loop (s); 0 if none.
+    method : str
+        The :func:`~auvtrack.sim.simulate` method that ran it.
     """
 
     scenario: str
@@ -50,6 +51,7 @@ class Run:
     wall_s: float
     options: dict
     compile_s: float = 0.0
+    method: str = ""
 
 
 def _signal(resp, labels, name):
@@ -90,7 +92,7 @@ def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gai
     if feedback != "truth" and dt == 0:
         raise ValueError("noisy feedback needs a sampled loop (dt > 0)")
     nominal = vehicle.scaled(sc.model_factor)
-    ctrl = CONTROLLERS[controller](nominal, gains, dt=dt)
+    ctrl = CONTROLLERS[controller](nominal, gains, dt=dt, zero_s=zero_s)
     ref = reference_block(sc.trajectory, dt=dt)
     sens = est = None
     if feedback != "truth":
@@ -99,28 +101,20 @@ def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gai
                if feedback == "kf" else None)
     link_block = None
     if link_address is not None:
-        from .links import mavlink_link
-
         link_block = mavlink_link(vehicle, link_address, dt, **(link_options or {}))
     loop = closed_loop(vehicle, ctrl, ref, dt=dt, disturbance=sc.disturbance, substeps=sc.substeps,
                        sensors=sens, estimator=est, plant=link_block,
                        thrusters=False if link_block is not None else None)
-    eta0, nu0 = np.array(sc.eta0, float), np.array(sc.nu0, float)
-    r0 = sc.trajectory(0.0)
-    xc0 = controller_state0(ctrl.law, eta0, nu0, r0[0], r0[1], zero_s=zero_s)
-    x_plant = np.concatenate((eta0, nu0))
+    x_vehicle = np.concatenate((np.array(sc.eta0, float), np.array(sc.nu0, float)))
+    asked = {}
     if link_block is not None:
         try:
-            x_plant = link_block.link.connect()   # the vehicle's own state at its time 0
+            x_vehicle = link_block.initial_state()    # the vehicle's own state at its time 0, asked once
         except Exception:
-            link_block.link.close()
+            link_block.parameters["link"].close()
             raise
-    extra_states = {}
-    if feedback == "raw":
-        extra_states["hold"] = x_plant
-    elif feedback == "kf":
-        extra_states["estimator"] = est.initial_state(x_plant)
-    x0 = initial_state(loop, plant=x_plant, controller=xc0, **extra_states)
+        asked[link_block.name] = x_vehicle
+    x0 = initial_state(loop, x_vehicle, **asked)
 
     return Loop(loop, x0, ctrl, vehicle, link_block)
 
@@ -174,18 +168,12 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
 
     step = dt if dt > 0 else sc.Ts
     t = np.arange(0.0, T + step / 2, step)
-    start = time.perf_counter()
-    compile_s = 0.0
-    if dt > 0:
-        try:
-            resp = fused_response(loop, t, x0, progress=progress)
-            compile_s = resp.compile_s
-        finally:
-            if link_block is not None:
-                link_block.link.close()
-    else:
-        resp = continuous_response(loop, t, x0, rtol=rtol, atol=atol)
-    wall = time.perf_counter() - start - compile_s      # the simulation's, not numba's
+    try:
+        resp = simulate(loop, t, 0, x0, method="auto", progress=progress if dt > 0 else None,
+                        solve_ivp_kwargs=None if dt > 0 else {"rtol": rtol, "atol": atol})
+    finally:
+        if link_block is not None:
+            link_block.parameters["link"].close()
 
     labels = loop.output_labels
     names = ["eta", "nu", "eta_d", "eta_d_dot", "tau_c", "u", "tau", "tau_d"]
@@ -196,7 +184,7 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
     xs = np.asarray(resp.states)
     xc = xs[[i for i, lab in enumerate(loop.state_labels) if lab.startswith("controller")]]
     sig["z_eta"], sig["z_nu"], sig["lam"] = xc[:6], xc[6:12], xc[12:15]
-    law = ctrl.law
+    law = ctrl.parameters["law"]
     nt = np.empty((6, t.size))
     for k in range(t.size):  # eq. (36) from the logged signals
         nt[:, k] = sig["nu"][:, k] - law.nu_c(sig["eta"][:, k], sig["eta_d"][:, k], sig["eta_d_dot"][:, k],
@@ -205,108 +193,11 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
     sig["nu_tilde"], sig["s"] = nt, s
     if link_block is not None:
         feedback = "sitl"
-        options_link = dict(link_block.link.stats)
+        options_link = dict(link_block.parameters["link"].stats)
     else:
         options_link = {}
     return Run(scenario=sc.name, controller=controller, feedback=feedback, dt=dt, t=t, signals=sig,
-               u_max=vehicle.u_max, u_min=vehicle.u_min, wall_s=wall, compile_s=compile_s,
+               u_max=vehicle.u_max, u_min=vehicle.u_min, wall_s=resp.wall_s, compile_s=resp.compile_s,
+               method=resp.method,
                options={"zero_s": zero_s, "leakage": gains.leakage, "deadzone": gains.deadzone,
                         "sigma": gains.sigma, **({"link": options_link} if options_link else {})})
-
-
-def settle_time(t, err, band):
-    """Time after which ``err`` stays below ``band`` (s); None if it is not below at the end."""
-    above = np.flatnonzero(err >= band)
-    if above.size == 0:
-        return float(t[0])
-    if above[-1] == t.size - 1:
-        return None
-    return float(t[above[-1] + 1])
-
-
-def _rms(x):
-    return float(np.sqrt(np.mean(x**2)))
-
-
-def _split_rms(err):
-    """RMS of the norm of the first and of the last three rows, NaN samples left out per channel."""
-    ms = np.array([np.nanmean(row**2) if np.any(np.isfinite(row)) else np.nan for row in err])
-    return [float(np.sqrt(np.nansum(ms[:3]))), float(np.sqrt(np.nansum(ms[3:])))]
-
-
-def _estimation_metrics(t, sig, after):
-    """Estimate and measurement against truth after ``after`` s: ``[position m, attitude rad]``
-    for eta, ``[linear m/s, angular rad/s]`` for nu; measurements over the samples that exist."""
-    from .blocks.sensors import wrap_angle
-
-    keep = t >= after - 1e-9
-
-    def err(a, b, angles):
-        e = (a - b)[:, keep]
-        if angles:
-            e[3:6] = wrap_angle(e[3:6])
-        return e
-
-    return {
-        "est_rms_eta": _split_rms(err(sig["eta_hat"], sig["eta"], True)),
-        "est_rms_nu": _split_rms(err(sig["nu_hat"], sig["nu"], False)),
-        "meas_rms_eta": _split_rms(err(sig["eta_m"], sig["eta"], True)),
-        "meas_rms_nu": _split_rms(err(sig["nu_m"], sig["nu"], False)),
-    }
-
-
-def compute_metrics(r, steady_from=50.0, sat_after=10.0):
-    """The metrics of ``metrics.json`` for one run (issue 3, item 4).
-
-    Per sample the Euclidean norms of the position error ``eta~[0:3]``, the attitude error
-    ``eta~[3:6]`` and the velocity error ``nu~`` (eq. 36); ``*_rms_ss`` is the RMS of a norm
-    over ``t >= steady_from``, ``*_max_ss`` its maximum there.
-
-    Parameters
-    ----------
-    r : Run
-    steady_from : float
-        Start of the steady state (s).
-    sat_after : float
-        Saturation is counted after this time (s).
-
-    Returns
-    -------
-    dict
-    """
-    t, sig = r.t, r.signals
-    e = sig["eta"] - sig["eta_d"]
-    pos, att = np.linalg.norm(e[:3], axis=0), np.linalg.norm(e[3:], axis=0)
-    vel = np.linalg.norm(sig["nu_tilde"], axis=0)
-    ss = t >= steady_from - 1e-9
-    u = sig["u"]
-    at_limit = np.any((u >= r.u_max[:, None] - 1e-9) | (u <= r.u_min[:, None] + 1e-9), axis=0)
-    after = t >= sat_after - 1e-9
-    duration = t[-1] - t[0]
-    tv = np.abs(np.diff(u, axis=1))
-    sat_times = t[at_limit]
-
-    def clean(x):
-        return None if x is None or not math.isfinite(x) else x
-
-    return {
-        "scenario": r.scenario,
-        "controller": r.controller,
-        "feedback": r.feedback,
-        "dt": r.dt,
-        "settle_5cm_s": settle_time(t, pos, 0.05),
-        "settle_2cm_s": settle_time(t, pos, 0.02),
-        "pos_rms_ss_m": clean(_rms(pos[ss])) if ss.any() else None,
-        "pos_max_ss_m": clean(float(pos[ss].max())) if ss.any() else None,
-        "att_rms_ss_rad": clean(_rms(att[ss])) if ss.any() else None,
-        "vel_rms_ss": clean(_rms(vel[ss])) if ss.any() else None,
-        "sat_fraction_after_10s": float(at_limit[after].mean()) if after.any() else 0.0,
-        "last_saturation_s": float(sat_times[-1]) if sat_times.size else None,
-        "thrust_tv_per_s": float(tv.sum() / duration),
-        "thrust_tv_per_s_after_10s": float(tv[:, after[1:]].sum() / (t[-1] - sat_after)) if t[-1] > sat_after else None,
-        "lam_final": sig["lam"][:, -1].tolist(),
-        **(_estimation_metrics(t, sig, sat_after) if "eta_hat" in sig else {}),
-        "wall_s": r.wall_s,
-        "compile_s": r.compile_s,
-        **{k: v for k, v in r.options.items()},
-    }

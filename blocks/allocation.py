@@ -1,13 +1,15 @@
 """Thrust allocation: generalised force to thruster commands, ``u = B^+ tau_c`` (eq. 80)."""
 
-import control as ct
+from typing import NamedTuple
+
 import numpy as np
 
-from ..plant.jit import BlockKernel, mat_vec, njit
-from ..plant.signals import check_finite, signal_labels
-from ..plant.thrusters import clip_thrust
+from ..core.block import Block, BlockKernel
+from ..core.jit import mat_vec, njit
+from ..core.signals import check_finite, signal_labels
+from ..plant.propulsion import clip_thrust
 
-__all__ = ["allocator", "allocation_matrix", "saturate", "SATURATIONS"]
+__all__ = ["allocator", "allocation_matrix", "saturate", "SATURATIONS", "Saturation", "AllocatorParams"]
 
 
 def allocation_matrix(B, weights=None):
@@ -52,24 +54,51 @@ def _no_saturation(u, lo, hi):
     return u.copy()
 
 
-#: Saturation choices of :func:`allocator`.
-SATURATIONS = {
-    "clip": clip_thrust,        # per thruster, as the paper
-    "scale": _scale,            # the whole vector, keeping the commanded wrench's direction
-    "none": _no_saturation,
-}
-_SATURATION_CODES = {"clip": 0, "scale": 1, "none": 2}
+class AllocatorParams(NamedTuple):
+    """The allocator's kernel constants."""
+
+    B_pinv: np.ndarray      # n x 6 allocation matrix (80)
+    u_min: np.ndarray       # thrust limits (N)
+    u_max: np.ndarray
 
 
 @njit
-def _allocate(t, x, tau_c, p):
-    B_pinv, lo, hi, mode = p
-    u = mat_vec(B_pinv, tau_c)                                  # (80)
-    if mode == 0:
-        return clip_thrust(u, lo, hi, u)
-    if mode == 1:
-        return _scale(u, lo, hi)
-    return u
+def _allocate_clip(t, x, tau_c, p):
+    u = mat_vec(p.B_pinv, tau_c)                                # (80)
+    return clip_thrust(u, p.u_min, p.u_max, u)
+
+
+@njit
+def _allocate_scale(t, x, tau_c, p):
+    return _scale(mat_vec(p.B_pinv, tau_c), p.u_min, p.u_max)
+
+
+@njit
+def _allocate_none(t, x, tau_c, p):
+    return mat_vec(p.B_pinv, tau_c)
+
+
+class Saturation(NamedTuple):
+    """One way of bringing thruster commands within their limits."""
+
+    saturate: object        # saturate(u, u_min, u_max) -> u
+    allocate: object        # the allocator's kernel: sat(B^+ tau_c)
+    description: str
+
+
+#: Saturation choices of :func:`allocator` and :func:`saturate`, one row each.
+SATURATIONS = {
+    "clip": Saturation(clip_thrust, _allocate_clip, "each thruster clipped to its limits, as the paper"),
+    "scale": Saturation(_scale, _allocate_scale, "the whole vector scaled to fit: the wrench keeps its direction"),
+    "none": Saturation(_no_saturation, _allocate_none, "no limits"),
+}
+
+
+def _saturation(mode):
+    try:
+        return SATURATIONS[mode]
+    except KeyError:
+        raise ValueError(f"saturation must be one of {sorted(SATURATIONS)} (got {mode!r})") from None
 
 
 def saturate(u, u_min, u_max, mode="clip"):
@@ -88,11 +117,8 @@ def saturate(u, u_min, u_max, mode="clip"):
     -------
     ndarray, shape (n,)
     """
-    try:
-        fn = SATURATIONS[mode]
-    except KeyError:
-        raise ValueError(f"saturation must be one of {sorted(SATURATIONS)} (got {mode!r})") from None
-    return fn(np.asarray(u, dtype=float), np.asarray(u_min, dtype=float), np.asarray(u_max, dtype=float))
+    return _saturation(mode).saturate(np.asarray(u, dtype=float), np.asarray(u_min, dtype=float),
+                                      np.asarray(u_max, dtype=float))
 
 
 def allocator(vehicle, dt=0, name="allocator", weights=None, saturation="clip"):
@@ -112,21 +138,19 @@ def allocator(vehicle, dt=0, name="allocator", weights=None, saturation="clip"):
 
     Returns
     -------
-    control.NonlinearIOSystem
-        Input ``tau_c[0..5]`` (N, N m); output ``u[0..n-1]`` (N).
+    Block
+        Input ``tau_c[0..5]`` (N, N m); output ``u[0..n-1]`` (N); feedthrough, no states. Its
+        ``parameters``: ``vehicle``, ``B_pinv``, ``saturation``.
     """
-    if saturation not in SATURATIONS:
-        raise ValueError(f"saturation must be one of {sorted(SATURATIONS)} (got {saturation!r})")
+    allocate = _saturation(saturation).allocate
     B_pinv = vehicle.B_pinv if weights is None else allocation_matrix(vehicle.B, weights)
-    kernel = BlockKernel(_allocate, None, (B_pinv, vehicle.u_min, vehicle.u_max, _SATURATION_CODES[saturation]))
+    params = AllocatorParams(B_pinv, vehicle.u_min, vehicle.u_max)
 
-    def output(t, x, tau_c, params):
+    def output(t, x, tau_c, _):
         check_finite(name, "input tau_c", tau_c)
-        return _allocate(t, x, tau_c, kernel.params)
+        return allocate(t, x, tau_c, params)
 
-    sys = ct.nlsys(None, output, inputs=signal_labels("tau_c", 6),
-                   outputs=signal_labels("u", vehicle.n_thrusters), dt=dt, name=name)
-    sys.direct_feedthrough = True
-    if dt:
-        sys.kernel = kernel
-    return sys
+    return Block(None, output, inputs=signal_labels("tau_c", 6), outputs=signal_labels("u", vehicle.n_thrusters),
+                 dt=dt, name=name, direct_feedthrough=True,
+                 kernel=BlockKernel(allocate, None, params) if dt else None,
+                 parameters={"vehicle": vehicle, "B_pinv": B_pinv, "saturation": saturation})

@@ -6,8 +6,11 @@ from pathlib import Path
 import control as ct
 import numpy as np
 
-from .blocks import allocator, disturbance, no_disturbance
-from .plant import auv_plant, load_vehicle, signal_labels, thrusters
+from ..blocks import allocator, disturbance, no_disturbance
+from ..core import signal_labels
+from ..plant import auv_plant, load_vehicle, thrusters
+from ..sim import simulate
+from .figures import new_figure, save_figure
 
 __all__ = ["open_loop_demo"]
 
@@ -41,18 +44,14 @@ def open_loop_demo(vehicle="odin", out="results", duration=20.0, dt=0.01,
                           outputs=signal_labels("eta", 6) + signal_labels("nu", 6))
     t = np.arange(0.0, duration + dt / 2, dt)
     U = np.tile(np.asarray(tau_c, dtype=float)[:, None], (1, t.size))
-    resp = ct.input_output_response(sys, t, U, np.zeros(12))
+    resp = simulate(sys, t, U, np.zeros(12))
 
     outdir = Path(out)
     outdir.mkdir(parents=True, exist_ok=True)
     header = "t," + ",".join(signal_labels("eta", 6) + signal_labels("nu", 6))
     np.savetxt(outdir / "open_loop.csv", np.column_stack((t, resp.outputs.T)), delimiter=",",
                header=header, comments="")
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    fig, axes = new_figure(2, 1, figsize=(8, 6), sharex=True)
     for i, lab in enumerate(["x", "y", "z"]):
         axes[0].plot(t, resp.outputs[i], label=lab)
     for i, lab in enumerate(["u", "v", "w"]):
@@ -64,9 +63,7 @@ def open_loop_demo(vehicle="odin", out="results", duration=20.0, dt=0.01,
         ax.legend()
         ax.grid(True)
     fig.suptitle(f"{v.name}: open-loop response to tau_c = {list(tau_c)}")
-    fig.tight_layout()
-    fig.savefig(outdir / "open_loop.png", dpi=120)
-    plt.close(fig)
+    save_figure(fig, outdir / "open_loop.png", dpi=120)
     (outdir / "open_loop.json").write_text(json.dumps(
         {"vehicle": v.name, "tau_c": list(tau_c), "final_eta": resp.outputs[:6, -1].tolist(),
          "final_nu": resp.outputs[6:, -1].tolist()}, indent=2))

@@ -3,8 +3,8 @@
 from dataclasses import dataclass, field
 
 
-from .blocks import Gains, paper_disturbance
-from .blocks.reference import helix_trajectory, line_trajectory
+from ..blocks import Gains, paper_disturbance
+from ..blocks.reference import helix_trajectory, line_trajectory
 
 __all__ = ["Scenario", "SCENARIOS", "get_scenario"]
 

@@ -3,26 +3,32 @@
 import argparse
 import sys
 
-__all__ = ["main"]
+from ..blocks import CONTROLLERS
+from ..experiments import SCENARIOS
+from ..hil.serve import serve
+from ..plant.disturbances import DISTURBANCES
+from .bench import bench
+from .open_loop import open_loop_demo
+from .reproduce import reproduce
+from .sitl import sitl
+
+__all__ = ["main", "build_parser"]
+
+#: The modes of a vehicle endpoint and of the link (hil.endpoint, links.link).
+MODES = ("lockstep", "realtime")
 
 
 def _cmd_simulate(args):
-    from .simulate import open_loop_demo
-
     open_loop_demo(args.vehicle, out=args.out, duration=args.duration)
     return 0
 
 
 def _cmd_reproduce(args):
-    from .reproduce import reproduce
-
     reproduce(out=args.out, extras=not args.paper_only, noisy=args.noisy, workers=args.workers)
     return 0
 
 
 def _cmd_bench(args):
-    from .bench import bench
-
     bench(duration=args.duration, repeats=args.repeats, continuous_duration=args.continuous_duration,
           json_path=args.json, profile=args.profile, sitl=not args.no_sitl)
     return 0
@@ -50,16 +56,12 @@ def _floats6(text):
 
 
 def _cmd_serve(args):
-    from .hil.serve import serve
-
     return serve(args.vehicle, mode=args.mode, bind=args.bind, port=args.port, dt=args.dt, eta0=args.eta0,
                  disturbance=args.disturbance, signing_key_file=args.signing_key, publish_hz=args.publish_rate,
                  command_timeout=args.command_timeout)
 
 
 def _cmd_sitl(args):
-    from .sitl import sitl
-
     sitl(args.scenario, args.controller, address=args.address, out=args.out, duration=args.duration)
     return 0
 
@@ -97,20 +99,20 @@ def build_parser():
 
     p = sub.add_parser("serve", help="a simulated vehicle endpoint speaking MAVLink 2 over UDP")
     p.add_argument("--vehicle", default="odin", help="vehicle name or TOML path (default odin)")
-    p.add_argument("--mode", choices=["lockstep", "realtime"], default="lockstep")
+    p.add_argument("--mode", choices=MODES, default="lockstep")
     p.add_argument("--bind", default="127.0.0.1")
     p.add_argument("--port", type=int, default=14560, help="UDP port (0: a free one, printed)")
     p.add_argument("--dt", type=_positive_float, default=0.01, help="physics step (s)")
     p.add_argument("--eta0", type=_floats6, default=[0.0] * 6, help="x,y,z,phi,theta,psi (m, rad)")
-    p.add_argument("--disturbance", choices=["paper", "none"], default="paper")
+    p.add_argument("--disturbance", choices=sorted(DISTURBANCES), default="paper")
     p.add_argument("--signing-key", help="file with the MAVLink 2 signing key: commands must be signed")
     p.add_argument("--publish-rate", type=float, default=50.0, help="real time: ODOMETRY rate (Hz)")
     p.add_argument("--command-timeout", type=float, default=0.5, help="real time: zero thrust after (s)")
     p.set_defaults(func=_cmd_serve)
 
     p = sub.add_parser("sitl", help="a scenario's controller here, the vehicle behind MAVLink (lockstep)")
-    p.add_argument("--scenario", choices=["line", "helix"], default="line")
-    p.add_argument("--controller", choices=["anitsmc", "apism"], default="anitsmc")
+    p.add_argument("--scenario", choices=sorted(SCENARIOS), default="line")
+    p.add_argument("--controller", choices=sorted(CONTROLLERS), default="anitsmc")
     p.add_argument("--address", help="udpout:HOST:PORT of a running endpoint (default: start one)")
     p.add_argument("--duration", type=_positive_float, default=None,
                    help="simulated seconds (default: the scenario's)")

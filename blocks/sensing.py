@@ -8,20 +8,16 @@ AHRS reports them.
 
 from dataclasses import dataclass
 
-import control as ct
 import numpy as np
 
-from ..plant.signals import check_finite, signal_labels
+from ..core.angles import wrap_angle
+from ..core.block import Block
+from ..core.signals import check_finite, signal_labels
 
-__all__ = ["SensorGroup", "DEFAULT_SUITE", "sensors", "validate_suite", "wrap_angle", "ANGLE_CHANNELS"]
+__all__ = ["SensorGroup", "DEFAULT_SUITE", "sensors", "validate_suite", "ANGLE_CHANNELS"]
 
 #: Indices of the 12 measured channels ``[eta, nu]`` that are angles (phi, theta, psi).
 ANGLE_CHANNELS = (3, 4, 5)
-
-
-def wrap_angle(a):
-    """Wrap angles to (-pi, pi]."""
-    return np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
 
 
 @dataclass(frozen=True)
@@ -126,9 +122,10 @@ def sensors(spec=None, dt=0.01, seed=0, name="sensors"):
 
     Returns
     -------
-    control.NonlinearIOSystem
-        Inputs ``eta``, ``nu``; outputs ``eta_m[0..5]``, ``nu_m[0..5]``; states ``noise[0..11]``
-        (the noise of the current step; the first step, t = 0, is noise-free).
+    Block
+        Inputs ``eta``, ``nu``; outputs ``eta_m[0..5]``, ``nu_m[0..5]`` (feedthrough); states
+        ``noise[0..11]`` (the noise of the current step; the first step, t = 0, is
+        noise-free). Its ``parameters``: ``groups`` (:func:`validate_suite`), ``std`` (12).
     """
     groups = validate_suite(DEFAULT_SUITE if spec is None else spec, dt)
     std_all = np.zeros(12)
@@ -152,10 +149,7 @@ def sensors(spec=None, dt=0.01, seed=0, name="sensors"):
         k = int(round(t / dt))
         return std_all * np.random.default_rng([seed, k + 1]).standard_normal(12)
 
-    sys = ct.nlsys(update, output, inputs=signal_labels("eta", 6) + signal_labels("nu", 6),
-                   outputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6),
-                   states=signal_labels("noise", 12), dt=dt, name=name)
-    sys.direct_feedthrough = True
-    sys.groups = groups
-    sys.std = std_all
-    return sys
+    return Block(update, output, inputs=signal_labels("eta", 6) + signal_labels("nu", 6),
+                 outputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6),
+                 states=signal_labels("noise", 12), dt=dt, name=name, direct_feedthrough=True,
+                 parameters={"groups": tuple(groups), "std": std_all, "seed": seed})

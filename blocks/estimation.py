@@ -5,23 +5,28 @@ nominal 6-DOF model driven by the commanded thrust; ``kind="ekf"``: ``ExtendedKa
 on the same model; ``kind="kf"``: a linear ``KalmanFilter`` on kinematics only (constant
 world-frame velocity, body-velocity measurements rotated into the world frame).
 
-The filter's memory (estimate and covariance) is the block's state, so the outputs are pure
-and python-control logs them; the filter object is touched only by the update function.
+The filter's memory is the block's state: the estimate, the covariance, and the gate's
+bookkeeping (each sensor group's run of consecutive rejections, and the counts of rejected and
+missing samples), so the outputs are pure, python-control logs them, and simulating the block
+twice from one initial state gives the same estimates. The filterpy object is scratch, loaded
+from the state and read back in every update.
 Missing (NaN or inf) channels are left out of a step's update; each sensor group is gated by
 its Mahalanobis distance, so an outlier far outside the innovation covariance is dropped.
 Angle residuals wrap to (-pi, pi]; the estimated angles themselves stay continuous.
 """
 
-import control as ct
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter, KalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
 from scipy.stats import chi2
 
-from ..plant import J1, J2, J_inv, signal_labels, state_derivative
-from .allocator import saturate
-from .sensors import DEFAULT_SUITE, validate_suite, wrap_angle
+from ..core.angles import unwrap_angle, wrap_angle
+from ..core.block import Block
+from ..core.signals import signal_labels
+from ..plant import J1, J2, J_inv, state_derivative
+from .allocation import saturate
+from .sensing import DEFAULT_SUITE, validate_suite
 
-__all__ = ["estimator", "measurement_hold", "ESTIMATORS", "default_process_noise"]
+__all__ = ["estimator", "measurement_hold", "ESTIMATORS", "default_process_noise", "estimator_counters"]
 
 ESTIMATORS = ("ukf", "ekf", "kf")
 
@@ -96,9 +101,12 @@ def estimator(vehicle_nominal, dt=0.01, kind="ukf", suite=None, Q=None, P0=None,
         Inputs ``eta_m``, ``nu_m`` (NaN = no sample) and ``u[0..n-1]`` (the commanded thrust,
         N: what the controller side knows); outputs ``eta_hat[0..5]``, ``nu_hat[0..5]``;
         states ``x_hat[0..nx-1]`` (``[eta, nu]``, then ``b`` when augmented) and
-        ``P[0..nx^2-1]``. Its ``initial_state(x0)`` gives the
-        state for a vehicle starting at ``x0 = [eta0, nu0]``; ``process_model(x, u)`` is the
-        filter's one-step prediction (``kind`` ukf, ekf); ``rejected`` counts gated groups.
+        ``P[0..nx^2-1]``, then per sensor group ``streak[g]`` (consecutive rejections) and
+        ``rejected[g]``, and ``missing`` (partly present samples dropped); no feedthrough.
+        Its ``initial_state(vehicle_state)`` starts the estimate at the vehicle's state
+        ``[eta0, nu0]``; its ``parameters``: ``vehicle``, ``kind``, ``Q``, ``R_diag``, ``P0``,
+        ``groups``, ``process_model`` (the filter's one-step prediction ``f(x, u)``, kinds
+        ukf and ekf). :func:`estimator_counters` reads the counts from a response.
     """
     if kind not in ESTIMATORS:
         raise ValueError(f"estimator: kind must be one of {ESTIMATORS} (got {kind!r})")
@@ -122,8 +130,7 @@ def estimator(vehicle_nominal, dt=0.01, kind="ukf", suite=None, Q=None, P0=None,
     B, lo, hi = vehicle_nominal.B, vehicle_nominal.u_min, vehicle_nominal.u_max
     n_u = vehicle_nominal.n_thrusters
     zero6 = np.zeros(6)
-    counters = {"rejected": 0, "missing": 0, "rejected_by_group": [0] * len(groups)}
-    streak = [0] * len(groups)   # consecutive rejections; the filter's memory like x and P
+    n_groups = len(groups)
 
     def process_model(x, u):
         tau = B @ saturate(u, lo, hi)
@@ -132,24 +139,25 @@ def estimator(vehicle_nominal, dt=0.01, kind="ukf", suite=None, Q=None, P0=None,
             xdot = np.concatenate((xdot[:6], xdot[6:] + x[12:], zero6))     # b: a random walk
         return x + dt * xdot                                                 # one Euler step
 
-    def accepted(z, x, P, to_measurement):
-        """Indices and values of the channels to use this step, after the gate."""
+    def accepted(z, x, P, gate_state, to_measurement):
+        """Indices and values of the channels to use this step, after the gate; updates
+        ``gate_state = [streak (per group), rejected (per group), missing]`` in place."""
+        streak, rejected = gate_state[:n_groups], gate_state[n_groups:2 * n_groups]
         keep_idx, keep_z, keep_R = [], [], []
         for gi, ((ch, _, _, _), thr) in enumerate(zip(groups, thresholds)):
             zg = z[ch]
             if not np.all(np.isfinite(zg)):
-                counters["missing"] += int(np.any(np.isfinite(zg)))  # partly present: dropped whole
+                gate_state[-1] += float(np.any(np.isfinite(zg)))    # partly present: dropped whole
                 continue
             idx, zz, RR = to_measurement(ch, zg, x)
             if thr is not None and streak[gi] < gate_reset:
                 y = _residual(zz, x[idx], idx)
                 S = P[np.ix_(idx, idx)] + RR
                 if not y @ np.linalg.solve(S, y) <= thr:
-                    counters["rejected"] += 1
-                    counters["rejected_by_group"][gi] += 1
-                    streak[gi] += 1
+                    rejected[gi] += 1.0
+                    streak[gi] += 1.0
                     continue
-            streak[gi] = 0
+            streak[gi] = 0.0
             keep_idx.append(idx)
             keep_z.append(zz)
             keep_R.append(RR)
@@ -175,11 +183,11 @@ def estimator(vehicle_nominal, dt=0.01, kind="ukf", suite=None, Q=None, P0=None,
         def set_residual(idx):
             f.residual_z = lambda a, b: _residual(a, b, idx)
 
-        def filt_step(x, P, z, u):
+        def filt_step(x, P, z, u, gate_state):
             # the state holds the prior x_{k|k-1}: update with step k's measurements on sigma
             # points of that prior, then predict to k+1 with step k's thrust
             f.x, f.P = x.copy(), P.copy()
-            sel = accepted(z, x, P, direct)
+            sel = accepted(z, x, P, gate_state, direct)
             if sel is not None:
                 idx, zz, R = sel
                 set_residual(idx)
@@ -202,9 +210,9 @@ def estimator(vehicle_nominal, dt=0.01, kind="ukf", suite=None, Q=None, P0=None,
                 F[:, i] = (process_model(xp, u) - fx0) / h
             return fx0, F
 
-        def filt_step(x, P, z, u):
+        def filt_step(x, P, z, u, gate_state):
             f.x, f.P = x.copy(), P.copy()
-            sel = accepted(z, x, P, direct)
+            sel = accepted(z, x, P, gate_state, direct)
             if sel is not None:
                 idx, zz, R = sel
                 H = np.eye(nx)[idx]
@@ -241,9 +249,9 @@ def estimator(vehicle_nominal, dt=0.01, kind="ukf", suite=None, Q=None, P0=None,
                                  "(u, v, w) and (p, q, r)")
             return rows, zz, R
 
-        def filt_step(x, P, z, u):
+        def filt_step(x, P, z, u, gate_state):
             f.x, f.P = x.copy(), P.copy()
-            sel = accepted(z, x, P, to_world)
+            sel = accepted(z, x, P, gate_state, to_world)
             if sel is not None:
                 idx, zz, R = sel
                 f.H = np.eye(12)[idx]
@@ -259,29 +267,57 @@ def estimator(vehicle_nominal, dt=0.01, kind="ukf", suite=None, Q=None, P0=None,
             return np.concatenate((x[:6], J_inv(x[:6]) @ x[6:]))
         return x.copy()
 
+    n_filter = nx + nx * nx
+
     def update(t, xs, u, params):
         z = u[:12]
-        x, P = filt_step(xs[:nx], xs[nx:].reshape(nx, nx), z, u[12:12 + n_u])
+        gate_state = xs[n_filter:].copy()
+        x, P = filt_step(xs[:nx], xs[nx:n_filter].reshape(nx, nx), z, u[12:12 + n_u], gate_state)
         P = 0.5 * (P + P.T)
-        return np.concatenate((x, P.ravel()))
+        return np.concatenate((x, P.ravel(), gate_state))
 
-    def initial_state(x0):
-        x0 = np.asarray(x0, dtype=float)
+    def initial_state(vehicle_state, reference):
+        if vehicle_state is None:
+            raise ValueError(f"block '{name}': initial_state needs the vehicle's initial state [eta0, nu0]")
+        x0 = np.asarray(vehicle_state, dtype=float)
         if kind == "kf":
             x0 = np.concatenate((x0[:6], J1(*x0[3:6]) @ x0[6:9], J2(x0[3], x0[4]) @ x0[9:12]))
-        return np.concatenate((x0, np.zeros(nb), P0.ravel()))
+        return np.concatenate((x0, np.zeros(nb), P0.ravel(), np.zeros(2 * n_groups + 1)))
 
-    sys = ct.nlsys(update, output,
-                   inputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6) + signal_labels("u", n_u),
-                   outputs=signal_labels("eta_hat", 6) + signal_labels("nu_hat", 6),
-                   states=signal_labels("x_hat", nx) + signal_labels("P", nx * nx), dt=dt, name=name)
-    sys.direct_feedthrough = False
-    sys.initial_state = initial_state
-    sys.process_model = process_model
-    sys.counters = counters
-    sys.kind = kind
-    sys.Q, sys.R_diag, sys.P0 = Q, R_diag, P0
-    return sys
+    states = (signal_labels("x_hat", nx) + signal_labels("P", nx * nx) + signal_labels("streak", n_groups)
+              + signal_labels("rejected", n_groups) + ["missing"])
+    return Block(update, output,
+                 inputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6) + signal_labels("u", n_u),
+                 outputs=signal_labels("eta_hat", 6) + signal_labels("nu_hat", 6), states=states, dt=dt,
+                 name=name, direct_feedthrough=False, initial_state=initial_state,
+                 parameters={"vehicle": vehicle_nominal, "kind": kind, "Q": Q, "R_diag": R_diag, "P0": P0,
+                             "groups": tuple(groups), "process_model": process_model})
+
+
+def estimator_counters(resp, name="estimator"):
+    """The gate's counts at the end of a response, read from the estimator's states.
+
+    Parameters
+    ----------
+    resp : control.TimeResponseData
+        A response of a diagram (or of the estimator alone) with the states logged.
+    name : str
+        The estimator block's name (its states are ``name.rejected[g]`` in a diagram).
+
+    Returns
+    -------
+    dict
+        ``rejected`` (total), ``rejected_by_group`` (list), ``missing``.
+    """
+    labels = list(resp.state_labels)
+    final = np.asarray(resp.states)[:, -1]
+
+    def pick(prefix):
+        keys = [i for i, lab in enumerate(labels) if lab.startswith(prefix) or lab.startswith(f"{name}.{prefix}")]
+        return final[keys]
+
+    by_group = pick("rejected[").astype(int).tolist()
+    return {"rejected": int(sum(by_group)), "rejected_by_group": by_group, "missing": int(pick("missing").sum())}
 
 
 def measurement_hold(dt=0.01, name="hold"):
@@ -290,21 +326,24 @@ def measurement_hold(dt=0.01, name="hold"):
 
     Returns
     -------
-    control.NonlinearIOSystem
-        Inputs ``eta_m``, ``nu_m``; outputs ``eta_hat``, ``nu_hat`` (what the controller reads);
-        states ``held[0..11]`` (initial: the vehicle's initial state).
+    Block
+        Inputs ``eta_m``, ``nu_m``; outputs ``eta_hat``, ``nu_hat`` (what the controller reads,
+        feedthrough); states ``held[0..11]`` (initial: the vehicle's initial state).
     """
     def value(x, u):
         z = np.asarray(u, dtype=float)
         ok = np.isfinite(z)
         y = np.where(ok, z, x)
-        y[3:6] = np.where(ok[3:6], x[3:6] + wrap_angle(z[3:6] - x[3:6]), x[3:6])
+        y[3:6] = np.where(ok[3:6], unwrap_angle(z[3:6], x[3:6]), x[3:6])
         return y
 
-    sys = ct.nlsys(lambda t, x, u, p: value(x, u), lambda t, x, u, p: value(x, u),
-                   inputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6),
-                   outputs=signal_labels("eta_hat", 6) + signal_labels("nu_hat", 6),
-                   states=signal_labels("held", 12), dt=dt, name=name)
-    sys.direct_feedthrough = True
-    sys.initial_state = lambda x0: np.asarray(x0, dtype=float).copy()
-    return sys
+    def initial_state(vehicle_state, reference):
+        if vehicle_state is None:
+            raise ValueError(f"block '{name}': initial_state needs the vehicle's initial state [eta0, nu0]")
+        return np.asarray(vehicle_state, dtype=float).copy()
+
+    return Block(lambda t, x, u, p: value(x, u), lambda t, x, u, p: value(x, u),
+                 inputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6),
+                 outputs=signal_labels("eta_hat", 6) + signal_labels("nu_hat", 6),
+                 states=signal_labels("held", 12), dt=dt, name=name, direct_feedthrough=True,
+                 initial_state=initial_state)

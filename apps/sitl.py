@@ -6,8 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from .experiment import compute_metrics, run
-from .scenarios import get_scenario
+from ..experiments import compute_metrics, get_scenario, run
 
 __all__ = ["sitl", "start_endpoint"]
 

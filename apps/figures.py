@@ -4,19 +4,32 @@ ANITSMC and APISM side by side."""
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 
-__all__ = ["scenario_figures", "noisy_figures"]
+__all__ = ["scenario_figures", "noisy_figures", "new_figure", "save_figure"]
 
 _TITLES = {"anitsmc": "ANITSMC", "apism": "APISM"}
 
 
-def _plt():
-    import matplotlib
+def new_figure(rows=1, cols=1, figsize=(8, 6), **subplots_kw):
+    """``pyplot.subplots`` without pyplot: no backend is chosen or changed, so a library call
+    never disturbs an interactive user's matplotlib.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    axes : Axes or ndarray of Axes
+        As ``Figure.subplots(rows, cols, **subplots_kw)``.
+    """
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(rows, cols, **subplots_kw)
 
-    return plt
+
+def save_figure(fig, path, dpi=110):
+    """Lay out ``fig``, write it as a PNG (``Figure.savefig`` attaches an Agg canvas), return ``path``."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    return path
 
 
 def scenario_figures(runs, outdir):
@@ -34,12 +47,11 @@ def scenario_figures(runs, outdir):
         ``<scenario>_path.png``, ``<scenario>_position_errors.png``,
         ``<scenario>_velocity_errors.png``, ``<scenario>_thrusts.png``.
     """
-    plt = _plt()
     outdir = Path(outdir)
     name = runs[0].scenario
     paths = []
 
-    fig = plt.figure(figsize=(6 * len(runs), 5.5))
+    fig = Figure(figsize=(6 * len(runs), 5.5))
     for j, r in enumerate(runs):
         ax = fig.add_subplot(1, len(runs), j + 1, projection="3d")
         eta, eta_d = r.signals["eta"], r.signals["eta_d"]
@@ -52,13 +64,12 @@ def scenario_figures(runs, outdir):
         ax.invert_zaxis()
         ax.set_title(f"{_TITLES[r.controller]}: {name}")
         ax.legend(loc="upper left")
-    fig.tight_layout()
-    paths.append(_save(fig, plt, outdir / f"{name}_path.png"))
+    paths.append(save_figure(fig, outdir / f"{name}_path.png"))
 
     labels = [("x (m)", "y (m)", "z (m)", "phi (rad)", "theta (rad)", "psi (rad)"),
               ("u (m/s)", "v (m/s)", "w (m/s)", "p (rad/s)", "q (rad/s)", "r (rad/s)")]
     for kind, lab in (("position", labels[0]), ("velocity", labels[1])):
-        fig, axes = plt.subplots(6, len(runs), figsize=(6 * len(runs), 10), sharex=True, squeeze=False)
+        fig, axes = new_figure(6, len(runs), figsize=(6 * len(runs), 10), sharex=True, squeeze=False)
         for j, r in enumerate(runs):
             err = r.signals["eta"] - r.signals["eta_d"] if kind == "position" else r.signals["nu_tilde"]
             for i in range(6):
@@ -71,11 +82,10 @@ def scenario_figures(runs, outdir):
             axes[0, j].set_title(f"{_TITLES[r.controller]}: {kind} errors, {name}"
                                  + (" (eta - eta_d)" if kind == "position" else " (nu - nu_c, eq. 36)"))
             axes[-1, j].set_xlabel("time (s)")
-        fig.tight_layout()
-        paths.append(_save(fig, plt, outdir / f"{name}_{kind}_errors.png"))
+        paths.append(save_figure(fig, outdir / f"{name}_{kind}_errors.png"))
 
     n = runs[0].signals["u"].shape[0]
-    fig, axes = plt.subplots(n, len(runs), figsize=(6 * len(runs), 1.4 * n + 1), sharex=True, squeeze=False)
+    fig, axes = new_figure(n, len(runs), figsize=(6 * len(runs), 1.4 * n + 1), sharex=True, squeeze=False)
     for j, r in enumerate(runs):
         for i in range(n):
             ax = axes[i, j]
@@ -86,8 +96,7 @@ def scenario_figures(runs, outdir):
             ax.grid(True, alpha=0.3)
         axes[0, j].set_title(f"{_TITLES[r.controller]}: thrusts, {name} (limits dotted)")
         axes[-1, j].set_xlabel("time (s)")
-    fig.tight_layout()
-    paths.append(_save(fig, plt, outdir / f"{name}_thrusts.png"))
+    paths.append(save_figure(fig, outdir / f"{name}_thrusts.png"))
     return paths
 
 
@@ -109,13 +118,12 @@ def noisy_figures(runs, name, outdir):
         with kf feedback) and ``<name>_feedback_errors.png`` (position-error norm with
         truth, raw and kf feedback, ANITSMC and APISM side by side).
     """
-    plt = _plt()
     outdir = Path(outdir)
     paths = []
     r = runs[("anitsmc", "kf")]
     channels = [("eta", 0, "x (m)"), ("eta", 2, "z (m)"), ("eta", 5, "psi (rad)"), ("nu", 0, "u (m/s)"),
                 ("nu", 4, "q (rad/s)")]
-    fig, axes = plt.subplots(len(channels), 1, figsize=(9, 2.0 * len(channels)), sharex=True)
+    fig, axes = new_figure(len(channels), 1, figsize=(9, 2.0 * len(channels)), sharex=True)
     window = r.t <= 20.0
     for ax, (sig, i, lab) in zip(axes, channels):
         truth = r.signals[sig][i]
@@ -131,10 +139,9 @@ def noisy_figures(runs, name, outdir):
     axes[0].legend(loc="upper right", fontsize=8)
     axes[0].set_title(f"{name}: truth, measurements and estimate (ANITSMC, kf feedback, first 20 s)")
     axes[-1].set_xlabel("time (s)")
-    fig.tight_layout()
-    paths.append(_save(fig, plt, outdir / f"{name}_estimation.png"))
+    paths.append(save_figure(fig, outdir / f"{name}_estimation.png"))
 
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4), sharey=True)
+    fig, axes = new_figure(1, 2, figsize=(12, 4), sharey=True)
     for ax, ctrl in zip(axes, ("anitsmc", "apism")):
         for fb, color in (("truth", "k"), ("raw", "C0"), ("kf", "C3")):
             rr = runs.get((ctrl, fb))
@@ -147,8 +154,7 @@ def noisy_figures(runs, name, outdir):
         ax.grid(True, which="both", alpha=0.3)
         ax.legend()
     axes[0].set_ylabel("||eta~[0:3]|| (m)")
-    fig.tight_layout()
-    paths.append(_save(fig, plt, outdir / f"{name}_feedback_errors.png"))
+    paths.append(save_figure(fig, outdir / f"{name}_feedback_errors.png"))
     return paths
 
 
@@ -162,9 +168,3 @@ def _inset_zoom(ax, t, y, after=10.0):
     ins.axhline(0, color="k", lw=0.4)
     ins.tick_params(labelsize=6)
     ins.grid(True, alpha=0.3)
-
-
-def _save(fig, plt, path):
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path

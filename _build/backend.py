@@ -1,0 +1,48 @@
+"""The build backend: setuptools, with the package's folders discovered, not listed.
+
+The repository root is the package ``auvtrack`` (ARCHITECTURE.md). setuptools' own discovery
+(``packages.find``) names what it finds after the folders (``blocks``, ``plant``, ...), not
+``auvtrack.blocks``, and a ``setup.py`` would be a loose module at the root. So this backend
+hands setuptools every folder below the root that holds an ``__init__.py`` (outside the
+folders that are not the package), named under ``auvtrack``. Everything else is setuptools'
+own PEP 517 backend, editable installs included.
+"""
+
+from pathlib import Path
+
+from setuptools import build_meta as _setuptools
+from setuptools.build_meta import *  # noqa: F401,F403 - the PEP 517 hooks, as setuptools gives them
+
+ROOT = Path(__file__).resolve().parent.parent
+#: Folders of the repository that are not part of the installed package.
+NOT_PACKAGE = {"tests", "examples", "docs", "_build", "build", "dist", "results"}
+
+
+def discover_packages(root=ROOT):
+    """``["auvtrack", "auvtrack.blocks", ...]``: the root and every package folder below it."""
+    found = ["auvtrack"]
+    for init in sorted(root.rglob("__init__.py")):
+        rel = init.parent.relative_to(root)
+        if not rel.parts or rel.parts[0] in NOT_PACKAGE or any(p.startswith(".") or p.endswith(".egg-info")
+                                                                 for p in rel.parts):
+            continue
+        found.append(".".join(("auvtrack",) + rel.parts))
+    return found
+
+
+class _Backend(_setuptools._BuildMetaBackend):
+    def run_setup(self, setup_script="setup.py"):
+        from setuptools import setup
+
+        setup(packages=discover_packages(), package_dir={"auvtrack": "."})
+
+
+_backend = _Backend()
+get_requires_for_build_wheel = _backend.get_requires_for_build_wheel
+get_requires_for_build_sdist = _backend.get_requires_for_build_sdist
+prepare_metadata_for_build_wheel = _backend.prepare_metadata_for_build_wheel
+build_wheel = _backend.build_wheel
+build_sdist = _backend.build_sdist
+get_requires_for_build_editable = _backend.get_requires_for_build_editable
+prepare_metadata_for_build_editable = _backend.prepare_metadata_for_build_editable
+build_editable = _backend.build_editable

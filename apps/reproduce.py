@@ -1,0 +1,192 @@
+"""``auvtrack reproduce``: the paper's Section 5, re-run and measured.
+
+Runs the four experiments (line, helix) x (ANITSMC, APISM) as the paper sets them up, plus the
+runs that test what the paper leaves open (a continuous-time loop and a 1 kHz controller), the
+options of the reaching phase and the adaptation (``s(0) = 0``, leakage, dead-zone) and a thin
+boundary layer; writes figures, time series, ``metrics.json`` and ``claims.md``.
+"""
+
+import concurrent.futures as cf
+import json
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..experiments import compute_metrics, get_scenario, run
+from .claims import claims_report, metrics_table
+from .figures import noisy_figures, scenario_figures
+
+__all__ = ["RunSpec", "PAPER_RUNS", "EXTRA_RUNS", "reproduce"]
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of :func:`reproduce`: scenario, controller and what differs from the paper."""
+
+    scenario: str
+    controller: str
+    variant: str = "paper"       # "paper", "100Hz_30s", "1kHz_30s", "continuous_30s", "zero_s", ...
+    dt: float = None
+    zero_s: bool = False
+    gains_changes: tuple = ()     # (field, value) pairs applied to the scenario's gains
+    duration: float = None        # None: the scenario's (100 s)
+    steady_from: float = 50.0     # start of the steady state for the *_ss metrics (s)
+    feedback: str = "truth"       # "truth", "raw" (sensors held), "kf" (through the estimator)
+
+    @property
+    def label(self):
+        return f"{self.scenario}_{self.controller}_{self.variant}" + ("" if self.feedback == "truth" else f"_{self.feedback}")
+
+
+PAPER_RUNS = tuple(RunSpec(s, c) for s in ("line", "helix") for c in ("anitsmc", "apism"))
+# The continuous loop stiffens as lam grows (solve_ivp needs 43 s of wall time for the first
+# 20 s at rtol 1e-6, and more than 8 minutes for 100 s), so the timebases are compared over
+# the first 30 s, steady state from 20 s.
+_SENSITIVITY = dict(duration=30.0, steady_from=20.0)
+EXTRA_RUNS = (
+    RunSpec("line", "anitsmc", "100Hz_30s", **_SENSITIVITY),
+    RunSpec("line", "anitsmc", "1kHz_30s", dt=0.001, **_SENSITIVITY),
+    RunSpec("line", "anitsmc", "continuous_30s", dt=0.0, **_SENSITIVITY),
+    *(RunSpec("line", c, "zero_s", zero_s=True) for c in ("anitsmc", "apism")),
+    *(RunSpec("line", c, "leakage", gains_changes=(("leakage", 0.1),)) for c in ("anitsmc", "apism")),
+    *(RunSpec("line", c, "deadzone", gains_changes=(("deadzone", 4.0),)) for c in ("anitsmc", "apism")),
+    *(RunSpec("line", c, "thin_layer", gains_changes=(("sigma", 0.01),)) for c in ("anitsmc", "apism")),
+)
+
+
+#: Noisy feedback (``--noisy``): the default sensor suite, raw or through the estimator (an EKF
+#: with an acceleration-bias state; the UKF gives the same figures at three times the cost).
+NOISY_RUNS = tuple(RunSpec(s, c, "noisy", feedback=f) for s in ("line", "helix") for c in ("anitsmc", "apism")
+                   for f in ("raw", "kf"))
+ESTIMATOR_KIND = "ekf"
+
+
+def _execute(spec):
+    sc = get_scenario(spec.scenario)
+    gains = sc.gains.replace(**dict(spec.gains_changes)) if spec.gains_changes else None
+    r = run(sc, spec.controller, dt=spec.dt, duration=spec.duration, zero_s=spec.zero_s, gains=gains,
+            rtol=1e-4, atol=1e-6, feedback=spec.feedback, estimator_kind=ESTIMATOR_KIND)
+    m = compute_metrics(r, steady_from=spec.steady_from)
+    m["variant"] = spec.variant
+    m.update(_chatter(r))
+    return spec, r, m
+
+
+def _chatter(r, after=10.0, window_s=1.0):
+    """Chattering index: total variation of the thrust after ``after`` divided by that of its
+    ``window_s`` moving average (about 1 for a smooth thrust, much larger for chattering)."""
+    t, u = r.t, r.signals["u"]
+    keep = t >= after
+    step = t[1] - t[0]
+    w = max(1, int(round(window_s / step)))
+    uu = u[:, keep]
+    kernel = np.ones(w) / w
+    smooth = np.array([np.convolve(row, kernel, mode="valid") for row in uu])
+    tv = np.abs(np.diff(uu, axis=1)).sum()
+    tv_smooth = np.abs(np.diff(smooth, axis=1)).sum()
+    return {"chatter_ratio": float(tv / tv_smooth) if tv_smooth > 0 else None,
+            "max_thrust_N": float(np.abs(u).max())}
+
+
+def _save_run(r, path):
+    np.savez_compressed(path, t=r.t, **r.signals)
+
+
+def _interleaved(specs):
+    """``specs`` with the scenarios taken in turn: on a fresh installation each diagram's loop is
+    compiled once, and the workers compile different ones (the line and the helix) at once
+    instead of the same one twice."""
+    by_scenario = {}
+    for spec in specs:
+        by_scenario.setdefault(spec.scenario, []).append(spec)
+    queues = list(by_scenario.values())
+    order = []
+    while any(queues):
+        for q in queues:
+            if q:
+                order.append(q.pop(0))
+    return order
+
+
+def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.stderr):
+    """Run the experiments and write everything into ``out``.
+
+    Parameters
+    ----------
+    out : path
+        Output folder (created).
+    extras : bool
+        Also run :data:`EXTRA_RUNS` (sensitivity and options).
+    noisy : bool
+        Also run :data:`NOISY_RUNS` (feedback through sensors, raw and estimated).
+    workers : int
+        Processes to run in parallel.
+    stream : file
+        Where progress goes.
+
+    Returns
+    -------
+    list of dict
+        The records of ``metrics.json``.
+    """
+    outdir = Path(out)
+    (outdir / "runs").mkdir(parents=True, exist_ok=True)
+    specs = list(PAPER_RUNS) + (list(EXTRA_RUNS) if extras else []) + (list(NOISY_RUNS) if noisy else [])
+    start = time.perf_counter()
+    results = {}
+    print(f"auvtrack reproduce: {len(specs)} runs ({len(PAPER_RUNS)} as in the paper"
+          f"{', the rest sensitivity and options' if extras else ''}) on {workers} process(es) -> {outdir}/",
+          file=stream, flush=True)
+    with cf.ProcessPoolExecutor(max_workers=workers) as pool:
+        pending = {pool.submit(_execute, s): s for s in _interleaved(specs)}
+        last_tick = time.perf_counter()
+        while pending:
+            done, _ = cf.wait(pending, timeout=5.0, return_when=cf.FIRST_COMPLETED)
+            for fut in done:
+                spec = pending.pop(fut)
+                spec, r, m = fut.result()
+                results[spec] = (r, m)
+                _save_run(r, outdir / "runs" / f"{spec.label}.npz")
+                settle = m["settle_5cm_s"]
+                print(f"  [{len(results):2d}/{len(specs)}] {spec.label:28s} {m['wall_s']:6.1f} s   "
+                      f"pos rms {m['pos_rms_ss_m']:.4f} m   settle(5 cm) "
+                      f"{'never' if settle is None else f'{settle:.2f} s'}", file=stream, flush=True)
+            if not done and time.perf_counter() - last_tick > 15:
+                running = ", ".join(s.label for s in pending.values())
+                print(f"  ... {time.perf_counter() - start:5.0f} s elapsed; waiting for {running}",
+                      file=stream, flush=True)
+                last_tick = time.perf_counter()
+            elif done:
+                last_tick = time.perf_counter()
+
+    records = [results[s][1] for s in specs]
+    (outdir / "metrics.json").write_text(json.dumps(records, indent=2))
+
+
+    figs = []
+    for name in ("line", "helix"):
+        figs += scenario_figures([results[s][0] for s in PAPER_RUNS if s.scenario == name], outdir)
+        if noisy:
+
+            by_feedback = {(s.controller, s.feedback): results[s][0] for s in PAPER_RUNS + NOISY_RUNS
+                           if s.scenario == name}
+            figs += noisy_figures(by_feedback, name, outdir)
+    (outdir / "claims.md").write_text(claims_report(records))
+    total = time.perf_counter() - start
+    paper_wall = sum(m["wall_s"] for m in records if m["variant"] == "paper")
+    print(f"wrote {outdir}/metrics.json, {outdir}/claims.md, {len(figs)} figures, "
+          f"{len(specs)} time series in {outdir}/runs/; the four paper runs took {paper_wall:.1f} s "
+          f"of compute, everything {total:.1f} s wall", file=stream, flush=True)
+    return records
+
+
+# --- claims.md ------------------------------------------------------------------------------
+
+_COLUMNS = [("scenario", "{}"), ("controller", "{}"), ("variant", "{}"), ("settle_5cm_s", "{:.2f}"),
+            ("settle_2cm_s", "{:.2f}"), ("pos_rms_ss_m", "{:.4f}"), ("pos_max_ss_m", "{:.4f}"),
+            ("att_rms_ss_rad", "{:.4f}"), ("vel_rms_ss", "{:.4f}"), ("sat_fraction_after_10s", "{:.3f}"),
+            ("max_thrust_N", "{:.1f}"), ("thrust_tv_per_s", "{:.1f}"), ("thrust_tv_per_s_after_10s", "{:.1f}"),
+            ("chatter_ratio", "{:.1f}"), ("lam_final", "{}"), ("wall_s", "{:.1f}")]

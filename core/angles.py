@@ -1,0 +1,41 @@
+"""Angle wrapping, written once (PythonVehicleSimulator's ``ssa``, "smallest signed angle").
+
+Every place that wraps or unwraps an angle calls these: the sensors' AHRS channels, the
+estimators' residuals, the measurement hold, the MAVLink link's heading, the metrics.
+"""
+
+import math
+
+import numpy as np
+
+__all__ = ["wrap_angle", "unwrap_angle", "wrap_scalar"]
+
+
+def wrap_angle(a):
+    """Angles wrapped to ``(-pi, pi]`` (rad); NaN stays NaN.
+
+    Parameters
+    ----------
+    a : float or array_like
+        Angles (rad).
+
+    Returns
+    -------
+    ndarray
+        Same shape as ``a``.
+    """
+    return np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
+
+
+def wrap_scalar(a):
+    """:func:`wrap_angle` of one float, as a float (no array), for per-message code paths."""
+    return math.pi - math.fmod(math.fmod(math.pi - a, 2.0 * math.pi) + 2.0 * math.pi, 2.0 * math.pi)
+
+
+def unwrap_angle(a, previous):
+    """``a`` moved by a whole number of turns to lie within half a turn of ``previous`` (rad).
+
+    A heading that keeps growing stays continuous when it comes wrapped (an AHRS, a
+    quaternion on the wire): ``previous + wrap_angle(a - previous)``.
+    """
+    return np.asarray(previous, dtype=float) + wrap_angle(np.asarray(a, dtype=float) - previous)

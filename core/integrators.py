@@ -1,0 +1,104 @@
+"""The fixed-step integrators, each written once: classic fourth-order Runge-Kutta (scipy's
+``rk_step`` pattern) and the forward-Euler update of a digital controller's states.
+
+``f(t, x, args, out)`` writes ``x_dot`` into ``out``; the stages are evaluated at
+``t, t + h/2, t + h/2, t + h``, so a time-varying right-hand side keeps fourth order. The plant
+(compiled, with its model and held inputs as ``args``), the first-order demo and any block of
+a user call the same function: :func:`rk4` runs it compiled when ``f`` is a numba function and
+as Python otherwise.
+"""
+
+import numpy as np
+
+from .jit import JIT_ENABLED, njit
+
+__all__ = ["rk4", "rk4_step", "euler_step", "RK4_C", "RK4_A", "RK4_B"]
+
+#: The classic tableau: stage times ``t + C[j] h``, stage ``j`` from ``x + A[j] h k[j-1]``,
+#: the step from ``x + h sum(B[j] k[j])`` (Butcher, 2016, eq. 235a).
+RK4_C = (0.0, 0.5, 0.5, 1.0)
+RK4_A = (0.0, 0.5, 0.5, 1.0)
+RK4_B = (1.0, 2.0, 2.0, 1.0)       # over 6
+
+
+@njit
+def rk4_step(f, t, x, h, substeps, args, out):
+    """Advance ``x_dot = f(t, x)`` from ``t`` by ``h`` in ``substeps`` RK4 steps.
+
+    Parameters
+    ----------
+    f : callable
+        ``f(t, x, args, out)``: writes ``x_dot`` (same shape as ``x``) into ``out``.
+    t : float
+        Start time (s).
+    x : ndarray, shape (n,)
+    h : float
+        Total step (s).
+    substeps : int
+    args : tuple
+        Passed to ``f`` unchanged (a model, inputs held over the step).
+    out : ndarray, shape (n,)
+        Where ``x(t + h)`` is written; must not be ``x``.
+
+    Returns
+    -------
+    out : ndarray, shape (n,)
+    """
+    n = x.size
+    out[:] = x
+    dt = h / substeps
+    k = np.empty((4, n))                   # k1..k4, allocated once
+    stage = np.empty(n)
+    for s in range(substeps):
+        ts = t + s * dt
+        stage[:] = out
+        for j in range(4):                 # one call site: compiled once, not four times
+            f(ts + RK4_C[j] * dt, stage, args, k[j])
+            if j < 3:
+                a = RK4_A[j + 1] * dt
+                for i in range(n):
+                    stage[i] = out[i] + a * k[j, i]
+        for i in range(n):                 # the weights RK4_B, written out: the same rounding everywhere
+            out[i] = out[i] + (dt / 6.0) * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
+    return out
+
+
+def rk4(f, t, x, h, substeps=1, args=()):
+    """:func:`rk4_step` from Python: compiled when ``f`` is a compiled (numba) function.
+
+    Parameters
+    ----------
+    f : callable
+        ``f(t, x, args, out)`` writing ``x_dot`` into ``out``.
+    t, h : float
+        Start time and step (s).
+    x : array_like, shape (n,)
+    substeps : int, optional
+    args : tuple, optional
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        ``x(t + h)``.
+    """
+    x = np.asarray(x, dtype=float)
+    out = np.empty_like(x)
+    step = rk4_step if JIT_ENABLED and hasattr(f, "py_func") else getattr(rk4_step, "py_func", rk4_step)
+    return step(f, float(t), x, float(h), int(substeps), args, out)
+
+
+@njit
+def euler_step(x, x_dot, h):
+    """``x + h x_dot``: one forward-Euler step (a digital controller's states over a sample).
+
+    Parameters
+    ----------
+    x, x_dot : ndarray, shape (n,)
+    h : float
+        Step (s).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    return x + h * x_dot

@@ -1,0 +1,9 @@
+"""Experiments: the paper's scenarios as data, one run of a scenario and its metrics. Imports
+:mod:`auvtrack.core`, ``plant``, ``blocks``, ``sim`` and ``links``."""
+
+from .metrics import compute_metrics, settle_time
+from .runs import FEEDBACKS, Loop, Run, build_loop, run
+from .scenarios import SCENARIOS, Scenario, get_scenario
+
+__all__ = ["Run", "Loop", "build_loop", "run", "FEEDBACKS", "compute_metrics", "settle_time", "Scenario",
+           "SCENARIOS", "get_scenario"]

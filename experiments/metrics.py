@@ -1,0 +1,106 @@
+"""The metrics of ``metrics.json`` for one run: settling, steady-state errors, saturation,
+thrust variation, estimation errors."""
+
+import math
+
+import numpy as np
+
+from ..core.angles import wrap_angle
+
+__all__ = ["compute_metrics", "settle_time"]
+
+
+def settle_time(t, err, band):
+    """Time after which ``err`` stays below ``band`` (s); None if it is not below at the end."""
+    above = np.flatnonzero(err >= band)
+    if above.size == 0:
+        return float(t[0])
+    if above[-1] == t.size - 1:
+        return None
+    return float(t[above[-1] + 1])
+
+
+def _rms(x):
+    return float(np.sqrt(np.mean(x**2)))
+
+
+def _split_rms(err):
+    """RMS of the norm of the first and of the last three rows, NaN samples left out per channel."""
+    ms = np.array([np.nanmean(row**2) if np.any(np.isfinite(row)) else np.nan for row in err])
+    return [float(np.sqrt(np.nansum(ms[:3]))), float(np.sqrt(np.nansum(ms[3:])))]
+
+
+def _estimation_metrics(t, sig, after):
+    """Estimate and measurement against truth after ``after`` s: ``[position m, attitude rad]``
+    for eta, ``[linear m/s, angular rad/s]`` for nu; measurements over the samples that exist."""
+    keep = t >= after - 1e-9
+
+    def err(a, b, angles):
+        e = (a - b)[:, keep]
+        if angles:
+            e[3:6] = wrap_angle(e[3:6])
+        return e
+
+    return {
+        "est_rms_eta": _split_rms(err(sig["eta_hat"], sig["eta"], True)),
+        "est_rms_nu": _split_rms(err(sig["nu_hat"], sig["nu"], False)),
+        "meas_rms_eta": _split_rms(err(sig["eta_m"], sig["eta"], True)),
+        "meas_rms_nu": _split_rms(err(sig["nu_m"], sig["nu"], False)),
+    }
+
+
+def compute_metrics(r, steady_from=50.0, sat_after=10.0):
+    """The metrics of ``metrics.json`` for one run (issue 3, item 4).
+
+    Per sample the Euclidean norms of the position error ``eta~[0:3]``, the attitude error
+    ``eta~[3:6]`` and the velocity error ``nu~`` (eq. 36); ``*_rms_ss`` is the RMS of a norm
+    over ``t >= steady_from``, ``*_max_ss`` its maximum there.
+
+    Parameters
+    ----------
+    r : Run
+    steady_from : float
+        Start of the steady state (s).
+    sat_after : float
+        Saturation is counted after this time (s).
+
+    Returns
+    -------
+    dict
+    """
+    t, sig = r.t, r.signals
+    e = sig["eta"] - sig["eta_d"]
+    pos, att = np.linalg.norm(e[:3], axis=0), np.linalg.norm(e[3:], axis=0)
+    vel = np.linalg.norm(sig["nu_tilde"], axis=0)
+    ss = t >= steady_from - 1e-9
+    u = sig["u"]
+    at_limit = np.any((u >= r.u_max[:, None] - 1e-9) | (u <= r.u_min[:, None] + 1e-9), axis=0)
+    after = t >= sat_after - 1e-9
+    duration = t[-1] - t[0]
+    tv = np.abs(np.diff(u, axis=1))
+    sat_times = t[at_limit]
+
+    def clean(x):
+        return None if x is None or not math.isfinite(x) else x
+
+    return {
+        "scenario": r.scenario,
+        "controller": r.controller,
+        "feedback": r.feedback,
+        "dt": r.dt,
+        "settle_5cm_s": settle_time(t, pos, 0.05),
+        "settle_2cm_s": settle_time(t, pos, 0.02),
+        "pos_rms_ss_m": clean(_rms(pos[ss])) if ss.any() else None,
+        "pos_max_ss_m": clean(float(pos[ss].max())) if ss.any() else None,
+        "att_rms_ss_rad": clean(_rms(att[ss])) if ss.any() else None,
+        "vel_rms_ss": clean(_rms(vel[ss])) if ss.any() else None,
+        "sat_fraction_after_10s": float(at_limit[after].mean()) if after.any() else 0.0,
+        "last_saturation_s": float(sat_times[-1]) if sat_times.size else None,
+        "thrust_tv_per_s": float(tv.sum() / duration),
+        "thrust_tv_per_s_after_10s": float(tv[:, after[1:]].sum() / (t[-1] - sat_after)) if t[-1] > sat_after else None,
+        "lam_final": sig["lam"][:, -1].tolist(),
+        **(_estimation_metrics(t, sig, sat_after) if "eta_hat" in sig else {}),
+        "wall_s": r.wall_s,
+        "compile_s": r.compile_s,
+        **{k: v for k, v in r.options.items()},
+    }
