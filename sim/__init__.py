@@ -3,6 +3,6 @@ Imports :mod:`auvtrack.core` only."""
 
 from .compiled import missing_kernels
 from .plan import AlgebraicLoopError, Plan
-from .simulate import METHODS, MethodError, simulate
+from .driver import METHODS, MethodError, simulate
 
 __all__ = ["simulate", "METHODS", "MethodError", "AlgebraicLoopError", "Plan", "missing_kernels"]

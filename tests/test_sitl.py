@@ -236,6 +236,10 @@ def test_signing_required_for_commands(endpoint):
         enable_signing(forged, wrong)
         signed = new_mavlink(CONTROLLER_SYSID, 191)
         enable_signing(signed, key)
+        # later than the forged frame's: pymavlink stores a stream's timestamp before it verifies
+        # the signature, so a forged frame of the same tick would make the real one look replayed
+        # (issue 11, defect 4: a frame that fails verification must change no state)
+        signed.signing.timestamp = forged.signing.timestamp + 100
         sock.sendto(plain.heartbeat_encode(18, 8, 0, 0, 4).pack(plain), addr)     # hellos may be unsigned
         assert _odometry(sock, plain).time_usec == 0
         sock.sendto(_command(plain, 0.0), addr)

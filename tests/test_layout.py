@@ -1,0 +1,156 @@
+"""The package's shape, read from its own sources (ast): layers, import arrows, the root, and
+the installed package against the folders (ARCHITECTURE.md, "Layout")."""
+
+import ast
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+#: What each layer may import of auvtrack (ARCHITECTURE.md's table), the root package last.
+ALLOWED = {
+    "core": set(),
+    "plant": {"core"},
+    "blocks": {"core", "plant"},
+    "links": {"core", "plant"},
+    "sim": {"core"},
+    "hil": {"core", "plant", "links", "sim"},
+    "experiments": {"core", "plant", "blocks", "sim", "links"},
+    "apps": {"core", "plant", "blocks", "links", "sim", "hil", "experiments"},
+}
+NOT_PACKAGE = {"tests", "examples", "docs", "_build", "results", "build", "dist"}
+
+
+def _modules():
+    """``{dotted name: (path, ast tree)}`` for every module of the package."""
+    out = {}
+    for path in sorted(ROOT.rglob("*.py")):
+        rel = path.relative_to(ROOT)
+        if rel.parts[0] in NOT_PACKAGE or any(p.startswith(".") for p in rel.parts):
+            continue
+        parts = ("auvtrack",) + rel.with_suffix("").parts
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = (path, ast.parse(path.read_text(), str(path)))
+    return out
+
+
+def _resolve(module, node, is_package):
+    """The auvtrack modules one import statement names (relative imports resolved)."""
+    if isinstance(node, ast.Import):
+        return [a.name for a in node.names if a.name.split(".")[0] == "auvtrack"]
+    base = module.split(".") if is_package else module.split(".")[:-1]
+    if node.level:
+        base = base[:len(base) - (node.level - 1)]
+        target = ".".join(base + ([node.module] if node.module else []))
+    else:
+        target = node.module or ""
+    if target.split(".")[0] != "auvtrack":
+        return []
+    return [target] + [f"{target}.{a.name}" for a in node.names]
+
+
+def _layer(module):
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else ""
+
+
+def _imports():
+    mods = _modules()
+    edges, nested = {}, []
+    for name, (path, tree) in mods.items():
+        is_package = path.name == "__init__.py"
+        targets = set()
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                found = [t for t in _resolve(name, node, is_package) if t in mods]
+                targets.update(found)
+                if found and node.col_offset > 0:
+                    nested.append(f"{path.relative_to(ROOT)}:{node.lineno}")
+        edges[name] = targets - {name}
+    return mods, edges, nested
+
+
+def test_no_import_goes_up_a_layer():
+    mods, edges, _ = _imports()
+    wrong = []
+    for src, targets in edges.items():
+        layer = _layer(src)
+        if layer in ("", "__main__"):          # the root package and __main__ sit on top of everything
+            continue
+        for dst in targets:
+            if _layer(dst) not in ALLOWED[layer] | {layer}:
+                wrong.append(f"{src} -> {dst}")
+    assert not wrong, "imports against the layer table (ARCHITECTURE.md): " + ", ".join(sorted(wrong))
+
+
+def test_no_import_cycle_and_none_hidden_in_a_function():
+    mods, edges, nested = _imports()
+    assert not nested, "imports of auvtrack inside functions (they hide cycles): " + ", ".join(nested)
+    # a module importing its own package's __init__ is the package being set up, not a cycle
+    graph = {m: {t for t in ts if not m.startswith(t + ".")} for m, ts in edges.items()}
+    state, cycle = {}, []
+
+    def visit(v, stack):
+        state[v] = 1
+        for w in sorted(graph[v]):
+            if state.get(w) == 1:
+                cycle.append(stack[stack.index(w):] + [w])
+            elif w not in state:
+                visit(w, stack + [w])
+        state[v] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [m])
+    assert not cycle, "import cycles: " + "; ".join(" -> ".join(c) for c in cycle)
+
+
+def test_the_root_holds_only_the_package_entry_points():
+    loose = sorted(p.name for p in ROOT.glob("*.py"))
+    assert loose == ["__init__.py", "__main__.py"], loose
+    layers = sorted(p.name for p in ROOT.iterdir() if (p / "__init__.py").exists())
+    assert layers == sorted(ALLOWED), f"package folders {layers} against the layer table {sorted(ALLOWED)}"
+
+
+def test_no_function_shadows_the_module_it_lives_in():
+    mods, _, _ = _imports()
+    shadowed = []
+    for name, (path, tree) in mods.items():
+        if path.name != "__init__.py":
+            continue
+        for node in tree.body:
+            if isinstance(node, ast.ImportFrom) and node.level == 1 and node.module:
+                if any(a.name == node.module.split(".")[0] and (a.asname or a.name) == a.name for a in node.names):
+                    shadowed.append(f"{name}.{node.module}")
+    assert not shadowed, "functions re-exported over their own modules: " + ", ".join(shadowed)
+
+
+def test_every_package_folder_is_in_the_installed_package():
+    # the installed (or editable) package must hold every folder with an __init__.py: the
+    # build discovers them (_build/backend.py) instead of a list that can miss a new one
+    sys.path.insert(0, str(ROOT / "_build"))
+    try:
+        spec = importlib.util.spec_from_file_location("auvtrack_build_backend", ROOT / "_build" / "backend.py")
+        backend = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(backend)
+    finally:
+        sys.path.pop(0)
+    discovered = set(backend.discover_packages(ROOT))
+    on_disk = {m for m, (p, _) in _modules().items() if p.name == "__init__.py"}
+    assert discovered == on_disk
+    for name in sorted(on_disk):
+        assert importlib.util.find_spec(name) is not None, f"{name} is not importable from the installation"
+
+
+@pytest.mark.parametrize("name", ["links", "hil", "apps", "experiments"])
+def test_import_auvtrack_does_not_import_the_upper_layers(name):
+    # importing auvtrack has no side effects: pymavlink (links) and the applications stay out
+    import subprocess
+
+    code = f"import sys, auvtrack; print('auvtrack.{name}' in sys.modules, 'pymavlink' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.stdout.split() == ["False", "False"], out.stderr[-500:]
