@@ -37,6 +37,7 @@ import numpy as np
 import scipy.integrate
 from control.config import _process_kwargs, _process_param
 from control.nlsys import _process_vector_argument
+from control.nlsys import input_output_response as _input_output_response
 from control.timeresp import TimeResponseData, TimeResponseList, _check_convert_array, _timeresp_aliases
 
 from .compiled import compiled_loop, missing_kernels
@@ -88,7 +89,7 @@ def _drive(plan, t_eval, x, ufun, progress, noutputs):
 
 def _run_plan(direct):
     def run(sys, T, t_eval, X0, ufun, noutputs, options):
-        plan = Plan(sys, direct=direct)
+        plan = Plan(sys, direct=direct, ninputs=options["ninputs"], noutputs=noutputs, nstates=X0.size)
         X, Y, U = _drive(plan, _sampled_times(sys, T, t_eval), X0, ufun, options["progress"], noutputs)
         return X, Y, U, {}
     return run
@@ -108,7 +109,7 @@ def _run_compiled(sys, T, t_eval, X0, ufun, noutputs, options):
 
 
 def _run_solve_ivp(sys, T, t_eval, X0, ufun, noutputs, options):
-    plan = Plan(sys, direct=False)
+    plan = Plan(sys, direct=False, ninputs=options["ninputs"], noutputs=noutputs, nstates=X0.size)
 
     def rhs(t, x):
         plan.outputs(t, x, ufun(t))
@@ -196,7 +197,7 @@ def simulate(sys, timepts=None, inputs=0., initial_state=0., *, method="auto", p
         raise ValueError(f"simulate: method must be one of {['auto', 'diagram', *METHODS]} (got {method!r})")
     if method == "diagram":
         start = time.perf_counter()
-        resp = ct.input_output_response(
+        resp = _input_output_response(
             sys, timepts, inputs, initial_state, params=params, ignore_errors=ignore_errors, transpose=transpose,
             return_states=return_states, squeeze=squeeze, solve_ivp_kwargs=solve_ivp_kwargs,
             evaluation_times=evaluation_times, **kwargs)
@@ -289,9 +290,9 @@ def simulate(sys, timepts=None, inputs=0., initial_state=0., *, method="auto", p
             t_eval = T
         extra = {}
         if method == "compiled":
-            _, y, u, extra = _run_compiled(sys, T, t_eval, X0, ufun, noutputs, {"progress": progress})
+            _, y, u, extra = _run_compiled(sys, T, t_eval, X0, ufun, noutputs, {"progress": progress, "ninputs": ninputs})
         else:
-            plan = Plan(sys, direct=(method != "stepper"))
+            plan = Plan(sys, direct=(method != "stepper"), ninputs=ninputs, noutputs=noutputs)
             u = np.zeros((ninputs, len(t_eval)))
             y = np.zeros((noutputs, len(t_eval)))
             for i, t in enumerate(t_eval):
@@ -302,7 +303,8 @@ def simulate(sys, timepts=None, inputs=0., initial_state=0., *, method="auto", p
             input_labels=sys.input_labels, title="Input/output response for " + sys.name, sysname=sys.name,
             transpose=transpose, return_x=return_x, squeeze=squeeze)
     else:
-        options = {"progress": progress, "solve_ivp_kwargs": solve_ivp_kwargs, "ignore_errors": ignore_errors}
+        options = {"progress": progress, "solve_ivp_kwargs": solve_ivp_kwargs, "ignore_errors": ignore_errors,
+                   "ninputs": ninputs}
         X, Y, Uo, extra = runner(sys, T, t_eval, X0, ufun, noutputs, options)
         times = extra.pop("time", None)
         if times is None:

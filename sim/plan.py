@@ -19,6 +19,7 @@ signal to every block input (``0 * nan``); a gather reads only the signal it is 
 sensor's NaN ("no sample") reaches only the estimator.
 """
 
+import control as ct
 import numpy as np
 
 from ..core.block import feedthrough_of
@@ -103,18 +104,19 @@ class Plan:
         Where in ``[sig, block inputs]`` each system output is, when each is one signal.
     """
 
-    def __init__(self, sys, direct=False):
-        import control as ct
-
+    def __init__(self, sys, direct=False, ninputs=None, noutputs=None, nstates=None):
         if isinstance(sys, ct.InterconnectedSystem):
             blocks = list(sys.syslist)
             cm, im, om = sys.connect_map, sys.input_map, sys.output_map
         else:       # a single block: its own input is its input, its output its output
             blocks = [sys]
-            ny = sys.noutputs if sys.noutputs is not None else sys.nstates
-            cm = np.zeros((sys.ninputs, ny))
-            im = np.eye(sys.ninputs)
-            om = np.hstack((np.eye(ny), np.zeros((ny, sys.ninputs))))
+            # python-control lets a block leave its sizes to the data: then simulate() says them
+            ni = sys.ninputs if sys.ninputs is not None else (ninputs or 0)
+            ny = sys.noutputs if sys.noutputs is not None else (noutputs if noutputs is not None else sys.nstates)
+            cm = np.zeros((ni, ny))
+            im = np.eye(ni)
+            om = np.hstack((np.eye(ny), np.zeros((ny, ni))))
+            self._sizes = (ni, ny, sys.nstates if sys.nstates is not None else (nstates or 0))
         self.system, self.blocks = sys, blocks
         self.n_in, self.n_out = cm.shape
         self.n_ext = im.shape[1]
@@ -122,11 +124,11 @@ class Plan:
         xs, us, ys = [], [], []
         ix = iu = iy = 0
         for b in blocks:
-            no = b.noutputs if b.noutputs is not None else b.nstates
-            xs.append(slice(ix, ix + b.nstates))
-            us.append(slice(iu, iu + b.ninputs))
-            ys.append(slice(iy, iy + no))
-            ix, iu, iy = ix + b.nstates, iu + b.ninputs, iy + no
+            ni_b, no_b, nx_b = getattr(self, "_sizes", (b.ninputs, b.noutputs, b.nstates))
+            xs.append(slice(ix, ix + nx_b))
+            us.append(slice(iu, iu + ni_b))
+            ys.append(slice(iy, iy + no_b))
+            ix, iu, iy = ix + nx_b, iu + ni_b, iy + no_b
         self.xs, self.us, self.ys = xs, us, ys
         self.nstates = ix
         self.feedthrough = [feedthrough_of(b) for b in blocks]
@@ -143,7 +145,7 @@ class Plan:
         self._swept = [len(g) > 1 or g[0] in deps[g[0]] for g in self.groups]
         self.order = [i for g in self.groups for i in g]
         self.no_feedthrough = [i for i in range(len(blocks)) if not self.feedthrough[i]]
-        self.stateful = [i for i, b in enumerate(blocks) if b.nstates]
+        self.stateful = [i for i in range(len(blocks)) if xs[i].stop > xs[i].start]
 
         # the system's outputs read [block outputs, block inputs]: as indices into [sig, inputs]
         self.y_index = _selection(self.om)
@@ -156,7 +158,7 @@ class Plan:
             self._out_fns = [b._out for b in blocks]
             self._rhs_fns = [b._rhs for b in blocks]
         self.sig = np.zeros(self.n_out + self.n_ext)
-        self.inputs = [np.zeros(b.ninputs) for b in blocks]
+        self.inputs = [np.zeros(u.stop - u.start) for u in us]
 
     @staticmethod
     def _direct_out(b):
