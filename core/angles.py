@@ -4,11 +4,9 @@ Every place that wraps or unwraps an angle calls these: the sensors' AHRS channe
 estimators' residuals, the measurement hold, the MAVLink link's heading, the metrics.
 """
 
-import math
-
 import numpy as np
 
-__all__ = ["wrap_angle", "unwrap_angle", "wrap_scalar"]
+__all__ = ["wrap_angle", "unwrap_angle"]
 
 
 def wrap_angle(a):
@@ -25,11 +23,6 @@ def wrap_angle(a):
         Same shape as ``a``.
     """
     return np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
-
-
-def wrap_scalar(a):
-    """:func:`wrap_angle` of one float, as a float (no array), for per-message code paths."""
-    return math.pi - math.fmod(math.fmod(math.pi - a, 2.0 * math.pi) + 2.0 * math.pi, 2.0 * math.pi)
 
 
 def unwrap_angle(a, previous):

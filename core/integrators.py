@@ -12,13 +12,12 @@ import numpy as np
 
 from .jit import JIT_ENABLED, njit
 
-__all__ = ["rk4", "rk4_step", "euler_step", "RK4_C", "RK4_A", "RK4_B"]
+__all__ = ["rk4", "rk4_step", "euler_step", "RK4_C", "RK4_A"]
 
-#: The classic tableau: stage times ``t + C[j] h``, stage ``j`` from ``x + A[j] h k[j-1]``,
-#: the step from ``x + h sum(B[j] k[j])`` (Butcher, 2016, eq. 235a).
+#: The classic tableau (Butcher, 2016, eq. 235a): stage times ``t + C[j] h``, stage ``j`` from
+#: ``x + A[j] h k[j-1]``; the step is ``x + h (k1 + 2 k2 + 2 k3 + k4) / 6``.
 RK4_C = (0.0, 0.5, 0.5, 1.0)
 RK4_A = (0.0, 0.5, 0.5, 1.0)
-RK4_B = (1.0, 2.0, 2.0, 1.0)       # over 6
 
 
 @njit
@@ -58,7 +57,7 @@ def rk4_step(f, t, x, h, substeps, args, out):
                 a = RK4_A[j + 1] * dt
                 for i in range(n):
                     stage[i] = out[i] + a * k[j, i]
-        for i in range(n):                 # the weights RK4_B, written out: the same rounding everywhere
+        for i in range(n):                 # the weights 1, 2, 2, 1 over 6
             out[i] = out[i] + (dt / 6.0) * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
     return out
 

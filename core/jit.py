@@ -18,6 +18,7 @@ import hashlib
 import os
 import warnings
 from pathlib import Path
+
 import numpy as np
 
 __all__ = ["njit", "JIT_ENABLED", "mat_vec", "mat_mat", "vector_norm", "spectral_norm", "package_digest", "KERNEL_PACKAGES"]

@@ -2,7 +2,7 @@
 Imports :mod:`auvtrack.core` only."""
 
 from .compiled import missing_kernels
-from .plan import AlgebraicLoopError, Plan
-from .driver import METHODS, MethodError, simulate
+from .driver import METHODS, simulate
+from .plan import AlgebraicLoopError, MethodError, Plan
 
 __all__ = ["simulate", "METHODS", "MethodError", "AlgebraicLoopError", "Plan", "missing_kernels"]

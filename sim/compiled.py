@@ -22,6 +22,7 @@ from sys import modules as _loaded_modules
 import numpy as np
 
 from ..core.jit import JIT_ENABLED, package_digest
+from .plan import MethodError
 
 __all__ = ["compiled_loop", "missing_kernels"]
 
@@ -257,21 +258,21 @@ def compiled_loop(sys, plan):
 
     Raises
     ------
-    ValueError
+    MethodError
         If a block has no importable kernel or numba is missing (:func:`missing_kernels`), a
         block input is a weighted sum, or blocks form a group swept to a fixed point.
     """
     why = missing_kernels(sys)
     if why:
-        raise ValueError("compiled_loop: " + "; ".join(why) + "; use simulate(method='fused')")
+        raise MethodError("simulate(method='compiled'): " + "; ".join(why) + "; use method='fused'")
     for i, b in enumerate(plan.blocks):
         if plan.sources[i] is None:
-            raise ValueError(f"compiled_loop: block '{b.name}' reads a weighted sum of signals (a gain or a sum "
+            raise MethodError(f"compiled_loop: block '{b.name}' reads a weighted sum of signals (a gain or a sum "
                              "in the connections): the compiled loop gathers inputs by index; use "
                              "simulate(method='fused'), or put the gain in a block")
     for group, swept in zip(plan.groups, plan._swept):
         if swept:
-            raise ValueError(f"compiled_loop: blocks {plan.describe_group(group)} feed each other through "
+            raise MethodError(f"compiled_loop: blocks {plan.describe_group(group)} feed each other through "
                              "feedthrough; use simulate(method='fused')")
     y_index, finish = _output_map(plan)
     source, g, kernel_params = _generate(plan, y_index)

@@ -41,13 +41,9 @@ from control.nlsys import input_output_response as _input_output_response
 from control.timeresp import TimeResponseData, TimeResponseList, _check_convert_array, _timeresp_aliases
 
 from .compiled import compiled_loop, missing_kernels
-from .plan import AlgebraicLoopError, Plan
+from .plan import AlgebraicLoopError, MethodError, Plan
 
 __all__ = ["simulate", "METHODS", "MethodError", "AlgebraicLoopError"]
-
-
-class MethodError(ValueError):
-    """The chosen method cannot run this system exactly; the message says which block and why."""
 
 
 def _ufun(T, U):
@@ -87,25 +83,33 @@ def _drive(plan, t_eval, x, ufun, progress, noutputs):
     return X, Y, Uo
 
 
+def _outputs_at(plan, times, states, ufun, noutputs):
+    """The inputs and the system's outputs at ``times``, the states there given (columns)."""
+    U = np.zeros((plan.n_ext, len(times)))
+    Y = np.zeros((noutputs, len(times)))
+    for i, t in enumerate(times):
+        U[:, i] = ufun(t)
+        Y[:, i] = plan.system_outputs(plan.outputs(t, states[:, i], U[:, i]))
+    return U, Y
+
+
 def _run_plan(direct):
     def run(sys, T, t_eval, X0, ufun, noutputs, options):
         plan = Plan(sys, direct=direct, ninputs=options["ninputs"], noutputs=noutputs, nstates=X0.size)
-        X, Y, U = _drive(plan, _sampled_times(sys, T, t_eval), X0, ufun, options["progress"], noutputs)
-        return X, Y, U, {}
+        t_eval = _sampled_times(sys, T, t_eval)
+        X, Y, U = _drive(plan, t_eval, X0, ufun, options["progress"], noutputs)
+        return X, Y, U, {"time": t_eval}
     return run
 
 
 def _run_compiled(sys, T, t_eval, X0, ufun, noutputs, options):
     t_eval = _sampled_times(sys, T, t_eval)
-    why = missing_kernels(sys)
-    if why:
-        raise MethodError("simulate(method='compiled'): " + "; ".join(why) + "; use method='fused'")
     U = np.column_stack([ufun(t) for t in t_eval]) if len(t_eval) else np.zeros((sys.ninputs, 0))
     start = time.perf_counter()
     run = compiled_loop(sys, Plan(sys, direct=True))
     compile_s = time.perf_counter() - start
     X, Y = run(t_eval, X0, U, options["progress"])
-    return X, Y, U, {"compile_s": compile_s, "replayed_from": run.replayed_from}
+    return X, Y, U, {"compile_s": compile_s, "replayed_from": run.replayed_from, "time": t_eval}
 
 
 def _run_solve_ivp(sys, T, t_eval, X0, ufun, noutputs, options):
@@ -122,11 +126,7 @@ def _run_solve_ivp(sys, T, t_eval, X0, ufun, noutputs, options):
         message = "solve_ivp failed: " + soln.message
         if not options["ignore_errors"]:
             raise RuntimeError(message)
-    U = np.zeros((plan.n_ext, len(soln.t)))
-    Y = np.zeros((noutputs, len(soln.t)))
-    for i, t in enumerate(soln.t):
-        U[:, i] = ufun(t)
-        Y[:, i] = plan.system_outputs(plan.outputs(t, soln.y[:, i], U[:, i]))
+    U, Y = _outputs_at(plan, soln.t, soln.y, ufun, noutputs)
     return soln.y, Y, U, {"success": soln.success, "message": message, "time": soln.t}
 
 
@@ -293,11 +293,7 @@ def simulate(sys, timepts=None, inputs=0., initial_state=0., *, method="auto", p
             _, y, u, extra = _run_compiled(sys, T, t_eval, X0, ufun, noutputs, {"progress": progress, "ninputs": ninputs})
         else:
             plan = Plan(sys, direct=(method != "stepper"), ninputs=ninputs, noutputs=noutputs)
-            u = np.zeros((ninputs, len(t_eval)))
-            y = np.zeros((noutputs, len(t_eval)))
-            for i, t in enumerate(t_eval):
-                u[:, i] = ufun(t)
-                y[:, i] = plan.system_outputs(plan.outputs(t, np.zeros(0), u[:, i]))
+            u, y = _outputs_at(plan, t_eval, np.zeros((0, len(t_eval))), ufun, noutputs)
         resp = TimeResponseData(
             t_eval, y, None, u, issiso=sys.issiso(), output_labels=sys.output_labels,
             input_labels=sys.input_labels, title="Input/output response for " + sys.name, sysname=sys.name,
@@ -306,9 +302,7 @@ def simulate(sys, timepts=None, inputs=0., initial_state=0., *, method="auto", p
         options = {"progress": progress, "solve_ivp_kwargs": solve_ivp_kwargs, "ignore_errors": ignore_errors,
                    "ninputs": ninputs}
         X, Y, Uo, extra = runner(sys, T, t_eval, X0, ufun, noutputs, options)
-        times = extra.pop("time", None)
-        if times is None:
-            times = _sampled_times(sys, T, t_eval)
+        times = extra.pop("time")
         resp = TimeResponseData(
             times, Y, X, Uo, params=params, issiso=sys.issiso(), output_labels=sys.output_labels,
             input_labels=sys.input_labels, state_labels=sys.state_labels, sysname=sys.name,

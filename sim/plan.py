@@ -24,7 +24,11 @@ import numpy as np
 
 from ..core.block import feedthrough_of
 
-__all__ = ["Plan", "AlgebraicLoopError"]
+__all__ = ["Plan", "AlgebraicLoopError", "MethodError"]
+
+
+class MethodError(ValueError):
+    """A simulation method cannot run this system exactly; the message says which block and why."""
 
 
 class AlgebraicLoopError(ValueError, RuntimeError):
@@ -108,6 +112,7 @@ class Plan:
         if isinstance(sys, ct.InterconnectedSystem):
             blocks = list(sys.syslist)
             cm, im, om = sys.connect_map, sys.input_map, sys.output_map
+            sizes = [(b.ninputs, b.noutputs, b.nstates) for b in blocks]
         else:       # a single block: its own input is its input, its output its output
             blocks = [sys]
             # python-control lets a block leave its sizes to the data: then simulate() says them
@@ -116,15 +121,14 @@ class Plan:
             cm = np.zeros((ni, ny))
             im = np.eye(ni)
             om = np.hstack((np.eye(ny), np.zeros((ny, ni))))
-            self._sizes = (ni, ny, sys.nstates if sys.nstates is not None else (nstates or 0))
+            sizes = [(ni, ny, sys.nstates if sys.nstates is not None else (nstates or 0))]
         self.system, self.blocks = sys, blocks
         self.n_in, self.n_out = cm.shape
         self.n_ext = im.shape[1]
         self.cm, self.im, self.om = np.asarray(cm, float), np.asarray(im, float), np.asarray(om, float)
         xs, us, ys = [], [], []
         ix = iu = iy = 0
-        for b in blocks:
-            ni_b, no_b, nx_b = getattr(self, "_sizes", (b.ninputs, b.noutputs, b.nstates))
+        for ni_b, no_b, nx_b in sizes:
             xs.append(slice(ix, ix + nx_b))
             us.append(slice(iu, iu + ni_b))
             ys.append(slice(iy, iy + no_b))
