@@ -44,7 +44,9 @@ def open_loop_demo(vehicle="odin", out="results", duration=20.0, dt=0.01,
                           outputs=signal_labels("eta", 6) + signal_labels("nu", 6))
     t = np.arange(0.0, duration + dt / 2, dt)
     U = np.tile(np.asarray(tau_c, dtype=float)[:, None], (1, t.size))
-    resp = simulate(sys, t, U, np.zeros(12))
+    # the exact Python loop: a short demo of four blocks runs in a fraction of a second, less
+    # than compiling its loop would take on a fresh installation
+    resp = simulate(sys, t, U, np.zeros(12), method="fused")
 
     outdir = Path(out)
     outdir.mkdir(parents=True, exist_ok=True)

@@ -355,8 +355,10 @@ def anitsmc(vehicle_nominal, gains=None, dt=0, name="controller", zero_s=False):
         key = (x.tobytes(), u.tobytes())
         if key != last["key"]:
             check_finite(name, "input [eta, nu, eta_d, eta_d_dot, eta_d_ddot]", u)
-            last["value"] = (_controller_output_update(0.0, x, u, params) if dt
-                             else _control_rates(params.model, params.gains, x, u))
+            # _control_rates once, for both timebases (one compile of the law for the Python
+            # paths); sampled, the next state as _controller_output_update computes it
+            tau_c, xc_dot = _control_rates(params.model, params.gains, x, u)
+            last["value"] = (tau_c, euler_step(x, xc_dot, params.dt)) if dt else (tau_c, xc_dot)
             last["key"] = key
         return last["value"]
 

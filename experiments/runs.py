@@ -121,7 +121,7 @@ def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gai
 
 def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=False, gains=None,
         progress=None, rtol=1e-6, atol=1e-8, feedback="truth", estimator_kind="ukf", seed=0,
-        link_address=None, link_options=None):
+        link_address=None, link_options=None, method="auto"):
     """Simulate one scenario with one controller.
 
     Parameters
@@ -152,6 +152,9 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
         ``thrusters + plant`` and the run's ``feedback`` is ``"sitl"``.
     link_options : dict, optional
         Passed to :func:`~auvtrack.links.mavlink_link`.
+    method : str, optional
+        The :func:`~auvtrack.sim.simulate` method; "auto" (default) runs the compiled loop where
+        every block has a kernel. All sampled methods give the same numbers.
 
     Returns
     -------
@@ -169,7 +172,7 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
     step = dt if dt > 0 else sc.Ts
     t = np.arange(0.0, T + step / 2, step)
     try:
-        resp = simulate(loop, t, 0, x0, method="auto", progress=progress if dt > 0 else None,
+        resp = simulate(loop, t, 0, x0, method=method, progress=progress if dt > 0 else None,
                         solve_ivp_kwargs=None if dt > 0 else {"rtol": rtol, "atol": atol})
     finally:
         if link_block is not None:

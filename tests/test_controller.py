@@ -180,14 +180,14 @@ def test_apism_closed_form(odin, rng):
 
 
 def test_lam_never_decreases_under_the_papers_law(odin):
-    r = run_experiment("line", "anitsmc", duration=5.0)
+    r = run_experiment("line", "anitsmc", duration=5.0, method="fused")
     assert np.all(np.diff(r.signals["lam"], axis=1) >= 0)
     assert np.all(r.signals["lam"][:, -1] > 0.01 * 10)  # it adapts
 
 
 def test_leakage_bounds_lam(odin):
-    r = run_experiment("line", "anitsmc", duration=5.0, gains=Gains(leakage=2.0))
-    free = run_experiment("line", "anitsmc", duration=5.0)
+    r = run_experiment("line", "anitsmc", duration=5.0, gains=Gains(leakage=2.0), method="fused")
+    free = run_experiment("line", "anitsmc", duration=5.0, method="fused")
     assert r.signals["lam"][0, -1] < 0.5 * free.signals["lam"][0, -1]
 
 

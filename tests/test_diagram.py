@@ -72,7 +72,7 @@ def test_continuous_and_sampled_loops_agree_to_first_order_in_Ts():
     c = run("line", "apism", dt=0.0, duration=T, rtol=1e-8, atol=1e-10)
     diffs = []
     for Ts in (0.01, 0.001):
-        s = run("line", "apism", dt=Ts, duration=T)
+        s = run("line", "apism", dt=Ts, duration=T, method="fused")
         step = int(round(0.01 / Ts))
         diffs.append(np.abs(s.signals["eta"][:, ::step] - c.signals["eta"]).max())
     assert diffs[0] < 2e-2                      # 100 Hz: within 2 cm / 0.02 rad of continuous time

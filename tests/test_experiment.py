@@ -75,7 +75,7 @@ def _short_metrics():
     out = {}
     for sc in ("line", "helix"):
         for c in ("anitsmc", "apism"):
-            m = compute_metrics(run(sc, c, duration=SHORT), steady_from=10.0)
+            m = compute_metrics(run(sc, c, duration=SHORT, method="fused"), steady_from=10.0)
             out[f"{sc}/{c}"] = {k: m[k] for k in KEYS} | {"lam_final": m["lam_final"]}
     return out
 

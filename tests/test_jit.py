@@ -36,7 +36,7 @@ for vname, x, tau, tau_d, xc, ref in cases:
     law = control_law(v.scaled(0.8).model, Gains().arrays, xc, x[:6], x[6:], ref[0:6], ref[6:12], ref[12:18])
     out["tau"].append(law[0].tolist())
     out["xc_dot"].append(law[1].tolist())
-r = run("line", "apism", duration=2.0)
+r = run("line", "apism", duration=2.0, method="fused")
 out["run_eta"] = r.signals["eta"].tolist()
 print(json.dumps(out))
 """
@@ -73,7 +73,7 @@ def test_compiled_kernels_equal_the_interpreted_functions():
         np.testing.assert_allclose(law[1], py["xc_dot"][k], rtol=1e-10, atol=1e-12)
     # and a closed loop (APISM, which does not amplify rounding) stays on the same trajectory
     from auvtrack.experiments import run
-    eta = run("line", "apism", duration=2.0).signals["eta"]
+    eta = run("line", "apism", duration=2.0, method="fused").signals["eta"]
     np.testing.assert_allclose(eta, py["run_eta"], atol=1e-9)
 
 

@@ -6,8 +6,6 @@ import importlib.util
 import sys
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parent.parent
 
 #: What each layer may import of auvtrack (ARCHITECTURE.md's table), the root package last.
@@ -146,11 +144,11 @@ def test_every_package_folder_is_in_the_installed_package():
         assert importlib.util.find_spec(name) is not None, f"{name} is not importable from the installation"
 
 
-@pytest.mark.parametrize("name", ["links", "hil", "apps", "experiments"])
-def test_import_auvtrack_does_not_import_the_upper_layers(name):
+def test_import_auvtrack_does_not_import_the_upper_layers():
     # importing auvtrack has no side effects: pymavlink (links) and the applications stay out
     import subprocess
 
-    code = f"import sys, auvtrack; print('auvtrack.{name}' in sys.modules, 'pymavlink' in sys.modules)"
+    upper = ["auvtrack.links", "auvtrack.hil", "auvtrack.apps", "auvtrack.experiments", "pymavlink"]
+    code = f"import sys, auvtrack; print([m for m in {upper!r} if m in sys.modules])"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert out.stdout.split() == ["False", "False"], out.stderr[-500:]
+    assert out.stdout.strip() == "[]", (out.stdout, out.stderr[-500:])

@@ -100,7 +100,7 @@ class LossyRelay:
 
 @pytest.fixture(scope="module")
 def in_process():
-    return run("line", "apism", duration=20.0)
+    return run("line", "apism", duration=20.0, method="fused")
 
 
 def _same(a, b, tol=1e-4):
@@ -122,7 +122,7 @@ def test_lockstep_sitl_anitsmc_amplifies_the_wire_rounding(endpoint):
     # trajectory, to a looser bound than APISM's.
     ep = endpoint()
     sitl = run("line", "anitsmc", duration=20.0, link_address=ep.address)
-    ref = run("line", "anitsmc", duration=20.0)
+    ref = run("line", "anitsmc", duration=20.0, method="fused")
     _same(sitl, ref, tol=1e-3)
     assert np.abs(sitl.signals["eta"][:3] - ref.signals["eta"][:3]).max() < 1e-4
 
