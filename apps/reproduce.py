@@ -174,19 +174,10 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
             by_feedback = {(s.controller, s.feedback): results[s][0] for s in PAPER_RUNS + NOISY_RUNS
                            if s.scenario == name}
             figs += noisy_figures(by_feedback, name, outdir)
-    (outdir / "claims.md").write_text(claims_report(records))
+    (outdir / "claims.md").write_text(claims_report(records, estimator_kind=ESTIMATOR_KIND))
     total = time.perf_counter() - start
     paper_wall = sum(m["wall_s"] for m in records if m["variant"] == "paper")
     print(f"wrote {outdir}/metrics.json, {outdir}/claims.md, {len(figs)} figures, "
           f"{len(specs)} time series in {outdir}/runs/; the four paper runs took {paper_wall:.1f} s "
           f"of compute, everything {total:.1f} s wall", file=stream, flush=True)
     return records
-
-
-# --- claims.md ------------------------------------------------------------------------------
-
-_COLUMNS = [("scenario", "{}"), ("controller", "{}"), ("variant", "{}"), ("settle_5cm_s", "{:.2f}"),
-            ("settle_2cm_s", "{:.2f}"), ("pos_rms_ss_m", "{:.4f}"), ("pos_max_ss_m", "{:.4f}"),
-            ("att_rms_ss_rad", "{:.4f}"), ("vel_rms_ss", "{:.4f}"), ("sat_fraction_after_10s", "{:.3f}"),
-            ("max_thrust_N", "{:.1f}"), ("thrust_tv_per_s", "{:.1f}"), ("thrust_tv_per_s_after_10s", "{:.1f}"),
-            ("chatter_ratio", "{:.1f}"), ("lam_final", "{}"), ("wall_s", "{:.1f}")]

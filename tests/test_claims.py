@@ -1,0 +1,80 @@
+"""claims_report's verdicts on synthetic metrics records: supported, partly, not supported."""
+
+import re
+
+import pytest
+
+from auvtrack.apps.claims import claims_report, metrics_table
+
+
+def _record(scenario, controller, variant="paper", **changes):
+    m = {"scenario": scenario, "controller": controller, "variant": variant, "feedback": "truth",
+         "settle_5cm_s": 3.0, "settle_2cm_s": 4.0, "pos_rms_ss_m": 0.01, "pos_max_ss_m": 0.02,
+         "att_rms_ss_rad": 0.01, "vel_rms_ss": 0.05, "sat_fraction_after_10s": 0.0, "last_saturation_s": 2.0,
+         "max_thrust_N": 150.0, "thrust_tv_per_s": 10.0, "thrust_tv_per_s_after_10s": 5.0, "chatter_ratio": 1.2,
+         "lam_final": [1.0, 2.0, 3.0], "wall_s": 0.1}
+    m.update(changes)
+    return m
+
+
+def _paper(anitsmc=None, apism=None):
+    """The four paper runs; ``anitsmc``/``apism`` change every run of that controller."""
+    return [_record(s, c, **((anitsmc if c == "anitsmc" else apism) or {}))
+            for s in ("line", "helix") for c in ("anitsmc", "apism")]
+
+
+def _verdict(report, claim):
+    line = next(l for l in report.splitlines() if l.startswith(f"{claim}. "))
+    return re.search(r"\*\*(supported|partly supported|not supported)\*\*", line).group(1)
+
+
+def test_anitsmc_better_everywhere_supports_claims_2_and_3():
+    rep = claims_report(_paper(anitsmc=dict(settle_5cm_s=2.0, settle_2cm_s=3.0, pos_rms_ss_m=0.005, vel_rms_ss=0.02),
+                               apism=dict(settle_5cm_s=5.0, settle_2cm_s=None, pos_rms_ss_m=0.02, vel_rms_ss=0.08)))
+    assert _verdict(rep, 2) == "supported" and _verdict(rep, 3) == "supported"
+    assert _verdict(rep, 1) == "supported"
+
+
+def test_mixed_results_are_partly_supported_and_reversed_ones_not():
+    # faster into 5 cm, slower into 2 cm: claim 2 in part; APISM closer everywhere: claim 3 not
+    rep = claims_report(_paper(anitsmc=dict(settle_5cm_s=2.0, settle_2cm_s=9.0, pos_rms_ss_m=0.03, vel_rms_ss=0.09),
+                               apism=dict(settle_5cm_s=5.0, settle_2cm_s=6.0, pos_rms_ss_m=0.01, vel_rms_ss=0.02)))
+    assert _verdict(rep, 2) == "partly supported"
+    assert _verdict(rep, 3) == "not supported"
+
+
+def test_claim_1_fails_on_a_run_that_never_settles_and_is_partial_on_velocity():
+    never = claims_report(_paper(apism=dict(settle_5cm_s=None, pos_max_ss_m=0.2)))
+    assert _verdict(never, 1) == "not supported"
+    slow_vel = claims_report(_paper(apism=dict(vel_rms_ss=0.3)))
+    assert _verdict(slow_vel, 1) == "partly supported"
+    assert "(above 0.1)" in slow_vel
+
+
+@pytest.mark.parametrize("changes, verdict, note", [
+    (dict(), "supported", False),                                      # saturates early, never after 10 s
+    (dict(sat_fraction_after_10s=0.2, last_saturation_s=80.0), "not supported", False),
+    (dict(last_saturation_s=None, max_thrust_N=76.0), "partly supported", True),    # never saturates at all
+])
+def test_claim_4_saturation(changes, verdict, note):
+    rep = claims_report(_paper(anitsmc=changes, apism=changes))
+    assert _verdict(rep, 4) == verdict
+    assert ("No thruster reaches its" in rep) == note
+
+
+def test_claim_5_chattering():
+    assert _verdict(claims_report(_paper()), 5) == "supported"
+    assert _verdict(claims_report(_paper(anitsmc=dict(chatter_ratio=40.0))), 5) == "partly supported"
+    assert _verdict(claims_report(_paper(anitsmc=dict(chatter_ratio=40.0), apism=dict(chatter_ratio=9.0))),
+                    5) == "not supported"
+
+
+def test_optional_sections_and_the_table():
+    noisy = [_record(s, c, "noisy", feedback=f, est_rms_eta=[0.01, 0.002], meas_rms_eta=[0.05, 0.004],
+                     est_rms_nu=[0.01, 0.001], meas_rms_nu=[0.02, 0.002])
+             for s in ("line", "helix") for c in ("anitsmc", "apism") for f in ("raw", "kf")]
+    rep = claims_report(_paper() + noisy, estimator_kind="ukf")
+    assert "## Noisy feedback" in rep and "the estimate of an UKF" in rep
+    assert "## Sensitivity" not in rep
+    table = metrics_table([_record("line", "apism", settle_2cm_s=None)])
+    assert "| line | apism | paper | 3.00 | never |" in table
