@@ -47,11 +47,19 @@ __all__ = ["simulate", "METHODS", "MethodError", "AlgebraicLoopError"]
 
 
 def _ufun(T, U):
-    # python-control's input interpolation (nlsys.input_output_response), the same arithmetic
-    def ufun(t):
-        idx = np.clip(np.searchsorted(T, t, side='left'), 1, len(T) - 1)
-        dt = (t - T[idx - 1]) / (T[idx] - T[idx - 1])
+    """python-control's input interpolation (``nlsys.input_output_response``): ``ufun(t)`` at one
+    time, and ``ufun.at(times)`` at many in one NumPy expression, element by element the same
+    arithmetic (so the same bits), without a Python call per step."""
+    def at(times):
+        times = np.asarray(times, dtype=float)
+        idx = np.clip(np.searchsorted(T, times, side='left'), 1, len(T) - 1)
+        dt = (times - T[idx - 1]) / (T[idx] - T[idx - 1])
         return U[..., idx - 1] * (1. - dt) + U[..., idx] * dt
+
+    def ufun(t):
+        return at(t)
+
+    ufun.at = at
     return ufun
 
 
@@ -70,13 +78,12 @@ def _sampled_times(sys, T, t_eval):
 def _drive(plan, t_eval, x, ufun, progress, noutputs):
     """The fixed-step loop of "stepper" and "fused": outputs, then the update, once a step."""
     N = len(t_eval)
-    X, Y, Uo = np.empty((x.size, N)), np.empty((noutputs, N)), np.empty((plan.n_ext, N))
+    X, Y = np.empty((x.size, N)), np.empty((noutputs, N))
+    Uo = ufun.at(t_eval).reshape(plan.n_ext, N)
     every = max(1, N // 100)
     for k, t in enumerate(t_eval):
         X[:, k] = x
-        u = ufun(t)
-        Uo[:, k] = u
-        Y[:, k] = plan.system_outputs(plan.outputs(t, x, u))
+        Y[:, k] = plan.system_outputs(plan.outputs(t, x, Uo[:, k]))
         x = plan.advance(t, x)
         if progress is not None and (k % every == 0 or k == N - 1):
             progress(k + 1, N)
@@ -85,10 +92,9 @@ def _drive(plan, t_eval, x, ufun, progress, noutputs):
 
 def _outputs_at(plan, times, states, ufun, noutputs):
     """The inputs and the system's outputs at ``times``, the states there given (columns)."""
-    U = np.zeros((plan.n_ext, len(times)))
+    U = ufun.at(times).reshape(plan.n_ext, len(times))
     Y = np.zeros((noutputs, len(times)))
     for i, t in enumerate(times):
-        U[:, i] = ufun(t)
         Y[:, i] = plan.system_outputs(plan.outputs(t, states[:, i], U[:, i]))
     return U, Y
 
@@ -104,7 +110,7 @@ def _run_plan(direct):
 
 def _run_compiled(sys, T, t_eval, X0, ufun, noutputs, options):
     t_eval = _sampled_times(sys, T, t_eval)
-    U = np.column_stack([ufun(t) for t in t_eval]) if len(t_eval) else np.zeros((sys.ninputs, 0))
+    U = ufun.at(t_eval).reshape(-1, len(t_eval))
     start = time.perf_counter()
     run = compiled_loop(sys, Plan(sys, direct=True))
     compile_s = time.perf_counter() - start
