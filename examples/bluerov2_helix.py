@@ -35,13 +35,13 @@ def main(duration=60.0, Ts=0.01, plot=True):
     print(f"BlueROV2 Heavy: position error {err[-1] * 100:.2f} cm at t = {t[-1]:.0f} s, "
           f"largest thrust {np.abs(u).max():.1f} N of {rov.u_max[0]:.1f} N")
     if plot:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        from matplotlib.figure import Figure
+
+        from auvtrack.apps.figures import save_figure
 
         out = Path("results/examples")
         out.mkdir(parents=True, exist_ok=True)
-        fig = plt.figure(figsize=(11, 4.5))
+        fig = Figure(figsize=(11, 4.5))
         ax = fig.add_subplot(1, 2, 1, projection="3d")
         ax.plot(*eta_d[:3], "k--", label="desired")
         ax.plot(*eta[:3], "C3", label="actual")
@@ -53,9 +53,7 @@ def main(duration=60.0, Ts=0.01, plot=True):
         ax2.set_xlabel("time (s)")
         ax2.set_ylabel("position error (m)")
         ax2.grid(True, which="both", alpha=0.3)
-        fig.tight_layout()
-        fig.savefig(out / "bluerov2_helix.png", dpi=110)
-        plt.close(fig)
+        save_figure(fig, out / "bluerov2_helix.png")
     return t, err, u
 
 

@@ -29,13 +29,11 @@ def main(duration=10.0, Ts=1e-3, plot=True):
     print(f"tracking error {abs(e[0]):.2f} at t = 0, max |e| over the last 2 s {np.abs(e[t > t[-1] - 2]).max():.4f}; "
           f"h^ = {np.round(res.states[1:4, -1], 3).tolist()}")
     if plot:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+        from auvtrack.apps.figures import new_figure, save_figure
 
         out = Path("results/examples")
         out.mkdir(parents=True, exist_ok=True)
-        fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+        fig, axes = new_figure(3, 1, figsize=(8, 7), sharex=True)
         axes[0].plot(t, res.outputs[1], "k--", label="x_d")
         axes[0].plot(t, res.outputs[0], label="x")
         axes[0].legend()
@@ -46,9 +44,7 @@ def main(duration=10.0, Ts=1e-3, plot=True):
         axes[2].set_xlabel("time (s)")
         for ax in axes:
             ax.grid(True, alpha=0.3)
-        fig.tight_layout()
-        fig.savefig(out / "first_order.png", dpi=110)
-        plt.close(fig)
+        save_figure(fig, out / "first_order.png")
     return t, e
 
 
