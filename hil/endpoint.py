@@ -247,9 +247,11 @@ class VehicleEndpoint:
                 if now >= next_publish:
                     for p in self.peers:
                         self._odometry(p)
+                    # never catch up with a burst after a stall: a burst would repeat one
+                    # vehicle time (nothing stepped between its messages) and flood the peers
                     next_publish += 1.0 / self.publish_hz
-                    if now - next_publish > 1.0:       # fell far behind: do not burst
-                        next_publish = now
+                    if next_publish <= now:
+                        next_publish = now + 1.0 / self.publish_hz
         return self.summary()
 
     def summary(self):
