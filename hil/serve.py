@@ -3,6 +3,7 @@
 import json
 import signal
 import sys
+import traceback
 
 from ..links.messages import load_signing_key
 from ..plant import load_vehicle
@@ -13,24 +14,42 @@ __all__ = ["serve"]
 
 
 def serve(vehicle, mode="lockstep", bind="127.0.0.1", port=0, dt=0.01, eta0=(0.0,) * 6, disturbance="paper",
-          signing_key_file=None, publish_hz=50.0, command_timeout=0.5, out=sys.stdout):
-    """Run an endpoint in this process. Prints ``listening on HOST:PORT`` first (``port=0``
-    picks a free port), and a JSON summary when stopped by SIGINT/SIGTERM. Returns 0."""
+          signing_key_file=None, publish_hz=50.0, command_timeout=0.5, session_timeout=5.0, out=sys.stdout,
+          err=sys.stderr):
+    """Run an endpoint in this process.
+
+    Prints ``listening on HOST:PORT`` first (``port=0`` picks a free port), session events to
+    ``err``, and a JSON summary when stopped by SIGINT/SIGTERM. Returns 0.
+
+    Raises
+    ------
+    ValueError
+        A bad argument or a vehicle the endpoint cannot serve (before it listens).
+    """
     if disturbance not in DISTURBANCES:
         raise ValueError(f"--disturbance must be one of {sorted(DISTURBANCES)} (got {disturbance!r})")
     key = load_signing_key(signing_key_file) if signing_key_file else None
+
+    def log(text):
+        print(f"auvtrack serve: {text}", file=err, flush=True)
+
     ep = VehicleEndpoint(load_vehicle(vehicle), dt, eta0=eta0, mode=mode, bind=(bind, port),
                          disturbance=DISTURBANCES[disturbance], signing_key=key, publish_hz=publish_hz,
-                         command_timeout=command_timeout)
+                         command_timeout=command_timeout, session_timeout=session_timeout, log=log)
     stop = {"flag": False}
 
     def on_signal(signum, frame):
         stop["flag"] = True
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    print(f"listening on {bind}:{ep.port} ({mode}, dt = {dt} s, vehicle {vehicle})", file=out, flush=True)
+    print(f"listening on {bind}:{ep.port} ({mode}, dt = {dt} s, vehicle {vehicle}"
+          f"{', signed' if key else ''})", file=out, flush=True)
     try:
-        summary = ep.serve(lambda: stop["flag"])
+        try:
+            summary = ep.serve(lambda: stop["flag"])
+        except Exception as exc:  # noqa: BLE001 - a bug must still end in a summary, not a lost vehicle
+            log(f"internal error, stopping: {exc!r}\n{traceback.format_exc()}")
+            summary = {**ep.summary(), "internal_error": repr(exc)}
     finally:
         ep.close()
         for s, h in old.items():

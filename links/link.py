@@ -4,6 +4,12 @@ Input ``u`` (thruster commands, N); outputs ``eta``, ``nu`` (the vehicle's ODOME
 sample the update function sends one ``HIL_ACTUATOR_CONTROLS`` (``controls[j] = u_j / limit_j``)
 and reads the ``ODOMETRY`` of the next sample; the output function only returns the block
 state, so nothing is sent from an output function.
+
+A session: :meth:`MavlinkLink.connect` arms the vehicle (``COMMAND_LONG``
+``MAV_CMD_COMPONENT_ARM_DISARM``), which makes this link the session's only commander and, in
+lockstep, starts the vehicle from its initial state at t = 0; :meth:`MavlinkLink.close`
+disarms it, which ends the session, so the next client can start one. The link reads only
+frames from the endpoint's address and system id, and, with a key, only frames signed with it.
 """
 
 import select
@@ -12,27 +18,45 @@ import time
 
 from ..core.block import Block
 from ..core.signals import check_finite, signal_labels
-from .messages import (CONTROLLER_SYSID, LOCKSTEP_FLAG, MSG_ODOMETRY, controls_from_thrust, enable_signing, mavlink,
-                       new_mavlink, odometry_state, thrust_scale, time_usec)
+from .frames import FrameCheck, enable_signing, pack
+from .messages import (CONTROLLER_SYSID, LOCKSTEP_FLAG, VEHICLE_SYSID, controls_from_thrust, mavlink, new_mavlink,
+                       odometry_state, thrust_scale, time_usec)
 
 __all__ = ["mavlink_link", "MavlinkLink", "LinkError", "parse_address"]
 
 
 class LinkError(RuntimeError):
-    """The vehicle endpoint did not answer in time (gone, or not listening)."""
+    """The vehicle endpoint cannot serve the link: gone, not listening, busy with another
+    session, or refusing a command (its STATUSTEXT is the message).
+
+    Attributes
+    ----------
+    address : str
+        ``udp:HOST:PORT`` of the endpoint.
+    vehicle_time : float or None
+        The last vehicle time the link received (s).
+    """
+
+    def __init__(self, message, address=None, vehicle_time=None):
+        super().__init__(message)
+        self.address, self.vehicle_time = address, vehicle_time
 
 
 def parse_address(address):
-    """``"udpout:HOST:PORT"`` or ``(host, port)`` -> ``(host, port)``."""
+    """``"udpout:HOST:PORT"`` or ``(host, port)`` -> ``(host, port)``, the port in 1..65535."""
     if isinstance(address, tuple):
-        return address[0], int(address[1])
-    text = str(address)
-    if text.startswith("udpout:"):
-        text = text[len("udpout:"):]
-    host, sep, port = text.rpartition(":")
-    if not sep or not port.isdigit():
-        raise ValueError(f"address must be udpout:HOST:PORT (got {address!r})")
-    return host or "127.0.0.1", int(port)
+        host, port = address[0], int(address[1])
+    else:
+        text = str(address)
+        if text.startswith("udpout:"):
+            text = text[len("udpout:"):]
+        host, sep, port_text = text.rpartition(":")
+        if not sep or not port_text.isdigit():
+            raise ValueError(f"address must be udpout:HOST:PORT (got {address!r})")
+        host, port = host or "127.0.0.1", int(port_text)
+    if not 1 <= port <= 65535:
+        raise ValueError(f"address {address!r}: the port must be in 1..65535 (got {port})")
+    return host, port
 
 
 class MavlinkLink:
@@ -52,25 +76,40 @@ class MavlinkLink:
     give_up_s : float
         Raise :class:`LinkError` when nothing valid has come for this long (s).
     signing_key : bytes, optional
-        Sign every frame (MAVLink 2 signing).
+        32-byte key: sign every frame, and accept only frames signed with it.
     """
 
     def __init__(self, vehicle, address, dt, mode="lockstep", retry_s=0.02, give_up_s=1.5, signing_key=None):
         if mode not in ("lockstep", "realtime"):
             raise ValueError(f"mode must be 'lockstep' or 'realtime' (got {mode!r})")
         self.vehicle, self.dt, self.mode = vehicle, float(dt), mode
-        self.address = parse_address(address)
+        host, port = parse_address(address)
+        try:
+            self.address = (socket.gethostbyname(host), port)
+        except OSError as exc:
+            raise ValueError(f"address {address!r}: cannot resolve {host!r} ({exc})") from None
+        self.where = f"udp:{host}:{port}"
         self.retry_s, self.give_up_s = float(retry_s), float(give_up_s)
         self.mav = new_mavlink(CONTROLLER_SYSID, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER)
         if signing_key is not None:
             enable_signing(self.mav, signing_key)
+        self.gate = FrameCheck(signing_key)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1" if self.address[0] in ("127.0.0.1", "localhost") else "0.0.0.0", 0))
+        self.sock.bind(("127.0.0.1" if self.address[0].startswith("127.") else "0.0.0.0", 0))
         self.sock.setblocking(False)
         self.scale = thrust_scale(vehicle)
         self.stats = {"steps": 0, "retransmissions": 0, "ignored": 0, "wall_s": 0.0}
+        self.vehicle_time = None
+        self.armed = False
 
     def close(self):
+        """Disarm (end the session, one best-effort datagram) and close the socket."""
+        if self.armed and self.sock.fileno() >= 0:
+            try:
+                self._send(self._arm_command(False))
+            except OSError:
+                pass
+            self.armed = False
         self.sock.close()
 
     def __enter__(self):
@@ -80,10 +119,22 @@ class MavlinkLink:
         self.close()
 
     def _send(self, msg):
-        self.sock.sendto(msg.pack(self.mav), self.address)
+        self.sock.sendto(pack(self.mav, msg), self.address)
+
+    def _arm_command(self, arm):
+        return self.mav.command_long_encode(VEHICLE_SYSID, mavlink.MAV_COMP_ID_AUTOPILOT1,
+                                            mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0 if arm else 0.0,
+                                            0, 0, 0, 0, 0, 0)
+
+    def _error(self, text):
+        last = "no vehicle time yet" if self.vehicle_time is None else f"last vehicle time {self.vehicle_time:.3f} s"
+        return LinkError(f"{text} ({self.where}, {last})", self.where, self.vehicle_time)
 
     def _receive(self, want_usec, deadline):
-        """The first ODOMETRY at ``want_usec`` (None: any) before ``deadline``, or None."""
+        """The first ODOMETRY at ``want_usec`` (None: any) before ``deadline``, or None.
+
+        Raises :class:`LinkError` when the vehicle says (STATUSTEXT, severity ERROR or worse)
+        that it cannot serve this link."""
         while True:
             wait = deadline - time.monotonic()
             if wait <= 0:
@@ -92,18 +143,22 @@ class MavlinkLink:
             if not ready:
                 return None
             try:
-                data, _ = self.sock.recvfrom(65536)
+                data, sender = self.sock.recvfrom(65536)
             except (BlockingIOError, ConnectionRefusedError):
                 continue
-            try:
-                msg = self.mav.decode(bytearray(data))
-            except Exception:  # noqa: BLE001 - pymavlink raises MAVError and struct errors on bad frames
-                self.stats["ignored"] += 1
+            msg = None
+            if sender == self.address:
+                msg, _ = self.gate.check(data)
+            if msg is None or msg.get_srcSystem() != VEHICLE_SYSID:
+                self.stats["ignored"] += 1           # a stranger, a forgery or garbage
                 continue
-            if msg.get_msgId() != MSG_ODOMETRY or (want_usec is not None and msg.time_usec != want_usec):
-                self.stats["ignored"] += 1
-                continue
-            return msg
+            kind = msg.get_type()
+            if kind == "STATUSTEXT" and msg.severity <= mavlink.MAV_SEVERITY_ERROR:
+                raise self._error(f"the vehicle refused: {msg.text}")
+            if kind == "ODOMETRY" and (want_usec is None or msg.time_usec == want_usec):
+                self.vehicle_time = msg.time_usec * 1e-6
+                return msg
+            self.stats["ignored"] += 1
 
     def _exchange(self, message, want_usec):
         start = time.monotonic()
@@ -113,22 +168,27 @@ class MavlinkLink:
             if reply is not None:
                 return reply
             if time.monotonic() - start >= self.give_up_s:
-                raise LinkError(f"no ODOMETRY from the vehicle at udp:{self.address[0]}:{self.address[1]} for "
-                                f"{self.give_up_s:g} s (waiting for time_usec {want_usec}): the endpoint is gone or "
-                                "not listening; check that 'auvtrack serve' runs with the same --dt")
+                waiting = "any time" if want_usec is None else f"t = {want_usec * 1e-6:.3f} s"
+                raise self._error(f"no ODOMETRY from the vehicle for {self.give_up_s:g} s (waiting for {waiting}): "
+                                  "the endpoint is gone or not listening; check that 'auvtrack serve' runs there "
+                                  "with the same --dt and, if it signs, the same --signing-key")
             self.stats["retransmissions"] += 1
             self._send(message)
 
     def connect(self):
-        """Say hello and return the vehicle's state at its time 0 (lockstep) or now.
+        """Arm the vehicle (start a session) and return its state: at its time 0 (lockstep) or now.
 
         Returns
         -------
         ndarray, shape (12,)
+
+        Raises
+        ------
+        LinkError
+            If it does not answer, or is busy with another session.
         """
-        hello = self.mav.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
-                                          mavlink.MAV_STATE_ACTIVE)
-        reply = self._exchange(hello, 0 if self.mode == "lockstep" else None)
+        reply = self._exchange(self._arm_command(True), 0 if self.mode == "lockstep" else None)
+        self.armed = True
         return odometry_state(reply)
 
     def step(self, t, u, previous_psi=None):
@@ -160,7 +220,7 @@ class MavlinkLink:
             self._send(msg)
             reply = self._receive(None, time.monotonic() + self.give_up_s)
             if reply is None:
-                raise LinkError(f"no ODOMETRY from udp:{self.address[0]}:{self.address[1]} for {self.give_up_s:g} s")
+                raise self._error(f"no ODOMETRY from the vehicle for {self.give_up_s:g} s")
         self.stats["wall_s"] += time.perf_counter() - start
         self.stats["steps"] += 1
         return odometry_state(reply, previous_psi)

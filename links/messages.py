@@ -7,17 +7,16 @@ whatever the environment says. Frames are encoded and decoded one per UDP datagr
 """
 
 import hashlib
-import math
-import time
 from pathlib import Path
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from ..core.angles import unwrap_angle
+from ..plant.quaternion import euler_from_quaternion
 
-__all__ = ["mavlink", "new_mavlink", "euler_to_quaternion", "quaternion_to_euler", "time_usec",
-           "odometry_state", "load_signing_key", "enable_signing", "CONTROLLER_SYSID", "VEHICLE_SYSID",
+__all__ = ["mavlink", "new_mavlink", "time_usec", "odometry_state", "load_signing_key", "CONTROLLER_SYSID",
+           "VEHICLE_SYSID",
            "thrust_scale", "controls_from_thrust", "thrust_from_controls", "N_CONTROLS",
            "LOCKSTEP_FLAG", "MSG_HIL_ACTUATOR_CONTROLS", "MSG_ODOMETRY", "MSG_HEARTBEAT"]
 
@@ -27,7 +26,6 @@ LOCKSTEP_FLAG = mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 MSG_HIL_ACTUATOR_CONTROLS = mavlink.MAVLINK_MSG_ID_HIL_ACTUATOR_CONTROLS
 MSG_ODOMETRY = mavlink.MAVLINK_MSG_ID_ODOMETRY
 MSG_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
-_SIGNING_EPOCH = 1420070400  # 2015-01-01, MAVLink 2 signing timestamps count 10 us from here
 #: HIL_ACTUATOR_CONTROLS carries this many normalised controls.
 N_CONTROLS = 16
 
@@ -59,27 +57,10 @@ def time_usec(t):
     return int(round(t * 1e6))
 
 
-def euler_to_quaternion(phi, theta, psi):
-    """``(w, x, y, z)`` of the ZYX Euler angles (rad), body to NED."""
-    cf, sf = math.cos(phi / 2), math.sin(phi / 2)
-    ct, st = math.cos(theta / 2), math.sin(theta / 2)
-    cp, sp = math.cos(psi / 2), math.sin(psi / 2)
-    return (cf * ct * cp + sf * st * sp, sf * ct * cp - cf * st * sp,
-            cf * st * cp + sf * ct * sp, cf * ct * sp - sf * st * cp)
-
-
-def quaternion_to_euler(w, x, y, z):
-    """ZYX Euler angles ``(phi, theta, psi)`` (rad) of a unit quaternion."""
-    phi = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    theta = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    psi = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return phi, theta, psi
-
-
 def odometry_state(msg, previous_psi=None):
     """``[eta, nu]`` from an ODOMETRY message; ``psi`` continued from ``previous_psi``
     (the wire carries a quaternion, so a heading that keeps growing must be unwrapped)."""
-    phi, theta, psi = quaternion_to_euler(*msg.q)
+    phi, theta, psi = euler_from_quaternion(*msg.q)
     if previous_psi is not None:
         psi = float(unwrap_angle(psi, previous_psi))
     return np.array([msg.x, msg.y, msg.z, phi, theta, psi,
@@ -105,14 +86,3 @@ def load_signing_key(path):
     if not text:
         raise ValueError(f"{path}: empty signing key file; give 32 bytes, 64 hex digits or a passphrase")
     return hashlib.sha256(text.encode()).digest()
-
-
-def enable_signing(mav, key, sign_outgoing=True, require_for=()):
-    """Sign outgoing frames with ``key`` and accept unsigned incoming frames except the
-    message ids in ``require_for`` (for those a valid signature is required)."""
-    mav.signing.secret_key = bytes(key)
-    mav.signing.sign_outgoing = sign_outgoing
-    mav.signing.link_id = 0
-    mav.signing.timestamp = int((time.time() - _SIGNING_EPOCH) * 1e5)
-    required = set(require_for)
-    mav.signing.allow_unsigned_callback = lambda m, msg_id: msg_id not in required

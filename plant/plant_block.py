@@ -9,8 +9,12 @@ from ..core.jit import njit
 from ..core.integrators import rk4_step
 from ..core.signals import check_finite, signal_labels
 from .dynamics import Model, state_derivative
+from .quaternion import N_QUATERNION_STATES, euler_state, quaternion_state, quaternion_step
 
-__all__ = ["auv_plant", "plant_step", "PlantParams"]
+__all__ = ["auv_plant", "plant_step", "PlantParams", "ATTITUDES"]
+
+#: The plant's attitude representations (the ``attitude=`` of :func:`auv_plant`).
+ATTITUDES = ("euler", "quaternion")
 
 
 class PlantParams(NamedTuple):
@@ -66,7 +70,20 @@ def _plant_update(t, x, u, p):
     return plant_step(p.model, x, u[:6], u[6:], p.dt, p.substeps)
 
 
-def auv_plant(vehicle, dt=0, substeps=1, name="plant"):
+@njit
+def _quaternion_plant_output(t, x, u, p):
+    return euler_state(x[:N_QUATERNION_STATES], x[N_QUATERNION_STATES])
+
+
+@njit
+def _quaternion_plant_update(t, x, u, p):
+    out = np.empty(N_QUATERNION_STATES + 1)
+    quaternion_step(p.model, x[:N_QUATERNION_STATES], u[:6], u[6:], p.dt, p.substeps, out[:N_QUATERNION_STATES])
+    out[N_QUATERNION_STATES] = euler_state(out[:N_QUATERNION_STATES], x[N_QUATERNION_STATES])[5]
+    return out
+
+
+def auv_plant(vehicle, dt=0, substeps=1, name="plant", attitude="euler"):
     """The vehicle's 6-DOF dynamics as a block.
 
     Parameters
@@ -78,26 +95,39 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant"):
     substeps : int, optional
         RK4 steps per sample of the sampled block.
     name : str, optional
+    attitude : {"euler", "quaternion"}, optional
+        The state's attitude: the paper's ZYX Euler angles (eq. 27), singular at pitch +-90 deg,
+        or a unit quaternion (:mod:`auvtrack.plant.quaternion`), which has no singularity and
+        needs a sampled block (it is renormalised after every RK4 step).
 
     Returns
     -------
     Block
         Inputs ``tau[0..5]`` (N, N m, delivered by the thrusters) and ``tau_d[0..5]``
-        (disturbance, entering as ``M nu_dot + ... + tau_d = tau``); states and outputs
-        ``eta[0..5]`` (m, rad) and ``nu[0..5]`` (m/s, rad/s); no feedthrough. Its
-        ``parameters``: ``vehicle``. Its ``initial_state(vehicle_state)`` is
-        ``vehicle_state``.
+        (disturbance, entering as ``M nu_dot + ... + tau_d = tau``); outputs ``eta[0..5]``
+        (m, rad) and ``nu[0..5]`` (m/s, rad/s); no feedthrough. Euler: the states are the
+        outputs. Quaternion: the states are ``pos[0..2]`` (m), ``quat[0..3]``, ``nu[0..5]``
+        and ``psi`` (rad, the continuous heading, so the output's ``psi`` keeps counting
+        turns as the Euler plant's does); ``eta`` is computed from them. Its
+        ``parameters``: ``vehicle``, ``substeps``, ``attitude``. Its
+        ``initial_state(vehicle_state)`` is ``vehicle_state`` (``[eta, nu]``) in the block's
+        own state.
 
     Raises
     ------
     ValueError
-        At simulation time, if an input or the state is NaN or inf, or pitch reaches +-90 deg.
+        At simulation time, if an input or the state is NaN or inf, or (Euler) pitch reaches
+        +-90 deg.
     """
     if dt < 0 or not np.isfinite(dt):
         raise ValueError(f"dt must be 0 (continuous) or a positive sample time (got {dt!r})")
     substeps = int(substeps)
     if substeps < 1:
         raise ValueError(f"substeps must be a positive integer (got {substeps})")
+    if attitude not in ATTITUDES:
+        raise ValueError(f"attitude must be one of {ATTITUDES} (got {attitude!r})")
+    if attitude == "quaternion":
+        return _quaternion_plant(vehicle, float(dt), substeps, name)
 
     model = vehicle.model
 
@@ -126,4 +156,33 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant"):
     states = signal_labels("eta", 6) + signal_labels("nu", 6)
     return Block(update, output, inputs=signal_labels("tau", 6) + signal_labels("tau_d", 6),
                  outputs=states, states=states, dt=dt, name=name, direct_feedthrough=False, kernel=kernel,
-                 parameters={"vehicle": vehicle, "substeps": substeps}, initial_state=initial_state)
+                 parameters={"vehicle": vehicle, "substeps": substeps, "attitude": "euler"},
+                 initial_state=initial_state)
+
+
+def _quaternion_plant(vehicle, dt, substeps, name):
+    # auv_plant(attitude="quaternion"): the block around plant.quaternion's step
+    if dt == 0:
+        raise ValueError("attitude='quaternion' needs a sampled plant (dt > 0): the quaternion is "
+                         "renormalised after every RK4 step")
+    kernel = BlockKernel(_quaternion_plant_output, _quaternion_plant_update,
+                         PlantParams(vehicle.model, dt, substeps))
+
+    def update(t, x, u, params):
+        check_finite(name, "input [tau, tau_d]", u)
+        check_finite(name, "state [pos, quat, nu, psi]", x)
+        return _quaternion_plant_update(t, x, u, kernel.params)
+
+    def output(t, x, u, params):
+        return _quaternion_plant_output(t, x, u, kernel.params)
+
+    def initial_state(vehicle_state, reference):
+        x12 = np.zeros(12) if vehicle_state is None else np.asarray(vehicle_state, dtype=float)
+        return np.append(quaternion_state(x12), x12[5])
+
+    outputs = signal_labels("eta", 6) + signal_labels("nu", 6)
+    states = signal_labels("pos", 3) + signal_labels("quat", 4) + signal_labels("nu", 6) + ["psi"]
+    return Block(update, output, inputs=signal_labels("tau", 6) + signal_labels("tau_d", 6), outputs=outputs,
+                 states=states, dt=dt, name=name, direct_feedthrough=False, kernel=kernel,
+                 parameters={"vehicle": vehicle, "substeps": substeps, "attitude": "quaternion"},
+                 initial_state=initial_state)

@@ -12,8 +12,8 @@ import auvtrack
 from auvtrack.experiments import run
 from auvtrack.hil.endpoint import VehicleEndpoint
 from auvtrack.links import LinkError, MavlinkLink
-from auvtrack.links.messages import (CONTROLLER_SYSID, LOCKSTEP_FLAG, MSG_ODOMETRY, enable_signing, new_mavlink,
-                                     time_usec)
+from auvtrack.links.frames import FrameCheck, enable_signing, pack
+from auvtrack.links.messages import CONTROLLER_SYSID, LOCKSTEP_FLAG, MSG_ODOMETRY, new_mavlink, time_usec
 from auvtrack.experiments import get_scenario
 from auvtrack.apps.sitl import start_endpoint, stop_endpoint
 
@@ -138,24 +138,25 @@ def test_lockstep_sitl_through_a_lossy_relay(endpoint, in_process):
     link = sitl.options["link"]
     up, down = relay.dropped[0], relay.dropped_down_odometry
     assert up > 100 and down > 100                       # both directions really lost datagrams
-    # Exact accounting, whatever the timing: every datagram the link sent (a hello, one command
-    # per step, the retransmissions) either reached the endpoint or was dropped by the relay.
-    sent = 1 + link["steps"] + link["retransmissions"]
+    # Exact accounting, whatever the timing: every datagram the link sent (the arming, one command
+    # per step, the retransmissions, the disarming at close) either reached the endpoint or was
+    # dropped by the relay.
+    sent = 1 + link["steps"] + link["retransmissions"] + 1
     deadline = time.monotonic() + 2.0                    # a last retransmission may still be in flight
     while ep.ep.stats["received"] < sent - up and time.monotonic() < deadline:
         time.sleep(0.01)
-    assert ep.ep.stats["received"] == sent - up
-    assert ep.ep.stats["applied"] == link["steps"] == 2001      # nothing applied twice
-    # Each transmission that arrives gets one ODOMETRY; a step ends on the first that comes back.
-    # So per step, lost commands + lost replies <= retransmissions, and a lost reply means the
-    # command came again and was answered without being applied again (ATTITUDE and
-    # LOCAL_POSITION_NED also cross the relay, and their loss asks for nothing).
     stats = ep.ep.stats
-    hellos = stats["received"] - stats["applied"] - stats["repeated"] - stats["rejected"]
-    assert stats["rejected"] == 0 and hellos >= 1
-    assert link["retransmissions"] >= up + down
-    assert down <= stats["repeated"] + hellos - 1               # a lost hello reply brings a hello
-    assert stats["repeated"] + hellos - 1 == link["retransmissions"] - up
+    assert stats["received"] == sent - up
+    assert stats["applied"] == link["steps"] == 2001      # nothing applied twice
+    assert stats["rejected"] == 0 and stats["armed"] >= 1 and stats["disarmed"] <= 1
+    assert stats["received"] == stats["applied"] + stats["repeated"] + stats["armed"] + stats["disarmed"]
+    # Each transmission that arrives gets one ODOMETRY; a step ends on the first that comes back.
+    # So a lost command or a lost reply costs a retransmission, and a lost reply means the
+    # command came again and was answered without being applied again (COMMAND_ACK, ATTITUDE
+    # and LOCAL_POSITION_NED also cross the relay, and their loss asks for nothing).
+    lost_disarm = 1 - stats["disarmed"]
+    assert link["retransmissions"] >= up - lost_disarm + down
+    assert stats["repeated"] + stats["armed"] - 1 == link["retransmissions"] - (up - lost_disarm)
 
 
 def _client():
@@ -165,17 +166,22 @@ def _client():
     return s
 
 
-def _odometry(sock, mav):
+def _odometry(sock, key=None):
+    gate = FrameCheck(key, not_before=0)
     while True:
         data, _ = sock.recvfrom(65536)
-        msg = mav.decode(bytearray(data))
-        if msg.get_type() == "ODOMETRY":
+        msg, _ = gate.check(data)
+        if msg is not None and msg.get_type() == "ODOMETRY":
             return msg
 
 
 def _command(mav, t, controls=None, flags=LOCKSTEP_FLAG):
     c = [0.1] * 8 + [0.0] * 8 if controls is None else list(controls) + [0.0] * (16 - len(controls))
-    return mav.hil_actuator_controls_encode(time_usec(t), c, 0, flags).pack(mav)
+    return pack(mav, mav.hil_actuator_controls_encode(time_usec(t), c, 0, flags))
+
+
+def _hello(mav):
+    return pack(mav, mav.heartbeat_encode(18, 8, 0, 0, 4))
 
 
 def test_every_bad_input_is_rejected_and_counted(endpoint):
@@ -183,8 +189,8 @@ def test_every_bad_input_is_rejected_and_counted(endpoint):
     addr = ("127.0.0.1", ep.ep.port)
     sock, mav = _client(), new_mavlink(CONTROLLER_SYSID, 191)
     try:
-        sock.sendto(mav.heartbeat_encode(18, 8, 0, 0, 4).pack(mav), addr)
-        assert _odometry(sock, mav).time_usec == 0
+        sock.sendto(_hello(mav), addr)
+        assert _odometry(sock).time_usec == 0
         good = _command(mav, 0.0)
         corrupt = bytearray(good)
         corrupt[-1] ^= 0xFF                                                   # bad CRC
@@ -193,31 +199,34 @@ def test_every_bad_input_is_rejected_and_counted(endpoint):
             (b"\x00garbage\xff" * 3, "malformed"),
             (good[:10], "malformed"),                                          # truncated frame
             (bytes(corrupt), "malformed"),
-            (mav.attitude_encode(0, 0, 0, 0, 0, 0, 0).pack(mav), "type"),      # another message type
+            (pack(mav, mav.attitude_encode(0, 0, 0, 0, 0, 0, 0)), "type"),     # another message type
             (_command(mav, 0.0, [float("nan")] + [0.0] * 7), "nonfinite"),
             (_command(mav, 0.0, [float("inf")] + [0.0] * 7), "nonfinite"),
             (_command(mav, 0.0, [1.5] + [0.0] * 7), "range"),
             (_command(other, 0.0), "sysid"),
-            (_command(mav, 0.05), "time"),                                     # future
+            (_command(mav, 0.05), "no_session"),                               # future, and no session yet
             (_command(mav, 0.0, flags=0), "not_lockstep"),
+            (_command(mav, 0.0, flags=LOCKSTEP_FLAG | 4), "flags"),            # a bit no one defined
+            (b"\xfe" + good[1:], "mavlink1"),
+            (good[:2] + bytes([0x02]) + good[3:], "incompat_flags"),
         ]
         for data, _ in bad:
             sock.sendto(data, addr)
         sock.sendto(good, addr)                                                # the valid stream goes on
-        assert _odometry(sock, mav).time_usec == time_usec(0.01)
+        assert _odometry(sock).time_usec == time_usec(0.01)
         sock.sendto(_command(mav, 0.0), addr)                                  # a retransmission: not re-applied
-        assert _odometry(sock, mav).time_usec == time_usec(0.01)
+        assert _odometry(sock).time_usec == time_usec(0.01)
         sock.sendto(_command(mav, 0.01), addr)
-        assert _odometry(sock, mav).time_usec == time_usec(0.02)
+        assert _odometry(sock).time_usec == time_usec(0.02)
         sock.sendto(_command(mav, 0.0), addr)                                  # stale: two steps back
         sock.sendto(_command(mav, 0.02), addr)
-        assert _odometry(sock, mav).time_usec == time_usec(0.03)
+        assert _odometry(sock).time_usec == time_usec(0.03)
         time.sleep(0.05)
         s = ep.ep.summary()
         want = {}
         for _, why in bad:
             want[why] = want.get(why, 0) + 1
-        want["time"] += 1
+        want["time"] = 1                                                       # the stale one
         assert s["rejected_by_reason"] == want
         assert s["applied"] == 3 and s["repeated"] == 1
         assert np.all(np.isfinite(ep.ep.x))
@@ -236,18 +245,14 @@ def test_signing_required_for_commands(endpoint):
         enable_signing(forged, wrong)
         signed = new_mavlink(CONTROLLER_SYSID, 191)
         enable_signing(signed, key)
-        # later than the forged frame's: pymavlink stores a stream's timestamp before it verifies
-        # the signature, so a forged frame of the same tick would make the real one look replayed
-        # (issue 11, defect 4: a frame that fails verification must change no state)
-        signed.signing.timestamp = forged.signing.timestamp + 100
-        sock.sendto(plain.heartbeat_encode(18, 8, 0, 0, 4).pack(plain), addr)     # hellos may be unsigned
-        assert _odometry(sock, plain).time_usec == 0
+        sock.sendto(_hello(plain), addr)                   # a signed endpoint answers only signed frames
         sock.sendto(_command(plain, 0.0), addr)
         sock.sendto(_command(forged, 0.0), addr)
         sock.sendto(_command(signed, 0.0), addr)
-        assert _odometry(sock, signed).time_usec == time_usec(0.01)
+        reply = _odometry(sock, key)
+        assert reply.time_usec == time_usec(0.01)
         time.sleep(0.05)
-        assert ep.ep.summary()["rejected_by_reason"] == {"signature": 2}
+        assert ep.ep.summary()["rejected_by_reason"] == {"unsigned": 2, "signature": 1}
         assert ep.ep.stats["applied"] == 1
     finally:
         sock.close()
@@ -258,8 +263,8 @@ def test_realtime_rates_and_command_timeout(endpoint):
     addr = ("127.0.0.1", ep.ep.port)
     sock, mav = _client(), new_mavlink(CONTROLLER_SYSID, 191)
     try:
-        sock.sendto(mav.heartbeat_encode(18, 8, 0, 0, 4).pack(mav), addr)
-        _odometry(sock, mav)
+        sock.sendto(_hello(mav), addr)
+        _odometry(sock)
         t0, steps0, stamps = time.monotonic(), ep.ep.physics_steps, []
         next_cmd = t0
         while time.monotonic() - t0 < 3.0:
@@ -268,7 +273,7 @@ def test_realtime_rates_and_command_timeout(endpoint):
                 next_cmd += 0.02
             ready, _, _ = select.select([sock], [], [], 0.005)
             if ready:
-                msg = mav.decode(bytearray(sock.recvfrom(65536)[0]))
+                msg, _ = FrameCheck().check(sock.recvfrom(65536)[0])
                 if msg.get_type() == "ODOMETRY":
                     stamps.append(msg.time_usec)
         wall = time.monotonic() - t0
@@ -322,18 +327,8 @@ def test_sigterm_exits_0_and_frees_the_port():
         s.close()
 
 
-def test_odometry_quaternion_round_trip(rng):
-    from auvtrack.links.messages import euler_to_quaternion, quaternion_to_euler
-    from scipy.spatial.transform import Rotation
-
-    for _ in range(50):
-        e = rng.uniform([-3, -1.5, -3], [3, 1.5, 3])
-        q = euler_to_quaternion(*e)
-        ref = Rotation.from_euler("ZYX", e[::-1]).as_quat()           # (x, y, z, w)
-        assert abs(abs(np.dot(q, [ref[3], *ref[:3]])) - 1) < 1e-12
-        np.testing.assert_allclose(quaternion_to_euler(*q), e, atol=1e-9)
-
-
-def test_bad_address():
-    with pytest.raises(ValueError, match="udpout:HOST:PORT"):
-        MavlinkLink(auvtrack.load_vehicle("odin"), "tcp:localhost", 0.01)
+@pytest.mark.parametrize("address, match", [("tcp:localhost", "udpout:HOST:PORT"), ("udpout:127.0.0.1:99999", "1..65535"),
+                                            ("udpout:127.0.0.1:0", "1..65535"), ("udpout:no.such.host.invalid:5", "resolve")])
+def test_bad_address(address, match):
+    with pytest.raises(ValueError, match=match):
+        MavlinkLink(auvtrack.load_vehicle("odin"), address, 0.01)
