@@ -8,7 +8,6 @@ difference of the fast paths from the baseline.
 
 import cProfile
 import io
-import json
 import pstats
 import statistics
 import sys
@@ -18,6 +17,7 @@ import numpy as np
 
 from ..experiments import build_loop, get_scenario, run
 from ..sim import missing_kernels, simulate
+from .outputs import check_writable, write_json
 from .sitl import start_endpoint, stop_endpoint
 
 __all__ = ["bench"]
@@ -71,6 +71,8 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
     -------
     dict
     """
+    if json_path:
+        check_writable(json_path)            # before minutes of measuring, not after
     Ts = get_scenario("line").Ts
     loop, x0 = _loop(Ts)
     compiled = not missing_kernels(loop)     # the fused path compiled when numba is there
@@ -130,8 +132,7 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
         "runs": rows, "duration_s": duration, "continuous_duration_s": continuous_duration,
     }
     if json_path:
-        with open(json_path, "w") as fh:
-            json.dump(summary, fh, indent=2)
+        write_json(json_path, summary)
     if profile:
         prof = cProfile.Profile()
         prof.runcall(lambda: simulate(loop, t[: max(2, t.size // 10)], 0.0, x0, method="fused"))

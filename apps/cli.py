@@ -1,11 +1,13 @@
 """The ``auvtrack`` command line. Each subcommand is a thin wrapper over the library."""
 
 import argparse
+import math
 import sys
 
 from ..blocks import CONTROLLERS
 from ..experiments import SCENARIOS
 from ..hil.serve import serve
+from ..links import LinkError, parse_address
 from ..plant.disturbances import DISTURBANCES
 from .bench import bench
 from .open_loop import open_loop_demo
@@ -34,35 +36,66 @@ def _cmd_bench(args):
     return 0
 
 
-def _positive_int(text):
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1 (got {text})")
-    return value
+def _whole(lo, hi):
+    """An argparse type: a whole number in ``[lo, hi]``."""
+    def convert(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a whole number in {lo}..{hi} (got {text})") from None
+        if not lo <= value <= hi:
+            raise argparse.ArgumentTypeError(f"must be a whole number in {lo}..{hi} (got {text})")
+        return value
+    return convert
 
 
-def _positive_float(text):
-    value = float(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be a number > 0 (got {text})")
-    return value
+def _number(lo, hi, unit="", closed=False):
+    """An argparse type: a finite number in ``(lo, hi]``, or ``[lo, hi]`` if ``closed``."""
+    def convert(text):
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and (lo <= value if closed else lo < value) and value <= hi):
+            raise argparse.ArgumentTypeError(f"must be a finite number {'>=' if closed else '>'} {lo:g} and "
+                                             f"<= {hi:g}{unit} (got {text})")
+        return value
+    return convert
+
+
+#: Simulated time (s): beyond 1e4 s (a million steps at 100 Hz) the time series would not fit memory.
+_duration = _number(0, 1e4, " s")
+#: A physics or sample step (s): below 10 us a run of seconds is billions of steps.
+_step = _number(1e-5, 1.0, " s", closed=True)
 
 
 def _floats6(text):
-    vals = [float(v) for v in text.split(",")]
-    if len(vals) != 6:
-        raise argparse.ArgumentTypeError("give 6 comma-separated numbers: x,y,z,phi,theta,psi")
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        vals = []
+    if len(vals) != 6 or not all(map(math.isfinite, vals)):
+        raise argparse.ArgumentTypeError(f"give 6 comma-separated finite numbers: x,y,z,phi,theta,psi (got {text})")
     return vals
+
+
+def _address(text):
+    try:
+        parse_address(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
 
 
 def _cmd_serve(args):
     return serve(args.vehicle, mode=args.mode, bind=args.bind, port=args.port, dt=args.dt, eta0=args.eta0,
                  disturbance=args.disturbance, signing_key_file=args.signing_key, publish_hz=args.publish_rate,
-                 command_timeout=args.command_timeout)
+                 command_timeout=args.command_timeout, session_timeout=args.session_timeout)
 
 
 def _cmd_sitl(args):
-    sitl(args.scenario, args.controller, address=args.address, out=args.out, duration=args.duration)
+    sitl(args.scenario, args.controller, address=args.address, out=args.out, duration=args.duration,
+         signing_key_file=args.signing_key)
     return 0
 
 
@@ -73,7 +106,7 @@ def build_parser():
     p = sub.add_parser("simulate", help="open-loop response of a vehicle to a constant commanded "
                                         "wrench, through allocator, thrusters and plant")
     p.add_argument("--vehicle", default="odin", help="vehicle name or TOML path (default odin)")
-    p.add_argument("--duration", type=_positive_float, default=20.0, help="simulated time (s)")
+    p.add_argument("--duration", type=_duration, default=20.0, help="simulated time (s)")
     p.add_argument("--out", default="results", help="output folder (default results/)")
     p.set_defaults(func=_cmd_simulate)
 
@@ -84,14 +117,14 @@ def build_parser():
                    help="only the paper's four runs, not the sensitivity and option runs")
     p.add_argument("--noisy", action="store_true",
                    help="also close the loop through noisy sensors: raw and through the estimator")
-    p.add_argument("--workers", type=_positive_int, default=2, help="parallel processes (default 2)")
+    p.add_argument("--workers", type=_whole(1, 64), default=2, help="parallel processes (default 2)")
     p.set_defaults(func=_cmd_reproduce)
 
     p = sub.add_parser("bench", help="benchmark the simulation paths side by side (not a test)")
     p.add_argument("--json", help="write the figures to this JSON file")
-    p.add_argument("--duration", type=_positive_float, default=100.0, help="simulated seconds (default 100)")
-    p.add_argument("--repeats", type=_positive_int, default=5, help="timed runs per path (default 5)")
-    p.add_argument("--continuous-duration", type=_positive_float, default=20.0,
+    p.add_argument("--duration", type=_duration, default=100.0, help="simulated seconds (default 100)")
+    p.add_argument("--repeats", type=_whole(1, 1000), default=5, help="timed runs per path (default 5)")
+    p.add_argument("--continuous-duration", type=_duration, default=20.0,
                    help="simulated seconds of the continuous path (default 20)")
     p.add_argument("--profile", action="store_true", help="print where the fused path spends its time")
     p.add_argument("--no-sitl", action="store_true", help="leave out the SITL loop over loopback UDP")
@@ -101,21 +134,25 @@ def build_parser():
     p.add_argument("--vehicle", default="odin", help="vehicle name or TOML path (default odin)")
     p.add_argument("--mode", choices=MODES, default="lockstep")
     p.add_argument("--bind", default="127.0.0.1")
-    p.add_argument("--port", type=int, default=14560, help="UDP port (0: a free one, printed)")
-    p.add_argument("--dt", type=_positive_float, default=0.01, help="physics step (s)")
+    p.add_argument("--port", type=_whole(0, 65535), default=14560, help="UDP port (0: a free one, printed)")
+    p.add_argument("--dt", type=_step, default=0.01, help="physics step (s, default 0.01)")
     p.add_argument("--eta0", type=_floats6, default=[0.0] * 6, help="x,y,z,phi,theta,psi (m, rad)")
     p.add_argument("--disturbance", choices=sorted(DISTURBANCES), default="paper")
-    p.add_argument("--signing-key", help="file with the MAVLink 2 signing key: commands must be signed")
-    p.add_argument("--publish-rate", type=float, default=50.0, help="real time: ODOMETRY rate (Hz)")
-    p.add_argument("--command-timeout", type=float, default=0.5, help="real time: zero thrust after (s)")
+    p.add_argument("--signing-key", help="file with the MAVLink 2 signing key: every frame must be signed with it")
+    p.add_argument("--publish-rate", type=_number(0, 1000, " Hz"), default=50.0,
+                   help="real time: ODOMETRY rate (Hz, default 50)")
+    p.add_argument("--command-timeout", type=_number(0, 60, " s"), default=0.5,
+                   help="real time: zero thrust after this long without a command (s, default 0.5)")
+    p.add_argument("--session-timeout", type=_number(0, 3600, " s"), default=5.0,
+                   help="end a session whose peer has been silent this long (s, default 5)")
     p.set_defaults(func=_cmd_serve)
 
     p = sub.add_parser("sitl", help="a scenario's controller here, the vehicle behind MAVLink (lockstep)")
     p.add_argument("--scenario", choices=sorted(SCENARIOS), default="line")
     p.add_argument("--controller", choices=sorted(CONTROLLERS), default="anitsmc")
-    p.add_argument("--address", help="udpout:HOST:PORT of a running endpoint (default: start one)")
-    p.add_argument("--duration", type=_positive_float, default=None,
-                   help="simulated seconds (default: the scenario's)")
+    p.add_argument("--address", type=_address, help="udpout:HOST:PORT of a running endpoint (default: start one)")
+    p.add_argument("--duration", type=_duration, default=None, help="simulated seconds (default: the scenario's)")
+    p.add_argument("--signing-key", help="file with the MAVLink 2 signing key (the endpoint must have the same)")
     p.add_argument("--out", default="results", help="output folder (default results/)")
     p.set_defaults(func=_cmd_sitl)
     return parser
@@ -126,6 +163,9 @@ def main(argv=None):
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
+    except LinkError as exc:        # the run began; what was measured is written, marked incomplete
+        print(f"auvtrack {args.command}: link lost: {exc}", file=sys.stderr)
+        return 1
     except (ValueError, OSError) as exc:
         print(f"auvtrack {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -7,6 +7,9 @@ import sys
 from pathlib import Path
 
 from ..experiments import compute_metrics, get_scenario, run
+from ..links import LinkError
+from ..links.messages import load_signing_key
+from .outputs import check_writable, read_records, write_json
 
 __all__ = ["sitl", "start_endpoint"]
 
@@ -63,29 +66,65 @@ def stop_endpoint(proc, timeout=5.0):
     return summary, proc.returncode
 
 
-def sitl(scenario="line", controller="anitsmc", address=None, out="results", duration=None, stream=sys.stderr):
-    """Run one scenario over the lockstep link and append its record to ``out/metrics.json``."""
+def sitl(scenario="line", controller="anitsmc", address=None, out="results", duration=None, signing_key_file=None,
+         stream=sys.stderr):
+    """Run one scenario over the lockstep link and append its record to ``out/metrics.json``.
+
+    Parameters
+    ----------
+    scenario, controller : str
+    address : str, optional
+        ``udpout:HOST:PORT`` of a running endpoint; None starts one (and stops it after).
+    out : path
+        Output folder; checked (writable, any ``metrics.json`` there a list of records) before
+        anything runs.
+    duration : float, optional
+        Simulated seconds (default: the scenario's).
+    signing_key_file : path, optional
+        MAVLink 2 signing key file: the link signs and accepts only signed frames (and the
+        endpoint started here requires them).
+    stream : file
+        Progress and the closing line.
+
+    Returns
+    -------
+    dict
+        The record appended.
+
+    Raises
+    ------
+    LinkError
+        When the endpoint cannot serve the run; the record of what was measured up to then,
+        ``"complete": false``, is appended first.
+    """
+    path = check_writable(Path(out) / "metrics.json")
+    records = read_records(path)                       # a corrupt file is named now, not after the run
+    key = load_signing_key(signing_key_file) if signing_key_file else None
     proc = None
     if address is None:
-        proc, address = start_endpoint(scenario)
+        proc, address = start_endpoint(scenario, extra_args=["--signing-key", str(signing_key_file)] if key else ())
+    options = {"signing_key": key} if key else {}
     try:
         print(f"auvtrack sitl: {scenario} / {controller} against the vehicle at {address}", file=stream, flush=True)
-        r = run(scenario, controller, duration=duration, link_address=address,
-                progress=lambda k, n: print(f"\r  step {k}/{n}", end="", file=stream, flush=True))
+        try:
+            r = run(scenario, controller, duration=duration, link_address=address, link_options=options,
+                    progress=lambda k, n: print(f"\r  step {k}/{n}", end="", file=stream, flush=True))
+        except LinkError as exc:
+            print(file=stream)
+            records.append({"scenario": scenario, "controller": controller, "variant": "sitl", "complete": False,
+                            "error": str(exc), "endpoint_address": address, "vehicle_time_s": exc.vehicle_time})
+            write_json(path, records)
+            raise
         print(file=stream)
     finally:
         summary, code = stop_endpoint(proc) if proc is not None else ({}, 0)
     m = compute_metrics(r)
     link = r.options["link"]
-    m.update({"variant": "sitl", "link_steps": link["steps"], "link_retransmissions": link["retransmissions"],
-              "link_ignored": link["ignored"], "link_steps_per_s": link["steps"] / r.wall_s,
-              "endpoint": summary})
-    outdir = Path(out)
-    outdir.mkdir(parents=True, exist_ok=True)
-    path = outdir / "metrics.json"
-    records = json.loads(path.read_text()) if path.exists() else []
+    m.update({"variant": "sitl", "complete": True, "link_steps": link["steps"],
+              "link_retransmissions": link["retransmissions"], "link_ignored": link["ignored"],
+              "link_steps_per_s": link["steps"] / r.wall_s, "endpoint": summary})
     records.append(m)
-    path.write_text(json.dumps(records, indent=2))
+    write_json(path, records)
     print(f"  {link['steps']} steps, {m['link_steps_per_s']:.0f} steps/s, {link['retransmissions']} retransmissions; "
           f"endpoint rejected {summary.get('rejected', '?')}; appended to {path}", file=stream)
     return m

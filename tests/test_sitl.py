@@ -14,39 +14,8 @@ from auvtrack.hil.endpoint import VehicleEndpoint
 from auvtrack.links import LinkError, MavlinkLink
 from auvtrack.links.frames import FrameCheck, enable_signing, pack
 from auvtrack.links.messages import CONTROLLER_SYSID, LOCKSTEP_FLAG, MSG_ODOMETRY, new_mavlink, time_usec
-from auvtrack.experiments import get_scenario
 from auvtrack.apps.sitl import start_endpoint, stop_endpoint
-
-
-class Running:
-    """An endpoint serving in a thread until the test ends."""
-
-    def __init__(self, **kw):
-        sc = get_scenario("line")
-        kw.setdefault("eta0", sc.eta0)
-        self.ep = VehicleEndpoint(auvtrack.load_vehicle("odin"), kw.pop("dt", sc.Ts), **kw)
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self.ep.serve, args=(self.stop.is_set,), daemon=True)
-        self.thread.start()
-        self.address = f"udpout:127.0.0.1:{self.ep.port}"
-
-    def close(self):
-        self.stop.set()
-        self.thread.join(timeout=5)
-        self.ep.close()
-
-
-@pytest.fixture
-def endpoint(request):
-    eps = []
-
-    def make(**kw):
-        e = Running(**kw)
-        eps.append(e)
-        return e
-    yield make
-    for e in eps:
-        e.close()
+from loopback import client as _client, command as _command, endpoint, hello as _hello, odometry as _odometry  # noqa: F401
 
 
 def _msgid(frame):
@@ -157,31 +126,6 @@ def test_lockstep_sitl_through_a_lossy_relay(endpoint, in_process):
     lost_disarm = 1 - stats["disarmed"]
     assert link["retransmissions"] >= up - lost_disarm + down
     assert stats["repeated"] + stats["armed"] - 1 == link["retransmissions"] - (up - lost_disarm)
-
-
-def _client():
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    s.settimeout(1.0)
-    return s
-
-
-def _odometry(sock, key=None):
-    gate = FrameCheck(key, not_before=0)
-    while True:
-        data, _ = sock.recvfrom(65536)
-        msg, _ = gate.check(data)
-        if msg is not None and msg.get_type() == "ODOMETRY":
-            return msg
-
-
-def _command(mav, t, controls=None, flags=LOCKSTEP_FLAG):
-    c = [0.1] * 8 + [0.0] * 8 if controls is None else list(controls) + [0.0] * (16 - len(controls))
-    return pack(mav, mav.hil_actuator_controls_encode(time_usec(t), c, 0, flags))
-
-
-def _hello(mav):
-    return pack(mav, mav.heartbeat_encode(18, 8, 0, 0, 4))
 
 
 def test_every_bad_input_is_rejected_and_counted(endpoint):

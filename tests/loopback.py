@@ -1,0 +1,82 @@
+"""Loopback helpers of the endpoint tests: an endpoint serving in a thread, a raw client."""
+
+import socket
+import threading
+
+import pytest
+
+import auvtrack
+from auvtrack.experiments import get_scenario
+from auvtrack.hil.endpoint import VehicleEndpoint
+from auvtrack.links.frames import FrameCheck, pack
+from auvtrack.links.messages import LOCKSTEP_FLAG, time_usec
+
+
+class Running:
+    """An endpoint serving in a thread until the test ends."""
+
+    def __init__(self, **kw):
+        sc = get_scenario("line")
+        kw.setdefault("eta0", sc.eta0)
+        self.ep = VehicleEndpoint(auvtrack.load_vehicle("odin"), kw.pop("dt", sc.Ts), **kw)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self.ep.serve, args=(self.stop.is_set,), daemon=True)
+        self.thread.start()
+        self.address = f"udpout:127.0.0.1:{self.ep.port}"
+
+    def close(self):
+        self.stop.set()
+        self.thread.join(timeout=5)
+        self.ep.close()
+
+
+@pytest.fixture
+def endpoint(request):
+    eps = []
+
+    def make(**kw):
+        e = Running(**kw)
+        eps.append(e)
+        return e
+    yield make
+    for e in eps:
+        e.close()
+
+
+@pytest.fixture
+def endpoint(request):
+    """``endpoint(**options)`` starts a :class:`Running` endpoint, closed in teardown."""
+    eps = []
+
+    def make(**kw):
+        e = Running(**kw)
+        eps.append(e)
+        return e
+    yield make
+    for e in eps:
+        e.close()
+
+
+def client():
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    s.settimeout(1.0)
+    return s
+
+
+def odometry(sock, key=None):
+    gate = FrameCheck(key, not_before=0)
+    while True:
+        data, _ = sock.recvfrom(65536)
+        msg, _ = gate.check(data)
+        if msg is not None and msg.get_type() == "ODOMETRY":
+            return msg
+
+
+def command(mav, t, controls=None, flags=LOCKSTEP_FLAG):
+    c = [0.1] * 8 + [0.0] * 8 if controls is None else list(controls) + [0.0] * (16 - len(controls))
+    return pack(mav, mav.hil_actuator_controls_encode(time_usec(t), c, 0, flags))
+
+
+def hello(mav):
+    return pack(mav, mav.heartbeat_encode(18, 8, 0, 0, 4))
