@@ -160,7 +160,8 @@ def test_strays_do_not_deafen_the_endpoint(endpoint):
             s.sendto(hello(new_mavlink(200, 1)), addr)
         time.sleep(0.1)
         assert len(ep.ep.peers) <= ep.ep.peers.capacity
-        assert odometry(strays[-1]).time_usec > 0             # the newest watcher is served
+        stamps = [odometry(strays[-1]).time_usec for _ in range(3)]
+        assert stamps[2] > stamps[0]                          # the newest watcher is served the stream
         with MavlinkLink(ODIN, ep.address, 0.01, mode="realtime") as link:
             link.connect()
             states = [link.step(0.0, np.full(8, 100.0)) for _ in range(20)]
