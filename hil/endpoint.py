@@ -12,8 +12,8 @@ system id and component id). A session starts when a peer arms the vehicle (COMM
 ``time_usec = 0``, while no other session runs; in lockstep it starts the vehicle again from
 ``eta0`` at t = 0. It ends when its peer disarms, when it has been silent for
 ``session_timeout`` s, or when the vehicle's state diverges. Commands and arming from anyone
-else are refused (``not_session_peer``) with a STATUSTEXT the client can show ("vehicle busy
-with another session at t = 12.300 s"), at most one per second per address.
+else are refused (``not_session_peer``) with a STATUSTEXT the client can show ("busy with
+another session at t = 12.300 s"), at most one per second per address.
 
 Lockstep: a ``HIL_ACTUATOR_CONTROLS`` with the lockstep flag and ``time_usec`` equal to the
 vehicle's time is applied for exactly one ``dt`` and answered with the ODOMETRY of the new
@@ -196,7 +196,7 @@ class VehicleEndpoint:
         self._last_command_wall = None
 
     def _diverged(self, now):
-        text = f"vehicle state diverged at t = {self.t:.3f} s; reset to eta0 at t = 0"
+        text = f"diverged at t = {self.t:.3f} s; vehicle reset to t = 0"
         self.sessions["resets"] += 1
         self.log(text)
         self._end_session("diverged", now)
@@ -230,7 +230,7 @@ class VehicleEndpoint:
         self.peers.expire(now, keep=None if self.session is None else self.session.peer[0])
 
     def _busy_text(self):
-        return f"vehicle busy with another session at t = {self.t:.3f} s"
+        return f"busy with another session at t = {self.t:.3f} s"
 
     # -- sending ----------------------------------------------------------------------------
 
@@ -364,7 +364,7 @@ class VehicleEndpoint:
             return self._reject("not_lockstep")
         if self.session is None:
             if lockstep and msg.time_usec != 0:
-                self._tell(addr, f"no session: arm, or command t = 0 (vehicle at t = {self.t:.3f} s)", now)
+                self._tell(addr, f"no session; arm first (vehicle at t = {self.t:.3f} s)", now)
                 return self._reject("no_session")
             self._start_session(peer, now)
         elif self.session.peer != peer:

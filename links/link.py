@@ -154,7 +154,7 @@ class MavlinkLink:
                 continue
             kind = msg.get_type()
             if kind == "STATUSTEXT" and msg.severity <= mavlink.MAV_SEVERITY_ERROR:
-                raise self._error(f"the vehicle refused: {msg.text}")
+                raise self._error(f"the vehicle says: {msg.text}")
             if kind == "ODOMETRY" and (want_usec is None or msg.time_usec == want_usec):
                 self.vehicle_time = msg.time_usec * 1e-6
                 return msg

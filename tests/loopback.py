@@ -18,7 +18,8 @@ class Running:
     def __init__(self, **kw):
         sc = get_scenario("line")
         kw.setdefault("eta0", sc.eta0)
-        self.ep = VehicleEndpoint(auvtrack.load_vehicle("odin"), kw.pop("dt", sc.Ts), **kw)
+        vehicle = auvtrack.load_vehicle(kw.pop("vehicle", "odin"))
+        self.ep = VehicleEndpoint(vehicle, kw.pop("dt", sc.Ts), **kw)
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self.ep.serve, args=(self.stop.is_set,), daemon=True)
         self.thread.start()
@@ -80,3 +81,36 @@ def command(mav, t, controls=None, flags=LOCKSTEP_FLAG):
 
 def hello(mav):
     return pack(mav, mav.heartbeat_encode(18, 8, 0, 0, 4))
+
+
+class RecordingRelay:
+    """Forwards datagrams between one client and the endpoint, keeping a copy of each:
+    ``up`` (client to vehicle) and ``down`` lists of bytes."""
+
+    def __init__(self, target_port):
+        self.sock_client, self.sock_vehicle = client(), client()
+        self.target, self.client = ("127.0.0.1", target_port), None
+        self.up, self.down = [], []
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._loop, daemon=True)
+        self.thread.start()
+        self.address = f"udpout:127.0.0.1:{self.sock_client.getsockname()[1]}"
+
+    def _loop(self):
+        import select
+        while not self.stop.is_set():
+            for s in select.select([self.sock_client, self.sock_vehicle], [], [], 0.05)[0]:
+                data, addr = s.recvfrom(65536)
+                if s is self.sock_client:
+                    self.client = addr
+                    self.up.append(data)
+                    self.sock_vehicle.sendto(data, self.target)
+                elif self.client is not None:
+                    self.down.append(data)
+                    self.sock_client.sendto(data, self.client)
+
+    def close(self):
+        self.stop.set()
+        self.thread.join(timeout=5)
+        self.sock_client.close()
+        self.sock_vehicle.close()

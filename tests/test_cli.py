@@ -46,3 +46,63 @@ def test_simulate_writes_its_results(tmp_path):
     assert result["vehicle"] == "odin" and len(result["final_eta"]) == 6
     assert (tmp_path / "open_loop.png").stat().st_size > 10_000
     assert (tmp_path / "open_loop.csv").read_text().startswith("t,eta[0]")
+
+
+def _free_port():
+    import socket
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def test_a_lost_link_is_one_line_and_an_incomplete_record(tmp_path, capsys):
+    # nothing listens there: exit 1, one line naming the address, and the record marked incomplete
+    address = f"udpout:127.0.0.1:{_free_port()}"
+    assert main(["sitl", "--address", address, "--duration", "1", "--out", str(tmp_path)]) == 1
+    err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("auvtrack sitl: link lost")]
+    assert len(err) == 1 and address.replace("udpout", "udp") in err[0] and "no vehicle time yet" in err[0]
+    (record,) = json.loads((tmp_path / "metrics.json").read_text())
+    assert record["complete"] is False and record["vehicle_time_s"] is None and "gone" in record["error"]
+
+
+@pytest.mark.parametrize("setup, match", [
+    (lambda out: (out / "metrics.json").write_text("{not json"), r"metrics.json is not a readable JSON file"),
+    (lambda out: (out / "metrics.json").write_text('{"a": 1}'), r"metrics.json holds a JSON dict"),
+    (lambda out: (out / "metrics.json").mkdir(), r"metrics.json is a folder"),
+])
+def test_sitl_outputs_are_checked_before_the_run(tmp_path, capsys, setup, match):
+    setup(tmp_path)
+    start = __import__("time").monotonic()
+    assert main(["sitl", "--out", str(tmp_path), "--address", f"udpout:127.0.0.1:{_free_port()}"]) == 2
+    assert __import__("time").monotonic() - start < 1.0          # refused before any link is tried
+    assert __import__("re").search(match, capsys.readouterr().err)
+
+
+def test_unwritable_outputs_are_refused_before_the_run(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["bench", "--json", str(blocker / "bench.json"), "--no-sitl"]) == 2
+    assert "cannot write" in capsys.readouterr().err
+    assert main(["sitl", "--out", str(blocker), "--address", f"udpout:127.0.0.1:{_free_port()}"]) == 2
+    assert "cannot write" in capsys.readouterr().err
+
+
+def test_atomic_write_leaves_the_old_file_on_failure(tmp_path):
+    from auvtrack.apps.outputs import write_json
+    path = tmp_path / "metrics.json"
+    write_json(path, [1, 2])
+    with pytest.raises(TypeError):
+        write_json(path, [object()])                               # fails while serialising
+    assert json.loads(path.read_text()) == [1, 2] and sorted(p.name for p in tmp_path.iterdir()) == ["metrics.json"]
+
+
+def test_sitl_with_a_signing_key(tmp_path):
+    key = tmp_path / "key"
+    key.write_text("correct horse battery staple\n")
+    assert main(["sitl", "--scenario", "line", "--duration", "1", "--signing-key", str(key),
+                 "--out", str(tmp_path)]) == 0
+    (record,) = json.loads((tmp_path / "metrics.json").read_text())
+    assert record["complete"] and record["link_steps"] == 101
+    assert record["endpoint"]["rejected"] == 0 and record["endpoint"]["applied"] == 101

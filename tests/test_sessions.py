@@ -120,7 +120,7 @@ def test_a_killed_client_frees_the_vehicle_after_the_session_timeout(endpoint):
     for k in range(10):
         link.step(k * 0.01, np.zeros(8))
     link.sock.close()                                        # killed: no disarm
-    with pytest.raises(LinkError, match=r"vehicle busy with another session at t = 0\.100 s"):
+    with pytest.raises(LinkError, match=r"the vehicle says: busy with another session at t = 0\.100 s"):
         _drive(ep.address)
     time.sleep(0.7)
     assert len(_drive(ep.address)) == STEPS + 1
