@@ -7,7 +7,6 @@ boundary layer; writes figures, time series, ``metrics.json`` and ``claims.md``.
 """
 
 import concurrent.futures as cf
-import json
 import sys
 import time
 from dataclasses import dataclass
@@ -18,6 +17,7 @@ import numpy as np
 from ..experiments import compute_metrics, get_scenario, run
 from .claims import claims_report, metrics_table
 from .figures import noisy_figures, scenario_figures
+from .outputs import check_writable, write_atomic, write_json
 
 __all__ = ["RunSpec", "PAPER_RUNS", "EXTRA_RUNS", "reproduce"]
 
@@ -133,6 +133,7 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
         The records of ``metrics.json``.
     """
     outdir = Path(out)
+    check_writable(outdir / "metrics.json")          # before minutes of runs, not after
     (outdir / "runs").mkdir(parents=True, exist_ok=True)
     specs = list(PAPER_RUNS) + (list(EXTRA_RUNS) if extras else []) + (list(NOISY_RUNS) if noisy else [])
     start = time.perf_counter()
@@ -163,18 +164,15 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
                 last_tick = time.perf_counter()
 
     records = [results[s][1] for s in specs]
-    (outdir / "metrics.json").write_text(json.dumps(records, indent=2))
-
-
+    write_json(outdir / "metrics.json", records)
     figs = []
     for name in ("line", "helix"):
         figs += scenario_figures([results[s][0] for s in PAPER_RUNS if s.scenario == name], outdir)
         if noisy:
-
             by_feedback = {(s.controller, s.feedback): results[s][0] for s in PAPER_RUNS + NOISY_RUNS
                            if s.scenario == name}
             figs += noisy_figures(by_feedback, name, outdir)
-    (outdir / "claims.md").write_text(claims_report(records, estimator_kind=ESTIMATOR_KIND))
+    write_atomic(outdir / "claims.md", claims_report(records, estimator_kind=ESTIMATOR_KIND))
     total = time.perf_counter() - start
     paper_wall = sum(m["wall_s"] for m in records if m["variant"] == "paper")
     print(f"wrote {outdir}/metrics.json, {outdir}/claims.md, {len(figs)} figures, "

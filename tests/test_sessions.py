@@ -171,3 +171,18 @@ def test_strays_do_not_deafen_the_endpoint(endpoint):
     finally:
         for s in strays:
             s.close()
+
+
+def test_realtime_commands_are_bound_to_the_session_too(endpoint):
+    ep = endpoint(mode="realtime", command_timeout=0.3)
+    stranger, mav = client(), new_mavlink(CONTROLLER_SYSID, 191)
+    try:
+        with MavlinkLink(ODIN, ep.address, 0.01, mode="realtime") as link:
+            link.connect()
+            for k in range(30):
+                link.step(0.0, np.full(8, 30.0))
+                stranger.sendto(command(mav, 0.0, [1.0] * 8, flags=0), ("127.0.0.1", ep.ep.port))
+            np.testing.assert_allclose(ep.ep.u, 30.0, rtol=1e-6)    # the session's command is held
+        assert ep.ep.rejected.get("not_session_peer", 0) >= 25 and ep.ep.stats["applied"] == 30
+    finally:
+        stranger.close()
