@@ -72,16 +72,19 @@ def test_pitch_over_forever(odin):
     assert np.abs(ys[:, 4]).max() > np.radians(89)                        # it did pitch through +-90 deg
 
 
-def test_in_a_python_control_diagram(odin):
-    # the block simulates under python-control's own driver as under ours
+@pytest.mark.parametrize("method", ["stepper", "fused", "compiled"])
+def test_in_a_python_control_diagram(odin, method):
+    # the block simulates under python-control's own driver as under each of ours (the compiled
+    # one through its kernel)
     import control as ct
     plant = auv_plant(odin, 0.01, attitude="quaternion")
     T = np.arange(0, 1.0, 0.01)
     U = np.zeros((12, T.size))
-    U[0] = 100.0
+    U[0], U[5] = 100.0, 20.0
     x0 = plant.initial_state(np.zeros(12))
     ref = ct.input_output_response(plant, T, U, x0)
-    ours = auvtrack.simulate(plant, T, U, x0)
+    ours = auvtrack.simulate(plant, T, U, x0, method=method)
+    assert ours.method == method
     np.testing.assert_array_equal(ref.outputs, ours.outputs)
     assert ref.outputs[0, -1] > 0.1
 
