@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..experiments import compute_metrics, get_scenario, run
-from .claims import claims_report, metrics_table
+from .claims import claims_report
 from .figures import noisy_figures, scenario_figures
 from .outputs import check_writable, write_atomic, write_json
 

@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 import auvtrack
+from loopback import endpoint  # noqa: F401 - the loopback endpoint fixture, for every test module
 
 
 @pytest.fixture(scope="session")

@@ -1,15 +1,17 @@
 """Loopback helpers of the endpoint tests: an endpoint serving in a thread, a raw client."""
 
+import select
 import socket
 import threading
 
+import numpy as np
 import pytest
 
 import auvtrack
 from auvtrack.experiments import get_scenario
 from auvtrack.hil.endpoint import VehicleEndpoint
 from auvtrack.links.frames import FrameCheck, pack
-from auvtrack.links.messages import LOCKSTEP_FLAG, time_usec
+from auvtrack.links.messages import LOCKSTEP_FLAG, MSG_ODOMETRY, time_usec
 
 
 class Running:
@@ -29,19 +31,6 @@ class Running:
         self.stop.set()
         self.thread.join(timeout=5)
         self.ep.close()
-
-
-@pytest.fixture
-def endpoint(request):
-    eps = []
-
-    def make(**kw):
-        e = Running(**kw)
-        eps.append(e)
-        return e
-    yield make
-    for e in eps:
-        e.close()
 
 
 @pytest.fixture
@@ -83,26 +72,42 @@ def hello(mav):
     return pack(mav, mav.heartbeat_encode(18, 8, 0, 0, 4))
 
 
-class RecordingRelay:
-    """Forwards datagrams between one client and the endpoint, keeping a copy of each:
-    ``up`` (client to vehicle) and ``down`` lists of bytes."""
+class Relay:
+    """Forwards datagrams between one client and the endpoint, in a thread.
 
-    def __init__(self, target_port):
+    Drops a share ``drop`` of them each way (seeded), keeps a copy of each one forwarded
+    (``up``: client to vehicle, ``down``) and counts the dropped (``dropped = [up, down]``,
+    ``dropped_down_odometry``). A subclass may answer the client itself in :meth:`on_up`.
+    """
+
+    def __init__(self, target_port, drop=0.0, seed=1):
         self.sock_client, self.sock_vehicle = client(), client()
         self.target, self.client = ("127.0.0.1", target_port), None
+        self.rng, self.drop = np.random.default_rng(seed), drop
         self.up, self.down = [], []
+        self.dropped, self.dropped_down_odometry = [0, 0], 0
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self._loop, daemon=True)
-        self.thread.start()
         self.address = f"udpout:127.0.0.1:{self.sock_client.getsockname()[1]}"
+        self.thread.start()
+
+    def on_up(self, data, addr):
+        """Called with each datagram from the client before it is forwarded."""
 
     def _loop(self):
-        import select
         while not self.stop.is_set():
             for s in select.select([self.sock_client, self.sock_vehicle], [], [], 0.05)[0]:
                 data, addr = s.recvfrom(65536)
-                if s is self.sock_client:
+                up = s is self.sock_client
+                if up:
                     self.client = addr
+                    self.on_up(data, addr)
+                if self.drop and self.rng.random() < self.drop:
+                    self.dropped[0 if up else 1] += 1
+                    if not up and msgid(data) == MSG_ODOMETRY:
+                        self.dropped_down_odometry += 1
+                    continue
+                if up:
                     self.up.append(data)
                     self.sock_vehicle.sendto(data, self.target)
                 elif self.client is not None:
@@ -114,3 +119,8 @@ class RecordingRelay:
         self.thread.join(timeout=5)
         self.sock_client.close()
         self.sock_vehicle.close()
+
+
+def msgid(frame):
+    """The message id of a MAVLink 2 frame (bytes 7-9, little endian), or -1."""
+    return int.from_bytes(frame[7:10], "little") if len(frame) >= 10 and frame[0] == 0xFD else -1

@@ -16,7 +16,7 @@ from auvtrack.links import LinkError, MavlinkLink
 from auvtrack.links.frames import FrameCheck, pack
 from auvtrack.links.messages import CONTROLLER_SYSID, new_mavlink
 from auvtrack.plant import VEHICLE_DIR
-from loopback import RecordingRelay, client, command, endpoint, hello  # noqa: F401
+from loopback import Relay, client, command, hello
 
 ODIN = auvtrack.load_vehicle("odin")
 ODIN_TOML = (VEHICLE_DIR / "odin.toml").read_text()
@@ -160,7 +160,7 @@ def test_sequence_numbers_advance_and_attitude_yaw_is_wrapped(endpoint):
     # a spinning vehicle (yaw thrust for 20 s: psi passes +-pi several times), both directions
     # recorded on the wire
     ep = endpoint()
-    relay = RecordingRelay(ep.ep.port)
+    relay = Relay(ep.ep.port)
     try:
         with MavlinkLink(ODIN, relay.address, 0.01) as link:
             x = link.connect()

@@ -1,7 +1,6 @@
 """Lockstep and realtime sessions: one commander at a time, any number of watchers, a new session
 after the last one ended (issue 11, defects 1-3)."""
 
-import socket
 import threading
 import time
 
@@ -12,7 +11,7 @@ import auvtrack
 from auvtrack.links import LinkError, MavlinkLink
 from auvtrack.links.frames import FrameCheck
 from auvtrack.links.messages import CONTROLLER_SYSID, new_mavlink, time_usec
-from loopback import client, command, endpoint, hello, odometry  # noqa: F401
+from loopback import client, command, hello, odometry
 
 ODIN = auvtrack.load_vehicle("odin")
 STEPS = 300

@@ -11,7 +11,7 @@ import auvtrack
 from auvtrack.links import MavlinkLink
 from auvtrack.links.frames import FrameCheck, enable_signing, pack, signing_time
 from auvtrack.links.messages import CONTROLLER_SYSID, VEHICLE_SYSID, mavlink, new_mavlink, time_usec
-from loopback import client, command, endpoint, hello, odometry  # noqa: F401
+from loopback import Relay, client, command, hello
 
 ODIN = auvtrack.load_vehicle("odin")
 KEY, WRONG = bytes(range(32)), bytes(range(1, 33))
@@ -176,42 +176,21 @@ def test_the_link_ignores_spoofed_odometry(endpoint, key):
     np.testing.assert_array_equal(np.array(states), clean)
 
 
-class ForgingRelay(threading.Thread):
+class ForgingRelay(Relay):
     """A man in the middle: forwards both ways, and answers each command first with a forged
     ODOMETRY of the time the link waits for (unsigned, or signed with the wrong key)."""
 
     def __init__(self, target_port, forger):
-        super().__init__(daemon=True)
-        self.up, self.down = client(), client()
-        self.up.settimeout(0.05)
-        self.target, self.forger, self.client = ("127.0.0.1", target_port), forger, None
-        self.stop, self.forged = threading.Event(), 0
-        self.address = f"udpout:127.0.0.1:{self.up.getsockname()[1]}"
+        self.forger, self.forged, self.gate = forger, 0, FrameCheck(not_before=0)
+        super().__init__(target_port)
 
-    def run(self):
-        import select
-        gate = FrameCheck(not_before=0)
-        while not self.stop.is_set():
-            for s in select.select([self.up, self.down], [], [], 0.05)[0]:
-                data, addr = s.recvfrom(65536)
-                if s is self.up:
-                    self.client = addr
-                    msg, _ = gate.check(data)
-                    if msg is not None and msg.get_type() == "HIL_ACTUATOR_CONTROLS":
-                        fake = self.forger.odometry_encode(msg.time_usec + 10_000, 1, 12, 50.0, 50.0, 50.0,
-                                                           [1, 0, 0, 0], 9, 9, 9, 0, 0, 0,
-                                                           [float("nan")] + [0.0] * 20, [float("nan")] + [0.0] * 20)
-                        self.up.sendto(pack(self.forger, fake), addr)
-                        self.forged += 1
-                    self.down.sendto(data, self.target)
-                elif self.client is not None:
-                    self.up.sendto(data, self.client)
-
-    def close(self):
-        self.stop.set()
-        self.join(timeout=5)
-        self.up.close()
-        self.down.close()
+    def on_up(self, data, addr):
+        msg, _ = self.gate.check(data)
+        if msg is not None and msg.get_type() == "HIL_ACTUATOR_CONTROLS":
+            fake = self.forger.odometry_encode(msg.time_usec + 10_000, 1, 12, 50.0, 50.0, 50.0, [1, 0, 0, 0], 9, 9, 9,
+                                               0, 0, 0, [float("nan")] + [0.0] * 20, [float("nan")] + [0.0] * 20)
+            self.sock_client.sendto(pack(self.forger, fake), addr)
+            self.forged += 1
 
 
 @pytest.mark.parametrize("key", [KEY, None], ids=["signed", "unsigned"])
@@ -219,7 +198,6 @@ def test_signing_defeats_a_man_in_the_middle(endpoint, key):
     clean, _ = _drive(endpoint(signing_key=key).address, key=key)
     ep = endpoint(signing_key=key)
     relay = ForgingRelay(ep.ep.port, _signer(WRONG, VEHICLE_SYSID, 1) if key else new_mavlink(VEHICLE_SYSID, 1))
-    relay.start()
     try:
         states, stats = _drive(relay.address, key=key)
     finally:

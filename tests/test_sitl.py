@@ -2,7 +2,6 @@
 
 import select
 import socket
-import threading
 import time
 
 import numpy as np
@@ -10,61 +9,11 @@ import pytest
 
 import auvtrack
 from auvtrack.experiments import run
-from auvtrack.hil.endpoint import VehicleEndpoint
 from auvtrack.links import LinkError, MavlinkLink
 from auvtrack.links.frames import FrameCheck, enable_signing, pack
-from auvtrack.links.messages import CONTROLLER_SYSID, LOCKSTEP_FLAG, MSG_ODOMETRY, new_mavlink, time_usec
+from auvtrack.links.messages import CONTROLLER_SYSID, LOCKSTEP_FLAG, new_mavlink, time_usec
 from auvtrack.apps.sitl import start_endpoint, stop_endpoint
-from loopback import client as _client, command as _command, endpoint, hello as _hello, odometry as _odometry  # noqa: F401
-
-
-def _msgid(frame):
-    """The message id of a MAVLink 2 frame (bytes 7-9, little endian), or -1."""
-    return int.from_bytes(frame[7:10], "little") if len(frame) >= 10 and frame[0] == 0xFD else -1
-
-
-class LossyRelay:
-    """Forwards datagrams between a client and the endpoint, dropping a share each way."""
-
-    def __init__(self, target_port, drop=0.1, seed=1):
-        self.sock_client = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock_client.bind(("127.0.0.1", 0))
-        self.sock_vehicle = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock_vehicle.bind(("127.0.0.1", 0))
-        self.target = ("127.0.0.1", target_port)
-        self.rng = np.random.default_rng(seed)
-        self.drop = drop
-        self.client = None
-        self.dropped = [0, 0]
-        self.dropped_down_odometry = 0
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self._loop, daemon=True)
-        self.thread.start()
-        self.address = f"udpout:127.0.0.1:{self.sock_client.getsockname()[1]}"
-
-    def _loop(self):
-        while not self.stop.is_set():
-            ready, _, _ = select.select([self.sock_client, self.sock_vehicle], [], [], 0.05)
-            for s in ready:
-                data, addr = s.recvfrom(65536)
-                up = s is self.sock_client
-                if up:
-                    self.client = addr
-                if self.rng.random() < self.drop:
-                    self.dropped[0 if up else 1] += 1
-                    if not up and _msgid(data) == MSG_ODOMETRY:
-                        self.dropped_down_odometry += 1
-                    continue
-                if up:
-                    self.sock_vehicle.sendto(data, self.target)
-                elif self.client is not None:
-                    self.sock_client.sendto(data, self.client)
-
-    def close(self):
-        self.stop.set()
-        self.thread.join(timeout=5)
-        self.sock_client.close()
-        self.sock_vehicle.close()
+from loopback import Relay, client as _client, command as _command, hello as _hello, odometry as _odometry
 
 
 @pytest.fixture(scope="module")
@@ -98,7 +47,7 @@ def test_lockstep_sitl_anitsmc_amplifies_the_wire_rounding(endpoint):
 
 def test_lockstep_sitl_through_a_lossy_relay(endpoint, in_process):
     ep = endpoint()
-    relay = LossyRelay(ep.ep.port, drop=0.1)
+    relay = Relay(ep.ep.port, drop=0.1)
     try:
         sitl = run("line", "apism", duration=20.0, link_address=relay.address, link_options={"retry_s": 0.005})
     finally:
