@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import auvtrack
-from loopback import endpoint  # noqa: F401 - the loopback endpoint fixture, for every test module
+from loopback import Running
 
 
 @pytest.fixture(scope="session")
@@ -18,3 +18,18 @@ def bluerov():
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261213)
+
+
+@pytest.fixture
+def endpoint():
+    """``endpoint(**options)`` starts a vehicle endpoint serving on loopback in a thread
+    (:class:`loopback.Running`), closed in teardown."""
+    eps = []
+
+    def make(**kw):
+        e = Running(**kw)
+        eps.append(e)
+        return e
+    yield make
+    for e in eps:
+        e.close()

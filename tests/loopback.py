@@ -5,7 +5,6 @@ import socket
 import threading
 
 import numpy as np
-import pytest
 
 import auvtrack
 from auvtrack.experiments import get_scenario
@@ -31,20 +30,6 @@ class Running:
         self.stop.set()
         self.thread.join(timeout=5)
         self.ep.close()
-
-
-@pytest.fixture
-def endpoint(request):
-    """``endpoint(**options)`` starts a :class:`Running` endpoint, closed in teardown."""
-    eps = []
-
-    def make(**kw):
-        e = Running(**kw)
-        eps.append(e)
-        return e
-    yield make
-    for e in eps:
-        e.close()
 
 
 def client():
