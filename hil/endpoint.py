@@ -23,6 +23,11 @@ Real time: the plant runs on the wall clock, holding the last valid command, pub
 ODOMETRY at ``publish_hz``, and dropping to zero thrust when no valid command has come for
 ``command_timeout`` s.
 
+Ground stations (:mod:`auvtrack.hil.ground`): flight modes (:mod:`auvtrack.hil.modes`),
+commands with COMMAND_ACK, parameters, per-peer telemetry streams
+(:mod:`auvtrack.hil.telemetry`), MANUAL_CONTROL, PING and TIMESYNC. ``out`` peers (``serve
+--out``) are sent telemetry without speaking first.
+
 The vehicle never dies: its attitude is a unit quaternion (:mod:`auvtrack.plant.quaternion`),
 so any finite, in-range command can be simulated for ever; a state that still diverges
 (non-finite or beyond :data:`STATE_LIMIT`) is reported, the session ended and the vehicle
@@ -34,6 +39,7 @@ import select
 import socket
 import time
 from dataclasses import dataclass
+from importlib import metadata
 
 import numpy as np
 
@@ -42,9 +48,15 @@ from ..links.messages import (CONTROLLER_SYSID, LOCKSTEP_FLAG, VEHICLE_SYSID, ma
                               thrust_from_controls, thrust_scale, time_usec)
 from ..plant.disturbances import DISTURBANCES, paper_disturbance
 from ..plant.propulsion import thrust_wrench
-from ..plant.quaternion import euler_from_quaternion, quaternion_rotation, quaternion_state, quaternion_step
+from ..plant.quaternion import quaternion_state, quaternion_step
+from ..plant.surface import equivalent_radius
+from . import ground
+from .flat_earth import DEFAULT_ORIGIN
+from .modes import PilotMap, heartbeat_modes
+from .parameters import ParameterTable
 from .peers import PeerTable
 from .servable import check_servable
+from .telemetry import CONTROLLER_RATES_HZ, DEFAULT_RATES_HZ, Streams, build
 
 __all__ = ["VehicleEndpoint", "DISTURBANCES", "STATE_LIMIT", "MODES"]
 
@@ -98,13 +110,20 @@ class VehicleEndpoint:
     controller_sysid : int
         The system id commands must come from.
     publish_hz : float
-        Real time: ODOMETRY rate (Hz).
+        Real time: the session peer's ODOMETRY rate (Hz).
     command_timeout : float
-        Real time: zero thrust after this long without a valid command (s).
+        Real time: zero thrust (failsafe) after this long without a valid command or, in
+        MANUAL, pilot input (s).
     session_timeout : float
         End a session whose peer has been silent this long (s).
     log : callable, optional
-        ``log(text)`` for session starts and ends, divergence (the CLI prints to stderr).
+        ``log(text)`` for session starts and ends, mode changes, failsafes, divergence.
+    out : sequence of tuple, optional
+        ``(host, port)`` of ground stations to stream to without their speaking first.
+    origin : tuple, optional
+        ``(lat_deg, lon_deg, alt_m)`` of the NED origin (:mod:`auvtrack.hil.flat_earth`).
+    surface : bool, optional
+        Buoyancy fades above ``z = 0`` (:mod:`auvtrack.plant.surface`); False: deep water.
 
     Raises
     ------
@@ -115,7 +134,8 @@ class VehicleEndpoint:
 
     def __init__(self, vehicle, dt, eta0=(0.0,) * 6, nu0=(0.0,) * 6, mode="lockstep", bind=("127.0.0.1", 0),
                  disturbance=paper_disturbance, substeps=1, signing_key=None, controller_sysid=CONTROLLER_SYSID,
-                 publish_hz=50.0, command_timeout=0.5, session_timeout=5.0, log=None):
+                 publish_hz=50.0, command_timeout=0.5, session_timeout=5.0, log=None, out=(),
+                 origin=DEFAULT_ORIGIN, surface=True):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES} (got {mode!r})")
         self.dt = _positive_finite("dt", dt)
@@ -134,9 +154,19 @@ class VehicleEndpoint:
         self.x = self.x0.copy()
         self.k = 0
         self.disturbance = disturbance
+        self.disturbance_enabled, self.disturbance_scale = True, 1.0
+        self.surface_radius = equivalent_radius(vehicle) if surface else 0.0
+        self.origin = tuple(float(v) for v in origin)
         self.controller_sysid = controller_sysid
         self.scale = thrust_scale(vehicle)
+        self.pilot = PilotMap(vehicle)
         self.u = np.zeros(vehicle.n_thrusters)          # the thrust being applied (N)
+        self.command_u = np.zeros(vehicle.n_thrusters)  # the last command (EXTERNAL) ...
+        self.pilot_u = np.zeros(vehicle.n_thrusters)    # ... and the pilot's (MANUAL), N
+        self.flight_mode = "EXTERNAL"
+        self.failsafe = None                            # why thrust was cut, while it is
+        self.charge_used_as = 0.0                       # the battery display's (A s)
+        self.version = _version()
         self.log = log or (lambda text: None)
         # compile (or load) the physics now, not at the first command: a real-time vehicle
         # must not stall for seconds once a controller starts talking to it
@@ -148,18 +178,24 @@ class VehicleEndpoint:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(bind)
         self.port = self.sock.getsockname()[1]
-        self.peers = PeerTable(timeout=max(10.0, 2 * self.session_timeout))
+        self.default_rates_hz = dict(DEFAULT_RATES_HZ)
+        self.peers = PeerTable(lambda addr: Streams(self.default_rates_hz), timeout=max(10.0, 2 * self.session_timeout),
+                               pinned=[(h, int(p)) for h, p in out])
+        self.controllers = set()                        # peers that have sent thruster commands
+        self.params = ParameterTable(ground.parameters(self))
         self.session = None
         #: every datagram received, and what became of it (:meth:`handle`'s answers)
         self.stats = dict.fromkeys(("received", "applied", "repeated", "rejected", "hello", "armed", "disarmed",
-                                    "acked"), 0)
+                                    "acked", "answered", "piloted"), 0)
         self.rejected = {}
         self.sessions = {"started": 0, "ended": {}, "resets": 0}
+        self.sent = {}                                  # message name -> frames sent
         self._told = {}
         self._last_heartbeat = -math.inf
         self._last_command_wall = None
+        self._last_pilot_wall = None
+        self._start_wall = time.monotonic()
         self.physics_steps = 0
-        self.published = 0
 
     # -- state ------------------------------------------------------------------------------
 
@@ -176,8 +212,11 @@ class VehicleEndpoint:
     def _step(self, x, u, t):
         v = self.vehicle
         tau = thrust_wrench(v.B, u, v.u_min, v.u_max)                      # the thrusters block's own
-        tau_d = np.asarray(self.disturbance(t), float)
-        return quaternion_step(v.model, x, tau, tau_d, self.dt, self.substeps)
+        if self.disturbance_enabled:
+            tau_d = self.disturbance_scale * np.asarray(self.disturbance(t), float)
+        else:
+            tau_d = np.zeros(6)
+        return quaternion_step(v.model, x, tau, tau_d, self.dt, self.substeps, None, self.surface_radius)
 
     def _advance(self, u, now):
         """One ``dt``; False if the state diverged (then the vehicle is reset)."""
@@ -188,11 +227,13 @@ class VehicleEndpoint:
             return False
         self.x = x
         self.k += 1
+        self.charge_used_as += (1.0 + 0.1 * float(np.sum(np.abs(u)))) * self.dt if self.armed else self.dt
         return True
 
     def _reset(self):
         self.x, self.k = self.x0.copy(), 0
         self.u = np.zeros_like(self.u)
+        self.command_u = np.zeros_like(self.u)
         self._last_command_wall = None
 
     def _diverged(self, now):
@@ -204,6 +245,32 @@ class VehicleEndpoint:
         for peer in self.peers:
             self._statustext(peer, text, mavlink.MAV_SEVERITY_CRITICAL)
 
+    def _thrust_now(self, now):
+        """Real time: the thrust the mode gives now; a stale source is a failsafe (zero thrust)."""
+        if not self.armed or self.flight_mode == "HOLD":
+            self._set_failsafe(None)
+            return np.zeros_like(self.u)
+        last, source = ((self._last_command_wall, self.command_u) if self.flight_mode == "EXTERNAL"
+                        else (self._last_pilot_wall, self.pilot_u))
+        if last is not None and now - last <= self.command_timeout:
+            self._set_failsafe(None)
+            return source
+        what = "command" if self.flight_mode == "EXTERNAL" else "pilot input"
+        self._set_failsafe(f"failsafe: no {what} for {self.command_timeout:g} s; zero thrust")
+        return np.zeros_like(self.u)
+
+    def _set_failsafe(self, text):
+        if text == self.failsafe:
+            return
+        self.failsafe = text
+        self.announce(text or "failsafe cleared", mavlink.MAV_SEVERITY_WARNING if text else mavlink.MAV_SEVERITY_NOTICE)
+
+    def set_flight_mode(self, mode):
+        """Switch to ``mode`` (a key of :data:`~auvtrack.hil.modes.FLIGHT_MODES`) and say so."""
+        if mode != self.flight_mode:
+            self.flight_mode = mode
+            self.announce(f"mode {mode}", mavlink.MAV_SEVERITY_INFO)
+
     # -- sessions ---------------------------------------------------------------------------
 
     def _start_session(self, peer, now):
@@ -211,77 +278,92 @@ class VehicleEndpoint:
             self._reset()
         self.session = Session(peer, now, now)
         self.sessions["started"] += 1
-        self.log(f"session {self.sessions['started']} started by {peer[0][0]}:{peer[0][1]} (system {peer[1]}, "
-                 f"component {peer[2]}) at t = {self.t:.3f} s")
+        self.announce(f"session {self.sessions['started']} started, t = {self.t:.3f} s", mavlink.MAV_SEVERITY_INFO,
+                      f" by {peer[0][0]}:{peer[0][1]} (system {peer[1]}, component {peer[2]})")
 
     def _end_session(self, why, now):
         if self.session is None:
             return
-        peer = self.session.peer
         self.session = None
         self.u = np.zeros_like(self.u)
+        self._set_failsafe(None)
         self.sessions["ended"][why] = self.sessions["ended"].get(why, 0) + 1
-        self.log(f"session {self.sessions['started']} of {peer[0][0]}:{peer[0][1]} ended ({why}) at "
-                 f"t = {self.t:.3f} s")
+        self.announce(f"session {self.sessions['started']} ended ({why})"[:50], mavlink.MAV_SEVERITY_INFO,
+                      f" at t = {self.t:.3f} s")
 
     def _expire(self, now):
         if self.session is not None and now - self.session.last_wall > self.session_timeout:
             self._end_session(f"silent for {self.session_timeout:g} s", now)
         self.peers.expire(now, keep=None if self.session is None else self.session.peer[0])
 
-    def _busy_text(self):
+    def busy_text(self):
+        """What a peer that is not the session's is told."""
         return f"busy with another session at t = {self.t:.3f} s"
+
+    def is_session_peer(self, peer):
+        return self.session is not None and self.session.peer == peer
 
     # -- sending ----------------------------------------------------------------------------
 
-    def _send(self, msg, addr):
+    def send(self, msg, addr):
+        """Pack (signed, with a sequence number) and send ``msg`` to ``addr``; never raises."""
         try:
             self.sock.sendto(pack(self.mav, msg), addr)
         except OSError:
-            pass  # a peer that went away must not stop the vehicle
+            return  # a peer that went away must not stop the vehicle
+        name = msg.get_type()
+        self.sent[name] = self.sent.get(name, 0) + 1
+
+    def send_named(self, name, addr):
+        """Send telemetry message ``name`` (:data:`~auvtrack.hil.telemetry.SUPPORTED`) now."""
+        self.send(build(name, self, self.mav), addr)
 
     def _statustext(self, addr, text, severity):
-        self._send(self.mav.statustext_encode(severity, text[:50].encode()), addr)
+        self.send(self.mav.statustext_encode(severity, text[:50].encode()), addr)
 
-    def _tell(self, addr, text, now):
+    def announce(self, text, severity, detail=""):
+        """STATUSTEXT ``text`` to every peer, and ``text + detail`` to the log."""
+        self.log(text + detail)
+        for peer in self.peers:
+            self._statustext(peer, text, severity)
+
+    def tell(self, addr, text, now, severity=mavlink.MAV_SEVERITY_ERROR):
         """A refusal, told to ``addr`` at most once per second (a flood draws no flood)."""
         if now - self._told.get(addr, -math.inf) < _TELL_INTERVAL:
             return
         if len(self._told) > 256:
             self._told.clear()
         self._told[addr] = now
-        self._statustext(addr, text, mavlink.MAV_SEVERITY_ERROR)
+        self._statustext(addr, text, severity)
 
-    def _ack(self, addr, command, result):
-        self._send(self.mav.command_ack_encode(command, result), addr)
+    def ack(self, addr, command, result):
+        self.send(self.mav.command_ack_encode(command, result), addr)
 
     def _odometry(self, addr):
-        p, q, nu = self.x[:3], self.x[3:7], self.x[7:]
-        self._send(self.mav.odometry_encode(time_usec(self.t), mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD,
-                                            *p, q.tolist(), *nu[:3], *nu[3:], _NAN_COV, _NAN_COV), addr)
-        self.published += 1
-        count = self.peers.sent.get(addr, 0)
-        if addr in self.peers:
-            self.peers.sent[addr] = count + 1
-        if count % 10 == 0:  # for ground stations, at a tenth of the rate, counted per peer
-            ms = int(self.t * 1e3) & 0xFFFFFFFF
-            self._send(self.mav.attitude_encode(ms, *euler_from_quaternion(*q), *nu[3:6]), addr)
-            v = quaternion_rotation(q) @ nu[:3]          # NED velocity
-            self._send(self.mav.local_position_ned_encode(ms, *p, *v), addr)
+        self.send_named("ODOMETRY", addr)
 
     def _heartbeat(self, now):
         if now - self._last_heartbeat < 1.0:
             return
         self._last_heartbeat = now
-        hb = self.mav.heartbeat_encode(mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_AUTOPILOT_GENERIC,
-                                       mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0, 0,
-                                       mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY)
+        base, custom = heartbeat_modes(self.flight_mode, self.armed)
+        status = (mavlink.MAV_STATE_CRITICAL if self.failsafe else mavlink.MAV_STATE_ACTIVE if self.armed
+                  else mavlink.MAV_STATE_STANDBY)
+        hb = self.mav.heartbeat_encode(mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_AUTOPILOT_GENERIC, base, custom, status)
         for p in self.peers:
-            self._send(hb, p)
+            self.send(hb, p)
+
+    def _publish(self, now):
+        """Every peer's due telemetry streams."""
+        t = self.t
+        for addr, streams in list(self.peers.data.items()):
+            for name in streams.due(t, now):
+                self.send_named(name, addr)
 
     # -- receiving --------------------------------------------------------------------------
 
-    def _reject(self, why):
+    def reject(self, why):
+        """Count a refused datagram by reason; returns ``"rejected:<why>"``."""
         self.stats["rejected"] += 1
         self.rejected[why] = self.rejected.get(why, 0) + 1
         return f"rejected:{why}"
@@ -293,107 +375,121 @@ class VehicleEndpoint:
         -------
         str
             What happened: ``"applied"``, ``"repeated"``, ``"hello"``, ``"armed"``,
-            ``"disarmed"``, ``"acked"`` or ``"rejected:<why>"``.
+            ``"disarmed"``, ``"acked"``, ``"answered"``, ``"piloted"`` or ``"rejected:<why>"``.
         """
         now = time.monotonic() if now is None else now
-        self.stats["received"] += 1
         outcome = self._handle(data, addr, now)
         if not outcome.startswith("rejected"):
             self.stats[outcome] += 1
+        self.stats["received"] += 1            # last: a reader in another thread sees whole datagrams
         return outcome
 
     def _handle(self, data, addr, now):
         msg, why = self.gate.check(data)
         if msg is None:
-            return self._reject(why)
+            return self.reject(why)
         session_addr = None if self.session is None else self.session.peer[0]
         self.peers.heard(addr, now, keep=session_addr)
         peer = (addr, msg.get_srcSystem(), msg.get_srcComponent())
         self._expire(now)
-        if self.session is not None and self.session.peer == peer:
+        if self.is_session_peer(peer):
             self.session.last_wall = now
         kind = msg.get_type()
         if kind == "HEARTBEAT":
             self._odometry(addr)           # a hello: here is the current state
             return "hello"
-        if kind == "COMMAND_LONG":
-            return self._command_long(msg, peer, now)
         if kind == "HIL_ACTUATOR_CONTROLS":
             return self._actuator_controls(msg, peer, now)
-        return self._reject("type")
+        handler = ground.HANDLERS.get(kind)
+        if handler is None:
+            return self.reject("type")
+        return handler(self, msg, peer, now)
 
-    def _command_long(self, msg, peer, now):
-        addr = peer[0]
-        if msg.target_system not in (0, VEHICLE_SYSID):
-            return self._reject("target")              # for another vehicle: not ours to answer
-        if msg.command != mavlink.MAV_CMD_COMPONENT_ARM_DISARM or msg.param1 not in (0.0, 1.0):
-            self._ack(addr, msg.command, mavlink.MAV_RESULT_UNSUPPORTED)
-            return "acked"
-        mine = self.session is not None and self.session.peer == peer
-        if msg.param1 == 1.0:
-            if self.session is None:
-                self._start_session(peer, now)
-            elif not mine:
-                self._tell(addr, self._busy_text(), now)
-                self._ack(addr, msg.command, mavlink.MAV_RESULT_TEMPORARILY_REJECTED)
-                return self._reject("not_session_peer")
-            self._ack(addr, msg.command, mavlink.MAV_RESULT_ACCEPTED)
-            self._odometry(addr)
-            return "armed"
-        if self.session is not None and not mine:
-            self._tell(addr, self._busy_text(), now)
-            self._ack(addr, msg.command, mavlink.MAV_RESULT_DENIED)
-            return self._reject("not_session_peer")
+    def arm(self, peer, now):
+        """Arm for ``peer`` (start its session); returns None or the refusal to tell."""
+        if self.session is None:
+            self._start_session(peer, now)
+        elif not self.is_session_peer(peer):
+            return self.busy_text()
+        return None
+
+    def disarm(self, peer, now):
+        """Disarm for ``peer`` (end its session); returns None or the refusal to tell."""
+        if self.session is not None and not self.is_session_peer(peer):
+            return self.busy_text()
         self._end_session("disarmed by its peer", now)
-        self._ack(addr, msg.command, mavlink.MAV_RESULT_ACCEPTED)
-        return "disarmed"
+        return None
+
+    def pilot_input(self, wrench, peer, now):
+        """Hold the pilot's body wrench (N, N m); counts only from the session peer in MANUAL."""
+        if self.session is not None and not self.is_session_peer(peer):
+            self.tell(peer[0], self.busy_text(), now)
+            return self.reject("not_session_peer")
+        if self.flight_mode != "MANUAL":
+            self.tell(peer[0], f"pilot input ignored: mode {self.flight_mode}, not MANUAL", now,
+                      mavlink.MAV_SEVERITY_WARNING)
+            return self.reject("not_manual")
+        self.pilot_u = self.pilot.thrust(wrench)
+        self._last_pilot_wall = now
+        return "piloted"
+
+    def _make_controller(self, addr):
+        # the link: no ground station streams; in real time, ODOMETRY at publish_hz
+        if addr in self.controllers or addr not in self.peers:
+            return
+        self.controllers.add(addr)
+        self.peers.data[addr] = Streams({"ODOMETRY": self.publish_hz} if self.mode == "realtime"
+                                        else CONTROLLER_RATES_HZ, after=self.peers.data[addr])
 
     def _actuator_controls(self, msg, peer, now):
         addr = peer[0]
         if peer[1] != self.controller_sysid:
-            return self._reject("sysid")
+            return self.reject("sysid")
         if msg.flags & ~LOCKSTEP_FLAG:
-            return self._reject("flags")                 # a bit HIL_ACTUATOR_CONTROLS_FLAGS does not define
+            return self.reject("flags")                 # a bit HIL_ACTUATOR_CONTROLS_FLAGS does not define
         controls = tuple(msg.controls[:self.vehicle.n_thrusters])
         if not all(map(math.isfinite, controls)):
-            return self._reject("nonfinite")
+            return self.reject("nonfinite")
         if max(map(abs, controls)) > 1.0:
-            return self._reject("range")
+            return self.reject("range")
         lockstep = self.mode == "lockstep"
         if lockstep and not msg.flags & LOCKSTEP_FLAG:
-            return self._reject("not_lockstep")
+            return self.reject("not_lockstep")
         if self.session is None:
             if lockstep and msg.time_usec != 0:
-                self._tell(addr, f"no session; arm first (vehicle at t = {self.t:.3f} s)", now)
-                return self._reject("no_session")
+                self.tell(addr, f"no session; arm first (vehicle at t = {self.t:.3f} s)", now)
+                return self.reject("no_session")
             self._start_session(peer, now)
         elif self.session.peer != peer:
-            self._tell(addr, self._busy_text(), now)
-            return self._reject("not_session_peer")
+            self.tell(addr, self.busy_text(), now)
+            return self.reject("not_session_peer")
+        self._make_controller(addr)
         u = thrust_from_controls(controls, self.scale)
         if not lockstep:
-            self.u = u                             # real time: hold it
+            self.command_u = u                         # real time: hold it
             self._last_command_wall = now
             return "applied"
         session = self.session
         if msg.time_usec == time_usec(self.t):
-            self.u = u
-            if not self._advance(u, now):
-                return self._reject("diverged")
+            self.command_u = u
+            self.u = u if self.flight_mode == "EXTERNAL" else np.zeros_like(u)   # HOLD: zero thrust
+            if not self._advance(self.u, now):
+                return self.reject("diverged")
             session.last_time_usec, session.last_controls = msg.time_usec, controls
             self._odometry(addr)
+            self._publish(now)                         # watchers, at vehicle-time rates
             return "applied"
         if msg.time_usec == session.last_time_usec:
             if controls != session.last_controls:
-                return self._reject("conflict")        # another command for an applied time: never a repeat
+                return self.reject("conflict")        # another command for an applied time: never a repeat
             self._odometry(addr)                       # its reply was lost: send it again, do not re-apply
             return "repeated"
-        return self._reject("time")
+        return self.reject("time")
 
     # -- loops ------------------------------------------------------------------------------
 
     def serve(self, should_stop, max_wall_s=None):
-        """Serve until ``should_stop()`` is true (checked at least every 0.1 s).
+        """Serve until ``should_stop()`` is true (checked at least every 0.05 s).
 
         Returns
         -------
@@ -402,48 +498,45 @@ class VehicleEndpoint:
         """
         start = time.monotonic()
         next_physics = start + self.dt
-        next_publish = start
         while not should_stop():
             now = time.monotonic()
             if max_wall_s is not None and now - start > max_wall_s:
                 break
             self._expire(now)
             self._heartbeat(now)
-            if self.mode == "lockstep":
-                timeout = 0.1
-            else:
-                timeout = max(0.0, min(next_physics, next_publish) - now)
-            ready, _, _ = select.select([self.sock], [], [], min(timeout, 0.1))
+            timeout = 0.05 if self.mode == "lockstep" else max(0.0, min(next_physics - now, 0.05))
+            ready, _, _ = select.select([self.sock], [], [], timeout)
             if ready:
                 try:
                     data, addr = self.sock.recvfrom(65536)
                 except OSError:
                     continue
                 self.handle(data, addr)
+            now = time.monotonic()
             if self.mode == "realtime":
-                now = time.monotonic()
                 while now >= next_physics:
-                    fresh = self._last_command_wall is not None and now - self._last_command_wall <= self.command_timeout
-                    if not (fresh and self.armed):
-                        self.u = np.zeros_like(self.u)
+                    self.u = self._thrust_now(now)
                     self._advance(self.u, now)
                     next_physics += self.dt
-                if now >= next_publish:
-                    for p in self.peers:
-                        self._odometry(p)
-                    # never catch up with a burst after a stall: a burst would repeat one
-                    # vehicle time (nothing stepped between its messages) and flood the peers
-                    next_publish += 1.0 / self.publish_hz
-                    if next_publish <= now:
-                        next_publish = now + 1.0 / self.publish_hz
+                    if now - next_physics > 1.0:             # stalled for a second: do not sprint
+                        next_physics = now
+            self._publish(now)
         return self.summary()
 
     def summary(self):
         """What the endpoint received, applied and rejected, and its sessions."""
         return {**self.stats, "rejected_by_reason": dict(self.rejected), "vehicle_time_s": self.t,
-                "physics_steps": self.physics_steps, "published": self.published, "peers": len(self.peers),
+                "physics_steps": self.physics_steps, "published": self.sent.get("ODOMETRY", 0),
+                "sent_by_message": dict(self.sent), "peers": len(self.peers),
                 "sessions_started": self.sessions["started"], "sessions_ended": dict(self.sessions["ended"]),
-                "resets": self.sessions["resets"], "session_active": self.armed}
+                "resets": self.sessions["resets"], "session_active": self.armed, "flight_mode": self.flight_mode}
 
     def close(self):
         self.sock.close()
+
+
+def _version():
+    try:
+        return metadata.version("auvtrack")
+    except metadata.PackageNotFoundError:
+        return "0.0.0"

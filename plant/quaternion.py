@@ -23,6 +23,8 @@ import numpy as np
 from ..core.integrators import rk4_step
 from ..core.jit import mat_vec, njit
 from .dynamics import _force_balance
+from .kinematics import _cross
+from .surface import submerged_fraction
 
 __all__ = ["quaternion_from_euler", "euler_from_quaternion", "quaternion_rotation", "quaternion_state",
            "euler_state", "quaternion_state_derivative", "quaternion_step", "N_QUATERNION_STATES"]
@@ -105,7 +107,7 @@ def _down_as_attitude(r20, r21, r22):
 
 
 @njit
-def quaternion_state_derivative(model, x, tau, tau_d, out=None):
+def quaternion_state_derivative(model, x, tau, tau_d, out=None, surface_radius=0.0):
     """Right-hand side of the 13-state quaternion model ``x = [p, q, nu]``.
 
     Parameters
@@ -117,6 +119,9 @@ def quaternion_state_derivative(model, x, tau, tau_d, out=None):
         Control and disturbance forces (N, N m), as in eq. (29).
     out : ndarray, shape (13,), optional
         Must not be ``x``.
+    surface_radius : float, optional
+        0: deep water (the paper's). Otherwise the radius (m) of the hull's sphere, and
+        buoyancy fades above ``z = 0`` (:mod:`auvtrack.plant.surface`).
 
     Returns
     -------
@@ -128,6 +133,14 @@ def quaternion_state_derivative(model, x, tau, tau_d, out=None):
     r = _rotation_q(w, qx, qy, qz)
     nu = x[7:]
     force = _force_balance(model, _down_as_attitude(r[6], r[7], r[8]), nu, tau, tau_d, np.empty(6))
+    if surface_radius > 0.0:
+        # g holds buoyancy as B [k; r_B x k] (k: the down axis in body axes); only f B of it acts
+        lost = (1.0 - submerged_fraction(x[2], surface_radius)) * model.buoyancy
+        k = (r[6], r[7], r[8])
+        m = _cross(model.r_B, k)
+        for i in range(3):
+            force[i] += lost * k[i]
+            force[3 + i] += lost * m[i]
     mat_vec(model.M_inv, force, out[7:])                            # nu_dot (29)
     u, v, wb, p, q, rr = nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]
     out[0] = r[0] * u + r[1] * v + r[2] * wb                        # p_dot = R(q) nu_1 (2.83)
@@ -142,12 +155,12 @@ def quaternion_state_derivative(model, x, tau, tau_d, out=None):
 
 @njit
 def _quaternion_rate(t, x, args, out):
-    # core.rk4's f(t, x, args, out), inputs held: args = (model, tau, tau_d)
-    return quaternion_state_derivative(args[0], x, args[1], args[2], out)
+    # core.rk4's f(t, x, args, out), inputs held: args = (model, tau, tau_d, surface_radius)
+    return quaternion_state_derivative(args[0], x, args[1], args[2], out, args[3])
 
 
 @njit
-def quaternion_step(model, x, tau, tau_d, h, substeps, out=None):
+def quaternion_step(model, x, tau, tau_d, h, substeps, out=None, surface_radius=0.0):
     """Advance the quaternion model by ``h``: ``substeps`` RK4 steps, each followed by
     renormalising ``q``, inputs held.
 
@@ -162,6 +175,8 @@ def quaternion_step(model, x, tau, tau_d, h, substeps, out=None):
     substeps : int
     out : ndarray, shape (13,), optional
         Must not be ``x``.
+    surface_radius : float, optional
+        See :func:`quaternion_state_derivative`.
 
     Returns
     -------
@@ -173,7 +188,7 @@ def quaternion_step(model, x, tau, tau_d, h, substeps, out=None):
     stage = np.empty(13)
     for _ in range(substeps):
         stage[:] = out
-        rk4_step(_quaternion_rate, 0.0, stage, h / substeps, 1, (model, tau, tau_d), out)
+        rk4_step(_quaternion_rate, 0.0, stage, h / substeps, 1, (model, tau, tau_d, surface_radius), out)
         norm = math.sqrt(out[3] ** 2 + out[4] ** 2 + out[5] ** 2 + out[6] ** 2)
         for i in range(3, 7):
             out[i] /= norm

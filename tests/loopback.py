@@ -39,12 +39,14 @@ def client():
     return s
 
 
-def odometry(sock, key=None):
+def odometry(sock, key=None, at=None):
+    """The next ODOMETRY received (at vehicle time ``at`` s, if given; ground station streams
+    come in between); the socket's timeout if none comes."""
     gate = FrameCheck(key, not_before=0)
     while True:
         data, _ = sock.recvfrom(65536)
         msg, _ = gate.check(data)
-        if msg is not None and msg.get_type() == "ODOMETRY":
+        if msg is not None and msg.get_type() == "ODOMETRY" and (at is None or msg.time_usec == time_usec(at)):
             return msg
 
 

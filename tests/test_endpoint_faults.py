@@ -4,6 +4,7 @@ named, a diverged state reset, 10,000 fuzzed datagrams, and MAVLink conformance 
 
 import math
 import re
+import threading
 import time
 
 import numpy as np
@@ -150,30 +151,48 @@ def test_fuzz_10000_datagrams_nothing_applied_and_a_later_run_unchanged(endpoint
     s = ep.ep.summary()
     assert s["received"] == 10_000 and time.monotonic() - start < 10
     assert s["applied"] == s["armed"] == s["repeated"] == 0 and not s["session_active"]
-    handled = sum(s["rejected_by_reason"].values()) + s["hello"] + s["acked"] + s["disarmed"]
-    assert handled == 10_000                          # every datagram counted, by reason
+    outcomes = ("applied", "repeated", "hello", "armed", "disarmed", "acked", "answered", "piloted")
+    assert s["rejected"] == sum(s["rejected_by_reason"].values())
+    assert s["rejected"] + sum(s[k] for k in outcomes) == 10_000        # every datagram counted, by reason
     assert s["rejected_by_reason"]["malformed"] > 5_000
     np.testing.assert_array_equal(session(ep.address), clean)
 
 
 def test_sequence_numbers_advance_and_attitude_yaw_is_wrapped(endpoint):
-    # a spinning vehicle (yaw thrust for 20 s: psi passes +-pi several times), both directions
-    # recorded on the wire
+    # a spinning vehicle (yaw thrust for 20 s: psi passes +-pi several times); the link's traffic
+    # recorded on the wire both ways, and a ground station watching
     ep = endpoint()
     relay = Relay(ep.ep.port)
+    watcher, watched, done = client(), [], threading.Event()
+    watcher.settimeout(0.2)
+
+    def watch():                                               # read as it comes: the kernel's
+        while not done.is_set():                               # buffer holds a few hundred only
+            try:
+                watched.append(watcher.recvfrom(65536)[0])
+            except OSError:
+                pass
+    reader = threading.Thread(target=watch, daemon=True)
+    reader.start()
+    watcher.sendto(hello(new_mavlink(200, 1)), ("127.0.0.1", ep.ep.port))
     try:
         with MavlinkLink(ODIN, relay.address, 0.01) as link:
             x = link.connect()
             for k in range(2000):
                 x = link.step(k * 0.01, np.array([150.0] * 4 + [0.0] * 4), previous_psi=x[5])
         assert x[5] > 4 * math.pi                              # the link's heading keeps counting
-        time.sleep(0.05)
+        time.sleep(0.3)
     finally:
+        done.set()
+        reader.join(timeout=5)
         relay.close()
-    for frames in (relay.up, relay.down):
-        seqs = [f[4] for f in frames]
-        assert all((b - a) % 256 == 1 for a, b in zip(seqs, seqs[1:]))   # one sender each way, none lost
+        watcher.close()
+    up = [f[4] for f in relay.up]                              # the link: one sender, nothing lost
+    assert len(up) > 2000 and all((b - a) % 256 == 1 for a, b in zip(up, up[1:]))
+    for frames in (relay.down, watched):                       # the vehicle's one counter, shared by
+        seqs = [f[4] for f in frames]                          # its two peers: it advances, gaps and all
+        assert len(seqs) > 200 and all((b - a) % 256 != 0 for a, b in zip(seqs, seqs[1:]))
     gate = FrameCheck(not_before=0)
-    yaws = [m.yaw for m in (gate.check(f)[0] for f in relay.down) if m is not None and m.get_type() == "ATTITUDE"]
+    yaws = [m.yaw for m in (gate.check(f)[0] for f in watched) if m is not None and m.get_type() == "ATTITUDE"]
     assert len(yaws) >= 150 and all(-math.pi < y <= math.pi for y in yaws)
     assert max(yaws) - min(yaws) > 6                          # it really went round

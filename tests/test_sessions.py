@@ -92,10 +92,10 @@ def test_a_conflicting_command_is_never_a_repeat(endpoint):
     sock, mav = client(), new_mavlink(CONTROLLER_SYSID, 191)
     try:
         sock.sendto(command(mav, 0.0), addr)
-        assert odometry(sock).time_usec == time_usec(0.01)
+        assert odometry(sock, at=0.01).time_usec == time_usec(0.01)
         sock.sendto(command(mav, 0.0, [1.0] * 8), addr)        # another command for the applied time
         sock.sendto(command(mav, 0.0), addr)                   # the same one: a repeat
-        assert odometry(sock).time_usec == time_usec(0.01)
+        assert odometry(sock, at=0.01).time_usec == time_usec(0.01)
         time.sleep(0.05)
         assert ep.ep.rejected == {"conflict": 1} and ep.ep.stats["repeated"] == 1
     finally:

@@ -67,7 +67,7 @@ def test_lockstep_sitl_through_a_lossy_relay(endpoint, in_process):
     assert stats["received"] == sent - up
     assert stats["applied"] == link["steps"] == 2001      # nothing applied twice
     assert stats["rejected"] == 0 and stats["armed"] >= 1 and stats["disarmed"] <= 1
-    assert stats["received"] == stats["applied"] + stats["repeated"] + stats["armed"] + stats["disarmed"]
+    assert stats["received"] == stats["applied"] + stats["repeated"] + stats["armed"] + stats["disarmed"], stats
     # Each transmission that arrives gets one ODOMETRY; a step ends on the first that comes back.
     # So a lost command or a lost reply costs a retransmission, and a lost reply means the
     # command came again and was answered without being applied again (COMMAND_ACK, ATTITUDE
@@ -83,7 +83,7 @@ def test_every_bad_input_is_rejected_and_counted(endpoint):
     sock, mav = _client(), new_mavlink(CONTROLLER_SYSID, 191)
     try:
         sock.sendto(_hello(mav), addr)
-        assert _odometry(sock).time_usec == 0
+        assert _odometry(sock, at=0.0).time_usec == 0
         good = _command(mav, 0.0)
         corrupt = bytearray(good)
         corrupt[-1] ^= 0xFF                                                   # bad CRC
@@ -106,14 +106,14 @@ def test_every_bad_input_is_rejected_and_counted(endpoint):
         for data, _ in bad:
             sock.sendto(data, addr)
         sock.sendto(good, addr)                                                # the valid stream goes on
-        assert _odometry(sock).time_usec == time_usec(0.01)
+        assert _odometry(sock, at=0.01).time_usec == time_usec(0.01)
         sock.sendto(_command(mav, 0.0), addr)                                  # a retransmission: not re-applied
-        assert _odometry(sock).time_usec == time_usec(0.01)
+        assert _odometry(sock, at=0.01).time_usec == time_usec(0.01)
         sock.sendto(_command(mav, 0.01), addr)
-        assert _odometry(sock).time_usec == time_usec(0.02)
+        assert _odometry(sock, at=0.02).time_usec == time_usec(0.02)
         sock.sendto(_command(mav, 0.0), addr)                                  # stale: two steps back
         sock.sendto(_command(mav, 0.02), addr)
-        assert _odometry(sock).time_usec == time_usec(0.03)
+        assert _odometry(sock, at=0.03).time_usec == time_usec(0.03)
         time.sleep(0.05)
         s = ep.ep.summary()
         want = {}

@@ -1,0 +1,251 @@
+"""The ground station's side of the vehicle: commands, modes, parameters, streams, the joystick.
+
+One handler per MAVLink message a ground station sends (:data:`HANDLERS`), each
+``handler(endpoint, msg, peer, now) -> outcome`` (the outcomes of
+:meth:`~auvtrack.hil.endpoint.VehicleEndpoint.handle`). Messages addressed to another system
+or component are not ours to answer (``rejected:target``).
+
+Commands (``COMMAND_LONG`` and ``COMMAND_INT``) all get a ``COMMAND_ACK``:
+
+=========================================== ===========================================
+command                                     result
+=========================================== ===========================================
+``MAV_CMD_COMPONENT_ARM_DISARM`` (400)      arm: start a session; disarm: end it
+``MAV_CMD_DO_SET_MODE`` (176)               :mod:`auvtrack.hil.modes`; MANUAL only in real time
+``MAV_CMD_SET_MESSAGE_INTERVAL`` (511)      a stream's rate for this peer (-1 off, 0 default)
+``MAV_CMD_REQUEST_MESSAGE`` (512)           the message, once
+``MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES``  ``AUTOPILOT_VERSION``
+``MAV_CMD_GET_HOME_POSITION`` (410)         ``HOME_POSITION``
+anything else                               ``MAV_RESULT_UNSUPPORTED``
+=========================================== ===========================================
+"""
+
+import time
+
+import numpy as np
+
+from ..links.messages import VEHICLE_SYSID, mavlink
+from .modes import mode_from_request
+from .parameters import Parameter
+from .telemetry import DATA_STREAM_GROUPS, DEFAULT_RATES_HZ, message_name
+
+__all__ = ["HANDLERS", "parameters", "RC_NEUTRAL"]
+
+_ME = (0, VEHICLE_SYSID)
+_MY_COMPONENT = (0, mavlink.MAV_COMP_ID_AUTOPILOT1)
+_CMD = mavlink
+#: RC_CHANNELS_OVERRIDE's neutral pulse (us); 1100..1900 is full range, ArduSub's channel map.
+RC_NEUTRAL = 1500
+
+
+def _for_me(msg, component=True):
+    target = getattr(msg, "target_system", getattr(msg, "target", 0))
+    if target not in _ME:
+        return False
+    return not component or getattr(msg, "target_component", 0) in _MY_COMPONENT
+
+
+def _command(ep, msg, peer, now):
+    if not _for_me(msg):
+        return ep.reject("target")
+    addr, cmd = peer[0], msg.command
+    p = (msg.param1, msg.param2, msg.param3, msg.param4)
+    if cmd == _CMD.MAV_CMD_COMPONENT_ARM_DISARM and p[0] in (0.0, 1.0):
+        refusal = ep.arm(peer, now) if p[0] == 1.0 else ep.disarm(peer, now)
+        if refusal is not None:
+            ep.tell(addr, refusal, now)
+            ep.ack(addr, cmd, _CMD.MAV_RESULT_TEMPORARILY_REJECTED if p[0] == 1.0 else _CMD.MAV_RESULT_DENIED)
+            return ep.reject("not_session_peer")
+        ep.ack(addr, cmd, _CMD.MAV_RESULT_ACCEPTED)
+        if p[0] == 1.0:
+            ep.send_named("ODOMETRY", addr)            # the session's first state, for the link
+            return "armed"
+        return "disarmed"
+    if cmd == _CMD.MAV_CMD_DO_SET_MODE:
+        ep.ack(addr, cmd, _set_mode(ep, addr, p[0], p[1], p[2], now))
+        return "acked"
+    if cmd == _CMD.MAV_CMD_SET_MESSAGE_INTERVAL:
+        name = message_name(p[0])
+        if name is None or name in ("AUTOPILOT_VERSION",):
+            ep.ack(addr, cmd, _CMD.MAV_RESULT_UNSUPPORTED)
+            return "acked"
+        interval_us = p[1]
+        hz = 0.0 if interval_us < 0 else DEFAULT_RATES_HZ.get(name, 1.0) if interval_us == 0 else 1e6 / interval_us
+        ep.peers.data[addr].set_rate(name, hz)
+        ep.ack(addr, cmd, _CMD.MAV_RESULT_ACCEPTED)
+        return "acked"
+    if cmd in (_CMD.MAV_CMD_REQUEST_MESSAGE, _CMD.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+               _CMD.MAV_CMD_GET_HOME_POSITION):
+        name = {_CMD.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: "AUTOPILOT_VERSION",
+                _CMD.MAV_CMD_GET_HOME_POSITION: "HOME_POSITION"}.get(cmd) or message_name(p[0])
+        if name is None:
+            ep.ack(addr, cmd, _CMD.MAV_RESULT_UNSUPPORTED)
+            return "acked"
+        ep.ack(addr, cmd, _CMD.MAV_RESULT_ACCEPTED)
+        ep.send_named(name, addr)
+        return "answered"
+    ep.ack(addr, cmd, _CMD.MAV_RESULT_UNSUPPORTED)
+    return "acked"
+
+
+def _set_mode(ep, addr, base_mode, custom_mode, sub_mode, now):
+    mode = mode_from_request(base_mode, custom_mode, sub_mode)
+    if mode is None:
+        ep.tell(addr, f"unknown mode {int(custom_mode)}; see the README's table", now, mavlink.MAV_SEVERITY_WARNING)
+        return _CMD.MAV_RESULT_DENIED
+    if mode == "MANUAL" and ep.mode == "lockstep":
+        ep.tell(addr, "MANUAL needs a real-time vehicle (--mode realtime)", now, mavlink.MAV_SEVERITY_WARNING)
+        return _CMD.MAV_RESULT_DENIED
+    ep.set_flight_mode(mode)
+    return _CMD.MAV_RESULT_ACCEPTED
+
+
+def _set_mode_message(ep, msg, peer, now):
+    if not _for_me(msg, component=False):
+        return ep.reject("target")
+    ep.ack(peer[0], mavlink.MAVLINK_MSG_ID_SET_MODE, _set_mode(ep, peer[0], msg.base_mode, msg.custom_mode, 0, now))
+    return "acked"
+
+
+def _manual_control(ep, msg, peer, now):
+    if not _for_me(msg, component=False):
+        return ep.reject("target")
+    return ep.pilot_input(ep.pilot.wrench(msg), peer, now)
+
+
+def _rc_override(ep, msg, peer, now):
+    # ArduSub's channel map: 1 pitch, 2 roll, 3 throttle (heave, up), 4 yaw, 5 forward, 6 lateral
+    if not _for_me(msg):
+        return ep.reject("target")
+    raw = [msg.chan1_raw, msg.chan2_raw, msg.chan3_raw, msg.chan4_raw, msg.chan5_raw, msg.chan6_raw]
+    stick = [0.0 if c in (0, 65535) else (c - RC_NEUTRAL) / 400.0 for c in raw]
+    axes = np.clip([stick[4], stick[5], -stick[2], stick[1], stick[0], stick[3]], -1.0, 1.0)
+    return ep.pilot_input(axes * ep.pilot.max_wrench, peer, now)
+
+
+def _request_data_stream(ep, msg, peer, now):
+    if not _for_me(msg):
+        return ep.reject("target")
+    names = DATA_STREAM_GROUPS.get(msg.req_stream_id)
+    if names is None:
+        return ep.reject("stream")
+    for name in names:
+        ep.peers.data[peer[0]].set_rate(name, float(msg.req_message_rate) if msg.start_stop else 0.0)
+    return "answered"
+
+
+def _param_request_list(ep, msg, peer, now):
+    if not _for_me(msg):
+        return ep.reject("target")
+    for i in range(len(ep.params)):
+        ep.send(ep.params.value_message(ep.mav, i), peer[0])
+    return "answered"
+
+
+def _param_request_read(ep, msg, peer, now):
+    if not _for_me(msg):
+        return ep.reject("target")
+    i = ep.params.lookup(msg.param_id, msg.param_index)
+    if i is None:
+        ep.send(ep.mav.param_error_encode(peer[1], peer[2], msg.param_id, msg.param_index,
+                                          mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST), peer[0])
+        return "answered"
+    ep.send(ep.params.value_message(ep.mav, i), peer[0])
+    return "answered"
+
+
+def _param_set(ep, msg, peer, now):
+    if not _for_me(msg):
+        return ep.reject("target")
+    i, error = ep.params.set(msg.param_id, msg.param_value)
+    if error is not None:
+        ep.send(ep.mav.param_error_encode(peer[1], peer[2], msg.param_id, i, error), peer[0])
+        if i >= 0:
+            ep.send(ep.params.value_message(ep.mav, i), peer[0])        # the value unchanged
+        return "answered"
+    ep.send(ep.params.value_message(ep.mav, i), peer[0])
+    ep.log(f"parameter {ep.params.parameters[i].name} = {msg.param_value:g}")
+    return "answered"
+
+
+def _ping(ep, msg, peer, now):
+    if msg.target_system != 0:
+        return ep.reject("target")                 # a reply to someone's ping, not a request
+    ep.send(ep.mav.ping_encode(msg.time_usec, msg.seq, peer[1], peer[2]), peer[0])
+    return "answered"
+
+
+def _timesync(ep, msg, peer, now):
+    if msg.tc1 != 0:
+        return ep.reject("target")                 # a reply, not a request
+    ep.send(ep.mav.timesync_encode(time.monotonic_ns(), msg.ts1), peer[0])
+    return "answered"
+
+
+#: Message type -> handler.
+HANDLERS = {"COMMAND_LONG": _command, "COMMAND_INT": _command, "SET_MODE": _set_mode_message,
+            "MANUAL_CONTROL": _manual_control, "RC_CHANNELS_OVERRIDE": _rc_override,
+            "REQUEST_DATA_STREAM": _request_data_stream, "PARAM_REQUEST_LIST": _param_request_list,
+            "PARAM_REQUEST_READ": _param_request_read, "PARAM_SET": _param_set, "PING": _ping,
+            "TIMESYNC": _timesync}
+
+
+def _rate_parameter(ep, name, messages, doc):
+    def get():
+        return ep.default_rates_hz.get(messages[0], 0.0)
+
+    def set_(hz):
+        for m in messages:
+            ep.default_rates_hz[m] = hz
+            for addr, streams in ep.peers.data.items():
+                if addr not in ep.controllers:
+                    streams.set_rate(m, hz)
+    return Parameter(name, get, set_, 0.0, 50.0, doc)
+
+
+def _origin_parameter(ep, name, i, low, high):
+    def set_(value):
+        origin = list(ep.origin)
+        origin[i] = value
+        ep.origin = tuple(origin)
+    return Parameter(name, lambda: ep.origin[i], set_, low, high, "the NED origin (deg, deg, m)")
+
+
+def parameters(ep):
+    """The endpoint's parameters: its settings (writable) and the vehicle's (read-only)."""
+    v = ep.vehicle
+
+    def setter(attr, kind=float):
+        return lambda value: setattr(ep, attr, kind(value))
+
+    table = [
+        Parameter("CMD_TIMEOUT", lambda: ep.command_timeout, setter("command_timeout"), 0.01, 60.0,
+                  "real time: zero thrust after this long without a command or pilot input (s)"),
+        Parameter("SESSION_TIMEOUT", lambda: ep.session_timeout, setter("session_timeout"), 0.1, 3600.0,
+                  "end a silent session after this long (s)"),
+        Parameter("DIST_ENABLE", lambda: float(ep.disturbance_enabled), setter("disturbance_enabled", bool), 0, 1,
+                  "1: the disturbance acts; 0: calm water"),
+        Parameter("DIST_SCALE", lambda: ep.disturbance_scale, setter("disturbance_scale"), 0.0, 10.0,
+                  "disturbance multiplier"),
+        _rate_parameter(ep, "SR_ATTITUDE", ("ATTITUDE", "ATTITUDE_QUATERNION"), "ATTITUDE* rate (Hz)"),
+        _rate_parameter(ep, "SR_POSITION", ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"), "position rate (Hz)"),
+        _rate_parameter(ep, "SR_VFR_HUD", ("VFR_HUD",), "VFR_HUD rate (Hz)"),
+        _rate_parameter(ep, "SR_DEPTH", ("SCALED_PRESSURE2",), "depth sensor rate (Hz)"),
+        _rate_parameter(ep, "SR_STATUS", ("SYS_STATUS", "BATTERY_STATUS"), "status rate (Hz)"),
+        _rate_parameter(ep, "SR_ODOMETRY", ("ODOMETRY",), "ODOMETRY rate for ground stations (Hz)"),
+        _origin_parameter(ep, "ORIGIN_LAT", 0, -89.0, 89.0),
+        _origin_parameter(ep, "ORIGIN_LON", 1, -180.0, 180.0),
+        _origin_parameter(ep, "ORIGIN_ALT", 2, -11000.0, 9000.0),
+        Parameter("SIM_DT", lambda: ep.dt, doc="physics step (s)"),
+        Parameter("SIM_SUBSTEPS", lambda: ep.substeps, doc="RK4 steps per physics step"),
+        Parameter("SIM_LOCKSTEP", lambda: float(ep.mode == "lockstep"), doc="1: lockstep, 0: real time"),
+        Parameter("VEH_MASS", lambda: v.mass, doc="mass (kg)"),
+        Parameter("VEH_WEIGHT", lambda: v.weight, doc="weight (N)"),
+        Parameter("VEH_BUOYANCY", lambda: v.buoyancy, doc="buoyancy (N)"),
+        Parameter("THR_COUNT", lambda: v.n_thrusters, doc="thrusters"),
+    ]
+    for j in range(v.n_thrusters):
+        table.append(Parameter(f"THR{j + 1}_MIN", lambda j=j: v.u_min[j], doc=f"thruster {j + 1} limit (N)"))
+        table.append(Parameter(f"THR{j + 1}_MAX", lambda j=j: v.u_max[j], doc=f"thruster {j + 1} limit (N)"))
+    return table
+

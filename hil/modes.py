@@ -1,0 +1,115 @@
+"""The vehicle's flight modes, as its HEARTBEAT announces them, and the pilot's joystick.
+
+Three modes (the endpoint is ``MAV_AUTOPILOT_GENERIC``: it does not pretend to be ArduSub):
+
+======== ============================================================ ===================
+mode     what drives the thrusters (only while armed)                 MAVSDK shows
+======== ============================================================ ===================
+EXTERNAL ``HIL_ACTUATOR_CONTROLS`` from the session peer (the link)    OFFBOARD
+MANUAL   the pilot's ``MANUAL_CONTROL``: a body wrench, allocated      MANUAL
+HOLD     nothing: zero thrust                                         HOLD
+======== ============================================================ ===================
+
+``custom_mode`` uses the PX4 layout (main mode in bits 16-23, sub mode in bits 24-31), which
+MAVSDK and QGroundControl's generic plugin read for any non-ArduPilot autopilot: EXTERNAL is
+main mode 6 (OFFBOARD), MANUAL main mode 1, HOLD main mode 4 sub mode 3 (AUTO.LOITER).
+``base_mode`` carries ``CUSTOM_MODE_ENABLED`` and the flags of the standard modes
+(``MANUAL_INPUT_ENABLED`` in MANUAL, ``GUIDED_ENABLED`` in EXTERNAL, ``AUTO_ENABLED`` in HOLD),
+``SAFETY_ARMED`` while armed.
+
+A mode is set by ``COMMAND_LONG``/``COMMAND_INT`` ``MAV_CMD_DO_SET_MODE`` or ``SET_MODE``
+with those numbers, or with ArduSub's (MANUAL 19, GUIDED 4, POSHOLD 16, ALT_HOLD 2), which is
+what MAVProxy's ``mode`` command sends to any submarine.
+
+MANUAL_CONTROL: ``x`` (surge), ``y`` (sway), ``z`` (heave, positive up as on a joystick's
+throttle: the vehicle rises), ``r`` (yaw), and, when ``enabled_extensions`` says so, ``s``
+(pitch, bit 0) and ``t`` (roll, bit 1), each in -1000..1000, are fractions of the largest
+wrench along that axis that the thrusters can give through the pseudo-inverse allocation
+(eq. 80) within their limits; the allocation is clipped per thruster.
+"""
+
+import numpy as np
+
+from ..links.messages import mavlink
+from ..plant.propulsion import clip_thrust
+
+__all__ = ["FLIGHT_MODES", "heartbeat_modes", "mode_from_request", "PilotMap"]
+
+_F = mavlink
+_PX4_MAIN = {"MANUAL": 1, "EXTERNAL": 6, "HOLD": 4}
+_PX4_SUB = {"HOLD": 3}
+#: The endpoint's modes and their ``custom_mode`` numbers.
+FLIGHT_MODES = {name: (_PX4_MAIN[name] << 16) | (_PX4_SUB.get(name, 0) << 24) for name in _PX4_MAIN}
+_BASE_FLAGS = {"MANUAL": _F.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED, "EXTERNAL": _F.MAV_MODE_FLAG_GUIDED_ENABLED,
+               "HOLD": _F.MAV_MODE_FLAG_AUTO_ENABLED}
+_ARDUSUB = {19: "MANUAL", 0: "MANUAL", 4: "EXTERNAL", 16: "HOLD", 2: "HOLD"}
+
+
+def heartbeat_modes(mode, armed):
+    """``(base_mode, custom_mode)`` of a HEARTBEAT in ``mode`` (a key of :data:`FLIGHT_MODES`)."""
+    base = _F.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | _BASE_FLAGS[mode]
+    if armed:
+        base |= _F.MAV_MODE_FLAG_SAFETY_ARMED
+    return base, FLIGHT_MODES[mode]
+
+
+def mode_from_request(base_mode, custom_mode, sub_mode=0):
+    """The mode that a DO_SET_MODE / SET_MODE asks for, or None.
+
+    Parameters
+    ----------
+    base_mode : int
+        Must have ``MAV_MODE_FLAG_CUSTOM_MODE_ENABLED``.
+    custom_mode : int
+        PX4 layout (the main mode alone, or with the sub mode in bits 24-31), or ArduSub's numbers.
+    sub_mode : int
+        DO_SET_MODE's param3 (PX4 sub mode).
+    """
+    if not int(base_mode) & _F.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+        return None
+    custom, sub_mode = int(custom_mode), int(sub_mode)
+    if custom >= 1 << 16:                        # SET_MODE / HEARTBEAT form: main and sub mode packed
+        main, sub = (custom >> 16) & 0xFF, (custom >> 24) & 0xFF
+    elif sub_mode == 0 and custom in _ARDUSUB:   # MAVProxy's mode command to a submarine
+        return _ARDUSUB[custom]
+    else:                                        # DO_SET_MODE as PX4 clients send it: param2, param3
+        main, sub = custom, sub_mode
+    for name in FLIGHT_MODES:
+        if main == _PX4_MAIN[name] and sub in (0, _PX4_SUB.get(name, 0)):
+            return name
+    return None
+
+
+class PilotMap:
+    """MANUAL_CONTROL to thrust: the axis scales and the allocation (eq. 80).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+
+    Attributes
+    ----------
+    max_wrench : ndarray, shape (6,)
+        The largest force (N) or moment (N m) along each body axis that the pseudo-inverse
+        allocation gives within every thruster's limits: full stick.
+    """
+
+    def __init__(self, vehicle):
+        self.vehicle = vehicle
+        pinv = np.asarray(vehicle.B_pinv)
+        reach = np.minimum(np.abs(vehicle.u_min), np.abs(vehicle.u_max))
+        with np.errstate(divide="ignore"):
+            self.max_wrench = np.array([np.min(np.where(np.abs(pinv[:, i]) > 1e-12, reach / np.abs(pinv[:, i]),
+                                                        np.inf)) for i in range(6)])
+        self.max_wrench[~np.isfinite(self.max_wrench)] = 0.0
+
+    def wrench(self, msg):
+        """The body wrench (N, N m) of a MANUAL_CONTROL message."""
+        ext = getattr(msg, "enabled_extensions", 0)
+        axes = np.array([msg.x, msg.y, -msg.z, msg.t if ext & 2 else 0, msg.s if ext & 1 else 0, msg.r], float)
+        return np.clip(axes / 1000.0, -1.0, 1.0) * self.max_wrench
+
+    def thrust(self, wrench):
+        """Thruster commands (N) for a body wrench: pseudo-inverse, clipped to the limits."""
+        v = self.vehicle
+        return clip_thrust(np.asarray(v.B_pinv) @ wrench, v.u_min, v.u_max)
