@@ -6,6 +6,7 @@ import sys
 
 from ..blocks import CONTROLLERS
 from ..experiments import SCENARIOS
+from ..hil.flat_earth import DEFAULT_ORIGIN, parse_origin
 from ..hil.serve import serve
 from ..links import LinkError, parse_address
 from ..plant.disturbances import DISTURBANCES
@@ -87,15 +88,32 @@ def _address(text):
     return text
 
 
+def _out_address(text):
+    """``udp:HOST:PORT`` (or ``udpout:``, or ``HOST:PORT``) of a listening ground station."""
+    body = text.split(":", 1)[1] if text.startswith(("udp:", "udpout:")) else text
+    try:
+        return parse_address(f"udpout:{body}")
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"give udp:HOST:PORT with a port in 1..65535 (got {text})") from None
+
+
+def _origin(text):
+    try:
+        return parse_origin(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _cmd_serve(args):
     return serve(args.vehicle, mode=args.mode, bind=args.bind, port=args.port, dt=args.dt, eta0=args.eta0,
                  disturbance=args.disturbance, signing_key_file=args.signing_key, publish_hz=args.publish_rate,
-                 command_timeout=args.command_timeout, session_timeout=args.session_timeout)
+                 command_timeout=args.command_timeout, session_timeout=args.session_timeout, outs=args.out,
+                 origin=args.origin, surface=args.surface)
 
 
 def _cmd_sitl(args):
     sitl(args.scenario, args.controller, address=args.address, out=args.out, duration=args.duration,
-         signing_key_file=args.signing_key)
+         signing_key_file=args.signing_key, mode=args.mode)
     return 0
 
 
@@ -145,6 +163,13 @@ def build_parser():
                    help="real time: zero thrust after this long without a command (s, default 0.5)")
     p.add_argument("--session-timeout", type=_number(0, 3600, " s"), default=5.0,
                    help="end a session whose peer has been silent this long (s, default 5)")
+    p.add_argument("--out", type=_out_address, action="append", default=[], metavar="udp:HOST:PORT",
+                   help="also stream telemetry to a listening ground station (repeatable; QGroundControl "
+                        "listens on udp:127.0.0.1:14550)")
+    p.add_argument("--origin", type=_origin, default=DEFAULT_ORIGIN, metavar="LAT,LON[,ALT]",
+                   help="latitude, longitude (deg) and altitude (m) of the NED origin (default Honolulu Harbor)")
+    p.add_argument("--surface", action=argparse.BooleanOptionalAction, default=True,
+                   help="buoyancy fades above z = 0 (default); --no-surface: the paper's deep water")
     p.set_defaults(func=_cmd_serve)
 
     p = sub.add_parser("sitl", help="a scenario's controller here, the vehicle behind MAVLink (lockstep)")
@@ -153,6 +178,8 @@ def build_parser():
     p.add_argument("--address", type=_address, help="udpout:HOST:PORT of a running endpoint (default: start one)")
     p.add_argument("--duration", type=_duration, default=None, help="simulated seconds (default: the scenario's)")
     p.add_argument("--signing-key", help="file with the MAVLink 2 signing key (the endpoint must have the same)")
+    p.add_argument("--mode", choices=MODES, default="lockstep",
+                   help="lockstep (default: as fast as the loop goes) or realtime (on the wall clock)")
     p.add_argument("--out", default="results", help="output folder (default results/)")
     p.set_defaults(func=_cmd_sitl)
     return parser

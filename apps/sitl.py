@@ -67,8 +67,8 @@ def stop_endpoint(proc, timeout=5.0):
 
 
 def sitl(scenario="line", controller="anitsmc", address=None, out="results", duration=None, signing_key_file=None,
-         stream=sys.stderr):
-    """Run one scenario over the lockstep link and append its record to ``out/metrics.json``.
+         mode="lockstep", stream=sys.stderr):
+    """Run one scenario over the link and append its record to ``out/metrics.json``.
 
     Parameters
     ----------
@@ -83,6 +83,9 @@ def sitl(scenario="line", controller="anitsmc", address=None, out="results", dur
     signing_key_file : path, optional
         MAVLink 2 signing key file: the link signs and accepts only signed frames (and the
         endpoint started here requires them).
+    mode : {"lockstep", "realtime"}
+        Lockstep runs as fast as the loop goes; real time takes the scenario's duration in wall
+        time, the controller sampling the vehicle's clock.
     stream : file
         Progress and the closing line.
 
@@ -102,8 +105,9 @@ def sitl(scenario="line", controller="anitsmc", address=None, out="results", dur
     key = load_signing_key(signing_key_file) if signing_key_file else None
     proc = None
     if address is None:
-        proc, address = start_endpoint(scenario, extra_args=["--signing-key", str(signing_key_file)] if key else ())
-    options = {"signing_key": key} if key else {}
+        proc, address = start_endpoint(scenario, mode=mode,
+                                       extra_args=["--signing-key", str(signing_key_file)] if key else ())
+    options = {"mode": mode, **({"signing_key": key} if key else {})}
     try:
         print(f"auvtrack sitl: {scenario} / {controller} against the vehicle at {address}", file=stream, flush=True)
         try:
@@ -120,7 +124,7 @@ def sitl(scenario="line", controller="anitsmc", address=None, out="results", dur
         summary, code = stop_endpoint(proc) if proc is not None else ({}, 0)
     m = compute_metrics(r)
     link = r.options["link"]
-    m.update({"variant": "sitl", "complete": True, "link_steps": link["steps"],
+    m.update({"variant": "sitl", "link_mode": mode, "complete": True, "link_steps": link["steps"],
               "link_retransmissions": link["retransmissions"], "link_ignored": link["ignored"],
               "link_steps_per_s": link["steps"] / r.wall_s, "endpoint": summary})
     records.append(m)

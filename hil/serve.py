@@ -9,13 +9,14 @@ from ..links.messages import load_signing_key
 from ..plant import load_vehicle
 from ..plant.disturbances import DISTURBANCES
 from .endpoint import VehicleEndpoint
+from .flat_earth import DEFAULT_ORIGIN
 
 __all__ = ["serve"]
 
 
 def serve(vehicle, mode="lockstep", bind="127.0.0.1", port=0, dt=0.01, eta0=(0.0,) * 6, disturbance="paper",
-          signing_key_file=None, publish_hz=50.0, command_timeout=0.5, session_timeout=5.0, out=sys.stdout,
-          err=sys.stderr):
+          signing_key_file=None, publish_hz=50.0, command_timeout=0.5, session_timeout=5.0, outs=(),
+          origin=DEFAULT_ORIGIN, surface=True, out=sys.stdout, err=sys.stderr):
     """Run an endpoint in this process.
 
     Prints ``listening on HOST:PORT`` first (``port=0`` picks a free port), session events to
@@ -35,15 +36,17 @@ def serve(vehicle, mode="lockstep", bind="127.0.0.1", port=0, dt=0.01, eta0=(0.0
 
     ep = VehicleEndpoint(load_vehicle(vehicle), dt, eta0=eta0, mode=mode, bind=(bind, port),
                          disturbance=DISTURBANCES[disturbance], signing_key=key, publish_hz=publish_hz,
-                         command_timeout=command_timeout, session_timeout=session_timeout, log=log)
+                         command_timeout=command_timeout, session_timeout=session_timeout, log=log, out=outs,
+                         origin=origin, surface=surface)
     stop = {"flag": False}
 
     def on_signal(signum, frame):
         stop["flag"] = True
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    streams = "".join(f", streaming to udp:{h}:{p}" for h, p in outs)
     print(f"listening on {bind}:{ep.port} ({mode}, dt = {dt} s, vehicle {vehicle}"
-          f"{', signed' if key else ''})", file=out, flush=True)
+          f"{', signed' if key else ''}{streams})", file=out, flush=True)
     try:
         try:
             summary = ep.serve(lambda: stop["flag"])

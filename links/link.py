@@ -101,6 +101,8 @@ class MavlinkLink:
         self.stats = {"steps": 0, "retransmissions": 0, "ignored": 0, "wall_s": 0.0}
         self.vehicle_time = None
         self.armed = False
+        self._clock0 = 0.0       # real time: the vehicle time of the controller's t = 0 (s) ...
+        self._latest = None      # ... and the newest ODOMETRY
 
     def close(self):
         """Disarm (end the session, one best-effort datagram) and close the socket."""
@@ -136,9 +138,7 @@ class MavlinkLink:
         Raises :class:`LinkError` when the vehicle says (STATUSTEXT, severity ERROR or worse)
         that it cannot serve this link."""
         while True:
-            wait = deadline - time.monotonic()
-            if wait <= 0:
-                return None
+            wait = max(0.0, deadline - time.monotonic())    # past the deadline: one look, no wait
             ready, _, _ = select.select([self.sock], [], [], wait)
             if not ready:
                 return None
@@ -175,6 +175,22 @@ class MavlinkLink:
             self.stats["retransmissions"] += 1
             self._send(message)
 
+    def _paced(self, msg, until):
+        """Real time: send ``msg``; return the newest ODOMETRY once the vehicle's clock has
+        reached ``until`` (s). The controller's samples follow the vehicle's clock whatever the
+        telemetry rate: with ODOMETRY at half the sample rate, every other sample gets the
+        state that is already there, instead of every sample waiting for a new one."""
+        self._send(msg)
+        deadline = time.monotonic() + self.give_up_s
+        while self._latest is None or self._latest.time_usec < time_usec(until) - 1:
+            got = self._receive(None, deadline)
+            if got is None:
+                raise self._error(f"no ODOMETRY from the vehicle for {self.give_up_s:g} s")
+            self._latest = got
+        while (got := self._receive(None, 0.0)) is not None:     # and whatever newer has come
+            self._latest = got
+        return self._latest
+
     def connect(self):
         """Arm the vehicle (start a session) and return its state: at its time 0 (lockstep) or now.
 
@@ -189,6 +205,7 @@ class MavlinkLink:
         """
         reply = self._exchange(self._arm_command(True), 0 if self.mode == "lockstep" else None)
         self.armed = True
+        self._clock0, self._latest = reply.time_usec * 1e-6, reply
         return odometry_state(reply)
 
     def step(self, t, u, previous_psi=None):
@@ -217,10 +234,7 @@ class MavlinkLink:
         if self.mode == "lockstep":
             reply = self._exchange(msg, time_usec(t + self.dt))
         else:
-            self._send(msg)
-            reply = self._receive(None, time.monotonic() + self.give_up_s)
-            if reply is None:
-                raise self._error(f"no ODOMETRY from the vehicle for {self.give_up_s:g} s")
+            reply = self._paced(msg, self._clock0 + t + self.dt)
         self.stats["wall_s"] += time.perf_counter() - start
         self.stats["steps"] += 1
         return odometry_state(reply, previous_psi)

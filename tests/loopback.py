@@ -3,6 +3,7 @@
 import select
 import socket
 import threading
+import time
 
 import numpy as np
 
@@ -111,3 +112,14 @@ class Relay:
 def msgid(frame):
     """The message id of a MAVLink 2 frame (bytes 7-9, little endian), or -1."""
     return int.from_bytes(frame[7:10], "little") if len(frame) >= 10 and frame[0] == 0xFD else -1
+
+
+def settled(condition, timeout=2.0):
+    """Wait until ``condition()`` holds (the endpoint counts a datagram after answering it);
+    True, or False after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.005)
+    return True

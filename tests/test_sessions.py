@@ -11,7 +11,7 @@ import auvtrack
 from auvtrack.links import LinkError, MavlinkLink
 from auvtrack.links.frames import FrameCheck
 from auvtrack.links.messages import CONTROLLER_SYSID, new_mavlink, time_usec
-from loopback import client, command, hello, odometry
+from loopback import client, command, hello, odometry, settled
 
 ODIN = auvtrack.load_vehicle("odin")
 STEPS = 300
@@ -81,6 +81,7 @@ def test_a_stranger_cannot_steer_a_session(endpoint, ahead):
     finally:
         attacker.close()
     assert attacker.sent > 20
+    settled(lambda: ep.ep.stats["applied"] == STEPS)
     assert ep.ep.rejected == {"not_session_peer": attacker.sent} or ep.ep.rejected["not_session_peer"] >= 20
     assert ep.ep.stats["applied"] == STEPS                   # the session's own commands, no foreign one
     np.testing.assert_array_equal(attacked, clean)         # to the bit
@@ -163,9 +164,9 @@ def test_strays_do_not_deafen_the_endpoint(endpoint):
         assert stamps[2] > stamps[0]                          # the newest watcher is served the stream
         with MavlinkLink(ODIN, ep.address, 0.01, mode="realtime") as link:
             link.connect()
-            states = [link.step(0.0, np.full(8, 100.0)) for _ in range(20)]
+            states = [link.step(k * 0.01, np.full(8, 100.0)) for k in range(20)]
         assert all(np.all(np.isfinite(x)) for x in states)
-        assert ep.ep.stats["applied"] >= 20 and "not_session_peer" not in ep.ep.rejected
+        assert settled(lambda: ep.ep.stats["applied"] >= 20) and "not_session_peer" not in ep.ep.rejected
         assert sum(ep.ep.rejected.values()) == 8 and "not_session_peer" not in ep.ep.rejected
     finally:
         for s in strays:
@@ -179,9 +180,10 @@ def test_realtime_commands_are_bound_to_the_session_too(endpoint):
         with MavlinkLink(ODIN, ep.address, 0.01, mode="realtime") as link:
             link.connect()
             for k in range(30):
-                link.step(0.0, np.full(8, 30.0))
+                link.step(k * 0.01, np.full(8, 30.0))
                 stranger.sendto(command(mav, 0.0, [1.0] * 8, flags=0), ("127.0.0.1", ep.ep.port))
             np.testing.assert_allclose(ep.ep.u, 30.0, rtol=1e-6)    # the session's command is held
-        assert ep.ep.rejected.get("not_session_peer", 0) >= 25 and ep.ep.stats["applied"] == 30
+        assert settled(lambda: ep.ep.stats["applied"] == 30)
+        assert ep.ep.rejected.get("not_session_peer", 0) >= 25
     finally:
         stranger.close()
