@@ -194,6 +194,7 @@ class VehicleEndpoint:
         self._last_heartbeat = -math.inf
         self._last_command_wall = None
         self._last_pilot_wall = None
+        self._mode_wall = -math.inf
         self._start_wall = time.monotonic()
         self.physics_steps = 0
 
@@ -252,7 +253,9 @@ class VehicleEndpoint:
             return np.zeros_like(self.u)
         last, source = ((self._last_command_wall, self.command_u) if self.flight_mode == "EXTERNAL"
                         else (self._last_pilot_wall, self.pilot_u))
-        if last is not None and now - last <= self.command_timeout:
+        # the clock starts at arming and at a mode change: a source gets command_timeout to speak
+        last = max(last if last is not None else -math.inf, self.session.started_wall, self._mode_wall)
+        if now - last <= self.command_timeout:
             self._set_failsafe(None)
             return source
         what = "command" if self.flight_mode == "EXTERNAL" else "pilot input"
@@ -268,7 +271,7 @@ class VehicleEndpoint:
     def set_flight_mode(self, mode):
         """Switch to ``mode`` (a key of :data:`~auvtrack.hil.modes.FLIGHT_MODES`) and say so."""
         if mode != self.flight_mode:
-            self.flight_mode = mode
+            self.flight_mode, self._mode_wall = mode, time.monotonic()
             self.announce(f"mode {mode}", mavlink.MAV_SEVERITY_INFO)
 
     # -- sessions ---------------------------------------------------------------------------
@@ -511,7 +514,11 @@ class VehicleEndpoint:
                     data, addr = self.sock.recvfrom(65536)
                 except OSError:
                     continue
-                self.handle(data, addr)
+                try:
+                    self.handle(data, addr)
+                except Exception as exc:  # noqa: BLE001 - a bug in one message's handling must not stop the vehicle
+                    self.reject("internal_error")
+                    self.log(f"internal error on a datagram from {addr[0]}:{addr[1]} (dropped): {exc!r}")
             now = time.monotonic()
             if self.mode == "realtime":
                 while now >= next_physics:

@@ -142,12 +142,17 @@ def _param_request_list(ep, msg, peer, now):
     return "answered"
 
 
+def _param_id(msg):
+    # pymavlink decodes char[16] to str; PARAM_ERROR's encoder wants bytes
+    return msg.param_id.encode() if isinstance(msg.param_id, str) else msg.param_id
+
+
 def _param_request_read(ep, msg, peer, now):
     if not _for_me(msg):
         return ep.reject("target")
     i = ep.params.lookup(msg.param_id, msg.param_index)
     if i is None:
-        ep.send(ep.mav.param_error_encode(peer[1], peer[2], msg.param_id, msg.param_index,
+        ep.send(ep.mav.param_error_encode(peer[1], peer[2], _param_id(msg), msg.param_index,
                                           mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST), peer[0])
         return "answered"
     ep.send(ep.params.value_message(ep.mav, i), peer[0])
@@ -159,7 +164,7 @@ def _param_set(ep, msg, peer, now):
         return ep.reject("target")
     i, error = ep.params.set(msg.param_id, msg.param_value)
     if error is not None:
-        ep.send(ep.mav.param_error_encode(peer[1], peer[2], msg.param_id, i, error), peer[0])
+        ep.send(ep.mav.param_error_encode(peer[1], peer[2], _param_id(msg), i, error), peer[0])
         if i >= 0:
             ep.send(ep.params.value_message(ep.mav, i), peer[0])        # the value unchanged
         return "answered"
