@@ -18,6 +18,9 @@ command                                     result
 ``MAV_CMD_GET_HOME_POSITION`` (410)         ``HOME_POSITION``
 anything else                               ``MAV_RESULT_UNSUPPORTED``
 =========================================== ===========================================
+
+No mission protocol: a download (``MISSION_REQUEST_LIST``) gets an empty mission, an upload
+(``MISSION_COUNT``) ``MAV_MISSION_UNSUPPORTED``, so a ground station is told at once.
 """
 
 import time
@@ -187,12 +190,29 @@ def _timesync(ep, msg, peer, now):
     return "answered"
 
 
+def _mission_request_list(ep, msg, peer, now):
+    # no mission protocol: an empty mission, so a ground station's download ends at once
+    if not _for_me(msg):
+        return ep.reject("target")
+    ep.send(ep.mav.mission_count_encode(peer[1], peer[2], 0, getattr(msg, "mission_type", 0)), peer[0])
+    return "answered"
+
+
+def _mission_count(ep, msg, peer, now):
+    # an upload: refused at once, instead of a ground station's retries
+    if not _for_me(msg):
+        return ep.reject("target")
+    ep.send(ep.mav.mission_ack_encode(peer[1], peer[2], mavlink.MAV_MISSION_UNSUPPORTED,
+                                      getattr(msg, "mission_type", 0)), peer[0])
+    return "answered"
+
+
 #: Message type -> handler.
 HANDLERS = {"COMMAND_LONG": _command, "COMMAND_INT": _command, "SET_MODE": _set_mode_message,
             "MANUAL_CONTROL": _manual_control, "RC_CHANNELS_OVERRIDE": _rc_override,
             "REQUEST_DATA_STREAM": _request_data_stream, "PARAM_REQUEST_LIST": _param_request_list,
             "PARAM_REQUEST_READ": _param_request_read, "PARAM_SET": _param_set, "PING": _ping,
-            "TIMESYNC": _timesync}
+            "TIMESYNC": _timesync, "MISSION_REQUEST_LIST": _mission_request_list, "MISSION_COUNT": _mission_count}
 
 
 def _rate_parameter(ep, name, messages, doc):

@@ -8,7 +8,9 @@ time shows its watchers 30 times as many messages per second, and never waits fo
 the vehicle's time stands still (a lockstep vehicle between sessions), when its interval has
 passed in wall time instead.
 
-Depth is the body origin's ``z``; the pressure sensor (``SCALED_PRESSURE2``, ArduSub's
+``GPS_RAW_INT`` carries the fix of a simulated underwater positioning system (a USBL or Water
+Linked's UGPS, which ArduSub also reports as a GPS): a 3D fix of the true position, 1 m
+accuracy claimed. Depth is the body origin's ``z``; the pressure sensor (``SCALED_PRESSURE2``, ArduSub's
 external depth sensor) reads ``p = p_atm + rho g z``. The battery is a display, not a model:
 16 V (a 4S pack), 18 Ah, drawing 1 A plus 0.1 A per newton of thrust.
 """
@@ -30,21 +32,23 @@ BATTERY_VOLTAGE = 16.0          # V
 BATTERY_CAPACITY_AH = 18.0      # Ah
 _IDLE_A, _A_PER_N = 1.0, 0.1    # A, A/N
 
-#: The sensors the vehicle simulates, for SYS_STATUS (present, enabled and healthy alike).
+#: The sensors the vehicle simulates, for SYS_STATUS (present, enabled and healthy alike), and
+#: the pre-arm check (passed: the vehicle can always be armed).
 SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
            | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-           | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY)
+           | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
+           | mavlink.MAV_SYS_STATUS_SENSOR_GPS | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
 
 #: A ground station's streams, as ArduSub's defaults (Hz of vehicle time).
 DEFAULT_RATES_HZ = {"SYS_STATUS": 1.0, "BATTERY_STATUS": 1.0, "ATTITUDE": 10.0, "ATTITUDE_QUATERNION": 10.0,
                     "GLOBAL_POSITION_INT": 5.0, "LOCAL_POSITION_NED": 5.0, "VFR_HUD": 4.0, "SCALED_PRESSURE2": 5.0,
-                    "ODOMETRY": 10.0, "HOME_POSITION": 0.5, "GPS_GLOBAL_ORIGIN": 0.5}
+                    "ODOMETRY": 10.0, "GPS_RAW_INT": 2.0, "HOME_POSITION": 0.5, "GPS_GLOBAL_ORIGIN": 0.5}
 #: The link's: ODOMETRY only (in lockstep it comes as the answer to each command instead).
 CONTROLLER_RATES_HZ = {}
 #: REQUEST_DATA_STREAM's groups (MAV_DATA_STREAM_*), as ArduPilot maps them.
 DATA_STREAM_GROUPS = {
     mavlink.MAV_DATA_STREAM_RAW_SENSORS: ("SCALED_PRESSURE2",),
-    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: ("SYS_STATUS", "BATTERY_STATUS"),
+    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: ("SYS_STATUS", "BATTERY_STATUS", "GPS_RAW_INT"),
     mavlink.MAV_DATA_STREAM_POSITION: ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),
     mavlink.MAV_DATA_STREAM_EXTRA1: ("ATTITUDE", "ATTITUDE_QUATERNION"),
     mavlink.MAV_DATA_STREAM_EXTRA2: ("VFR_HUD",),
@@ -93,6 +97,15 @@ def _global_position(ep, mav):
     return mav.global_position_int_encode(_ms(ep.t), int(round(lat * 1e7)), int(round(lon * 1e7)),
                                           int(round(alt * 1e3)), int(round(-p[2] * 1e3)),
                                           *(int(round(c * 100)) for c in v), _heading_cdeg(euler[2]))
+
+
+def _gps_raw(ep, mav):
+    p, _, _, _, v = _state(ep)
+    lat, lon, alt = ned_to_geodetic(*p, ep.origin)
+    course = int(round(math.degrees(math.atan2(v[1], v[0])) * 100)) % 36000
+    return mav.gps_raw_int_encode(time_usec(ep.t), mavlink.GPS_FIX_TYPE_3D_FIX, int(round(lat * 1e7)),
+                                  int(round(lon * 1e7)), int(round(alt * 1e3)), 100, 100,
+                                  int(round(math.hypot(v[0], v[1]) * 100)), course, 10)
 
 
 def _vfr_hud(ep, mav):
@@ -147,7 +160,8 @@ def _autopilot_version(ep, mav):
 
 
 _BUILDERS = {"ODOMETRY": _odometry, "ATTITUDE": _attitude, "ATTITUDE_QUATERNION": _attitude_quaternion,
-             "LOCAL_POSITION_NED": _local_position, "GLOBAL_POSITION_INT": _global_position, "VFR_HUD": _vfr_hud,
+             "LOCAL_POSITION_NED": _local_position, "GLOBAL_POSITION_INT": _global_position, "GPS_RAW_INT": _gps_raw,
+             "VFR_HUD": _vfr_hud,
              "SCALED_PRESSURE2": _scaled_pressure, "SYS_STATUS": _sys_status, "BATTERY_STATUS": _battery_status,
              "HOME_POSITION": _home, "GPS_GLOBAL_ORIGIN": _origin, "AUTOPILOT_VERSION": _autopilot_version}
 #: The messages the vehicle can send on request or as a stream, by name -> message id.

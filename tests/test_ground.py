@@ -267,3 +267,12 @@ def test_an_idle_buoyant_vehicle_floats_at_the_surface():
     assert submerged_fraction(z, radius) == pytest.approx(ODIN.weight / ODIN.buoyancy, abs=2e-4)   # ~1 mm
     assert radius - 0.02 < z < radius                    # its centre just under: the top 1 cm proud
     assert _idle_depth(ODIN, surface=False) < -2.0                # rising on, 2 m into the air and counting
+
+
+def test_no_mission_protocol_is_said_at_once(endpoint, station):
+    ep = endpoint()
+    gcs = station(ep)
+    gcs.send(gcs.mav.mission_request_list_encode(1, 1))
+    assert gcs.wait("MISSION_COUNT").count == 0
+    gcs.send(gcs.mav.mission_count_encode(1, 1, 3))
+    assert gcs.wait("MISSION_ACK").type == mavlink.MAV_MISSION_UNSUPPORTED

@@ -1,0 +1,129 @@
+"""Real ground stations fly the vehicle: MAVProxy and MAVSDK-Python, unmodified, each in a
+process of its own, listening for the endpoint's ``--out`` stream on loopback (issue 12).
+
+Each test is bounded in time; a client that cannot be imported is skipped with the reason.
+"""
+
+import importlib.util
+import json
+import re
+import select
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from auvtrack.apps.sitl import start_endpoint, stop_endpoint
+
+CLIENTS = Path(__file__).parent / "clients"
+
+
+def _free_udp_port():
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def _needs(module):
+    if importlib.util.find_spec(module) is None:
+        pytest.skip(f"{module} is not installed (pip install '.[test]' installs it)")
+
+
+@pytest.fixture
+def vehicle():
+    """A real-time ``auvtrack serve`` streaming to a free port, and that port."""
+    port = _free_udp_port()
+    proc, _ = start_endpoint("line", mode="realtime", extra_args=["--out", f"udp:127.0.0.1:{port}"])
+    yield port
+    summary, code = stop_endpoint(proc)
+    assert code == 0 and summary, "the endpoint did not stop cleanly"
+
+
+def test_mavsdk_connects_reads_arms_holds_and_disarms(vehicle):
+    _needs("mavsdk")
+    out = subprocess.run([sys.executable, str(CLIENTS / "mavsdk_client.py"), f"udpin://127.0.0.1:{vehicle}"],
+                         capture_output=True, text=True, timeout=60)
+    seen = json.loads(out.stdout.strip().splitlines()[-1])
+    assert seen["connected"] and not seen["armed_before"]
+    assert seen["flight_mode"] == "OFFBOARD"                                # EXTERNAL, by name
+    assert seen["odometry_time_usec"] > 0 and all(map(lambda v: abs(v) < 10, seen["attitude"][:2]))
+    assert seen["position_ned"] == pytest.approx(seen["odometry_position"], abs=0.05)
+    assert seen["is_armable"] and seen["is_global_position_ok"] and seen["is_home_position_ok"]
+    assert seen["battery_percent"] > 90
+    assert seen["params"]["VEH_MASS"] == 125.0 and seen["params"]["THR_COUNT"] == 8 and len(seen["params"]) >= 30
+    assert seen["arm"] in ("SUCCESS", "ActionResult.SUCCESS", "1") and seen["armed_after"]
+    assert seen["flight_mode_after_hold"] == "HOLD"
+    assert not seen["armed_end"]
+
+
+class MavProxy:
+    """``mavproxy.py --master=udpin:...`` with its console on a pipe: type a command, wait for a
+    line."""
+
+    def __init__(self, port, workdir):
+        self.tlog = workdir / "flight.tlog"
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "MAVProxy.mavproxy", f"--master=udpin:127.0.0.1:{port}", f"--logfile={self.tlog}",
+             f"--state-basedir={workdir}", "--default-modules=log,signing,param,arm,mode,cmdlong,link"],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
+            cwd=workdir)
+        self.lines = []
+
+    def expect(self, pattern, timeout=15.0):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            ready, _, _ = select.select([self.proc.stdout], [], [], 0.2)
+            if ready:
+                line = self.proc.stdout.readline()
+                if not line:
+                    break
+                self.lines.append(line.rstrip())
+                found = re.search(pattern, line)
+                if found:
+                    return found
+        raise AssertionError(f"MAVProxy never printed {pattern!r}; it printed:\n" + "\n".join(self.lines[-30:]))
+
+    def type(self, command):
+        self.proc.stdin.write(command + "\n")
+        self.proc.stdin.flush()
+
+    def close(self):
+        try:
+            self.type("exit")
+            self.proc.wait(timeout=5)
+        except (OSError, subprocess.TimeoutExpired):
+            self.proc.kill()
+            self.proc.wait()
+
+
+def test_mavproxy_detects_fetches_arms_switches_mode_and_logs_a_track(vehicle, tmp_path):
+    _needs("MAVProxy")
+    mpx = MavProxy(vehicle, tmp_path)
+    try:
+        mpx.expect(r"Detected vehicle 1:1")
+        mpx.expect(r"Mode\(393216\)")                                      # its mode, as MAVProxy names it
+        n = int(mpx.expect(r"Received (\d+) parameters").group(1))
+        assert n >= 30
+        mpx.type("param show VEH_MASS")
+        mpx.expect(r"VEH_MASS\s+125\.0")
+        mpx.type("arm throttle")
+        mpx.expect(r"COMMAND_ACK: COMPONENT_ARM_DISARM: ACCEPTED")
+        mpx.expect(r"ARMED")
+        mpx.type("mode MANUAL")                                            # ArduSub's number: our MANUAL
+        mpx.expect(r"COMMAND_ACK: DO_SET_MODE: ACCEPTED")
+        mpx.expect(r"Mode\(65536\)")
+        time.sleep(1.5)                                                    # a second more of track
+        mpx.type("disarm")
+        mpx.expect(r"DISARMED")
+    finally:
+        mpx.close()
+    gpx = subprocess.run([sys.executable, "-m", "pymavlink.tools.mavtogpx", str(mpx.tlog)], capture_output=True,
+                         text=True, timeout=60, cwd=tmp_path)
+    points = int(re.search(r"with (\d+) points", gpx.stdout).group(1))
+    assert points > 5, gpx.stdout + gpx.stderr
+    assert (tmp_path / "flight.tlog.gpx").read_text().count("<trkpt") == points
