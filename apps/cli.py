@@ -157,8 +157,8 @@ def build_parser():
     p.add_argument("--eta0", type=_floats6, default=[0.0] * 6, help="x,y,z,phi,theta,psi (m, rad)")
     p.add_argument("--disturbance", choices=sorted(DISTURBANCES), default="paper")
     p.add_argument("--signing-key", help="file with the MAVLink 2 signing key: every frame must be signed with it")
-    p.add_argument("--publish-rate", type=_number(0, 1000, " Hz"), default=50.0,
-                   help="real time: ODOMETRY rate (Hz, default 50)")
+    p.add_argument("--publish-rate", type=_number(0, 1000, " Hz"), default=None,
+                   help="real time: the controller's ODOMETRY rate (Hz, default the physics rate 1/dt)")
     p.add_argument("--command-timeout", type=_number(0, 60, " s"), default=0.5,
                    help="real time: zero thrust after this long without a command (s, default 0.5)")
     p.add_argument("--session-timeout", type=_number(0, 3600, " s"), default=5.0,

@@ -109,8 +109,8 @@ class VehicleEndpoint:
         every frame sent is.
     controller_sysid : int
         The system id commands must come from.
-    publish_hz : float
-        Real time: the session peer's ODOMETRY rate (Hz).
+    publish_hz : float, optional
+        Real time: the session peer's ODOMETRY rate (Hz); default the physics rate ``1/dt``.
     command_timeout : float
         Real time: zero thrust (failsafe) after this long without a valid command or, in
         MANUAL, pilot input (s).
@@ -134,12 +134,12 @@ class VehicleEndpoint:
 
     def __init__(self, vehicle, dt, eta0=(0.0,) * 6, nu0=(0.0,) * 6, mode="lockstep", bind=("127.0.0.1", 0),
                  disturbance=paper_disturbance, substeps=1, signing_key=None, controller_sysid=CONTROLLER_SYSID,
-                 publish_hz=50.0, command_timeout=0.5, session_timeout=5.0, log=None, out=(),
+                 publish_hz=None, command_timeout=0.5, session_timeout=5.0, log=None, out=(),
                  origin=DEFAULT_ORIGIN, surface=True):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES} (got {mode!r})")
         self.dt = _positive_finite("dt", dt)
-        self.publish_hz = _positive_finite("publish_hz", publish_hz)
+        self.publish_hz = _positive_finite("publish_hz", 1.0 / self.dt if publish_hz is None else publish_hz)
         self.command_timeout = _positive_finite("command_timeout", command_timeout)
         self.session_timeout = _positive_finite("session_timeout", session_timeout)
         self.substeps = int(substeps)

@@ -15,7 +15,7 @@ __all__ = ["serve"]
 
 
 def serve(vehicle, mode="lockstep", bind="127.0.0.1", port=0, dt=0.01, eta0=(0.0,) * 6, disturbance="paper",
-          signing_key_file=None, publish_hz=50.0, command_timeout=0.5, session_timeout=5.0, outs=(),
+          signing_key_file=None, publish_hz=None, command_timeout=0.5, session_timeout=5.0, outs=(),
           origin=DEFAULT_ORIGIN, surface=True, out=sys.stdout, err=sys.stderr):
     """Run an endpoint in this process.
 

@@ -106,3 +106,23 @@ def test_sitl_with_a_signing_key(tmp_path):
     (record,) = json.loads((tmp_path / "metrics.json").read_text())
     assert record["complete"] and record["link_steps"] == 101
     assert record["endpoint"]["rejected"] == 0 and record["endpoint"]["applied"] == 101
+
+
+def test_sitl_in_real_time_follows_the_vehicle_clock(tmp_path):
+    # ODOMETRY at 50 Hz, the controller sampling at 100 Hz: paced by the vehicle's clock, 3 s of
+    # controller time take 3 s of wall time (paced by the telemetry, they took 6)
+    import time
+
+    from auvtrack.apps.sitl import start_endpoint, stop_endpoint
+    proc, address = start_endpoint("line", mode="realtime", extra_args=["--publish-rate", "50"])
+    start = time.monotonic()
+    try:
+        assert main(["sitl", "--mode", "realtime", "--duration", "3", "--address", address,
+                     "--out", str(tmp_path)]) == 0
+    finally:
+        stop_endpoint(proc)
+    wall = time.monotonic() - start
+    (record,) = json.loads((tmp_path / "metrics.json").read_text())
+    assert record["complete"] and record["link_mode"] == "realtime" and record["link_steps"] == 301
+    assert 2.9 < record["wall_s"] < 4.5 and wall < 15
+    assert record["link_retransmissions"] == 0
