@@ -5,6 +5,7 @@ import json
 import pytest
 
 from auvtrack.apps.cli import main
+from loopback import free_udp_port
 
 
 @pytest.mark.parametrize("argv, match", [
@@ -48,18 +49,9 @@ def test_simulate_writes_its_results(tmp_path):
     assert (tmp_path / "open_loop.csv").read_text().startswith("t,eta[0]")
 
 
-def _free_port():
-    import socket
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
 def test_a_lost_link_is_one_line_and_an_incomplete_record(tmp_path, capsys):
     # nothing listens there: exit 1, one line naming the address, and the record marked incomplete
-    address = f"udpout:127.0.0.1:{_free_port()}"
+    address = f"udpout:127.0.0.1:{free_udp_port()}"
     assert main(["sitl", "--address", address, "--duration", "1", "--out", str(tmp_path)]) == 1
     err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("auvtrack sitl: link lost")]
     assert len(err) == 1 and address.replace("udpout", "udp") in err[0] and "no vehicle time yet" in err[0]
@@ -75,7 +67,7 @@ def test_a_lost_link_is_one_line_and_an_incomplete_record(tmp_path, capsys):
 def test_sitl_outputs_are_checked_before_the_run(tmp_path, capsys, setup, match):
     setup(tmp_path)
     start = __import__("time").monotonic()
-    assert main(["sitl", "--out", str(tmp_path), "--address", f"udpout:127.0.0.1:{_free_port()}"]) == 2
+    assert main(["sitl", "--out", str(tmp_path), "--address", f"udpout:127.0.0.1:{free_udp_port()}"]) == 2
     assert __import__("time").monotonic() - start < 1.0          # refused before any link is tried
     assert __import__("re").search(match, capsys.readouterr().err)
 
@@ -85,7 +77,7 @@ def test_unwritable_outputs_are_refused_before_the_run(tmp_path, capsys):
     blocker.write_text("")
     assert main(["bench", "--json", str(blocker / "bench.json"), "--no-sitl"]) == 2
     assert "cannot write" in capsys.readouterr().err
-    assert main(["sitl", "--out", str(blocker), "--address", f"udpout:127.0.0.1:{_free_port()}"]) == 2
+    assert main(["sitl", "--out", str(blocker), "--address", f"udpout:127.0.0.1:{free_udp_port()}"]) == 2
     assert "cannot write" in capsys.readouterr().err
 
 

@@ -3,7 +3,6 @@ to a listening station, per-peer rates in vehicle time, every command acknowledg
 modes, the joystick and its failsafe, maps, PING and TIMESYNC (issue 12)."""
 
 import math
-import socket
 import threading
 import time
 

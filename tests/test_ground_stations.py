@@ -8,7 +8,6 @@ import importlib.util
 import json
 import re
 import select
-import socket
 import subprocess
 import sys
 import time
@@ -17,16 +16,9 @@ from pathlib import Path
 import pytest
 
 from auvtrack.apps.sitl import start_endpoint, stop_endpoint
+from loopback import free_udp_port
 
 CLIENTS = Path(__file__).parent / "clients"
-
-
-def _free_udp_port():
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 def _needs(module):
@@ -37,7 +29,7 @@ def _needs(module):
 @pytest.fixture
 def vehicle():
     """A real-time ``auvtrack serve`` streaming to a free port, and that port."""
-    port = _free_udp_port()
+    port = free_udp_port()
     proc, _ = start_endpoint("line", mode="realtime", extra_args=["--out", f"udp:127.0.0.1:{port}"])
     yield port
     summary, code = stop_endpoint(proc)
