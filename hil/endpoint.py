@@ -4,7 +4,7 @@ over UDP.
 Every datagram passes :class:`~auvtrack.links.frames.FrameCheck` first (MAVLink 2 framing and,
 with a key, sound signing); whatever fails is dropped and counted by reason, and draws no
 reply. Peers are learnt from valid frames only (:class:`~auvtrack.hil.peers.PeerTable`) and
-get a HEARTBEAT (MAV_TYPE_SUBMARINE) at 1 Hz of wall time.
+get a HEARTBEAT (MAV_TYPE_SUBMARINE, its mode, armed or not) at 1 Hz of wall time.
 
 Sessions. The vehicle is commanded by one peer at a time, its *session peer* (address,
 system id and component id). A session starts when a peer arms the vehicle (COMMAND_LONG
@@ -19,9 +19,10 @@ Lockstep: a ``HIL_ACTUATOR_CONTROLS`` with the lockstep flag and ``time_usec`` e
 vehicle's time is applied for exactly one ``dt`` and answered with the ODOMETRY of the new
 time; the same command again (its reply was lost) gets that ODOMETRY again; a *different*
 command for the time just applied is refused (``conflict``); any other time is refused.
-Real time: the plant runs on the wall clock, holding the last valid command, publishing
-ODOMETRY at ``publish_hz``, and dropping to zero thrust when no valid command has come for
-``command_timeout`` s.
+Real time: the plant runs on the wall clock, publishing ODOMETRY to the session peer at
+``publish_hz``; while armed it holds the last valid command (mode EXTERNAL) or the pilot's
+input (MANUAL), and drops to zero thrust (a failsafe) when none has come for
+``command_timeout`` s. Thrust is applied only while armed, and never in HOLD.
 
 Ground stations (:mod:`auvtrack.hil.ground`): flight modes (:mod:`auvtrack.hil.modes`),
 commands with COMMAND_ACK, parameters, per-peer telemetry streams
@@ -195,7 +196,6 @@ class VehicleEndpoint:
         self._last_command_wall = None
         self._last_pilot_wall = None
         self._mode_wall = -math.inf
-        self._start_wall = time.monotonic()
         self.physics_steps = 0
 
     # -- state ------------------------------------------------------------------------------

@@ -5,13 +5,17 @@ One handler per MAVLink message a ground station sends (:data:`HANDLERS`), each
 :meth:`~auvtrack.hil.endpoint.VehicleEndpoint.handle`). Messages addressed to another system
 or component are not ours to answer (``rejected:target``).
 
+While a session runs, whatever would change its course (arming, disarming, a mode, a
+parameter, pilot input) is the session peer's alone; everyone may read and ask for streams.
+
 Commands (``COMMAND_LONG`` and ``COMMAND_INT``) all get a ``COMMAND_ACK``:
 
 =========================================== ===========================================
 command                                     result
 =========================================== ===========================================
 ``MAV_CMD_COMPONENT_ARM_DISARM`` (400)      arm: start a session; disarm: end it
-``MAV_CMD_DO_SET_MODE`` (176)               :mod:`auvtrack.hil.modes`; MANUAL only in real time
+``MAV_CMD_DO_SET_MODE`` (176)               :mod:`auvtrack.hil.modes`; MANUAL only in real time;
+                                            while armed, from the session peer only
 ``MAV_CMD_SET_MESSAGE_INTERVAL`` (511)      a stream's rate for this peer (-1 off, 0 default)
 ``MAV_CMD_REQUEST_MESSAGE`` (512)           the message, once
 ``MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES``  ``AUTOPILOT_VERSION``
@@ -65,7 +69,7 @@ def _command(ep, msg, peer, now):
             return "armed"
         return "disarmed"
     if cmd == _CMD.MAV_CMD_DO_SET_MODE:
-        ep.ack(addr, cmd, _set_mode(ep, addr, p[0], p[1], p[2], now))
+        ep.ack(addr, cmd, _set_mode(ep, peer, p[0], p[1], p[2], now))
         return "acked"
     if cmd == _CMD.MAV_CMD_SET_MESSAGE_INTERVAL:
         name = message_name(p[0])
@@ -91,7 +95,12 @@ def _command(ep, msg, peer, now):
     return "acked"
 
 
-def _set_mode(ep, addr, base_mode, custom_mode, sub_mode, now):
+def _set_mode(ep, peer, base_mode, custom_mode, sub_mode, now):
+    # while a session runs, only its peer changes the mode (a stranger's HOLD would steer it too)
+    addr = peer[0]
+    if ep.armed and not ep.is_session_peer(peer):
+        ep.tell(addr, ep.busy_text(), now)
+        return _CMD.MAV_RESULT_DENIED
     mode = mode_from_request(base_mode, custom_mode, sub_mode)
     if mode is None:
         ep.tell(addr, f"unknown mode {int(custom_mode)}; see the README's table", now, mavlink.MAV_SEVERITY_WARNING)
@@ -106,7 +115,7 @@ def _set_mode(ep, addr, base_mode, custom_mode, sub_mode, now):
 def _set_mode_message(ep, msg, peer, now):
     if not _for_me(msg, component=False):
         return ep.reject("target")
-    ep.ack(peer[0], mavlink.MAVLINK_MSG_ID_SET_MODE, _set_mode(ep, peer[0], msg.base_mode, msg.custom_mode, 0, now))
+    ep.ack(peer[0], mavlink.MAVLINK_MSG_ID_SET_MODE, _set_mode(ep, peer, msg.base_mode, msg.custom_mode, 0, now))
     return "acked"
 
 
@@ -165,7 +174,11 @@ def _param_request_read(ep, msg, peer, now):
 def _param_set(ep, msg, peer, now):
     if not _for_me(msg):
         return ep.reject("target")
-    i, error = ep.params.set(msg.param_id, msg.param_value)
+    if ep.armed and not ep.is_session_peer(peer):      # a stranger's DIST_SCALE would steer the session
+        i, error = ep.params.lookup(msg.param_id), mavlink.MAV_PARAM_ERROR_PERMISSION_DENIED
+        i = -1 if i is None else i
+    else:
+        i, error = ep.params.set(msg.param_id, msg.param_value)
     if error is not None:
         ep.send(ep.mav.param_error_encode(peer[1], peer[2], _param_id(msg), i, error), peer[0])
         if i >= 0:

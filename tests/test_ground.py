@@ -275,3 +275,18 @@ def test_no_mission_protocol_is_said_at_once(endpoint, station):
     assert gcs.wait("MISSION_COUNT").count == 0
     gcs.send(gcs.mav.mission_count_encode(1, 1, 3))
     assert gcs.wait("MISSION_ACK").type == mavlink.MAV_MISSION_UNSUPPORTED
+
+
+def test_while_a_session_runs_only_its_peer_changes_its_course(endpoint, station):
+    ep = endpoint()
+    owner, stranger = station(ep), station(ep)
+    stranger.mav = new_mavlink(GCS_SYSID + 1, GCS_COMPID)
+    assert owner.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+    assert stranger.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 4, 3) == mavlink.MAV_RESULT_DENIED
+    since = stranger.mark()
+    stranger.send(stranger.mav.param_set_encode(1, 1, b"DIST_SCALE", 5.0, mavlink.MAV_PARAM_TYPE_REAL32))
+    assert stranger.wait("PARAM_ERROR", since=since).error == mavlink.MAV_PARAM_ERROR_PERMISSION_DENIED
+    assert stranger.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0) == mavlink.MAV_RESULT_DENIED
+    assert ep.ep.flight_mode == "EXTERNAL" and ep.ep.disturbance_scale == 1.0 and ep.ep.armed
+    assert owner.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 4, 3) == mavlink.MAV_RESULT_ACCEPTED
+    assert ep.ep.flight_mode == "HOLD"
