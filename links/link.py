@@ -137,9 +137,13 @@ class MavlinkLink:
 
         Raises :class:`LinkError` when the vehicle says (STATUSTEXT, severity ERROR or worse)
         that it cannot serve this link."""
+        looked = False
         while True:
-            wait = max(0.0, deadline - time.monotonic())    # past the deadline: one look, no wait
-            ready, _, _ = select.select([self.sock], [], [], wait)
+            wait = deadline - time.monotonic()
+            if wait < 0 and looked:          # a flood of strangers' frames must not hold the link past it
+                return None
+            looked = True                    # (called past its deadline: one look, no wait)
+            ready, _, _ = select.select([self.sock], [], [], max(0.0, wait))
             if not ready:
                 return None
             try:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import auvtrack
-from auvtrack.links import MavlinkLink
+from auvtrack.links import LinkError, MavlinkLink
 from auvtrack.links.frames import FrameCheck, enable_signing, pack, signing_time
 from auvtrack.links.messages import CONTROLLER_SYSID, VEHICLE_SYSID, mavlink, new_mavlink, time_usec
 from loopback import Relay, client, command, hello
@@ -208,3 +208,21 @@ def test_signing_defeats_a_man_in_the_middle(endpoint, key):
         assert stats["ignored"] >= 200
     else:
         assert np.abs(states[1:, 0] - 50.0).max() == 0        # what signing is for: unsigned, it is fooled
+
+
+def test_a_flood_does_not_hold_the_link_past_its_deadline(endpoint):
+    # the vehicle goes away while a stranger floods the link's socket: LinkError within give_up_s
+    ep = endpoint()
+    link = MavlinkLink(ODIN, ep.address, 0.01, give_up_s=1.0)
+    spoofer = Spoofer(link.sock.getsockname()[1], 50)
+    try:
+        link.connect()
+        ep.close()
+        spoofer.start()
+        start = time.monotonic()
+        with pytest.raises(LinkError, match="no ODOMETRY from the vehicle"):
+            link.step(0.0, np.zeros(8))
+        assert time.monotonic() - start < 1.6 and spoofer.sent > 100
+    finally:
+        spoofer.close()
+        link.close()
