@@ -67,7 +67,7 @@ def _state(ep):
 
 
 def _odometry(ep, mav):
-    p, q, nu, _, _ = _state(ep)
+    p, q, nu = ep.x[:3], ep.x[3:7], ep.x[7:]          # (once a lockstep step: no angles needed)
     return mav.odometry_encode(time_usec(ep.t), mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_BODY_FRD, *p, q.tolist(),
                                *nu[:3], *nu[3:], _NAN_COV, _NAN_COV)
 
