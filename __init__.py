@@ -10,7 +10,7 @@ Importing this package has no side effects (pymavlink is imported only by :mod:`
 """
 
 from .blocks import (CONTROLLERS, DEFAULT_SUITE, SATURATIONS, ControlLaw, Gains, SensorGroup, allocation_matrix,
-                     allocator, anitsmc, apism, closed_loop, controller_state0, disturbance, estimator,
+                     allocator, anitsmc, apism, closed_loop, controller_state0, current, disturbance, estimator,
                      initial_state, no_disturbance, paper_disturbance, reference, saturate, sensors, spow)
 from .core import Block, BlockKernel
 from .plant import KinematicSingularityError, Vehicle, auv_plant, load_vehicle, thrusters, vehicle_names
@@ -22,7 +22,7 @@ __all__ = [
     "Vehicle", "load_vehicle", "vehicle_names", "KinematicSingularityError",
     "auv_plant", "thrusters",
     "allocator", "allocation_matrix", "saturate", "SATURATIONS",
-    "disturbance", "paper_disturbance", "no_disturbance",
+    "disturbance", "paper_disturbance", "no_disturbance", "current",
     "reference", "Gains", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "spow",
     "closed_loop", "initial_state",
     "sensors", "estimator", "SensorGroup", "DEFAULT_SUITE",

@@ -5,6 +5,7 @@ allocation, disturbance, sensors, estimators, and the function that wires them. 
 from . import reference
 from .allocation import SATURATIONS, allocation_matrix, allocator, saturate
 from .controller import CONTROLLERS, ControlLaw, anitsmc, apism, controller_state0, spow
+from .ocean_current import current
 from .diagram import LOGGED_SIGNALS, closed_loop, initial_state, reading
 from .disturbances import disturbance, no_disturbance, paper_disturbance
 from .estimation import ESTIMATORS, estimator, estimator_counters, measurement_hold
@@ -13,7 +14,7 @@ from .sensing import DEFAULT_SUITE, SensorGroup, sensors
 
 __all__ = [
     "allocator", "allocation_matrix", "saturate", "SATURATIONS",
-    "disturbance", "paper_disturbance", "no_disturbance",
+    "disturbance", "paper_disturbance", "no_disturbance", "current",
     "reference", "Gains", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "spow",
     "closed_loop", "initial_state", "reading", "LOGGED_SIGNALS",
     "sensors", "SensorGroup", "DEFAULT_SUITE", "estimator", "estimator_counters", "measurement_hold", "ESTIMATORS",

@@ -7,13 +7,14 @@ import numpy as np
 from ..core.block import initial_state_of
 from ..plant import auv_plant, thrusters as thruster_block
 from .allocation import allocator as allocator_block
+from .ocean_current import current as current_block
 from .disturbances import disturbance as disturbance_block, no_disturbance, paper_disturbance
 from .estimation import measurement_hold
 
 __all__ = ["closed_loop", "initial_state", "reading", "LOGGED_SIGNALS"]
 
 #: Signals the closed loop exposes as outputs, where a block produces them.
-LOGGED_SIGNALS = ("eta", "nu", "eta_d", "eta_d_dot", "tau_c", "u", "tau", "tau_d",
+LOGGED_SIGNALS = ("eta", "nu", "eta_d", "eta_d_dot", "tau_c", "u", "tau", "tau_d", "v_c", "health",
                   "eta_m", "nu_m", "eta_hat", "nu_hat")
 
 
@@ -37,7 +38,7 @@ def reading(block, renames):
 
 def closed_loop(vehicle, controller, reference, dt=0, *, disturbance=paper_disturbance,
                 allocator=None, thrusters=None, plant=None, substeps=1, sensors=None, estimator=None,
-                extra=(), name="closed_loop"):
+                current=None, extra=(), name="closed_loop"):
     """Wire the paper's Fig. 2 by signal name.
 
     Every block argument may be replaced by any block with the same signals; the others are
@@ -70,6 +71,10 @@ def closed_loop(vehicle, controller, reference, dt=0, *, disturbance=paper_distu
         ... from this estimator (:func:`~auvtrack.estimator`); with sensors and no estimator,
         from :func:`~auvtrack.blocks.estimator.measurement_hold` (raw feedback, each channel
         holding its last sample).
+    current : control.NonlinearIOSystem, optional
+        An ocean current, outputs ``v_c[0..2]`` (:func:`~auvtrack.blocks.current.current`); the
+        default plant is then built with ``current=True``. A plant with ``v_c`` inputs and no
+        current block gets still water (a zero current).
     extra : sequence of control.NonlinearIOSystem, optional
         Further blocks.
     name : str, optional
@@ -85,7 +90,9 @@ def closed_loop(vehicle, controller, reference, dt=0, *, disturbance=paper_distu
     if thrusters is None:
         thrusters = thruster_block(vehicle, dt=dt)
     if plant is None:
-        plant = auv_plant(vehicle, dt=dt, substeps=substeps)
+        plant = auv_plant(vehicle, dt=dt, substeps=substeps, current=current is not None)
+    if current is None and "v_c[0]" in plant.input_labels:
+        current = current_block(dt=dt)
     if disturbance is None:
         disturbance = no_disturbance
     if callable(disturbance) and not isinstance(disturbance, ct.InputOutputSystem):
@@ -97,6 +104,8 @@ def closed_loop(vehicle, controller, reference, dt=0, *, disturbance=paper_distu
     blocks.append(plant)
     if "tau_d[0]" in plant.input_labels:
         blocks.append(disturbance)
+    if current is not None:
+        blocks.append(current)
     if estimator is not None and sensors is None:
         raise ValueError("closed_loop: an estimator needs sensors (give sensors=auvtrack.sensors(dt=...))")
     if sensors is not None:

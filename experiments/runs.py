@@ -4,12 +4,13 @@ import dataclasses
 
 import numpy as np
 
-from ..blocks import CONTROLLERS, closed_loop, initial_state, spow
+from ..blocks import CONTROLLERS, allocator, closed_loop, controller_state0, current, initial_state, spow
 from ..blocks import estimator as make_estimator
 from ..blocks import sensors as make_sensors
 from ..blocks.reference import reference_block
 from ..links import mavlink_link
-from ..plant import load_vehicle
+from ..plant import load_vehicle, thrusters
+from ..plant.propulsion import thruster_health
 from ..sim import simulate
 from .scenarios import get_scenario
 
@@ -73,8 +74,13 @@ class Loop:
     link: object = None
 
 
+#: How the allocator meets the thrusters' limits and faults: the paper's pseudo-inverse clipped,
+#: blind to faults ("naive"), or the constrained allocation told each thruster's health.
+ALLOCATIONS = ("naive", "fault_aware")
+
+
 def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gains=None, feedback="truth",
-               estimator_kind="ukf", seed=0, link_address=None, link_options=None):
+               estimator_kind="ukf", seed=0, link_address=None, link_options=None, allocation="naive"):
     """The closed loop of a scenario and its initial state (the parameters as :func:`run`).
 
     Returns
@@ -102,9 +108,24 @@ def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gai
     link_block = None
     if link_address is not None:
         link_block = mavlink_link(vehicle, link_address, dt, **(link_options or {}))
+    if allocation not in ALLOCATIONS:
+        raise ValueError(f"unknown allocation {allocation!r}; choose one of {ALLOCATIONS}")
+    thr = alloc = water = None
+    extra = []
+    if sc.faults or sc.thruster_dynamics:
+        if dt == 0:
+            raise ValueError(f"scenario {sc.name!r}: thruster dynamics and faults need a sampled loop (dt > 0)")
+        thr = thrusters(vehicle, dt, dynamics=sc.thruster_dynamics, faults=sc.faults)
+    if allocation == "fault_aware":
+        alloc = allocator(vehicle, dt, saturation="constrained", fault_aware=bool(sc.faults),
+                          dynamics=sc.thruster_dynamics)
+        if sc.faults:
+            extra.append(thruster_health(vehicle, dt, sc.faults))       # the allocator is told
+    if sc.current is not None:
+        water = current(dt=dt, speed=sc.current[0], direction_deg=sc.current[1])
     loop = closed_loop(vehicle, ctrl, ref, dt=dt, disturbance=sc.disturbance, substeps=sc.substeps,
-                       sensors=sens, estimator=est, plant=link_block,
-                       thrusters=False if link_block is not None else None)
+                       sensors=sens, estimator=est, plant=link_block, current=water, allocator=alloc,
+                       thrusters=False if link_block is not None else thr, extra=extra)
     x_vehicle = np.concatenate((np.array(sc.eta0, float), np.array(sc.nu0, float)))
     asked = {}
     if link_block is not None:
@@ -114,6 +135,9 @@ def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gai
             link_block.parameters["link"].close()
             raise
         asked[link_block.name] = x_vehicle
+    if sc.controller_start:
+        r0 = sc.trajectory(0.0)
+        asked["controller"] = controller_state0(ctrl.parameters["law"], x_vehicle[:6], x_vehicle[6:], r0[0], r0[1])
     x0 = initial_state(loop, x_vehicle, **asked)
 
     return Loop(loop, x0, ctrl, vehicle, link_block)
@@ -121,7 +145,7 @@ def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gai
 
 def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=False, gains=None,
         progress=None, rtol=1e-6, atol=1e-8, feedback="truth", estimator_kind="ukf", seed=0,
-        link_address=None, link_options=None, method="auto"):
+        link_address=None, link_options=None, method="auto", allocation="naive"):
     """Simulate one scenario with one controller.
 
     Parameters
@@ -155,6 +179,8 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
     method : str, optional
         The :func:`~auvtrack.sim.simulate` method; "auto" (default) runs the compiled loop where
         every block has a kernel. All sampled methods give the same numbers.
+    allocation : {"naive", "fault_aware"}
+        :data:`ALLOCATIONS`.
 
     Returns
     -------
@@ -166,7 +192,7 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
     gains = sc.gains if gains is None else gains
     built = build_loop(sc, controller, dt=dt, zero_s=zero_s, gains=gains, feedback=feedback,
                        estimator_kind=estimator_kind, seed=seed, link_address=link_address,
-                       link_options=link_options)
+                       link_options=link_options, allocation=allocation)
     loop, x0, ctrl, vehicle, link_block = built.system, built.x0, built.controller, built.vehicle, built.link
 
     step = dt if dt > 0 else sc.Ts
@@ -179,7 +205,7 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
             link_block.parameters["link"].close()
 
     labels = loop.output_labels
-    names = ["eta", "nu", "eta_d", "eta_d_dot", "tau_c", "u", "tau", "tau_d"]
+    names = ["eta", "nu", "eta_d", "eta_d_dot", "tau_c", "u", "tau", "tau_d", "v_c", "health"]
     if feedback != "truth":
         names += ["eta_m", "nu_m", "eta_hat", "nu_hat"]
     present = {lab.split("[")[0] for lab in labels}
@@ -203,4 +229,5 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
                u_max=vehicle.u_max, u_min=vehicle.u_min, wall_s=resp.wall_s, compile_s=resp.compile_s,
                method=resp.method,
                options={"zero_s": zero_s, "leakage": gains.leakage, "deadzone": gains.deadzone,
-                        "sigma": gains.sigma, **({"link": options_link} if options_link else {})})
+                        "sigma": gains.sigma, "allocation": allocation,
+                        **({"link": options_link} if options_link else {})})

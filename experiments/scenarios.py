@@ -5,8 +5,9 @@ from dataclasses import dataclass, field
 
 from ..blocks import Gains, paper_disturbance
 from ..blocks.reference import helix_trajectory, line_trajectory
+from ..plant.disturbances import tenth_paper_disturbance
 
-__all__ = ["Scenario", "SCENARIOS", "get_scenario"]
+__all__ = ["Scenario", "SCENARIOS", "EXTENSIONS", "get_scenario"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -33,6 +34,15 @@ class Scenario:
         Controller sample time (s); not stated: 100 Hz with zero-order hold.
     substeps : int
         RK4 steps of the plant per sample.
+    current : tuple, optional
+        ``(speed m/s, direction deg from north)`` of a constant ocean current (issue 14).
+    faults : tuple of dict
+        Thruster faults (:func:`~auvtrack.plant.propulsion.parse_faults`).
+    thruster_dynamics : bool
+        The vehicle file's ``[thruster_model]`` in the thrusters and the allocator.
+    controller_start : bool
+        Start the controller's state from the vehicle's (its integral sliding surface at zero,
+        :func:`~auvtrack.controller_state0`), as the BlueROV2 example does; False: the paper's.
     """
 
     name: str
@@ -46,6 +56,10 @@ class Scenario:
     duration: float = 100.0
     Ts: float = 0.01
     substeps: int = 1
+    current: tuple = None
+    faults: tuple = ()
+    thruster_dynamics: bool = False
+    controller_start: bool = False
 
 
 #: The two experiments of Section 5: the straight line (81) and the helix (82).
@@ -64,9 +78,30 @@ SCENARIOS = {
 }
 
 
+#: Beyond the paper's water (issue 14), each run with both controllers: the line across a
+#: 0.3 m/s current (perpendicular to the line's 45 deg heading), the line with thruster 3
+#: failing at 30 s, and the BlueROV2 Heavy on its example's helix with the T200's measured
+#: limits, dead band and rate limit.
+EXTENSIONS = {
+    "line_current": Scenario(
+        name="line_current", trajectory=line_trajectory(), eta0=(0.5, 1.1, 1.0, 0.2, 0.0, 0.5),
+        current=(0.3, 135.0)),
+    "line_fault": Scenario(
+        name="line_fault", trajectory=line_trajectory(), eta0=(0.5, 1.1, 1.0, 0.2, 0.0, 0.5),
+        faults=({"thruster": 3, "at": 30.0, "kind": "failed"},)),
+    "helix_bluerov2": Scenario(
+        name="helix_bluerov2", vehicle="bluerov2_heavy",
+        trajectory=helix_trajectory(radius=0.5, omega=0.2, climb=0.05, z0=1.0, theta=0.0),
+        eta0=(0.2, 0.3, 0.8, 0.0, 0.0, 0.0), duration=60.0, substeps=2, disturbance=tenth_paper_disturbance,
+        gains=Gains(K1=(1.0, 1.0, 1.0, 2.0, 2.0, 2.0), K2=(0.1, 0.1, 0.1, 0.5, 0.5, 0.5), K3=(0.5,) * 6,
+                    sigma=0.5, chi=(1.0, 1.0, 1.0)),
+        thruster_dynamics=True, controller_start=True),
+}
+
+
 def get_scenario(name):
-    """The scenario called ``name`` ("line" or "helix")."""
+    """The scenario called ``name`` (:data:`SCENARIOS`, or an extension of :data:`EXTENSIONS`)."""
     try:
-        return SCENARIOS[name]
+        return SCENARIOS[name] if name in SCENARIOS else EXTENSIONS[name]
     except KeyError:
-        raise ValueError(f"unknown scenario {name!r}; choose one of {sorted(SCENARIOS)}") from None
+        raise ValueError(f"unknown scenario {name!r}; choose one of {sorted(SCENARIOS) + sorted(EXTENSIONS)}") from None

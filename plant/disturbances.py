@@ -8,7 +8,7 @@ import numpy as np
 
 from ..core.jit import njit
 
-__all__ = ["paper_disturbance", "no_disturbance", "DISTURBANCES"]
+__all__ = ["paper_disturbance", "tenth_paper_disturbance", "no_disturbance", "DISTURBANCES"]
 
 
 @njit
@@ -44,5 +44,11 @@ def no_disturbance(t):
     return np.zeros(6)
 
 
+@njit
+def tenth_paper_disturbance(t):
+    """A tenth of :func:`paper_disturbance`: for a vehicle a tenth of ODIN's size (the BlueROV2)."""
+    return 0.1 * paper_disturbance(t)
+
+
 #: Disturbances by name (the command line's choices).
-DISTURBANCES = {"paper": paper_disturbance, "none": no_disturbance}
+DISTURBANCES = {"paper": paper_disturbance, "tenth": tenth_paper_disturbance, "none": no_disturbance}

@@ -12,7 +12,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..core.jit import mat_vec, njit
-from .kinematics import _attitude, _cross, _J_times, skew
+from .kinematics import _apply_transposed, _attitude, _cross, _J_times, _rotation, skew
 
 __all__ = [
     "Model",
@@ -24,6 +24,7 @@ __all__ = [
     "model_forces",
     "body_acceleration",
     "state_derivative",
+    "current_force_balance",
 ]
 
 
@@ -42,6 +43,7 @@ class Model(NamedTuple):
     buoyancy: float      #: ``B`` (N)
     r_G: np.ndarray      #: (3,) centre of gravity, body axes (m)
     r_B: np.ndarray      #: (3,) centre of buoyancy, body axes (m)
+    M_A: np.ndarray      #: (6, 6) added mass, the part of ``M`` that moves with the water (kg, ...)
 
 
 def rigid_body_mass(m, r_G, I_o):
@@ -250,6 +252,62 @@ def _force_balance(model, att, nu, tau, tau_d, out):
 
 
 @njit
+def _current_force_balance(model, att, nu, tau, tau_d, v_c, out):
+    # M nu_dot = tau - tau_d - C_RB(nu) nu - C_A(nu_r) nu_r - D(nu_r) nu_r - g(eta) + M_A c_dot
+    # with nu_r = nu - c, c = [R^T v_c; 0] and, for a current constant in NED, c_dot = [c_1 x w; 0]
+    # (Fossen 2021, sec. 10.3: the rigid body moves through the water at nu, the added mass and
+    # the damping feel the relative velocity nu_r). C is linear in M: C_RB = C(M) - C(M_A).
+    c = np.empty(3)
+    _apply_transposed(_rotation(att), v_c, c)                      # the current in body axes
+    nu_r = nu.copy()
+    for i in range(3):
+        nu_r[i] = nu[i] - c[i]
+    coriolis_force(model.M, nu, out)
+    rb_minus = coriolis_force(model.M_A, nu, np.empty(6))
+    added = coriolis_force(model.M_A, nu_r, np.empty(6))
+    g = _restoring(att, model.weight, model.buoyancy, model.r_G, model.r_B)
+    c_dot = _cross((c[0], c[1], c[2]), (nu[3], nu[4], nu[5]))
+    ma_cdot = np.zeros(6)
+    for i in range(6):
+        for j in range(3):
+            ma_cdot[i] += model.M_A[i, j] * c_dot[j]
+    D_lin, D_quad = model.D_lin, model.D_quad
+    for i in range(6):
+        forces = out[i] - rb_minus[i] + added[i] + _damping(D_lin, D_quad, nu_r, i) * nu_r[i] + g[i]
+        out[i] = tau[i] - tau_d[i] - forces + ma_cdot[i]
+    return out
+
+
+@njit
+def current_force_balance(model, eta, nu, tau, tau_d, v_c, out=None):
+    """``M nu_dot`` in a current ``v_c`` (NED, m/s): the right-hand side of eq. (29) with the
+    added mass and the damping acting on the velocity relative to the water (Fossen 2021,
+    sec. 10.3), the rigid-body terms on ``nu``.
+
+    ``M nu_dot = tau - tau_d - C_RB(nu) nu - C_A(nu_r) nu_r - D(nu_r) nu_r - g(eta) + M_A c_dot``,
+    ``nu_r = nu - [R(Theta)^T v_c; 0]``, ``c_dot = [R^T v_c x omega; 0]`` (the current is taken
+    as constant in NED over a step, and irrotational).
+
+    Parameters
+    ----------
+    model : Model
+    eta, nu : ndarray, shape (6,)
+    tau, tau_d : ndarray, shape (6,)
+    v_c : ndarray, shape (3,)
+        Current velocity in NED (m/s).
+    out : ndarray, shape (6,), optional
+
+    Returns
+    -------
+    ndarray, shape (6,)
+        (N, N m).
+    """
+    if out is None:
+        out = np.empty(6)
+    return _current_force_balance(model, _attitude(eta[3], eta[4], eta[5]), nu, tau, tau_d, v_c, out)
+
+
+@njit
 def body_acceleration(model, eta, nu, tau, tau_d, out=None):
     """``nu_dot = M^-1 (tau - C(nu) nu - D(nu) nu - g(eta) - tau_d)`` (eq. 29).
 
@@ -271,7 +329,7 @@ def body_acceleration(model, eta, nu, tau, tau_d, out=None):
 
 
 @njit
-def state_derivative(model, x, tau, tau_d, out=None):
+def state_derivative(model, x, tau, tau_d, out=None, v_c=None):
     """Right-hand side of the 12-state model ``x = [eta, nu]`` (eqs. 27 and 29).
 
     Parameters
@@ -282,6 +340,9 @@ def state_derivative(model, x, tau, tau_d, out=None):
     tau, tau_d : ndarray, shape (6,)
     out : ndarray, shape (12,), optional
         Must not be ``x``.
+    v_c : ndarray, shape (3,), optional
+        Ocean current in NED (m/s), :func:`current_force_balance`. None or zero: still water,
+        the paper's model, computed as before to the bit.
 
     Returns
     -------
@@ -291,6 +352,9 @@ def state_derivative(model, x, tau, tau_d, out=None):
         out = np.empty(12)
     nu = x[6:]
     att = _attitude(x[3], x[4], x[5])
-    mat_vec(model.M_inv, _force_balance(model, att, nu, tau, tau_d, out[:6]), out[6:])  # nu_dot (29);
+    if v_c is not None and (v_c[0] != 0.0 or v_c[1] != 0.0 or v_c[2] != 0.0):
+        mat_vec(model.M_inv, _current_force_balance(model, att, nu, tau, tau_d, v_c, out[:6]), out[6:])
+    else:
+        mat_vec(model.M_inv, _force_balance(model, att, nu, tau, tau_d, out[:6]), out[6:])  # nu_dot (29);
     _J_times(att, nu, out[:6])                    # then eta_dot = J(eta) nu (27) where the force was
     return out

@@ -32,7 +32,13 @@ def _plant_rate(t, x, args, out):
 
 
 @njit
-def plant_step(model, x, tau, tau_d, h, substeps, out=None):
+def _plant_rate_current(t, x, args, out):
+    # with a current: args = (model, tau, tau_d, v_c)
+    return state_derivative(args[0], x, args[1], args[2], out, args[3])
+
+
+@njit
+def plant_step(model, x, tau, tau_d, h, substeps, out=None, v_c=None):
     """Advance the 6-DOF model (eqs. 27, 29) by ``h`` with ``substeps`` RK4 steps, inputs held.
 
     :func:`auvtrack.core.rk4_step` on :func:`~auvtrack.plant.dynamics.state_derivative`.
@@ -50,6 +56,8 @@ def plant_step(model, x, tau, tau_d, h, substeps, out=None):
     substeps : int
     out : ndarray, shape (12,), optional
         Where to write ``x_next``; must not be ``x``.
+    v_c : ndarray, shape (3,), optional
+        Ocean current in NED (m/s), held (:func:`~auvtrack.plant.dynamics.current_force_balance`).
 
     Returns
     -------
@@ -57,7 +65,9 @@ def plant_step(model, x, tau, tau_d, h, substeps, out=None):
     """
     if out is None:
         out = np.empty(12)
-    return rk4_step(_plant_rate, 0.0, x, h, substeps, (model, tau, tau_d), out)
+    if v_c is None:
+        return rk4_step(_plant_rate, 0.0, x, h, substeps, (model, tau, tau_d), out)
+    return rk4_step(_plant_rate_current, 0.0, x, h, substeps, (model, tau, tau_d, v_c), out)
 
 
 @njit
@@ -67,7 +77,12 @@ def _plant_output(t, x, u, p):
 
 @njit
 def _plant_update(t, x, u, p):
-    return plant_step(p.model, x, u[:6], u[6:], p.dt, p.substeps)
+    return plant_step(p.model, x, u[:6], u[6:12], p.dt, p.substeps)
+
+
+@njit
+def _plant_update_current(t, x, u, p):
+    return plant_step(p.model, x, u[:6], u[6:12], p.dt, p.substeps, None, u[12:15])
 
 
 @njit
@@ -83,7 +98,7 @@ def _quaternion_plant_update(t, x, u, p):
     return out
 
 
-def auv_plant(vehicle, dt=0, substeps=1, name="plant", attitude="euler"):
+def auv_plant(vehicle, dt=0, substeps=1, name="plant", attitude="euler", current=False):
     """The vehicle's 6-DOF dynamics as a block.
 
     Parameters
@@ -99,6 +114,10 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant", attitude="euler"):
         The state's attitude: the paper's ZYX Euler angles (eq. 27), singular at pitch +-90 deg,
         or a unit quaternion (:mod:`auvtrack.plant.quaternion`), which has no singularity and
         needs a sampled block (it is renormalised after every RK4 step).
+    current : bool, optional
+        Also inputs ``v_c[0..2]``, the ocean current in NED (m/s): added mass and damping act on
+        the velocity relative to the water (Fossen 2021, sec. 10.3;
+        :func:`~auvtrack.plant.dynamics.current_force_balance`). Euler attitude only.
 
     Returns
     -------
@@ -127,25 +146,28 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant", attitude="euler"):
     if attitude not in ATTITUDES:
         raise ValueError(f"attitude must be one of {ATTITUDES} (got {attitude!r})")
     if attitude == "quaternion":
+        if current:
+            raise ValueError("current=True needs attitude='euler' (the quaternion plant has no current inputs)")
         return _quaternion_plant(vehicle, float(dt), substeps, name)
 
     model = vehicle.model
 
     def checked(x, u):
-        check_finite(name, "input [tau, tau_d]", u)
+        check_finite(name, "input [tau, tau_d, v_c]" if current else "input [tau, tau_d]", u)
         check_finite(name, "state [eta, nu]", x)
 
     kernel = None
+    step = _plant_update_current if current else _plant_update
     if dt == 0:
         def update(t, x, u, params):
             checked(x, u)
-            return state_derivative(model, x, u[:6], u[6:])
+            return state_derivative(model, x, u[:6], u[6:12], None, u[12:15] if current else None)
     else:
-        kernel = BlockKernel(_plant_output, _plant_update, PlantParams(model, float(dt), substeps))
+        kernel = BlockKernel(_plant_output, step, PlantParams(model, float(dt), substeps))
 
         def update(t, x, u, params):
             checked(x, u)
-            return _plant_update(t, x, u, kernel.params)
+            return step(t, x, u, kernel.params)
 
     def output(t, x, u, params):
         return x
@@ -154,9 +176,10 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant", attitude="euler"):
         return np.zeros(12) if vehicle_state is None else vehicle_state
 
     states = signal_labels("eta", 6) + signal_labels("nu", 6)
-    return Block(update, output, inputs=signal_labels("tau", 6) + signal_labels("tau_d", 6),
+    inputs = signal_labels("tau", 6) + signal_labels("tau_d", 6) + (signal_labels("v_c", 3) if current else [])
+    return Block(update, output, inputs=inputs,
                  outputs=states, states=states, dt=dt, name=name, direct_feedthrough=False, kernel=kernel,
-                 parameters={"vehicle": vehicle, "substeps": substeps, "attitude": "euler"},
+                 parameters={"vehicle": vehicle, "substeps": substeps, "attitude": "euler", "current": current},
                  initial_state=initial_state)
 
 

@@ -31,7 +31,15 @@ _SCHEMA = {
 }
 _OPTIONAL = {"rigid_body.buoyancy", "rigid_body.volume"}
 _THRUSTER_SCHEMA = {"position": (3,), "direction": (3,), "u_min": (), "u_max": ()}
-_TOP_LEVEL = {"name", "title", *_SCHEMA, "thrusters"}
+#: The optional ``[thruster_model]`` table: the measured behaviour of the thrusters (all of one
+#: type), used by ``thrusters(vehicle, dynamics=True)``; each field optional.
+THRUSTER_MODEL_FIELDS = {
+    "u_min": "reverse limit (N, < 0)", "u_max": "forward limit (N, > 0)",
+    "rate_limit": "largest change of thrust per second (N/s, > 0)",
+    "dead_band": "commands below this magnitude give no thrust (N, >= 0)",
+    "time_constant": "first-order lag of the delivered thrust (s, > 0)",
+}
+_TOP_LEVEL = {"name", "title", *_SCHEMA, "thrusters", "thruster_model"}
 
 
 def _frozen(a):
@@ -71,6 +79,10 @@ class Vehicle:
     u_min, u_max : ndarray, shape (n,)
         Thrust limits (N).
     thruster_names : tuple of str
+        In file order; thrusters are numbered from 1 in that order (T1, T2, ...).
+    thruster_model : dict
+        The optional ``[thruster_model]`` table (:data:`THRUSTER_MODEL_FIELDS`), by field;
+        empty when the file has none (ODIN: nothing sourced, so none).
     sources : dict
         ``"table.field" -> source text`` for every number of the file.
     path : str
@@ -98,6 +110,7 @@ class Vehicle:
     u_min: np.ndarray
     u_max: np.ndarray
     thruster_names: tuple = ()
+    thruster_model: dict = field(default_factory=dict)
     sources: dict = field(default_factory=dict, repr=False)
     path: str = ""
 
@@ -121,7 +134,7 @@ class Vehicle:
         for k, v in derived.items():
             object.__setattr__(self, k, v)
         object.__setattr__(self, "model", Model(self.M, self.M_inv, self.D_lin, self.D_quad, float(self.weight),
-                                                float(self.buoyancy), self.r_G, self.r_B))
+                                                float(self.buoyancy), self.r_G, self.r_B, self.M_A))
 
     def scaled(self, factor, name=None):
         """The same vehicle with its mass-like and force-like parameters times ``factor``.
@@ -333,6 +346,23 @@ def load_vehicle(name_or_path):
         hi.append(float(q["u_max"][0]))
         names.append(str(th.get("name", f"T{i + 1}")))
 
+    model = {}
+    if "thruster_model" in doc:
+        table = doc["thruster_model"]
+        if not isinstance(table, dict):
+            _fail(where, "thruster_model", "must be a table")
+        unknown = set(table) - set(THRUSTER_MODEL_FIELDS)
+        if unknown:
+            _fail(where, f"thruster_model.{sorted(unknown)[0]}", f"unknown field; valid are {sorted(THRUSTER_MODEL_FIELDS)}")
+        for fname in table:
+            value, sources[f"thruster_model.{fname}"] = _quantity(doc, "thruster_model", fname, (), where)
+            model[fname] = float(value)
+        ok = {"u_min": lambda v: v < 0, "u_max": lambda v: v > 0, "rate_limit": lambda v: v > 0,
+              "dead_band": lambda v: v >= 0, "time_constant": lambda v: v > 0}
+        for fname, value in model.items():
+            if not (np.isfinite(value) and ok[fname](value)):
+                _fail(where, f"thruster_model.{fname}", f"must be a finite {THRUSTER_MODEL_FIELDS[fname]} (got {value:g})")
+
     return Vehicle(
         name=doc["name"], rho=float(values["rho"]), g=float(values["g"]),
         mass=float(values["mass"]), buoyancy=float(values["buoyancy"]),
@@ -340,5 +370,5 @@ def load_vehicle(name_or_path):
         added_mass=values["added_mass"], D_lin=values["linear_damping"],
         D_quad=values["quadratic_damping"], thruster_positions=np.array(pos),
         thruster_directions=np.array(dirs), u_min=np.array(lo), u_max=np.array(hi),
-        thruster_names=tuple(names), sources=sources, path=where,
+        thruster_names=tuple(names), thruster_model=model, sources=sources, path=where,
     )
