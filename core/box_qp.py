@@ -57,7 +57,7 @@ def box_qp(H, f, lo, hi, tol=1e-12, max_iter=200):
         Symmetric positive definite.
     f : ndarray, shape (n,)
     lo, hi : ndarray, shape (n,)
-        Bounds, ``lo <= hi`` (equal: the variable is fixed).
+        Bounds, ``lo <= hi`` (equal, or within 1e-12 relative: the variable is fixed).
     tol : float, optional
         Multiplier tolerance, relative to the gradient's scale.
     max_iter : int, optional
@@ -100,7 +100,7 @@ def box_qp(H, f, lo, hi, tol=1e-12, max_iter=200):
         x = cand
         worst, release = tol * scale, -1         # KKT: release the held variable with the wrong sign
         for j in range(n):
-            if not free[j] and lo[j] < hi[j]:
+            if not free[j] and hi[j] - lo[j] > 1e-12 * (1.0 + abs(lo[j]) + abs(hi[j])):   # else fixed
                 g = -f[j]
                 for c in range(n):
                     g += H[j, c] * x[c]

@@ -340,8 +340,10 @@ def thruster_health(vehicle, dt, faults=(), name="thruster_health"):
         raise ValueError("the thruster health monitor needs a sampled block (dt > 0)")
     params, _, _ = _fault_params(vehicle, dt, None, False, faults)
 
+    empty = np.zeros(0)
+
     def output(t, x, u, _):
-        return _health_output(t, x, u, params)
+        return _health_output(t, empty, empty, params)
 
     return Block(None, output, inputs=0, outputs=signal_labels("health", vehicle.n_thrusters), dt=dt, name=name,
                  direct_feedthrough=False, kernel=BlockKernel(_health_output, None, params),
