@@ -7,6 +7,7 @@ difference of the fast paths from the baseline.
 """
 
 import cProfile
+import dataclasses
 import io
 import pstats
 import statistics
@@ -15,7 +16,7 @@ import time
 
 import numpy as np
 
-from ..experiments import build_loop, get_scenario, run
+from ..experiments import EXTENSIONS, build_loop, get_scenario, run
 from ..sim import missing_kernels, simulate
 from .outputs import check_writable, write_json
 from .sitl import start_endpoint, stop_endpoint
@@ -25,6 +26,14 @@ __all__ = ["bench"]
 
 def _loop(dt):
     built = build_loop("line", "anitsmc", dt=dt)
+    return built.system, built.x0
+
+
+def _extended_loop(dt):
+    # the paper's line in a 0.3 m/s cross current, thruster 3 failing at 30 s, the fault-aware
+    # constrained allocator told the thrusters' health (issue 14's bench row)
+    sc = dataclasses.replace(EXTENSIONS["line_fault"], name="line_current_fault", current=(0.3, 135.0))
+    built = build_loop(sc, "anitsmc", dt=dt, allocation="fault_aware")
     return built.system, built.x0
 
 
@@ -88,6 +97,9 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
         "fused": (lambda: simulate(loop, t, 0.0, x0, method="fused"), duration),
         "compiled": (lambda: simulate(loop, t, 0.0, x0, method="compiled" if compiled else "fused"), duration),
     }
+    if compiled:
+        eloop, ex0 = _extended_loop(Ts)
+        paths["compiled_extended"] = (lambda: simulate(eloop, t, 0.0, ex0, method="compiled"), duration)
     print(f"auvtrack bench: line scenario, ANITSMC, {duration:g} s at {1 / Ts:g} Hz "
           f"(continuous: {continuous_duration:g} s), median of {repeats} runs after a warm-up", file=stream)
     rows, results = {}, {}
@@ -128,6 +140,7 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
         "stepper_max_abs_diff": rows["stepper"]["max_abs_diff"],
         "fused_max_abs_diff": rows["fused"]["max_abs_diff"],
         "compiled_max_abs_diff": rows["compiled"]["max_abs_diff"],
+        "compiled_extended_rt": rows["compiled_extended"]["rt"] if "compiled_extended" in rows else None,
         "sitl_steps_per_s": rows["sitl"]["steps_per_s"] if sitl else None,
         "runs": rows, "duration_s": duration, "continuous_duration_s": continuous_duration,
     }

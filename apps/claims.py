@@ -189,4 +189,41 @@ def claims_report(records, estimator_kind="ekf"):
                 "(`z_nu(0) = -K3 nu~(0)^(q1/q2)`); `leakage` 0.1/s adds `-0.1 (lam - lam(0))` to the adaptation; "
                 "`deadzone` stops adaptation while `||s|| < 4` (under the paper's law `||s||` does not go to zero: it grows from about 7 to 17 under ANITSMC and settles near 3 under APISM, because `int(nu~)` integrates the bias that the weak `tau2` leaves in `nu~`; a dead-zone below that level never engages); `thin_layer` is `sigma = 0.01`.", "",
                 metrics_table([_find(paper, "line", c) for c in ctrl] + opts), ""]
+    out += _extension_section(records)
     return "\n".join(out)
+
+
+_EXTENSION_TEXT = {
+    "current": "line, 0.3 m/s cross current",
+    "fault_naive": "line, T3 failed at 30 s, pseudo-inverse clipped",
+    "fault_aware": "line, T3 failed at 30 s, constrained fault-aware",
+    "t200": "BlueROV2 helix, T200 limits, constrained",
+}
+
+
+def _extension_section(records):
+    """Beyond the paper's water (issue 14): a row per extension run."""
+    ext = [m for m in records if m.get("variant") in _EXTENSION_TEXT]
+    if not ext:
+        return []
+    rows = ["## Beyond the paper's water", "",
+            "Not the paper's: ODIN in a current and with a failed thruster, and the BlueROV2 Heavy with its "
+            "T200 thrusters' measured limits, dead band and rate limit (`auvtrack reproduce` without "
+            "`--paper-only`). Position RMS before (10-30 s) and after (35 s to the end) the fault's onset, the "
+            "share of samples with a thruster at its limit, and the RMS of the wrench error "
+            "||tau - tau_c|| (delivered against commanded) from 10 s.", "",
+            "| run | controller | pos RMS 10-30 s (m) | pos RMS 35 s- (m) | at a limit | wrench error RMS (N) |",
+            "|---|---|---|---|---|---|"]
+    for m in ext:
+        rows.append(f"| {_EXTENSION_TEXT[m['variant']]} | {m['controller']} | {m['pos_rms_10_30_m']:.4f} | "
+                    f"{m['pos_rms_35_end_m']:.4f} | {m['saturation_share']:.1%} | {m['wrench_error_rms_N']:.2f} |")
+    by = {(m["variant"], m["controller"]): m for m in ext}
+    notes = []
+    for c in ("anitsmc", "apism"):
+        naive, aware = by.get(("fault_naive", c)), by.get(("fault_aware", c))
+        if naive and aware:
+            notes.append(f"- {c}: after the failure, {naive['pos_rms_35_end_m']:.4f} m with the blind allocator, "
+                         f"{aware['pos_rms_35_end_m']:.4f} m with the fault-aware one "
+                         f"({naive['pos_rms_35_end_m'] / aware['pos_rms_35_end_m']:.1f}x smaller); wrench error "
+                         f"{naive['wrench_error_rms_N']:.2f} N against {aware['wrench_error_rms_N']:.2f} N.")
+    return rows + [""] + notes + ([""] if notes else [])

@@ -158,6 +158,39 @@ def noisy_figures(runs, name, outdir):
     return paths
 
 
+def fault_figures(runs, outdir, onset=30.0):
+    """The position error through a thruster failure, naive against fault-aware allocation.
+
+    Parameters
+    ----------
+    runs : dict
+        ``(controller, allocation) -> Run`` of the ``line_fault`` extension.
+    outdir : path
+
+    Returns
+    -------
+    list of Path
+        ``line_fault_errors.png``.
+    """
+    fig, axes = new_figure(1, 2, figsize=(12, 4), sharey=True)
+    for ax, ctrl in zip(axes, ("anitsmc", "apism")):
+        for alloc, color, label in (("naive", "C0", "pseudo-inverse, clipped (blind to the fault)"),
+                                    ("fault_aware", "C3", "constrained, told the thrusters' health")):
+            rr = runs.get((ctrl, alloc))
+            if rr is None:
+                continue
+            err = np.linalg.norm(rr.signals["eta"][:3] - rr.signals["eta_d"][:3], axis=0)
+            ax.semilogy(rr.t, err, color=color, lw=0.8, label=label)
+        ax.axvline(onset, color="0.4", ls="--", lw=0.8)
+        ax.text(onset, ax.get_ylim()[1], " T3 fails", va="top", fontsize=8, color="0.3")
+        ax.set_title(f"{_TITLES[ctrl]}: position-error norm, line, thruster 3 failed at {onset:g} s")
+        ax.set_xlabel("time (s)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[0].set_ylabel("||eta~[0:3]|| (m)")
+    return [save_figure(fig, Path(outdir) / "line_fault_errors.png")]
+
+
 def _inset_zoom(ax, t, y, after=10.0):
     """An inset with the steady state (t >= after) at its own scale, beside the full transient."""
     keep = t >= after

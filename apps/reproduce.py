@@ -16,10 +16,10 @@ import numpy as np
 
 from ..experiments import compute_metrics, get_scenario, run
 from .claims import claims_report
-from .figures import noisy_figures, scenario_figures
+from .figures import fault_figures, noisy_figures, scenario_figures
 from .outputs import check_writable, write_atomic, write_json
 
-__all__ = ["RunSpec", "PAPER_RUNS", "EXTRA_RUNS", "reproduce"]
+__all__ = ["RunSpec", "PAPER_RUNS", "EXTRA_RUNS", "EXTENSION_RUNS", "reproduce"]
 
 
 @dataclass(frozen=True)
@@ -35,6 +35,7 @@ class RunSpec:
     duration: float = None        # None: the scenario's (100 s)
     steady_from: float = 50.0     # start of the steady state for the *_ss metrics (s)
     feedback: str = "truth"       # "truth", "raw" (sensors held), "kf" (through the estimator)
+    allocation: str = "naive"     # "naive" (the paper's pseudo-inverse, clipped) or "fault_aware"
 
     @property
     def label(self):
@@ -57,6 +58,16 @@ EXTRA_RUNS = (
 )
 
 
+#: Beyond the paper's water (issue 14; :data:`~auvtrack.experiments.EXTENSIONS`), both controllers:
+#: a cross current, thruster 3 failing at 30 s with the naive and the fault-aware allocator, and
+#: the BlueROV2 Heavy with the T200's measured limits (the constrained allocator uses them).
+EXTENSION_RUNS = tuple(
+    RunSpec(sc, c, variant, allocation=alloc)
+    for c in ("anitsmc", "apism")
+    for sc, variant, alloc in (("line_current", "current", "naive"), ("line_fault", "fault_naive", "naive"),
+                               ("line_fault", "fault_aware", "fault_aware"), ("helix_bluerov2", "t200", "fault_aware")))
+
+
 #: Noisy feedback (``--noisy``): the default sensor suite, raw or through the estimator (an EKF
 #: with an acceleration-bias state; the UKF gives the same figures at three times the cost).
 NOISY_RUNS = tuple(RunSpec(s, c, "noisy", feedback=f) for s in ("line", "helix") for c in ("anitsmc", "apism")
@@ -68,11 +79,28 @@ def _execute(spec):
     sc = get_scenario(spec.scenario)
     gains = sc.gains.replace(**dict(spec.gains_changes)) if spec.gains_changes else None
     r = run(sc, spec.controller, dt=spec.dt, duration=spec.duration, zero_s=spec.zero_s, gains=gains,
-            rtol=1e-4, atol=1e-6, feedback=spec.feedback, estimator_kind=ESTIMATOR_KIND)
+            rtol=1e-4, atol=1e-6, feedback=spec.feedback, estimator_kind=ESTIMATOR_KIND, allocation=spec.allocation)
     m = compute_metrics(r, steady_from=spec.steady_from)
     m["variant"] = spec.variant
     m.update(_chatter(r))
+    if spec in EXTENSION_RUNS:
+        m.update(_extension_metrics(r))
     return spec, r, m
+
+
+def _extension_metrics(r):
+    """Tracking before and after t = 30 s (the fault's onset), saturation and wrench error."""
+    t = r.t
+    err = np.linalg.norm(r.signals["eta"][:3] - r.signals["eta_d"][:3], axis=0)
+
+    def rms(x, keep):
+        return float(np.sqrt(np.mean(x[keep] ** 2)))
+    u = r.signals["u"]
+    at_limit = np.any((u >= r.u_max[:, None] - 1e-6) | (u <= r.u_min[:, None] + 1e-6), axis=0)
+    wrench = np.linalg.norm(r.signals["tau"] - r.signals["tau_c"], axis=0)
+    return {"allocation": r.options["allocation"], "pos_rms_10_30_m": rms(err, (t >= 10) & (t < 30)),
+            "pos_rms_35_end_m": rms(err, t >= 35), "saturation_share": float(np.mean(at_limit[t >= 10])),
+            "wrench_error_rms_N": rms(wrench, t >= 10)}
 
 
 def _chatter(r, after=10.0, window_s=1.0):
@@ -135,11 +163,13 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
     outdir = Path(out)
     check_writable(outdir / "metrics.json")          # before minutes of runs, not after
     (outdir / "runs").mkdir(parents=True, exist_ok=True)
-    specs = list(PAPER_RUNS) + (list(EXTRA_RUNS) if extras else []) + (list(NOISY_RUNS) if noisy else [])
+    specs = (list(PAPER_RUNS) + (list(EXTRA_RUNS) + list(EXTENSION_RUNS) if extras else [])
+             + (list(NOISY_RUNS) if noisy else []))
     start = time.perf_counter()
     results = {}
     print(f"auvtrack reproduce: {len(specs)} runs ({len(PAPER_RUNS)} as in the paper"
-          f"{', the rest sensitivity and options' if extras else ''}) on {workers} process(es) -> {outdir}/",
+          f"{', the rest sensitivity, options and beyond the paper' if extras else ''}) on {workers} process(es) -> "
+          f"{outdir}/",
           file=stream, flush=True)
     with cf.ProcessPoolExecutor(max_workers=workers) as pool:
         pending = {pool.submit(_execute, s): s for s in _interleaved(specs)}
@@ -172,6 +202,9 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
             by_feedback = {(s.controller, s.feedback): results[s][0] for s in PAPER_RUNS + NOISY_RUNS
                            if s.scenario == name}
             figs += noisy_figures(by_feedback, name, outdir)
+    if extras:
+        figs += fault_figures({(s.controller, s.allocation): results[s][0] for s in EXTENSION_RUNS
+                               if s.scenario == "line_fault"}, outdir)
     write_atomic(outdir / "claims.md", claims_report(records, estimator_kind=ESTIMATOR_KIND))
     total = time.perf_counter() - start
     paper_wall = sum(m["wall_s"] for m in records if m["variant"] == "paper")

@@ -2,8 +2,8 @@
 :mod:`auvtrack.core`, ``plant``, ``blocks``, ``sim`` and ``links``."""
 
 from .metrics import compute_metrics, settle_time
-from .runs import FEEDBACKS, Loop, Run, build_loop, run
-from .scenarios import SCENARIOS, Scenario, get_scenario
+from .runs import ALLOCATIONS, FEEDBACKS, Loop, Run, build_loop, run
+from .scenarios import EXTENSIONS, SCENARIOS, Scenario, get_scenario
 
 __all__ = ["Run", "Loop", "build_loop", "run", "FEEDBACKS", "compute_metrics", "settle_time", "Scenario",
-           "SCENARIOS", "get_scenario"]
+           "SCENARIOS", "EXTENSIONS", "get_scenario", "ALLOCATIONS"]

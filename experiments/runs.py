@@ -225,8 +225,12 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
         options_link = dict(link_block.parameters["link"].stats)
     else:
         options_link = {}
+    u_min, u_max = vehicle.u_min, vehicle.u_max            # the limits the allocator works within
+    if sc.thruster_dynamics and allocation == "fault_aware":
+        n, model = vehicle.n_thrusters, vehicle.thruster_model
+        u_min, u_max = np.full(n, model.get("u_min", -np.inf)), np.full(n, model.get("u_max", np.inf))
     return Run(scenario=sc.name, controller=controller, feedback=feedback, dt=dt, t=t, signals=sig,
-               u_max=vehicle.u_max, u_min=vehicle.u_min, wall_s=resp.wall_s, compile_s=resp.compile_s,
+               u_max=u_max, u_min=u_min, wall_s=resp.wall_s, compile_s=resp.compile_s,
                method=resp.method,
                options={"zero_s": zero_s, "leakage": gains.leakage, "deadzone": gains.deadzone,
                         "sigma": gains.sigma, "allocation": allocation,

@@ -6,6 +6,15 @@ source = "..." }``; the shipped files are in ``plant/vehicles/``. :func:`load_ve
 one into a frozen :class:`Vehicle` whose derived matrices (``M``, ``M^-1``, ``B``, ``B^+``) are
 computed once, and refuses a file that is incomplete, mistyped or physically impossible with a
 ``ValueError`` that names the file, the field and what would be valid.
+
+Which number drives what: ``rigid_body.buoyancy`` (N) is the buoyancy of the restoring forces
+(and, as ``B / (rho g)``, the displaced volume of the endpoint's surface model); ``volume``
+(m^3) is used only when ``buoyancy`` is absent, as ``buoyancy = rho g volume``, and is otherwise
+carried as documentation (ODIN's file gives both on purpose: its buoyancy is trimmed near neutral,
+its volume is the bare sphere's, from which its added mass was derived by hand). ``added_mass``,
+damping and inertia are used as given; nothing is derived from the volume in code. The optional
+``[thruster_model]`` is used only by ``thrusters(..., dynamics=True)`` and
+``allocator(..., dynamics=True)``.
 """
 
 import dataclasses

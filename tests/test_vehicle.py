@@ -162,6 +162,8 @@ def test_unknown_vehicle_name():
 
 
 def test_volume_gives_buoyancy(tmp_path):
-    text = ODIN_TEXT.replace('buoyancy = { value = 1227.2, unit = "N", source = "assumed: about 1 N net positive" }\n', "")
+    import re
+    text = re.sub(r"(?m)^buoyancy = .*\n", "", ODIN_TEXT)
+    assert "buoyancy = " not in text
     v = auvtrack.load_vehicle(_write(tmp_path, text))
     assert v.buoyancy == pytest.approx(1025 * 9.81 * 0.124788)
