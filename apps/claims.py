@@ -226,4 +226,11 @@ def _extension_section(records):
                          f"{aware['pos_rms_35_end_m']:.4f} m with the fault-aware one "
                          f"({naive['pos_rms_35_end_m'] / aware['pos_rms_35_end_m']:.1f}x smaller); wrench error "
                          f"{naive['wrench_error_rms_N']:.2f} N against {aware['wrench_error_rms_N']:.2f} N.")
+    for m in ext:
+        if m["variant"] == "t200" and m["pos_rms_35_end_m"] > 0.1:
+            notes.append(f"- {m['controller']} on the BlueROV2 with the T200 model does not track (position RMS "
+                         f"{m['pos_rms_35_end_m']:.2f} m after 35 s; its commanded wrench reaches "
+                         f"{m['max_tau_c']:.3g} N or N m): the thrusters' rate limit (an assumed 200 N/s) and dead "
+                         "band lag the command it adapts to, and its adaptive gain winds up. The gains are the "
+                         "BlueROV2 example's, tuned for ANITSMC with ideal thrusters.")
     return rows + [""] + notes + ([""] if notes else [])

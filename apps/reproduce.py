@@ -100,7 +100,7 @@ def _extension_metrics(r):
     wrench = np.linalg.norm(r.signals["tau"] - r.signals["tau_c"], axis=0)
     return {"allocation": r.options["allocation"], "pos_rms_10_30_m": rms(err, (t >= 10) & (t < 30)),
             "pos_rms_35_end_m": rms(err, t >= 35), "saturation_share": float(np.mean(at_limit[t >= 10])),
-            "wrench_error_rms_N": rms(wrench, t >= 10)}
+            "wrench_error_rms_N": rms(wrench, t >= 10), "max_tau_c": float(np.abs(r.signals["tau_c"]).max())}
 
 
 def _chatter(r, after=10.0, window_s=1.0):

@@ -78,3 +78,21 @@ def test_optional_sections_and_the_table():
     assert "## Sensitivity" not in rep
     table = metrics_table([_record("line", "apism", settle_2cm_s=None)])
     assert "| line | apism | paper | 3.00 | never |" in table
+
+
+def _extension(variant, controller, before, after, wrench, sat=0.0, max_tau_c=100.0):
+    return _record("line_fault" if "fault" in variant else "x", controller, variant, pos_rms_10_30_m=before,
+                   pos_rms_35_end_m=after, saturation_share=sat, wrench_error_rms_N=wrench, max_tau_c=max_tau_c)
+
+
+def test_the_extension_section_compares_the_allocators_and_says_what_did_not_track():
+    ext = [_extension("fault_naive", "anitsmc", 0.01, 0.03, 30.0), _extension("fault_aware", "anitsmc", 0.01, 0.01, 0.0),
+           _extension("t200", "apism", 0.1, 1.5, 5e4, sat=0.7, max_tau_c=7.6e5),
+           _extension("t200", "anitsmc", 0.01, 0.001, 6.0)]
+    rep = claims_report(_paper() + ext)
+    assert "## Beyond the paper's water" in rep
+    assert "| line, T3 failed at 30 s, pseudo-inverse clipped | anitsmc | 0.0100 | 0.0300 | 0.0% | 30.00 |" in rep
+    assert "0.0300 m with the blind allocator, 0.0100 m with the fault-aware one (3.0x smaller)" in rep
+    assert "apism on the BlueROV2 with the T200 model does not track (position RMS 1.50 m" in rep
+    assert "anitsmc on the BlueROV2" not in rep                     # it tracked
+    assert "## Beyond the paper's water" not in claims_report(_paper())
