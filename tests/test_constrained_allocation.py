@@ -106,3 +106,18 @@ def test_t200_dynamics_from_the_vehicle_file(bluerov):
     assert np.allclose(block.updfcn(0, np.zeros(8), np.full(8, -1e3), {}), -2.0)   # 200 N/s at 100 Hz
     assert np.all(block.updfcn(0, np.zeros(8), np.full(8, 0.1), {}) == 0)          # inside the dead band
     assert auvtrack.load_vehicle("odin").thruster_model == {}                      # nothing sourced for ODIN
+
+
+@pytest.mark.slow
+def test_told_the_failure_the_allocator_gives_back_the_wrench_and_the_tracking():
+    # the "line_fault" extension, compiled: T3 fails at 30 s
+    from auvtrack.experiments import run
+    runs = {a: run("line_fault", "anitsmc", allocation=a) for a in ("naive", "fault_aware")}
+    after = {a: r.t >= 35 for a, r in runs.items()}
+    err = {a: np.sqrt(np.mean(np.sum((r.signals["eta"][:3] - r.signals["eta_d"][:3])[:, after[a]] ** 2, 0)))
+           for a, r in runs.items()}
+    wrench = {a: np.abs(r.signals["tau"] - r.signals["tau_c"])[:, after[a]].max() for a, r in runs.items()}
+    assert all(r.method == "compiled" for r in runs.values())
+    assert err["fault_aware"] < 0.5 * err["naive"]
+    assert wrench["fault_aware"] < 1e-6 < 1.0 < wrench["naive"]
+    assert np.all(runs["fault_aware"].signals["u"][2, after["fault_aware"]] == 0)     # T3 left alone
