@@ -93,6 +93,9 @@ def closed_loop(vehicle, controller, reference, dt=0, *, disturbance=paper_distu
         plant = auv_plant(vehicle, dt=dt, substeps=substeps, current=current is not None)
     if current is None and "v_c[0]" in plant.input_labels:
         current = current_block(dt=dt)
+    elif current is not None and "v_c[0]" not in plant.input_labels:
+        raise ValueError(f"closed_loop: a current is given but the plant '{plant.name}' has no v_c inputs; build it "
+                         "with auv_plant(..., current=True), or leave the plant to closed_loop")
     if disturbance is None:
         disturbance = no_disturbance
     if callable(disturbance) and not isinstance(disturbance, ct.InputOutputSystem):

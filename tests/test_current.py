@@ -94,3 +94,13 @@ def test_a_cross_current_in_the_closed_loop_is_compiled_and_felt():
     np.testing.assert_allclose(wet.signals["v_c"][:, -1], [0.3 * np.cos(np.radians(135)),
                                                            0.3 * np.sin(np.radians(135)), 0.0], atol=1e-12)
     assert np.abs(wet.signals["tau"] - still.signals["tau"]).max() > 5.0
+
+
+def test_a_current_needs_a_plant_that_feels_it(odin):
+    ctrl = auvtrack.anitsmc(odin.scaled(0.8), dt=0.01)
+    with pytest.raises(ValueError, match="has no v_c inputs"):
+        auvtrack.closed_loop(odin, ctrl, auvtrack.reference.line(dt=0.01), 0.01, plant=auv_plant(odin, 0.01),
+                             current=current(dt=0.01, speed=0.3))
+    loop = auvtrack.closed_loop(odin, ctrl, auvtrack.reference.line(dt=0.01), 0.01,
+                                plant=auv_plant(odin, 0.01, current=True))      # still water by default
+    assert "v_c[0]" in loop.output_labels and any(b.name == "current" for b in loop.syslist)
