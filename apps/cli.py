@@ -172,7 +172,7 @@ def build_parser():
                    help="buoyancy fades above z = 0 (default); --no-surface: the paper's deep water")
     p.set_defaults(func=_cmd_serve)
 
-    p = sub.add_parser("sitl", help="a scenario's controller here, the vehicle behind MAVLink (lockstep)")
+    p = sub.add_parser("sitl", help="a scenario's controller here, the vehicle behind MAVLink (lockstep or real time)")
     p.add_argument("--scenario", choices=sorted(SCENARIOS), default="line")
     p.add_argument("--controller", choices=sorted(CONTROLLERS), default="anitsmc")
     p.add_argument("--address", type=_address, help="udpout:HOST:PORT of a running endpoint (default: start one)")
