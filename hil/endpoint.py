@@ -57,7 +57,7 @@ from .modes import PilotMap, heartbeat_modes
 from .parameters import ParameterTable
 from .peers import PeerTable
 from .servable import check_servable
-from .telemetry import CONTROLLER_RATES_HZ, DEFAULT_RATES_HZ, Streams, build
+from .telemetry import CONTROLLER_RATES_HZ, DEFAULT_RATES_HZ, Streams, battery_current, build
 
 __all__ = ["VehicleEndpoint", "DISTURBANCES", "STATE_LIMIT", "MODES"]
 
@@ -228,7 +228,7 @@ class VehicleEndpoint:
             return False
         self.x = x
         self.k += 1
-        self.charge_used_as += (1.0 + 0.1 * float(np.sum(np.abs(u)))) * self.dt if self.armed else self.dt
+        self.charge_used_as += battery_current(u, self.armed) * self.dt
         return True
 
     def _reset(self):

@@ -55,6 +55,6 @@ def check_servable(vehicle, dt, substeps=1):
     rates = vehicle.D_lin / np.diag(vehicle.M)          # 1/time constant of each axis's linear damping
     worst = int(np.argmax(rates))
     if rates[worst] * h > RK4_STABILITY:
-        raise ValueError(f"{where}: hydrodynamics.linear_damping[{worst}] = {vehicle.D_lin[worst]:g} gives a damping time "
-                         f"constant of {1 / rates[worst]:.3g} s, too short for RK4 steps of {h:g} s (stable up to "
-                         f"{RK4_STABILITY / rates[worst]:.3g} s); lower --dt or check the damping")
+        raise ValueError(f"{where}: hydrodynamics.linear_damping[{worst}] = {vehicle.D_lin[worst]:g} gives a "
+                         f"damping time constant of {1 / rates[worst]:.3g} s, too short for RK4 steps of {h:g} s "
+                         f"(stable up to {RK4_STABILITY / rates[worst]:.3g} s); lower --dt or check the damping")

@@ -10,9 +10,10 @@ passed in wall time instead.
 
 ``GPS_RAW_INT`` carries the fix of a simulated underwater positioning system (a USBL or Water
 Linked's UGPS, which ArduSub also reports as a GPS): a 3D fix of the true position, 1 m
-accuracy claimed. Depth is the body origin's ``z``; the pressure sensor (``SCALED_PRESSURE2``, ArduSub's
-external depth sensor) reads ``p = p_atm + rho g z``. The battery is a display, not a model:
-16 V (a 4S pack), 18 Ah, drawing 1 A plus 0.1 A per newton of thrust.
+accuracy claimed. Depth is the body origin's ``z``; the pressure sensor (``SCALED_PRESSURE2``,
+ArduSub's external depth sensor) reads ``p = p_atm + rho g z``. The battery is a display, not a
+model: 16 V (a 4S pack), 18 Ah, drawing 1 A plus 0.1 A per newton of thrust while armed
+(:func:`battery_current`).
 """
 
 import math
@@ -23,8 +24,8 @@ from ..links.messages import mavlink, time_usec
 from ..plant.quaternion import euler_from_quaternion, quaternion_rotation
 from .flat_earth import ned_to_geodetic
 
-__all__ = ["build", "message_name", "Streams", "DEFAULT_RATES_HZ", "CONTROLLER_RATES_HZ", "DATA_STREAM_GROUPS", "SUPPORTED",
-           "SENSORS", "BATTERY_CAPACITY_AH"]
+__all__ = ["build", "message_name", "Streams", "battery_current", "DEFAULT_RATES_HZ", "CONTROLLER_RATES_HZ",
+           "DATA_STREAM_GROUPS", "SUPPORTED", "SENSORS", "BATTERY_CAPACITY_AH"]
 
 _NAN_COV = [float("nan")] + [0.0] * 20
 _P_ATM_HPA = 1013.25
@@ -121,8 +122,13 @@ def _scaled_pressure(ep, mav):
     return mav.scaled_pressure2_encode(_ms(ep.t), _P_ATM_HPA + v.rho * v.g * max(ep.x[2], 0.0) / 100.0, 0.0, 1500)
 
 
+def battery_current(u, armed):
+    """The battery display's current (A) with thrust ``u`` (N)."""
+    return _IDLE_A + _A_PER_N * float(np.sum(np.abs(u))) if armed else _IDLE_A
+
+
 def _battery(ep):
-    amps = _IDLE_A + _A_PER_N * float(np.sum(np.abs(ep.u))) if ep.armed else _IDLE_A
+    amps = battery_current(ep.u, ep.armed)
     remaining = max(0, int(round(100 * (1 - ep.charge_used_as / 3600 / BATTERY_CAPACITY_AH))))
     return amps, remaining
 

@@ -362,7 +362,8 @@ def load_vehicle(name_or_path):
             _fail(where, "thruster_model", "must be a table")
         unknown = set(table) - set(THRUSTER_MODEL_FIELDS)
         if unknown:
-            _fail(where, f"thruster_model.{sorted(unknown)[0]}", f"unknown field; valid are {sorted(THRUSTER_MODEL_FIELDS)}")
+            _fail(where, f"thruster_model.{sorted(unknown)[0]}",
+                  f"unknown field; valid are {sorted(THRUSTER_MODEL_FIELDS)}")
         for fname in table:
             value, sources[f"thruster_model.{fname}"] = _quantity(doc, "thruster_model", fname, (), where)
             model[fname] = float(value)
@@ -370,7 +371,8 @@ def load_vehicle(name_or_path):
               "dead_band": lambda v: v >= 0, "time_constant": lambda v: v > 0}
         for fname, value in model.items():
             if not (np.isfinite(value) and ok[fname](value)):
-                _fail(where, f"thruster_model.{fname}", f"must be a finite {THRUSTER_MODEL_FIELDS[fname]} (got {value:g})")
+                _fail(where, f"thruster_model.{fname}",
+                      f"must be a finite {THRUSTER_MODEL_FIELDS[fname]} (got {value:g})")
 
     return Vehicle(
         name=doc["name"], rho=float(values["rho"]), g=float(values["g"]),
