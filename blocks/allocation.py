@@ -21,7 +21,7 @@ from ..core.block import Block, BlockKernel
 from ..core.box_qp import box_qp
 from ..core.jit import mat_vec, njit
 from ..core.signals import check_finite, signal_labels
-from ..plant.propulsion import clip_thrust
+from ..plant.propulsion import clip_thrust, thrust_limits
 
 __all__ = ["allocator", "allocation_matrix", "saturate", "SATURATIONS", "Saturation", "AllocatorParams",
            "ConstrainedAllocatorParams", "constrained_allocation"]
@@ -284,9 +284,7 @@ def _constrained_allocator(vehicle, dt, name, weights, saturation, fault_aware, 
     if weights is not None:
         raise ValueError("saturation='constrained' weighs the wrench error (tau_weights=), not the thrusters")
     n = vehicle.n_thrusters
-    model = vehicle.thruster_model if dynamics else {}
-    u_min = np.full(n, model["u_min"]) if "u_min" in model else np.asarray(vehicle.u_min, float)
-    u_max = np.full(n, model["u_max"]) if "u_max" in model else np.asarray(vehicle.u_max, float)
+    u_min, u_max = thrust_limits(vehicle, dynamics)
     w = np.ones(6) if tau_weights is None else np.asarray(tau_weights, dtype=float)
     if w.shape != (6,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
         raise ValueError(f"tau_weights must be 6 positive numbers (got {tau_weights!r})")

@@ -10,7 +10,7 @@ from ..blocks import sensors as make_sensors
 from ..blocks.reference import reference_block
 from ..links import mavlink_link
 from ..plant import load_vehicle, thrusters
-from ..plant.propulsion import thruster_health
+from ..plant.propulsion import thrust_limits, thruster_health
 from ..sim import simulate
 from .scenarios import get_scenario
 
@@ -225,10 +225,8 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
         options_link = dict(link_block.parameters["link"].stats)
     else:
         options_link = {}
-    u_min, u_max = vehicle.u_min, vehicle.u_max            # the limits the allocator works within
-    if sc.thruster_dynamics and allocation == "fault_aware":
-        n, model = vehicle.n_thrusters, vehicle.thruster_model
-        u_min, u_max = np.full(n, model.get("u_min", -np.inf)), np.full(n, model.get("u_max", np.inf))
+    # the limits the allocator works within: the constrained one uses the measured ones
+    u_min, u_max = thrust_limits(vehicle, sc.thruster_dynamics and allocation == "fault_aware")
     return Run(scenario=sc.name, controller=controller, feedback=feedback, dt=dt, t=t, signals=sig,
                u_max=u_max, u_min=u_min, wall_s=resp.wall_s, compile_s=resp.compile_s,
                method=resp.method,

@@ -24,7 +24,7 @@ from ..core.jit import mat_vec, njit
 from ..core.signals import check_finite, signal_labels
 
 __all__ = ["thrusters", "clip_thrust", "thrust_wrench", "ThrusterParams", "FaultyThrusterParams", "FAULT_KINDS",
-           "parse_faults", "thruster_health"]
+           "parse_faults", "thruster_health", "thrust_limits"]
 
 #: Fault kinds, their code in the kernel, and the health each leaves.
 FAULT_KINDS = {"failed": 0, "weakened": 1, "stuck": 2, "reversed": 3}
@@ -266,11 +266,20 @@ def thrusters(vehicle, dt=0, time_constant=None, name="thrusters", dynamics=Fals
                  kernel=BlockKernel(_lag_output, _lag_update, params) if dt else None, parameters=parameters)
 
 
+def thrust_limits(vehicle, dynamics=False):
+    """``(u_min, u_max)`` (N, arrays): the vehicle's, or with ``dynamics`` its file's
+    ``[thruster_model]`` limits where it gives them, as the thrusters and the allocator apply them."""
+    n = vehicle.n_thrusters
+    model = vehicle.thruster_model if dynamics else {}
+    u_min = np.full(n, model["u_min"]) if "u_min" in model else np.asarray(vehicle.u_min, float)
+    u_max = np.full(n, model["u_max"]) if "u_max" in model else np.asarray(vehicle.u_max, float)
+    return u_min, u_max
+
+
 def _fault_params(vehicle, dt, time_constant, dynamics, faults):
     n = vehicle.n_thrusters
     model = vehicle.thruster_model if dynamics else {}
-    u_min = np.full(n, model["u_min"]) if "u_min" in model else vehicle.u_min
-    u_max = np.full(n, model["u_max"]) if "u_max" in model else vehicle.u_max
+    u_min, u_max = thrust_limits(vehicle, dynamics)
     T = time_constant if time_constant is not None else model.get("time_constant")
     if T is not None and not (np.isfinite(T) and T > 0):
         raise ValueError(f"time_constant must be a positive number of seconds (got {T!r})")
