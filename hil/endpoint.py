@@ -388,13 +388,13 @@ class VehicleEndpoint:
         return outcome
 
     def _handle(self, data, addr, now):
+        self._expire(now)                      # first: a flood of garbage must not keep a dead session alive
         msg, why = self.gate.check(data)
         if msg is None:
             return self.reject(why)
         session_addr = None if self.session is None else self.session.peer[0]
         self.peers.heard(addr, now, keep=session_addr)
         peer = (addr, msg.get_srcSystem(), msg.get_srcComponent())
-        self._expire(now)
         if self.is_session_peer(peer):
             self.session.last_wall = now
         kind = msg.get_type()
@@ -505,11 +505,12 @@ class VehicleEndpoint:
             now = time.monotonic()
             if max_wall_s is not None and now - start > max_wall_s:
                 break
-            self._expire(now)
             self._heartbeat(now)
             timeout = 0.05 if self.mode == "lockstep" else max(0.0, min(next_physics - now, 0.05))
             ready, _, _ = select.select([self.sock], [], [], timeout)
-            if ready:
+            if not ready:
+                self._expire(time.monotonic())     # (every datagram handled expires them itself)
+            else:
                 try:
                     data, addr = self.sock.recvfrom(65536)
                 except OSError:
