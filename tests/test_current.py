@@ -50,7 +50,7 @@ def test_a_drifting_vehicle_takes_the_current_s_velocity(odin):
     T = np.arange(0, 120, 0.05)
     U = np.zeros((15, T.size))
     U[12:15] = np.array([[0.3], [-0.2], [0.05]])
-    r = loop(plant, T, U, np.zeros(12), method="compiled")
+    r = loop(plant, T, U, np.zeros(12), method="fused")   # the compiled loop of this plant: test_quaternion
     eta, nu = r.states[:6, -1], r.states[6:, -1]
     np.testing.assert_allclose(J1(*eta[3:]) @ nu[:3], [0.3, -0.2, 0.05], atol=1e-4)
 
