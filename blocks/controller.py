@@ -17,7 +17,7 @@ from ..plant.kinematics import _attitude, _J_dot_times, _J_inv_times, _J_times
 from .gains import GainArrays, Gains
 
 __all__ = ["spow", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "control_law",
-           "ControllerParams"]
+           "ControllerParams", "velocity_error_series"]
 
 
 @njit
@@ -104,6 +104,33 @@ def _virtual_velocity(gains, att, eta, nu, eta_d, eta_d_dot, eta_d_ddot, z_eta):
         w_dot[i] -= w[i]
     _J_inv_times(att, w_dot, nu_c_dot)
     return e, nu_c, nu_c_dot
+
+
+@njit
+def velocity_error_series(gains, eta, nu, eta_d, eta_d_dot, z_eta):
+    """``nu~ = nu - nu_c`` (36) at every sample of a logged run, ``nu_c`` from (35).
+
+    Parameters
+    ----------
+    gains : GainArrays
+    eta, nu, eta_d, eta_d_dot, z_eta : ndarray, shape (N, 6)
+        One sample a row (the logged signals transposed, C-contiguous).
+
+    Returns
+    -------
+    nu_tilde : ndarray, shape (N, 6)
+    """
+    N = eta.shape[0]
+    out = np.empty((N, 6))
+    w, nu_c = np.empty(6), np.empty(6)
+    K1, K2 = gains.K1, gains.K2
+    for k in range(N):                  # (35) as _virtual_velocity computes it, without its allocations
+        for i in range(6):
+            w[i] = eta_d_dot[k, i] - K1[i] * (eta[k, i] - eta_d[k, i]) - K2[i] * z_eta[k, i]
+        _J_inv_times(_attitude(eta[k, 3], eta[k, 4], eta[k, 5]), w, nu_c)
+        for i in range(6):
+            out[k, i] = nu[k, i] - nu_c[i]
+    return out
 
 
 @njit

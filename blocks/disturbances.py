@@ -4,9 +4,9 @@ import numpy as np
 
 from ..core.block import Block, BlockKernel
 from ..core.signals import check_finite, signal_labels
-from ..plant.disturbances import no_disturbance, paper_disturbance
+from ..plant.disturbances import Sinusoids, no_disturbance, paper_disturbance, sinusoids_output
 
-__all__ = ["disturbance", "paper_disturbance", "no_disturbance"]
+__all__ = ["disturbance", "sinusoidal_disturbance", "paper_disturbance", "no_disturbance"]
 
 
 def disturbance(func=paper_disturbance, dt=0, name="disturbance"):
@@ -43,3 +43,38 @@ def disturbance(func=paper_disturbance, dt=0, name="disturbance"):
     return Block(None, output, inputs=0, outputs=signal_labels("tau_d", 6), dt=dt, name=name,
                  direct_feedthrough=False, kernel=BlockKernel(func, None, None) if compiled else None,
                  parameters={"func": func})
+
+
+def sinusoidal_disturbance(sinusoids, dt=0, name="disturbance"):
+    """A source block ``tau_d,i(t) = bias_i + amplitude_i sin(omega_i t + phase_i)``.
+
+    Unlike :func:`disturbance`, whose function's constants are fixed when it is compiled, the
+    sinusoids are the kernel's parameters, so one compiled loop serves every amplitude,
+    frequency and phase (the campaigns' disturbance factors).
+
+    Parameters
+    ----------
+    sinusoids : Sinusoids
+        E.g. :func:`~auvtrack.plant.disturbances.paper_sinusoids` (the paper's, varied).
+    dt : float, optional
+        0 (continuous) or the sample time (s).
+    name : str, optional
+
+    Returns
+    -------
+    Block
+        No inputs; output ``tau_d[0..5]``; a kernel when sampled.
+    """
+    if not isinstance(sinusoids, Sinusoids):
+        raise ValueError(f"sinusoids must be a Sinusoids (got {type(sinusoids).__name__})")
+    p = Sinusoids(*(np.array(a, dtype=float).reshape(6) for a in sinusoids))
+    for field, values in zip(Sinusoids._fields, p):
+        if not np.all(np.isfinite(values)):
+            raise ValueError(f"block '{name}': sinusoids.{field} must be finite (got {values})")
+
+    def output(t, x, u, params):
+        return sinusoids_output(t, x, u, p)
+
+    return Block(None, output, inputs=0, outputs=signal_labels("tau_d", 6), dt=dt, name=name,
+                 direct_feedthrough=False, kernel=BlockKernel(sinusoids_output, None, p) if dt else None,
+                 parameters={"sinusoids": p})

@@ -7,14 +7,15 @@ import numpy as np
 from ..blocks import CONTROLLERS, allocator, closed_loop, controller_state0, current, initial_state, spow
 from ..blocks import estimator as make_estimator
 from ..blocks import sensors as make_sensors
+from ..blocks.controller import velocity_error_series
 from ..blocks.reference import reference_block
 from ..links import mavlink_link
-from ..plant import load_vehicle, thrusters
+from ..plant import Vehicle, load_vehicle, thrusters
 from ..plant.propulsion import thrust_limits, thruster_health
 from ..sim import simulate
 from .scenarios import get_scenario
 
-__all__ = ["Run", "Loop", "build_loop", "run", "FEEDBACKS"]
+__all__ = ["Run", "Loop", "build_loop", "run", "record_run", "add_sliding_signals", "FEEDBACKS"]
 
 
 @dataclasses.dataclass
@@ -80,7 +81,8 @@ ALLOCATIONS = ("naive", "fault_aware")
 
 
 def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gains=None, feedback="truth",
-               estimator_kind="ukf", seed=0, link_address=None, link_options=None, allocation="naive"):
+               estimator_kind="ukf", seed=0, link_address=None, link_options=None, allocation="naive",
+               nominal=None):
     """The closed loop of a scenario and its initial state (the parameters as :func:`run`).
 
     Returns
@@ -92,12 +94,12 @@ def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gai
         raise ValueError(f"unknown controller {controller!r}; choose one of {sorted(CONTROLLERS)}")
     dt = sc.Ts if dt is None else float(dt)
     gains = sc.gains if gains is None else gains
-    vehicle = load_vehicle(sc.vehicle)
+    vehicle = sc.vehicle if isinstance(sc.vehicle, Vehicle) else load_vehicle(sc.vehicle)
     if feedback not in FEEDBACKS:
         raise ValueError(f"unknown feedback {feedback!r}; choose one of {FEEDBACKS}")
     if feedback != "truth" and dt == 0:
         raise ValueError("noisy feedback needs a sampled loop (dt > 0)")
-    nominal = vehicle.scaled(sc.model_factor)
+    nominal = vehicle.scaled(sc.model_factor) if nominal is None else nominal
     ctrl = CONTROLLERS[controller](nominal, gains, dt=dt, zero_s=zero_s)
     ref = reference_block(sc.trajectory, dt=dt)
     sens = est = None
@@ -143,9 +145,19 @@ def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gai
     return Loop(loop, x0, ctrl, vehicle, link_block)
 
 
+def add_sliding_signals(sig, law):
+    """Add ``nu_tilde`` (36) and ``s`` (37) to a run's logged signals, from ``eta``, ``nu``,
+    ``eta_d``, ``eta_d_dot``, ``z_eta`` and ``z_nu`` and the run's :class:`ControlLaw`."""
+    samples = [np.ascontiguousarray(np.asarray(sig[k], dtype=float).T) for k in ("eta", "nu", "eta_d", "eta_d_dot",
+                                                                                 "z_eta")]
+    nt = velocity_error_series(law.arrays, *samples).T
+    sig["nu_tilde"] = nt
+    sig["s"] = sig["z_nu"] + law.K3[:, None] * spow(nt, law.gains.q1, law.gains.q2)
+
+
 def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=False, gains=None,
         progress=None, rtol=1e-6, atol=1e-8, feedback="truth", estimator_kind="ukf", seed=0,
-        link_address=None, link_options=None, method="auto", allocation="naive"):
+        link_address=None, link_options=None, method="auto", allocation="naive", nominal=None):
     """Simulate one scenario with one controller.
 
     Parameters
@@ -181,6 +193,10 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
         every block has a kernel. All sampled methods give the same numbers.
     allocation : {"naive", "fault_aware"}
         :data:`ALLOCATIONS`.
+    nominal : Vehicle, optional
+        The controller's model; None: the scenario's vehicle scaled by its ``model_factor``
+        (the paper's 20% lighter model). A campaign's model error per term comes in here
+        (:meth:`~auvtrack.plant.Vehicle.with_model_error`).
 
     Returns
     -------
@@ -192,34 +208,54 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
     gains = sc.gains if gains is None else gains
     built = build_loop(sc, controller, dt=dt, zero_s=zero_s, gains=gains, feedback=feedback,
                        estimator_kind=estimator_kind, seed=seed, link_address=link_address,
-                       link_options=link_options, allocation=allocation)
-    loop, x0, ctrl, vehicle, link_block = built.system, built.x0, built.controller, built.vehicle, built.link
-
+                       link_options=link_options, allocation=allocation, nominal=nominal)
     step = dt if dt > 0 else sc.Ts
     t = np.arange(0.0, T + step / 2, step)
     try:
-        resp = simulate(loop, t, 0, x0, method=method, progress=progress if dt > 0 else None,
+        resp = simulate(built.system, t, 0, built.x0, method=method, progress=progress if dt > 0 else None,
                         solve_ivp_kwargs=None if dt > 0 else {"rtol": rtol, "atol": atol})
     finally:
-        if link_block is not None:
-            link_block.parameters["link"].close()
+        if built.link is not None:
+            built.link.parameters["link"].close()
+    return record_run(built, sc, controller, feedback, dt, t, resp.outputs, resp.states, resp.wall_s,
+                      compile_s=resp.compile_s, method=resp.method, allocation=allocation, zero_s=zero_s)
 
+
+def record_run(built, sc, controller, feedback, dt, t, outputs, states, wall_s, compile_s=0.0, method="",
+               allocation="naive", zero_s=False):
+    """The :class:`Run` of a simulated loop: its logged signals, (36)-(37) and its limits.
+
+    Parameters
+    ----------
+    built : Loop
+        What :func:`build_loop` gave.
+    sc : Scenario
+    controller, feedback : str
+    dt : float
+    t : ndarray, shape (N,)
+    outputs, states : ndarray
+        The loop's outputs and states at ``t`` (as ``simulate`` returns them).
+    wall_s, compile_s : float
+    method, allocation : str
+    zero_s : bool
+
+    Returns
+    -------
+    Run
+    """
+    loop, vehicle, link_block = built.system, built.vehicle, built.link
     labels = loop.output_labels
     names = ["eta", "nu", "eta_d", "eta_d_dot", "tau_c", "u", "tau", "tau_d", "v_c", "health"]
     if feedback != "truth":
         names += ["eta_m", "nu_m", "eta_hat", "nu_hat"]
     present = {lab.split("[")[0] for lab in labels}
-    sig = {name: _signal(resp.outputs, labels, name) for name in names if name in present}
-    xs = np.asarray(resp.states)
+    sig = {name: _signal(outputs, labels, name) for name in names if name in present}
+    xs = np.asarray(states)
     xc = xs[[i for i, lab in enumerate(loop.state_labels) if lab.startswith("controller")]]
     sig["z_eta"], sig["z_nu"], sig["lam"] = xc[:6], xc[6:12], xc[12:15]
-    law = ctrl.parameters["law"]
-    nt = np.empty((6, t.size))
-    for k in range(t.size):  # eq. (36) from the logged signals
-        nt[:, k] = sig["nu"][:, k] - law.nu_c(sig["eta"][:, k], sig["eta_d"][:, k], sig["eta_d_dot"][:, k],
-                                              sig["z_eta"][:, k])
-    s = sig["z_nu"] + law.K3[:, None] * spow(nt, law.gains.q1, law.gains.q2)   # (37)
-    sig["nu_tilde"], sig["s"] = nt, s
+    law = built.controller.parameters["law"]
+    add_sliding_signals(sig, law)
+    gains = law.gains
     if link_block is not None:
         feedback = "sitl"
         options_link = dict(link_block.parameters["link"].stats)
@@ -228,8 +264,7 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
     # the limits the allocator works within: the constrained one uses the measured ones
     u_min, u_max = thrust_limits(vehicle, sc.thruster_dynamics and allocation == "fault_aware")
     return Run(scenario=sc.name, controller=controller, feedback=feedback, dt=dt, t=t, signals=sig,
-               u_max=u_max, u_min=u_min, wall_s=resp.wall_s, compile_s=resp.compile_s,
-               method=resp.method,
+               u_max=u_max, u_min=u_min, wall_s=wall_s, compile_s=compile_s, method=method,
                options={"zero_s": zero_s, "leakage": gains.leakage, "deadzone": gains.deadzone,
                         "sigma": gains.sigma, "allocation": allocation,
                         **({"link": options_link} if options_link else {})})

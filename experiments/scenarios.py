@@ -22,8 +22,8 @@ class Scenario:
     eta0, nu0 : tuple of 6 floats
         Initial pose (m, rad) and body velocity (m/s, rad/s).
     gains : Gains
-    vehicle : str
-        Vehicle name or file.
+    vehicle : str or Vehicle
+        Vehicle name or file, or the vehicle itself.
     model_factor : float
         The controller's model is the vehicle scaled by this ("20% smaller": 0.8).
     disturbance : callable
@@ -50,7 +50,7 @@ class Scenario:
     eta0: tuple
     nu0: tuple = (0.0,) * 6
     gains: Gains = field(default_factory=Gains)
-    vehicle: str = "odin"
+    vehicle: object = "odin"
     model_factor: float = 0.8
     disturbance: object = paper_disturbance
     duration: float = 100.0

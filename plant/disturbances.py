@@ -4,11 +4,14 @@ The paper's Section 5 disturbance and none. They are compiled (numba) so that bo
 disturbance block (:func:`auvtrack.blocks.disturbance`) and the vehicle endpoint run them.
 """
 
+from typing import NamedTuple
+
 import numpy as np
 
 from ..core.jit import njit
 
-__all__ = ["paper_disturbance", "tenth_paper_disturbance", "no_disturbance", "DISTURBANCES"]
+__all__ = ["paper_disturbance", "tenth_paper_disturbance", "no_disturbance", "DISTURBANCES",
+           "Sinusoids", "paper_sinusoids", "sinusoids_output"]
 
 
 @njit
@@ -48,6 +51,61 @@ def no_disturbance(t):
 def tenth_paper_disturbance(t):
     """A tenth of :func:`paper_disturbance`: for a vehicle a tenth of ODIN's size (the BlueROV2)."""
     return 0.1 * paper_disturbance(t)
+
+
+class Sinusoids(NamedTuple):
+    """``tau_d,i(t) = bias_i + amplitude_i sin(omega_i t + phase_i)``, one term per DOF.
+
+    Attributes
+    ----------
+    bias, amplitude : ndarray, shape (6,)
+        (N for surge, sway, heave; N m for roll, pitch, yaw.)
+    omega : ndarray, shape (6,)
+        Angular frequencies (rad/s).
+    phase : ndarray, shape (6,)
+        (rad.)
+    """
+
+    bias: np.ndarray
+    amplitude: np.ndarray
+    omega: np.ndarray
+    phase: np.ndarray
+
+
+def paper_sinusoids(scale=1.0, frequency=1.0, phase=0.0):
+    """The paper's disturbance (:func:`paper_disturbance`) as :class:`Sinusoids`, varied.
+
+    Parameters
+    ----------
+    scale : float
+        Multiplies every bias and amplitude (1: the paper's).
+    frequency : float
+        Multiplies every angular frequency (1: the paper's).
+    phase : float
+        Added to every sine's argument (rad; 0: the paper's, whose cosines are sines a quarter
+        turn ahead).
+
+    Returns
+    -------
+    Sinusoids
+    """
+    for name, v in (("scale", scale), ("frequency", frequency), ("phase", phase)):
+        if not np.isfinite(v):
+            raise ValueError(f"paper_sinusoids: {name} must be finite (got {v!r})")
+    quarter = np.pi / 2
+    return Sinusoids(bias=float(scale) * np.array([4.0, 0.0, 2.0, 3.0, 0.0, 4.0]),
+                     amplitude=float(scale) * np.array([3.0, 5.0, 4.0, 2.0, 4.0, 1.0]),
+                     omega=float(frequency) * np.array([0.3, 0.2, 0.1, 0.1, 0.2, 0.3]),
+                     phase=float(phase) + np.array([0.0, 0.0, 0.0, quarter, quarter, quarter]))
+
+
+@njit
+def sinusoids_output(t, x, u, p):
+    """``tau_d(t)`` of :class:`Sinusoids` ``p`` (a kernel: ``x`` and ``u`` are empty)."""
+    tau_d = np.empty(6)
+    for i in range(6):
+        tau_d[i] = p.bias[i] + p.amplitude[i] * np.sin(p.omega[i] * t + p.phase[i])
+    return tau_d
 
 
 #: Disturbances by name (the command line's choices).

@@ -178,6 +178,57 @@ class Vehicle:
             D_quad=self.D_quad * factor,
         )
 
+    #: The terms :meth:`with_model_error` multiplies.
+    MODEL_TERMS = ("mass", "inertia", "added_mass", "linear_damping", "quadratic_damping", "buoyancy",
+                   "net_buoyancy")
+
+    def with_model_error(self, cg_offset=(0.0, 0.0, 0.0), name=None, **factors):
+        """The vehicle with each model term off by its own factor: a controller's wrong model.
+
+        Parameters
+        ----------
+        cg_offset : array_like, shape (3,)
+            Added to the centre of gravity ``r_G`` (m, body frame).
+        name : str, optional
+            Defaults to ``"<name> (model error)"``.
+        **factors : float
+            Positive multipliers, by :data:`MODEL_TERMS`; a term not given keeps its value:
+
+            - ``mass``: the mass, and with it weight and buoyancy alike (a larger or smaller
+              vehicle of the same trim: ``W - B`` scales by the factor too);
+            - ``inertia``, ``added_mass``, ``linear_damping``, ``quadratic_damping``;
+            - ``buoyancy``: the buoyancy alone (a factor 1.3 on ODIN is 370 N of net lift);
+            - ``net_buoyancy``: the net buoyancy ``B - W`` (the trim), the weight kept.
+
+            Applied in this order.
+
+        Returns
+        -------
+        Vehicle
+        """
+        unknown = sorted(set(factors) - set(self.MODEL_TERMS))
+        if unknown:
+            raise ValueError(f"with_model_error: unknown term(s) {unknown}; choose among "
+                             f"{list(self.MODEL_TERMS)} (and cg_offset)")
+        f = {}
+        for term, value in factors.items():
+            value = float(value)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"with_model_error: factor {term} must be a positive number (got {value!r})")
+            f[term] = value
+        mass = self.mass * f.get("mass", 1.0)
+        buoyancy = self.buoyancy * f.get("mass", 1.0) * f.get("buoyancy", 1.0)
+        weight = mass * self.g
+        buoyancy = weight + (buoyancy - weight) * f.get("net_buoyancy", 1.0)
+        offset = np.asarray(cg_offset, dtype=float)
+        if offset.shape != (3,) or not np.all(np.isfinite(offset)):
+            raise ValueError(f"with_model_error: cg_offset must be 3 finite numbers (m) (got {cg_offset!r})")
+        return dataclasses.replace(
+            self, name=name or f"{self.name} (model error)", mass=mass, buoyancy=buoyancy,
+            inertia=self.inertia * f.get("inertia", 1.0), added_mass=self.added_mass * f.get("added_mass", 1.0),
+            D_lin=self.D_lin * f.get("linear_damping", 1.0), D_quad=self.D_quad * f.get("quadratic_damping", 1.0),
+            r_G=self.r_G + offset)
+
     def __repr__(self):
         return (f"Vehicle({self.name!r}, mass={self.mass:g} kg, buoyancy={self.buoyancy:g} N, "
                 f"{self.n_thrusters} thrusters)")

@@ -104,7 +104,7 @@ def _generate(plan, y_index):
         return [f"        for j in range({plan.sources[i].size}):", f"            u{i}[j] = sig[S{i}[j]]"]
 
     params, updated = [], set()
-    p_index = {}
+    p_index, p_names = {}, []
     for i in plan.order:
         b, kern = blocks[i], blocks[i].kernel
         xs, ys = plan.xs[i], plan.ys[i]
@@ -117,6 +117,7 @@ def _generate(plan, y_index):
             continue
         p_index[i] = len(params)
         params.append(kern.params)
+        p_names.append(b.name)
         call_args = f"t, x[{xs.start}:{xs.stop}], {inputs[i]}, P[{p_index[i]}]"
         if kern.output_update is not None and b.nstates and plan.feedthrough[i]:
             g[f"B{i}"] = kern.output_update
@@ -144,7 +145,7 @@ def _generate(plan, y_index):
               "        x[:] = x_next",
               "    done[0] = k1",
               "    return k1, x"]
-    return "\n".join(lines) + "\n", g, tuple(params)
+    return "\n".join(lines) + "\n", g, tuple(params), tuple(p_names)
 
 
 def _importable(fn):
@@ -252,9 +253,17 @@ def compiled_loop(sys, plan):
     Returns
     -------
     run : callable
-        ``run(T, x0, U, progress) -> (X, Y)``: states and outputs at every ``T[k]``, external
-        inputs ``U[:, k]``. ``run.replayed_from`` is the step from which a run went on in
-        Python (an error or a non-finite state), else None.
+        ``run(T, x0, U, progress=None, params=None) -> (X, Y)``: states and outputs at every
+        ``T[k]``, external inputs ``U[:, k]``. ``run.replayed_from`` is the step from which a
+        run went on in Python (an error or a non-finite state), else None.
+
+        ``params`` (a dict ``{block name: kernel params}``) runs the same compiled loop with
+        other constants for the blocks named: each value is the ``kernel.params`` of a block
+        built like the diagram's (same kernel functions, other numbers), so a Monte Carlo
+        campaign reruns one loop without building a diagram per run. The Python replay knows
+        only the diagram's own blocks, so such a run is not replayed: it stops where the
+        compiled loop stopped, ``run.stopped_at`` is that step (else None) and the states and
+        outputs from there on are NaN. ``run.param_names`` lists the blocks with parameters.
 
     Raises
     ------
@@ -275,7 +284,7 @@ def compiled_loop(sys, plan):
             raise MethodError(f"compiled_loop: blocks {plan.describe_group(group)} feed each other through "
                              "feedthrough; use simulate(method='fused')")
     y_index, finish = _output_map(plan)
-    source, g, kernel_params = _generate(plan, y_index)
+    source, g, kernel_params, param_names = _generate(plan, y_index)
     key = (source, tuple((k, id(v)) for k, v in sorted(g.items()) if not isinstance(v, (int, np.ndarray))),
            tuple(v.tobytes() for k, v in sorted(g.items()) if isinstance(v, np.ndarray)))
     if key not in _CACHE:
@@ -288,8 +297,15 @@ def compiled_loop(sys, plan):
         run_steps(np.zeros(1), 0, 0, np.zeros(nx), np.empty((nx, 1)), np.empty((n_y, 1)), kernel_params,
                   np.zeros(1, dtype=np.int64), np.zeros((n_ext, 1)))
 
-    def run(T, x0, U, progress=None):
-        run.replayed_from = None
+    def run(T, x0, U, progress=None, params=None):
+        run.replayed_from = run.stopped_at = None
+        P = kernel_params
+        if params is not None:
+            unknown = sorted(set(params) - set(param_names))
+            if unknown:
+                raise ValueError(f"compiled loop of '{sys.name}': no block {unknown} with parameters; "
+                                 f"choose among {list(param_names)}")
+            P = tuple(params.get(name, p) for name, p in zip(param_names, kernel_params))
         N = T.size
         X, Y = np.empty((x0.size, N)), np.empty((n_y, N))
         U = np.ascontiguousarray(U, dtype=float).reshape(n_ext, N)
@@ -300,10 +316,15 @@ def compiled_loop(sys, plan):
             stop = min(N, k + chunk)
             X[:, k], done[0] = x, k                 # where a replay starts if the call fails at once
             try:
-                k, x = run_steps(T, k, stop, x, X, Y, kernel_params, done, U)
+                k, x = run_steps(T, k, stop, x, X, Y, P, done, U)
             except Exception:  # noqa: BLE001 - replayed in Python below, which raises the block's own error
                 k = int(done[0])
                 x = X[:, k].copy()
+            if k < stop and params is not None:
+                run.stopped_at = k                   # other constants: the Python blocks cannot replay it
+                X[:, k + 1:] = np.nan
+                Y[:, k:] = np.nan
+                break
             if k < stop:
                 # an error or a non-finite state at step k: from there on in Python, which
                 # reports it (or carries on) exactly as the blocks do
@@ -320,4 +341,6 @@ def compiled_loop(sys, plan):
                 progress(k, N)
         return X, (Y if finish is None else finish(Y))
 
+    run.param_names = param_names
+    run.replayed_from = run.stopped_at = None
     return run

@@ -148,7 +148,8 @@ def test_a_second_process_loads_the_compiled_loop_from_the_cache(tmp_path):
     code = ("import numpy as np; import auvtrack; "
             "r = auvtrack.simulate(auvtrack.reference.helix(dt=0.01), np.arange(0, 0.5, 0.01), method='compiled'); "
             "print(repr(float(r.outputs[:, -1].sum())))")
-    env = {**os.environ, "AUVTRACK_CACHE_DIR": str(tmp_path)}
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}   # numba's cache beside the loop
+    env["AUVTRACK_CACHE_DIR"] = str(tmp_path)
     first = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
     assert first.returncode == 0, first.stderr[-2000:]
     loops = list(tmp_path.glob("loop_*.py"))
@@ -160,3 +161,34 @@ def test_a_second_process_loads_the_compiled_loop_from_the_cache(tmp_path):
     assert second.returncode == 0, second.stderr[-2000:]
     assert second.stdout == first.stdout
     assert [p.stat().st_mtime_ns for p in cached] == stamp               # loaded, not compiled again
+
+
+def test_one_compiled_loop_runs_other_constants_as_their_own_diagram(odin, bluerov):
+    # a campaign's trick: the kernel parameters of blocks built with other numbers, handed to
+    # one compiled loop, give what the diagram of those blocks gives, bit for bit
+    from auvtrack.plant.disturbances import paper_sinusoids
+    from auvtrack.sim.compiled import compiled_loop
+    from auvtrack.sim.plan import Plan
+
+    def diagram(vehicle, scale):
+        thr = auvtrack.thrusters(vehicle, dt=Ts)
+        dist = auvtrack.blocks.disturbances.sinusoidal_disturbance(paper_sinusoids(scale, 1.5, 0.2), dt=Ts)
+        thr2 = auvtrack.thrusters(odin, dt=Ts, name="fixed")
+        return ct.interconnect([thr, dist, thr2], inplist=["thrusters.u", "fixed.u"],
+                               outlist=["thrusters.tau", "disturbance.tau_d", "fixed.tau"])
+
+    base = diagram(odin, 1.0)
+    run = compiled_loop(base, Plan(base, direct=True))
+    assert set(run.param_names) == {"thrusters", "disturbance", "fixed"}
+    T = np.arange(0, 0.3, Ts)
+    U = 60 * np.sin(np.outer(np.arange(1, 17), T))
+    other = diagram(bluerov, 2.0)              # the same shape (8 thrusters), other numbers
+    params = {b.name: b.kernel.params for b in other.syslist if b.name != "fixed"}
+    _, Y = run(T, np.zeros(0), U, params=params)
+    np.testing.assert_array_equal(Y, simulate(other, T, U, method="fused").outputs)
+    assert run.stopped_at is None
+    _, Y0 = run(T, np.zeros(0), U)                               # the diagram's own constants are untouched
+    np.testing.assert_array_equal(Y0, simulate(base, T, U, method="fused").outputs)
+    assert not np.array_equal(Y, Y0)
+    with pytest.raises(ValueError, match="no block"):
+        run(T, np.zeros(0), U, params={"plant": None})
