@@ -77,3 +77,19 @@ def test_continuous_and_sampled_loops_agree_to_first_order_in_Ts():
         diffs.append(np.abs(s.signals["eta"][:, ::step] - c.signals["eta"]).max())
     assert diffs[0] < 2e-2                      # 100 Hz: within 2 cm / 0.02 rad of continuous time
     assert diffs[1] < 0.2 * diffs[0]            # first-order convergence in Ts
+
+
+def test_the_paper_disturbance_as_sinusoids():
+    # the campaigns' disturbance block, its terms as parameters, against the paper's function
+    from auvtrack.plant.disturbances import paper_disturbance, paper_sinusoids, sinusoids_output
+    from auvtrack.blocks.disturbances import sinusoidal_disturbance
+
+    p, empty = paper_sinusoids(), np.zeros(0)
+    for t in np.linspace(0.0, 200.0, 401):
+        np.testing.assert_allclose(sinusoids_output(t, empty, empty, p), paper_disturbance(t), rtol=0, atol=1e-13)
+        np.testing.assert_allclose(sinusoids_output(t, empty, empty, paper_sinusoids(2.0, 0.5, 0.0)),
+                                   2.0 * paper_disturbance(0.5 * t), rtol=0, atol=1e-13)
+    block = sinusoidal_disturbance(paper_sinusoids(phase=0.3), dt=0.01)
+    assert block.kernel.params.phase[0] == 0.3 and block.ninputs == 0 and not block.direct_feedthrough
+    with pytest.raises(ValueError, match="finite"):
+        paper_sinusoids(scale=float("nan"))

@@ -167,3 +167,24 @@ def test_volume_gives_buoyancy(tmp_path):
     assert "buoyancy = " not in text
     v = auvtrack.load_vehicle(_write(tmp_path, text))
     assert v.buoyancy == pytest.approx(1025 * 9.81 * 0.124788)
+
+
+def test_model_error_per_term(odin):
+    v = odin.with_model_error(mass=1.2, inertia=0.9, added_mass=1.1, linear_damping=0.7, quadratic_damping=1.3,
+                              cg_offset=(0.0, 0.01, -0.02))
+    assert v.mass == odin.mass * 1.2 and v.weight == pytest.approx(odin.weight * 1.2, rel=1e-15)
+    assert v.buoyancy - v.weight == pytest.approx(1.2 * (odin.buoyancy - odin.weight), rel=1e-9)   # same trim
+    np.testing.assert_array_equal(v.inertia, odin.inertia * 0.9)
+    np.testing.assert_array_equal(v.added_mass, odin.added_mass * 1.1)
+    np.testing.assert_array_equal(v.D_lin, odin.D_lin * 0.7)
+    np.testing.assert_array_equal(v.D_quad, odin.D_quad * 1.3)
+    np.testing.assert_allclose(v.r_G, odin.r_G + [0.0, 0.01, -0.02])
+    np.testing.assert_array_equal(v.B, odin.B)                                  # geometry untouched
+    net = odin.with_model_error(net_buoyancy=2.0)
+    assert net.weight == odin.weight and net.buoyancy - net.weight == pytest.approx(2 * (odin.buoyancy - odin.weight))
+    assert odin.with_model_error(buoyancy=1.3).buoyancy == odin.buoyancy * 1.3
+    assert odin.with_model_error().model.M.tolist() == odin.model.M.tolist()
+    with pytest.raises(ValueError, match="unknown term"):
+        odin.with_model_error(colour=1.0)
+    with pytest.raises(ValueError, match="positive"):
+        odin.with_model_error(mass=-1.0)
