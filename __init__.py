@@ -9,6 +9,8 @@ of blocks, wired by name, and :func:`simulate` runs any python-control system wi
 Importing this package has no side effects (pymavlink is imported only by :mod:`auvtrack.links`).
 """
 
+import importlib
+
 from .blocks import (CONTROLLERS, DEFAULT_SUITE, SATURATIONS, ControlLaw, Gains, SensorGroup, allocation_matrix,
                      allocator, anitsmc, apism, closed_loop, controller_state0, current, disturbance, estimator,
                      initial_state, no_disturbance, paper_disturbance, reference, saturate, sensors, spow)
@@ -17,6 +19,15 @@ from .plant import KinematicSingularityError, Vehicle, auv_plant, load_vehicle, 
 from .sim import METHODS, AlgebraicLoopError, MethodError, simulate
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name):
+    # auvtrack.campaign is auvtrack.experiments.campaign, imported when first used (PEP 562):
+    # `import auvtrack` does not import the upper layers (tests/test_layout.py), and the root
+    # sits above every layer, so this import hides no cycle
+    if name == "campaign":
+        return importlib.import_module(".experiments.campaign", __name__)
+    raise AttributeError(f"module 'auvtrack' has no attribute {name!r}")
 
 __all__ = [
     "Vehicle", "load_vehicle", "vehicle_names", "KinematicSingularityError",

@@ -18,6 +18,7 @@ import numpy as np
 
 from ..experiments import EXTENSIONS, build_loop, get_scenario, run
 from ..sim import missing_kernels, simulate
+from .campaign_bench import campaign_bench
 from .outputs import check_writable, write_json
 from .sitl import start_endpoint, stop_endpoint
 
@@ -57,7 +58,7 @@ def _sitl_once(duration):
 
 
 def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, profile=False, sitl=True,
-          stream=sys.stdout):
+          campaign_runs=1000, stream=sys.stdout):
     """Run the benchmark and print its table.
 
     Parameters
@@ -75,6 +76,9 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
         Also print where the Python fused path spends its time.
     sitl : bool
         Also run the lockstep SITL loop over loopback UDP (an endpoint process of its own).
+    campaign_runs : int
+        Runs of the campaign rows (:func:`~auvtrack.apps.campaign_bench.campaign_bench`, median
+        of three campaigns per configuration); 0 leaves them out.
 
     Returns
     -------
@@ -144,6 +148,8 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
         "sitl_steps_per_s": rows["sitl"]["steps_per_s"] if sitl else None,
         "runs": rows, "duration_s": duration, "continuous_duration_s": continuous_duration,
     }
+    if campaign_runs:
+        summary["campaign"] = campaign_bench(campaign_runs, repeats=min(repeats, 3), stream=stream)
     if json_path:
         write_json(json_path, summary)
     if profile:

@@ -6,11 +6,13 @@ import sys
 
 from ..blocks import CONTROLLERS
 from ..experiments import SCENARIOS
+from ..experiments.campaign import EXECUTORS
 from ..hil.flat_earth import DEFAULT_ORIGIN, parse_origin
 from ..hil.serve import serve
 from ..links import LinkError, parse_address
 from ..plant.disturbances import DISTURBANCES
 from .bench import bench
+from .campaign import campaign
 from .open_loop import open_loop_demo
 from .reproduce import reproduce
 from .sitl import sitl
@@ -33,7 +35,8 @@ def _cmd_reproduce(args):
 
 def _cmd_bench(args):
     bench(duration=args.duration, repeats=args.repeats, continuous_duration=args.continuous_duration,
-          json_path=args.json, profile=args.profile, sitl=not args.no_sitl)
+          json_path=args.json, profile=args.profile, sitl=not args.no_sitl,
+          campaign_runs=args.campaign_runs)
     return 0
 
 
@@ -104,6 +107,11 @@ def _origin(text):
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def _cmd_campaign(args):
+    return campaign(args.spec, args.out, workers=args.workers, scheduler=args.scheduler, example=args.example,
+                    executor=args.executor)
+
+
 def _cmd_serve(args):
     return serve(args.vehicle, mode=args.mode, bind=args.bind, port=args.port, dt=args.dt, eta0=args.eta0,
                  disturbance=args.disturbance, signing_key_file=args.signing_key, publish_hz=args.publish_rate,
@@ -146,7 +154,23 @@ def build_parser():
                    help="simulated seconds of the continuous path (default 20)")
     p.add_argument("--profile", action="store_true", help="print where the fused path spends its time")
     p.add_argument("--no-sitl", action="store_true", help="leave out the SITL loop over loopback UDP")
+    p.add_argument("--campaign-runs", type=_whole(0, 100_000), default=1000,
+                   help="runs of the campaign rows (default 1000; 0 leaves them out)")
     p.set_defaults(func=_cmd_bench)
+
+    p = sub.add_parser("campaign", help="a Monte Carlo campaign: many seeded runs on Dask, rows as Parquet, "
+                                        "summary.md and figures")
+    p.add_argument("spec", nargs="?", help="the campaign's TOML file (auvtrack campaign --example > spec.toml)")
+    p.add_argument("--out", help="results folder; the same spec and folder again resumes")
+    p.add_argument("--workers", type=_whole(1, 1024), default=None,
+                   help="worker processes (default one per core; 1: in this process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="an existing Dask scheduler, tcp://HOST:8786 (default $DASK_SCHEDULER_ADDRESS, else a "
+                        "LocalCluster here)")
+    p.add_argument("--executor", choices=EXECUTORS, default="dask",
+                   help="dask (default), processes (concurrent.futures) or inprocess")
+    p.add_argument("--example", action="store_true", help="print the example spec (TOML) and exit")
+    p.set_defaults(func=_cmd_campaign)
 
     p = sub.add_parser("serve", help="a simulated vehicle endpoint speaking MAVLink 2 over UDP")
     p.add_argument("--vehicle", default="odin", help="vehicle name or TOML path (default odin)")

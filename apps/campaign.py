@@ -1,0 +1,189 @@
+"""``auvtrack campaign``: run a Monte Carlo campaign and write the report a person reads:
+``summary.md`` and its figures (per-controller box plots, empirical CDFs, each metric against
+each factor, the worst runs' position errors)."""
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..experiments.campaign import example_spec, load_spec
+from ..experiments.campaign import run as run_campaign
+from ..experiments.campaign.factors import _TEXT
+from ..experiments.campaign.summary import SUMMARY_METRICS, summary_markdown
+from .figures import new_figure, save_figure
+from .outputs import check_writable, write_atomic
+
+__all__ = ["campaign", "campaign_figures"]
+
+_TITLES = {"anitsmc": "ANITSMC", "apism": "APISM"}
+
+
+def _label(controller):
+    return _TITLES.get(controller, controller)
+
+
+def _groups(table):
+    ok = table[table["status"] == "ok"]
+    return [(f"{_label(c)}" + (f" ({s})" if table["scenario"].nunique() > 1 else ""), g)
+            for (s, c), g in ok.groupby(["scenario", "controller"], sort=False)]
+
+
+def campaign_figures(spec, table, out):
+    """Write the campaign's figures into ``out``; return their file names.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+    table : pandas.DataFrame
+    out : Path
+
+    Returns
+    -------
+    list of str
+    """
+    out = Path(out)
+    groups = _groups(table)
+    if not groups:
+        return []
+    names = []
+
+    fig, axes = new_figure(1, len(SUMMARY_METRICS), figsize=(4.2 * len(SUMMARY_METRICS), 4.2))
+    for ax, (metric, label) in zip(np.atleast_1d(axes), SUMMARY_METRICS.items()):
+        data = [g[metric].to_numpy(dtype=float, na_value=np.nan) for _, g in groups]
+        data = [d[np.isfinite(d)] for d in data]
+        ax.boxplot(data, showfliers=True, whis=(5, 95))
+        ax.set_xticks(range(1, len(groups) + 1), [name for name, _ in groups])
+        ax.set_title(label, fontsize=10)
+        if metric in ("pos_rms_ss_m", "thrust_tv_per_s_after_10s"):
+            _log_scale_if_positive(ax, "y", data)
+    fig.suptitle(f"{spec.name}: per controller, runs that finished (box: quartiles; whiskers: p5-p95; "
+                 "settle: the runs that settled)")
+    names.append(save_figure(fig, out / "boxplots.png").name)
+
+    fig, axes = new_figure(1, 2, figsize=(11, 4.2))
+    for ax, metric in zip(axes, ("settle_5cm_s", "pos_rms_ss_m")):
+        for name, g in groups:
+            v = np.sort(g[metric].to_numpy(dtype=float, na_value=np.nan))
+            finite = v[np.isfinite(v)]
+            share = np.arange(1, finite.size + 1) / max(1, v.size)     # never-settled runs keep the curve below 1
+            ax.step(finite, share, where="post", label=name)
+        ax.set_xlabel(SUMMARY_METRICS[metric])
+        ax.set_ylabel("share of runs")
+        ax.set_ylim(0, 1.02)
+        ax.grid(alpha=0.3)
+        if metric == "pos_rms_ss_m":
+            _log_scale_if_positive(ax, "x", [g[metric].to_numpy(dtype=float, na_value=np.nan) for _, g in groups])
+        ax.legend()
+    fig.suptitle("empirical CDFs (a run that never settles keeps the settle curve below 1)")
+    names.append(save_figure(fig, out / "cdfs.png").name)
+
+    numeric = [f for f in spec.factors if f.name not in _TEXT and f.dist != "fixed"]
+    # what a factor does to the tracking; a run too short for a steady state: to the thrust
+    metric = next((m for m in ("pos_rms_ss_m", "thrust_tv_per_s") if table[m].notna().any()), None)
+    if numeric and metric:
+        cols = min(4, len(numeric))
+        rows = -(-len(numeric) // cols)
+        fig, axes = new_figure(rows, cols, figsize=(3.6 * cols, 3.0 * rows), squeeze=False)
+        for ax, f in zip(axes.ravel(), numeric):
+            for j, (name, g) in enumerate(groups):
+                x = g[f.name].to_numpy(dtype=float)
+                y = g[metric].to_numpy(dtype=float, na_value=np.nan)
+                ax.scatter(x, y, s=4, alpha=0.35, color=f"C{j}", label=name)
+                centres, medians = _binned_median(x, y)
+                ax.plot(centres, medians, color=f"C{j}", lw=1.8)
+            ax.set_xlabel(f.name, fontsize=9)
+            _log_scale_if_positive(ax, "y", [g[metric].to_numpy(dtype=float, na_value=np.nan) for _, g in groups])
+        for ax in axes.ravel()[len(numeric):]:
+            ax.set_visible(False)
+        axes[0, 0].set_ylabel({"pos_rms_ss_m": "pos. RMS t>=50 s (m)", "thrust_tv_per_s": "thrust TV (N/s)"}[metric])
+        axes[0, 0].legend(fontsize=8)
+        fig.suptitle(f"{metric} against each factor (lines: binned medians)")
+        names.append(save_figure(fig, out / "sensitivity.png").name)
+
+    series = sorted((out / "series").glob("run_*.npz"))
+    if series:
+        fig, ax = new_figure(figsize=(9, 4.5))
+        by_run = table.set_index("run")
+        for path in series:
+            run = int(path.stem.split("_")[1])
+            with np.load(path) as d:
+                err = np.linalg.norm(d["eta"][:3] - d["eta_d"][:3], axis=0)
+                ax.semilogy(d["t"], np.maximum(err, 1e-6), lw=0.9,
+                            label=f"run {run} ({_label(by_run.loc[run, 'controller'])})")
+        ax.axhline(spec.success_band, color="k", ls=":", lw=0.8)
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("|position error| (m)")
+        ax.set_title(f"worst runs by {spec.keep_by}, and the chosen ones")
+        ax.legend(fontsize=8, ncol=2)
+        names.append(save_figure(fig, out / "worst_runs.png").name)
+    return names
+
+
+def _log_scale_if_positive(ax, axis, arrays):
+    """A log axis when the values shown are positive (a campaign of short runs has no steady state)."""
+    values = np.concatenate([np.asarray(a, float).ravel() for a in arrays]) if arrays else np.array([])
+    values = values[np.isfinite(values)]
+    if values.size and values.min() > 0:
+        (ax.set_yscale if axis == "y" else ax.set_xscale)("log")
+
+
+def _binned_median(x, y, bins=8):
+    keep = np.isfinite(x) & np.isfinite(y)
+    x, y = x[keep], y[keep]
+    if x.size < 2 * bins or np.ptp(x) == 0:
+        return np.array([]), np.array([])
+    edges = np.quantile(x, np.linspace(0, 1, bins + 1))
+    centres, medians = [], []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        inside = (x >= lo) & (x <= hi)
+        if inside.any():
+            centres.append(np.median(x[inside]))
+            medians.append(np.median(y[inside]))
+    return np.array(centres), np.array(medians)
+
+
+def campaign(spec_path=None, out=None, workers=None, scheduler=None, example=False, executor="dask"):
+    """The ``auvtrack campaign`` command.
+
+    Parameters
+    ----------
+    spec_path : str, optional
+        The campaign's TOML file.
+    out : str, optional
+        Results folder.
+    workers : int, optional
+    scheduler : str, optional
+    example : bool
+        Print the example spec (TOML) and return.
+    executor : str
+
+    Returns
+    -------
+    int
+        Exit status: 0 done, 130 interrupted (the batches written are kept; the same command
+        resumes).
+    """
+    if example:
+        sys.stdout.write(example_spec().to_toml())
+        return 0
+    if spec_path is None or out is None:
+        raise ValueError("give a spec and --out DIR (auvtrack campaign SPEC.toml --out DIR), or --example")
+    spec = load_spec(spec_path)
+    out = Path(out)
+    check_writable(out / "summary.md")
+    started = time.perf_counter()
+    try:
+        table = run_campaign(spec, out, workers=workers, scheduler=scheduler, executor=executor)
+    except KeyboardInterrupt:
+        print(f"auvtrack campaign: interrupted; the finished batches are in {out / 'runs'}: run the same "
+              "command again to go on from there", file=sys.stderr)
+        return 130
+    wall = time.perf_counter() - started
+    figures = campaign_figures(spec, table, out)
+    write_atomic(out / "summary.md", summary_markdown(spec, table, wall, figures))
+    ok = int((table["status"] == "ok").sum())
+    print(f"{len(table)} runs ({ok} ok) in {wall:.1f} s: {out / 'summary.md'}, {len(figures)} figures, "
+          f"rows in {out / 'runs'}")
+    return 0

@@ -1,0 +1,99 @@
+"""The campaign rows of ``auvtrack bench``: the example campaign (the paper's line, ANITSMC and
+APISM, 100 s at 100 Hz each) on Dask and on a plain ``concurrent.futures`` process pool, side by
+side, in one process and on every core; and the client's peak memory per run.
+
+Each measurement runs in a fresh Python process of its own (as a user's ``auvtrack campaign``
+does), so its wall time includes starting the workers and loading the compiled loop from the
+cache, and its peak resident memory is the client's alone.
+"""
+
+import dataclasses
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+
+from ..experiments.campaign import example_spec
+
+__all__ = ["campaign_bench"]
+
+_CHILD = """
+import json, resource, sys, time
+from auvtrack.experiments.campaign import example_spec, run
+import dataclasses
+runs, workers, executor, out = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3], sys.argv[4]
+spec = dataclasses.replace(example_spec(), runs=runs)
+start = time.perf_counter()
+table = run(spec, out, workers=workers, executor=executor, progress=False, keep_series=False, log=lambda s: None)
+wall = time.perf_counter() - start
+assert len(table) == runs and (table["status"] == "ok").all(), table["status"].value_counts()
+print(json.dumps({"wall_s": wall, "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+"""
+
+
+def _measure(runs, workers, executor):
+    with tempfile.TemporaryDirectory(prefix="auvtrack-bench-") as out:
+        proc = subprocess.run([sys.executable, "-c", _CHILD, str(runs), str(workers), executor, out],
+                              capture_output=True, text=True, timeout=1800)
+    if proc.returncode != 0:
+        raise RuntimeError(f"campaign bench ({executor}, {workers} workers) failed:\n{proc.stderr[-3000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def campaign_bench(runs=1000, repeats=3, workers=None, stream=sys.stdout):
+    """Measure the campaign rows; print them; return them as a dict.
+
+    Parameters
+    ----------
+    runs : int
+        Runs per campaign (the issue's figure: 1,000).
+    repeats : int
+        Campaigns per configuration; the medians are reported.
+    workers : int, optional
+        Workers of the parallel rows (default: one per core).
+
+    Returns
+    -------
+    dict
+    """
+    workers = workers or os.cpu_count() or 1
+    spec = dataclasses.replace(example_spec(), runs=runs)
+    print(f"  campaign: {runs} runs of {spec.scenarios[0]} ({', '.join(spec.controllers)}), "
+          f"median of {repeats}, each in a fresh process ...", file=stream, flush=True)
+    _measure(min(runs, 20), 1, "inprocess")                  # the loops compiled into the cache first
+    rows = {}
+    configs = [("dask", workers), ("processes", workers), ("inprocess", 1)]
+    for executor, n in configs:
+        results = [_measure(runs, n, executor) for _ in range(repeats)]
+        wall = statistics.median(r["wall_s"] for r in results)
+        rows[f"{executor}_{n}"] = {"executor": executor, "workers": n, "walls_s": [r["wall_s"] for r in results],
+                                   "median_wall_s": wall, "runs_per_s": runs / wall,
+                                   "runs_per_s_per_worker": runs / wall / n,
+                                   "maxrss_mb": statistics.median(r["maxrss_mb"] for r in results)}
+    small = max(1, runs // 5)
+    light = _measure(small, workers, "dask")
+    heavy = rows[f"dask_{workers}"]["maxrss_mb"]
+    per_run_kb = max(0.0, (heavy - light["maxrss_mb"]) * 1024 / (runs - small)) if runs > small else 0.0
+    at_100k = light["maxrss_mb"] + per_run_kb * (100_000 - small) / 1024
+    single = rows["inprocess_1"]["runs_per_s"]
+    parallel = rows[f"dask_{workers}"]["runs_per_s"]
+    summary = {
+        "runs": runs, "workers": workers, "rows": rows,
+        "parallel_efficiency": parallel / (workers * single),
+        "dask_over_processes": rows[f"dask_{workers}"]["median_wall_s"] / rows[f"processes_{workers}"]["median_wall_s"],
+        "client_maxrss_mb": heavy, "client_per_run_kb": per_run_kb, "client_maxrss_100k_mb_estimate": at_100k,
+    }
+    print(f"\n| campaign ({runs} runs) | median wall (s) | runs/s | runs/s per worker | client peak RSS (MB) |",
+          file=stream)
+    print("|---|---|---|---|---|", file=stream)
+    for name, r in rows.items():
+        print(f"| {r['executor']}, {r['workers']} worker{'s' if r['workers'] > 1 else ''} | {r['median_wall_s']:.1f} | "
+              f"{r['runs_per_s']:.1f} | {r['runs_per_s_per_worker']:.1f} | {r['maxrss_mb']:.0f} |", file=stream)
+    print(f"  parallel efficiency, 1 -> {workers} workers (dask against in-process): "
+          f"{summary['parallel_efficiency'] * 100:.0f}%; dask / process pool wall: {summary['dask_over_processes']:.2f}",
+          file=stream)
+    print(f"  client memory: {light['maxrss_mb']:.0f} MB at {small} runs, {heavy:.0f} MB at {runs}: "
+          f"{per_run_kb:.2f} kB per run, about {at_100k:.0f} MB for 100,000 runs", file=stream)
+    return summary

@@ -1,0 +1,313 @@
+"""A campaign's specification: what to run, how often, and what varies. TOML and the same as a
+Python object (:class:`CampaignSpec`), each turned into the other without loss.
+
+Run ``i`` simulates case ``i % len(cases)`` (a scenario and a controller, scenario-major) with
+draw ``i // len(cases)`` of the factors: the controllers of one draw meet the same model error,
+water and start, so a comparison between them is paired.
+"""
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+
+from ...blocks import CONTROLLERS, Gains
+from ..runs import ALLOCATIONS, FEEDBACKS
+from ..scenarios import EXTENSIONS, SCENARIOS
+from .factors import Factor
+
+__all__ = ["CampaignSpec", "load_spec", "parse_spec", "example_spec", "METRIC_COLUMNS"]
+
+_ESTIMATORS = ("ukf", "ekf", "kf")
+#: How runs are simulated (:class:`CampaignSpec`'s ``method``).
+METHODS = ("auto", "compiled", "fused")
+#: The metrics a spec may rank the worst runs by (columns of the results).
+METRIC_COLUMNS = ("settle_5cm_s", "settle_2cm_s", "pos_rms_ss_m", "pos_max_ss_m", "att_rms_ss_rad", "vel_rms_ss",
+                  "sat_fraction_after_10s", "thrust_tv_per_s", "thrust_tv_per_s_after_10s")
+_GAIN_FIELDS = tuple(f.name for f in dataclasses.fields(Gains))
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """A Monte Carlo campaign.
+
+    Attributes
+    ----------
+    runs : int
+        Number of runs (simulations) in all.
+    seed : int
+        Master seed: run ``i`` is a pure function of ``(seed, i)``.
+    name : str
+    scenarios : tuple of str
+        Scenario names (:data:`~auvtrack.experiments.SCENARIOS` or extensions).
+    controllers : tuple of str
+        Keys of :data:`~auvtrack.CONTROLLERS`.
+    gains : dict
+        ``{controller: {Gains field: value}}`` replacing the scenario's gains field by field.
+    duration, dt : float or None
+        Run length and controller sample time (s); None: the scenario's.
+    feedback : {"truth", "raw", "kf"}
+    estimator : {"ukf", "ekf", "kf"}
+        With ``feedback = "kf"``.
+    allocation : {"naive", "fault_aware"}
+    method : {"auto", "compiled", "fused"}
+        How each run is simulated: "compiled" flies every run of a case through one compiled
+        loop (compiled once, then cached on disk), "fused" through the Python loop of the same
+        kernels (no compilation: for short runs, or a block without a kernel); "auto" compiles
+        where every block has a kernel. Both give the same numbers.
+    factors : tuple of Factor
+    batch : int
+        Runs per task (and per results file).
+    keep_worst : int
+        Time series kept for the ``keep_worst`` worst runs by ``keep_by`` (per controller).
+    keep_by : str
+        A metric of :data:`METRIC_COLUMNS`.
+    keep_runs : tuple of int
+        Runs whose time series are kept besides.
+    success_band : float
+        A run succeeds when its position error stays below this (m) ...
+    success_by : float
+        ... from this time on (s) (the issue's "settled in 5 cm by t = 20 s and stayed").
+    """
+
+    runs: int
+    seed: int = 0
+    name: str = "campaign"
+    scenarios: tuple = ("line",)
+    controllers: tuple = ("anitsmc", "apism")
+    gains: dict = field(default_factory=dict)
+    duration: float = None
+    dt: float = None
+    feedback: str = "truth"
+    estimator: str = "ukf"
+    allocation: str = "naive"
+    method: str = "auto"
+    factors: tuple = ()
+    batch: int = 50
+    keep_worst: int = 3
+    keep_by: str = "pos_rms_ss_m"
+    keep_runs: tuple = ()
+    success_band: float = 0.05
+    success_by: float = 20.0
+
+    def __post_init__(self):
+        if isinstance(self.gains, dict):        # arrays as tuples, so that equal specs compare equal
+            object.__setattr__(self, "gains", {c: {k: (tuple(v) if isinstance(v, list) else v) for k, v in g.items()}
+                                               if isinstance(g, dict) else g for c, g in self.gains.items()})
+        _validate(self)
+
+    @property
+    def cases(self):
+        """list of (scenario, controller): run ``i`` is case ``i % len(cases)``."""
+        return [(s, c) for s in self.scenarios for c in self.controllers]
+
+    def case_of(self, run):
+        """``(scenario, controller, draw)`` of run ``run``."""
+        cases = self.cases
+        scenario, controller = cases[run % len(cases)]
+        return scenario, controller, run // len(cases)
+
+    def as_dict(self):
+        """The spec as plain data (what :func:`parse_spec` reads)."""
+        d = {"name": self.name, "runs": self.runs, "seed": self.seed, "scenarios": list(self.scenarios),
+             "controllers": list(self.controllers)}
+        for key in ("duration", "dt"):
+            if getattr(self, key) is not None:
+                d[key] = getattr(self, key)
+        d.update(feedback=self.feedback, estimator=self.estimator, allocation=self.allocation, method=self.method,
+                 batch=self.batch,
+                 keep_worst=self.keep_worst, keep_by=self.keep_by, keep_runs=list(self.keep_runs),
+                 success_band=self.success_band, success_by=self.success_by)
+        if self.gains:
+            d["gains"] = {c: {k: (list(v) if isinstance(v, tuple) else v) for k, v in g.items()}
+                          for c, g in self.gains.items()}
+        d["factors"] = {f.name: f.as_dict() for f in self.factors}
+        return d
+
+    def to_toml(self):
+        """The spec as TOML text (:func:`parse_spec` of it gives this spec back)."""
+        return _toml(self.as_dict())
+
+
+def parse_spec(data):
+    """A :class:`CampaignSpec` from TOML text or its parsed dict.
+
+    Raises
+    ------
+    ValueError
+        Naming the field, when the spec is malformed (nothing has run yet).
+    """
+    if isinstance(data, str):
+        try:
+            data = tomllib.loads(data)
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"campaign spec: not valid TOML: {exc}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"campaign spec: a table of settings (got {type(data).__name__})")
+    known = {f.name for f in dataclasses.fields(CampaignSpec)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ValueError(f"campaign spec: unknown field(s) {unknown}; valid are {sorted(known)}")
+    if "runs" not in data:
+        raise ValueError("campaign spec: field 'runs' is missing: the number of runs, e.g. runs = 1000")
+    kw = dict(data)
+    for key in ("scenarios", "controllers", "keep_runs"):
+        if key in kw:
+            value = kw[key]
+            kw[key] = tuple(value) if isinstance(value, list) else (value,) if isinstance(value, (str, int)) else value
+    factors = kw.pop("factors", {})
+    if not isinstance(factors, dict):
+        raise ValueError("campaign spec: field 'factors' must be a table of name = {dist = ..., ...}")
+    kw["factors"] = tuple(_factor(name, value) for name, value in _flatten(factors))
+    return CampaignSpec(**kw)
+
+
+def load_spec(path):
+    """A :class:`CampaignSpec` from a TOML file (``ValueError`` naming the file and field)."""
+    try:
+        text = open(path, encoding="utf-8").read()
+    except OSError as exc:
+        raise ValueError(f"campaign spec {path}: cannot read it ({exc.strerror})") from None
+    try:
+        return parse_spec(text)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+
+
+def _flatten(table, prefix=""):
+    # TOML reads `model.mass = {...}` as nested tables; a factor is a table with "dist"
+    for key, value in table.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict) and "dist" not in value and value:
+            yield from _flatten(value, name + ".")
+        else:
+            yield name, value
+
+
+def _factor(name, value):
+    if not isinstance(value, dict):
+        raise ValueError(f"factors.{name!r}: a table like {{dist = \"uniform\", low = 0.7, high = 1.3}} (got {value!r})")
+    params = dict(value)
+    dist = params.pop("dist", None)
+    return Factor(name, dist, params)
+
+
+def _fail(field_name, message):
+    raise ValueError(f"campaign spec: field '{field_name}': {message}")
+
+
+def _validate(spec):
+    def integer(name, low):
+        v = getattr(spec, name)
+        if isinstance(v, bool) or not isinstance(v, int) or v < low:
+            _fail(name, f"an integer >= {low} (got {v!r})")
+
+    integer("runs", 1)
+    integer("seed", 0)
+    integer("batch", 1)
+    integer("keep_worst", 0)
+    if not isinstance(spec.name, str) or not spec.name:
+        _fail("name", f"a non-empty string (got {spec.name!r})")
+    valid_scenarios = sorted(SCENARIOS) + sorted(EXTENSIONS)
+    for key, valid in (("scenarios", valid_scenarios), ("controllers", sorted(CONTROLLERS))):
+        values = getattr(spec, key)
+        if not isinstance(values, tuple) or not values:
+            _fail(key, f"a non-empty list, of {valid}")
+        for v in values:
+            if v not in valid:
+                _fail(key, f"unknown {v!r}; choose among {valid}")
+        if len(set(values)) != len(values):
+            _fail(key, f"each at most once (got {list(values)})")
+    for key in ("duration", "dt"):
+        v = getattr(spec, key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0):
+            _fail(key, f"a positive number of seconds, or leave it out for the scenario's (got {v!r})")
+    for key, valid in (("feedback", FEEDBACKS), ("estimator", _ESTIMATORS), ("allocation", ALLOCATIONS),
+                       ("method", METHODS)):
+        if getattr(spec, key) not in valid:
+            _fail(key, f"one of {list(valid)} (got {getattr(spec, key)!r})")
+    if spec.keep_by not in METRIC_COLUMNS:
+        _fail("keep_by", f"one of {list(METRIC_COLUMNS)} (got {spec.keep_by!r})")
+    for r in spec.keep_runs:
+        if isinstance(r, bool) or not isinstance(r, int) or not 0 <= r < spec.runs:
+            _fail("keep_runs", f"run numbers 0..{spec.runs - 1} (got {r!r})")
+    for key in ("success_band", "success_by"):
+        v = getattr(spec, key)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            _fail(key, f"a positive number (got {v!r})")
+    if not isinstance(spec.factors, tuple) or not all(isinstance(f, Factor) for f in spec.factors):
+        _fail("factors", "a tuple of Factor")
+    names = [f.name for f in spec.factors]
+    if len(set(names)) != len(names):
+        _fail("factors", f"each quantity at most once (got {names})")
+    if spec.feedback == "truth" and "sensors.seed" in names:
+        _fail("factors", "'sensors.seed' varies the sensors, which feedback = \"truth\" does not read")
+    if not isinstance(spec.gains, dict):
+        _fail("gains", "a table {controller = {field = value}}")
+    for controller, overrides in spec.gains.items():
+        if controller not in spec.controllers:
+            _fail(f"gains.{controller}", f"not one of the campaign's controllers {list(spec.controllers)}")
+        if not isinstance(overrides, dict):
+            _fail(f"gains.{controller}", f"a table of Gains fields {list(_GAIN_FIELDS)}")
+        bad = sorted(set(overrides) - set(_GAIN_FIELDS))
+        if bad:
+            _fail(f"gains.{controller}", f"unknown field(s) {bad}; valid are {list(_GAIN_FIELDS)}")
+        try:
+            Gains(**overrides)
+        except (TypeError, ValueError) as exc:
+            _fail(f"gains.{controller}", str(exc))
+
+
+def example_spec():
+    """The paper's comparison generalised: ANITSMC against APISM on the line, each term of the
+    controller's model off by up to 30% (mass with its trim, inertia, added mass, both dampings,
+    the net buoyancy) and its centre of gravity by up to 1 cm, the disturbance 0.5 to 2 times
+    the paper's, the start spread around the paper's, 1,000 runs (500 draws, each flown by both
+    controllers)."""
+    model = {f"model.{term}": Factor(f"model.{term}", "uniform", low=0.7, high=1.3)
+             for term in ("mass", "inertia", "added_mass", "linear_damping", "quadratic_damping", "net_buoyancy")}
+    model["model.cg_z"] = Factor("model.cg_z", "uniform", low=-0.01, high=0.01)
+    start = {f"initial.{axis}": Factor(f"initial.{axis}", "normal", mean=0.0, std=0.2) for axis in "xyz"}
+    start["initial.yaw"] = Factor("initial.yaw", "truncnormal", mean=0.0, std=10.0, low=-30.0, high=30.0)
+    return CampaignSpec(
+        name="paper-line-robustness", runs=1000, seed=20261214, scenarios=("line",),
+        controllers=("anitsmc", "apism"),
+        factors=tuple(model.values()) + (Factor("disturbance.amplitude", "uniform", low=0.5, high=2.0),)
+        + tuple(start.values()))
+
+
+def _toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + " }"
+    raise TypeError(f"cannot write {v!r} as TOML")
+
+
+def _toml_key(k):
+    return k if k.replace("_", "").replace("-", "").isalnum() else _toml_value(k)
+
+
+def _toml(d):
+    """TOML of a dict of plain values, with its nested tables (``gains``, ``factors``) last."""
+    lines = ["# auvtrack campaign: auvtrack campaign THIS.toml --out DIR"]
+    tables = {k: v for k, v in d.items() if isinstance(v, dict)}
+    for k, v in d.items():
+        if k not in tables:
+            lines.append(f"{_toml_key(k)} = {_toml_value(v)}")
+    for k, table in tables.items():
+        lines.append("")
+        if k == "factors":
+            lines.append("# quantity = { dist = uniform | normal | truncnormal | choice | fixed, its parameters }")
+        lines.append(f"[{_toml_key(k)}]")
+        for name, v in table.items():
+            lines.append(f"{_toml_key(name)} = {_toml_value(v)}")
+    return "\n".join(lines) + "\n"

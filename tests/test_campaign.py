@@ -1,0 +1,262 @@
+"""Campaigns: the spec and its factors, a run alone against the campaign and against
+experiments.run, in-process against a real Dask LocalCluster, resume after a real interrupt,
+a worker killed mid-campaign, failed runs as rows, the summary's statistics against numpy."""
+
+import dataclasses
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pandas as pd
+import psutil
+import pytest
+from scipy.stats import spearmanr
+
+from auvtrack.apps.cli import main
+from auvtrack.experiments import compute_metrics, run
+from auvtrack.experiments.campaign import CampaignSpec, Factor, draw_factors, example_spec, parse_spec, rerun
+from auvtrack.experiments.campaign import run as run_campaign
+from auvtrack.experiments.campaign.cases import case_for
+from auvtrack.experiments.campaign.store import ResultStore
+from auvtrack.experiments.campaign.summary import case_statistics, sensitivity, wilson_interval
+
+#: A short campaign: 10 s runs, three factors, both controllers, batches of 3 runs.
+SHORT = CampaignSpec(
+    runs=12, seed=7, name="short", duration=10.0, batch=3, method="fused", keep_worst=1, keep_by="thrust_tv_per_s", keep_runs=(0,),
+    factors=(Factor("model.mass", "uniform", low=0.7, high=1.3),
+             Factor("disturbance.amplitude", "choice", values=[0.5, 1.0, 2.0], weights=[1, 2, 1]),
+             Factor("initial.yaw", "truncnormal", mean=0.0, std=10.0, low=-15.0, high=15.0)))
+
+
+def _rows(table):
+    return table.drop(columns=["wall_s"]).reset_index(drop=True)
+
+
+def test_a_spec_round_trips_through_toml():
+    full = dataclasses.replace(
+        SHORT, scenarios=("line", "helix"), gains={"anitsmc": {"K1": [1.0, 1.0, 1.0, 2.0, 2.0, 2.0], "sigma": 1.0}},
+        factors=SHORT.factors + (Factor("initial.x", "normal", mean=0.0, std=0.1),
+                                 Factor("fault.kind", "choice", values=["failed", "weakened"]),
+                                 Factor("current.speed", "fixed", value=0.2)))
+    for spec in (example_spec(), SHORT, full):
+        assert parse_spec(spec.to_toml()) == spec
+        assert parse_spec(spec.as_dict()) == spec
+    # TOML's dotted keys (model.mass = {...}) read as the same factor as the quoted name
+    dotted = parse_spec('runs = 2\n[factors]\nmodel.mass = { dist = "uniform", low = 0.9, high = 1.1 }\n')
+    assert dotted.factors == (Factor("model.mass", "uniform", low=0.9, high=1.1),)
+
+
+@pytest.mark.parametrize("text, field", [
+    ("seed = 1", "runs"),
+    ("runs = 0", "runs"),
+    ("runs = 2\nwhatever = 3", "whatever"),
+    ("runs = 2\ncontrollers = ['pid']", "controllers"),
+    ("runs = 2\nscenarios = ['ocean']", "scenarios"),
+    ("runs = 2\ndt = -0.01", "dt"),
+    ("runs = 2\nkeep_by = 'beauty'", "keep_by"),
+    ("runs = 2\nkeep_runs = [5]", "keep_runs"),
+    ("runs = 2\n[factors]\n'model.colour' = { dist = 'fixed', value = 1.0 }", "model.colour"),
+    ("runs = 2\n[factors]\n'model.mass' = { dist = 'uniform', low = 1.3, high = 0.7 }", "model.mass"),
+    ("runs = 2\n[factors]\n'model.mass' = { dist = 'normal', mean = 1.0 }", "std"),
+    ("runs = 2\n[factors]\n'model.mass' = { dist = 'gamma', k = 1.0 }", "dist"),
+    ("runs = 2\n[factors]\n'fault.kind' = { dist = 'choice', values = ['melted'] }", "fault.kind"),
+    ("runs = 2\n[factors]\n'sensors.seed' = { dist = 'fixed', value = 3 }", "sensors.seed"),
+    ("runs = 2\n[gains.anitsmc]\nK9 = 1.0", "gains.anitsmc"),
+    ("runs = 2\n[gains.anitsmc]\nK1 = [1.0, 2.0]", "gains.anitsmc"),
+    ("runs = = 2", "TOML"),
+])
+def test_a_malformed_spec_is_refused_naming_the_field(text, field):
+    with pytest.raises(ValueError, match=field.replace(".", r"\.")):
+        parse_spec(text)
+
+
+def test_draws_are_a_pure_function_of_seed_and_draw():
+    a = [draw_factors(SHORT.factors, 7, d) for d in range(200)]
+    assert a == [draw_factors(SHORT.factors, 7, d) for d in range(200)]
+    assert a != [draw_factors(SHORT.factors, 8, d) for d in range(200)]
+    # one more factor leaves the others' values as they were
+    more = SHORT.factors + (Factor("initial.z", "normal", mean=0.0, std=1.0),)
+    for d in range(20):
+        b = draw_factors(more, 7, d)
+        assert {k: b[k] for k in a[d]} == a[d]
+    mass = np.array([v["model.mass"] for v in a])
+    yaw = np.array([v["initial.yaw"] for v in a])
+    amp = np.array([v["disturbance.amplitude"] for v in a])
+    assert mass.min() >= 0.7 and mass.max() <= 1.3 and abs(mass.mean() - 1.0) < 0.03
+    assert yaw.min() >= -15.0 and yaw.max() <= 15.0 and 6.0 < yaw.std() < 9.5    # truncated at 1.5 sigma: 7.4
+    assert set(amp) == {0.5, 1.0, 2.0} and abs(np.mean(amp == 1.0) - 0.5) < 0.1
+
+
+def test_a_run_alone_is_the_campaign_s_run_and_experiments_run_s(tmp_path):
+    table = run_campaign(SHORT, tmp_path, workers=1, progress=False, keep_series=False)
+    assert list(table["run"]) == list(range(SHORT.runs)) and (table["status"] == "ok").all()
+    for i in (0, 5, 11):
+        row, record = rerun(SHORT, i)
+        expect = table[table["run"] == i].iloc[0]
+        for key, value in row.items():
+            if key != "wall_s":
+                assert value == expect[key] or (value is None and pd.isna(expect[key])), key
+    # the same run through experiments.run (its own diagram through simulate()): bit for bit
+    scenario, controller, draw = SHORT.case_of(5)
+    case = case_for(SHORT, scenario, controller)
+    values = draw_factors(SHORT.factors, SHORT.seed, draw)
+    r = run(case.scenario_for(values), controller, nominal=case.nominal_for(values), method="fused")
+    ref = compute_metrics(r)
+    row = table[table["run"] == 5].iloc[0]
+    for key in ("settle_5cm_s", "thrust_tv_per_s", "att_rms_ss_rad", "sat_fraction_after_10s", "lam_final_2"):
+        got = row[key]
+        want = ref[key] if not key.startswith("lam_final") else ref["lam_final"][2]
+        assert (want is None and pd.isna(got)) or got == want, key
+
+
+def test_in_process_and_a_local_cluster_give_the_same_table(tmp_path):
+    alone = run_campaign(SHORT, tmp_path / "alone", workers=1, progress=False)
+    dask = run_campaign(SHORT, tmp_path / "dask", workers=2, progress=False, log=lambda s: None)
+    pool = run_campaign(SHORT, tmp_path / "pool", workers=2, executor="processes", progress=False)
+    pd.testing.assert_frame_equal(_rows(alone), _rows(dask))
+    pd.testing.assert_frame_equal(_rows(alone), _rows(pool))
+    kept = sorted(p.name for p in (tmp_path / "dask" / "series").glob("*.npz"))
+    assert "run_000000.npz" in kept and len(kept) == 3          # run 0, and the worst of each controller
+    with np.load(tmp_path / "dask" / "series" / "run_000000.npz") as d:
+        np.testing.assert_array_equal(d["eta"], rerun(SHORT, 0)[1].signals["eta"])
+
+
+def test_a_worker_killed_mid_campaign_loses_no_run(tmp_path):
+    spec = dataclasses.replace(SHORT, runs=40, duration=20.0, batch=2, keep_worst=0, keep_runs=())
+    reference = run_campaign(spec, tmp_path / "reference", workers=1, progress=False)
+    out = tmp_path / "killed"
+    killed = []
+
+    def kill_one_worker():
+        me = psutil.Process()
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not killed:
+            if len(list((out / "runs").glob("batch_*.parquet"))) >= 2:
+                workers = [p for p in me.children(recursive=True) if "spawn" in " ".join(p.cmdline())]
+                if workers:
+                    workers[0].send_signal(signal.SIGKILL)
+                    killed.append(workers[0].pid)
+            time.sleep(0.01)
+
+    killer = threading.Thread(target=kill_one_worker, daemon=True)
+    killer.start()
+    table = run_campaign(spec, out, workers=2, progress=False, log=lambda s: None)
+    killer.join(5)
+    assert killed, "no worker process was found to kill"
+    assert not psutil.pid_exists(killed[0]) or psutil.Process(killed[0]).status() == psutil.STATUS_ZOMBIE
+    pd.testing.assert_frame_equal(_rows(reference), _rows(table))
+
+
+def test_an_interrupted_campaign_resumes_to_the_same_table(tmp_path):
+    spec = dataclasses.replace(SHORT, runs=60, duration=20.0, batch=3, keep_worst=0, keep_runs=())
+    path = tmp_path / "spec.toml"
+    path.write_text(spec.to_toml())
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "auvtrack", "campaign", str(path), "--out", str(out), "--workers", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list((out / "runs").glob("batch_*.parquet"))) < 3:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)                          # Ctrl-C
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err[-2000:]
+    assert "run the same command again" in err
+    written = ResultStore(out, spec).done()
+    assert 3 <= len(written) < 20                            # whole batches only; the rest still to do
+    resumed = run_campaign(spec, out, workers=1, progress=False, log=lambda s: None)
+    whole = run_campaign(spec, tmp_path / "whole", workers=1, progress=False)
+    pd.testing.assert_frame_equal(_rows(whole), _rows(resumed))
+
+
+def test_a_results_folder_of_another_campaign_is_refused(tmp_path):
+    run_campaign(dataclasses.replace(SHORT, runs=3), tmp_path, workers=1, progress=False, keep_series=False)
+    with pytest.raises(ValueError, match="another campaign"):
+        run_campaign(dataclasses.replace(SHORT, runs=3, seed=8), tmp_path, workers=1, progress=False)
+
+
+def test_a_diverged_run_is_a_row(tmp_path):
+    spec = CampaignSpec(runs=6, duration=5.0, controllers=("anitsmc",), batch=6, keep_worst=0,
+                        factors=(Factor("initial.w", "choice", values=[0.0, 1e4]),))
+    table = run_campaign(spec, tmp_path, workers=1, progress=False)
+    assert len(table) == 6
+    for _, r in table.iterrows():
+        if r["initial.w"] == 1e4:
+            assert r["status"] == "diverged" and "non-finite" in r["message"] and pd.isna(r["thrust_tv_per_s"])
+        else:
+            assert r["status"] == "ok" and not pd.isna(r["thrust_tv_per_s"])
+    assert set(table["status"]) == {"ok", "diverged"}
+
+
+@pytest.mark.slow      # a loop with a thruster fault compiles cold in about 30 s
+def test_a_run_that_cannot_be_built_is_an_error_row(tmp_path):
+    spec = CampaignSpec(runs=4, duration=5.0, controllers=("anitsmc",), batch=4, keep_worst=0,
+                        scenarios=("line_fault",), factors=(Factor("fault.thruster", "choice", values=[2, 99]),))
+    table = run_campaign(spec, tmp_path, workers=1, progress=False)
+    for _, r in table.iterrows():
+        if r["fault.thruster"] == 99:
+            assert r["status"] == "error" and "thruster number 1..8" in r["message"]
+        else:
+            assert r["status"] == "ok" and r["thrust_tv_per_s"] > 0
+
+
+def test_the_summary_s_statistics_against_numpy(rng):
+    n = 400
+    table = pd.DataFrame({
+        "run": np.arange(n), "draw": np.arange(n) // 2, "scenario": "line",
+        "controller": np.where(np.arange(n) % 2, "apism", "anitsmc"),
+        "status": rng.choice(["ok", "ok", "ok", "diverged"], n), "message": "",
+        "settle_5cm_s": np.where(rng.random(n) < 0.2, np.nan, rng.uniform(2, 30, n)),
+        "pos_rms_ss_m": rng.lognormal(-4, 0.5, n), "thrust_tv_per_s_after_10s": rng.uniform(0, 100, n),
+        "sat_fraction_after_10s": rng.uniform(0, 0.1, n), "model.mass": rng.uniform(0.7, 1.3, n),
+    })
+    table["pos_rms_ss_m"] *= table["model.mass"] ** 3
+    table["success"] = table["settle_5cm_s"] <= 20.0
+    stats = {s["controller"]: s for s in case_statistics(table)}
+    for controller, s in stats.items():
+        mine = table[table["controller"] == controller]
+        ok = mine[mine["status"] == "ok"]
+        assert s["runs"] == len(mine) and s["ok"] == len(ok) and s["diverged"] == len(mine) - len(ok)
+        assert s["success"] == ok["success"].sum() / len(mine)
+        for q in (5, 50, 95):
+            assert s[f"pos_rms_ss_m_p{q}"] == np.percentile(ok["pos_rms_ss_m"], q)
+            settle = np.where(np.isnan(ok["settle_5cm_s"]), np.inf, ok["settle_5cm_s"])
+            assert s[f"settle_5cm_s_p{q}"] == np.percentile(settle, q, method="inverted_cdf")
+        rho = sensitivity(table, [Factor("model.mass", "uniform", low=0.7, high=1.3)])[controller]["model.mass"]
+        assert rho == pytest.approx(spearmanr(ok["model.mass"], ok["pos_rms_ss_m"]).statistic, abs=1e-12)
+        assert rho > 0.3
+    # Wilson's interval: 0 of 10 gives (0, 0.2775), 10 of 10 its mirror, 5 of 10 is symmetric about 0.5
+    assert wilson_interval(0, 10) == pytest.approx((0.0, 0.27753), abs=1e-5)
+    assert wilson_interval(10, 10) == pytest.approx((0.72247, 1.0), abs=1e-5)
+    lo, hi = wilson_interval(5, 10)
+    assert lo + hi == pytest.approx(1.0)
+
+
+def test_the_command_line(tmp_path, capsys):
+    assert main(["campaign", "--example"]) == 0
+    assert parse_spec(capsys.readouterr().out) == example_spec()
+    bad = tmp_path / "bad.toml"
+    bad.write_text("runs = 10\n[factors]\n'model.mass' = { dist = 'uniform', low = 2.0, high = 1.0 }\n")
+    assert main(["campaign", str(bad), "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert "bad.toml" in err and "model.mass" in err and not (tmp_path / "x").exists()
+    good = tmp_path / "good.toml"
+    good.write_text(dataclasses.replace(SHORT, runs=6).to_toml())
+    assert main(["campaign", str(good), "--out", str(tmp_path / "out"), "--workers", "1"]) == 0
+    summary = (tmp_path / "out" / "summary.md").read_text()
+    assert "| line | anitsmc | 3 | 3 | 0 | 0 |" in summary
+    for png in ("boxplots.png", "cdfs.png", "sensitivity.png", "worst_runs.png"):
+        assert (tmp_path / "out" / png).stat().st_size > 10_000
+    assert len(pd.read_parquet(tmp_path / "out" / "runs")) == 6          # the rows, as any Parquet reader sees them
+    assert os.path.exists(tmp_path / "out" / "campaign.json")
+
+
+@pytest.mark.slow      # the paper's loop compiled cold, once per controller: about a minute
+def test_the_compiled_campaign_equals_the_fused_one(tmp_path):
+    fused = run_campaign(dataclasses.replace(SHORT, duration=30.0), tmp_path / "fused", workers=1, progress=False)
+    compiled = run_campaign(dataclasses.replace(SHORT, duration=30.0, method="compiled"), tmp_path / "compiled",
+                            workers=1, progress=False)
+    pd.testing.assert_frame_equal(_rows(fused), _rows(compiled))
