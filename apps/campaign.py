@@ -2,7 +2,9 @@
 ``summary.md`` and its figures (per-controller box plots, empirical CDFs, each metric against
 each factor, the worst runs' position errors)."""
 
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -174,12 +176,27 @@ def campaign(spec_path=None, out=None, workers=None, scheduler=None, example=Fal
     out = Path(out)
     check_writable(out / "summary.md")
     started = time.perf_counter()
+    stop = threading.Event()
+
+    def on_sigint(signum, frame):
+        # the first Ctrl-C stops between batches (a KeyboardInterrupt inside a compiled run would
+        # surface as a SystemError); a second one interrupts at once
+        stop.set()
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        print("\nauvtrack campaign: stopping after the batches in flight (Ctrl-C again to stop now)",
+              file=sys.stderr)
+
+    previous = signal.signal(signal.SIGINT, on_sigint) if threading.current_thread() is threading.main_thread() \
+        else None
     try:
-        table = run_campaign(spec, out, workers=workers, scheduler=scheduler, executor=executor)
+        table = run_campaign(spec, out, workers=workers, scheduler=scheduler, executor=executor, stop=stop)
     except KeyboardInterrupt:
         print(f"auvtrack campaign: interrupted; the finished batches are in {out / 'runs'}: run the same "
               "command again to go on from there", file=sys.stderr)
         return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
     wall = time.perf_counter() - started
     figures = campaign_figures(spec, table, out)
     write_atomic(out / "summary.md", summary_markdown(spec, table, wall, figures))

@@ -179,13 +179,13 @@ def test_a_results_folder_of_another_campaign_is_refused(tmp_path):
 
 
 def test_a_diverged_run_is_a_row(tmp_path):
-    spec = CampaignSpec(runs=6, duration=5.0, controllers=("anitsmc",), batch=6, keep_worst=0,
+    spec = CampaignSpec(runs=6, duration=5.0, controllers=("anitsmc",), batch=6, keep_worst=0, method="fused",
                         factors=(Factor("initial.w", "choice", values=[0.0, 1e4]),))
     table = run_campaign(spec, tmp_path, workers=1, progress=False)
     assert len(table) == 6
     for _, r in table.iterrows():
         if r["initial.w"] == 1e4:
-            assert r["status"] == "diverged" and "non-finite" in r["message"] and pd.isna(r["thrust_tv_per_s"])
+            assert r["status"] == "diverged" and "not finite" in r["message"] and pd.isna(r["thrust_tv_per_s"])
         else:
             assert r["status"] == "ok" and not pd.isna(r["thrust_tv_per_s"])
     assert set(table["status"]) == {"ok", "diverged"}

@@ -11,6 +11,7 @@ result arrives, so no run is lost or counted twice.
 import importlib.metadata
 import logging
 import os
+import signal
 import sys
 import tempfile
 import time
@@ -48,7 +49,7 @@ def _warm(spec):
 
 
 def run(spec, out=None, workers=None, scheduler=None, executor="dask", progress=True, keep_series=True,
-        log=None):
+        log=None, stop=None):
     """Run a campaign; return its table.
 
     Parameters
@@ -73,6 +74,10 @@ def run(spec, out=None, workers=None, scheduler=None, executor="dask", progress=
     log : callable, optional
         ``log(text)`` for the lines a person reads (the dashboard's address, what was
         resumed); default: standard error.
+    stop : threading.Event, optional
+        Set it (e.g. from a SIGINT handler, as ``auvtrack campaign`` does) to stop after the
+        batch being written: ``KeyboardInterrupt`` is raised then, between batches, never
+        inside a compiled run, and every batch written is whole.
 
     Returns
     -------
@@ -105,6 +110,8 @@ def run(spec, out=None, workers=None, scheduler=None, executor="dask", progress=
             for b, rows in pool.map(_fly_batch, todo):
                 store.write(b, rows)
                 bar.update(len(rows))
+                if stop is not None and stop.is_set():
+                    raise KeyboardInterrupt(f"stopped after batch {b}")
         finally:
             bar.close()
         wall = time.perf_counter() - started
@@ -193,6 +200,11 @@ class _InProcess:
             yield item, fn(self.spec, item)
 
 
+def _ignore_sigint():
+    # a worker of the pool: Ctrl-C is the client's to handle (it stops between batches)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 class _ProcessPool(_InProcess):
     """Tasks on a ``concurrent.futures.ProcessPoolExecutor``, yielded as they finish."""
 
@@ -200,7 +212,7 @@ class _ProcessPool(_InProcess):
         self.spec, self.workers = spec, workers
 
     def __enter__(self):
-        self.pool = ProcessPoolExecutor(max_workers=self.workers)
+        self.pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_ignore_sigint)
         for w in [self.pool.submit(_warm, self.spec) for _ in range(self.workers)]:
             w.result()
         return self
