@@ -136,7 +136,9 @@ def test_a_worker_killed_mid_campaign_loses_no_run(tmp_path):
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and not killed:
             if len(list((out / "runs").glob("batch_*.parquet"))) >= 2:
-                workers = [p for p in me.children(recursive=True) if "spawn" in " ".join(p.cmdline())]
+                # the LocalCluster's worker processes are this process's children (forked), besides
+                # multiprocessing's resource tracker
+                workers = [p for p in me.children() if "resource_tracker" not in " ".join(p.cmdline())]
                 if workers:
                     workers[0].send_signal(signal.SIGKILL)
                     killed.append(workers[0].pid)

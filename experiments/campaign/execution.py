@@ -236,11 +236,16 @@ class _DaskPool(_InProcess):
         self.cluster = self.client = None
 
     def __enter__(self):
+        import dask
         from distributed import Client, LocalCluster
 
         if self.scheduler is None:
-            self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                        dashboard_address=":0", silence_logs=logging.ERROR)
+            # the workers are forked from this process once it holds every case's compiled loop,
+            # so they start flying at once instead of importing and loading for seconds each
+            _warm(self.spec)
+            with dask.config.set({"distributed.worker.multiprocessing-method": "fork"}):
+                self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                            dashboard_address=":0", silence_logs=logging.ERROR)
             self.client = Client(self.cluster)
             where = f"a LocalCluster of {self.workers} single-threaded workers"
         else:
