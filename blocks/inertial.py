@@ -1,0 +1,279 @@
+"""A DVL-aided inertial navigation filter: strapdown mechanisation driven by an IMU, and the
+error-state Kalman filter that corrects it (Fossen, *Handbook of Marine Craft Hydrodynamics and
+Motion Control*, 2nd ed., ch. 14: the error-state filter of his MSS toolbox; Sola, "Quaternion
+kinematics for the error-state Kalman filter", 2017, for the conventions below).
+
+Navigation frame NED on a flat, non-rotating earth (an AUV's local navigation: the earth's rate,
+7.3e-5 rad/s, is below a MEMS gyro's bias instability and is left out), gravity ``g_n = [0, 0, g]``.
+
+Nominal state ``[p (3, m, NED), v (3, m/s, NED), q (4, body to NED), b_a (3, m/s^2), b_g (3, rad/s)]``;
+error state ``dx = [dp, dv, dtheta, db_a, db_g]`` (15), the attitude error in the body frame,
+``R_true = R(q) (I + [dtheta]x)``. The IMU measures the specific force ``f = R^T (a - g_n)`` and the
+angular rate, each plus its bias and white noise; the biases are first-order Gauss-Markov.
+
+What is filterpy's and what is written here: the covariance prediction and the measurement
+update are filterpy's ``KalmanFilter`` (its update is the Joseph form, so ``P`` stays symmetric
+positive definite with a gated, possibly suboptimal gain); the mechanisation, the error
+dynamics' Jacobian, the measurement models and the injection of the error into the nominal
+state are an error-state filter's own and have no filterpy counterpart.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from filterpy.kalman import KalmanFilter
+from scipy.stats import chi2
+
+from ..plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
+
+__all__ = ["ImuErrors", "TACTICAL_MEMS", "InsState", "mechanise", "error_transition", "InertialFilter",
+           "skew", "quaternion_multiply", "rotation_vector_quaternion"]
+
+GRAVITY = 9.81
+
+
+@dataclass(frozen=True)
+class ImuErrors:
+    """An IMU's error model: white noise and a first-order Gauss-Markov bias per sensor.
+
+    Attributes
+    ----------
+    accel_noise : float
+        Velocity random walk as white-noise density (m/s^2 per sqrt(Hz)).
+    gyro_noise : float
+        Angle random walk as white-noise density (rad/s per sqrt(Hz)).
+    accel_bias_std, gyro_bias_std : float
+        Steady-state standard deviation of the biases (m/s^2, rad/s).
+    bias_time_constant : float
+        Correlation time of both biases (s).
+    source : str
+    """
+
+    accel_noise: float = 1.0e-3
+    gyro_noise: float = 1.0e-4
+    accel_bias_std: float = 2.0e-3
+    gyro_bias_std: float = 5.0e-5
+    bias_time_constant: float = 300.0
+    source: str = ""
+
+
+#: A tactical-grade MEMS IMU (e.g. the class of the Xsens MTi-600 or the STIM300): velocity random
+#: walk 0.06 m/s/sqrt(h) (1e-3 m/s^2/sqrt(Hz)), angle random walk 0.34 deg/sqrt(h)
+#: (1e-4 rad/s/sqrt(Hz)), accelerometer bias stability about 0.2 mg, gyro bias stability about
+#: 10 deg/h (5e-5 rad/s); a Gauss-Markov time of 300 s. Order-of-magnitude values of the grade,
+#: not one data sheet's.
+TACTICAL_MEMS = ImuErrors(source="tactical-grade MEMS class (orders of magnitude of the grade, not one data sheet)")
+
+
+def skew(v):
+    """``[v]x``: the matrix of the cross product ``v x``."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def quaternion_multiply(a, b):
+    """The Hamilton product ``a b`` of quaternions ``[w, x, y, z]``."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
+
+
+def rotation_vector_quaternion(phi):
+    """The unit quaternion of the rotation vector ``phi`` (rad): ``exp(phi / 2)``, exact."""
+    angle = math.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)
+    if angle < 1e-12:
+        return np.array([1.0, 0.5 * phi[0], 0.5 * phi[1], 0.5 * phi[2]]) / math.sqrt(1 + 0.25 * angle ** 2)
+    s = math.sin(angle / 2) / angle
+    return np.array([math.cos(angle / 2), s * phi[0], s * phi[1], s * phi[2]])
+
+
+@dataclass
+class InsState:
+    """The nominal navigation state (mutable scratch of one filter step; the block's state is
+    these numbers and ``P``, flattened)."""
+
+    p: np.ndarray
+    v: np.ndarray
+    q: np.ndarray
+    b_a: np.ndarray
+    b_g: np.ndarray
+
+    def copy(self):
+        return InsState(self.p.copy(), self.v.copy(), self.q.copy(), self.b_a.copy(), self.b_g.copy())
+
+
+def mechanise(s, f_m, w_m, dt, g=GRAVITY):
+    """One strapdown step over ``dt`` with the IMU's specific force ``f_m`` (m/s^2) and rate
+    ``w_m`` (rad/s), both held over the step and corrected by the estimated biases.
+
+    Attitude by the exact exponential of the rate (exact for a constant rate); velocity and
+    position with the acceleration ``a = R f + g_n`` of the step's start held (exact for a
+    constant acceleration in NED). Returns the new :class:`InsState`.
+    """
+    f = np.asarray(f_m, float) - s.b_a
+    w = np.asarray(w_m, float) - s.b_g
+    R = quaternion_rotation(s.q)
+    a = R @ f + np.array([0.0, 0.0, g])
+    q = quaternion_multiply(s.q, rotation_vector_quaternion(w * dt))
+    q /= np.linalg.norm(q)
+    return InsState(s.p + s.v * dt + 0.5 * a * dt * dt, s.v + a * dt, q, s.b_a.copy(), s.b_g.copy())
+
+
+def error_transition(s, f_m, w_m, dt, errors):
+    """The error state's transition ``Phi`` and process noise ``Q`` over ``dt`` (15 x 15).
+
+    ``F`` of the continuous error dynamics (Sola 2017, eq. 236, body-frame attitude error):
+    ``dp' = dv``, ``dv' = -R [f]x dtheta - R db_a``, ``dtheta' = -[w]x dtheta - db_g``,
+    ``db' = -db / T``; ``Phi = I + F dt + F^2 dt^2 / 2``; ``Q`` from the white-noise densities
+    and the Gauss-Markov biases' driving noise ``2 sigma^2 / T``, held over the step.
+    """
+    f = np.asarray(f_m, float) - s.b_a
+    w = np.asarray(w_m, float) - s.b_g
+    R = quaternion_rotation(s.q)
+    F = np.zeros((15, 15))
+    F[0:3, 3:6] = np.eye(3)
+    F[3:6, 6:9] = -R @ skew(f)
+    F[3:6, 9:12] = -R
+    F[6:9, 6:9] = -skew(w)
+    F[6:9, 12:15] = -np.eye(3)
+    T = errors.bias_time_constant
+    F[9:12, 9:12] = -np.eye(3) / T
+    F[12:15, 12:15] = -np.eye(3) / T
+    Phi = np.eye(15) + F * dt + F @ F * (dt * dt / 2)
+    Q = np.zeros((15, 15))
+    Q[3:6, 3:6] = np.eye(3) * errors.accel_noise ** 2 * dt
+    Q[6:9, 6:9] = np.eye(3) * errors.gyro_noise ** 2 * dt
+    Q[9:12, 9:12] = np.eye(3) * 2 * errors.accel_bias_std ** 2 / T * dt
+    Q[12:15, 12:15] = np.eye(3) * 2 * errors.gyro_bias_std ** 2 / T * dt
+    return Phi, Q
+
+
+class InertialFilter:
+    """The error-state Kalman filter of a DVL-aided INS: :func:`mechanise` between aiding
+    measurements, filterpy's ``KalmanFilter`` for the covariance and the updates.
+
+    Parameters
+    ----------
+    eta0, nu0 : array_like, shape (6,)
+        Initial pose (m, rad) and body velocity (m/s, rad/s) the filter starts from.
+    P0_std : array_like, shape (15,), optional
+        Initial error standard deviations ``[dp, dv, dtheta, db_a, db_g]``.
+    errors : ImuErrors
+    gate : float
+        Chi-square probability of the innovation gate (0.999: an innovation outside 99.9% of
+        its distribution is refused).
+    """
+
+    def __init__(self, eta0, nu0, P0_std=None, errors=TACTICAL_MEMS, gate=0.999, g=GRAVITY):
+        eta0, nu0 = np.asarray(eta0, float), np.asarray(nu0, float)
+        q = np.array(quaternion_from_euler(*eta0[3:6]))
+        R = quaternion_rotation(q)
+        self.state = InsState(eta0[:3].copy(), R @ nu0[:3], q, np.zeros(3), np.zeros(3))
+        self.errors, self.g, self.gate = errors, g, gate
+        if P0_std is None:
+            P0_std = np.r_[[0.1] * 3, [0.05] * 3, [0.01] * 3, [errors.accel_bias_std] * 3,
+                           [errors.gyro_bias_std] * 3]
+        self.kf = KalmanFilter(dim_x=15, dim_z=3)
+        self.kf.P = np.diag(np.asarray(P0_std, float) ** 2)
+        self.rejected = {}
+        self.nis = {}
+        self._thresholds = {}
+
+    @property
+    def P(self):
+        """ndarray, shape (15, 15): the error state's covariance."""
+        return self.kf.P
+
+    def _threshold(self, dof):
+        if dof not in self._thresholds:
+            self._thresholds[dof] = float(chi2.ppf(self.gate, dof))
+        return self._thresholds[dof]
+
+    def predict(self, f_m, w_m, dt):
+        """Propagate the nominal state and the error covariance over one IMU sample."""
+        Phi, Q = error_transition(self.state, f_m, w_m, dt, self.errors)
+        self.state = mechanise(self.state, f_m, w_m, dt, self.g)
+        self.kf.x = np.zeros((15, 1))
+        self.kf.predict(F=Phi, Q=Q)
+
+    def _correct(self, name, residual, H, R_noise):
+        """Gate the innovation, then filterpy's (Joseph-form) update on the error state and its
+        injection into the nominal state. Returns whether it was accepted."""
+        residual = np.asarray(residual, float).reshape(-1, 1)
+        S = H @ self.kf.P @ H.T + R_noise
+        nis = float((residual.T @ np.linalg.solve(S, residual))[0, 0])
+        self.nis.setdefault(name, []).append(nis)
+        if nis > self._threshold(residual.size):
+            self.rejected[name] = self.rejected.get(name, 0) + 1
+            return False
+        self.kf.x = np.zeros((15, 1))
+        self.kf.update(residual, R=R_noise, H=H)
+        self._inject(self.kf.x.ravel())
+        return True
+
+    def _inject(self, dx):
+        s = self.state
+        s.p = s.p + dx[0:3]
+        s.v = s.v + dx[3:6]
+        q = quaternion_multiply(s.q, rotation_vector_quaternion(dx[6:9]))
+        s.q = q / np.linalg.norm(q)
+        s.b_a = s.b_a + dx[9:12]
+        s.b_g = s.b_g + dx[12:15]
+        self.kf.x = np.zeros((15, 1))
+
+    def dvl(self, v_b, std):
+        """Correct with a DVL body velocity ``v_b`` (m/s), noise ``std`` (m/s)."""
+        R = quaternion_rotation(self.state.q)
+        predicted = R.T @ self.state.v
+        H = np.zeros((3, 15))
+        H[:, 3:6] = R.T
+        H[:, 6:9] = skew(predicted)
+        return self._correct("dvl", np.asarray(v_b, float) - predicted, H, np.eye(3) * std ** 2)
+
+    def depth(self, z, std):
+        """Correct with a pressure depth ``z`` (m, down), noise ``std`` (m)."""
+        H = np.zeros((1, 15))
+        H[0, 2] = 1.0
+        return self._correct("depth", [z - self.state.p[2]], H, np.array([[std ** 2]]))
+
+    def position_fix(self, xy, std):
+        """Correct with a horizontal position fix ``(x, y)`` (m, NED), noise ``std`` (m)."""
+        H = np.zeros((2, 15))
+        H[0, 0] = H[1, 1] = 1.0
+        return self._correct("fix", np.asarray(xy, float) - self.state.p[:2], H, np.eye(2) * std ** 2)
+
+    def attitude(self, euler, std):
+        """Correct with an AHRS attitude (roll, pitch, heading, rad), noise ``std`` (3, rad): the
+        residual is the body-frame rotation from the estimate to the measurement, so angles
+        need no wrapping."""
+        q_m = np.array(quaternion_from_euler(*euler))
+        dq = quaternion_multiply(self.state.q * np.array([1.0, -1.0, -1.0, -1.0]), q_m)
+        if dq[0] < 0:
+            dq = -dq
+        angle = 2 * math.atan2(np.linalg.norm(dq[1:]), dq[0])
+        axis = dq[1:] / max(np.linalg.norm(dq[1:]), 1e-300)
+        H = np.zeros((3, 15))
+        H[:, 6:9] = np.eye(3)
+        return self._correct("attitude", axis * angle, H, np.diag(np.asarray(std, float) ** 2))
+
+    def estimate(self, w_m=None):
+        """``(eta_hat, nu_hat)``: pose (m, rad) and body velocity; the angular velocity is the
+        gyro's rate less its estimated bias (zeros without ``w_m``)."""
+        s = self.state
+        R = quaternion_rotation(s.q)
+        euler = euler_from_quaternion(*s.q)
+        w = np.zeros(3) if w_m is None else np.asarray(w_m, float) - s.b_g
+        return np.r_[s.p, euler], np.r_[R.T @ s.v, w]
+
+    def error_against(self, p, v, q, b_a=None, b_g=None):
+        """The true error state ``[dp, dv, dtheta, db_a, db_g]`` of a known truth (for NEES)."""
+        s = self.state
+        dq = quaternion_multiply(s.q * np.array([1.0, -1.0, -1.0, -1.0]), np.asarray(q, float))
+        if dq[0] < 0:
+            dq = -dq
+        dtheta = 2 * dq[1:] / max(dq[0], 1e-12) if np.linalg.norm(dq[1:]) < 1e-6 else (
+            dq[1:] / np.linalg.norm(dq[1:]) * 2 * math.atan2(np.linalg.norm(dq[1:]), dq[0]))
+        return np.r_[np.asarray(p) - s.p, np.asarray(v) - s.v, dtheta,
+                     (np.zeros(3) if b_a is None else np.asarray(b_a) - s.b_a),
+                     (np.zeros(3) if b_g is None else np.asarray(b_g) - s.b_g)]

@@ -1,0 +1,180 @@
+"""The inertial navigation filter: its mechanisation against closed-form trajectories, an
+accelerometer bias estimated through DVL aiding, and its consistency (NEES) over Monte Carlo
+runs, against the chi-square interval."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from auvtrack.blocks.inertial import (TACTICAL_MEMS, InertialFilter, InsState, mechanise, quaternion_multiply,
+                                      rotation_vector_quaternion)
+from auvtrack.plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
+
+G_N = np.array([0.0, 0.0, 9.81])
+DT = 0.01
+
+
+def _state(p, v, q):
+    return InsState(np.array(p, float), np.array(v, float), np.array(q, float), np.zeros(3), np.zeros(3))
+
+
+def test_constant_acceleration_is_integrated_exactly():
+    q = np.array(quaternion_from_euler(0.1, -0.2, 2.0))
+    R = quaternion_rotation(q)
+    a = np.array([0.3, -0.1, 0.05])                       # NED
+    f_b = R.T @ (a - G_N)                                  # what the accelerometer reads
+    s = _state([1.0, 2.0, 3.0], [0.5, 0.0, -0.1], q)
+    for _ in range(1000):
+        s = mechanise(s, f_b, np.zeros(3), DT)
+    t = 1000 * DT
+    np.testing.assert_allclose(s.p, np.array([1.0, 2.0, 3.0]) + np.array([0.5, 0.0, -0.1]) * t + 0.5 * a * t * t,
+                               rtol=0, atol=1e-9)
+    np.testing.assert_allclose(s.v, np.array([0.5, 0.0, -0.1]) + a * t, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(s.q, q, rtol=0, atol=1e-12)
+
+
+def test_a_constant_rate_turn_at_rest_is_exact():
+    w = np.array([0.02, -0.05, 0.3])                       # rad/s, body
+    q0 = np.array(quaternion_from_euler(0.05, 0.1, -1.0))
+    s = _state([0.0, 0.0, 5.0], [0.0, 0.0, 0.0], q0)
+    for k in range(2000):
+        R = quaternion_rotation(quaternion_multiply(q0, rotation_vector_quaternion(w * k * DT)))
+        s = mechanise(s, R.T @ -G_N, w, DT)                # at rest: the specific force is -g, rotating
+    truth = quaternion_multiply(q0, rotation_vector_quaternion(w * 2000 * DT))
+    np.testing.assert_allclose(s.q, truth, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(s.p, [0.0, 0.0, 5.0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(s.v, 0.0, rtol=0, atol=1e-9)
+
+
+def _circle(t, U=1.0, r=0.1, depth=10.0):
+    """A level circle at constant speed: pose, NED velocity and acceleration, quaternion, body rate."""
+    psi = r * t
+    p = np.array([U / r * math.sin(psi), U / r * (1 - math.cos(psi)), depth])
+    v = U * np.array([math.cos(psi), math.sin(psi), 0.0])
+    a = U * r * np.array([-math.sin(psi), math.cos(psi), 0.0])
+    q = np.array(quaternion_from_euler(0.0, 0.0, psi))
+    return p, v, a, q, np.array([0.0, 0.0, r])
+
+
+def _fly(filt, rng, steps, b_a, b_g, errors, dropout=None, std=None):
+    """The filter through the circle: IMU at 100 Hz (with the true biases and white noise), AHRS at
+    100 Hz, DVL at 5 Hz, depth at 10 Hz, position fix at 1 Hz. Yields (k, truth) after each step."""
+    std = std or {"dvl": 0.01, "depth": 0.01, "fix": 0.05, "att": np.array([0.0035, 0.0035, 0.0087])}
+    for k in range(steps):
+        p, v, a, q, w = _circle(k * DT)
+        R = quaternion_rotation(q)
+        f_m = R.T @ (a - G_N) + b_a + rng.normal(scale=errors.accel_noise / math.sqrt(DT), size=3)
+        w_m = w + b_g + rng.normal(scale=errors.gyro_noise / math.sqrt(DT), size=3)
+        filt.predict(f_m, w_m, DT)
+        p, v, a, q, w = _circle((k + 1) * DT)
+        R = quaternion_rotation(q)
+        euler = np.array(euler_from_quaternion(*q))
+        filt.attitude(euler + rng.normal(scale=std["att"]), std["att"])
+        if (k + 1) % 20 == 0 and not (dropout and dropout[0] <= (k + 1) * DT < dropout[1]):
+            filt.dvl(R.T @ v + rng.normal(scale=std["dvl"], size=3), std["dvl"])
+        if (k + 1) % 10 == 0:
+            filt.depth(p[2] + rng.normal(scale=std["depth"]), std["depth"])
+        if (k + 1) % 100 == 0:
+            filt.position_fix(p[:2] + rng.normal(scale=std["fix"], size=2), std["fix"])
+        yield k, (p, v, q)
+
+
+def test_a_constant_accelerometer_bias_is_estimated_within_10_percent_in_60_s():
+    consumer = dataclasses.replace(TACTICAL_MEMS, accel_bias_std=0.05, gyro_bias_std=1e-3)
+    rng = np.random.default_rng(1)
+    b_a = np.array([0.04, -0.03, 0.05])                    # m/s^2: a consumer MEMS's few mg
+    p0, v0, _, q0, _ = _circle(0.0)
+    filt = InertialFilter(np.r_[p0, euler_from_quaternion(*q0)], np.r_[quaternion_rotation(q0).T @ v0, 0, 0, 0.1],
+                          errors=consumer)
+    for _ in _fly(filt, rng, 6000, b_a, np.zeros(3), consumer):
+        pass
+    np.testing.assert_allclose(filt.state.b_a, b_a, rtol=0.10)
+    # a 99.9% gate refuses about one consistent innovation in a thousand, and nothing else
+    for name, nis in filt.nis.items():
+        assert filt.rejected.get(name, 0) <= max(3, 0.003 * len(nis)), name
+
+
+def test_the_filter_is_consistent_nees_inside_its_interval():
+    runs, steps = 24, 400
+    nees = np.zeros((runs, steps))
+    errors = TACTICAL_MEMS
+    P0_std = np.r_[[0.1] * 3, [0.05] * 3, [0.01] * 3, [errors.accel_bias_std] * 3, [errors.gyro_bias_std] * 3]
+    for m in range(runs):
+        rng = np.random.default_rng([2026, m])
+        b_a = rng.normal(scale=errors.accel_bias_std, size=3)
+        b_g = rng.normal(scale=errors.gyro_bias_std, size=3)
+        p0, v0, _, q0, _ = _circle(0.0)
+        # the filter starts off the truth by a draw from its own P0
+        e0 = rng.normal(scale=P0_std)
+        q_start = quaternion_multiply(q0, rotation_vector_quaternion(-e0[6:9]))
+        filt = InertialFilter(np.r_[p0 - e0[:3], euler_from_quaternion(*q_start)], np.zeros(6), P0_std=P0_std,
+                              errors=errors)
+        filt.state.v = v0 - e0[3:6]
+        for k, (p, v, q) in _fly(filt, rng, steps, b_a, b_g, errors):
+            e = filt.error_against(p, v, q, b_a, b_g)
+            nees[m, k] = e @ np.linalg.solve(filt.P, e)
+    mean = nees.mean(axis=0)
+    lo, hi = chi2.ppf([0.025, 0.975], 15 * runs) / runs
+    inside = np.mean((mean >= lo) & (mean <= hi))
+    assert inside >= 0.85, f"average NEES inside [{lo:.1f}, {hi:.1f}] on {inside:.0%} of steps (mean {mean.mean():.1f})"
+    assert np.all(np.linalg.eigvalsh(filt.P) > 0) and np.allclose(filt.P, filt.P.T)
+
+
+def test_a_dvl_dropout_drifts_gracefully_and_recovers():
+    rng = np.random.default_rng(3)
+    p0, v0, _, q0, _ = _circle(0.0)
+    filt = InertialFilter(np.r_[p0, euler_from_quaternion(*q0)], np.r_[quaternion_rotation(q0).T @ v0, 0, 0, 0.1])
+    errs = []
+    for k, (p, v, q) in _fly(filt, rng, 6000, np.array([2e-3, -1e-3, 1e-3]), np.zeros(3), TACTICAL_MEMS,
+                             dropout=(20.0, 40.0)):
+        errs.append(np.linalg.norm(filt.state.v - v))
+    errs = np.array(errs)
+    before, during, after = errs[1000:2000].max(), errs[2000:4000].max(), errs[5000:].max()
+    assert during > before                                 # without bottom lock the velocity drifts ...
+    assert during < 0.1                                    # ... gracefully (the fixes and depth still aid)
+    assert after < 2 * before                              # and it recovers once the DVL is back
+
+
+def test_a_position_fix_outlier_is_gated():
+    rng = np.random.default_rng(4)
+    p0, v0, _, q0, _ = _circle(0.0)
+    filt = InertialFilter(np.r_[p0, euler_from_quaternion(*q0)], np.r_[quaternion_rotation(q0).T @ v0, 0, 0, 0.1])
+    for _ in _fly(filt, rng, 1000, np.zeros(3), np.zeros(3), TACTICAL_MEMS):
+        pass
+    p_before = filt.state.p.copy()
+    assert filt.position_fix(p_before[:2] + [10.0, 0.0], 0.05) is False      # a 10 m jump
+    np.testing.assert_array_equal(filt.state.p, p_before)                     # changes nothing
+    assert filt.rejected.get("fix") == 1
+    assert filt.nis["fix"][-1] > chi2.ppf(0.999, 2)
+
+
+@pytest.mark.parametrize("frozen_at", [5.0])
+def test_a_stuck_depth_sensor_shows_in_its_innovations(frozen_at):
+    # the vehicle dives at 0.2 m/s; the depth sensor freezes: its normalised innovations grow
+    # until the gate refuses them, while the DVL keeps the estimate on the truth
+    rng = np.random.default_rng(5)
+    q = np.array(quaternion_from_euler(0.0, 0.0, 0.0))
+    filt = InertialFilter(np.zeros(6), np.r_[0.5, 0, 0.2, 0, 0, 0])
+    v = np.array([0.5, 0.0, 0.2])
+    stuck = None
+    for k in range(2000):
+        t = (k + 1) * DT
+        f_m = -G_N + rng.normal(scale=TACTICAL_MEMS.accel_noise / math.sqrt(DT), size=3)
+        filt.predict(f_m, rng.normal(scale=TACTICAL_MEMS.gyro_noise / math.sqrt(DT), size=3), DT)
+        filt.attitude(np.zeros(3) + rng.normal(scale=0.0035, size=3), np.full(3, 0.0035))
+        if (k + 1) % 20 == 0:
+            filt.dvl(v + rng.normal(scale=0.01, size=3), 0.01)
+        if (k + 1) % 10 == 0:
+            z = v[2] * t if t < frozen_at else stuck
+            stuck = z if t < frozen_at else stuck
+            filt.depth(z + rng.normal(scale=0.01), 0.01)
+    nis = np.array(filt.nis["depth"])
+    healthy, frozen = nis[: int(frozen_at * 10) - 1], nis[int(frozen_at * 10) + 20:]
+    assert healthy.mean() < 3.0                            # about 1 while the sensor works
+    assert frozen.mean() > 10 * healthy.mean()             # the innovations say it is stuck
+    assert filt.rejected.get("depth", 0) > 50
+    assert abs(filt.state.p[2] - v[2] * 20.0) < 0.2        # the estimate follows the dive regardless
+    assert q[0] == 1.0
