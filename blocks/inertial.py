@@ -19,15 +19,20 @@ state are an error-state filter's own and have no filterpy counterpart.
 """
 
 import math
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 from filterpy.kalman import KalmanFilter
 from scipy.stats import chi2
 
+from ..core.angles import unwrap_angle
+from ..core.block import Block
+from ..core.signals import signal_labels
 from ..plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
+from .sensing import DEFAULT_SUITE, validate_suite
 
-__all__ = ["ImuErrors", "TACTICAL_MEMS", "InsState", "mechanise", "error_transition", "InertialFilter",
+__all__ = ["ImuErrors", "TACTICAL_MEMS", "InsState", "mechanise", "error_transition", "InertialFilter", "ins_estimator",
            "skew", "quaternion_multiply", "rotation_vector_quaternion"]
 
 GRAVITY = 9.81
@@ -277,3 +282,115 @@ class InertialFilter:
         return np.r_[np.asarray(p) - s.p, np.asarray(v) - s.v, dtheta,
                      (np.zeros(3) if b_a is None else np.asarray(b_a) - s.b_a),
                      (np.zeros(3) if b_g is None else np.asarray(b_g) - s.b_g)]
+
+
+#: The aiding measurements :func:`ins_estimator` reads, as channels of the sensors' ``[eta_m, nu_m]``.
+_AIDING = {"fix": (0, 1), "depth": (2,), "attitude": (3, 4, 5), "dvl": (6, 7, 8)}
+_N_NOMINAL = 3 + 3 + 4 + 3 + 3 + 3 + 1              # p, v, q, b_a, b_g, the rate, the continuous heading
+_N_STATES = _N_NOMINAL + 15 * 15 + len(_AIDING)       # ... P, and each aiding's refused count
+
+
+def _unpack(filt, x):
+    s = filt.state
+    s.p, s.v, s.q, s.b_a, s.b_g = x[0:3].copy(), x[3:6].copy(), x[6:10].copy(), x[10:13].copy(), x[13:16].copy()
+    filt.kf.P = x[_N_NOMINAL:_N_NOMINAL + 225].reshape(15, 15).copy()
+    filt.rejected = {k: int(x[_N_NOMINAL + 225 + i]) for i, k in enumerate(_AIDING)}
+    filt.nis = {}
+
+
+def _pack(filt, w_hat, psi):
+    s = filt.state
+    return np.r_[s.p, s.v, s.q, s.b_a, s.b_g, w_hat, psi, filt.kf.P.ravel(),
+                 [filt.rejected.get(k, 0) for k in _AIDING]]
+
+
+def ins_estimator(dt, suite=None, errors=TACTICAL_MEMS, gate=0.999, P0_std=None, noise_margin=(1.0, 2.0),
+                  name="estimator"):
+    """The DVL-aided INS as a sampled block: :class:`InertialFilter`, its memory in the block state.
+
+    It needs no vehicle model (the IMU drives the prediction), so the controller's model error
+    does not reach it. Each step it corrects the state of this instant with the aiding samples
+    that came (NaN channels: none), then predicts to the next instant with the IMU's sample.
+
+    Parameters
+    ----------
+    dt : float
+        Sample time (s), the IMU's.
+    suite : sequence of SensorGroup, optional
+        The aiding sensors (their noise is the measurements' ``R``): position fix (``eta[0:2]``),
+        depth (``eta[2]``), attitude (``eta[3:6]``), DVL (``nu[0:3]``); default the default
+        suite. Its gyro channels are not read: the IMU's gyro is.
+    errors : ImuErrors
+    gate : float
+        Chi-square probability of each aiding's innovation gate.
+    P0_std : array_like, shape (15,), optional
+    noise_margin : (float, float)
+        The filter assumes the accelerometer's and the gyro's white noise times these. The
+        default doubles the gyro's: the mechanisation holds the rate over a step and the AHRS's
+        Euler-angle noise is taken as body-frame noise, and with the IMU's own figure the filter
+        is overconfident (on the paper's line, mean NEES 22.7 against 15 degrees of freedom,
+        72% of the steps inside the 95% interval; with the margin, 15.8 and 91%).
+    name : str
+
+    Returns
+    -------
+    Block
+        Inputs ``eta_m``, ``nu_m`` (the sensors'), ``f_m``, ``w_m`` (the IMU's); outputs
+        ``eta_hat``, ``nu_hat``, no feedthrough (the estimate of this instant before its
+        aiding); states: the nominal state, the error covariance (225) and the refused counts.
+        Its ``initial_state(vehicle_state)`` starts at the vehicle's state.
+    """
+    groups = validate_suite(DEFAULT_SUITE if suite is None else suite, dt)
+    std = np.full(12, np.nan)
+    for ch, s, _, _ in groups:
+        std[ch] = s
+    for aid, channels in _AIDING.items():
+        if not np.all(np.isfinite(std[list(channels)])):
+            raise ValueError(f"block '{name}': the suite has no complete {aid} sensor (channels {channels})")
+    errors = dataclasses.replace(errors, accel_noise=errors.accel_noise * noise_margin[0],
+                                 gyro_noise=errors.gyro_noise * noise_margin[1])
+    filt = InertialFilter(np.zeros(6), np.zeros(6), P0_std=P0_std, errors=errors, gate=gate)
+    P0 = filt.P.copy()
+
+    def output(t, x, u, params):
+        R = quaternion_rotation(x[6:10])
+        euler = euler_from_quaternion(*x[6:10])
+        return np.r_[x[0:3], euler[0], euler[1], x[19], R.T @ x[3:6], x[16:19]]
+
+    def update(t, x, u, params):
+        _unpack(filt, x)
+        z = u[:12]
+        if np.all(np.isfinite(z[0:2])):
+            filt.position_fix(z[0:2], std[0])
+        if np.isfinite(z[2]):
+            filt.depth(z[2], std[2])
+        if np.all(np.isfinite(z[3:6])):
+            filt.attitude(z[3:6], std[3:6])
+        if np.all(np.isfinite(z[6:9])):
+            filt.dvl(z[6:9], std[6])
+        f_m, w_m = u[12:15], u[15:18]
+        w_hat = x[16:19]
+        if np.all(np.isfinite(f_m)) and np.all(np.isfinite(w_m)):
+            filt.predict(f_m, w_m, dt)
+            w_hat = w_m - filt.state.b_g
+        psi = euler_from_quaternion(*filt.state.q)[2]
+        return _pack(filt, w_hat, float(unwrap_angle(psi, x[19])))
+
+    def initial_state(vehicle_state, reference):
+        if vehicle_state is None:
+            raise ValueError(f"block '{name}': initial_state needs the vehicle's initial state [eta0, nu0]")
+        start = InertialFilter(vehicle_state[:6], vehicle_state[6:12], P0_std=P0_std, errors=errors, gate=gate)
+        start.kf.P = P0.copy()
+        return _pack(start, np.asarray(vehicle_state[9:12], float), float(vehicle_state[5]))
+
+    states = (signal_labels("p", 3) + signal_labels("v", 3) + signal_labels("q", 4) + signal_labels("b_a", 3)
+              + signal_labels("b_g", 3) + signal_labels("w_hat", 3) + ["psi"] + signal_labels("P", 225)
+              + [f"refused_{k}" for k in _AIDING])
+    assert len(states) == _N_STATES
+    return Block(update, output,
+                 inputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6) + signal_labels("f_m", 3)
+                 + signal_labels("w_m", 3),
+                 outputs=signal_labels("eta_hat", 6) + signal_labels("nu_hat", 6), states=states, dt=dt,
+                 name=name, direct_feedthrough=False, initial_state=initial_state,
+                 parameters={"errors": errors, "gate": gate, "std": std, "kind": "ins",
+                             "noise_margin": tuple(noise_margin)})

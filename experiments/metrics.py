@@ -4,10 +4,13 @@ thrust variation, estimation errors."""
 import math
 
 import numpy as np
+from scipy.stats import chi2
 
 from ..core.angles import wrap_angle
+from ..plant.kinematics import J1
+from ..plant.quaternion import quaternion_from_euler
 
-__all__ = ["compute_metrics", "settle_time"]
+__all__ = ["compute_metrics", "settle_time", "nees_series"]
 
 
 def settle_time(t, err, band):
@@ -47,6 +50,53 @@ def _estimation_metrics(t, sig, after):
         "meas_rms_eta": _split_rms(err(sig["eta_m"], sig["eta"], True)),
         "meas_rms_nu": _split_rms(err(sig["nu_m"], sig["nu"], False)),
     }
+
+
+def _quaternions(euler):
+    return np.array([quaternion_from_euler(*e) for e in euler.T])
+
+
+def nees_series(sig):
+    """The inertial filter's normalised estimation error squared at every sample,
+    ``e^T P^-1 e`` with ``e = [dp, dv, dtheta, db_a, db_g]`` its true error (15 degrees of
+    freedom; the attitude error in the body frame, as the filter's).
+
+    Parameters
+    ----------
+    sig : dict
+        A run's signals with ``ins_state`` (the filter's states) and ``imu_bias``.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+    """
+    x, bias = np.asarray(sig["ins_state"]), np.asarray(sig["imu_bias"])
+    eta, nu = sig["eta"], sig["nu"]
+    q_true = _quaternions(eta[3:6])
+    q_hat = x[6:10].T / np.linalg.norm(x[6:10], axis=0)[:, None]
+    w, v = q_hat[:, 0], -q_hat[:, 1:]                   # conjugate of the estimate, then times the truth
+    dq_w = w * q_true[:, 0] - np.einsum("ij,ij->i", v, q_true[:, 1:])
+    dq_v = w[:, None] * q_true[:, 1:] + q_true[:, :1] * v + np.cross(v, q_true[:, 1:])
+    sign = np.where(dq_w < 0, -1.0, 1.0)
+    norm_v = np.linalg.norm(dq_v, axis=1)
+    angle = 2 * np.arctan2(norm_v, np.abs(dq_w))
+    dtheta = sign[:, None] * dq_v * np.where(norm_v > 1e-12, angle / np.maximum(norm_v, 1e-300), 2.0)[:, None]
+    R_true = np.array([J1(*e) for e in eta[3:6].T])
+    v_true = np.einsum("kij,jk->ki", R_true, nu[:3])
+    e = np.concatenate([eta[:3].T - x[0:3].T, v_true - x[3:6].T, dtheta, bias[:3].T - x[10:13].T,
+                        bias[3:6].T - x[13:16].T], axis=1)
+    P = x[20:245].T.reshape(-1, 15, 15)
+    return np.einsum("ki,ki->k", e, np.linalg.solve(P, e[:, :, None])[:, :, 0])
+
+
+def _nees_metrics(t, sig, after):
+    keep = t >= after - 1e-9
+    nees = nees_series(sig)[keep]
+    n = int(nees.size)
+    lo, hi = chi2.ppf([0.025, 0.975], 15)
+    return {"nees_mean": float(nees.mean()),
+            "nees_interval_95": [float(chi2.ppf(0.025, 15 * n) / n), float(chi2.ppf(0.975, 15 * n) / n)],
+            "nees_share_inside_95": float(np.mean((nees >= lo) & (nees <= hi)))}
 
 
 def compute_metrics(r, steady_from=50.0, sat_after=10.0):
@@ -100,6 +150,7 @@ def compute_metrics(r, steady_from=50.0, sat_after=10.0):
         "thrust_tv_per_s_after_10s": float(tv[:, after[1:]].sum() / (t[-1] - sat_after)) if t[-1] > sat_after else None,
         "lam_final": sig["lam"][:, -1].tolist(),
         **(_estimation_metrics(t, sig, sat_after) if "eta_hat" in sig else {}),
+        **(_nees_metrics(t, sig, sat_after) if "ins_state" in sig else {}),
         "wall_s": r.wall_s,
         "compile_s": r.compile_s,
         **{k: v for k, v in r.options.items()},

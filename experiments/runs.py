@@ -8,14 +8,17 @@ from ..blocks import CONTROLLERS, allocator, closed_loop, controller_state0, cur
 from ..blocks import estimator as make_estimator
 from ..blocks import sensors as make_sensors
 from ..blocks.controller import velocity_error_series
+from ..blocks.estimation import ESTIMATORS
+from ..blocks.inertial import ins_estimator
+from ..blocks.inertial_sensing import imu
 from ..blocks.reference import reference_block
 from ..links import mavlink_link
-from ..plant import Vehicle, load_vehicle, thrusters
+from ..plant import Vehicle, auv_plant, load_vehicle, thrusters
 from ..plant.propulsion import thrust_limits, thruster_health
 from ..sim import simulate
 from .scenarios import get_scenario
 
-__all__ = ["Run", "Loop", "build_loop", "run", "record_run", "add_sliding_signals", "FEEDBACKS"]
+__all__ = ["Run", "Loop", "build_loop", "run", "record_run", "add_sliding_signals", "FEEDBACKS", "ESTIMATOR_KINDS"]
 
 
 @dataclasses.dataclass
@@ -61,7 +64,15 @@ def _signal(resp, labels, name):
     return np.asarray(resp)[idx]
 
 
+def _block_states(loop, xs, name):
+    return xs[[i for i, lab in enumerate(loop.state_labels) if lab.startswith(name + "_") or lab.startswith(name + ".")]]
+
+
 FEEDBACKS = ("truth", "raw", "kf")
+#: The estimators of ``feedback="kf"``: filterpy's UKF, EKF and linear KF on the controller's
+#: model (:func:`~auvtrack.estimator`), or the IMU-driven inertial filter
+#: (:func:`~auvtrack.blocks.inertial.ins_estimator`).
+ESTIMATOR_KINDS = ESTIMATORS + ("ins",)
 
 
 @dataclasses.dataclass
@@ -102,18 +113,25 @@ def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gai
     nominal = vehicle.scaled(sc.model_factor) if nominal is None else nominal
     ctrl = CONTROLLERS[controller](nominal, gains, dt=dt, zero_s=zero_s)
     ref = reference_block(sc.trajectory, dt=dt)
-    sens = est = None
+    sens = est = plant = None
+    extra = []
+    if estimator_kind not in ESTIMATOR_KINDS:
+        raise ValueError(f"unknown estimator {estimator_kind!r}; choose one of {ESTIMATOR_KINDS}")
     if feedback != "truth":
         sens = make_sensors(dt=dt, seed=seed)
-        est = (make_estimator(nominal, dt=dt, kind=estimator_kind, bias_std=None if estimator_kind == "kf" else 0.5)
-               if feedback == "kf" else None)
+    if feedback == "kf" and estimator_kind == "ins":
+        # the inertial filter: an IMU on the plant's acceleration drives it, the sensors aid it
+        est = ins_estimator(dt)
+        extra.append(imu(dt, seed=seed))
+        plant = auv_plant(vehicle, dt, substeps=sc.substeps, current=sc.current is not None, acceleration=True)
+    elif feedback == "kf":
+        est = make_estimator(nominal, dt=dt, kind=estimator_kind, bias_std=None if estimator_kind == "kf" else 0.5)
     link_block = None
     if link_address is not None:
         link_block = mavlink_link(vehicle, link_address, dt, **(link_options or {}))
     if allocation not in ALLOCATIONS:
         raise ValueError(f"unknown allocation {allocation!r}; choose one of {ALLOCATIONS}")
     thr = alloc = water = None
-    extra = []
     if sc.faults or sc.thruster_dynamics:
         if dt == 0:
             raise ValueError(f"scenario {sc.name!r}: thruster dynamics and faults need a sampled loop (dt > 0)")
@@ -126,7 +144,8 @@ def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gai
     if sc.current is not None:
         water = current(dt=dt, speed=sc.current[0], direction_deg=sc.current[1])
     loop = closed_loop(vehicle, ctrl, ref, dt=dt, disturbance=sc.disturbance, substeps=sc.substeps,
-                       sensors=sens, estimator=est, plant=link_block, current=water, allocator=alloc,
+                       sensors=sens, estimator=est, plant=link_block if link_block is not None else plant,
+                       current=water, allocator=alloc,
                        thrusters=False if link_block is not None else thr, extra=extra)
     x_vehicle = np.concatenate((np.array(sc.eta0, float), np.array(sc.nu0, float)))
     asked = {}
@@ -178,8 +197,8 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
     feedback : {"truth", "raw", "kf"}
         What the controller reads: the true state (the paper), the default sensors' raw
         measurements (each channel holding its last sample), or their estimate.
-    estimator_kind : {"ukf", "ekf", "kf"}
-        The estimator of ``feedback="kf"``.
+    estimator_kind : {"ukf", "ekf", "kf", "ins"}
+        The estimator of ``feedback="kf"`` (:data:`ESTIMATOR_KINDS`).
     seed : int
         The sensors' noise seed.
     link_address : str, optional
@@ -253,6 +272,11 @@ def record_run(built, sc, controller, feedback, dt, t, outputs, states, wall_s, 
     xs = np.asarray(states)
     xc = xs[[i for i, lab in enumerate(loop.state_labels) if lab.startswith("controller")]]
     sig["z_eta"], sig["z_nu"], sig["lam"] = xc[:6], xc[6:12], xc[12:15]
+    est = next((b for b in loop.syslist if b.name == "estimator"), None)
+    if est is not None and est.parameters.get("kind") == "ins":
+        # the inertial filter's state and covariance, and the IMU's true biases: its NEES
+        sig["ins_state"] = _block_states(loop, xs, "estimator")
+        sig["imu_bias"] = _block_states(loop, xs, "imu")
     law = built.controller.parameters["law"]
     add_sliding_signals(sig, law)
     gains = law.gains
@@ -267,4 +291,5 @@ def record_run(built, sc, controller, feedback, dt, t, outputs, states, wall_s, 
                u_max=u_max, u_min=u_min, wall_s=wall_s, compile_s=compile_s, method=method,
                options={"zero_s": zero_s, "leakage": gains.leakage, "deadzone": gains.deadzone,
                         "sigma": gains.sigma, "allocation": allocation,
+                        **({"estimator": est.parameters.get("kind", "model")} if est is not None else {}),
                         **({"link": options_link} if options_link else {})})

@@ -76,6 +76,18 @@ def _plant_output(t, x, u, p):
 
 
 @njit
+def _plant_output_acceleration(t, x, u, p):
+    # [eta, nu, nu_dot]: the states, and the acceleration (29) under the inputs of this instant
+    out = np.empty(18)
+    out[:12] = x
+    if u.size > 12:
+        out[12:] = state_derivative(p.model, x, u[:6], u[6:12], None, u[12:15])[6:]
+    else:
+        out[12:] = state_derivative(p.model, x, u[:6], u[6:12])[6:]
+    return out
+
+
+@njit
 def _plant_update(t, x, u, p):
     return plant_step(p.model, x, u[:6], u[6:12], p.dt, p.substeps)
 
@@ -98,7 +110,7 @@ def _quaternion_plant_update(t, x, u, p):
     return out
 
 
-def auv_plant(vehicle, dt=0, substeps=1, name="plant", attitude="euler", current=False):
+def auv_plant(vehicle, dt=0, substeps=1, name="plant", attitude="euler", current=False, acceleration=False):
     """The vehicle's 6-DOF dynamics as a block.
 
     Parameters
@@ -118,6 +130,10 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant", attitude="euler", current
         Also inputs ``v_c[0..2]``, the ocean current in NED (m/s): added mass and damping act on
         the velocity relative to the water (Fossen 2021, sec. 10.3;
         :func:`~auvtrack.plant.dynamics.current_force_balance`). Euler attitude only.
+    acceleration : bool, optional
+        Also outputs ``nu_dot[0..5]`` (m/s^2, rad/s^2), the body acceleration of eq. (29) under
+        this instant's inputs, for an IMU (:func:`~auvtrack.blocks.imu`). The block then has
+        direct feedthrough. Euler attitude only.
 
     Returns
     -------
@@ -146,6 +162,8 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant", attitude="euler", current
     if attitude not in ATTITUDES:
         raise ValueError(f"attitude must be one of {ATTITUDES} (got {attitude!r})")
     if attitude == "quaternion":
+        if acceleration:
+            raise ValueError("acceleration=True needs attitude='euler'")
         if current:
             raise ValueError("current=True needs attitude='euler' (the quaternion plant has no current inputs)")
         return _quaternion_plant(vehicle, float(dt), substeps, name)
@@ -163,23 +181,32 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant", attitude="euler", current
             checked(x, u)
             return state_derivative(model, x, u[:6], u[6:12], None, u[12:15] if current else None)
     else:
-        kernel = BlockKernel(_plant_output, step, PlantParams(model, float(dt), substeps))
+        kernel = BlockKernel(_plant_output_acceleration if acceleration else _plant_output, step,
+                             PlantParams(model, float(dt), substeps))
 
         def update(t, x, u, params):
             checked(x, u)
             return step(t, x, u, kernel.params)
 
     def output(t, x, u, params):
-        return x
+        if not acceleration:
+            return x
+        checked(x, u)
+        if dt:
+            return _plant_output_acceleration(t, x, u, kernel.params)
+        return np.r_[x, state_derivative(model, x, u[:6], u[6:12], None, u[12:15] if current else None)[6:]]
 
     def initial_state(vehicle_state, reference):
         return np.zeros(12) if vehicle_state is None else vehicle_state
 
     states = signal_labels("eta", 6) + signal_labels("nu", 6)
     inputs = signal_labels("tau", 6) + signal_labels("tau_d", 6) + (signal_labels("v_c", 3) if current else [])
+    outputs = states + (signal_labels("nu_dot", 6) if acceleration else [])
     return Block(update, output, inputs=inputs,
-                 outputs=states, states=states, dt=dt, name=name, direct_feedthrough=False, kernel=kernel,
-                 parameters={"vehicle": vehicle, "substeps": substeps, "attitude": "euler", "current": current},
+                 outputs=outputs, states=states, dt=dt, name=name, direct_feedthrough=bool(acceleration),
+                 kernel=kernel,
+                 parameters={"vehicle": vehicle, "substeps": substeps, "attitude": "euler", "current": current,
+                             "acceleration": acceleration},
                  initial_state=initial_state)
 
 

@@ -178,3 +178,39 @@ def test_a_stuck_depth_sensor_shows_in_its_innovations(frozen_at):
     assert filt.rejected.get("depth", 0) > 50
     assert abs(filt.state.p[2] - v[2] * 20.0) < 0.2        # the estimate follows the dive regardless
     assert q[0] == 1.0
+
+
+def test_the_imu_reads_gravity_at_rest_and_the_lever_arm_in_a_turn():
+    from auvtrack.blocks.inertial_sensing import imu, specific_force
+
+    eta = np.r_[0.0, 0.0, 5.0, 0.1, -0.2, 1.0]
+    R = quaternion_rotation(np.array(quaternion_from_euler(*eta[3:])))
+    np.testing.assert_allclose(specific_force(eta, np.zeros(6), np.zeros(6)), R.T @ -G_N, atol=1e-12)
+    # spinning at r about z, an IMU 0.5 m ahead feels the centripetal acceleration r^2 * 0.5 inwards
+    nu = np.r_[0.0, 0.0, 0.0, 0.0, 0.0, 0.4]
+    f = specific_force(np.zeros(6), nu, np.zeros(6), lever_arm=(0.5, 0.0, 0.0))
+    np.testing.assert_allclose(f, [-0.4 ** 2 * 0.5, 0.0, -9.81], atol=1e-12)
+    block = imu(0.01, seed=3)
+    x0 = block.initial_state(None, None)
+    u = np.r_[eta, np.zeros(6), np.zeros(6)]
+    a, b = block.output(0.02, x0, u), block.output(0.02, x0, u)
+    np.testing.assert_array_equal(a, b)                                   # a pure function of (seed, step)
+    noise = a - np.r_[R.T @ -G_N, 0, 0, 0] - x0
+    assert 0 < np.abs(noise[:3]).max() < 5 * TACTICAL_MEMS.accel_noise / math.sqrt(0.01)
+    assert np.all(np.isnan(imu(0.01, rate_hz=50.0).output(0.01, np.zeros(6), u)))   # no sample at 50 Hz
+    with pytest.raises(ValueError, match="does not divide"):
+        imu(0.01, rate_hz=30.0)
+
+
+def test_the_ins_in_the_closed_loop_beats_its_sensors():
+    # feedback through the inertial filter (the IMU on the plant's acceleration, the default
+    # suite aiding it); 20 s of the paper's line
+    from auvtrack.experiments import compute_metrics, run
+
+    r = run("line", "anitsmc", duration=20.0, feedback="kf", estimator_kind="ins", seed=1)
+    m = compute_metrics(r, steady_from=10.0)
+    assert m["est_rms_eta"][0] < m["meas_rms_eta"][0] / 3                 # position: under a third of the fix's
+    assert m["est_rms_nu"][0] < m["meas_rms_nu"][0] / 2                   # velocity: under half the DVL's
+    assert m["est_rms_eta"][1] < m["meas_rms_eta"][1] / 3                 # attitude: better than the AHRS
+    again = run("line", "anitsmc", duration=2.0, feedback="kf", estimator_kind="ins", seed=1)
+    np.testing.assert_array_equal(again.signals["eta_hat"], r.signals["eta_hat"][:, :again.t.size])

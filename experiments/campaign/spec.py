@@ -12,13 +12,12 @@ import tomllib
 from dataclasses import dataclass, field
 
 from ...blocks import CONTROLLERS, Gains
-from ..runs import ALLOCATIONS, FEEDBACKS
+from ..runs import ALLOCATIONS, ESTIMATOR_KINDS, FEEDBACKS
 from ..scenarios import EXTENSIONS, SCENARIOS
 from .factors import Factor
 
 __all__ = ["CampaignSpec", "load_spec", "parse_spec", "example_spec", "METRIC_COLUMNS"]
 
-_ESTIMATORS = ("ukf", "ekf", "kf")
 #: How runs are simulated (:class:`CampaignSpec`'s ``method``).
 METHODS = ("auto", "compiled", "fused")
 #: The metrics a spec may rank the worst runs by (columns of the results).
@@ -47,7 +46,7 @@ class CampaignSpec:
     duration, dt : float or None
         Run length and controller sample time (s); None: the scenario's.
     feedback : {"truth", "raw", "kf"}
-    estimator : {"ukf", "ekf", "kf"}
+    estimator : {"ukf", "ekf", "kf", "ins"}
         With ``feedback = "kf"``.
     allocation : {"naive", "fault_aware"}
     method : {"auto", "compiled", "fused"}
@@ -222,7 +221,7 @@ def _validate(spec):
         v = getattr(spec, key)
         if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0):
             _fail(key, f"a positive number of seconds, or leave it out for the scenario's (got {v!r})")
-    for key, valid in (("feedback", FEEDBACKS), ("estimator", _ESTIMATORS), ("allocation", ALLOCATIONS),
+    for key, valid in (("feedback", FEEDBACKS), ("estimator", ESTIMATOR_KINDS), ("allocation", ALLOCATIONS),
                        ("method", METHODS)):
         if getattr(spec, key) not in valid:
             _fail(key, f"one of {list(valid)} (got {getattr(spec, key)!r})")
