@@ -167,20 +167,35 @@ def claims_report(records, estimator_kind="ekf"):
                 ("pos_rms_ss_m", "{:.4f}"), ("att_rms_ss_rad", "{:.4f}"), ("vel_rms_ss", "{:.4f}"),
                 ("thrust_tv_per_s_after_10s", "{:.1f}"), ("chatter_ratio", "{:.1f}")]
         rows = []
-        for m in sorted(paper + noisy, key=lambda m: (m["scenario"], m["controller"], ["truth", "raw", "kf"].index(m["feedback"]))):
+        def order(m):
+            return (m["scenario"], m["controller"], ["truth", "raw", "kf"].index(m["feedback"]),
+                    m.get("estimator") == "ins")
+
+        for m in sorted(paper + noisy, key=order):
+            m = dict(m, feedback=m["feedback"] + (f" ({m['estimator']})" if m.get("estimator") else ""))
             est = "" if "est_rms_eta" not in m else (
                 f" | {m['est_rms_eta'][0]:.4f} / {m['meas_rms_eta'][0]:.4f} | {m['est_rms_eta'][1]:.4f} / {m['meas_rms_eta'][1]:.4f}"
                 f" | {m['est_rms_nu'][0]:.4f} / {m['meas_rms_nu'][0]:.4f} | {m['est_rms_nu'][1]:.4f} / {m['meas_rms_nu'][1]:.4f}")
-            rows.append("| " + " | ".join(_fmt(k, f, m.get(k)) for k, f in cols) + (est if est else " | - | - | - | -") + " |")
+            nees = (f" | {m['nees_mean']:.1f} [{m['nees_interval_95'][0]:.1f}, {m['nees_interval_95'][1]:.1f}], "
+                    f"{m['nees_share_inside_95'] * 100:.0f}%" if "nees_mean" in m else " | -")
+            rows.append("| " + " | ".join(_fmt(k, f, m.get(k)) for k, f in cols) + (est if est else " | - | - | - | -")
+                        + nees + " |")
         out += ["## Noisy feedback (`--noisy`)", "",
                 "The default sensor suite (`auvtrack.blocks.sensors.DEFAULT_SUITE`: position fix 5 cm at 1 Hz, depth 1 cm "
                 "at 10 Hz, AHRS 0.0035 / 0.0087 rad at 100 Hz, DVL 1 cm/s at 5 Hz, gyro 0.0017 rad/s at 100 Hz). "
                 "`raw`: the controller reads the measurements, each channel holding its last sample; `kf`: it reads "
                 f"the estimate of an {estimator_kind.upper()} (filterpy) on the nominal model with an acceleration-bias "
-                "state. The last four columns are estimate / measurement RMS against truth after 10 s: position (m), "
-                "attitude (rad), linear (m/s) and angular (rad/s) velocity.", "",
-                "| " + " | ".join(k for k, _ in cols) + " | position est / meas | attitude est / meas | linear vel est / meas | angular vel est / meas |",
-                "|" + "---|" * (len(cols) + 4), *rows, ""]
+                "state; `kf (ins)`: of the inertial filter, an error-state Kalman filter on a tactical-grade MEMS IMU "
+                "(100 Hz) aided by the same sensors, which needs no vehicle model. The estimate / measurement columns "
+                "are RMS against truth after 10 s: position (m), attitude (rad), linear (m/s) and angular (rad/s) "
+                "velocity. NEES: the inertial filter's normalised estimation error squared after 10 s, its mean "
+                "[the 95% interval of a mean of independent chi-square(15) samples], and the share of steps inside "
+                "the 95% interval of one sample (95% for a consistent filter).", "",
+                "| " + " | ".join(k for k, _ in cols) + " | position est / meas | attitude est / meas | linear vel est / meas | angular vel est / meas | NEES |",
+                "|" + "---|" * (len(cols) + 5), *rows, ""]
+    ins = [m for m in noisy if m.get("estimator") == "ins"]
+    if ins:
+        out += _navigation_section(ins, paper)
     opts = [m for m in records if m["variant"] in ("zero_s", "leakage", "deadzone", "thin_layer")]
     if opts:
         out += ["## Reaching phase and adaptation drift (line)", "",
@@ -191,6 +206,31 @@ def claims_report(records, estimator_kind="ekf"):
                 metrics_table([_find(paper, "line", c) for c in ctrl] + opts), ""]
     out += _extension_section(records)
     return "\n".join(out)
+
+
+def _navigation_section(ins, paper):
+    """The inertial filter against issue 13's targets, run by run."""
+    lines = ["## Navigation with the inertial filter (`kf (ins)`)", "",
+             "Targets: linear-velocity estimate RMS at most a third of the DVL samples' error, position at most a "
+             "third of the fix's, attitude at most the AHRS's, and tracking at most "
+             "1.2 sqrt(truth-feedback RMS^2 + position-estimate RMS^2) (the controller loses nothing beyond the "
+             "navigation error).", "",
+             "| scenario | controller | velocity est / DVL | position est / fix | attitude est / AHRS | tracking / bound "
+             "| NEES mean | wall (s) |", "|---|---|---|---|---|---|---|---|"]
+    for m in sorted(ins, key=lambda m: (m["scenario"], m["controller"])):
+        truth = _find(paper, m["scenario"], m["controller"])
+        bound = 1.2 * (truth["pos_rms_ss_m"] ** 2 + m["est_rms_eta"][0] ** 2) ** 0.5 if truth else float("nan")
+
+        def verdict(a, b):
+            return f"{a:.4f} / {b:.4f} {'(met)' if a <= b else '(missed)'}"
+        lines.append(f"| {m['scenario']} | {m['controller']} | {verdict(m['est_rms_nu'][0], m['meas_rms_nu'][0] / 3)} | "
+                     f"{verdict(m['est_rms_eta'][0], m['meas_rms_eta'][0] / 3)} | "
+                     f"{verdict(m['est_rms_eta'][1], m['meas_rms_eta'][1])} | {verdict(m['pos_rms_ss_m'], bound)} | "
+                     f"{m['nees_mean']:.1f} | {m['wall_s']:.1f} |")
+    lines += ["", "The bounds shown are the targets (a third of the sensor's error, and the tracking bound). The "
+              "filter runs in the Python loop (it has no compiled kernel yet), so these runs are far from the "
+              "compiled loop's speed.", ""]
+    return lines
 
 
 _EXTENSION_TEXT = {

@@ -106,7 +106,8 @@ def noisy_figures(runs, name, outdir):
     Parameters
     ----------
     runs : dict
-        ``(controller, feedback) -> Run`` with feedback "truth", "raw", "kf".
+        ``(controller, feedback) -> Run`` with feedback "truth", "raw", "kf" (the model-based
+        estimator) and, if run, "ins" (the inertial filter).
     name : str
         The scenario.
     outdir : path
@@ -115,35 +116,42 @@ def noisy_figures(runs, name, outdir):
     -------
     list of Path
         ``<name>_estimation.png`` (truth, measurement and estimate of a few channels, ANITSMC
-        with kf feedback) and ``<name>_feedback_errors.png`` (position-error norm with
-        truth, raw and kf feedback, ANITSMC and APISM side by side).
+        with kf feedback, and the inertial filter's estimate where it ran) and
+        ``<name>_feedback_errors.png`` (position-error norm with truth, raw, kf and ins
+        feedback, ANITSMC and APISM side by side).
     """
     outdir = Path(outdir)
     paths = []
-    r = runs[("anitsmc", "kf")]
+    # one column per estimator, each its own closed-loop run (its truth differs: the feedback
+    # shapes the motion)
+    columns = [(key, label) for key, label in ((("anitsmc", "kf"), "EKF"), (("anitsmc", "ins"), "INS"))
+               if key in runs]
     channels = [("eta", 0, "x (m)"), ("eta", 2, "z (m)"), ("eta", 5, "psi (rad)"), ("nu", 0, "u (m/s)"),
                 ("nu", 4, "q (rad/s)")]
-    fig, axes = new_figure(len(channels), 1, figsize=(9, 2.0 * len(channels)), sharex=True)
-    window = r.t <= 20.0
-    for ax, (sig, i, lab) in zip(axes, channels):
-        truth = r.signals[sig][i]
-        meas = r.signals[sig + "_m"][i]
-        est = r.signals[sig + "_hat"][i]
-        if sig == "eta" and i >= 3:
-            meas = truth + np.angle(np.exp(1j * (meas - truth)))  # measured angles are wrapped
-        ax.plot(r.t[window], meas[window], ".", ms=2, color="0.6", label="measurement")
-        ax.plot(r.t[window], truth[window], "k", lw=1.0, label="truth")
-        ax.plot(r.t[window], est[window], "C3", lw=0.9, label="estimate")
-        ax.set_ylabel(lab)
-        ax.grid(True, alpha=0.3)
-    axes[0].legend(loc="upper right", fontsize=8)
-    axes[0].set_title(f"{name}: truth, measurements and estimate (ANITSMC, kf feedback, first 20 s)")
-    axes[-1].set_xlabel("time (s)")
+    fig, axes = new_figure(len(channels), len(columns), figsize=(9 * len(columns), 2.0 * len(channels)),
+                           sharex=True, squeeze=False)
+    for col, (key, label) in enumerate(columns):
+        r = runs[key]
+        window = r.t <= 20.0
+        for ax, (sig, i, lab) in zip(axes[:, col], channels):
+            truth = r.signals[sig][i]
+            meas = r.signals[sig + "_m"][i]
+            est = r.signals[sig + "_hat"][i]
+            if sig == "eta" and i >= 3:
+                meas = truth + np.angle(np.exp(1j * (meas - truth)))  # measured angles are wrapped
+            ax.plot(r.t[window], meas[window], ".", ms=2, color="0.6", label="measurement")
+            ax.plot(r.t[window], truth[window], "k", lw=1.0, label="truth")
+            ax.plot(r.t[window], est[window], "C3", lw=0.9, label=f"estimate ({label})")
+            ax.set_ylabel(lab)
+            ax.grid(True, alpha=0.3)
+        axes[0, col].legend(loc="upper right", fontsize=8)
+        axes[0, col].set_title(f"{name}: truth, measurements and the {label}'s estimate (ANITSMC fed by it, first 20 s)")
+        axes[-1, col].set_xlabel("time (s)")
     paths.append(save_figure(fig, outdir / f"{name}_estimation.png"))
 
     fig, axes = new_figure(1, 2, figsize=(12, 4), sharey=True)
     for ax, ctrl in zip(axes, ("anitsmc", "apism")):
-        for fb, color in (("truth", "k"), ("raw", "C0"), ("kf", "C3")):
+        for fb, color in (("truth", "k"), ("raw", "C0"), ("kf", "C3"), ("ins", "C2")):
             rr = runs.get((ctrl, fb))
             if rr is None:
                 continue

@@ -36,10 +36,12 @@ class RunSpec:
     steady_from: float = 50.0     # start of the steady state for the *_ss metrics (s)
     feedback: str = "truth"       # "truth", "raw" (sensors held), "kf" (through the estimator)
     allocation: str = "naive"     # "naive" (the paper's pseudo-inverse, clipped) or "fault_aware"
+    estimator: str = None         # of feedback "kf": None the model-based ESTIMATOR_KIND, or "ins"
 
     @property
     def label(self):
-        return f"{self.scenario}_{self.controller}_{self.variant}" + ("" if self.feedback == "truth" else f"_{self.feedback}")
+        return (f"{self.scenario}_{self.controller}_{self.variant}" + ("" if self.feedback == "truth" else f"_{self.feedback}")
+                + (f"_{self.estimator}" if self.estimator else ""))
 
 
 PAPER_RUNS = tuple(RunSpec(s, c) for s in ("line", "helix") for c in ("anitsmc", "apism"))
@@ -68,10 +70,11 @@ EXTENSION_RUNS = tuple(
                                ("line_fault", "fault_aware", "fault_aware"), ("helix_bluerov2", "t200", "fault_aware")))
 
 
-#: Noisy feedback (``--noisy``): the default sensor suite, raw or through the estimator (an EKF
-#: with an acceleration-bias state; the UKF gives the same figures at three times the cost).
-NOISY_RUNS = tuple(RunSpec(s, c, "noisy", feedback=f) for s in ("line", "helix") for c in ("anitsmc", "apism")
-                   for f in ("raw", "kf"))
+#: Noisy feedback (``--noisy``): the default sensor suite, raw or through an estimator: an EKF on
+#: the controller's model with an acceleration-bias state (the UKF gives the same figures at three
+#: times the cost), or the IMU-driven inertial filter (``ins``).
+NOISY_RUNS = tuple(RunSpec(s, c, "noisy", feedback=f, estimator=e) for s in ("line", "helix")
+                   for c in ("anitsmc", "apism") for f, e in (("raw", None), ("kf", None), ("kf", "ins")))
 ESTIMATOR_KIND = "ekf"
 
 
@@ -79,7 +82,8 @@ def _execute(spec):
     sc = get_scenario(spec.scenario)
     gains = sc.gains.replace(**dict(spec.gains_changes)) if spec.gains_changes else None
     r = run(sc, spec.controller, dt=spec.dt, duration=spec.duration, zero_s=spec.zero_s, gains=gains,
-            rtol=1e-4, atol=1e-6, feedback=spec.feedback, estimator_kind=ESTIMATOR_KIND, allocation=spec.allocation)
+            rtol=1e-4, atol=1e-6, feedback=spec.feedback, estimator_kind=spec.estimator or ESTIMATOR_KIND,
+            allocation=spec.allocation)
     m = compute_metrics(r, steady_from=spec.steady_from)
     m["variant"] = spec.variant
     m.update(_chatter(r))
@@ -199,7 +203,7 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
     for name in ("line", "helix"):
         figs += scenario_figures([results[s][0] for s in PAPER_RUNS if s.scenario == name], outdir)
         if noisy:
-            by_feedback = {(s.controller, s.feedback): results[s][0] for s in PAPER_RUNS + NOISY_RUNS
+            by_feedback = {(s.controller, s.estimator or s.feedback): results[s][0] for s in PAPER_RUNS + NOISY_RUNS
                            if s.scenario == name}
             figs += noisy_figures(by_feedback, name, outdir)
     if extras:
