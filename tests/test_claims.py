@@ -96,3 +96,16 @@ def test_the_extension_section_compares_the_allocators_and_says_what_did_not_tra
     assert "apism on the BlueROV2 with the T200 model does not track (position RMS 1.50 m" in rep
     assert "anitsmc on the BlueROV2" not in rep                     # it tracked
     assert "## Beyond the paper's water" not in claims_report(_paper())
+
+
+def test_the_inertial_filter_s_targets_met_and_missed():
+    est = dict(variant="noisy", feedback="kf", estimator="ins", meas_rms_eta=[0.078, 0.010], meas_rms_nu=[0.017, 0.003],
+               est_rms_nu=[0.005, 0.002], nees_mean=15.2, nees_interval_95=[14.9, 15.1], nees_share_inside_95=0.93)
+    good = _record("line", "anitsmc", est_rms_eta=[0.015, 0.001], pos_rms_ss_m=0.016, **est)   # bound 1.2*sqrt(.01^2+.015^2)
+    bad = _record("line", "apism", est_rms_eta=[0.030, 0.02], pos_rms_ss_m=0.05, **dict(est, est_rms_nu=[0.009, 0.002]))
+    rep = claims_report(_paper() + [good, bad])
+    rows = {line.split(" | ")[1]: line for line in rep.splitlines() if line.startswith("| line | ") and "/" in line
+            and "NEES" not in line and line.count("(") >= 4}
+    assert rows["anitsmc"].count("(met)") == 4
+    assert rows["apism"].count("(missed)") == 4                    # velocity, position, attitude, tracking
+    assert "| line | anitsmc | kf (ins) |" in rep and "15.2 [14.9, 15.1], 93%" in rep
