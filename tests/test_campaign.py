@@ -262,3 +262,17 @@ def test_the_compiled_campaign_equals_the_fused_one(tmp_path):
     compiled = run_campaign(dataclasses.replace(SHORT, duration=30.0, method="compiled"), tmp_path / "compiled",
                             workers=1, progress=False)
     pd.testing.assert_frame_equal(_rows(fused), _rows(compiled))
+
+
+def test_a_campaign_sent_to_an_existing_dask_scheduler(tmp_path, monkeypatch):
+    # --scheduler / DASK_SCHEDULER_ADDRESS: the same campaign on a cluster this process did not start
+    from distributed import LocalCluster
+
+    spec = dataclasses.replace(SHORT, runs=6, keep_worst=0, keep_runs=())
+    alone = run_campaign(spec, tmp_path / "alone", workers=1, progress=False)
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", cluster.scheduler_address)
+        said = []
+        remote = run_campaign(spec, tmp_path / "remote", progress=False, log=said.append)
+    pd.testing.assert_frame_equal(_rows(alone), _rows(remote))
+    assert any(cluster.scheduler_address in line for line in said)
