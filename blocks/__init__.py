@@ -10,6 +10,8 @@ from .diagram import LOGGED_SIGNALS, closed_loop, initial_state, reading
 from .disturbances import disturbance, no_disturbance, paper_disturbance
 from .estimation import ESTIMATORS, estimator, estimator_counters, measurement_hold
 from .gains import Gains
+from .inertial import InertialFilter, ins_estimator
+from .inertial_sensing import imu
 from .sensing import DEFAULT_SUITE, SensorGroup, sensors
 
 __all__ = [
@@ -18,4 +20,5 @@ __all__ = [
     "reference", "Gains", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "spow",
     "closed_loop", "initial_state", "reading", "LOGGED_SIGNALS",
     "sensors", "SensorGroup", "DEFAULT_SUITE", "estimator", "estimator_counters", "measurement_hold", "ESTIMATORS",
+    "imu", "ins_estimator", "InertialFilter",
 ]

@@ -132,7 +132,7 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant", attitude="euler", current
         :func:`~auvtrack.plant.dynamics.current_force_balance`). Euler attitude only.
     acceleration : bool, optional
         Also outputs ``nu_dot[0..5]`` (m/s^2, rad/s^2), the body acceleration of eq. (29) under
-        this instant's inputs, for an IMU (:func:`~auvtrack.blocks.imu`). The block then has
+        this instant's inputs, for an IMU (:func:`auvtrack.blocks.imu`). The block then has
         direct feedthrough. Euler attitude only.
 
     Returns
