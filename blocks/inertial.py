@@ -32,7 +32,7 @@ from ..core.signals import signal_labels
 from ..plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
 from .sensing import DEFAULT_SUITE, validate_suite
 
-__all__ = ["ImuErrors", "TACTICAL_MEMS", "InsState", "mechanise", "error_transition", "InertialFilter", "ins_estimator",
+__all__ = ["ImuErrors", "TACTICAL_MEMS", "InsState", "mechanise", "error_transition", "InertialFilter", "ins_estimator", "ins_logged_states",
            "skew", "quaternion_multiply", "rotation_vector_quaternion"]
 
 GRAVITY = 9.81
@@ -288,6 +288,14 @@ class InertialFilter:
 _AIDING = {"fix": (0, 1), "depth": (2,), "attitude": (3, 4, 5), "dvl": (6, 7, 8)}
 _N_NOMINAL = 3 + 3 + 4 + 3 + 3 + 3 + 1              # p, v, q, b_a, b_g, the rate, the continuous heading
 _N_STATES = _N_NOMINAL + 15 * 15 + len(_AIDING)       # ... P, and each aiding's refused count
+
+
+def ins_logged_states(X):
+    """The inertial filter block's logged states by name: ``p``, ``v`` (3, N), ``q`` (4, N),
+    ``b_a``, ``b_g`` (3, N) and ``P`` (N, 15, 15), from its states over a run, shape (249, N)."""
+    X = np.asarray(X)
+    return {"p": X[0:3], "v": X[3:6], "q": X[6:10], "b_a": X[10:13], "b_g": X[13:16],
+            "P": X[_N_NOMINAL:_N_NOMINAL + 225].T.reshape(-1, 15, 15)}
 
 
 def _unpack(filt, x):

@@ -6,6 +6,7 @@ import math
 import numpy as np
 from scipy.stats import chi2
 
+from ..blocks.inertial import ins_logged_states
 from ..core.angles import wrap_angle
 from ..plant.kinematics import J1
 from ..plant.quaternion import quaternion_from_euler
@@ -70,10 +71,10 @@ def nees_series(sig):
     -------
     ndarray, shape (N,)
     """
-    x, bias = np.asarray(sig["ins_state"]), np.asarray(sig["imu_bias"])
+    x, bias = ins_logged_states(sig["ins_state"]), np.asarray(sig["imu_bias"])
     eta, nu = sig["eta"], sig["nu"]
     q_true = _quaternions(eta[3:6])
-    q_hat = x[6:10].T / np.linalg.norm(x[6:10], axis=0)[:, None]
+    q_hat = x["q"].T / np.linalg.norm(x["q"], axis=0)[:, None]
     w, v = q_hat[:, 0], -q_hat[:, 1:]                   # conjugate of the estimate, then times the truth
     dq_w = w * q_true[:, 0] - np.einsum("ij,ij->i", v, q_true[:, 1:])
     dq_v = w[:, None] * q_true[:, 1:] + q_true[:, :1] * v + np.cross(v, q_true[:, 1:])
@@ -83,10 +84,9 @@ def nees_series(sig):
     dtheta = sign[:, None] * dq_v * np.where(norm_v > 1e-12, angle / np.maximum(norm_v, 1e-300), 2.0)[:, None]
     R_true = np.array([J1(*e) for e in eta[3:6].T])
     v_true = np.einsum("kij,jk->ki", R_true, nu[:3])
-    e = np.concatenate([eta[:3].T - x[0:3].T, v_true - x[3:6].T, dtheta, bias[:3].T - x[10:13].T,
-                        bias[3:6].T - x[13:16].T], axis=1)
-    P = x[20:245].T.reshape(-1, 15, 15)
-    return np.einsum("ki,ki->k", e, np.linalg.solve(P, e[:, :, None])[:, :, 0])
+    e = np.concatenate([eta[:3].T - x["p"].T, v_true - x["v"].T, dtheta, bias[:3].T - x["b_a"].T,
+                        bias[3:6].T - x["b_g"].T], axis=1)
+    return np.einsum("ki,ki->k", e, np.linalg.solve(x["P"], e[:, :, None])[:, :, 0])
 
 
 def _nees_metrics(t, sig, after):

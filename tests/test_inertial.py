@@ -214,3 +214,18 @@ def test_the_ins_in_the_closed_loop_beats_its_sensors():
     assert m["est_rms_eta"][1] < m["meas_rms_eta"][1] / 3                 # attitude: better than the AHRS
     again = run("line", "anitsmc", duration=2.0, feedback="kf", estimator_kind="ins", seed=1)
     np.testing.assert_array_equal(again.signals["eta_hat"], r.signals["eta_hat"][:, :again.t.size])
+    # the metrics' NEES, vectorised over the run, against the filter's own error at a few steps
+    from auvtrack.blocks.inertial import ins_logged_states
+    from auvtrack.experiments.metrics import nees_series
+    from auvtrack.plant.kinematics import J1
+
+    nees, logged, sig = nees_series(r.signals), ins_logged_states(r.signals["ins_state"]), r.signals
+    filt = InertialFilter(np.zeros(6), np.zeros(6))
+    for k in (50, 1000, 1999):
+        s = filt.state
+        s.p, s.v, s.q, s.b_a, s.b_g = (logged[key][:, k] for key in ("p", "v", "q", "b_a", "b_g"))
+        eta, nu = sig["eta"][:, k], sig["nu"][:, k]
+        e = filt.error_against(eta[:3], J1(*eta[3:]) @ nu[:3], np.array(quaternion_from_euler(*eta[3:])),
+                               sig["imu_bias"][:3, k], sig["imu_bias"][3:, k])
+        assert nees[k] == pytest.approx(e @ np.linalg.solve(logged["P"][k], e), rel=1e-9)
+    assert 5 < m["nees_mean"] < 40
