@@ -13,7 +13,8 @@ import numpy as np
 from ..experiments.campaign import example_spec, load_spec
 from ..experiments.campaign import run as run_campaign
 from ..experiments.campaign.factors import _TEXT
-from ..experiments.campaign.summary import SUMMARY_METRICS, summary_markdown
+from ..experiments.campaign.summary import (SENSITIVITY_METRICS, SUMMARY_METRICS, sensitivity_metrics,
+                                           summary_markdown)
 from .figures import new_figure, save_figure
 from .outputs import check_writable, write_atomic
 
@@ -82,9 +83,9 @@ def campaign_figures(spec, table, out):
     names.append(save_figure(fig, out / "cdfs.png").name)
 
     numeric = [f for f in spec.factors if f.name not in _TEXT and f.dist != "fixed"]
-    # what a factor does to the tracking; a run too short for a steady state: to the thrust
-    metric = next((m for m in ("pos_rms_ss_m", "thrust_tv_per_s") if table[m].notna().any()), None)
-    if numeric and metric:
+    # each metric against each factor, a figure per metric (the tracking's is sensitivity.png);
+    # a metric without values (a steady state after a short run's end) has none
+    for metric in sensitivity_metrics(table) if numeric else ():
         cols = min(4, len(numeric))
         rows = -(-len(numeric) // cols)
         fig, axes = new_figure(rows, cols, figsize=(3.6 * cols, 3.0 * rows), squeeze=False)
@@ -99,10 +100,12 @@ def campaign_figures(spec, table, out):
             _log_scale_if_positive(ax, "y", [g[metric].to_numpy(dtype=float, na_value=np.nan) for _, g in groups])
         for ax in axes.ravel()[len(numeric):]:
             ax.set_visible(False)
-        axes[0, 0].set_ylabel({"pos_rms_ss_m": "pos. RMS t>=50 s (m)", "thrust_tv_per_s": "thrust TV (N/s)"}[metric])
+        axes[0, 0].set_ylabel(SENSITIVITY_METRICS[metric])
         axes[0, 0].legend(fontsize=8)
-        fig.suptitle(f"{metric} against each factor (lines: binned medians)")
-        names.append(save_figure(fig, out / "sensitivity.png").name)
+        fig.suptitle(f"{SENSITIVITY_METRICS[metric]} against each factor (lines: binned medians; a settle time "
+                     "that never came is left out)")
+        file = "sensitivity.png" if metric == "pos_rms_ss_m" else f"sensitivity_{metric}.png"
+        names.append(save_figure(fig, out / file).name)
 
     series = sorted((out / "series").glob("run_*.npz"))
     if series:

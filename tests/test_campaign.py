@@ -250,7 +250,10 @@ def test_the_command_line(tmp_path, capsys):
     assert main(["campaign", str(good), "--out", str(tmp_path / "out"), "--workers", "1"]) == 0
     summary = (tmp_path / "out" / "summary.md").read_text()
     assert "| line | anitsmc | 3 | 3 | 0 | 0 |" in summary
-    for png in ("boxplots.png", "cdfs.png", "sensitivity.png", "worst_runs.png"):
+    # 10 s runs have no steady state: the thrust's sensitivity figures, not the tracking's
+    assert not (tmp_path / "out" / "sensitivity.png").exists()
+    for png in ("boxplots.png", "cdfs.png", "sensitivity_thrust_tv_per_s.png", "sensitivity_settle_5cm_s.png",
+                "worst_runs.png"):
         assert (tmp_path / "out" / png).stat().st_size > 10_000
     assert len(pd.read_parquet(tmp_path / "out" / "runs")) == 6          # the rows, as any Parquet reader sees them
     assert os.path.exists(tmp_path / "out" / "campaign.json")

@@ -13,7 +13,7 @@ from auvtrack.links import LinkError, MavlinkLink
 from auvtrack.links.frames import FrameCheck, enable_signing, pack
 from auvtrack.links.messages import CONTROLLER_SYSID, LOCKSTEP_FLAG, new_mavlink, time_usec
 from auvtrack.apps.sitl import start_endpoint, stop_endpoint
-from loopback import Relay, client as _client, command as _command, hello as _hello, odometry as _odometry
+from loopback import Relay, client as _client, command as _command, hello as _hello, odometry as _odometry, settled
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +31,8 @@ def test_lockstep_sitl_equals_in_process_run(endpoint, in_process):
     sitl = run("line", "apism", duration=20.0, link_address=ep.address)
     _same(sitl, in_process)
     assert sitl.feedback == "sitl" and sitl.options["link"]["steps"] == 2001
-    assert ep.ep.stats["applied"] == 2001 and ep.ep.stats["rejected"] == 0
+    # the endpoint counts a command after answering it: the last count may trail the last reply
+    assert settled(lambda: ep.ep.stats["applied"] == 2001) and ep.ep.stats["rejected"] == 0
 
 
 def test_lockstep_sitl_anitsmc_amplifies_the_wire_rounding(endpoint):

@@ -10,7 +10,7 @@ from scipy.stats import rankdata
 from .factors import _TEXT
 
 __all__ = ["case_statistics", "sensitivity", "paired_comparison", "summary_markdown", "wilson_interval",
-           "SUMMARY_METRICS"]
+           "SUMMARY_METRICS", "SENSITIVITY_METRICS", "sensitivity_metrics"]
 
 #: The metrics summarised, with their labels (settle time: a run that never settles counts as
 #: never, i.e. +inf, in its percentiles).
@@ -21,6 +21,18 @@ SUMMARY_METRICS = {
     "sat_fraction_after_10s": "saturated share after 10 s",
 }
 _PERCENTILES = (5, 50, 95)
+#: The metrics set against every factor (sensitivity), with their labels; the whole run's thrust
+#: variation only when runs are too short for the one after 10 s (:func:`sensitivity_metrics`).
+SENSITIVITY_METRICS = {"pos_rms_ss_m": "pos. RMS t>=50 s (m)", "settle_5cm_s": "settle 5 cm (s)",
+                       "thrust_tv_per_s_after_10s": "thrust TV after 10 s (N/s)", "thrust_tv_per_s": "thrust TV (N/s)"}
+
+
+def sensitivity_metrics(table):
+    """The :data:`SENSITIVITY_METRICS` a table has values of, in order."""
+    have = [m for m in SENSITIVITY_METRICS if m in table and table[m].notna().any()]
+    if "thrust_tv_per_s_after_10s" in have:
+        have.remove("thrust_tv_per_s")
+    return have
 
 
 def wilson_interval(successes, n, z=1.959963984540054):
@@ -167,14 +179,20 @@ def summary_markdown(spec, table, wall_s=None, figures=()):
         for scenario, (a, b, share, n) in paired.items():
             lines.append(f"- {scenario}: {a} tracks closer than {b} (pos. RMS t>=50 s) on {share * 100:.1f}% "
                          f"of {n} draws.")
-    sens = sensitivity(table, spec.factors)
-    if sens and any(sens.values()):
-        names = [f.name for f in spec.factors if any(f.name in row for row in sens.values())]
-        lines += ["", "## Sensitivity: Spearman rank correlation of pos. RMS t>=50 s with each factor", ""]
-        lines.append("| factor | " + " | ".join(sens) + " |")
-        lines.append("|---|" + "---|" * len(sens))
+    columns, names = [], []
+    for metric in sensitivity_metrics(table):
+        label = SENSITIVITY_METRICS[metric]
+        for controller, row in sensitivity(table, spec.factors, metric).items():
+            columns.append((f"{controller}: {label}", row))
+            names += [n for n in row if n not in names]
+    if columns:
+        lines += ["", "## Sensitivity: Spearman rank correlation of each metric with each factor", "",
+                  "Over the runs that finished (a settle time that never came is left out); near 0: the metric does "
+                  "not follow the factor, near +-1: it follows it monotonically.", ""]
+        lines.append("| factor | " + " | ".join(c for c, _ in columns) + " |")
+        lines.append("|---|" + "---|" * len(columns))
         for name in names:
-            lines.append(f"| {name} | " + " | ".join(_fmt(sens[c].get(name, math.nan)) for c in sens) + " |")
+            lines.append(f"| {name} | " + " | ".join(_fmt(row.get(name, math.nan)) for _, row in columns) + " |")
     failed = table[table["status"] != "ok"]
     if len(failed):
         lines += ["", "## Runs that did not finish", ""]
