@@ -156,14 +156,19 @@ class Case:
         values = draw_factors(spec.factors, spec.seed, draw)
         row = {"run": run, "draw": draw, "scenario": scenario, "controller": controller, **values}
         try:
-            sc = self.scenario_for(values)
-            built = self.build(sc, values, draw)
-            X, Y, stopped = self._simulate(built)
-        except (ValueError, ArithmeticError, KinematicSingularityError) as exc:
+            return self._fly(dict(row), values, draw, start)
+        except Exception as exc:  # noqa: BLE001 - a run that fails is a row, never the campaign's end
             diverged = isinstance(exc, (ArithmeticError, KinematicSingularityError)) or "finite" in str(exc)
             row.update(status="diverged" if diverged else "error", message=f"{type(exc).__name__}: {exc}",
                        wall_s=time.perf_counter() - start)
             return row, None
+
+    def _fly(self, row, values, draw, start):
+        # fly(): the run and its row, which gets the metrics (an exception leaves fly's row clean)
+        spec, controller = self.spec, self.controller
+        sc = self.scenario_for(values)
+        built = self.build(sc, values, draw)
+        X, Y, stopped = self._simulate(built)
         if stopped is not None:
             x = X[:, stopped]
             pitch = math.degrees(x[4]) if math.isfinite(x[4]) else float("nan")
@@ -179,8 +184,7 @@ class Case:
             return row, record
         record = record_run(built, sc, controller, spec.feedback, self.dt, self.t, Y, X,
                             time.perf_counter() - start, allocation=spec.allocation)
-        metrics = compute_metrics(record)
-        for key, value in metrics.items():
+        for key, value in compute_metrics(record).items():
             if key in _OPTION_KEYS:
                 continue
             if isinstance(value, list):
