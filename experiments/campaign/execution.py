@@ -69,8 +69,8 @@ def run(spec, out=None, workers=None, scheduler=None, executor="dask", progress=
     progress : bool
         A progress bar on standard error (runs done, runs/s, ETA).
     keep_series : bool
-        Save the time series of the spec's worst and chosen runs (flown again alone here: a
-        run is a pure function of the spec and its number).
+        Save the time series of the spec's worst and chosen runs, flown again on the same
+        workers after the campaign (a run is a pure function of the spec and its number).
     log : callable, optional
         ``log(text)`` for the lines a person reads (the dashboard's address, what was
         resumed); default: standard error.
@@ -96,7 +96,7 @@ def run(spec, out=None, workers=None, scheduler=None, executor="dask", progress=
     say = log or (lambda text: print(text, file=sys.stderr, flush=True))
     if out is None:
         with tempfile.TemporaryDirectory(prefix="auvtrack-campaign-") as tmp:
-            return run(spec, tmp, workers, scheduler, executor, progress, keep_series, log)
+            return run(spec, tmp, workers, scheduler, executor, progress, keep_series, log, stop)
     store = ResultStore(out, spec)
     todo = [b for b in range(store.n_batches) if b not in store.done()]
     if len(todo) < store.n_batches:
