@@ -98,7 +98,8 @@ def run(spec, out=None, workers=None, scheduler=None, executor="dask", progress=
         with tempfile.TemporaryDirectory(prefix="auvtrack-campaign-") as tmp:
             return run(spec, tmp, workers, scheduler, executor, progress, keep_series, log, stop)
     store = ResultStore(out, spec)
-    todo = [b for b in range(store.n_batches) if b not in store.done()]
+    done = store.done()                      # reads every batch file: once
+    todo = [b for b in range(store.n_batches) if b not in done]
     if len(todo) < store.n_batches:
         say(f"resuming: {store.n_batches - len(todo)} of {store.n_batches} batches are in {store.runs_dir}")
     bar = _Progress(spec.runs, spec.runs - sum(len(batch_runs(spec, b)) for b in todo), progress)
@@ -109,18 +110,19 @@ def run(spec, out=None, workers=None, scheduler=None, executor="dask", progress=
         try:
             for b, rows in pool.map(_fly_batch, todo):
                 store.write(b, rows)
+                done.add(b)
                 bar.update(len(rows))
                 if stop is not None and stop.is_set():
                     raise KeyboardInterrupt(f"stopped after batch {b}")
         finally:
             bar.close()
         wall = time.perf_counter() - started
-        table = store.table()
+        table = store.table(done)
         if keep_series:
             for r, record in pool.map(_fly_series, _runs_to_keep(spec, table)):
                 if record is not None:
                     store.write_series(r, record)
-    store.write_manifest(_version(), wall_s=round(wall, 3), executor=executor, workers=workers,
+    store.write_manifest(_version(), len(done), wall_s=round(wall, 3), executor=executor, workers=workers,
                          scheduler=scheduler)
     return table
 

@@ -134,13 +134,19 @@ class ResultStore:
         pq.write_table(table, tmp)
         os.replace(tmp, path)
 
-    def table(self):
+    def table(self, batches=None):
         """Every written row as a pandas DataFrame, sorted by run (metric columns missing from a
-        batch whose runs all failed are NaN)."""
+        batch whose runs all failed are NaN).
+
+        Parameters
+        ----------
+        batches : set of int, optional
+            The batches written whole, when the caller knows them; default :meth:`done`.
+        """
         import pandas as pd
         import pyarrow.parquet as pq
 
-        frames = [pq.read_table(self.path(b)).to_pandas() for b in sorted(self.done())]
+        frames = [pq.read_table(self.path(b)).to_pandas() for b in sorted(self.done() if batches is None else batches)]
         if not frames:
             return pd.DataFrame(columns=self.schema().names)
         df = pd.concat(frames, ignore_index=True)
@@ -157,10 +163,10 @@ class ResultStore:
         os.replace(tmp, path)
         return path
 
-    def write_manifest(self, version, **extra):
+    def write_manifest(self, version, batches_done, **extra):
         """``campaign.json``: the package version, the spec's digest, the batches and ``extra``."""
         data = {"auvtrack_version": version, "spec_digest": _digest(self.spec), "runs": self.spec.runs,
-                "batches": self.n_batches, "batches_done": len(self.done()), **extra}
+                "batches": self.n_batches, "batches_done": batches_done, **extra}
         self._write_text(self.out / "campaign.json", json.dumps(data, indent=2) + "\n")
 
     @staticmethod
