@@ -33,7 +33,7 @@ from ..plant.quaternion import euler_from_quaternion, quaternion_from_euler, qua
 from .sensing import DEFAULT_SUITE, validate_suite
 
 __all__ = ["ImuErrors", "TACTICAL_MEMS", "InsState", "mechanise", "error_transition", "InertialFilter", "ins_estimator", "ins_logged_states",
-           "skew", "quaternion_multiply", "rotation_vector_quaternion"]
+           "skew", "quaternion_multiply", "rotation_vector_quaternion", "rotation_vector_between"]
 
 GRAVITY = 9.81
 
@@ -91,6 +91,23 @@ def rotation_vector_quaternion(phi):
         return np.array([1.0, 0.5 * phi[0], 0.5 * phi[1], 0.5 * phi[2]]) / math.sqrt(1 + 0.25 * angle ** 2)
     s = math.sin(angle / 2) / angle
     return np.array([math.cos(angle / 2), s * phi[0], s * phi[1], s * phi[2]])
+
+
+def rotation_vector_between(q_from, q_to):
+    """The rotation vector (rad, in ``q_from``'s body frame) that turns ``q_from`` into ``q_to``:
+    ``2 log(q_from^* q_to)``, the shorter way round; the inverse of
+    :func:`rotation_vector_quaternion`. Quaternions ``[w, x, y, z]`` of shape (4,), or (N, 4)
+    for N pairs (then the result is (N, 3))."""
+    a, b = np.asarray(q_from, float), np.asarray(q_to, float)
+    a2, b2 = np.atleast_2d(a), np.atleast_2d(b)
+    w = a2[:, 0] * b2[:, 0] + np.einsum("ij,ij->i", a2[:, 1:], b2[:, 1:])        # (a^* b)_w
+    v = a2[:, :1] * b2[:, 1:] - b2[:, :1] * a2[:, 1:] - np.cross(a2[:, 1:], b2[:, 1:])
+    v = np.where(w[:, None] < 0, -v, v)                                           # the shorter way
+    w = np.abs(w)
+    norm = np.linalg.norm(v, axis=1)
+    scale = np.where(norm > 1e-12, 2 * np.arctan2(norm, w) / np.maximum(norm, 1e-300), 2 / np.maximum(w, 1e-300))
+    out = v * scale[:, None]
+    return out[0] if a.ndim == 1 and b.ndim == 1 else out
 
 
 @dataclass
@@ -252,15 +269,10 @@ class InertialFilter:
         """Correct with an AHRS attitude (roll, pitch, heading, rad), noise ``std`` (3, rad): the
         residual is the body-frame rotation from the estimate to the measurement, so angles
         need no wrapping."""
-        q_m = np.array(quaternion_from_euler(*euler))
-        dq = quaternion_multiply(self.state.q * np.array([1.0, -1.0, -1.0, -1.0]), q_m)
-        if dq[0] < 0:
-            dq = -dq
-        angle = 2 * math.atan2(np.linalg.norm(dq[1:]), dq[0])
-        axis = dq[1:] / max(np.linalg.norm(dq[1:]), 1e-300)
+        residual = rotation_vector_between(self.state.q, np.array(quaternion_from_euler(*euler)))
         H = np.zeros((3, 15))
         H[:, 6:9] = np.eye(3)
-        return self._correct("attitude", axis * angle, H, np.diag(np.asarray(std, float) ** 2))
+        return self._correct("attitude", residual, H, np.diag(np.asarray(std, float) ** 2))
 
     def estimate(self, w_m=None):
         """``(eta_hat, nu_hat)``: pose (m, rad) and body velocity; the angular velocity is the
@@ -274,12 +286,7 @@ class InertialFilter:
     def error_against(self, p, v, q, b_a=None, b_g=None):
         """The true error state ``[dp, dv, dtheta, db_a, db_g]`` of a known truth (for NEES)."""
         s = self.state
-        dq = quaternion_multiply(s.q * np.array([1.0, -1.0, -1.0, -1.0]), np.asarray(q, float))
-        if dq[0] < 0:
-            dq = -dq
-        dtheta = 2 * dq[1:] / max(dq[0], 1e-12) if np.linalg.norm(dq[1:]) < 1e-6 else (
-            dq[1:] / np.linalg.norm(dq[1:]) * 2 * math.atan2(np.linalg.norm(dq[1:]), dq[0]))
-        return np.r_[np.asarray(p) - s.p, np.asarray(v) - s.v, dtheta,
+        return np.r_[np.asarray(p) - s.p, np.asarray(v) - s.v, rotation_vector_between(s.q, q),
                      (np.zeros(3) if b_a is None else np.asarray(b_a) - s.b_a),
                      (np.zeros(3) if b_g is None else np.asarray(b_g) - s.b_g)]
 

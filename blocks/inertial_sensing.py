@@ -15,6 +15,7 @@ from ..core.block import Block
 from ..core.signals import check_finite, signal_labels
 from ..plant.kinematics import J1
 from .inertial import GRAVITY, TACTICAL_MEMS, ImuErrors
+from .sensing import samples_per_measurement
 
 __all__ = ["imu", "specific_force"]
 
@@ -57,10 +58,9 @@ def imu(dt, seed=0, rate_hz=100.0, errors=TACTICAL_MEMS, lever_arm=(0.0, 0.0, 0.
     """
     if not isinstance(errors, ImuErrors):
         raise ValueError(f"errors must be an ImuErrors (got {type(errors).__name__})")
-    every = 1.0 / (rate_hz * dt)
-    div = int(round(every))
-    if div < 1 or abs(every - div) > 1e-9 * every:
-        raise ValueError(f"imu: rate {rate_hz:g} Hz does not divide the sample rate {1 / dt:g} Hz")
+    if not (np.isfinite(rate_hz) and rate_hz > 0):
+        raise ValueError(f"block '{name}': rate_hz must be > 0 (got {rate_hz!r})")
+    div = samples_per_measurement(rate_hz, dt, f"block '{name}'")
     interval = div * dt
     white = np.r_[[errors.accel_noise / math.sqrt(interval)] * 3, [errors.gyro_noise / math.sqrt(interval)] * 3]
     bias_std = np.r_[[errors.accel_bias_std] * 3, [errors.gyro_bias_std] * 3]

@@ -14,7 +14,7 @@ from ..core.angles import wrap_angle
 from ..core.block import Block
 from ..core.signals import check_finite, signal_labels
 
-__all__ = ["SensorGroup", "DEFAULT_SUITE", "sensors", "validate_suite", "ANGLE_CHANNELS"]
+__all__ = ["SensorGroup", "DEFAULT_SUITE", "sensors", "validate_suite", "samples_per_measurement", "ANGLE_CHANNELS"]
 
 #: Indices of the 12 measured channels ``[eta, nu]`` that are angles (phi, theta, psi).
 ANGLE_CHANNELS = (3, 4, 5)
@@ -96,13 +96,19 @@ def validate_suite(spec, dt):
             raise ValueError(f"sensor '{g.name}': std must be >= 0 (got {list(np.atleast_1d(g.std))})")
         if not (np.isfinite(g.rate_hz) and g.rate_hz > 0):
             raise ValueError(f"sensor '{g.name}': rate_hz must be > 0 (got {g.rate_hz!r})")
-        ratio = 1.0 / (g.rate_hz * dt)
-        div = int(round(ratio))
-        if div < 1 or abs(ratio - div) > 1e-9 * max(1.0, ratio):
-            raise ValueError(f"sensor '{g.name}': rate {g.rate_hz:g} Hz does not divide the sample rate "
-                             f"{1 / dt:g} Hz; choose a rate of {1 / dt:g}/k Hz")
-        out.append((ch, std, bias, div))
+        out.append((ch, std, bias, samples_per_measurement(g.rate_hz, dt, f"sensor '{g.name}'")))
     return out
+
+
+def samples_per_measurement(rate_hz, dt, who):
+    """Block samples between two measurements at ``rate_hz`` (a whole number), or
+    ``ValueError`` naming ``who`` when the rate does not divide the sample rate ``1 / dt``."""
+    ratio = 1.0 / (rate_hz * dt)
+    div = int(round(ratio))
+    if div < 1 or abs(ratio - div) > 1e-9 * max(1.0, ratio):
+        raise ValueError(f"{who}: rate {rate_hz:g} Hz does not divide the sample rate "
+                         f"{1 / dt:g} Hz; choose a rate of {1 / dt:g}/k Hz")
+    return div
 
 
 def sensors(spec=None, dt=0.01, seed=0, name="sensors"):

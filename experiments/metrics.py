@@ -6,7 +6,7 @@ import math
 import numpy as np
 from scipy.stats import chi2
 
-from ..blocks.inertial import ins_logged_states
+from ..blocks.inertial import ins_logged_states, rotation_vector_between
 from ..core.angles import wrap_angle
 from ..plant.kinematics import J1
 from ..plant.quaternion import quaternion_from_euler
@@ -75,13 +75,7 @@ def nees_series(sig):
     eta, nu = sig["eta"], sig["nu"]
     q_true = _quaternions(eta[3:6])
     q_hat = x["q"].T / np.linalg.norm(x["q"], axis=0)[:, None]
-    w, v = q_hat[:, 0], -q_hat[:, 1:]                   # conjugate of the estimate, then times the truth
-    dq_w = w * q_true[:, 0] - np.einsum("ij,ij->i", v, q_true[:, 1:])
-    dq_v = w[:, None] * q_true[:, 1:] + q_true[:, :1] * v + np.cross(v, q_true[:, 1:])
-    sign = np.where(dq_w < 0, -1.0, 1.0)
-    norm_v = np.linalg.norm(dq_v, axis=1)
-    angle = 2 * np.arctan2(norm_v, np.abs(dq_w))
-    dtheta = sign[:, None] * dq_v * np.where(norm_v > 1e-12, angle / np.maximum(norm_v, 1e-300), 2.0)[:, None]
+    dtheta = rotation_vector_between(q_hat, q_true)
     R_true = np.array([J1(*e) for e in eta[3:6].T])
     v_true = np.einsum("kij,jk->ki", R_true, nu[:3])
     e = np.concatenate([eta[:3].T - x["p"].T, v_true - x["v"].T, dtheta, bias[:3].T - x["b_a"].T,

@@ -229,3 +229,15 @@ def test_the_ins_in_the_closed_loop_beats_its_sensors():
                                sig["imu_bias"][:3, k], sig["imu_bias"][3:, k])
         assert nees[k] == pytest.approx(e @ np.linalg.solve(logged["P"][k], e), rel=1e-9)
     assert 5 < m["nees_mean"] < 40
+
+
+def test_the_rotation_vector_between_two_attitudes_inverts_the_exponential(rng):
+    from auvtrack.blocks.inertial import rotation_vector_between
+
+    q0 = np.array([np.array(quaternion_from_euler(*rng.uniform(-1.2, 1.2, 3))) for _ in range(50)])
+    phi = rng.normal(scale=0.8, size=(50, 3))
+    phi[0] = 0.0
+    phi[1] = [1e-9, -2e-9, 3e-10]                                        # the small-angle branch
+    q1 = np.array([quaternion_multiply(a, rotation_vector_quaternion(p)) for a, p in zip(q0, phi)])
+    np.testing.assert_allclose(rotation_vector_between(q0, q1), phi, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(rotation_vector_between(q0[3], -q1[3]), phi[3], atol=1e-12)   # -q is q
