@@ -270,7 +270,7 @@ def record_run(built, sc, controller, feedback, dt, t, outputs, states, wall_s, 
     present = {lab.split("[")[0] for lab in labels}
     sig = {name: _signal(outputs, labels, name) for name in names if name in present}
     xs = np.asarray(states)
-    xc = xs[[i for i, lab in enumerate(loop.state_labels) if lab.startswith("controller")]]
+    xc = _block_states(loop, xs, "controller")
     sig["z_eta"], sig["z_nu"], sig["lam"] = xc[:6], xc[6:12], xc[12:15]
     est = next((b for b in loop.syslist if b.name == "estimator"), None)
     if est is not None and est.parameters.get("kind") == "ins":

@@ -11,7 +11,6 @@ those of :func:`~auvtrack.experiments.run` on the same scenario, bit for bit.
 import dataclasses
 import math
 import time
-import zlib
 
 import numpy as np
 
@@ -24,7 +23,7 @@ from ...sim.plan import Plan
 from ..metrics import compute_metrics, settle_time
 from ..runs import build_loop, record_run
 from ..scenarios import get_scenario
-from .factors import draw_factors
+from .factors import _stream_tag, draw_factors
 
 __all__ = ["Case", "case_for", "fly_runs", "ROW_KEYS"]
 
@@ -125,10 +124,10 @@ class Case:
         return self.nominal.with_model_error(cg_offset=offset, **factors)
 
     def sensor_seed(self, draw, values):
+        """The sensors' seed of a draw: the factor's value, else drawn from that factor's stream."""
         if "sensors.seed" in values:
             return int(values["sensors.seed"])
-        tag = zlib.crc32(b"sensors.seed")
-        return int(np.random.default_rng([self.spec.seed, draw, tag]).integers(2**31))
+        return int(np.random.default_rng([self.spec.seed, draw, _stream_tag("sensors.seed")]).integers(2**31))
 
     def build(self, scenario, values, draw=0):
         """The run's diagram and initial state (:class:`~auvtrack.experiments.Loop`), for its

@@ -258,7 +258,8 @@ class _DaskPool(_InProcess):
             where = f"the cluster at {self.scheduler}"
         link = getattr(self.client, "dashboard_link", None)
         self.say(f"campaign {self.spec.name!r} on {where}" + (f"; dashboard: {link}" if link else ""))
-        self.client.run(_warm, self.spec)
+        if self.cluster is None:         # a cluster's own workers: each compiles or loads the cases once
+            self.client.run(_warm, self.spec)
         return self
 
     def __exit__(self, *exc):
