@@ -20,6 +20,12 @@ __all__ = ["spow", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_
            "ControllerParams", "velocity_error_series"]
 
 
+def _kernel_array(a):
+    # contiguous float64: numba compiles a kernel once per argument layout, and a strided view (a
+    # row of a solver's array, a slice) would compile the whole law a second time
+    return np.ascontiguousarray(a, dtype=float)
+
+
 @njit
 def _spow_of_root(x, root, num):
     # x^(num/den) from root = |x|^(1/den): an integer power, cheaper than pow (spow)
@@ -281,12 +287,12 @@ class ControlLaw:
     def nu_c(self, eta, eta_d, eta_d_dot, z_eta):
         """Virtual velocity ``nu_c = J^-1 (eta_d_dot - K1 eta~ - K2 int eta~)`` (35)."""
         z = np.zeros(6)
-        return virtual_velocity(self.arrays, *(np.asarray(a, dtype=float) for a in (eta, z, eta_d, eta_d_dot, z,
+        return virtual_velocity(self.arrays, *(_kernel_array(a) for a in (eta, z, eta_d, eta_d_dot, z,
                                                                                    z_eta)))[1]
 
     def virtual_velocity(self, eta, nu, eta_d, eta_d_dot, eta_d_ddot, z_eta):
         """``eta~``, ``nu_c`` (35) and ``nu_c_dot``: :func:`virtual_velocity`."""
-        return virtual_velocity(self.arrays, *(np.asarray(a, dtype=float) for a in (eta, nu, eta_d, eta_d_dot,
+        return virtual_velocity(self.arrays, *(_kernel_array(a) for a in (eta, nu, eta_d, eta_d_dot,
                                                                                    eta_d_ddot, z_eta)))
 
     def evaluate(self, xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
@@ -303,7 +309,7 @@ class ControlLaw:
         --------
         control_law
         """
-        args = (np.asarray(a, dtype=float) for a in (xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot))
+        args = (_kernel_array(a) for a in (xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot))
         tau, xc_dot, *terms = control_law(self.model, self.arrays, *args)
         return tau, xc_dot, dict(zip(("s", "nu_tilde", "nu_c", "Psi", "tau0", "tau1", "tau2"), terms))
 
@@ -384,7 +390,7 @@ def anitsmc(vehicle_nominal, gains=None, dt=0, name="controller", zero_s=False):
             check_finite(name, "input [eta, nu, eta_d, eta_d_dot, eta_d_ddot]", u)
             # _control_rates once, for both timebases (one compile of the law for the Python
             # paths); sampled, the next state as _controller_output_update computes it
-            tau_c, xc_dot = _control_rates(params.model, params.gains, x, u)
+            tau_c, xc_dot = _control_rates(params.model, params.gains, _kernel_array(x), _kernel_array(u))
             last["value"] = (tau_c, euler_step(x, xc_dot, params.dt)) if dt else (tau_c, xc_dot)
             last["key"] = key
         return last["value"]

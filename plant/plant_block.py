@@ -80,21 +80,31 @@ def _plant_output_acceleration(t, x, u, p):
     # [eta, nu, nu_dot]: the states, and the acceleration (29) under the inputs of this instant
     out = np.empty(18)
     out[:12] = x
-    if u.size > 12:
-        out[12:] = state_derivative(p.model, x, u[:6], u[6:12], None, u[12:15])[6:]
-    else:
-        out[12:] = state_derivative(p.model, x, u[:6], u[6:12])[6:]
+    out[12:] = state_derivative(p.model, x, u[:6], u[6:12])[6:]
     return out
 
 
 @njit
+def _plant_output_acceleration_current(t, x, u, p):
+    # the same in a current (inputs [tau, tau_d, v_c])
+    out = np.empty(18)
+    out[:12] = x
+    out[12:] = state_derivative(p.model, x, u[:6], u[6:12], None, u[12:15])[6:]
+    return out
+
+
+# The kernels call rk4_step on their own right-hand side rather than plant_step: numba inlines
+# both of plant_step's branches (still water and current) before it knows which one runs, and
+# each holds the whole model, so a kernel through plant_step takes twice as long to compile.
+@njit
 def _plant_update(t, x, u, p):
-    return plant_step(p.model, x, u[:6], u[6:12], p.dt, p.substeps)
+    return rk4_step(_plant_rate, 0.0, x, p.dt, p.substeps, (p.model, u[:6], u[6:12]), np.empty(12))
 
 
 @njit
 def _plant_update_current(t, x, u, p):
-    return plant_step(p.model, x, u[:6], u[6:12], p.dt, p.substeps, None, u[12:15])
+    return rk4_step(_plant_rate_current, 0.0, x, p.dt, p.substeps, (p.model, u[:6], u[6:12], u[12:15]),
+                    np.empty(12))
 
 
 @njit
@@ -176,24 +186,25 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant", attitude="euler", current
 
     kernel = None
     step = _plant_update_current if current else _plant_update
+    acceleration_output = _plant_output_acceleration_current if current else _plant_output_acceleration
     if dt == 0:
         def update(t, x, u, params):
             checked(x, u)
             return state_derivative(model, x, u[:6], u[6:12], None, u[12:15] if current else None)
     else:
-        kernel = BlockKernel(_plant_output_acceleration if acceleration else _plant_output, step,
+        kernel = BlockKernel(acceleration_output if acceleration else _plant_output, step,
                              PlantParams(model, float(dt), substeps))
 
         def update(t, x, u, params):
             checked(x, u)
-            return step(t, x, u, kernel.params)
+            return step(float(t), x, u, kernel.params)   # float: an int t would compile the kernel again
 
     def output(t, x, u, params):
         if not acceleration:
             return x
         checked(x, u)
         if dt:
-            return _plant_output_acceleration(t, x, u, kernel.params)
+            return acceleration_output(float(t), x, u, kernel.params)
         return np.r_[x, state_derivative(model, x, u[:6], u[6:12], None, u[12:15] if current else None)[6:]]
 
     def initial_state(vehicle_state, reference):
@@ -221,10 +232,10 @@ def _quaternion_plant(vehicle, dt, substeps, name):
     def update(t, x, u, params):
         check_finite(name, "input [tau, tau_d]", u)
         check_finite(name, "state [pos, quat, nu, psi]", x)
-        return _quaternion_plant_update(t, x, u, kernel.params)
+        return _quaternion_plant_update(float(t), x, u, kernel.params)
 
     def output(t, x, u, params):
-        return _quaternion_plant_output(t, x, u, kernel.params)
+        return _quaternion_plant_output(float(t), x, u, kernel.params)
 
     def initial_state(vehicle_state, reference):
         x12 = np.zeros(12) if vehicle_state is None else np.asarray(vehicle_state, dtype=float)

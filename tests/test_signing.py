@@ -11,7 +11,7 @@ import auvtrack
 from auvtrack.links import LinkError, MavlinkLink
 from auvtrack.links.frames import FrameCheck, enable_signing, pack, signing_time
 from auvtrack.links.messages import CONTROLLER_SYSID, VEHICLE_SYSID, mavlink, new_mavlink, time_usec
-from loopback import Relay, client, command, hello
+from loopback import Relay, client, command, hello, settled
 
 ODIN = auvtrack.load_vehicle("odin")
 KEY, WRONG = bytes(range(32)), bytes(range(1, 33))
@@ -80,10 +80,11 @@ def test_attacks_on_a_signed_endpoint_accepted_zero_times(endpoint):
         assert ep.ep.rejected == {"signature": 4, "unsigned": 2}
         attacked, _ = _drive(ep.address)                      # the keyed client, not locked out
         np.testing.assert_array_equal(attacked, clean)
-        received = ep.ep.stats["received"]
         sock.sendto(captured, addr)                          # same-endpoint replay, after that session
-        _settle(ep, received + 1)
-        assert ep.ep.rejected["replay"] == 1 and ep.ep.stats["applied"] == 200
+        # waited for by its outcome: the session's disarming may still be on its way, and counting
+        # datagrams would then stop one short of the replay
+        settled(lambda: ep.ep.rejected.get("replay", 0) or ep.ep.stats["applied"] > 200)
+        assert ep.ep.rejected.get("replay") == 1 and ep.ep.stats["applied"] == 200, (ep.ep.rejected, ep.ep.stats)
     finally:
         sock.close()
 

@@ -51,19 +51,18 @@ def test_lockstep_sitl_through_a_lossy_relay(endpoint, in_process):
     relay = Relay(ep.ep.port, drop=0.1)
     try:
         sitl = run("line", "apism", duration=20.0, link_address=relay.address, link_options={"retry_s": 0.005})
+        link = sitl.options["link"]
+        # Exact accounting, whatever the timing: every datagram the link sent (the arming, one command
+        # per step, the retransmissions, the disarming at close) either reached the endpoint or was
+        # dropped by the relay. The relay keeps forwarding until it has: the disarming (or a last
+        # retransmission) may still sit in its socket when run() returns.
+        sent = 1 + link["steps"] + link["retransmissions"] + 1
+        settled(lambda: ep.ep.stats["received"] + relay.dropped[0] >= sent)
     finally:
         relay.close()
     _same(sitl, in_process)
-    link = sitl.options["link"]
     up, down = relay.dropped[0], relay.dropped_down_odometry
     assert up > 100 and down > 100                       # both directions really lost datagrams
-    # Exact accounting, whatever the timing: every datagram the link sent (the arming, one command
-    # per step, the retransmissions, the disarming at close) either reached the endpoint or was
-    # dropped by the relay.
-    sent = 1 + link["steps"] + link["retransmissions"] + 1
-    deadline = time.monotonic() + 2.0                    # a last retransmission may still be in flight
-    while ep.ep.stats["received"] < sent - up and time.monotonic() < deadline:
-        time.sleep(0.01)
     stats = ep.ep.stats
     assert stats["received"] == sent - up
     assert stats["applied"] == link["steps"] == 2001      # nothing applied twice
