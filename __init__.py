@@ -11,8 +11,8 @@ Importing this package has no side effects (pymavlink is imported only by :mod:`
 
 import importlib
 
-from .blocks import (CONTROLLERS, DEFAULT_SUITE, SATURATIONS, ControlLaw, Gains, SensorGroup, allocation_matrix,
-                     allocator, anitsmc, apism, closed_loop, controller_state0, current, disturbance, estimator,
+from .blocks import (CONTROLLERS, DEFAULT_SUITE, SATURATIONS, ControlLaw, Gains, SensorFault, SensorGroup,
+                     allocation_matrix, allocator, anitsmc, apism, closed_loop, controller_state0, current, disturbance, estimator,
                      initial_state, no_disturbance, paper_disturbance, reference, saturate, sensors, spow)
 from .core import Block, BlockKernel
 from .plant import KinematicSingularityError, Vehicle, auv_plant, load_vehicle, thrusters, vehicle_names
@@ -36,6 +36,6 @@ __all__ = [
     "disturbance", "paper_disturbance", "no_disturbance", "current",
     "reference", "Gains", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "spow",
     "closed_loop", "initial_state",
-    "sensors", "estimator", "SensorGroup", "DEFAULT_SUITE",
+    "sensors", "estimator", "SensorGroup", "SensorFault", "DEFAULT_SUITE",
     "Block", "BlockKernel", "simulate", "METHODS", "MethodError", "AlgebraicLoopError",
 ]

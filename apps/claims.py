@@ -196,6 +196,7 @@ def claims_report(records, estimator_kind="ekf"):
     ins = [m for m in noisy if m.get("estimator") == "ins"]
     if ins:
         out += _navigation_section(ins, paper)
+    out += _navigation_fault_section(records)
     opts = [m for m in records if m["variant"] in ("zero_s", "leakage", "deadzone", "thin_layer")]
     if opts:
         out += ["## Reaching phase and adaptation drift (line)", "",
@@ -231,6 +232,53 @@ def _navigation_section(ins, paper):
               "filter runs in the Python loop (it has no compiled kernel yet), so these runs are far from the "
               "compiled loop's speed.", ""]
     return lines
+
+
+#: What each sensor fault must show, and the test of it on its metrics (sensor_fault_metrics).
+_FAULT_TESTS = {
+    "dropout": ("drifts gracefully (position estimate within 0.15 m, three fix sigmas, through the dropout) and "
+                "recovers (velocity estimate RMS 10-30 s after it at most 1.5 times that before it)",
+                lambda f: f["pos_est_max_during"] <= 0.15 and f["vel_est_rms_after"] <= 1.5 * f["vel_est_rms_before"]),
+    "offset": ("the outlier is refused (one refusal in the window) and moves nothing (position estimate within three "
+               "times its RMS before, from the outlier on)",
+               lambda f: f["refused_in_window"] == 1 and f["pos_est_max_after"] <= 3 * f["pos_est_rms_before"]
+               and f["pos_est_max_during"] <= 3 * f["pos_est_rms_before"]),
+    "stuck": ("detected (refused within 5 s of the onset by the innovation gate) and outlived (position estimate "
+              "within 0.15 m through it)",
+              lambda f: f["first_refusal_after_onset_s"] is not None and f["first_refusal_after_onset_s"] <= 5.0
+              and f["pos_est_max_during"] <= 0.15),
+}
+
+
+def _navigation_fault_section(records):
+    """The inertial filter through the sensor faults of ``--noisy`` (issue 13)."""
+    runs = [m for m in records if m.get("sensor_faults")]
+    if not runs:
+        return []
+    lines = ["## Navigation faults (`--noisy`, line, ANITSMC fed by the inertial filter)", "",
+             "Each fault hits one aiding sensor over a window; the filter's chi-square gate (probability "
+             "0.999) decides sample by sample. Velocity and position: the estimate's error norm against truth "
+             "(RMS, m/s and m) over 20 s before the fault, during it, and over 20 s from 10 s after it; refusals: "
+             "the gate's refusals of that sensor inside the window and elsewhere in the run. "
+             "Figure: `navigation_faults.png`.", "",
+             "| run | fault | aiding | velocity before / during / after | position before / max during / after "
+             "| refusals in window / elsewhere | first refusal after onset | NIS median before / max during (gate) "
+             "| verdict |", "|" + "---|" * 9]
+    tests = []
+    for m in runs:
+        for f in m["sensor_faults"]:
+            text, test = _FAULT_TESTS[f["fault"]]
+            tests.append(f"- `{f['fault']}`: {text}.")
+            first = f["first_refusal_after_onset_s"]
+            lines.append(
+                f"| {m['scenario']} | {f['fault']} {f['window_s'][0]:g}-{f['window_s'][1]:g} s | {f['aiding']} | "
+                f"{f['vel_est_rms_before']:.4f} / {f['vel_est_rms_during']:.4f} / {f['vel_est_rms_after']:.4f} | "
+                f"{f['pos_est_rms_before']:.4f} / {f['pos_est_max_during']:.4f} / {f['pos_est_rms_after']:.4f} | "
+                f"{f['refused_in_window']:.0f} / {f['refused_elsewhere']:.0f} | "
+                f"{'none' if first is None else f'{first:.2f} s'} | "
+                f"{f['nis_median_before']:.2f} / {f['nis_max_during']:.3g} ({f['nis_gate']:.1f}) | "
+                f"{'met' if test(f) else '**missed**'} |")
+    return lines + ["", "What each verdict tests:", "", *dict.fromkeys(tests), ""]
 
 
 _EXTENSION_TEXT = {

@@ -5,8 +5,11 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+from scipy.stats import chi2
 
-__all__ = ["scenario_figures", "noisy_figures", "new_figure", "save_figure"]
+from ..blocks.inertial import AIDING_CHANNELS, ins_logged_states
+
+__all__ = ["scenario_figures", "noisy_figures", "fault_figures", "navigation_fault_figure", "new_figure", "save_figure"]
 
 _TITLES = {"anitsmc": "ANITSMC", "apism": "APISM"}
 
@@ -209,3 +212,67 @@ def _inset_zoom(ax, t, y, after=10.0):
     ins.axhline(0, color="k", lw=0.4)
     ins.tick_params(labelsize=6)
     ins.grid(True, alpha=0.3)
+
+
+def navigation_fault_figure(runs, faults, outdir, margin_s=10.0):
+    """Truth, measurements and the inertial filter's estimate through three sensor faults.
+
+    Parameters
+    ----------
+    runs : dict
+        ``variant -> Run`` for ``"dvl_dropout"``, ``"fix_outlier"`` and ``"depth_stuck"``
+        (ANITSMC fed by the inertial filter on the line).
+    faults : dict
+        ``variant -> SensorFault`` of each run.
+    outdir : path
+    margin_s : float
+        Time shown either side of each fault (s).
+
+    Returns
+    -------
+    Path
+        ``navigation_faults.png``: per fault, the channel it hits (truth, samples, estimate)
+        and below it the velocity-estimate error (the dropout) or the aiding's normalised
+        innovation squared against the gate (the outlier, the stuck sensor).
+    """
+    columns = (("dvl_dropout", ("nu", 0, "u (m/s)"), "DVL bottom lock lost"),
+               ("fix_outlier", ("eta", 0, "x (m)"), "one position fix 10 m off"),
+               ("depth_stuck", ("eta", 2, "z (m)"), "depth sensor stuck"))
+    columns = [c for c in columns if c[0] in runs]
+    fig, axes = new_figure(2, len(columns), figsize=(5.5 * len(columns), 6.5), squeeze=False)
+    for col, (variant, (sig, i, label), title) in enumerate(columns):
+        r, f = runs[variant], faults[variant]
+        keep = (r.t >= f.start - margin_s) & (r.t <= f.end + 2 * margin_s)
+        t = r.t[keep]
+        truth, est = r.signals[sig][i][keep], r.signals[sig + "_hat"][i][keep]
+        meas = r.signals[sig + "_m"][i][keep]
+        top, bottom = axes[0, col], axes[1, col]
+        top.plot(t, meas, ".", ms=2.5, color="0.55", label="measurement")
+        top.plot(t, truth, "k", lw=1.0, label="truth")
+        top.plot(t, est, "C3", lw=0.9, label="estimate (INS)")
+        pad = 0.3 * np.ptp(truth) + 0.02
+        top.set_ylim(truth.min() - pad, truth.max() + pad)      # an outlier 10 m off is off the chart
+        if variant == "fix_outlier":
+            top.annotate(f"the fix at {f.start:g} s, {f.offset[0]:g} m off (off the chart): refused",
+                         xy=(f.start + 0.5, truth.max()), fontsize=8, color="0.3", ha="left", va="top")
+        top.set_ylabel(label)
+        top.set_title(f"{title} ({f.start:g}-{f.end:g} s)")
+        top.legend(loc="lower right", fontsize=7)
+        if variant == "dvl_dropout":
+            err = np.linalg.norm(r.signals["nu_hat"][:3] - r.signals["nu"][:3], axis=0)[keep]
+            bottom.semilogy(t, err, "C3", lw=0.8)
+            bottom.set_ylabel("||v_hat - v|| (m/s)")
+        else:
+            aid = "fix" if variant == "fix_outlier" else "depth"
+            x = ins_logged_states(r.signals["ins_state"][:, keep])
+            nis = x[f"nis_{aid}"]
+            bottom.semilogy(t, np.maximum(nis, 1e-3), "C0", lw=0.8, label=f"NIS of the {aid} sample")
+            gate = chi2.ppf(r.options["gate"], len(AIDING_CHANNELS[aid]))
+            bottom.axhline(gate, color="C3", ls="--", lw=0.8, label=f"gate ({gate:.1f})")
+            bottom.set_ylabel("NIS")
+            bottom.legend(loc="upper right", fontsize=7)
+        for ax in (top, bottom):
+            ax.axvspan(f.start, f.end, color="C1", alpha=0.12, lw=0)
+            ax.grid(True, which="both", alpha=0.3)
+        bottom.set_xlabel("time (s)")
+    return save_figure(fig, Path(outdir) / "navigation_faults.png")

@@ -15,11 +15,13 @@ from pathlib import Path
 import numpy as np
 
 from ..experiments import compute_metrics, get_scenario, run
+from ..experiments.metrics import sensor_fault_metrics
 from .claims import claims_report
-from .figures import fault_figures, noisy_figures, scenario_figures
+from .figures import fault_figures, navigation_fault_figure, noisy_figures, scenario_figures
 from .outputs import check_writable, write_atomic, write_json
 
-__all__ = ["RunSpec", "PAPER_RUNS", "EXTRA_RUNS", "EXTENSION_RUNS", "reproduce"]
+__all__ = ["RunSpec", "PAPER_RUNS", "EXTRA_RUNS", "EXTENSION_RUNS", "NOISY_RUNS", "NAVIGATION_FAULT_RUNS",
+           "reproduce"]
 
 
 @dataclass(frozen=True)
@@ -77,6 +79,13 @@ NOISY_RUNS = tuple(RunSpec(s, c, "noisy", feedback=f, estimator=e) for s in ("li
                    for c in ("anitsmc", "apism") for f, e in (("raw", None), ("kf", None), ("kf", "ins")))
 ESTIMATOR_KIND = "ekf"
 
+#: What a navigation filter meets (``--noisy``; :data:`~auvtrack.experiments.EXTENSIONS`): the
+#: line with the DVL losing bottom lock for 20 s, one position fix 10 m off, the depth sensor
+#: stuck for 20 s; ANITSMC fed by the inertial filter.
+NAVIGATION_FAULT_RUNS = tuple(RunSpec(sc, "anitsmc", variant, feedback="kf", estimator="ins")
+                              for sc, variant in (("line_dvl_dropout", "dvl_dropout"), ("line_fix_outlier", "fix_outlier"),
+                                                  ("line_depth_stuck", "depth_stuck")))
+
 
 def _execute(spec):
     sc = get_scenario(spec.scenario)
@@ -89,6 +98,8 @@ def _execute(spec):
     m.update(_chatter(r))
     if spec in EXTENSION_RUNS:
         m.update(_extension_metrics(r))
+    if sc.sensor_faults:
+        m["sensor_faults"] = [sensor_fault_metrics(r, f) for f in sc.sensor_faults]
     return spec, r, m
 
 
@@ -168,7 +179,7 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
     check_writable(outdir / "metrics.json")          # before minutes of runs, not after
     (outdir / "runs").mkdir(parents=True, exist_ok=True)
     specs = (list(PAPER_RUNS) + (list(EXTRA_RUNS) + list(EXTENSION_RUNS) if extras else [])
-             + (list(NOISY_RUNS) if noisy else []))
+             + (list(NOISY_RUNS) + list(NAVIGATION_FAULT_RUNS) if noisy else []))
     start = time.perf_counter()
     results = {}
     print(f"auvtrack reproduce: {len(specs)} runs ({len(PAPER_RUNS)} as in the paper"
@@ -206,6 +217,10 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
             by_feedback = {(s.controller, s.estimator or s.feedback): results[s][0] for s in PAPER_RUNS + NOISY_RUNS
                            if s.scenario == name}
             figs += noisy_figures(by_feedback, name, outdir)
+    if noisy:
+        figs.append(navigation_fault_figure({s.variant: results[s][0] for s in NAVIGATION_FAULT_RUNS},
+                                            {s.variant: get_scenario(s.scenario).sensor_faults[0]
+                                             for s in NAVIGATION_FAULT_RUNS}, outdir))
     if extras:
         figs += fault_figures({(s.controller, s.allocation): results[s][0] for s in EXTENSION_RUNS
                                if s.scenario == "line_fault"}, outdir)

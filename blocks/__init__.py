@@ -12,13 +12,13 @@ from .estimation import ESTIMATORS, estimator, estimator_counters, measurement_h
 from .gains import Gains
 from .inertial import InertialFilter, ins_estimator
 from .inertial_sensing import imu
-from .sensing import DEFAULT_SUITE, SensorGroup, sensors
+from .sensing import DEFAULT_SUITE, SensorFault, SensorGroup, sensors
 
 __all__ = [
     "allocator", "allocation_matrix", "saturate", "SATURATIONS",
     "disturbance", "paper_disturbance", "no_disturbance", "current",
     "reference", "Gains", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "spow",
     "closed_loop", "initial_state", "reading", "LOGGED_SIGNALS",
-    "sensors", "SensorGroup", "DEFAULT_SUITE", "estimator", "estimator_counters", "measurement_hold", "ESTIMATORS",
+    "sensors", "SensorGroup", "SensorFault", "DEFAULT_SUITE", "estimator", "estimator_counters", "measurement_hold", "ESTIMATORS",
     "imu", "ins_estimator", "InertialFilter",
 ]

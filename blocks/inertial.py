@@ -33,6 +33,7 @@ from ..plant.quaternion import euler_from_quaternion, quaternion_from_euler, qua
 from .sensing import DEFAULT_SUITE, validate_suite
 
 __all__ = ["ImuErrors", "TACTICAL_MEMS", "InsState", "mechanise", "error_transition", "InertialFilter", "ins_estimator", "ins_logged_states",
+           "AIDING_CHANNELS",
            "skew", "quaternion_multiply", "rotation_vector_quaternion", "rotation_vector_between"]
 
 GRAVITY = 9.81
@@ -292,17 +293,24 @@ class InertialFilter:
 
 
 #: The aiding measurements :func:`ins_estimator` reads, as channels of the sensors' ``[eta_m, nu_m]``.
-_AIDING = {"fix": (0, 1), "depth": (2,), "attitude": (3, 4, 5), "dvl": (6, 7, 8)}
+AIDING_CHANNELS = _AIDING = {"fix": (0, 1), "depth": (2,), "attitude": (3, 4, 5), "dvl": (6, 7, 8)}
 _N_NOMINAL = 3 + 3 + 4 + 3 + 3 + 3 + 1              # p, v, q, b_a, b_g, the rate, the continuous heading
-_N_STATES = _N_NOMINAL + 15 * 15 + len(_AIDING)       # ... P, and each aiding's refused count
+_N_STATES = _N_NOMINAL + 15 * 15 + 2 * len(_AIDING)   # ... P, each aiding's refused count and last NIS
 
 
 def ins_logged_states(X):
-    """The inertial filter block's logged states by name: ``p``, ``v`` (3, N), ``q`` (4, N),
-    ``b_a``, ``b_g`` (3, N) and ``P`` (N, 15, 15), from its states over a run, shape (249, N)."""
+    """The inertial filter block's logged states by name, from its states over a run (shape
+    (253, N)): ``p``, ``v`` (3, N), ``q`` (4, N), ``b_a``, ``b_g`` (3, N), ``P`` (N, 15, 15),
+    and per aiding (``fix``, ``depth``, ``attitude``, ``dvl``) ``refused_<aid>`` (N), the count
+    of its samples the gate refused so far, and ``nis_<aid>`` (N), the normalised innovation
+    squared of its latest sample (held between samples; 0 before the first)."""
     X = np.asarray(X)
-    return {"p": X[0:3], "v": X[3:6], "q": X[6:10], "b_a": X[10:13], "b_g": X[13:16],
-            "P": X[_N_NOMINAL:_N_NOMINAL + 225].T.reshape(-1, 15, 15)}
+    out = {"p": X[0:3], "v": X[3:6], "q": X[6:10], "b_a": X[10:13], "b_g": X[13:16],
+           "P": X[_N_NOMINAL:_N_NOMINAL + 225].T.reshape(-1, 15, 15)}
+    for i, aid in enumerate(_AIDING):
+        out[f"refused_{aid}"] = X[_N_NOMINAL + 225 + i]
+        out[f"nis_{aid}"] = X[_N_NOMINAL + 225 + len(_AIDING) + i]
+    return out
 
 
 def _unpack(filt, x):
@@ -313,10 +321,11 @@ def _unpack(filt, x):
     filt.nis = {}
 
 
-def _pack(filt, w_hat, psi):
+def _pack(filt, w_hat, psi, last_nis):
     s = filt.state
+    nis = [filt.nis[k][-1] if filt.nis.get(k) else last_nis[i] for i, k in enumerate(_AIDING)]
     return np.r_[s.p, s.v, s.q, s.b_a, s.b_g, w_hat, psi, filt.kf.P.ravel(),
-                 [filt.rejected.get(k, 0) for k in _AIDING]]
+                 [filt.rejected.get(k, 0) for k in _AIDING], nis]
 
 
 def ins_estimator(dt, suite=None, errors=TACTICAL_MEMS, gate=0.999, P0_std=None, noise_margin=(1.0, 2.0),
@@ -352,7 +361,8 @@ def ins_estimator(dt, suite=None, errors=TACTICAL_MEMS, gate=0.999, P0_std=None,
     Block
         Inputs ``eta_m``, ``nu_m`` (the sensors'), ``f_m``, ``w_m`` (the IMU's); outputs
         ``eta_hat``, ``nu_hat``, no feedthrough (the estimate of this instant before its
-        aiding); states: the nominal state, the error covariance (225) and the refused counts.
+        aiding); states: the nominal state, the error covariance (225), the refused counts and
+        the latest NIS of each aiding (:func:`ins_logged_states`).
         Its ``initial_state(vehicle_state)`` starts at the vehicle's state.
     """
     groups = validate_suite(DEFAULT_SUITE if suite is None else suite, dt)
@@ -389,18 +399,18 @@ def ins_estimator(dt, suite=None, errors=TACTICAL_MEMS, gate=0.999, P0_std=None,
             filt.predict(f_m, w_m, dt)
             w_hat = w_m - filt.state.b_g
         psi = euler_from_quaternion(*filt.state.q)[2]
-        return _pack(filt, w_hat, float(unwrap_angle(psi, x[19])))
+        return _pack(filt, w_hat, float(unwrap_angle(psi, x[19])), x[_N_NOMINAL + 225 + len(_AIDING):])
 
     def initial_state(vehicle_state, reference):
         if vehicle_state is None:
             raise ValueError(f"block '{name}': initial_state needs the vehicle's initial state [eta0, nu0]")
         start = InertialFilter(vehicle_state[:6], vehicle_state[6:12], P0_std=P0_std, errors=errors, gate=gate)
         start.kf.P = P0.copy()
-        return _pack(start, np.asarray(vehicle_state[9:12], float), float(vehicle_state[5]))
+        return _pack(start, np.asarray(vehicle_state[9:12], float), float(vehicle_state[5]), np.zeros(len(_AIDING)))
 
     states = (signal_labels("p", 3) + signal_labels("v", 3) + signal_labels("q", 4) + signal_labels("b_a", 3)
               + signal_labels("b_g", 3) + signal_labels("w_hat", 3) + ["psi"] + signal_labels("P", 225)
-              + [f"refused_{k}" for k in _AIDING])
+              + [f"refused_{k}" for k in _AIDING] + [f"nis_{k}" for k in _AIDING])
     assert len(states) == _N_STATES
     return Block(update, output,
                  inputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6) + signal_labels("f_m", 3)

@@ -3,7 +3,8 @@
 Each sensor group measures some channels of ``eta`` or ``nu`` at its own rate, with white
 Gaussian noise and an optional constant bias; on a step with no new sample its channels are
 NaN (what the estimator reads as "missing"). Attitude channels are wrapped to (-pi, pi], as an
-AHRS reports them.
+AHRS reports them. A :class:`SensorFault` makes a sensor misbehave over a time window as real
+ones do: a DVL losing bottom lock, an acoustic fix jumping, a pressure sensor stuck.
 """
 
 from dataclasses import dataclass
@@ -14,7 +15,8 @@ from ..core.angles import wrap_angle
 from ..core.block import Block
 from ..core.signals import check_finite, signal_labels
 
-__all__ = ["SensorGroup", "DEFAULT_SUITE", "sensors", "validate_suite", "samples_per_measurement", "ANGLE_CHANNELS"]
+__all__ = ["SensorGroup", "SensorFault", "SENSOR_FAULT_KINDS", "DEFAULT_SUITE", "sensors", "validate_suite",
+           "validate_faults", "samples_per_measurement", "ANGLE_CHANNELS"]
 
 #: Indices of the 12 measured channels ``[eta, nu]`` that are angles (phi, theta, psi).
 ANGLE_CHANNELS = (3, 4, 5)
@@ -64,6 +66,73 @@ DEFAULT_SUITE = (
 )
 
 
+#: What a :class:`SensorFault` does to its channels' samples while it lasts.
+SENSOR_FAULT_KINDS = {
+    "dropout": "no samples (NaN): a DVL that lost bottom lock, an acoustic fix out of range",
+    "offset": "each sample off by `offset`: with a window holding one sample, an outlier (a fix 10 m off)",
+    "stuck": "each sample repeats the last good one before the window: a frozen pressure sensor",
+}
+
+
+@dataclass(frozen=True)
+class SensorFault:
+    """A sensor misbehaving over ``start <= t < end``.
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`SENSOR_FAULT_KINDS`: ``"dropout"``, ``"offset"`` or ``"stuck"``.
+    channels : tuple of int
+        Indices into ``[eta, nu]`` (a sensor group's channels, or some of them).
+    start, end : float
+        The window (s).
+    offset : tuple of float, optional
+        Per channel, added to each sample (``"offset"`` only; units of the channel).
+    """
+
+    kind: str
+    channels: tuple
+    start: float
+    end: float
+    offset: tuple = None
+
+
+def validate_faults(faults, measured):
+    """Check sensor faults against the channels a suite measures.
+
+    Returns
+    -------
+    tuple of SensorFault
+
+    Raises
+    ------
+    ValueError
+        Naming the fault and what is wrong with it.
+    """
+    out = []
+    for i, f in enumerate(faults):
+        if not isinstance(f, SensorFault):
+            raise ValueError(f"sensor fault {i}: expected a SensorFault (got {type(f).__name__})")
+        if f.kind not in SENSOR_FAULT_KINDS:
+            raise ValueError(f"sensor fault {i}: unknown kind {f.kind!r}; choose one of {list(SENSOR_FAULT_KINDS)}")
+        ch = np.asarray(f.channels, dtype=int)
+        if ch.ndim != 1 or ch.size == 0 or not set(ch.tolist()) <= set(measured):
+            raise ValueError(f"sensor fault {i} ({f.kind}): channels {list(np.atleast_1d(f.channels))} are not all "
+                             f"measured by the suite (it measures {sorted(measured)})")
+        if not (np.isfinite(f.start) and f.end > f.start):
+            raise ValueError(f"sensor fault {i} ({f.kind}): the window must have start < end (got {f.start}, {f.end})")
+        offset = None
+        if f.kind == "offset":
+            offset = np.broadcast_to(np.asarray(f.offset if f.offset is not None else np.nan, float), ch.shape)
+            if not np.all(np.isfinite(offset)):
+                raise ValueError(f"sensor fault {i} (offset): give one finite offset per channel (got {f.offset!r})")
+        elif f.offset is not None:
+            raise ValueError(f"sensor fault {i} ({f.kind}): only an 'offset' fault takes an offset")
+        out.append(SensorFault(f.kind, tuple(ch.tolist()), float(f.start), float(f.end),
+                               None if offset is None else tuple(offset.tolist())))
+    return tuple(out)
+
+
 def validate_suite(spec, dt):
     """Check a sensor suite against the block sample time ``dt``.
 
@@ -111,7 +180,7 @@ def samples_per_measurement(rate_hz, dt, who):
     return div
 
 
-def sensors(spec=None, dt=0.01, seed=0, name="sensors"):
+def sensors(spec=None, dt=0.01, seed=0, faults=(), name="sensors"):
     """Noisy multi-rate measurements of the vehicle state.
 
     Parameters
@@ -124,6 +193,8 @@ def sensors(spec=None, dt=0.01, seed=0, name="sensors"):
         Seed of ``numpy.random.default_rng``. The noise of step ``k`` is drawn from
         ``default_rng([seed, k])`` in the update function, so a run is reproduced exactly by
         its seed, however often the block is simulated.
+    faults : sequence of SensorFault, optional
+        Sensors misbehaving over time windows (:data:`SENSOR_FAULT_KINDS`).
     name : str
 
     Returns
@@ -131,7 +202,9 @@ def sensors(spec=None, dt=0.01, seed=0, name="sensors"):
     Block
         Inputs ``eta``, ``nu``; outputs ``eta_m[0..5]``, ``nu_m[0..5]`` (feedthrough); states
         ``noise[0..11]`` (the noise of the current step; the first step, t = 0, is
-        noise-free). Its ``parameters``: ``groups`` (:func:`validate_suite`), ``std`` (12).
+        noise-free) and, with a ``"stuck"`` fault, ``held[0..11]`` (the last sample of each
+        channel, what a stuck sensor repeats). Its ``parameters``: ``groups``
+        (:func:`validate_suite`), ``std`` (12), ``seed``, ``faults``.
     """
     groups = validate_suite(DEFAULT_SUITE if spec is None else spec, dt)
     std_all = np.zeros(12)
@@ -140,6 +213,12 @@ def sensors(spec=None, dt=0.01, seed=0, name="sensors"):
         std_all[ch] = std
         bias_all[ch] = bias
     seed = int(seed)
+    faults = validate_faults(faults, {c for ch, _, _, _ in groups for c in ch.tolist()})
+    holds = any(f.kind == "stuck" for f in faults)
+    tolerance = 1e-9 * dt                       # a window's edges on the sample times, whatever the rounding
+
+    def active(f, t):
+        return f.start - tolerance <= t < f.end - tolerance
 
     def output(t, x, u, params):
         check_finite(name, "input [eta, nu]", u)
@@ -148,14 +227,28 @@ def sensors(spec=None, dt=0.01, seed=0, name="sensors"):
         for ch, _, _, div in groups:
             if k % div == 0:
                 y[ch] = u[ch] + x[ch] + bias_all[ch]
+        for f in faults:
+            if active(f, t):
+                ch = list(f.channels)
+                if f.kind == "dropout":
+                    y[ch] = np.nan
+                elif f.kind == "offset":
+                    y[ch] = y[ch] + np.asarray(f.offset)               # NaN (no sample) stays NaN
+                else:
+                    y[ch] = np.where(np.isnan(y[ch]), np.nan, x[12:24][ch])
         y[3:6] = wrap_angle(y[3:6])  # NaN stays NaN
         return y
 
     def update(t, x, u, params):
         k = int(round(t / dt))
-        return std_all * np.random.default_rng([seed, k + 1]).standard_normal(12)
+        noise = std_all * np.random.default_rng([seed, k + 1]).standard_normal(12)
+        if not holds:
+            return noise
+        y = output(t, x, u, params)
+        return np.r_[noise, np.where(np.isnan(y), x[12:24], y)]
 
+    states = signal_labels("noise", 12) + (signal_labels("held", 12) if holds else [])
     return Block(update, output, inputs=signal_labels("eta", 6) + signal_labels("nu", 6),
                  outputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6),
-                 states=signal_labels("noise", 12), dt=dt, name=name, direct_feedthrough=True,
-                 parameters={"groups": tuple(groups), "std": std_all, "seed": seed})
+                 states=states, dt=dt, name=name, direct_feedthrough=True,
+                 parameters={"groups": tuple(groups), "std": std_all, "seed": seed, "faults": faults})

@@ -6,12 +6,12 @@ import math
 import numpy as np
 from scipy.stats import chi2
 
-from ..blocks.inertial import ins_logged_states, rotation_vector_between
+from ..blocks.inertial import AIDING_CHANNELS, ins_logged_states, rotation_vector_between
 from ..core.angles import wrap_angle
 from ..plant.kinematics import J1
 from ..plant.quaternion import quaternion_from_euler
 
-__all__ = ["compute_metrics", "settle_time", "nees_series"]
+__all__ = ["compute_metrics", "settle_time", "nees_series", "sensor_fault_metrics"]
 
 
 def settle_time(t, err, band):
@@ -91,6 +91,59 @@ def _nees_metrics(t, sig, after):
     return {"nees_mean": float(nees.mean()),
             "nees_interval_95": [float(chi2.ppf(0.025, 15 * n) / n), float(chi2.ppf(0.975, 15 * n) / n)],
             "nees_share_inside_95": float(np.mean((nees >= lo) & (nees <= hi)))}
+
+
+def sensor_fault_metrics(r, fault, settle_s=10.0, span_s=20.0):
+    """How the inertial filter of run ``r`` met one sensor fault (issue 13).
+
+    Estimate errors (norms of the linear-velocity and the position error, against truth) over
+    three windows: ``span_s`` before the fault, the fault's window, and ``span_s`` from
+    ``settle_s`` after its end; the gate's refusals of the aiding the fault hits, in and outside
+    the window; and that aiding's normalised innovation squared (NIS).
+
+    Parameters
+    ----------
+    r : Run
+        A run with the inertial filter (its signals hold ``ins_state``).
+    fault : SensorFault
+    settle_s, span_s : float
+        (s).
+
+    Returns
+    -------
+    dict
+        ``aiding`` (``fix``, ``depth``, ``attitude`` or ``dvl``), ``vel_est_rms_{before,during,after}``
+        (m/s), ``pos_est_rms_{before,during,after}`` and ``pos_est_max_{during,after}`` (m),
+        ``refused_in_window``, ``refused_elsewhere``, ``first_refusal_after_onset_s`` (None if
+        none), ``nis_median_before``, ``nis_max_during``, ``nis_gate`` (the gate's threshold,
+        the chi-square quantile of the filter's ``gate`` probability).
+    """
+    t, sig = r.t, r.signals
+    x = ins_logged_states(sig["ins_state"])
+    aiding = next(a for a, ch in AIDING_CHANNELS.items() if set(fault.channels) <= set(ch))
+    a, b = fault.start, fault.end
+    vel = np.linalg.norm(sig["nu_hat"][:3] - sig["nu"][:3], axis=0)
+    pos = np.linalg.norm(sig["eta_hat"][:3] - sig["eta"][:3], axis=0)
+    windows = {"before": (t >= a - span_s) & (t < a), "during": (t >= a) & (t < b),
+               "after": (t >= b + settle_s) & (t < b + settle_s + span_s)}
+    refused, nis = x[f"refused_{aiding}"], x[f"nis_{aiding}"]
+    # the count a state holds is that of the steps before it: the window's refusals are the
+    # increase over its steps, read one step after its end
+    i_a, i_b = np.searchsorted(t, a), min(np.searchsorted(t, b) + 1, t.size - 1)
+    in_window = float(refused[i_b] - refused[i_a])
+    rising = np.flatnonzero(np.diff(refused[i_a:]) > 0)
+    out = {"fault": fault.kind, "aiding": aiding, "window_s": [a, b],
+           "refused_in_window": in_window, "refused_elsewhere": float(refused[-1] - in_window),
+           "first_refusal_after_onset_s": float(t[i_a + rising[0]] - a) if rising.size else None,
+           "nis_median_before": float(np.median(nis[windows["before"]])),
+           "nis_max_during": float(nis[windows["during"]].max()),
+           "nis_gate": float(chi2.ppf(r.options["gate"], len(AIDING_CHANNELS[aiding])))}
+    for name, keep in windows.items():
+        out[f"vel_est_rms_{name}"] = _rms(vel[keep])
+        out[f"pos_est_rms_{name}"] = _rms(pos[keep])
+    out["pos_est_max_during"] = float(pos[windows["during"]].max())
+    out["pos_est_max_after"] = float(pos[(t >= b) & (t < b + settle_s + span_s)].max())
+    return out
 
 
 def compute_metrics(r, steady_from=50.0, sat_after=10.0):

@@ -118,7 +118,7 @@ def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gai
     if estimator_kind not in ESTIMATOR_KINDS:
         raise ValueError(f"unknown estimator {estimator_kind!r}; choose one of {ESTIMATOR_KINDS}")
     if feedback != "truth":
-        sens = make_sensors(dt=dt, seed=seed)
+        sens = make_sensors(dt=dt, seed=seed, faults=sc.sensor_faults)
     if feedback == "kf" and estimator_kind == "ins":
         # the inertial filter: an IMU on the plant's acceleration drives it, the sensors aid it
         est = ins_estimator(dt)
@@ -292,4 +292,5 @@ def record_run(built, sc, controller, feedback, dt, t, outputs, states, wall_s, 
                options={"zero_s": zero_s, "leakage": gains.leakage, "deadzone": gains.deadzone,
                         "sigma": gains.sigma, "allocation": allocation,
                         **({"estimator": est.parameters.get("kind", "model")} if est is not None else {}),
+                        **({"gate": est.parameters["gate"]} if est is not None and "gate" in est.parameters else {}),
                         **({"link": options_link} if options_link else {})})

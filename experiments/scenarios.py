@@ -5,6 +5,7 @@ from dataclasses import dataclass, field
 
 from ..blocks import Gains, paper_disturbance
 from ..blocks.reference import helix_trajectory, line_trajectory
+from ..blocks.sensing import SensorFault
 from ..plant.disturbances import tenth_paper_disturbance
 
 __all__ = ["Scenario", "SCENARIOS", "EXTENSIONS", "get_scenario"]
@@ -38,6 +39,9 @@ class Scenario:
         ``(speed m/s, direction deg from north)`` of a constant ocean current (issue 14).
     faults : tuple of dict
         Thruster faults (:func:`~auvtrack.plant.propulsion.parse_faults`).
+    sensor_faults : tuple of SensorFault
+        Sensors misbehaving over time windows (:class:`~auvtrack.blocks.sensing.SensorFault`);
+        they matter to a run whose feedback goes through the sensors.
     thruster_dynamics : bool
         The vehicle file's ``[thruster_model]`` in the thrusters and the allocator.
     controller_start : bool
@@ -58,6 +62,7 @@ class Scenario:
     substeps: int = 1
     current: tuple = None
     faults: tuple = ()
+    sensor_faults: tuple = ()
     thruster_dynamics: bool = False
     controller_start: bool = False
 
@@ -96,6 +101,18 @@ EXTENSIONS = {
         gains=Gains(K1=(1.0, 1.0, 1.0, 2.0, 2.0, 2.0), K2=(0.1, 0.1, 0.1, 0.5, 0.5, 0.5), K3=(0.5,) * 6,
                     sigma=0.5, chi=(1.0, 1.0, 1.0)),
         thruster_dynamics=True, controller_start=True),
+    # What a navigation filter meets (issue 13), on the line (it descends at 0.2 m/s, so a frozen
+    # depth reading is soon wrong): the DVL losing bottom lock for 20 s, one acoustic fix 10 m
+    # off, the pressure sensor stuck for 20 s.
+    "line_dvl_dropout": Scenario(
+        name="line_dvl_dropout", trajectory=line_trajectory(), eta0=(0.5, 1.1, 1.0, 0.2, 0.0, 0.5),
+        sensor_faults=(SensorFault("dropout", (6, 7, 8), 40.0, 60.0),)),
+    "line_fix_outlier": Scenario(
+        name="line_fix_outlier", trajectory=line_trajectory(), eta0=(0.5, 1.1, 1.0, 0.2, 0.0, 0.5),
+        sensor_faults=(SensorFault("offset", (0, 1), 40.0, 40.5, offset=(10.0, 0.0)),)),
+    "line_depth_stuck": Scenario(
+        name="line_depth_stuck", trajectory=line_trajectory(), eta0=(0.5, 1.1, 1.0, 0.2, 0.0, 0.5),
+        sensor_faults=(SensorFault("stuck", (2,), 40.0, 60.0),)),
 }
 
 

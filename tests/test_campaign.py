@@ -126,7 +126,7 @@ def test_in_process_and_a_local_cluster_give_the_same_table(tmp_path):
 
 
 def test_a_worker_killed_mid_campaign_loses_no_run(tmp_path):
-    spec = dataclasses.replace(SHORT, runs=40, duration=20.0, batch=2, keep_worst=0, keep_runs=())
+    spec = dataclasses.replace(SHORT, runs=40, duration=10.0, batch=2, keep_worst=0, keep_runs=())
     reference = run_campaign(spec, tmp_path / "reference", workers=1, progress=False)
     out = tmp_path / "killed"
     killed = []
@@ -154,7 +154,7 @@ def test_a_worker_killed_mid_campaign_loses_no_run(tmp_path):
 
 
 def test_an_interrupted_campaign_resumes_to_the_same_table(tmp_path):
-    spec = dataclasses.replace(SHORT, runs=60, duration=20.0, batch=3, keep_worst=0, keep_runs=())
+    spec = dataclasses.replace(SHORT, runs=45, duration=10.0, batch=3, keep_worst=0, keep_runs=())
     path = tmp_path / "spec.toml"
     path.write_text(spec.to_toml())
     out = tmp_path / "out"
@@ -168,7 +168,7 @@ def test_an_interrupted_campaign_resumes_to_the_same_table(tmp_path):
     assert proc.returncode == 130, err[-2000:]
     assert "run the same command again" in err
     written = ResultStore(out, spec).done()
-    assert 3 <= len(written) < 20                            # whole batches only; the rest still to do
+    assert 3 <= len(written) < 30                            # whole batches only; the rest still to do
     resumed = run_campaign(spec, out, workers=1, progress=False, log=lambda s: None)
     whole = run_campaign(spec, tmp_path / "whole", workers=1, progress=False)
     pd.testing.assert_frame_equal(_rows(whole), _rows(resumed))

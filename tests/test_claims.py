@@ -109,3 +109,33 @@ def test_the_inertial_filter_s_targets_met_and_missed():
     assert rows["anitsmc"].count("(met)") == 4
     assert rows["apism"].count("(missed)") == 4                    # velocity, position, attitude, tracking
     assert "| line | anitsmc | kf (ins) |" in rep and "15.2 [14.9, 15.1], 93%" in rep
+
+
+def _fault(kind, **changes):
+    f = {"fault": kind, "aiding": {"dropout": "dvl", "offset": "fix", "stuck": "depth"}[kind], "window_s": [40.0, 60.0],
+         "refused_in_window": 0.0, "refused_elsewhere": 0.0, "first_refusal_after_onset_s": None,
+         "nis_median_before": 0.5, "nis_max_during": 2.0, "nis_gate": 13.8,
+         "vel_est_rms_before": 0.005, "vel_est_rms_during": 0.02, "vel_est_rms_after": 0.006,
+         "pos_est_rms_before": 0.02, "pos_est_rms_during": 0.05, "pos_est_rms_after": 0.02,
+         "pos_est_max_during": 0.08, "pos_est_max_after": 0.05}
+    f.update(changes)
+    return f
+
+
+@pytest.mark.parametrize("fault, verdict", [
+    (_fault("dropout"), "met"),
+    (_fault("dropout", vel_est_rms_after=0.009), "missed"),                   # has not recovered
+    (_fault("dropout", pos_est_max_during=0.4), "missed"),                    # drifted off
+    (_fault("offset", refused_in_window=1.0, pos_est_max_during=0.05), "met"),
+    (_fault("offset", refused_in_window=0.0, pos_est_max_after=0.5), "missed"),   # the outlier got in
+    (_fault("stuck", refused_in_window=150.0, first_refusal_after_onset_s=1.2), "met"),
+    (_fault("stuck", first_refusal_after_onset_s=None), "missed"),             # never detected
+    (_fault("stuck", refused_in_window=150.0, first_refusal_after_onset_s=9.0), "missed"),   # too late
+])
+def test_the_navigation_fault_verdicts(fault, verdict):
+    run = _record("line_x", "anitsmc", variant=fault["fault"], feedback="kf", estimator="ins", sensor_faults=[fault])
+    rep = claims_report(_paper() + [run])
+    row = next(line for line in rep.splitlines() if line.startswith("| line_x | "))
+    assert row.rstrip(" |").endswith("**missed**" if verdict == "missed" else "met")
+    assert "## Navigation faults" in rep and f"{fault['fault']} 40-60 s" in row
+    assert "## Navigation faults" not in claims_report(_paper())

@@ -241,3 +241,30 @@ def test_the_rotation_vector_between_two_attitudes_inverts_the_exponential(rng):
     q1 = np.array([quaternion_multiply(a, rotation_vector_quaternion(p)) for a, p in zip(q0, phi)])
     np.testing.assert_allclose(rotation_vector_between(q0, q1), phi, rtol=0, atol=1e-12)
     np.testing.assert_allclose(rotation_vector_between(q0[3], -q1[3]), phi[3], atol=1e-12)   # -q is q
+
+
+def test_sensor_faults_in_the_closed_loop_as_reproduce_measures_them():
+    # the three faults of reproduce --noisy in one 30 s run of the line, each in its own window:
+    # the DVL lost for 5 s, one fix 10 m off, the depth sensor stuck for 5 s while the line descends
+    import dataclasses
+
+    from auvtrack.blocks.sensing import SensorFault
+    from auvtrack.experiments import get_scenario, run
+    from auvtrack.experiments.metrics import sensor_fault_metrics
+
+    faults = (SensorFault("dropout", (6, 7, 8), 5.0, 10.0), SensorFault("offset", (0, 1), 12.0, 12.5, offset=(10.0, 0.0)),
+              SensorFault("stuck", (2,), 16.0, 21.0))
+    sc = dataclasses.replace(get_scenario("line"), name="line_faults", sensor_faults=faults)
+    r = run(sc, "anitsmc", duration=30.0, feedback="kf", estimator_kind="ins", seed=2)
+    dropout, outlier, stuck = (sensor_fault_metrics(r, f, settle_s=2.0, span_s=3.0) for f in faults)
+    assert dropout["aiding"] == "dvl" and dropout["refused_in_window"] == 0     # no samples, nothing to refuse
+    assert np.isnan(r.signals["nu_m"][0][(r.t >= 5.0) & (r.t < 10.0 - 1e-9)]).all()
+    assert dropout["vel_est_rms_during"] > dropout["vel_est_rms_before"]       # the velocity drifts ...
+    assert dropout["pos_est_max_during"] < 0.15                                # ... gracefully: the fixes hold it
+    assert dropout["vel_est_rms_after"] < 1.5 * dropout["vel_est_rms_before"]  # and recovers
+    assert outlier["aiding"] == "fix" and outlier["refused_in_window"] == 1 and outlier["refused_elsewhere"] == 0
+    assert outlier["nis_max_during"] > 1000 * outlier["nis_gate"]
+    assert outlier["pos_est_max_after"] < 3 * outlier["pos_est_rms_before"]
+    assert stuck["aiding"] == "depth" and stuck["first_refusal_after_onset_s"] < 5.0
+    assert stuck["nis_max_during"] > stuck["nis_gate"] > stuck["nis_median_before"]
+    assert stuck["pos_est_max_during"] < 0.15
