@@ -72,7 +72,8 @@ def test_pitch_over_forever(odin):
     assert np.abs(ys[:, 4]).max() > np.radians(89)                        # it did pitch through +-90 deg
 
 
-@pytest.mark.parametrize("method", ["stepper", "fused", "compiled"])
+@pytest.mark.parametrize("method", ["stepper", "fused",
+                                    pytest.param("compiled", marks=pytest.mark.slow)])   # a loop compiled cold: 10 s
 def test_in_a_python_control_diagram(odin, method):
     # the block simulates under python-control's own driver as under each of ours (the compiled
     # one through its kernel)
