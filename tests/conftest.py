@@ -1,8 +1,25 @@
-import numpy as np
-import pytest
+import os
+
+# One BLAS thread per test process: the tests run in parallel (pytest-xdist), and OpenBLAS's
+# threads on the filters' small matrices spin on cores the other workers need (a closed-loop
+# EKF test took 5.8 s of CPU in 3.0 s). Set before numpy loads; the processes the tests start
+# inherit it. A value set in the environment wins.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 import auvtrack
 from loopback import Running
+
+
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto``: one worker more than cores (at most ``--maxprocesses``). About a tenth of
+    the tests' time is waiting (on sockets, ground stations, subprocesses and the wall clock),
+    and a spare worker runs another test meanwhile; measured cold on 2 cores, 3 workers take
+    96-103 s against 105 s for 2 and 4."""
+    return (os.cpu_count() or 1) + 1
 
 
 @pytest.fixture(scope="session")
