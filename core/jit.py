@@ -93,7 +93,7 @@ if JIT_ENABLED:
     _stamp_caches_with_the_package()
 
 
-def njit(fn=None, *, inline="always"):
+def njit(fn):
     """Compile ``fn`` in numba's nopython mode (cached on disk), or return it unchanged.
 
     ``error_model="numpy"``: a division by zero gives inf or NaN as in NumPy instead of
@@ -102,15 +102,12 @@ def njit(fn=None, *, inline="always"):
     ``inline="always"``: numba inlines the function into its compiled callers. A call between
     compiled functions that passes arrays, or the ``Model`` tuple of arrays, pays reference
     counts on each (about 150 ns a call site for the model, more than the arithmetic of most
-    kernels); inlined, numba prunes them. The price is compile time: numba types an inlined
-    function again in every caller, so each kernel that inlines a large one compiles it anew.
-    ``@njit(inline="never")`` keeps a function called: compiled once and shared by its callers.
+    kernels); inlined, numba prunes them. The price is compile time: the generated loop of a
+    diagram is one large function (about 40 s to compile once, then loaded from the cache).
     """
-    if fn is None:
-        return functools.partial(njit, inline=inline)
     if _numba is None:
         return fn
-    return _numba.njit(cache=True, error_model="numpy", inline=inline)(fn)
+    return _numba.njit(cache=True, error_model="numpy", inline="always")(fn)
 
 
 def _mat_vec_loops(A, x, out=None):

@@ -328,11 +328,7 @@ def body_acceleration(model, eta, nu, tau, tau_d, out=None):
     return mat_vec(model.M_inv, _force_balance(model, att, nu, tau, tau_d, np.empty(6)), out)
 
 
-# Called, not inlined: the plant's kernels (its update with and without a current, its
-# acceleration outputs), plant_step and every compiled loop call it, and inlined, each compiled
-# the whole model again (18 s of a cold start for four of them, against 7 s called). The call
-# costs the compiled loop about 18% of its speed (4,100x real time to 3,400x on the paper's line).
-@njit(inline="never")
+@njit
 def state_derivative(model, x, tau, tau_d, out=None, v_c=None):
     """Right-hand side of the 12-state model ``x = [eta, nu]`` (eqs. 27 and 29).
 
