@@ -29,7 +29,12 @@ start = time.perf_counter()
 table = run(spec, out, workers=workers, executor=executor, progress=False, keep_series=False, log=lambda s: None)
 wall = time.perf_counter() - start
 assert len(table) == runs and (table["status"] == "ok").all(), table["status"].value_counts()
-print(json.dumps({"wall_s": wall, "maxrss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+try:      # this process's own peak: ru_maxrss keeps the forking parent's across exec (Linux)
+    with open("/proc/self/status") as f:
+        peak_mb = next(int(line.split()[1]) for line in f if line.startswith("VmHWM:")) / 1024
+except OSError:
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+print(json.dumps({"wall_s": wall, "maxrss_mb": peak_mb}))
 """
 
 
