@@ -388,12 +388,11 @@ def anitsmc(vehicle_nominal, gains=None, dt=0, name="controller", zero_s=False):
         key = (x.tobytes(), u.tobytes())
         if key != last["key"]:
             check_finite(name, "input [eta, nu, eta_d, eta_d_dot, eta_d_ddot]", u)
-            # control_law itself, for both timebases: the one compiled entry point of the law
-            # from Python (ControlLaw.evaluate's too; each entry point is a compile of the whole
-            # law); sampled, the next state as _controller_output_update computes it
-            u = _kernel_array(u)
-            tau_c, xc_dot = control_law(params.model, params.gains, _kernel_array(x), u[0:6], u[6:12], u[12:18],
-                                        u[18:24], u[24:30])[:2]
+            # _control_rates once, for both timebases; sampled, the next state as
+            # _controller_output_update computes it. Not control_law, although that would save
+            # one cold compile of the law (8 s): its nine vectors boxed into Python every step
+            # cost the fused loop 15% of its speed
+            tau_c, xc_dot = _control_rates(params.model, params.gains, _kernel_array(x), _kernel_array(u))
             last["value"] = (tau_c, euler_step(x, xc_dot, params.dt)) if dt else (tau_c, xc_dot)
             last["key"] = key
         return last["value"]
