@@ -120,7 +120,10 @@ def sensor_fault_metrics(r, fault, settle_s=10.0, span_s=20.0):
     """
     t, sig = r.t, r.signals
     x = ins_logged_states(sig["ins_state"])
-    aiding = next(a for a, ch in AIDING_CHANNELS.items() if set(fault.channels) <= set(ch))
+    aiding = next((a for a, ch in AIDING_CHANNELS.items() if set(fault.channels) <= set(ch)), None)
+    if aiding is None:
+        raise ValueError(f"sensor fault on channels {list(fault.channels)} hits no single aiding of the inertial "
+                         f"filter; its aidings read {AIDING_CHANNELS}")
     a, b = fault.start, fault.end
     vel = np.linalg.norm(sig["nu_hat"][:3] - sig["nu"][:3], axis=0)
     pos = np.linalg.norm(sig["eta_hat"][:3] - sig["eta"][:3], axis=0)
@@ -128,8 +131,9 @@ def sensor_fault_metrics(r, fault, settle_s=10.0, span_s=20.0):
                "after": (t >= b + settle_s) & (t < b + settle_s + span_s)}
     refused, nis = x[f"refused_{aiding}"], x[f"nis_{aiding}"]
     # the count a state holds is that of the steps before it: the window's refusals are the
-    # increase over its steps, read one step after its end
-    i_a, i_b = np.searchsorted(t, a), min(np.searchsorted(t, b) + 1, t.size - 1)
+    # increase from its first step to the first step after it
+    edge = 1e-9 * (t[1] - t[0])
+    i_a, i_b = np.searchsorted(t, a - edge), min(np.searchsorted(t, b - edge), t.size - 1)
     in_window = float(refused[i_b] - refused[i_a])
     rising = np.flatnonzero(np.diff(refused[i_a:]) > 0)
     out = {"fault": fault.kind, "aiding": aiding, "window_s": [a, b],

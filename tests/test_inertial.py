@@ -268,3 +268,14 @@ def test_sensor_faults_in_the_closed_loop_as_reproduce_measures_them():
     assert stuck["aiding"] == "depth" and stuck["first_refusal_after_onset_s"] < 5.0
     assert stuck["nis_max_during"] > stuck["nis_gate"] > stuck["nis_median_before"]
     assert stuck["pos_est_max_during"] < 0.15
+
+
+def test_a_fault_the_filter_does_not_read_is_refused_by_the_metrics():
+    import types
+
+    from auvtrack.blocks.sensing import SensorFault
+    from auvtrack.experiments.metrics import sensor_fault_metrics
+
+    with pytest.raises(ValueError, match="hits no single aiding"):
+        sensor_fault_metrics(types.SimpleNamespace(t=np.arange(3.0), signals={"ins_state": np.zeros((253, 3))}),
+                             SensorFault("dropout", (9, 10, 11), 0.0, 1.0))
