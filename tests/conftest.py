@@ -17,8 +17,8 @@ from loopback import Running
 def pytest_xdist_auto_num_workers(config):
     """``-n auto``: one worker more than cores (at most ``--maxprocesses``). About a tenth of
     the tests' time is waiting (on sockets, ground stations, subprocesses and the wall clock),
-    and a spare worker runs another test meanwhile; measured cold on 2 cores, 3 workers take
-    96-103 s against 105 s for 2 and 4."""
+    and a spare worker runs another test meanwhile. Measured cold on 2 cores, 3 workers were
+    the fastest of 2, 3 and 4 (by 5-10%: beyond them each worker's own compiles cost more)."""
     return (os.cpu_count() or 1) + 1
 
 
