@@ -5,9 +5,8 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
-from scipy.stats import chi2
 
-from ..blocks.inertial import AIDING_CHANNELS, ins_logged_states
+from ..blocks.inertial import AIDING_CHANNELS, aiding_of, gate_threshold, ins_logged_states
 
 __all__ = ["scenario_figures", "noisy_figures", "fault_figures", "navigation_fault_figure", "new_figure", "save_figure"]
 
@@ -263,11 +262,11 @@ def navigation_fault_figure(runs, faults, outdir, margin_s=10.0):
             bottom.semilogy(t, err, "C3", lw=0.8)
             bottom.set_ylabel("||v_hat - v|| (m/s)")
         else:
-            aid = "fix" if variant == "fix_outlier" else "depth"
+            aid = aiding_of(f.channels)
             x = ins_logged_states(r.signals["ins_state"][:, keep])
             nis = x[f"nis_{aid}"]
             bottom.semilogy(t, np.maximum(nis, 1e-3), "C0", lw=0.8, label=f"NIS of the {aid} sample")
-            gate = chi2.ppf(r.options["gate"], len(AIDING_CHANNELS[aid]))
+            gate = gate_threshold(r.options["gate"], len(AIDING_CHANNELS[aid]))
             bottom.axhline(gate, color="C3", ls="--", lw=0.8, label=f"gate ({gate:.1f})")
             bottom.set_ylabel("NIS")
             bottom.legend(loc="upper right", fontsize=7)

@@ -33,7 +33,7 @@ from ..plant.quaternion import euler_from_quaternion, quaternion_from_euler, qua
 from .sensing import DEFAULT_SUITE, validate_suite
 
 __all__ = ["ImuErrors", "TACTICAL_MEMS", "InsState", "mechanise", "error_transition", "InertialFilter", "ins_estimator", "ins_logged_states",
-           "AIDING_CHANNELS",
+           "AIDING_CHANNELS", "aiding_of", "gate_threshold",
            "skew", "quaternion_multiply", "rotation_vector_quaternion", "rotation_vector_between"]
 
 GRAVITY = 9.81
@@ -210,7 +210,7 @@ class InertialFilter:
 
     def _threshold(self, dof):
         if dof not in self._thresholds:
-            self._thresholds[dof] = float(chi2.ppf(self.gate, dof))
+            self._thresholds[dof] = gate_threshold(self.gate, dof)
         return self._thresholds[dof]
 
     def predict(self, f_m, w_m, dt):
@@ -294,6 +294,22 @@ class InertialFilter:
 
 #: The aiding measurements :func:`ins_estimator` reads, as channels of the sensors' ``[eta_m, nu_m]``.
 AIDING_CHANNELS = _AIDING = {"fix": (0, 1), "depth": (2,), "attitude": (3, 4, 5), "dvl": (6, 7, 8)}
+
+
+def aiding_of(channels):
+    """The aiding of :data:`AIDING_CHANNELS` whose measurement holds ``channels`` (indices of
+    ``[eta_m, nu_m]``); ``ValueError`` if none does."""
+    aiding = next((a for a, ch in _AIDING.items() if set(channels) <= set(ch)), None)
+    if aiding is None:
+        raise ValueError(f"channels {list(channels)} are in no single aiding of the inertial filter; "
+                         f"its aidings read {_AIDING}")
+    return aiding
+
+
+def gate_threshold(gate, dof):
+    """The innovation gate's threshold: the NIS that a share ``gate`` of a ``dof``-dimensional
+    innovation stays below (the chi-square quantile)."""
+    return float(chi2.ppf(gate, dof))
 _N_NOMINAL = 3 + 3 + 4 + 3 + 3 + 3 + 1              # p, v, q, b_a, b_g, the rate, the continuous heading
 _N_STATES = _N_NOMINAL + 15 * 15 + 2 * len(_AIDING)   # ... P, each aiding's refused count and last NIS
 

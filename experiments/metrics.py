@@ -6,7 +6,7 @@ import math
 import numpy as np
 from scipy.stats import chi2
 
-from ..blocks.inertial import AIDING_CHANNELS, ins_logged_states, rotation_vector_between
+from ..blocks.inertial import AIDING_CHANNELS, aiding_of, gate_threshold, ins_logged_states, rotation_vector_between
 from ..core.angles import wrap_angle
 from ..plant.kinematics import J1
 from ..plant.quaternion import quaternion_from_euler
@@ -120,10 +120,10 @@ def sensor_fault_metrics(r, fault, settle_s=10.0, span_s=20.0):
     """
     t, sig = r.t, r.signals
     x = ins_logged_states(sig["ins_state"])
-    aiding = next((a for a, ch in AIDING_CHANNELS.items() if set(fault.channels) <= set(ch)), None)
-    if aiding is None:
-        raise ValueError(f"sensor fault on channels {list(fault.channels)} hits no single aiding of the inertial "
-                         f"filter; its aidings read {AIDING_CHANNELS}")
+    try:
+        aiding = aiding_of(fault.channels)
+    except ValueError as err:
+        raise ValueError(f"sensor fault ({fault.kind}) hits no single aiding: {err}") from None
     a, b = fault.start, fault.end
     vel = np.linalg.norm(sig["nu_hat"][:3] - sig["nu"][:3], axis=0)
     pos = np.linalg.norm(sig["eta_hat"][:3] - sig["eta"][:3], axis=0)
@@ -141,7 +141,7 @@ def sensor_fault_metrics(r, fault, settle_s=10.0, span_s=20.0):
            "first_refusal_after_onset_s": float(t[i_a + rising[0]] - a) if rising.size else None,
            "nis_median_before": float(np.median(nis[windows["before"]])),
            "nis_max_during": float(nis[windows["during"]].max()),
-           "nis_gate": float(chi2.ppf(r.options["gate"], len(AIDING_CHANNELS[aiding])))}
+           "nis_gate": gate_threshold(r.options["gate"], len(AIDING_CHANNELS[aiding]))}
     for name, keep in windows.items():
         out[f"vel_est_rms_{name}"] = _rms(vel[keep])
         out[f"pos_est_rms_{name}"] = _rms(pos[keep])

@@ -86,7 +86,7 @@ def _plant_output_acceleration(t, x, u, p):
 
 @njit
 def _plant_output_acceleration_current(t, x, u, p):
-    # the same in a current (inputs [tau, tau_d, v_c])
+    # the same in a current (inputs [tau, tau_d, v_c]): a kernel of its own, for the reason below
     out = np.empty(18)
     out[:12] = x
     out[12:] = state_derivative(p.model, x, u[:6], u[6:12], None, u[12:15])[6:]
