@@ -10,7 +10,7 @@ import numpy as np
 
 from ..core.block import Block, BlockKernel
 from ..core.integrators import euler_step
-from ..core.jit import mat_vec, njit, spectral_norm, vector_norm
+from ..core.jit import kernel_array, mat_vec, njit, spectral_norm, vector_norm
 from ..core.signals import check_finite, signal_labels
 from ..plant.dynamics import Model, _model_forces
 from ..plant.kinematics import _attitude, _J_dot_times, _J_inv_times, _J_times
@@ -18,12 +18,6 @@ from .gains import GainArrays, Gains
 
 __all__ = ["spow", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "control_law",
            "ControllerParams", "velocity_error_series"]
-
-
-def _kernel_array(a):
-    # contiguous float64: numba compiles a kernel once per argument layout, and a strided view (a
-    # row of a solver's array, a slice) would compile the whole law a second time
-    return np.ascontiguousarray(a, dtype=float)
 
 
 @njit
@@ -233,9 +227,30 @@ def control_law(model, gains, xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
 
 @njit
 def _control_rates(model, gains, xc, u):
-    # the block's view: u = [eta, nu, eta_d, eta_d_dot, eta_d_ddot]; only what the loop needs
+    # the compiled loop's view: u = [eta, nu, eta_d, eta_d_dot, eta_d_ddot]; only what it needs
     out = control_law(model, gains, xc, u[0:6], u[6:12], u[12:18], u[18:24], u[24:30])
     return out[0], out[1]
+
+
+CONTROL_TERMS = ("tau_c", "xc_dot", "s", "nu_tilde", "nu_c", "Psi", "tau0", "tau1", "tau2")
+_TERM_SIZES = (6, 15, 6, 6, 6, 6, 6, 6, 6)
+_TERM_SLICES = {name: slice(sum(_TERM_SIZES[:k]), sum(_TERM_SIZES[:k + 1]))
+                for k, name in enumerate(CONTROL_TERMS)}
+_TAU_C, _XC_DOT = _TERM_SLICES["tau_c"], _TERM_SLICES["xc_dot"]
+
+
+@njit
+def _control_terms(model, gains, xc, u):
+    # Python's view, for the blocks and ControlLaw.evaluate: every result of control_law in one
+    # vector (CONTROL_TERMS in order), so that one array crosses into Python rather than nine,
+    # and the law is compiled once for every Python caller (a cold compile is about 9 s)
+    terms = control_law(model, gains, xc, u[0:6], u[6:12], u[12:18], u[18:24], u[24:30])
+    out = np.empty(63)
+    out[0:6] = terms[0]
+    out[6:21] = terms[1]
+    for k in range(2, 9):
+        out[21 + 6 * (k - 2):27 + 6 * (k - 2)] = terms[k]
+    return out
 
 
 class ControllerParams(NamedTuple):
@@ -287,12 +302,12 @@ class ControlLaw:
     def nu_c(self, eta, eta_d, eta_d_dot, z_eta):
         """Virtual velocity ``nu_c = J^-1 (eta_d_dot - K1 eta~ - K2 int eta~)`` (35)."""
         z = np.zeros(6)
-        return virtual_velocity(self.arrays, *(_kernel_array(a) for a in (eta, z, eta_d, eta_d_dot, z,
+        return virtual_velocity(self.arrays, *(kernel_array(a) for a in (eta, z, eta_d, eta_d_dot, z,
                                                                                    z_eta)))[1]
 
     def virtual_velocity(self, eta, nu, eta_d, eta_d_dot, eta_d_ddot, z_eta):
         """``eta~``, ``nu_c`` (35) and ``nu_c_dot``: :func:`virtual_velocity`."""
-        return virtual_velocity(self.arrays, *(_kernel_array(a) for a in (eta, nu, eta_d, eta_d_dot,
+        return virtual_velocity(self.arrays, *(kernel_array(a) for a in (eta, nu, eta_d, eta_d_dot,
                                                                                    eta_d_ddot, z_eta)))
 
     def evaluate(self, xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
@@ -309,9 +324,10 @@ class ControlLaw:
         --------
         control_law
         """
-        args = (_kernel_array(a) for a in (xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot))
-        tau, xc_dot, *terms = control_law(self.model, self.arrays, *args)
-        return tau, xc_dot, dict(zip(("s", "nu_tilde", "nu_c", "Psi", "tau0", "tau1", "tau2"), terms))
+        u = np.concatenate([np.asarray(a, dtype=float) for a in (eta, nu, eta_d, eta_d_dot, eta_d_ddot)])
+        out = _control_terms(self.model, self.arrays, kernel_array(xc), u)
+        terms = {name: out[index] for name, index in _TERM_SLICES.items()}
+        return terms.pop("tau_c"), terms.pop("xc_dot"), terms
 
 
 def controller_state0(law, eta0, nu0, eta_d0, eta_d_dot0, zero_s=False):
@@ -388,11 +404,10 @@ def anitsmc(vehicle_nominal, gains=None, dt=0, name="controller", zero_s=False):
         key = (x.tobytes(), u.tobytes())
         if key != last["key"]:
             check_finite(name, "input [eta, nu, eta_d, eta_d_dot, eta_d_ddot]", u)
-            # _control_rates once, for both timebases; sampled, the next state as
-            # _controller_output_update computes it. Not control_law, although that would save
-            # one cold compile of the law (8 s): its nine vectors boxed into Python every step
-            # cost the fused loop 15% of its speed
-            tau_c, xc_dot = _control_rates(params.model, params.gains, _kernel_array(x), _kernel_array(u))
+            # the law once, for both timebases; sampled, the next state as
+            # _controller_output_update computes it
+            out = _control_terms(params.model, params.gains, kernel_array(x), kernel_array(u))
+            tau_c, xc_dot = out[_TAU_C], out[_XC_DOT]
             last["value"] = (tau_c, euler_step(x, xc_dot, params.dt)) if dt else (tau_c, xc_dot)
             last["key"] = key
         return last["value"]

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["njit", "JIT_ENABLED", "mat_vec", "mat_mat", "vector_norm", "spectral_norm", "package_digest", "KERNEL_PACKAGES"]
+__all__ = ["njit", "kernel_array", "JIT_ENABLED", "mat_vec", "mat_mat", "vector_norm", "spectral_norm", "package_digest", "KERNEL_PACKAGES"]
 
 try:
     import numba as _numba
@@ -93,8 +93,10 @@ if JIT_ENABLED:
     _stamp_caches_with_the_package()
 
 
-def njit(fn):
+def njit(fn=None, *, inline="always"):
     """Compile ``fn`` in numba's nopython mode (cached on disk), or return it unchanged.
+
+    ``@njit``, or ``@njit(inline="never")``.
 
     ``error_model="numpy"``: a division by zero gives inf or NaN as in NumPy instead of
     raising, so the compiled and the Python kernels agree on every input.
@@ -104,10 +106,26 @@ def njit(fn):
     counts on each (about 150 ns a call site for the model, more than the arithmetic of most
     kernels); inlined, numba prunes them. The price is compile time: the generated loop of a
     diagram is one large function (about 40 s to compile once, then loaded from the cache).
+    numba copies and re-types an inlined function's whole tree of inlined callees at each
+    call site, so a large callee makes every kernel above it slower to compile.
+
+    ``inline="never"`` is for a function whose work dwarfs a call, with few array arguments (an
+    iterative solver): it is compiled once and called, at no measurable cost at run time.
     """
+    if fn is None:
+        return lambda f: njit(f, inline=inline)
     if _numba is None:
         return fn
-    return _numba.njit(cache=True, error_model="numpy", inline="always")(fn)
+    return _numba.njit(cache=True, error_model="numpy", inline=inline)(fn)
+
+
+def kernel_array(a):
+    """``a`` as a contiguous float64 array (``a`` itself when it already is one).
+
+    numba compiles a kernel once per argument layout: a strided view (a column of a solver's
+    array, a slice with a step) would compile the whole kernel a second time.
+    """
+    return np.ascontiguousarray(a, dtype=float)
 
 
 def _mat_vec_loops(A, x, out=None):
@@ -213,4 +231,6 @@ def _spectral_norm_numpy(A):
 
 #: ``spectral_norm(A) = ||A||_2``, the largest singular value. Compiled, Jacobi on ``A A^T``;
 #: in Python, NumPy's SVD. The two agree to rounding (tests/test_jit.py).
-spectral_norm = njit(_spectral_norm_jacobi) if JIT_ENABLED else _spectral_norm_numpy
+# called, not inlined: its sweeps cost far more than a call, and inlined into the control law it
+# took a second of every cold compile of the law and 3 s of the paper's compiled loop
+spectral_norm = njit(_spectral_norm_jacobi, inline="never") if JIT_ENABLED else _spectral_norm_numpy

@@ -5,7 +5,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..core.block import Block, BlockKernel
-from ..core.jit import njit
+from ..core.jit import kernel_array, njit
 from ..core.integrators import rk4_step
 from ..core.signals import check_finite, signal_labels
 from .dynamics import Model, state_derivative
@@ -37,11 +37,12 @@ def _plant_rate_current(t, x, args, out):
     return state_derivative(args[0], x, args[1], args[2], out, args[3])
 
 
-@njit
 def plant_step(model, x, tau, tau_d, h, substeps, out=None, v_c=None):
     """Advance the 6-DOF model (eqs. 27, 29) by ``h`` with ``substeps`` RK4 steps, inputs held.
 
-    :func:`auvtrack.core.rk4_step` on :func:`~auvtrack.plant.dynamics.state_derivative`.
+    :func:`auvtrack.core.rk4_step` on :func:`~auvtrack.plant.dynamics.state_derivative`,
+    through the sampled plant block's own compiled update, so that a script stepping the
+    model by hand runs (and compiles) exactly what :func:`auv_plant` runs.
 
     Parameters
     ----------
@@ -55,7 +56,7 @@ def plant_step(model, x, tau, tau_d, h, substeps, out=None, v_c=None):
         Step (s).
     substeps : int
     out : ndarray, shape (12,), optional
-        Where to write ``x_next``; must not be ``x``.
+        Where to write ``x_next``.
     v_c : ndarray, shape (3,), optional
         Ocean current in NED (m/s), held (:func:`~auvtrack.plant.dynamics.current_force_balance`).
 
@@ -63,11 +64,16 @@ def plant_step(model, x, tau, tau_d, h, substeps, out=None, v_c=None):
     -------
     x_next : ndarray, shape (12,)
     """
-    if out is None:
-        out = np.empty(12)
+    params = PlantParams(model, float(h), int(substeps))
+    x = kernel_array(x)
     if v_c is None:
-        return rk4_step(_plant_rate, 0.0, x, h, substeps, (model, tau, tau_d), out)
-    return rk4_step(_plant_rate_current, 0.0, x, h, substeps, (model, tau, tau_d, v_c), out)
+        x_next = _plant_update(0.0, x, np.concatenate((tau, tau_d)).astype(float), params)
+    else:
+        x_next = _plant_update_current(0.0, x, np.concatenate((tau, tau_d, v_c)).astype(float), params)
+    if out is None:
+        return x_next
+    out[:] = x_next
+    return out
 
 
 @njit
@@ -93,9 +99,9 @@ def _plant_output_acceleration_current(t, x, u, p):
     return out
 
 
-# The kernels call rk4_step on their own right-hand side rather than plant_step: numba inlines
-# both of plant_step's branches (still water and current) before it knows which one runs, and
-# each holds the whole model, so a kernel through plant_step takes twice as long to compile.
+# A kernel for each right-hand side rather than one with a branch on v_c: numba inlines both
+# branches before it knows which one runs, and each holds the whole model, so one kernel with
+# the branch takes twice as long to compile.
 @njit
 def _plant_update(t, x, u, p):
     return rk4_step(_plant_rate, 0.0, x, p.dt, p.substeps, (p.model, u[:6], u[6:12]), np.empty(12))
@@ -187,10 +193,17 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant", attitude="euler", current
     kernel = None
     step = _plant_update_current if current else _plant_update
     acceleration_output = _plant_output_acceleration_current if current else _plant_output_acceleration
+    def rate(x, u):
+        # eq. (29) as direct callers call it: with v_c only in a current (numba compiles one
+        # kernel per argument types, and an explicit None is a type of its own)
+        if current:
+            return state_derivative(model, x, u[:6], u[6:12], None, u[12:15])
+        return state_derivative(model, x, u[:6], u[6:12])
+
     if dt == 0:
         def update(t, x, u, params):
             checked(x, u)
-            return state_derivative(model, x, u[:6], u[6:12], None, u[12:15] if current else None)
+            return rate(x, u)
     else:
         kernel = BlockKernel(acceleration_output if acceleration else _plant_output, step,
                              PlantParams(model, float(dt), substeps))
@@ -205,7 +218,7 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant", attitude="euler", current
         checked(x, u)
         if dt:
             return acceleration_output(float(t), x, u, kernel.params)
-        return np.r_[x, state_derivative(model, x, u[:6], u[6:12], None, u[12:15] if current else None)[6:]]
+        return np.r_[x, rate(x, u)[6:]]
 
     def initial_state(vehicle_state, reference):
         return np.zeros(12) if vehicle_state is None else vehicle_state
@@ -232,10 +245,10 @@ def _quaternion_plant(vehicle, dt, substeps, name):
     def update(t, x, u, params):
         check_finite(name, "input [tau, tau_d]", u)
         check_finite(name, "state [pos, quat, nu, psi]", x)
-        return _quaternion_plant_update(float(t), x, u, kernel.params)
+        return _quaternion_plant_update(float(t), kernel_array(x), kernel_array(u), kernel.params)
 
     def output(t, x, u, params):
-        return _quaternion_plant_output(float(t), x, u, kernel.params)
+        return _quaternion_plant_output(float(t), kernel_array(x), kernel_array(u), kernel.params)
 
     def initial_state(vehicle_state, reference):
         x12 = np.zeros(12) if vehicle_state is None else np.asarray(vehicle_state, dtype=float)

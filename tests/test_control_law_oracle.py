@@ -9,8 +9,20 @@ import numpy as np
 import pytest
 
 from auvtrack import Gains
-from auvtrack.blocks.controller import control_law
-from auvtrack.plant import J, J_dot, J_inv, coriolis, damping, restoring
+from auvtrack.blocks.controller import CONTROL_TERMS, ControlLaw
+from auvtrack.plant import kinematics, dynamics
+
+# the matrices as Python (numba's py_func where the function is compiled): the oracle needs their
+# values, not their compiled form, and compiling them here would only cost the suite time
+J, J_dot, J_inv = (getattr(f, "py_func", f) for f in (kinematics.J, kinematics.J_dot, kinematics.J_inv))
+coriolis, damping, restoring = (getattr(f, "py_func", f) for f in (dynamics.coriolis, dynamics.damping,
+                                                                     dynamics.restoring))
+
+
+def kernel(law, xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
+    """The compiled law the blocks run (:meth:`ControlLaw.evaluate`), as a tuple in CONTROL_TERMS order."""
+    tau_c, xc_dot, terms = law.evaluate(xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot)
+    return (tau_c, xc_dot, *(terms[name] for name in CONTROL_TERMS[2:]))
 
 
 def real_power(x, num, den):
@@ -54,8 +66,8 @@ def oracle(model, gains, xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
 
 @pytest.mark.parametrize("gains", [Gains(), Gains(q1=1, q2=1), Gains(sigma=50.0)], ids=["anitsmc", "apism", "wide"])
 def test_the_kernel_is_eqs_35_to_45(odin, rng, gains):
-    model = odin.scaled(0.8).model
-    names = ("tau_c", "xc_dot", "s", "nu_tilde", "nu_c", "Psi", "tau0", "tau1", "tau2")
+    law = ControlLaw(odin.scaled(0.8), gains)
+    model, names = law.model, CONTROL_TERMS
     for _ in range(50):
         eta = np.r_[rng.normal(0, 1, 3), rng.uniform(-0.6, 0.6, 3)]
         nu = rng.normal(0, 0.3, 6)
@@ -63,7 +75,7 @@ def test_the_kernel_is_eqs_35_to_45(odin, rng, gains):
                                         rng.normal(0, 0.2, 6), rng.normal(0, 0.1, 6))
         xc = np.r_[rng.normal(0, 0.5, 12), rng.uniform(0.01, 5.0, 3)]
         args = (xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot)
-        got = control_law(model, gains.arrays, *args)
+        got = kernel(law, *args)
         want = oracle(model, gains, *args)
         for name, a, b in zip(names, got, want):
             np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * (1 + np.abs(b).max()), err_msg=name)
@@ -71,12 +83,14 @@ def test_the_kernel_is_eqs_35_to_45(odin, rng, gains):
 
 def test_the_oracle_and_the_kernel_agree_on_the_boundary_layer_branch(odin):
     # ||Psi|| < sigma (the boundary layer) and nu~ = 0 (tau2 = 0): both branches are exercised
-    model, gains = odin.scaled(0.8).model, Gains(sigma=1e6)
+    gains = Gains(sigma=1e6)
+    law = ControlLaw(odin.scaled(0.8), gains)
+    model = law.model
     eta, z = np.r_[0.1, 0.2, 0.3, 0.05, -0.1, 0.4], np.zeros(6)
     xc = np.r_[z, z, 0.01, 0.01, 0.01]
-    moving = control_law(model, gains.arrays, xc, eta, np.full(6, 0.1), eta, z, z)
+    moving = kernel(law, xc, eta, np.full(6, 0.1), eta, z, z)
     np.testing.assert_allclose(moving[8], oracle(model, gains, xc, eta, np.full(6, 0.1), eta, z, z)[8], rtol=1e-9)
     assert np.any(moving[8] != 0)
-    nu_c = control_law(model, gains.arrays, xc, eta, z, eta, z, z)[4]     # nu_c does not depend on nu
-    still = control_law(model, gains.arrays, xc, eta, nu_c, eta, z, z)       # nu = nu_c exactly: nu~ = 0
+    nu_c = kernel(law, xc, eta, z, eta, z, z)[4]     # nu_c does not depend on nu
+    still = kernel(law, xc, eta, nu_c, eta, z, z)       # nu = nu_c exactly: nu~ = 0
     assert np.all(still[3] == 0) and np.all(still[8] == 0)

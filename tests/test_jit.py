@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import auvtrack
-from auvtrack.blocks.controller import control_law
+from auvtrack.blocks.controller import ControlLaw
 from auvtrack.blocks.gains import Gains
 from auvtrack.plant import KinematicSingularityError, J_dot, plant_step, state_derivative
 from auvtrack.core.jit import JIT_ENABLED, mat_mat, mat_vec, spectral_norm
@@ -20,7 +20,7 @@ _CHILD = r"""
 import json, sys
 import numpy as np
 import auvtrack
-from auvtrack.blocks.controller import control_law
+from auvtrack.blocks.controller import ControlLaw
 from auvtrack.blocks.gains import Gains
 from auvtrack.plant import plant_step, state_derivative
 from auvtrack.core.jit import JIT_ENABLED
@@ -33,7 +33,7 @@ for vname, x, tau, tau_d, xc, ref in cases:
     x, tau, tau_d, xc, ref = (np.array(a) for a in (x, tau, tau_d, xc, ref))
     out["xdot"].append(state_derivative(v.model, x, tau, tau_d).tolist())
     out["x_next"].append(plant_step(v.model, x, tau, tau_d, 0.01, 2).tolist())
-    law = control_law(v.scaled(0.8).model, Gains().arrays, xc, x[:6], x[6:], ref[0:6], ref[6:12], ref[12:18])
+    law = ControlLaw(v.scaled(0.8), Gains()).evaluate(xc, x[:6], x[6:], ref[0:6], ref[6:12], ref[12:18])
     out["tau"].append(law[0].tolist())
     out["xc_dot"].append(law[1].tolist())
 r = run("line", "apism", duration=2.0, method="fused")
@@ -68,7 +68,7 @@ def test_compiled_kernels_equal_the_interpreted_functions():
         np.testing.assert_allclose(state_derivative(v.model, x, tau, tau_d), py["xdot"][k], rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(plant_step(v.model, x, tau, tau_d, 0.01, 2), py["x_next"][k], rtol=1e-12,
                                    atol=1e-13)
-        law = control_law(v.scaled(0.8).model, Gains().arrays, xc, x[:6], x[6:], ref[0:6], ref[6:12], ref[12:18])
+        law = ControlLaw(v.scaled(0.8), Gains()).evaluate(xc, x[:6], x[6:], ref[0:6], ref[6:12], ref[12:18])
         np.testing.assert_allclose(law[0], py["tau"][k], rtol=1e-10, atol=1e-10)
         np.testing.assert_allclose(law[1], py["xc_dot"][k], rtol=1e-10, atol=1e-12)
     # and a closed loop (APISM, which does not amplify rounding) stays on the same trajectory
