@@ -16,6 +16,7 @@ from .campaign import campaign
 from .open_loop import open_loop_demo
 from .reproduce import reproduce
 from .sitl import sitl
+from .warm import WARM_GROUPS, warm
 
 __all__ = ["main", "build_parser"]
 
@@ -125,6 +126,14 @@ def _cmd_sitl(args):
     return 0
 
 
+def _cmd_warm(args):
+    seconds = warm(args.groups or None, processes=args.processes,
+                   progress=lambda group, s: print(f"warm: {group} in {s:.1f} s", flush=True))
+    if not seconds:
+        print("warm: numba's JIT is off; nothing to compile")
+    return 0
+
+
 def build_parser():
     parser = argparse.ArgumentParser(prog="auvtrack", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -206,6 +215,13 @@ def build_parser():
                    help="lockstep (default: as fast as the loop goes) or realtime (on the wall clock)")
     p.add_argument("--out", default="results", help="output folder (default results/)")
     p.set_defaults(func=_cmd_sitl)
+
+    p = sub.add_parser("warm", help="compile the kernels into numba's cache now, in parallel, rather than at "
+                                    "the first run of each process")
+    p.add_argument("groups", nargs="*", metavar="GROUP",
+                   help=f"which kernels (default all): {', '.join(WARM_GROUPS)}")
+    p.add_argument("--processes", type=_whole(1, 64), default=None, help="at once (default one per core)")
+    p.set_defaults(func=_cmd_warm)
     return parser
 
 

@@ -1,4 +1,5 @@
 import os
+import sys
 
 # One BLAS thread per test process: the tests run in parallel (pytest-xdist), and OpenBLAS's
 # threads on the filters' small matrices spin on cores the other workers need (a closed-loop
@@ -11,6 +12,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import auvtrack
+from auvtrack.apps.warm import warm
 from loopback import Running
 
 
@@ -20,6 +22,39 @@ def pytest_xdist_auto_num_workers(config):
     and a spare worker runs another test meanwhile. Measured cold on 2 cores, 3 workers were
     the fastest of 2, 3 and 4 (by 5-10%: beyond them each worker's own compiles cost more)."""
     return (os.cpu_count() or 1) + 1
+
+
+def pytest_configure(config):
+    """Before the xdist workers start, compile the kernels most tests share (``auvtrack warm``).
+
+    Started side by side on a cold cache, every worker, vehicle endpoint and Dask worker would
+    compile the control law and the plant at the same moment, each for itself; warmed first,
+    in as many processes as cores, they load them from numba's cache instead. A no-op (a few
+    tenths of a second) when the cache is warm; a warm that fails is reported, and the tests
+    then show what does not compile.
+    """
+    if hasattr(config, "workerinput"):                 # an xdist worker: the controller has warmed
+        return
+    try:
+        seconds = warm()
+    except Exception as exc:                           # noqa: BLE001 - the tests will say what it is
+        print(f"auvtrack warm failed: {exc!r}", file=sys.stderr)
+        return
+    if seconds and max(seconds.values()) > 1.0:
+        print("auvtrack warm: " + ", ".join(f"{g} {s:.1f} s" for g, s in seconds.items()), file=sys.stderr)
+
+
+# Files whose tests mostly wait (on ground stations, Dask workers, subprocesses, the wall
+# clock) go first: xdist hands tests out in collection order, and a 14 s ground-station session
+# started last would leave the other workers idle at the end; started first, its waits overlap
+# the computing tests. The order within a file is kept.
+WAITING_FIRST = ("test_ground_stations.py", "test_campaign.py", "test_compiled.py", "test_sitl.py", "test_cli.py",
+                 "test_endpoint_faults.py", "test_warm.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: k for k, name in enumerate(WAITING_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))      # stable: each file's order kept
 
 
 @pytest.fixture(scope="session")
