@@ -193,6 +193,7 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant", attitude="euler", current
     kernel = None
     step = _plant_update_current if current else _plant_update
     acceleration_output = _plant_output_acceleration_current if current else _plant_output_acceleration
+
     def rate(x, u):
         # eq. (29) as direct callers call it: with v_c only in a current (numba compiles one
         # kernel per argument types, and an explicit None is a type of its own)

@@ -1,5 +1,4 @@
 import os
-import sys
 
 # One BLAS thread per test process: the tests run in parallel (pytest-xdist), and OpenBLAS's
 # threads on the filters' small matrices spin on cores the other workers need (a closed-loop
@@ -12,7 +11,6 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import auvtrack
-from auvtrack.apps.warm import warm
 from loopback import Running
 
 
@@ -22,26 +20,6 @@ def pytest_xdist_auto_num_workers(config):
     and a spare worker runs another test meanwhile. Measured cold on 2 cores, 3 workers were
     the fastest of 2, 3 and 4 (by 5-10%: beyond them each worker's own compiles cost more)."""
     return (os.cpu_count() or 1) + 1
-
-
-def pytest_configure(config):
-    """Before the xdist workers start, compile the kernels most tests share (``auvtrack warm``).
-
-    Started side by side on a cold cache, every worker, vehicle endpoint and Dask worker would
-    compile the control law and the plant at the same moment, each for itself; warmed first,
-    in as many processes as cores, they load them from numba's cache instead. A no-op (a few
-    tenths of a second) when the cache is warm; a warm that fails is reported, and the tests
-    then show what does not compile.
-    """
-    if hasattr(config, "workerinput"):                 # an xdist worker: the controller has warmed
-        return
-    try:
-        seconds = warm()
-    except Exception as exc:                           # noqa: BLE001 - the tests will say what it is
-        print(f"auvtrack warm failed: {exc!r}", file=sys.stderr)
-        return
-    if seconds and max(seconds.values()) > 1.0:
-        print("auvtrack warm: " + ", ".join(f"{g} {s:.1f} s" for g, s in seconds.items()), file=sys.stderr)
 
 
 # Files whose tests mostly wait (on ground stations, Dask workers, subprocesses, the wall

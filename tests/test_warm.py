@@ -1,9 +1,8 @@
 """``auvtrack warm``: after it, a fresh process compiles nothing to run the paper's loop.
 
-The test session itself starts with :func:`auvtrack.apps.warm.warm` (conftest), so a child
-process started now must find every kernel of the warmed entry points in numba's cache. A
-kernel that the blocks call with other argument types than the warm group does (numba compiles
-once per type signature) shows up here as a compile.
+A child process started after :func:`auvtrack.apps.warm.warm` must find every kernel of the
+warmed entry points in numba's cache. A kernel that the blocks call with other argument types
+than the warm group does (numba compiles once per type signature) shows up here as a compile.
 """
 
 import json
@@ -54,7 +53,8 @@ print(json.dumps(compiled))
 
 @pytest.mark.skipif(not JIT_ENABLED, reason="numba is not installed or its JIT is off: nothing to warm")
 def test_after_warm_a_fresh_process_runs_the_loop_and_the_endpoint_without_compiling():
-    assert warm(["endpoint"])["endpoint"] < 30                # cached already: a load, not a compile
+    seconds = warm()                                          # compiles what another test has not yet
+    assert sorted(seconds) == sorted(WARM_GROUPS)
     child = subprocess.run([sys.executable, "-c", _CHILD], capture_output=True, text=True, timeout=300)
     assert child.returncode == 0, child.stderr[-2000:]
     assert json.loads(child.stdout.splitlines()[-1]) == []
