@@ -18,8 +18,8 @@ from typing import NamedTuple
 import numpy as np
 
 from ..core.block import Block, BlockKernel
-from ..core.box_qp import box_qp, spd_solve
-from ..core.jit import kernel_array, mat_mat, mat_vec, njit
+from ..core.box_qp import box_qp
+from ..core.jit import kernel_array, mat_vec, njit
 from ..core.signals import check_finite, signal_labels
 from ..plant.propulsion import clip_thrust, thrust_limits
 
@@ -104,6 +104,38 @@ class ConstrainedAllocatorParams(NamedTuple):
     eps: float              # weight of the thrust norm
 
 
+@njit
+def _spd_solve(G, b):
+    # G y = b by Cholesky for a symmetric positive semi-definite G; an empty array if G is
+    # (numerically) singular: a 6 x 6 in a few hundred flops, where cond() costs an SVD
+    m = b.size
+    L = np.zeros((m, m))
+    tiny = 1e-12 * max(1.0, np.trace(G))
+    for i in range(m):
+        for j in range(i + 1):
+            acc = G[i, j]
+            for k in range(j):
+                acc -= L[i, k] * L[j, k]
+            if i == j:
+                if acc <= tiny:
+                    return np.zeros(0)
+                L[i, i] = np.sqrt(acc)
+            else:
+                L[i, j] = acc / L[j, j]
+    y = np.empty(m)
+    for i in range(m):                       # L z = b, then L^T y = z
+        acc = b[i]
+        for k in range(i):
+            acc -= L[i, k] * y[k]
+        y[i] = acc / L[i, i]
+    for i in range(m - 1, -1, -1):
+        acc = y[i]
+        for k in range(i + 1, m):
+            acc -= L[k, i] * y[k]
+        y[i] = acc / L[i, i]
+    return y
+
+
 # called, not inlined: the allocator blocks' two kernels and a direct call share one compile
 @njit(inline="never")
 def constrained_allocation(tau_c, health, p):
@@ -123,8 +155,8 @@ def constrained_allocation(tau_c, health, p):
         u = mat_vec(p.B_pinv, tau_c)                              # (80)
     else:
         Bh = p.B * health.reshape(1, n)
-        y = spd_solve(mat_mat(Bh, Bh.T), tau_c)
-        u = mat_vec(Bh.T, y) if y.size else np.full(n, np.inf)  # inf: do not span 6 DOF, go to the QP
+        y = _spd_solve(Bh @ Bh.T, tau_c)
+        u = Bh.T @ y if y.size else np.full(n, np.inf)          # inf: do not span 6 DOF, go to the QP
     inside = True
     for j in range(n):
         if u[j] < p.u_min[j] or u[j] > p.u_max[j] or (health[j] == 0.0 and u[j] != 0.0):
@@ -132,10 +164,8 @@ def constrained_allocation(tau_c, health, p):
     if inside:
         return u
     Bw = (p.B * health.reshape(1, n)) * p.w_tau.reshape(6, 1)
-    H = mat_mat(Bw.T, Bw)
-    for j in range(n):
-        H[j, j] += p.eps
-    f = mat_vec(Bw.T, p.w_tau * tau_c)
+    H = Bw.T @ Bw + p.eps * np.eye(n)
+    f = Bw.T @ (p.w_tau * tau_c)
     lo, hi = p.u_min.copy(), p.u_max.copy()
     for j in range(n):
         if health[j] == 0.0:

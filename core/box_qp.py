@@ -20,43 +20,7 @@ import numpy as np
 
 from .jit import njit
 
-__all__ = ["box_qp", "spd_solve"]
-
-
-@njit
-def spd_solve(G, b):
-    """``y`` with ``G y = b`` by Cholesky, for a symmetric positive definite ``G``.
-
-    Returns an empty array when ``G`` is not (numerically) positive definite: a pivot at or
-    below ``1e-12 max(1, trace G)``. A 6 x 6 in a few hundred flops, where ``np.linalg.cond``
-    costs an SVD (and ``np.linalg.solve`` a LAPACK call that takes numba seconds to compile).
-    """
-    m = b.size
-    L = np.zeros((m, m))
-    tiny = 1e-12 * max(1.0, np.trace(G))
-    for i in range(m):
-        for j in range(i + 1):
-            acc = G[i, j]
-            for k in range(j):
-                acc -= L[i, k] * L[j, k]
-            if i == j:
-                if acc <= tiny:
-                    return np.zeros(0)
-                L[i, i] = np.sqrt(acc)
-            else:
-                L[i, j] = acc / L[j, j]
-    y = np.empty(m)
-    for i in range(m):                       # L z = b, then L^T y = z
-        acc = b[i]
-        for k in range(i):
-            acc -= L[i, k] * y[k]
-        y[i] = acc / L[i, i]
-    for i in range(m - 1, -1, -1):
-        acc = y[i]
-        for k in range(i + 1, m):
-            acc -= L[k, i] * y[k]
-        y[i] = acc / L[i, i]
-    return y
+__all__ = ["box_qp"]
 
 
 @njit
@@ -77,9 +41,7 @@ def _solve_free(H, f, x, free):
                 r[a] -= H[i, j] * x[j]
         for c in range(k):
             M[a, c] = H[i, idx[c]]
-    sol = spd_solve(M, r)                    # H_FF is positive definite where H is
-    if sol.size == 0:
-        raise ValueError("box_qp: H is not positive definite")
+    sol = np.linalg.solve(M, r)
     for a in range(k):
         out[idx[a]] = sol[a]
     return out
@@ -105,16 +67,9 @@ def box_qp(H, f, lo, hi, tol=1e-12, max_iter=200):
     Returns
     -------
     x : ndarray, shape (n,)
-
-    Raises
-    ------
-    ValueError
-        If ``H`` is not (numerically) positive definite (:func:`spd_solve`).
     """
     n = f.size
-    x = spd_solve(H, f)
-    if x.size == 0:
-        raise ValueError("box_qp: H is not positive definite")
+    x = np.linalg.solve(H, f)
     free = np.ones(n, dtype=np.bool_)
     for j in range(n):                           # clip, and hold what was clipped
         if x[j] <= lo[j]:
