@@ -19,6 +19,7 @@ from scipy.stats import spearmanr
 from auvtrack.apps.cli import main
 from auvtrack.experiments import compute_metrics, run
 from auvtrack.experiments.campaign import CampaignSpec, Factor, draw_factors, example_spec, parse_spec, rerun
+from auvtrack.experiments.campaign import execution
 from auvtrack.experiments.campaign import run as run_campaign
 from auvtrack.experiments.campaign.cases import case_for
 from auvtrack.experiments.campaign.store import ResultStore
@@ -151,6 +152,21 @@ def test_a_worker_killed_mid_campaign_loses_no_run(tmp_path):
     assert killed, "no worker process was found to kill"
     assert not psutil.pid_exists(killed[0]) or psutil.Process(killed[0]).status() == psutil.STATUS_ZOMBIE
     pd.testing.assert_frame_equal(_rows(reference), _rows(table))
+
+
+def test_workers_that_do_not_start_are_an_error_and_not_a_hang(tmp_path, monkeypatch):
+    # a LocalCluster waited for ever for a forked worker that hung in its first log line; each
+    # worker's start is now bounded (the nannies' death_timeout), here too short for any worker
+    monkeypatch.setattr(execution, "WORKER_START_TIMEOUT_S", 0.001)
+    said = []
+    started = time.monotonic()
+    with pytest.raises(TimeoutError, match=r"did not start within 0.001 s, 2 times; nothing was run\. Run the "
+                                           r"campaign again \(it resumes\)"):
+        run_campaign(SHORT, tmp_path / "out", workers=2, progress=False, log=said.append)
+    assert time.monotonic() - started < 60
+    assert [s for s in said if "did not start" in s] == [
+        f"a LocalCluster worker did not start within 0.001 s (attempt {k} of 2)" for k in (1, 2)]
+    assert not list((tmp_path / "out").glob("runs/batch_*.parquet"))
 
 
 def test_an_interrupted_campaign_resumes_to_the_same_table(tmp_path):

@@ -27,6 +27,13 @@ __all__ = ["run", "EXECUTORS", "rerun"]
 #: Where the batches run: "dask" (default), "processes" (``concurrent.futures``), "inprocess".
 EXECUTORS = ("dask", "processes", "inprocess")
 
+#: Seconds a LocalCluster's worker may take to start (the nannies' ``death_timeout``), and how
+#: many times the cluster is started before the campaign gives up. A forked worker normally
+#: starts in a second or two; one seen here hung for good in its first log line (a lock held by
+#: another thread at the fork), and the cluster waited for it for ever.
+WORKER_START_TIMEOUT_S = 60
+CLUSTER_START_ATTEMPTS = 2
+
 
 def _as_spec(spec):
     if isinstance(spec, CampaignSpec):
@@ -245,9 +252,7 @@ class _DaskPool(_InProcess):
             # the workers are forked from this process once it holds every case's compiled loop,
             # so they start flying at once instead of importing and loading for seconds each
             _warm(self.spec)
-            with dask.config.set({"distributed.worker.multiprocessing-method": "fork"}):
-                self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                            dashboard_address=":0", silence_logs=logging.ERROR)
+            self.cluster = self._start_cluster(dask, LocalCluster)
             self.client = Client(self.cluster)
             where = f"a LocalCluster of {self.workers} single-threaded workers"
         else:
@@ -261,6 +266,20 @@ class _DaskPool(_InProcess):
         if self.cluster is None:         # a cluster's own workers: each compiles or loads the cases once
             self.client.run(_warm, self.spec)
         return self
+
+    def _start_cluster(self, dask, LocalCluster):
+        for attempt in range(1, CLUSTER_START_ATTEMPTS + 1):
+            try:
+                with dask.config.set({"distributed.worker.multiprocessing-method": "fork"}):
+                    return LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                        dashboard_address=":0", silence_logs=logging.ERROR,
+                                        death_timeout=WORKER_START_TIMEOUT_S)
+            except TimeoutError:            # the cluster has closed itself and its workers
+                self.say(f"a LocalCluster worker did not start within {WORKER_START_TIMEOUT_S} s "
+                         f"(attempt {attempt} of {CLUSTER_START_ATTEMPTS})")
+        raise TimeoutError(f"the LocalCluster's {self.workers} workers did not start within "
+                           f"{WORKER_START_TIMEOUT_S} s, {CLUSTER_START_ATTEMPTS} times; nothing was run. Run the "
+                           f"campaign again (it resumes), or with --executor processes")
 
     def __exit__(self, *exc):
         self.client.close()
