@@ -169,6 +169,27 @@ def test_workers_that_do_not_start_are_an_error_and_not_a_hang(tmp_path, monkeyp
     assert not list((tmp_path / "out").glob("runs/batch_*.parquet"))
 
 
+def test_pool_workers_that_do_not_load_are_an_error_and_not_a_hang(tmp_path, monkeypatch):
+    # the processes executor's forked workers get the same bound: here too short to load a loop
+    monkeypatch.setattr(execution, "POOL_WARM_TIMEOUT_S", 0.001)
+    before = {p.pid for p in psutil.Process().children()}
+    started = time.monotonic()
+    with pytest.raises(TimeoutError, match=r"2 worker processes did not load the campaign's loops within 0.001 s; "
+                                           r"nothing was run"):
+        run_campaign(SHORT, tmp_path / "out", workers=2, progress=False, log=lambda s: None, executor="processes")
+    assert time.monotonic() - started < 60
+    assert not list((tmp_path / "out").glob("runs/batch_*.parquet"))
+
+    def left_behind():                                     # the pool's workers, not multiprocessing's tracker
+        return [p for p in psutil.Process().children() if p.pid not in before
+                and "resource_tracker" not in " ".join(p.cmdline()) and p.status() != psutil.STATUS_ZOMBIE]
+
+    deadline = time.monotonic() + 10
+    while left_behind() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert left_behind() == []
+
+
 def test_an_interrupted_campaign_resumes_to_the_same_table(tmp_path):
     spec = dataclasses.replace(SHORT, runs=45, duration=10.0, batch=3, keep_worst=0, keep_runs=())
     path = tmp_path / "spec.toml"

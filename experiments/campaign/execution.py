@@ -33,6 +33,9 @@ EXECUTORS = ("dask", "processes", "inprocess")
 #: another thread at the fork), and the cluster waited for it for ever.
 WORKER_START_TIMEOUT_S = 60
 CLUSTER_START_ATTEMPTS = 2
+#: Seconds the processes executor's workers may take to load (or compile, on a cold cache) the
+#: campaign's loops before the campaign gives up: its workers are forked too.
+POOL_WARM_TIMEOUT_S = 600
 
 
 def _as_spec(spec):
@@ -222,8 +225,17 @@ class _ProcessPool(_InProcess):
 
     def __enter__(self):
         self.pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_ignore_sigint)
-        for w in [self.pool.submit(_warm, self.spec) for _ in range(self.workers)]:
-            w.result()
+        warms = [self.pool.submit(_warm, self.spec) for _ in range(self.workers)]
+        try:
+            for w in warms:
+                w.result(timeout=POOL_WARM_TIMEOUT_S)
+        except TimeoutError:
+            for process in list(getattr(self.pool, "_processes", {}).values()):   # a hung worker: kill it
+                process.kill()
+            self.pool.shutdown(wait=False, cancel_futures=True)
+            raise TimeoutError(f"the {self.workers} worker processes did not load the campaign's loops within "
+                               f"{POOL_WARM_TIMEOUT_S} s; nothing was run. Run the campaign again (it resumes), "
+                               f"or with --executor inprocess") from None
         return self
 
     def __exit__(self, *exc):
