@@ -234,8 +234,8 @@ def _control_rates(model, gains, xc, u):
 
 CONTROL_TERMS = ("tau_c", "xc_dot", "s", "nu_tilde", "nu_c", "Psi", "tau0", "tau1", "tau2")
 _TERM_SIZES = (6, 15, 6, 6, 6, 6, 6, 6, 6)
-_TERM_SLICES = {name: slice(sum(_TERM_SIZES[:k]), sum(_TERM_SIZES[:k + 1]))
-                for k, name in enumerate(CONTROL_TERMS)}
+_TERM_STARTS = tuple(sum(_TERM_SIZES[:k]) for k in range(len(_TERM_SIZES) + 1))   # and the end, 63
+_TERM_SLICES = {name: slice(_TERM_STARTS[k], _TERM_STARTS[k + 1]) for k, name in enumerate(CONTROL_TERMS)}
 _TAU_C, _XC_DOT = _TERM_SLICES["tau_c"], _TERM_SLICES["xc_dot"]
 
 
@@ -245,11 +245,9 @@ def _control_terms(model, gains, xc, u):
     # vector (CONTROL_TERMS in order), so that one array crosses into Python rather than nine,
     # and the law is compiled once for every Python caller (a cold compile is about 9 s)
     terms = control_law(model, gains, xc, u[0:6], u[6:12], u[12:18], u[18:24], u[24:30])
-    out = np.empty(63)
-    out[0:6] = terms[0]
-    out[6:21] = terms[1]
-    for k in range(2, 9):
-        out[21 + 6 * (k - 2):27 + 6 * (k - 2)] = terms[k]
+    out = np.empty(_TERM_STARTS[-1])
+    for k in range(len(_TERM_SIZES)):
+        out[_TERM_STARTS[k]:_TERM_STARTS[k + 1]] = terms[k]
     return out
 
 
