@@ -293,16 +293,16 @@ class InertialFilter:
 
 
 #: The aiding measurements :func:`ins_estimator` reads, as channels of the sensors' ``[eta_m, nu_m]``.
-AIDING_CHANNELS = _AIDING = {"fix": (0, 1), "depth": (2,), "attitude": (3, 4, 5), "dvl": (6, 7, 8)}
+AIDING_CHANNELS = {"fix": (0, 1), "depth": (2,), "attitude": (3, 4, 5), "dvl": (6, 7, 8)}
 
 
 def aiding_of(channels):
     """The aiding of :data:`AIDING_CHANNELS` whose measurement holds ``channels`` (indices of
     ``[eta_m, nu_m]``); ``ValueError`` if none does."""
-    aiding = next((a for a, ch in _AIDING.items() if set(channels) <= set(ch)), None)
+    aiding = next((a for a, ch in AIDING_CHANNELS.items() if set(channels) <= set(ch)), None)
     if aiding is None:
         raise ValueError(f"channels {list(channels)} are in no single aiding of the inertial filter; "
-                         f"its aidings read {_AIDING}")
+                         f"its aidings read {AIDING_CHANNELS}")
     return aiding
 
 
@@ -310,8 +310,10 @@ def gate_threshold(gate, dof):
     """The innovation gate's threshold: the NIS that a share ``gate`` of a ``dof``-dimensional
     innovation stays below (the chi-square quantile)."""
     return float(chi2.ppf(gate, dof))
+
+
 _N_NOMINAL = 3 + 3 + 4 + 3 + 3 + 3 + 1              # p, v, q, b_a, b_g, the rate, the continuous heading
-_N_STATES = _N_NOMINAL + 15 * 15 + 2 * len(_AIDING)   # ... P, each aiding's refused count and last NIS
+_N_STATES = _N_NOMINAL + 15 * 15 + 2 * len(AIDING_CHANNELS)   # ... P, each aiding's refused count and last NIS
 
 
 def ins_logged_states(X):
@@ -323,9 +325,9 @@ def ins_logged_states(X):
     X = np.asarray(X)
     out = {"p": X[0:3], "v": X[3:6], "q": X[6:10], "b_a": X[10:13], "b_g": X[13:16],
            "P": X[_N_NOMINAL:_N_NOMINAL + 225].T.reshape(-1, 15, 15)}
-    for i, aid in enumerate(_AIDING):
+    for i, aid in enumerate(AIDING_CHANNELS):
         out[f"refused_{aid}"] = X[_N_NOMINAL + 225 + i]
-        out[f"nis_{aid}"] = X[_N_NOMINAL + 225 + len(_AIDING) + i]
+        out[f"nis_{aid}"] = X[_N_NOMINAL + 225 + len(AIDING_CHANNELS) + i]
     return out
 
 
@@ -333,15 +335,15 @@ def _unpack(filt, x):
     s = filt.state
     s.p, s.v, s.q, s.b_a, s.b_g = x[0:3].copy(), x[3:6].copy(), x[6:10].copy(), x[10:13].copy(), x[13:16].copy()
     filt.kf.P = x[_N_NOMINAL:_N_NOMINAL + 225].reshape(15, 15).copy()
-    filt.rejected = {k: int(x[_N_NOMINAL + 225 + i]) for i, k in enumerate(_AIDING)}
+    filt.rejected = {k: int(x[_N_NOMINAL + 225 + i]) for i, k in enumerate(AIDING_CHANNELS)}
     filt.nis = {}
 
 
 def _pack(filt, w_hat, psi, last_nis):
     s = filt.state
-    nis = [filt.nis[k][-1] if filt.nis.get(k) else last_nis[i] for i, k in enumerate(_AIDING)]
+    nis = [filt.nis[k][-1] if filt.nis.get(k) else last_nis[i] for i, k in enumerate(AIDING_CHANNELS)]
     return np.r_[s.p, s.v, s.q, s.b_a, s.b_g, w_hat, psi, filt.kf.P.ravel(),
-                 [filt.rejected.get(k, 0) for k in _AIDING], nis]
+                 [filt.rejected.get(k, 0) for k in AIDING_CHANNELS], nis]
 
 
 def ins_estimator(dt, suite=None, errors=TACTICAL_MEMS, gate=0.999, P0_std=None, noise_margin=(1.0, 2.0),
@@ -385,7 +387,7 @@ def ins_estimator(dt, suite=None, errors=TACTICAL_MEMS, gate=0.999, P0_std=None,
     std = np.full(12, np.nan)
     for ch, s, _, _ in groups:
         std[ch] = s
-    for aid, channels in _AIDING.items():
+    for aid, channels in AIDING_CHANNELS.items():
         if not np.all(np.isfinite(std[list(channels)])):
             raise ValueError(f"block '{name}': the suite has no complete {aid} sensor (channels {channels})")
     errors = dataclasses.replace(errors, accel_noise=errors.accel_noise * noise_margin[0],
@@ -415,18 +417,18 @@ def ins_estimator(dt, suite=None, errors=TACTICAL_MEMS, gate=0.999, P0_std=None,
             filt.predict(f_m, w_m, dt)
             w_hat = w_m - filt.state.b_g
         psi = euler_from_quaternion(*filt.state.q)[2]
-        return _pack(filt, w_hat, float(unwrap_angle(psi, x[19])), x[_N_NOMINAL + 225 + len(_AIDING):])
+        return _pack(filt, w_hat, float(unwrap_angle(psi, x[19])), x[_N_NOMINAL + 225 + len(AIDING_CHANNELS):])
 
     def initial_state(vehicle_state, reference):
         if vehicle_state is None:
             raise ValueError(f"block '{name}': initial_state needs the vehicle's initial state [eta0, nu0]")
         start = InertialFilter(vehicle_state[:6], vehicle_state[6:12], P0_std=P0_std, errors=errors, gate=gate)
         start.kf.P = P0.copy()
-        return _pack(start, np.asarray(vehicle_state[9:12], float), float(vehicle_state[5]), np.zeros(len(_AIDING)))
+        return _pack(start, np.asarray(vehicle_state[9:12], float), float(vehicle_state[5]), np.zeros(len(AIDING_CHANNELS)))
 
     states = (signal_labels("p", 3) + signal_labels("v", 3) + signal_labels("q", 4) + signal_labels("b_a", 3)
               + signal_labels("b_g", 3) + signal_labels("w_hat", 3) + ["psi"] + signal_labels("P", 225)
-              + [f"refused_{k}" for k in _AIDING] + [f"nis_{k}" for k in _AIDING])
+              + [f"refused_{k}" for k in AIDING_CHANNELS] + [f"nis_{k}" for k in AIDING_CHANNELS])
     assert len(states) == _N_STATES
     return Block(update, output,
                  inputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6) + signal_labels("f_m", 3)
