@@ -31,12 +31,6 @@ def _drive(address, steps=200, key=KEY):
     return np.array(states), link.stats
 
 
-def _settle(ep, received, timeout=2.0):
-    deadline = time.monotonic() + timeout
-    while ep.ep.stats["received"] < received and time.monotonic() < deadline:
-        time.sleep(0.01)
-
-
 def test_the_frame_check_changes_nothing_until_a_frame_passes():
     gate = FrameCheck(KEY)
     good = _signer(KEY)
@@ -75,7 +69,7 @@ def test_attacks_on_a_signed_endpoint_accepted_zero_times(endpoint):
                    hello(new_mavlink(255, 191))]
         for frame in attacks:
             sock.sendto(frame, addr)
-        _settle(ep, len(attacks))
+        settled(lambda: ep.ep.stats["received"] >= len(attacks))
         assert ep.ep.stats["applied"] == 0
         assert ep.ep.rejected == {"signature": 4, "unsigned": 2}
         attacked, _ = _drive(ep.address)                      # the keyed client, not locked out
@@ -97,13 +91,13 @@ def test_no_replay_across_restarts(endpoint):
         recorded = [command(signer, k * 0.01) for k in range(5)]
         for frame in recorded:
             sock.sendto(frame, ("127.0.0.1", first.ep.port))
-        _settle(first, 5)
+        settled(lambda: first.ep.stats["received"] >= 5)
         assert first.ep.stats["applied"] == 5
         time.sleep(0.01)
         second = endpoint(signing_key=KEY)                    # restarted, with the same key
         for frame in recorded:
             sock.sendto(frame, ("127.0.0.1", second.ep.port))
-        _settle(second, 5)
+        settled(lambda: second.ep.stats["received"] >= 5)
         assert second.ep.stats["applied"] == 0 and second.ep.rejected == {"replay": 5}
     finally:
         sock.close()
