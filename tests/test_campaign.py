@@ -180,9 +180,15 @@ def test_pool_workers_that_do_not_load_are_an_error_and_not_a_hang(tmp_path, mon
     assert time.monotonic() - started < 60
     assert not list((tmp_path / "out").glob("runs/batch_*.parquet"))
 
-    def left_behind():                                     # the pool's workers, not multiprocessing's tracker
-        return [p for p in psutil.Process().children() if p.pid not in before
-                and "resource_tracker" not in " ".join(p.cmdline()) and p.status() != psutil.STATUS_ZOMBIE]
+    def a_live_worker(process):                            # the pool's, not multiprocessing's tracker
+        try:
+            return (process.pid not in before and process.status() != psutil.STATUS_ZOMBIE
+                    and "resource_tracker" not in " ".join(process.cmdline()))
+        except psutil.NoSuchProcess:                       # gone, or a zombie, between the two looks
+            return False
+
+    def left_behind():
+        return [p for p in psutil.Process().children() if a_live_worker(p)]
 
     deadline = time.monotonic() + 10
     while left_behind() and time.monotonic() < deadline:

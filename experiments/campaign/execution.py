@@ -230,8 +230,11 @@ class _ProcessPool(_InProcess):
             for w in warms:
                 w.result(timeout=POOL_WARM_TIMEOUT_S)
         except TimeoutError:
-            for process in list(getattr(self.pool, "_processes", {}).values()):   # a hung worker: kill it
+            hung = list(getattr(self.pool, "_processes", {}).values())
+            for process in hung:                               # a hung worker: kill it, and reap it
                 process.kill()
+            for process in hung:
+                process.join(timeout=5)
             self.pool.shutdown(wait=False, cancel_futures=True)
             raise TimeoutError(f"the {self.workers} worker processes did not load the campaign's loops within "
                                f"{POOL_WARM_TIMEOUT_S} s; nothing was run. Run the campaign again (it resumes), "
