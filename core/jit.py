@@ -8,14 +8,18 @@ and leaves them as ordinary Python functions when it is not, or when the environ
 same numbers). Compiled code is cached on disk next to the sources (``cache=True``), so a
 process pays the compilation once per installation, not once per run; each kernel's cache is
 stamped with :func:`package_digest`, so that a change to any kernel recompiles them all.
+Processes that start together on a cold cache compile each kernel once between them: the
+first takes a file lock beside the kernel's cache, the others wait for it and load its result.
 
 Compiled kernels raise exceptions with fixed messages only (a numba restriction); the blocks
 that call them check their inputs first and name the block and the index in their own errors.
 """
 
+import contextlib
 import functools
 import hashlib
 import os
+import time
 import warnings
 from pathlib import Path
 
@@ -27,6 +31,10 @@ try:
     import numba as _numba
 except ImportError:  # the pure-Python fallback: same functions, slower
     _numba = None
+try:
+    import fcntl
+except ImportError:  # not on Windows: there each process compiles what it needs itself
+    fcntl = None
 
 #: True when the kernels are compiled (numba importable and not disabled).
 JIT_ENABLED = _numba is not None and os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
@@ -116,7 +124,69 @@ def njit(fn=None, *, inline="always"):
         return lambda f: njit(f, inline=inline)
     if _numba is None:
         return fn
-    return _numba.njit(cache=True, error_model="numpy", inline=inline)(fn)
+    return _compiled_once_across_processes(_numba.njit(cache=True, error_model="numpy", inline=inline)(fn))
+
+
+#: How long a process waits for another one compiling the same kernel before it compiles the
+#: kernel itself (s). The lock is the operating system's: a process that dies releases it.
+COMPILE_LOCK_TIMEOUT_S = 300.0
+_HELD_COMPILE_LOCKS = set()
+
+
+def _compiled_once_across_processes(dispatcher):
+    # Processes that start together on a cold cache (the workers of a campaign, of a test run,
+    # `auvtrack warm`'s groups) would each compile the same kernel, seconds of CPU apiece. Each
+    # compilation of a signature not yet in this process takes a file lock beside the kernel's
+    # cache index first; numba's own `compile` then loads from the cache what the process that
+    # held the lock saved there. Locks are taken inside numba's compiler lock, caller before
+    # callee, so the calls being a tree, no two processes can wait on each other.
+    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+    index_path = getattr(cache_file, "_index_path", None)
+    if fcntl is None or index_path is None:
+        return dispatcher
+    compile_here = dispatcher.compile
+    lock_path = str(index_path) + ".lock"
+
+    def compile(sig):
+        from numba.core.compiler_lock import global_compiler_lock
+
+        with global_compiler_lock, _compile_lock(lock_path):
+            return compile_here(sig)
+
+    compile.__doc__ = compile_here.__doc__
+    dispatcher.compile = compile
+    return dispatcher
+
+
+@contextlib.contextmanager
+def _compile_lock(path):
+    if path in _HELD_COMPILE_LOCKS:            # this process already holds it: the same kernel, nested
+        yield
+        return
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    except OSError:                              # a read-only cache folder: compile without the lock
+        yield
+        return
+    try:
+        deadline = time.monotonic() + COMPILE_LOCK_TIMEOUT_S
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() > deadline:
+                    warnings.warn(f"auvtrack: another process has held {path} for {COMPILE_LOCK_TIMEOUT_S:.0f} s; "
+                                  f"compiling this kernel here as well", RuntimeWarning, stacklevel=4)
+                    break
+                time.sleep(0.02)
+        _HELD_COMPILE_LOCKS.add(path)
+        try:
+            yield
+        finally:
+            _HELD_COMPILE_LOCKS.discard(path)
+    finally:
+        os.close(fd)                             # closing the descriptor releases its lock
 
 
 def kernel_array(a):

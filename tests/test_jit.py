@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -120,3 +121,55 @@ def test_kernel_caches_are_stamped_with_all_the_kernel_sources():
         locator = fn._cache._impl.locator
         assert type(locator).__name__.startswith("Auvtrack")
         assert locator.get_source_stamp() == package_digest()
+
+
+# Two processes started together on a cold cache, both calling one new kernel at the same
+# instant (each waits for a file to appear). They load core/jit.py by its path, so that a child
+# costs numba's import and not all of auvtrack's.
+_RACER = r"""
+import importlib.util, json, os, sys, time
+spec = importlib.util.spec_from_file_location("jit", sys.argv[1])
+jit = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(jit)
+sys.path.insert(0, os.path.dirname(sys.argv[2]))
+sys.modules["jit"] = jit
+import racer_kernel
+while not os.path.exists(sys.argv[2]):
+    time.sleep(0.002)
+racer_kernel.kernel(3.0)
+stats = racer_kernel.kernel.stats
+print(json.dumps([sum(stats.cache_misses.values()), sum(stats.cache_hits.values())]))
+"""
+
+_RACER_KERNEL = '''
+import numpy as np
+from jit import njit
+
+@njit
+def kernel(x):
+    acc = np.zeros(6)
+    for i in range(50):
+        for j in range(6):
+            acc[j] += np.sin(x * i + j) + np.cos(x - j) ** 2 + np.tanh(x * j - i) + np.arctan2(x, j + 1.0)
+    return acc
+'''
+
+
+@pytest.mark.skipif(not JIT_ENABLED, reason="numba is not installed or its JIT is off: nothing is compiled")
+def test_processes_that_start_together_compile_a_kernel_once(tmp_path):
+    (tmp_path / "racer_kernel.py").write_text(_RACER_KERNEL)
+    go = tmp_path / "go"
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+    jit_path = os.path.join(os.path.dirname(auvtrack.__file__), "core", "jit.py")
+    racers = [subprocess.Popen([sys.executable, "-c", _RACER, jit_path, str(go)], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, env=env) for _ in range(2)]
+    try:
+        time.sleep(1.5)                                    # both imported numba and wait at the line
+        go.touch()
+        results = [json.loads(r.communicate(timeout=120)[0].splitlines()[-1]) for r in racers]
+    finally:
+        for r in racers:
+            r.kill()
+            r.wait()
+    # [cache misses, cache hits]: one process compiled it, the other loaded what that one saved
+    assert sorted(results) == [[0, 1], [1, 0]]
