@@ -25,12 +25,9 @@ def pytest_xdist_auto_num_workers(config):
 # Files whose tests mostly wait (on ground stations, Dask workers, subprocesses, the wall
 # clock) go first: xdist hands tests out in collection order, and a 14 s ground-station session
 # started last would leave the other workers idle at the end; started first, its waits overlap
-# the computing tests. test_warm is among them: its `auvtrack warm` compiles the shared kernels
-# once, early, and the processes the other tests start (Dask workers, sitl and serve children)
-# then load them rather than each compiling them (run last instead, the cold suite took 119 s
-# against 91 s). The order within a file is kept.
+# the computing tests. The order within a file is kept.
 WAITING_FIRST = ("test_ground_stations.py", "test_campaign.py", "test_compiled.py", "test_sitl.py", "test_cli.py",
-                 "test_endpoint_faults.py", "test_warm.py")
+                 "test_endpoint_faults.py")
 
 
 def pytest_collection_modifyitems(config, items):

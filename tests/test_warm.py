@@ -51,6 +51,7 @@ print(json.dumps(compiled))
 """
 
 
+@pytest.mark.slow                                            # on a cold cache it compiles every kernel
 @pytest.mark.skipif(not JIT_ENABLED, reason="numba is not installed or its JIT is off: nothing to warm")
 def test_after_warm_a_fresh_process_runs_the_loop_and_the_endpoint_without_compiling():
     seconds = warm()                                          # compiles what another test has not yet
