@@ -205,7 +205,9 @@ def test_global_position_is_the_flat_earth_of_the_local_one(endpoint, station):
 
 
 def test_the_joystick_flies_it_and_its_loss_is_a_failsafe(endpoint, station):
-    ep = endpoint(mode="realtime", command_timeout=0.3)
+    # the pilot's timeout 20 times its input period: on a loaded machine a 0.3 s one (6 periods)
+    # was seen to lapse between two inputs and fail the "no failsafe while flying" check
+    ep = endpoint(mode="realtime", command_timeout=1.0)
     gcs = station(ep)
     assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
     assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 1) == \
@@ -218,7 +220,7 @@ def test_the_joystick_flies_it_and_its_loss_is_a_failsafe(endpoint, station):
     assert np.allclose(ep.ep.u, ep.ep.pilot.thrust(np.array([ep.ep.pilot.max_wrench[0], 0, 0, 0, 0, 0])))
     assert not gcs.of("STATUSTEXT") or not any("failsafe:" in m.text for m in gcs.of("STATUSTEXT"))
     since = gcs.mark()                                                 # the pilot goes quiet
-    assert gcs.wait("STATUSTEXT", lambda m: m.text.startswith("failsafe: no pilot input"), since=since)
+    assert gcs.wait("STATUSTEXT", lambda m: m.text.startswith("failsafe: no pilot input"), timeout=4.0, since=since)
     assert np.all(ep.ep.u == 0)                                        # zero thrust
     assert gcs.wait("HEARTBEAT", lambda m: m.system_status == mavlink.MAV_STATE_CRITICAL, since=since)
     gcs.send(gcs.mav.manual_control_encode(1, 0, 0, 0, 0, 0))
