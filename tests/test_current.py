@@ -9,8 +9,14 @@ import pytest
 import auvtrack
 from auvtrack.blocks.ocean_current import current
 from auvtrack.plant import auv_plant, state_derivative
-from auvtrack.plant.dynamics import current_force_balance, damping
+from auvtrack.plant.dynamics import damping
 from auvtrack.plant.kinematics import J1
+
+
+def _acceleration_in_current(vehicle, eta, nu, v_c):
+    # nu_dot = M^-1 current_force_balance(...), no thrust, no disturbance: through the model's
+    # whole right-hand side, the one signature test_zero_current also compiles
+    return state_derivative(vehicle.model, np.r_[eta, nu], np.zeros(6), np.zeros(6), None, v_c)[6:]
 
 
 def _neutral(vehicle):
@@ -39,8 +45,8 @@ def test_moving_with_the_water_feels_no_water(odin, rng):
         eta = np.r_[0, 0, 0, rng.uniform(-0.5, 0.5, 3)]
         v_c = rng.normal(scale=0.5, size=3)
         nu = np.r_[J1(*eta[3:]).T @ v_c, 0, 0, 0]
-        np.testing.assert_allclose(current_force_balance(v.model, eta, nu, np.zeros(6), np.zeros(6), v_c), 0,
-                                   atol=1e-12)
+        nu_dot = _acceleration_in_current(v, eta, nu, v_c)
+        np.testing.assert_allclose(nu_dot, 0, atol=1e-12)
 
 
 def test_a_drifting_vehicle_takes_the_current_s_velocity(odin):
@@ -66,7 +72,7 @@ def test_energy_in_the_current_s_frame_only_decays(odin, rng):
         R = J1(*eta[3:])
         c = np.r_[R.T @ v_c, 0, 0, 0]
         nu_r = nu - c
-        nu_dot = v.M_inv @ current_force_balance(v.model, eta, nu, np.zeros(6), np.zeros(6), v_c)
+        nu_dot = _acceleration_in_current(v, eta, nu, v_c)
         c_dot = np.r_[np.cross(R.T @ v_c, nu[3:]), 0, 0, 0]                # d/dt R^T v_c = -w x R^T v_c
         power = nu_r @ v.M @ (nu_dot - c_dot)
         assert power == pytest.approx(-nu_r @ (damping(nu_r, v.D_lin, v.D_quad) * nu_r), abs=1e-9)
