@@ -246,21 +246,25 @@ class VehicleEndpoint:
         for peer in self.peers:
             self._statustext(peer, text, mavlink.MAV_SEVERITY_CRITICAL)
 
-    def _thrust_now(self, now):
-        """Real time: the thrust the mode gives now; a stale source is a failsafe (zero thrust)."""
+    def _apply_thrust_now(self, now):
+        """Real time: apply the thrust the mode gives now; a stale source is a failsafe (zero
+        thrust). The thrust is applied before the failsafe is announced, so that a station
+        that reads "zero thrust" finds it so."""
+        failsafe = None
         if not self.armed or self.flight_mode == "HOLD":
-            self._set_failsafe(None)
-            return np.zeros_like(self.u)
-        last, source = ((self._last_command_wall, self.command_u) if self.flight_mode == "EXTERNAL"
-                        else (self._last_pilot_wall, self.pilot_u))
-        # the clock starts at arming and at a mode change: a source gets command_timeout to speak
-        last = max(last if last is not None else -math.inf, self.session.started_wall, self._mode_wall)
-        if now - last <= self.command_timeout:
-            self._set_failsafe(None)
-            return source
-        what = "command" if self.flight_mode == "EXTERNAL" else "pilot input"
-        self._set_failsafe(f"failsafe: no {what} for {self.command_timeout:g} s; zero thrust")
-        return np.zeros_like(self.u)
+            self.u = np.zeros_like(self.u)
+        else:
+            last, source = ((self._last_command_wall, self.command_u) if self.flight_mode == "EXTERNAL"
+                            else (self._last_pilot_wall, self.pilot_u))
+            # the clock starts at arming and at a mode change: a source gets command_timeout to speak
+            last = max(last if last is not None else -math.inf, self.session.started_wall, self._mode_wall)
+            if now - last <= self.command_timeout:
+                self.u = source
+            else:
+                what = "command" if self.flight_mode == "EXTERNAL" else "pilot input"
+                failsafe = f"failsafe: no {what} for {self.command_timeout:g} s; zero thrust"
+                self.u = np.zeros_like(self.u)
+        self._set_failsafe(failsafe)
 
     def _set_failsafe(self, text):
         if text == self.failsafe:
@@ -523,7 +527,7 @@ class VehicleEndpoint:
             now = time.monotonic()
             if self.mode == "realtime":
                 while now >= next_physics:
-                    self.u = self._thrust_now(now)
+                    self._apply_thrust_now(now)
                     self._advance(self.u, now)
                     next_physics += self.dt
                     if now - next_physics > 1.0:             # stalled for a second: do not sprint
