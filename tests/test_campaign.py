@@ -169,12 +169,18 @@ def test_workers_that_do_not_start_are_an_error_and_not_a_hang(tmp_path, monkeyp
     assert not list((tmp_path / "out").glob("runs/batch_*.parquet"))
 
 
+def _hang_while_loading(spec):
+    # a pool worker that hangs as the Dask worker did (forked, it inherits this module)
+    time.sleep(120)
+
+
 def test_pool_workers_that_do_not_load_are_an_error_and_not_a_hang(tmp_path, monkeypatch):
-    # the processes executor's forked workers get the same bound: here too short to load a loop
-    monkeypatch.setattr(execution, "POOL_WARM_TIMEOUT_S", 0.001)
+    # the processes executor's forked workers get the same bound, and hung ones are killed
+    monkeypatch.setattr(execution, "_warm", _hang_while_loading)
+    monkeypatch.setattr(execution, "POOL_WARM_TIMEOUT_S", 1.0)
     before = {p.pid for p in psutil.Process().children()}
     started = time.monotonic()
-    with pytest.raises(TimeoutError, match=r"2 worker processes did not load the campaign's loops within 0.001 s; "
+    with pytest.raises(TimeoutError, match=r"2 worker processes did not load the campaign's loops within 1.0 s; "
                                            r"nothing was run"):
         run_campaign(SHORT, tmp_path / "out", workers=2, progress=False, log=lambda s: None, executor="processes")
     assert time.monotonic() - started < 60
