@@ -10,8 +10,9 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-import auvtrack
-from loopback import Running
+# auvtrack is imported by the fixtures that use it, not here: xdist's controller process loads
+# this file before it starts the workers and never runs a test, and importing auvtrack (with
+# python-control, scipy and numba) there kept the workers from starting for 2.5 s.
 
 
 def pytest_xdist_auto_num_workers(config):
@@ -37,11 +38,15 @@ def pytest_collection_modifyitems(config, items):
 
 @pytest.fixture(scope="session")
 def odin():
+    import auvtrack
+
     return auvtrack.load_vehicle("odin")
 
 
 @pytest.fixture(scope="session")
 def bluerov():
+    import auvtrack
+
     return auvtrack.load_vehicle("bluerov2_heavy")
 
 
@@ -55,6 +60,8 @@ def endpoint():
     """``endpoint(**options)`` starts a vehicle endpoint serving on loopback in a thread
     (:class:`loopback.Running`), closed in teardown."""
     eps = []
+
+    from loopback import Running
 
     def make(**kw):
         e = Running(**kw)
