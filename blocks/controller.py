@@ -133,7 +133,7 @@ def velocity_error_series(gains, eta, nu, eta_d, eta_d_dot, z_eta):
     return out
 
 
-@njit
+@njit(inline="loops")
 def control_law(model, gains, xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
     """The control law of eqs. (35)-(45): control force and controller-state derivative.
 

@@ -19,13 +19,14 @@ import contextlib
 import functools
 import hashlib
 import os
+import threading
 import time
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["njit", "kernel_array", "JIT_ENABLED", "mat_vec", "mat_mat", "vector_norm", "spectral_norm", "package_digest", "KERNEL_PACKAGES"]
+__all__ = ["njit", "inlining_into_loops", "kernel_array", "JIT_ENABLED", "mat_vec", "mat_mat", "vector_norm", "spectral_norm", "package_digest", "KERNEL_PACKAGES"]
 
 try:
     import numba as _numba
@@ -104,7 +105,7 @@ if JIT_ENABLED:
 def njit(fn=None, *, inline="always"):
     """Compile ``fn`` in numba's nopython mode (cached on disk), or return it unchanged.
 
-    ``@njit``, or ``@njit(inline="never")``.
+    ``@njit``, ``@njit(inline="never")`` or ``@njit(inline="loops")``.
 
     ``error_model="numpy"``: a division by zero gives inf or NaN as in NumPy instead of
     raising, so the compiled and the Python kernels agree on every input.
@@ -119,12 +120,40 @@ def njit(fn=None, *, inline="always"):
 
     ``inline="never"`` is for a function whose work dwarfs a call, with few array arguments (an
     iterative solver): it is compiled once and called, at no measurable cost at run time.
+
+    ``inline="loops"`` is for a whole model (the vehicle's right-hand side, the control law):
+    inlined into a generated loop (compiled inside :func:`inlining_into_loops`), where a call
+    would cost a fifth of the step, and called from every other kernel. The kernels that
+    Python calls one step at a time (the blocks' own, ``plant_step``) then share one compile
+    of the model instead of each inlining and compiling all of it again, for a call that costs
+    about 0.15 us against their microseconds of Python around it.
     """
     if fn is None:
         return lambda f: njit(f, inline=inline)
     if _numba is None:
         return fn
-    return _compiled_once_across_processes(_numba.njit(cache=True, error_model="numpy", inline=inline)(fn))
+    policy = _inline_into_loops if inline == "loops" else inline
+    return _compiled_once_across_processes(_numba.njit(cache=True, error_model="numpy", inline=policy)(fn))
+
+
+_LOOP_COMPILES = threading.local()
+
+
+@contextlib.contextmanager
+def inlining_into_loops():
+    """While it lasts, the functions compiled with ``njit(inline="loops")`` are inlined into the
+    kernels compiled in this thread (the generated loop of :mod:`auvtrack.sim.compiled`)."""
+    depth = getattr(_LOOP_COMPILES, "depth", 0)
+    _LOOP_COMPILES.depth = depth + 1
+    try:
+        yield
+    finally:
+        _LOOP_COMPILES.depth = depth
+
+
+def _inline_into_loops(call, caller_ir, callee_ir):
+    # numba's cost model of an inline="loops" function, asked at each of its call sites
+    return getattr(_LOOP_COMPILES, "depth", 0) > 0
 
 
 #: How long a process waits for another one compiling the same kernel before it compiles the

@@ -328,7 +328,7 @@ def body_acceleration(model, eta, nu, tau, tau_d, out=None):
     return mat_vec(model.M_inv, _force_balance(model, att, nu, tau, tau_d, np.empty(6)), out)
 
 
-@njit
+@njit(inline="loops")
 def state_derivative(model, x, tau, tau_d, out=None, v_c=None):
     """Right-hand side of the 12-state model ``x = [eta, nu]`` (eqs. 27 and 29).
 

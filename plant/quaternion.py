@@ -106,7 +106,7 @@ def _down_as_attitude(r20, r21, r22):
     return (r22, r21, 1.0, -r20, 1.0, 0.0)
 
 
-@njit
+@njit(inline="loops")
 def quaternion_state_derivative(model, x, tau, tau_d, out=None, surface_radius=0.0):
     """Right-hand side of the 13-state quaternion model ``x = [p, q, nu]``.
 

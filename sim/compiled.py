@@ -21,7 +21,7 @@ from sys import modules as _loaded_modules
 
 import numpy as np
 
-from ..core.jit import JIT_ENABLED, package_digest
+from ..core.jit import JIT_ENABLED, inlining_into_loops, package_digest
 from .plan import MethodError
 
 __all__ = ["compiled_loop", "missing_kernels"]
@@ -294,8 +294,9 @@ def compiled_loop(sys, plan):
     if not run_steps.signatures:
         # compile (or load from the cache) now, with a run of no steps, so that the time it
         # takes is not counted as the simulation's
-        run_steps(np.zeros(1), 0, 0, np.zeros(nx), np.empty((nx, 1)), np.empty((n_y, 1)), kernel_params,
-                  np.zeros(1, dtype=np.int64), np.zeros((n_ext, 1)))
+        with inlining_into_loops():             # the whole models inlined into the loop
+            run_steps(np.zeros(1), 0, 0, np.zeros(nx), np.empty((nx, 1)), np.empty((n_y, 1)), kernel_params,
+                      np.zeros(1, dtype=np.int64), np.zeros((n_ext, 1)))
 
     def run(T, x0, U, progress=None, params=None):
         run.replayed_from = run.stopped_at = None
@@ -316,7 +317,8 @@ def compiled_loop(sys, plan):
             stop = min(N, k + chunk)
             X[:, k], done[0] = x, k                 # where a replay starts if the call fails at once
             try:
-                k, x = run_steps(T, k, stop, x, X, Y, P, done, U)
+                with inlining_into_loops():          # were other constants' types to compile it again
+                    k, x = run_steps(T, k, stop, x, X, Y, P, done, U)
             except Exception:  # noqa: BLE001 - replayed in Python below, which raises the block's own error
                 k = int(done[0])
                 x = X[:, k].copy()

@@ -173,3 +173,42 @@ def test_processes_that_start_together_compile_a_kernel_once(tmp_path):
             r.wait()
     # [cache misses, cache hits]: one process compiled it, the other loaded what that one saved
     assert sorted(results) == [[0, 1], [1, 0]]
+
+
+_POLICY_KERNELS = '''
+from auvtrack.core.jit import njit
+
+@njit(inline="loops")
+def model(x):
+    return x * 2.0 + 1.0
+
+@njit
+def step(x):
+    return model(x) - 1.0
+
+@njit
+def loop(n):
+    acc = 0.0
+    for i in range(n):
+        acc += model(i)             # an integer argument: a signature of its own, if model is called
+    return acc
+'''
+
+
+@pytest.mark.skipif(not JIT_ENABLED, reason="numba is not installed or its JIT is off: nothing is compiled")
+def test_a_whole_model_is_called_by_kernels_and_inlined_into_loops(tmp_path):
+    import importlib.util
+
+    from numba import float64
+
+    from auvtrack.core.jit import inlining_into_loops
+
+    (tmp_path / "policy_kernels.py").write_text(_POLICY_KERNELS)
+    spec = importlib.util.spec_from_file_location(f"policy_kernels_{tmp_path.name}", tmp_path / "policy_kernels.py")
+    kernels = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(kernels)
+    assert kernels.step(1.5) == 3.0
+    assert kernels.model.signatures == [(float64,)]            # called: compiled as a function of its own
+    with inlining_into_loops():
+        assert kernels.loop(3) == 9.0
+    assert kernels.model.signatures == [(float64,)]            # inlined: no compile of model(int64)
