@@ -59,7 +59,7 @@ def _check_cov(name, M, n):
 
 def _residual(z, h, idx):
     y = z - h
-    ang = np.isin(idx, (3, 4, 5))
+    ang = (idx >= 3) & (idx <= 5)                # the attitude channels of [eta, nu]
     y[ang] = wrap_angle(y[ang])
     return y
 
@@ -132,12 +132,17 @@ def estimator(vehicle_nominal, dt=0.01, kind="ukf", suite=None, Q=None, P0=None,
     zero6 = np.zeros(6)
     n_groups = len(groups)
 
-    def process_model(x, u):
-        tau = B @ saturate(u, lo, hi)
+    def thrust_wrench(u):
+        return B @ saturate(u, lo, hi)
+
+    def predicted(x, tau):
         xdot = state_derivative(vehicle_nominal.model, x[:12], tau, zero6)
         if nb:
             xdot = np.concatenate((xdot[:6], xdot[6:] + x[12:], zero6))     # b: a random walk
         return x + dt * xdot                                                 # one Euler step
+
+    def process_model(x, u):
+        return predicted(x, thrust_wrench(u))
 
     def accepted(z, x, P, gate_state, to_measurement):
         """Indices and values of the channels to use this step, after the gate; updates
@@ -201,13 +206,14 @@ def estimator(vehicle_nominal, dt=0.01, kind="ukf", suite=None, Q=None, P0=None,
         f.Q = Q
 
         def jacobian(x, u):
-            fx0 = process_model(x, u)
+            tau = thrust_wrench(u)                   # held over the step: once, not per column
+            fx0 = predicted(x, tau)
             F = np.empty((nx, nx))
             for i in range(nx):
                 h = 1e-6 * max(1.0, abs(x[i]))
                 xp = x.copy()
                 xp[i] += h
-                F[:, i] = (process_model(xp, u) - fx0) / h
+                F[:, i] = (predicted(xp, tau) - fx0) / h
             return fx0, F
 
         def filt_step(x, P, z, u, gate_state):
