@@ -7,6 +7,9 @@ boundary layer; writes figures, time series, ``metrics.json`` and ``claims.md``.
 """
 
 import concurrent.futures as cf
+import contextlib
+import multiprocessing
+import os
 import sys
 import time
 from dataclasses import dataclass
@@ -154,6 +157,30 @@ def _interleaved(specs):
     return order
 
 
+#: The environment of the worker processes: BLAS on one thread each. The filters' matrices are
+#: 18 x 18, where OpenBLAS's threads only spin on the cores the other workers need (``--noisy``
+#: took 91 s of wall time on 2 cores with them, 52 s without), and a run's last digits then do
+#: not depend on how many cores the machine has. A value the user has set is kept.
+WORKER_ENVIRONMENT = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+@contextlib.contextmanager
+def _worker_environment():
+    # os.environ as WORKER_ENVIRONMENT while spawned workers start (they read it as they
+    # import NumPy), then as it was
+    saved = {k: os.environ.get(k) for k in WORKER_ENVIRONMENT}
+    for k, v in WORKER_ENVIRONMENT.items():
+        os.environ.setdefault(k, v)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.stderr):
     """Run the experiments and write everything into ``out``.
 
@@ -186,8 +213,9 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
           f"{', the rest sensitivity, options and beyond the paper' if extras else ''}) on {workers} process(es) -> "
           f"{outdir}/",
           file=stream, flush=True)
-    with cf.ProcessPoolExecutor(max_workers=workers) as pool:
-        pending = {pool.submit(_execute, s): s for s in _interleaved(specs)}
+    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        with _worker_environment():                # spawned workers start with the first submits
+            pending = {pool.submit(_execute, s): s for s in _interleaved(specs)}
         last_tick = time.perf_counter()
         while pending:
             done, _ = cf.wait(pending, timeout=5.0, return_when=cf.FIRST_COMPLETED)

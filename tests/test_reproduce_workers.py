@@ -1,0 +1,30 @@
+"""``auvtrack reproduce``'s worker processes: spawned with BLAS on one thread, the user's
+setting kept, the parent's environment as it was."""
+
+import concurrent.futures as cf
+import multiprocessing
+import os
+
+from auvtrack.apps.reproduce import WORKER_ENVIRONMENT, _worker_environment
+
+
+def _started_workers_read(monkeypatch, **preset):
+    for k in WORKER_ENVIRONMENT:
+        monkeypatch.delenv(k, raising=False)
+    for k, v in preset.items():
+        monkeypatch.setenv(k, v)
+    with cf.ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        with _worker_environment():
+            futures = {k: pool.submit(os.getenv, k) for k in WORKER_ENVIRONMENT}
+        return {k: f.result(timeout=60) for k, f in futures.items()}
+
+
+def test_the_workers_run_blas_on_one_thread_and_the_parent_is_left_as_it_was(monkeypatch):
+    assert _started_workers_read(monkeypatch) == {k: "1" for k in WORKER_ENVIRONMENT}
+    assert not any(k in os.environ for k in WORKER_ENVIRONMENT)
+
+
+def test_a_thread_count_the_user_set_is_kept(monkeypatch):
+    seen = _started_workers_read(monkeypatch, OPENBLAS_NUM_THREADS="2")
+    assert seen["OPENBLAS_NUM_THREADS"] == "2" and seen["OMP_NUM_THREADS"] == "1"
+    assert os.environ["OPENBLAS_NUM_THREADS"] == "2"
