@@ -30,8 +30,9 @@ __all__ = ["njit", "inlining_into_loops", "kernel_array", "JIT_ENABLED", "mat_ve
 
 try:
     import numba as _numba
+    from numba.core.compiler_lock import global_compiler_lock as _numba_compiler_lock
 except ImportError:  # the pure-Python fallback: same functions, slower
-    _numba = None
+    _numba = _numba_compiler_lock = None
 try:
     import fcntl
 except ImportError:  # not on Windows: there each process compiles what it needs itself
@@ -177,9 +178,7 @@ def _compiled_once_across_processes(dispatcher):
     lock_path = str(index_path) + ".lock"
 
     def compile(sig):
-        from numba.core.compiler_lock import global_compiler_lock
-
-        with global_compiler_lock, _compile_lock(lock_path):
+        with _numba_compiler_lock, _compile_lock(lock_path):
             return compile_here(sig)
 
     compile.__doc__ = compile_here.__doc__
