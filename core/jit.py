@@ -86,6 +86,8 @@ def _stamp_caches_with_the_package():
                 return None
             return super().from_function(py_func, py_file)
 
+    # in numba's order: NUMBA_CACHE_DIR when it is set, else beside the sources, else the user's
+    user_provided = type("AuvtrackUserProvidedLocator", (_PackageStamp, caching.UserProvidedCacheLocator), {})
     in_tree = type("AuvtrackInTreeLocator", (_PackageStamp, caching.InTreeCacheLocator), {})
     user_wide = type("AuvtrackUserWideLocator", (_PackageStamp, caching.UserWideCacheLocator), {})
     impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)   # named either way
@@ -96,7 +98,7 @@ def _stamp_caches_with_the_package():
                       RuntimeWarning, stacklevel=2)
         return
     if not any(c.__name__ == in_tree.__name__ for c in locators):
-        locators[:0] = [in_tree, user_wide]
+        locators[:0] = [user_provided, in_tree, user_wide]
 
 
 if JIT_ENABLED:

@@ -123,6 +123,31 @@ def test_kernel_caches_are_stamped_with_all_the_kernel_sources():
         assert locator.get_source_stamp() == package_digest()
 
 
+@pytest.mark.skipif(not JIT_ENABLED, reason="numba is not installed or its JIT is off: nothing is cached")
+def test_the_kernels_are_cached_in_numba_cache_dir_when_it_is_set(tmp_path, monkeypatch):
+    # numba's own order of places: NUMBA_CACHE_DIR first (a read-only install, a CI cache)
+    import inspect
+
+    from numba import config
+    from numba.core import caching
+
+    from auvtrack.plant import J1
+    from auvtrack.core.jit import package_digest
+
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl")
+    source = inspect.getfile(J1.py_func)
+
+    def chosen():
+        return next(loc for loc in (c.from_function(J1.py_func, source) for c in impl._locator_classes)
+                    if loc is not None)
+
+    monkeypatch.setattr(config, "CACHE_DIR", str(tmp_path))
+    there = chosen()
+    assert there.get_cache_path().startswith(str(tmp_path)) and there.get_source_stamp() == package_digest()
+    monkeypatch.setattr(config, "CACHE_DIR", "")
+    assert not chosen().get_cache_path().startswith(str(tmp_path))
+
+
 # Two processes started together on a cold cache, both calling one new kernel at the same
 # instant (each waits for a file to appear). They load core/jit.py by its path, so that a child
 # costs numba's import and not all of auvtrack's.
