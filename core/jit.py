@@ -162,7 +162,23 @@ def _inline_into_loops(call, caller_ir, callee_ir):
 #: How long a process waits for another one compiling the same kernel before it compiles the
 #: kernel itself (s). The lock is the operating system's: a process that dies releases it.
 COMPILE_LOCK_TIMEOUT_S = 300.0
-_HELD_COMPILE_LOCKS = set()
+_HELD_COMPILE_LOCKS = {}                           # lock path -> its descriptor, while held here
+
+
+def _forget_inherited_compile_locks():
+    # a forked child (a Dask or pool worker) gets copies of the descriptors; closed, they do not
+    # keep the parent's locks alive for as long as the child lives (no unlock: that would
+    # release the parent's)
+    for fd in _HELD_COMPILE_LOCKS.values():
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+    _HELD_COMPILE_LOCKS.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_inherited_compile_locks)
 
 
 def _compiled_once_across_processes(dispatcher):
@@ -198,8 +214,8 @@ def _compile_lock(path):
     except OSError:                              # a read-only cache folder: compile without the lock
         yield
         return
+    deadline = time.monotonic() + COMPILE_LOCK_TIMEOUT_S
     try:
-        deadline = time.monotonic() + COMPILE_LOCK_TIMEOUT_S
         while True:
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -210,13 +226,15 @@ def _compile_lock(path):
                                   f"compiling this kernel here as well", RuntimeWarning, stacklevel=4)
                     break
                 time.sleep(0.02)
-        _HELD_COMPILE_LOCKS.add(path)
-        try:
-            yield
-        finally:
-            _HELD_COMPILE_LOCKS.discard(path)
+    except BaseException:                        # interrupted while waiting
+        os.close(fd)
+        raise
+    _HELD_COMPILE_LOCKS[path] = fd
+    try:
+        yield
     finally:
-        os.close(fd)                             # closing the descriptor releases its lock
+        if _HELD_COMPILE_LOCKS.pop(path, None) is not None:
+            os.close(fd)                         # closing the descriptor releases its lock
 
 
 def kernel_array(a):

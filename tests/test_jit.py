@@ -237,3 +237,28 @@ def test_a_whole_model_is_called_by_kernels_and_inlined_into_loops(tmp_path):
     with inlining_into_loops():
         assert kernels.loop(3) == 9.0
     assert kernels.model.signatures == [(float64,)]            # inlined: no compile of model(int64)
+
+
+@pytest.mark.skipif(not hasattr(os, "fork") or not JIT_ENABLED, reason="no fork, or no compile locks")
+def test_a_forked_child_does_not_keep_a_compile_lock_alive(tmp_path):
+    # a Dask or pool worker forked while this process compiles gets a copy of the lock's
+    # descriptor; it must not hold the lock for as long as it lives
+    import fcntl
+
+    from auvtrack.core import jit
+
+    path = str(tmp_path / "kernel.nbi.lock")
+    with jit._compile_lock(path):
+        pid = os.fork()
+        if pid == 0:                                       # the child: only sleeps, then leaves
+            time.sleep(30)
+            os._exit(0)
+    try:
+        fd = os.open(path, os.O_RDWR)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)   # free, though the child still runs
+        finally:
+            os.close(fd)
+    finally:
+        os.kill(pid, 9)
+        os.waitpid(pid, 0)
