@@ -248,11 +248,16 @@ def test_a_forked_child_does_not_keep_a_compile_lock_alive(tmp_path):
     from auvtrack.core import jit
 
     path = str(tmp_path / "kernel.nbi.lock")
+    started, started_w = os.pipe()
     with jit._compile_lock(path):
         pid = os.fork()
-        if pid == 0:                                       # the child: only sleeps, then leaves
+        if pid == 0:                                       # the child: says it runs, sleeps, leaves
+            os.write(started_w, b"1")                      # (after the fork handlers have run)
             time.sleep(30)
             os._exit(0)
+    os.close(started_w)
+    assert os.read(started, 1) == b"1"
+    os.close(started)
     try:
         fd = os.open(path, os.O_RDWR)
         try:
