@@ -3,10 +3,10 @@
 numba compiles a kernel at its first call and caches it on disk, so the first simulation in a
 fresh environment pays the compile: about 9 s for the control law and 4-7 s for each variant of
 the plant, on this project's 2-core reference machine. Processes started side by side (a
-campaign's workers, a SITL controller and its vehicle endpoint, a parallel test run) would each
-compile the same kernels at the same time. :func:`warm` compiles them once, a group per
-process, as many processes as there are cores; afterwards every process loads them from the
-cache in milliseconds.
+campaign's workers, a SITL controller and its vehicle endpoint, a parallel test run) share each
+compile (:mod:`auvtrack.core.jit` locks it), but each waits for the kernels it needs, one after
+another. :func:`warm` compiles them ahead, a group per process, as many processes as there are
+cores; afterwards every process loads them from the cache in milliseconds.
 
 Each group calls the library's own entry points, the way the blocks call them, so what it
 compiles is what the blocks run (argument types included: numba compiles once per type

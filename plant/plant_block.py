@@ -99,9 +99,9 @@ def _plant_output_acceleration_current(t, x, u, p):
     return out
 
 
-# A kernel for each right-hand side rather than one with a branch on v_c: numba inlines both
-# branches before it knows which one runs, and each holds the whole model, so one kernel with
-# the branch takes twice as long to compile.
+# A kernel for each right-hand side rather than one with a branch on v_c: inlined into a loop
+# (state_derivative is njit(inline="loops")), both branches would be compiled before numba
+# knows which one runs, and each holds the whole model, so the loop would take twice as long.
 @njit
 def _plant_update(t, x, u, p):
     return rk4_step(_plant_rate, 0.0, x, p.dt, p.substeps, (p.model, u[:6], u[6:12]), np.empty(12))
