@@ -8,25 +8,69 @@ acceleration in body axes (Fossen 2021, sec. 14.1); the plant gives ``nu' ``
 """
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
-from ..core.block import Block
+from ..core.block import Block, BlockKernel
+from ..core.jit import kernel_array, njit
+from ..core.noise import check_seed, gaussian_noise
 from ..core.signals import check_finite, signal_labels
-from ..plant.kinematics import J1
+from ..plant.kinematics import J1, cross
 from .inertial import GRAVITY, TACTICAL_MEMS, ImuErrors
 from .sensing import samples_per_measurement
 
-__all__ = ["imu", "specific_force"]
+__all__ = ["imu", "specific_force", "ImuParams", "IMU_NOISE_STREAMS"]
+
+#: The :func:`~auvtrack.core.noise.gaussian_noise` streams of the IMU: its white noise, its
+#: biases' driving noise, its initial biases (the sensors' own is stream 0).
+IMU_NOISE_STREAMS = {"white": 1, "bias drive": 2, "initial bias": 3}
+_WHITE, _DRIVE, _INITIAL = IMU_NOISE_STREAMS.values()
+
+
+class ImuParams(NamedTuple):
+    """The IMU's kernel constants."""
+
+    dt: float
+    every: int                 # block steps between samples
+    seed: int
+    white: np.ndarray          # (6,) white noise std of one sample (m/s^2, rad/s)
+    phi: float                 # the biases' Gauss-Markov factor over dt
+    drive: np.ndarray          # (6,) their driving noise std over dt
+    lever_arm: np.ndarray      # (3,) m, body
+    g: float                   # m/s^2
+
+
+@njit
+def _specific_force(eta, nu, nu_dot, r, g):
+    v, w = nu[:3], nu[3:6]
+    a = nu_dot[:3] + cross(w, v) + cross(nu_dot[3:6], r) + cross(w, cross(w, r))
+    R = J1(eta[3], eta[4], eta[5])
+    return a - g * R[2, :]                        # R^T [0, 0, g]
 
 
 def specific_force(eta, nu, nu_dot, lever_arm=(0.0, 0.0, 0.0), g=GRAVITY):
     """What an ideal accelerometer at ``lever_arm`` (m, body) reads: ``f`` (m/s^2, body)."""
-    v, w = np.asarray(nu[:3], float), np.asarray(nu[3:6], float)
-    v_dot, w_dot = np.asarray(nu_dot[:3], float), np.asarray(nu_dot[3:6], float)
-    r = np.asarray(lever_arm, float)
-    a = v_dot + np.cross(w, v) + np.cross(w_dot, r) + np.cross(w, np.cross(w, r))
-    return a - J1(*eta[3:6]).T @ np.array([0.0, 0.0, g])
+    return _specific_force(*(kernel_array(a) for a in (eta, nu, nu_dot, lever_arm)), float(g))
+
+
+@njit
+def imu_output(t, x, u, p):
+    """``[f_m, w_m]`` at ``t`` (NaN between samples); inputs ``[eta, nu, nu_dot]``, states the biases."""
+    k = int(round(t / p.dt))
+    if k % p.every:
+        return np.full(6, np.nan)
+    y = np.empty(6)
+    y[:3] = _specific_force(u[:6], u[6:12], u[12:18], p.lever_arm, p.g)
+    y[3:] = u[9:12]
+    return y + x + p.white * gaussian_noise(p.seed, _WHITE, k, 6)
+
+
+@njit
+def imu_update(t, x, u, p):
+    """The biases at the next step: first-order Gauss-Markov."""
+    k = int(round(t / p.dt))
+    return p.phi * x + p.drive * gaussian_noise(p.seed, _DRIVE, k, 6)
 
 
 def imu(dt, seed=0, rate_hz=100.0, errors=TACTICAL_MEMS, lever_arm=(0.0, 0.0, 0.0), g=GRAVITY, name="imu"):
@@ -37,9 +81,10 @@ def imu(dt, seed=0, rate_hz=100.0, errors=TACTICAL_MEMS, lever_arm=(0.0, 0.0, 0.
     dt : float
         Block sample time (s); ``1 / (rate_hz dt)`` must be a whole number.
     seed : int
-        The white noise of step ``k`` is ``default_rng([seed, k, 0])``, the bias's driving noise
-        ``default_rng([seed, k, 1])`` and the initial bias ``default_rng([seed, -1])``'s draw: a
-        pure function of ``(seed, step)``.
+        The white noise of step ``k``, the biases' driving noise and the initial biases are
+        :func:`~auvtrack.core.noise.gaussian_noise` of ``seed``, their stream
+        (:data:`IMU_NOISE_STREAMS`) and the step: a pure function of ``(seed, step)``, the same
+        in the Python block and in its kernel.
     rate_hz : float
         Sample rate (default 100 Hz); between samples the outputs are NaN.
     errors : ImuErrors
@@ -66,26 +111,23 @@ def imu(dt, seed=0, rate_hz=100.0, errors=TACTICAL_MEMS, lever_arm=(0.0, 0.0, 0.
     bias_std = np.r_[[errors.accel_bias_std] * 3, [errors.gyro_bias_std] * 3]
     phi = math.exp(-dt / errors.bias_time_constant)
     drive = bias_std * math.sqrt(1 - phi * phi)
-    seed, arm = int(seed), np.asarray(lever_arm, float)
+    seed, arm = check_seed(seed, f"block '{name}'"), kernel_array(lever_arm)
+    if arm.shape != (3,) or not np.all(np.isfinite(arm)):
+        raise ValueError(f"block '{name}': lever_arm must be 3 finite numbers (m, body; got {lever_arm!r})")
+    params = ImuParams(float(dt), div, seed, white, phi, drive, arm, float(g))
 
-    def output(t, x, u, params):
+    def output(t, x, u, params_):
         check_finite(name, "input [eta, nu, nu_dot]", u)
-        k = int(round(t / dt))
-        if k % div:
-            return np.full(6, np.nan)
-        n = white * np.random.default_rng([seed, k, 0]).standard_normal(6)
-        f = specific_force(u[:6], u[6:12], u[12:18], arm, g)
-        return np.r_[f, u[9:12]] + x + n
+        return imu_output(float(t), kernel_array(x), kernel_array(u), params)
 
-    def update(t, x, u, params):
-        k = int(round(t / dt))
-        return phi * x + drive * np.random.default_rng([seed, k, 1]).standard_normal(6)
+    def update(t, x, u, params_):
+        return imu_update(float(t), kernel_array(x), kernel_array(u), params)
 
     def initial_state(vehicle_state, reference):
-        return bias_std * np.random.default_rng([seed, 2**32 - 1]).standard_normal(6)
+        return bias_std * gaussian_noise(seed, _INITIAL, 0, 6)
 
     return Block(update, output, inputs=signal_labels("eta", 6) + signal_labels("nu", 6) + signal_labels("nu_dot", 6),
                  outputs=signal_labels("f_m", 3) + signal_labels("w_m", 3),
                  states=signal_labels("b_a", 3) + signal_labels("b_g", 3), dt=dt, name=name,
-                 direct_feedthrough=True, initial_state=initial_state,
+                 direct_feedthrough=True, initial_state=initial_state, kernel=BlockKernel(imu_output, imu_update, params),
                  parameters={"errors": errors, "rate_hz": rate_hz, "lever_arm": tuple(arm), "seed": seed})

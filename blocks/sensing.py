@@ -7,16 +7,19 @@ AHRS reports them. A :class:`SensorFault` makes a sensor misbehave over a time w
 ones do: a DVL losing bottom lock, an acoustic fix jumping, a pressure sensor stuck.
 """
 
+import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from ..core.angles import wrap_angle
-from ..core.block import Block
+from ..core.block import Block, BlockKernel
+from ..core.jit import kernel_array, njit
+from ..core.noise import check_seed, gaussian_noise
 from ..core.signals import check_finite, signal_labels
 
 __all__ = ["SensorGroup", "SensorFault", "SENSOR_FAULT_KINDS", "DEFAULT_SUITE", "sensors", "validate_suite",
-           "validate_faults", "samples_per_measurement", "ANGLE_CHANNELS"]
+           "validate_faults", "samples_per_measurement", "ANGLE_CHANNELS", "SensorParams", "SENSOR_NOISE_STREAM"]
 
 #: Indices of the 12 measured channels ``[eta, nu]`` that are angles (phi, theta, psi).
 ANGLE_CHANNELS = (3, 4, 5)
@@ -65,6 +68,9 @@ DEFAULT_SUITE = (
                 source="MEMS gyro: about 0.1 deg/s at 100 Hz"),
 )
 
+
+#: The :func:`~auvtrack.core.noise.gaussian_noise` stream of the sensors' white noise.
+SENSOR_NOISE_STREAM = 0
 
 #: What a :class:`SensorFault` does to its channels' samples while it lasts.
 SENSOR_FAULT_KINDS = {
@@ -180,6 +186,70 @@ def samples_per_measurement(rate_hz, dt, who):
     return div
 
 
+class SensorParams(NamedTuple):
+    """The sensors' kernel constants."""
+
+    dt: float
+    seed: int
+    every: np.ndarray           # (12,) int: steps between a channel's samples, 0 if unmeasured
+    std: np.ndarray             # (12,) noise standard deviation (units of the channel)
+    bias: np.ndarray            # (12,)
+    fault_kind: np.ndarray      # (F,) int: 0 dropout, 1 offset, 2 stuck
+    fault_start: np.ndarray     # (F,) s, the window's edges less a tolerance for rounding
+    fault_end: np.ndarray       # (F,) s
+    fault_channels: np.ndarray  # (F, 12) 1.0 where the fault acts
+    fault_offset: np.ndarray    # (F, 12)
+    holds: bool                 # whether a stuck fault needs the last samples (states 12..23)
+
+
+_FAULT_CODES = {"dropout": 0, "offset": 1, "stuck": 2}
+
+
+@njit
+def _wrapped(a):
+    # core.angles.wrap_angle of one angle: (-pi, pi]
+    return math.pi - (math.pi - a) % (2.0 * math.pi)
+
+
+@njit
+def sensors_output(t, x, u, p):
+    """The measurements ``[eta_m, nu_m]`` at ``t``: the block's output (NaN: no sample)."""
+    k = int(round(t / p.dt))
+    y = np.full(12, np.nan)
+    for c in range(12):
+        if p.every[c] > 0 and k % p.every[c] == 0:
+            y[c] = u[c] + x[c] + p.bias[c]
+    for f in range(p.fault_kind.size):
+        if p.fault_start[f] <= t < p.fault_end[f]:
+            for c in range(12):
+                if p.fault_channels[f, c] != 0.0:
+                    if p.fault_kind[f] == 0:
+                        y[c] = np.nan
+                    elif p.fault_kind[f] == 1:
+                        y[c] += p.fault_offset[f, c]                   # NaN (no sample) stays NaN
+                    elif not np.isnan(y[c]):
+                        y[c] = x[12 + c]
+    for c in range(3, 6):
+        if not np.isnan(y[c]):
+            y[c] = _wrapped(y[c])
+    return y
+
+
+@njit
+def sensors_update(t, x, u, p):
+    """The next state: the next step's noise, and (with a stuck fault) the last samples."""
+    k = int(round(t / p.dt))
+    noise = p.std * gaussian_noise(p.seed, SENSOR_NOISE_STREAM, k + 1, 12)
+    if not p.holds:
+        return noise
+    y = sensors_output(t, x, u, p)
+    out = np.empty(24)
+    out[:12] = noise
+    for c in range(12):
+        out[12 + c] = x[12 + c] if np.isnan(y[c]) else y[c]
+    return out
+
+
 def sensors(spec=None, dt=0.01, seed=0, faults=(), name="sensors"):
     """Noisy multi-rate measurements of the vehicle state.
 
@@ -190,9 +260,10 @@ def sensors(spec=None, dt=0.01, seed=0, faults=(), name="sensors"):
     dt : float
         Sample time (s).
     seed : int
-        Seed of ``numpy.random.default_rng``. The noise of step ``k`` is drawn from
-        ``default_rng([seed, k])`` in the update function, so a run is reproduced exactly by
-        its seed, however often the block is simulated.
+        The noise of step ``k`` is ``gaussian_noise(seed, SENSOR_NOISE_STREAM, k, 12)``
+        (:func:`~auvtrack.core.noise.gaussian_noise`), drawn in the update function, so a run is
+        reproduced exactly by its seed, however often the block is simulated and by whichever
+        driver (the Python block and its kernel in the compiled loop call the same functions).
     faults : sequence of SensorFault, optional
         Sensors misbehaving over time windows (:data:`SENSOR_FAULT_KINDS`).
     name : str
@@ -207,48 +278,33 @@ def sensors(spec=None, dt=0.01, seed=0, faults=(), name="sensors"):
         (:func:`validate_suite`), ``std`` (12), ``seed``, ``faults``.
     """
     groups = validate_suite(DEFAULT_SUITE if spec is None else spec, dt)
-    std_all = np.zeros(12)
-    bias_all = np.zeros(12)
-    for ch, std, bias, _ in groups:
-        std_all[ch] = std
-        bias_all[ch] = bias
-    seed = int(seed)
+    std_all, bias_all, every = np.zeros(12), np.zeros(12), np.zeros(12, dtype=np.int64)
+    for ch, std, bias, div in groups:
+        std_all[ch], bias_all[ch], every[ch] = std, bias, div
+    seed = check_seed(seed, f"block '{name}'")
     faults = validate_faults(faults, {c for ch, _, _, _ in groups for c in ch.tolist()})
     holds = any(f.kind == "stuck" for f in faults)
     tolerance = 1e-9 * dt                       # a window's edges on the sample times, whatever the rounding
+    channels, offsets = np.zeros((len(faults), 12)), np.zeros((len(faults), 12))
+    for i, f in enumerate(faults):
+        channels[i, list(f.channels)] = 1.0
+        if f.offset is not None:
+            offsets[i, list(f.channels)] = f.offset
+    params = SensorParams(float(dt), seed, every, std_all, bias_all,
+                          np.array([_FAULT_CODES[f.kind] for f in faults], dtype=np.int64),
+                          np.array([f.start - tolerance for f in faults]), np.array([f.end - tolerance for f in faults]),
+                          channels, offsets, holds)
 
-    def active(f, t):
-        return f.start - tolerance <= t < f.end - tolerance
-
-    def output(t, x, u, params):
+    def output(t, x, u, params_):
         check_finite(name, "input [eta, nu]", u)
-        k = int(round(t / dt))
-        y = np.full(12, np.nan)
-        for ch, _, _, div in groups:
-            if k % div == 0:
-                y[ch] = u[ch] + x[ch] + bias_all[ch]
-        for f in faults:
-            if active(f, t):
-                ch = list(f.channels)
-                if f.kind == "dropout":
-                    y[ch] = np.nan
-                elif f.kind == "offset":
-                    y[ch] = y[ch] + np.asarray(f.offset)               # NaN (no sample) stays NaN
-                else:
-                    y[ch] = np.where(np.isnan(y[ch]), np.nan, x[12:24][ch])
-        y[3:6] = wrap_angle(y[3:6])  # NaN stays NaN
-        return y
+        return sensors_output(float(t), kernel_array(x), kernel_array(u), params)
 
-    def update(t, x, u, params):
-        k = int(round(t / dt))
-        noise = std_all * np.random.default_rng([seed, k + 1]).standard_normal(12)
-        if not holds:
-            return noise
-        y = output(t, x, u, params)
-        return np.r_[noise, np.where(np.isnan(y), x[12:24], y)]
+    def update(t, x, u, params_):
+        return sensors_update(float(t), kernel_array(x), kernel_array(u), params)
 
     states = signal_labels("noise", 12) + (signal_labels("held", 12) if holds else [])
     return Block(update, output, inputs=signal_labels("eta", 6) + signal_labels("nu", 6),
                  outputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6),
                  states=states, dt=dt, name=name, direct_feedthrough=True,
+                 kernel=BlockKernel(sensors_output, sensors_update, params),
                  parameters={"groups": tuple(groups), "std": std_all, "seed": seed, "faults": faults})
