@@ -15,15 +15,20 @@ its Mahalanobis distance, so an outlier far outside the innovation covariance is
 Angle residuals wrap to (-pi, pi]; the estimated angles themselves stay continuous.
 """
 
+import math
+from typing import NamedTuple
+
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter, KalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
 from scipy.stats import chi2
 
-from ..core.angles import unwrap_angle, wrap_angle
-from ..core.block import Block
+from ..core.angles import wrap_angle
+from ..core.block import Block, BlockKernel
+from ..core.jit import kernel_array, njit
 from ..core.signals import signal_labels
 from ..plant import J1, J2, J_inv, state_derivative
 from .allocation import saturate
+from .estimation_kernel import EkfParams, ekf_kernel_output, ekf_kernel_update
 from .sensing import DEFAULT_SUITE, validate_suite
 
 __all__ = ["estimator", "measurement_hold", "ESTIMATORS", "default_process_noise", "estimator_counters"]
@@ -290,12 +295,23 @@ def estimator(vehicle_nominal, dt=0.01, kind="ukf", suite=None, Q=None, P0=None,
             x0 = np.concatenate((x0[:6], J1(*x0[3:6]) @ x0[6:9], J2(x0[3], x0[4]) @ x0[9:12]))
         return np.concatenate((x0, np.zeros(nb), P0.ravel(), np.zeros(2 * n_groups + 1)))
 
+    kernel = None
+    if kind == "ekf":
+        channels = np.full((n_groups, 12), -1, dtype=np.int64)
+        for gi, (ch, *_) in enumerate(groups):
+            channels[gi, :ch.size] = ch
+        kernel = BlockKernel(ekf_kernel_output, ekf_kernel_update, EkfParams(
+            float(dt), vehicle_nominal.model, np.ascontiguousarray(B, float), np.asarray(lo, float),
+            np.asarray(hi, float), nx, np.ascontiguousarray(Q), R_diag.copy(), channels,
+            np.array([ch.size for ch, *_ in groups], dtype=np.int64), gate is not None,
+            np.array([np.inf if thr is None else thr for thr in thresholds]), int(gate_reset)))
+
     states = (signal_labels("x_hat", nx) + signal_labels("P", nx * nx) + signal_labels("streak", n_groups)
               + signal_labels("rejected", n_groups) + ["missing"])
     return Block(update, output,
                  inputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6) + signal_labels("u", n_u),
                  outputs=signal_labels("eta_hat", 6) + signal_labels("nu_hat", 6), states=states, dt=dt,
-                 name=name, direct_feedthrough=False, initial_state=initial_state,
+                 name=name, direct_feedthrough=False, initial_state=initial_state, kernel=kernel,
                  parameters={"vehicle": vehicle_nominal, "kind": kind, "Q": Q, "R_diag": R_diag, "P0": P0,
                              "groups": tuple(groups), "process_model": process_model})
 
@@ -326,6 +342,28 @@ def estimator_counters(resp, name="estimator"):
     return {"rejected": int(sum(by_group)), "rejected_by_group": by_group, "missing": int(pick("missing").sum())}
 
 
+class HoldParams(NamedTuple):
+    """The measurement hold's kernel constants: the channels it unwraps, ``[start, stop)``."""
+
+    angle_start: int = 3
+    angle_stop: int = 6
+
+
+@njit
+def held_measurements(t, x, u, p):
+    """Each channel's sample, or its held value when it has none (NaN); angles unwrapped
+    against the held value. The hold's output and its next state."""
+    y = np.empty(x.size)
+    for i in range(x.size):
+        if not np.isfinite(u[i]):
+            y[i] = x[i]
+        elif p.angle_start <= i < p.angle_stop:
+            y[i] = x[i] + (math.pi - (math.pi - (u[i] - x[i])) % (2.0 * math.pi))     # unwrap_angle
+        else:
+            y[i] = u[i]
+    return y
+
+
 def measurement_hold(dt=0.01, name="hold"):
     """Raw measurements as feedback: each channel holds its last sample; angles are unwrapped
     against the held value, so a growing heading stays continuous.
@@ -336,20 +374,18 @@ def measurement_hold(dt=0.01, name="hold"):
         Inputs ``eta_m``, ``nu_m``; outputs ``eta_hat``, ``nu_hat`` (what the controller reads,
         feedthrough); states ``held[0..11]`` (initial: the vehicle's initial state).
     """
-    def value(x, u):
-        z = np.asarray(u, dtype=float)
-        ok = np.isfinite(z)
-        y = np.where(ok, z, x)
-        y[3:6] = np.where(ok[3:6], unwrap_angle(z[3:6], x[3:6]), x[3:6])
-        return y
+    params = HoldParams()
+
+    def value(t, x, u, params_):
+        return held_measurements(float(t), kernel_array(x), kernel_array(u), params)
 
     def initial_state(vehicle_state, reference):
         if vehicle_state is None:
             raise ValueError(f"block '{name}': initial_state needs the vehicle's initial state [eta0, nu0]")
         return np.asarray(vehicle_state, dtype=float).copy()
 
-    return Block(lambda t, x, u, p: value(x, u), lambda t, x, u, p: value(x, u),
+    return Block(value, value,
                  inputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6),
                  outputs=signal_labels("eta_hat", 6) + signal_labels("nu_hat", 6),
                  states=signal_labels("held", 12), dt=dt, name=name, direct_feedthrough=True,
-                 initial_state=initial_state)
+                 initial_state=initial_state, kernel=BlockKernel(held_measurements, held_measurements, params))

@@ -18,7 +18,6 @@ dynamics' Jacobian, the measurement models and the injection of the error into t
 state are an error-state filter's own and have no filterpy counterpart.
 """
 
-import math
 import dataclasses
 from dataclasses import dataclass
 
@@ -27,10 +26,15 @@ from filterpy.kalman import KalmanFilter
 from scipy.stats import chi2
 
 from ..core.angles import unwrap_angle
-from ..core.block import Block
+from ..core.block import Block, BlockKernel
+from ..core.jit import kernel_array, njit
 from ..core.signals import signal_labels
+from ..plant.kinematics import skew
 from ..plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
+from .inertial_kernel import N_AIDINGS, N_NOMINAL, InsParams, ins_kernel_output, ins_kernel_update
 from .sensing import DEFAULT_SUITE, validate_suite
+from .strapdown import (error_dynamics, quaternion_multiply, rotation_vector_between_one, rotation_vector_quaternion,
+                        strapdown_step)
 
 __all__ = ["ImuErrors", "TACTICAL_MEMS", "InsState", "mechanise", "error_transition", "InertialFilter", "ins_estimator", "ins_logged_states",
            "AIDING_CHANNELS", "aiding_of", "gate_threshold",
@@ -72,43 +76,24 @@ class ImuErrors:
 TACTICAL_MEMS = ImuErrors(source="tactical-grade MEMS class (orders of magnitude of the grade, not one data sheet)")
 
 
-def skew(v):
-    """``[v]x``: the matrix of the cross product ``v x``."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
-def quaternion_multiply(a, b):
-    """The Hamilton product ``a b`` of quaternions ``[w, x, y, z]``."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
-
-
-def rotation_vector_quaternion(phi):
-    """The unit quaternion of the rotation vector ``phi`` (rad): ``exp(phi / 2)``, exact."""
-    angle = math.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)
-    if angle < 1e-12:
-        return np.array([1.0, 0.5 * phi[0], 0.5 * phi[1], 0.5 * phi[2]]) / math.sqrt(1 + 0.25 * angle ** 2)
-    s = math.sin(angle / 2) / angle
-    return np.array([math.cos(angle / 2), s * phi[0], s * phi[1], s * phi[2]])
-
-
 def rotation_vector_between(q_from, q_to):
     """The rotation vector (rad, in ``q_from``'s body frame) that turns ``q_from`` into ``q_to``:
     ``2 log(q_from^* q_to)``, the shorter way round; the inverse of
     :func:`rotation_vector_quaternion`. Quaternions ``[w, x, y, z]`` of shape (4,), or (N, 4)
     for N pairs (then the result is (N, 3))."""
     a, b = np.asarray(q_from, float), np.asarray(q_to, float)
-    a2, b2 = np.atleast_2d(a), np.atleast_2d(b)
-    w = a2[:, 0] * b2[:, 0] + np.einsum("ij,ij->i", a2[:, 1:], b2[:, 1:])        # (a^* b)_w
-    v = a2[:, :1] * b2[:, 1:] - b2[:, :1] * a2[:, 1:] - np.cross(a2[:, 1:], b2[:, 1:])
-    v = np.where(w[:, None] < 0, -v, v)                                           # the shorter way
-    w = np.abs(w)
-    norm = np.linalg.norm(v, axis=1)
-    scale = np.where(norm > 1e-12, 2 * np.arctan2(norm, w) / np.maximum(norm, 1e-300), 2 / np.maximum(w, 1e-300))
-    out = v * scale[:, None]
-    return out[0] if a.ndim == 1 and b.ndim == 1 else out
+    if a.ndim == 1 and b.ndim == 1:
+        return rotation_vector_between_one(kernel_array(a), kernel_array(b))
+    a2, b2 = np.broadcast_arrays(np.atleast_2d(a), np.atleast_2d(b))
+    return _rotation_vectors_between(kernel_array(a2), kernel_array(b2))
+
+
+@njit
+def _rotation_vectors_between(A, B):
+    out = np.empty((A.shape[0], 3))
+    for i in range(A.shape[0]):
+        out[i] = rotation_vector_between_one(A[i], B[i])
+    return out
 
 
 @dataclass
@@ -127,49 +112,17 @@ class InsState:
 
 
 def mechanise(s, f_m, w_m, dt, g=GRAVITY):
-    """One strapdown step over ``dt`` with the IMU's specific force ``f_m`` (m/s^2) and rate
-    ``w_m`` (rad/s), both held over the step and corrected by the estimated biases.
-
-    Attitude by the exact exponential of the rate (exact for a constant rate); velocity and
-    position with the acceleration ``a = R f + g_n`` of the step's start held (exact for a
-    constant acceleration in NED). Returns the new :class:`InsState`.
-    """
-    f = np.asarray(f_m, float) - s.b_a
-    w = np.asarray(w_m, float) - s.b_g
-    R = quaternion_rotation(s.q)
-    a = R @ f + np.array([0.0, 0.0, g])
-    q = quaternion_multiply(s.q, rotation_vector_quaternion(w * dt))
-    q /= np.linalg.norm(q)
-    return InsState(s.p + s.v * dt + 0.5 * a * dt * dt, s.v + a * dt, q, s.b_a.copy(), s.b_g.copy())
+    """One strapdown step over ``dt`` (:func:`~auvtrack.blocks.strapdown.strapdown_step`) with the
+    IMU's specific force ``f_m`` (m/s^2) and rate ``w_m`` (rad/s). Returns the new :class:`InsState`."""
+    p, v, q = strapdown_step(s.p, s.v, s.q, s.b_a, s.b_g, kernel_array(f_m), kernel_array(w_m), float(dt), float(g))
+    return InsState(p, v, q, s.b_a.copy(), s.b_g.copy())
 
 
 def error_transition(s, f_m, w_m, dt, errors):
-    """The error state's transition ``Phi`` and process noise ``Q`` over ``dt`` (15 x 15).
-
-    ``F`` of the continuous error dynamics (Sola 2017, eq. 236, body-frame attitude error):
-    ``dp' = dv``, ``dv' = -R [f]x dtheta - R db_a``, ``dtheta' = -[w]x dtheta - db_g``,
-    ``db' = -db / T``; ``Phi = I + F dt + F^2 dt^2 / 2``; ``Q`` from the white-noise densities
-    and the Gauss-Markov biases' driving noise ``2 sigma^2 / T``, held over the step.
-    """
-    f = np.asarray(f_m, float) - s.b_a
-    w = np.asarray(w_m, float) - s.b_g
-    R = quaternion_rotation(s.q)
-    F = np.zeros((15, 15))
-    F[0:3, 3:6] = np.eye(3)
-    F[3:6, 6:9] = -R @ skew(f)
-    F[3:6, 9:12] = -R
-    F[6:9, 6:9] = -skew(w)
-    F[6:9, 12:15] = -np.eye(3)
-    T = errors.bias_time_constant
-    F[9:12, 9:12] = -np.eye(3) / T
-    F[12:15, 12:15] = -np.eye(3) / T
-    Phi = np.eye(15) + F * dt + F @ F * (dt * dt / 2)
-    Q = np.zeros((15, 15))
-    Q[3:6, 3:6] = np.eye(3) * errors.accel_noise ** 2 * dt
-    Q[6:9, 6:9] = np.eye(3) * errors.gyro_noise ** 2 * dt
-    Q[9:12, 9:12] = np.eye(3) * 2 * errors.accel_bias_std ** 2 / T * dt
-    Q[12:15, 12:15] = np.eye(3) * 2 * errors.gyro_bias_std ** 2 / T * dt
-    return Phi, Q
+    """The error state's transition ``Phi`` and process noise ``Q`` over ``dt`` (15 x 15):
+    :func:`~auvtrack.blocks.strapdown.error_dynamics` with the IMU's ``errors``."""
+    return error_dynamics(s.q, s.b_a, s.b_g, kernel_array(f_m), kernel_array(w_m), float(dt), errors.accel_noise,
+                          errors.gyro_noise, errors.accel_bias_std, errors.gyro_bias_std, errors.bias_time_constant)
 
 
 class InertialFilter:
@@ -312,8 +265,9 @@ def gate_threshold(gate, dof):
     return float(chi2.ppf(gate, dof))
 
 
-_N_NOMINAL = 3 + 3 + 4 + 3 + 3 + 3 + 1              # p, v, q, b_a, b_g, the rate, the continuous heading
+_N_NOMINAL = N_NOMINAL                                # p, v, q, b_a, b_g, the rate, the continuous heading
 _N_STATES = _N_NOMINAL + 15 * 15 + 2 * len(AIDING_CHANNELS)   # ... P, each aiding's refused count and last NIS
+assert list(AIDING_CHANNELS) == ["fix", "depth", "attitude", "dvl"] and N_AIDINGS == len(AIDING_CHANNELS)  # the kernel's order
 
 
 def ins_logged_states(X):
@@ -394,6 +348,9 @@ def ins_estimator(dt, suite=None, errors=TACTICAL_MEMS, gate=0.999, P0_std=None,
                                  gyro_noise=errors.gyro_noise * noise_margin[1])
     filt = InertialFilter(np.zeros(6), np.zeros(6), P0_std=P0_std, errors=errors, gate=gate)
     P0 = filt.P.copy()
+    kernel_params = InsParams(float(dt), float(filt.g), errors.accel_noise, errors.gyro_noise, errors.accel_bias_std,
+                              errors.gyro_bias_std, errors.bias_time_constant, std.copy(),
+                              np.array([filt._threshold(len(ch)) for ch in AIDING_CHANNELS.values()]))
 
     def output(t, x, u, params):
         R = quaternion_rotation(x[6:10])
@@ -435,5 +392,6 @@ def ins_estimator(dt, suite=None, errors=TACTICAL_MEMS, gate=0.999, P0_std=None,
                  + signal_labels("w_m", 3),
                  outputs=signal_labels("eta_hat", 6) + signal_labels("nu_hat", 6), states=states, dt=dt,
                  name=name, direct_feedthrough=False, initial_state=initial_state,
+                 kernel=BlockKernel(ins_kernel_output, ins_kernel_update, kernel_params),
                  parameters={"errors": errors, "gate": gate, "std": std, "kind": "ins",
                              "noise_margin": tuple(noise_margin)})

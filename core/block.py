@@ -39,7 +39,10 @@ class BlockKernel(NamedTuple):
     """A sampled block's functions in compilable form, for the compiled loop (:mod:`auvtrack.sim`).
 
     The block's own ``outfcn`` and ``updfcn`` call these same functions (after checking their
-    inputs), so a diagram composed from kernels computes what the diagram of blocks does.
+    inputs), so a diagram composed from kernels computes what the diagram of blocks does. The
+    filters are the exception: their Python path is filterpy's (the reference), and their
+    kernels write its Kalman algebra out, checked against it step by step to 1e-9
+    (``blocks/inertial_kernel.py``, ``blocks/estimation_kernel.py``).
     Each function takes ``(t, x, u, params)``, ``params`` the named tuple below.
 
     Attributes

@@ -98,15 +98,16 @@ def test_an_exception_inside_a_kernel_is_the_blocks_own(odin):
 
 
 def test_a_block_without_kernel_runs_in_python_or_is_refused_by_name():
-    built = build_loop("line", "apism", feedback="raw", dt=Ts)
+    # filterpy's unscented filter has no kernel (the EKF and the INS have)
+    built = build_loop("line", "apism", feedback="kf", estimator_kind="ukf", dt=Ts)
     why = missing_kernels(built.system)
-    assert any("'sensors'" in w for w in why)
-    T = np.arange(0, 0.5, Ts)
+    assert why == ["block 'estimator' has no compiled kernel"]
+    T = np.arange(0, 0.3, Ts)
     auto = simulate(built.system, T, 0, built.x0, method="auto")
-    assert auto.method == "fused" and "block 'sensors' has no compiled kernel" in auto.method_note
+    assert auto.method == "fused" and "block 'estimator' has no compiled kernel" in auto.method_note
     ref = simulate(built.system, T, 0, built.x0, method="stepper")
     np.testing.assert_array_equal(auto.states, ref.states)
-    with pytest.raises(MethodError, match="block 'sensors' has no compiled kernel"):
+    with pytest.raises(MethodError, match="block 'estimator' has no compiled kernel"):
         simulate(built.system, T, 0, built.x0, method="compiled")
 
 

@@ -172,8 +172,10 @@ def test_bad_estimator_input(odin, bad, match):
 
 def test_kf_feedback_beats_raw_feedback_in_closed_loop():
     # the line scenario, ANITSMC, 30 s: steady-state error and chattering from 15 s on
-    raw = compute_metrics(run("line", "anitsmc", duration=30.0, feedback="raw"), steady_from=15.0, sat_after=15.0)
-    kf = compute_metrics(run("line", "anitsmc", duration=30.0, feedback="kf", estimator_kind="ekf"),
+    # fused: filterpy's filter itself (test_estimator_kernels checks the compiled loop against it)
+    raw = compute_metrics(run("line", "anitsmc", duration=30.0, feedback="raw", method="fused"), steady_from=15.0,
+                          sat_after=15.0)
+    kf = compute_metrics(run("line", "anitsmc", duration=30.0, feedback="kf", estimator_kind="ekf", method="fused"),
                          steady_from=15.0, sat_after=15.0)
     assert kf["pos_rms_ss_m"] < 0.5 * raw["pos_rms_ss_m"]
     assert kf["thrust_tv_per_s_after_10s"] < raw["thrust_tv_per_s_after_10s"]

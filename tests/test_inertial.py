@@ -207,12 +207,13 @@ def test_the_ins_in_the_closed_loop_beats_its_sensors():
     # suite aiding it); 20 s of the paper's line
     from auvtrack.experiments import compute_metrics, run
 
-    r = run("line", "anitsmc", duration=20.0, feedback="kf", estimator_kind="ins", seed=1)
+    # fused: the filterpy-based filter itself (test_estimator_kernels checks the compiled loop against it)
+    r = run("line", "anitsmc", duration=20.0, feedback="kf", estimator_kind="ins", seed=1, method="fused")
     m = compute_metrics(r, steady_from=10.0)
     assert m["est_rms_eta"][0] < m["meas_rms_eta"][0] / 3                 # position: under a third of the fix's
     assert m["est_rms_nu"][0] < m["meas_rms_nu"][0] / 2                   # velocity: under half the DVL's
     assert m["est_rms_eta"][1] < m["meas_rms_eta"][1] / 3                 # attitude: better than the AHRS
-    again = run("line", "anitsmc", duration=2.0, feedback="kf", estimator_kind="ins", seed=1)
+    again = run("line", "anitsmc", duration=2.0, feedback="kf", estimator_kind="ins", seed=1, method="fused")
     np.testing.assert_array_equal(again.signals["eta_hat"], r.signals["eta_hat"][:, :again.t.size])
     # the metrics' NEES, vectorised over the run, against the filter's own error at a few steps
     from auvtrack.blocks.inertial import ins_logged_states
@@ -255,7 +256,7 @@ def test_sensor_faults_in_the_closed_loop_as_reproduce_measures_them():
     faults = (SensorFault("dropout", (6, 7, 8), 5.0, 10.0), SensorFault("offset", (0, 1), 12.0, 12.5, offset=(10.0, 0.0)),
               SensorFault("stuck", (2,), 16.0, 21.0))
     sc = dataclasses.replace(get_scenario("line"), name="line_faults", sensor_faults=faults)
-    r = run(sc, "anitsmc", duration=30.0, feedback="kf", estimator_kind="ins", seed=2)
+    r = run(sc, "anitsmc", duration=30.0, feedback="kf", estimator_kind="ins", seed=2, method="fused")
     dropout, outlier, stuck = (sensor_fault_metrics(r, f, settle_s=2.0, span_s=3.0) for f in faults)
     assert dropout["aiding"] == "dvl" and dropout["refused_in_window"] == 0     # no samples, nothing to refuse
     assert np.isnan(r.signals["nu_m"][0][(r.t >= 5.0) & (r.t < 10.0 - 1e-9)]).all()

@@ -39,6 +39,8 @@ for vname, x, tau, tau_d, xc, ref in cases:
     out["xc_dot"].append(law[1].tolist())
 r = run("line", "apism", duration=2.0, method="fused")
 out["run_eta"] = r.signals["eta"].tolist()
+from auvtrack.core.noise import gaussian_noise
+out["noise"] = [gaussian_noise(2**62 + 7, 3, 10**9, 9).tolist(), gaussian_noise(0, 0, 0, 4).tolist()]
 print(json.dumps(out))
 """
 
@@ -76,6 +78,11 @@ def test_compiled_kernels_equal_the_interpreted_functions():
     from auvtrack.experiments import run
     eta = run("line", "apism", duration=2.0, method="fused").signals["eta"]
     np.testing.assert_allclose(eta, py["run_eta"], atol=1e-9)
+    # the sensors' noise: uint64 arithmetic wraps alike compiled and interpreted
+    from auvtrack.core.noise import gaussian_noise
+
+    np.testing.assert_allclose(gaussian_noise(2**62 + 7, 3, 10**9, 9), py["noise"][0], rtol=1e-15, atol=0)
+    np.testing.assert_allclose(gaussian_noise(0, 0, 0, 4), py["noise"][1], rtol=1e-15, atol=0)
 
 
 def test_small_matrix_products_equal_numpy():

@@ -1,0 +1,139 @@
+"""The DVL-aided inertial filter's kernel: :func:`~auvtrack.blocks.inertial.ins_estimator`'s
+update and output in compiled form, for the compiled loop.
+
+The same filter as the block's Python path, :class:`~auvtrack.blocks.inertial.InertialFilter`:
+the same mechanisation and error dynamics (:mod:`auvtrack.blocks.strapdown`, called by both),
+the same measurement models, gates and state layout. What is written out here is the Kalman
+algebra that the Python path takes from filterpy (``KalmanFilter.predict`` and its Joseph-form
+``update``), which numba cannot compile; the tests check the two step by step to 1e-9.
+"""
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from ..core.jit import njit
+from ..plant.kinematics import skew
+from ..plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
+from .strapdown import (error_dynamics, quaternion_multiply, rotation_vector_between_one, rotation_vector_quaternion,
+                        strapdown_step)
+
+__all__ = ["InsParams", "ins_kernel_output", "ins_kernel_update", "N_NOMINAL", "N_AIDINGS"]
+
+#: p, v, q, b_a, b_g, the rate, the continuous heading: the states before ``P``.
+N_NOMINAL = 3 + 3 + 4 + 3 + 3 + 3 + 1
+#: The aidings, in the order the filter applies them: fix, depth, attitude, DVL.
+N_AIDINGS = 4
+
+
+class InsParams(NamedTuple):
+    """The inertial filter's kernel constants."""
+
+    dt: float                   # s, the IMU's sample time
+    g: float                    # m/s^2
+    accel_noise: float          # the filter's white-noise densities (with their margins)
+    gyro_noise: float
+    accel_bias_std: float
+    gyro_bias_std: float
+    bias_time_constant: float   # s
+    std: np.ndarray             # (12,) the aiding sensors' noise per channel of [eta_m, nu_m]
+    thresholds: np.ndarray      # (4,) each aiding's gate: the chi-square quantile of its dof
+
+
+@njit
+def _wrapped(a):
+    return math.pi - (math.pi - a) % (2.0 * math.pi)
+
+
+@njit
+def _joseph_update(P, residual, H, R):
+    """filterpy ``KalmanFilter.update`` from a zero error state: ``(dx, P)``, Joseph form."""
+    PHT = P @ H.T
+    S = H @ PHT + R
+    K = PHT @ np.linalg.inv(S)
+    I_KH = np.eye(P.shape[0]) - K @ H
+    return K @ residual, I_KH @ P @ I_KH.T + K @ R @ K.T
+
+
+@njit
+def _correct(aid, residual, H, R, nominal, P, refused, nis, thresholds):
+    """Gate one aiding's innovation; if accepted, update ``P`` and inject the error into the
+    nominal state ``[p, v, q, b_a, b_g]`` (16, in place). Returns the new ``P``."""
+    S = H @ P @ H.T + R
+    nis[aid] = residual @ np.linalg.solve(S, residual)
+    if nis[aid] > thresholds[aid]:
+        refused[aid] += 1.0
+        return P
+    dx, P = _joseph_update(P, residual, H, R)
+    nominal[0:6] += dx[0:6]
+    q = quaternion_multiply(nominal[6:10], rotation_vector_quaternion(dx[6:9]))
+    nominal[6:10] = q / math.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
+    nominal[10:16] += dx[9:15]
+    return P
+
+
+@njit(inline="never")
+def ins_kernel_update(t, x, u, p):
+    """The filter's next state: this instant's aiding samples, then the prediction to the next
+    instant with the IMU's sample. Inputs ``[eta_m, nu_m, f_m, w_m]`` (NaN: no sample)."""
+    nominal = x[0:16].copy()
+    P = x[N_NOMINAL:N_NOMINAL + 225].copy().reshape(15, 15)
+    refused = x[N_NOMINAL + 225:N_NOMINAL + 225 + N_AIDINGS].copy()
+    nis = x[N_NOMINAL + 225 + N_AIDINGS:N_NOMINAL + 225 + 2 * N_AIDINGS].copy()
+    z, std = u[:12], p.std
+    if np.isfinite(z[0]) and np.isfinite(z[1]):
+        H = np.zeros((2, 15))
+        H[0, 0] = H[1, 1] = 1.0
+        P = _correct(0, z[0:2] - nominal[0:2], H, np.eye(2) * std[0] ** 2, nominal, P, refused, nis, p.thresholds)
+    if np.isfinite(z[2]):
+        H = np.zeros((1, 15))
+        H[0, 2] = 1.0
+        residual = np.array([z[2] - nominal[2]])
+        P = _correct(1, residual, H, np.eye(1) * std[2] ** 2, nominal, P, refused, nis, p.thresholds)
+    if np.isfinite(z[3]) and np.isfinite(z[4]) and np.isfinite(z[5]):
+        measured = np.array(quaternion_from_euler(z[3], z[4], z[5]))
+        H = np.zeros((3, 15))
+        H[:, 6:9] = np.eye(3)
+        R = np.diag(std[3:6] ** 2)
+        P = _correct(2, rotation_vector_between_one(nominal[6:10], measured), H, R, nominal, P, refused, nis,
+                     p.thresholds)
+    if np.isfinite(z[6]) and np.isfinite(z[7]) and np.isfinite(z[8]):
+        Rq = quaternion_rotation(nominal[6:10])
+        predicted = Rq.T @ nominal[3:6]
+        H = np.zeros((3, 15))
+        H[:, 3:6] = Rq.T
+        H[:, 6:9] = skew(predicted)
+        P = _correct(3, z[6:9] - predicted, H, np.eye(3) * std[6] ** 2, nominal, P, refused, nis, p.thresholds)
+    f_m, w_m = u[12:15], u[15:18]
+    w_hat = x[16:19].copy()
+    if np.all(np.isfinite(f_m)) and np.all(np.isfinite(w_m)):
+        q, b_a, b_g = nominal[6:10], nominal[10:13], nominal[13:16]
+        Phi, Q = error_dynamics(q, b_a, b_g, f_m, w_m, p.dt, p.accel_noise, p.gyro_noise, p.accel_bias_std,
+                                p.gyro_bias_std, p.bias_time_constant)
+        pos, vel, q_next = strapdown_step(nominal[0:3], nominal[3:6], q, b_a, b_g, f_m, w_m, p.dt, p.g)
+        nominal[0:3], nominal[3:6], nominal[6:10] = pos, vel, q_next
+        P = Phi @ P @ Phi.T + Q
+        w_hat = w_m - nominal[13:16]
+    psi = euler_from_quaternion(nominal[6], nominal[7], nominal[8], nominal[9])[2]
+    out = np.empty(x.size)
+    out[0:16] = nominal
+    out[16:19] = w_hat
+    out[19] = x[19] + _wrapped(psi - x[19])                          # the heading, continuous
+    out[N_NOMINAL:N_NOMINAL + 225] = P.ravel()
+    out[N_NOMINAL + 225:N_NOMINAL + 225 + N_AIDINGS] = refused
+    out[N_NOMINAL + 225 + N_AIDINGS:] = nis
+    return out
+
+
+@njit(inline="never")
+def ins_kernel_output(t, x, u, p):
+    """``[eta_hat, nu_hat]`` of the filter's state: pose (m, rad) and body velocity."""
+    R = quaternion_rotation(x[6:10])
+    phi, theta, _ = euler_from_quaternion(x[6], x[7], x[8], x[9])
+    y = np.empty(12)
+    y[0:3] = x[0:3]
+    y[3], y[4], y[5] = phi, theta, x[19]
+    y[6:9] = R.T @ x[3:6]
+    y[9:12] = x[16:19]
+    return y

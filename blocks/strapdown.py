@@ -1,0 +1,102 @@
+"""Strapdown inertial navigation: the mechanisation and the error dynamics of the DVL-aided INS,
+as compiled functions of plain arrays that the inertial filter's Python block
+(:class:`~auvtrack.blocks.inertial.InertialFilter`) and its kernel in the compiled loop
+(:mod:`auvtrack.blocks.inertial_kernel`) both call.
+
+Conventions (:mod:`auvtrack.blocks.inertial`): NED on a flat, non-rotating earth, gravity
+``g_n = [0, 0, g]``; quaternions ``[w, x, y, z]``, body to NED; error state
+``[dp, dv, dtheta, db_a, db_g]`` with the attitude error in the body frame,
+``R_true = R(q) (I + [dtheta]x)`` (Sola 2017).
+"""
+
+import math
+
+import numpy as np
+
+from ..core.jit import njit
+from ..plant.kinematics import skew
+from ..plant.quaternion import quaternion_rotation
+
+__all__ = ["quaternion_multiply", "rotation_vector_quaternion", "rotation_vector_between_one",
+           "strapdown_step", "error_dynamics"]
+
+
+@njit
+def quaternion_multiply(a, b):
+    """The Hamilton product ``a b`` of quaternions ``[w, x, y, z]`` (arrays of 4)."""
+    aw, ax, ay, az = a[0], a[1], a[2], a[3]
+    bw, bx, by, bz = b[0], b[1], b[2], b[3]
+    return np.array([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
+
+
+@njit
+def rotation_vector_quaternion(phi):
+    """The unit quaternion of the rotation vector ``phi`` (rad): ``exp(phi / 2)``, exact."""
+    angle = math.sqrt(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)
+    if angle < 1e-12:
+        return np.array([1.0, 0.5 * phi[0], 0.5 * phi[1], 0.5 * phi[2]]) / math.sqrt(1 + 0.25 * angle ** 2)
+    s = math.sin(angle / 2) / angle
+    return np.array([math.cos(angle / 2), s * phi[0], s * phi[1], s * phi[2]])
+
+
+@njit
+def rotation_vector_between_one(a, b):
+    """The rotation vector (rad, in ``a``'s body frame) that turns quaternion ``a`` into ``b``:
+    ``2 log(a^* b)``, the shorter way round (arrays of 4)."""
+    w = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]                  # (a^* b)_w
+    v = np.empty(3)
+    v[0] = a[0] * b[1] - b[0] * a[1] - (a[2] * b[3] - a[3] * b[2])
+    v[1] = a[0] * b[2] - b[0] * a[2] - (a[3] * b[1] - a[1] * b[3])
+    v[2] = a[0] * b[3] - b[0] * a[3] - (a[1] * b[2] - a[2] * b[1])
+    if w < 0:                                                                     # the shorter way
+        v = -v
+        w = -w
+    norm = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+    scale = 2 * math.atan2(norm, w) / norm if norm > 1e-12 else 2 / max(w, 1e-300)
+    return v * scale
+
+
+@njit
+def strapdown_step(p, v, q, b_a, b_g, f_m, w_m, dt, g):
+    """One strapdown step over ``dt``: ``(p, v, q)`` after it.
+
+    The IMU's specific force ``f_m`` (m/s^2) and rate ``w_m`` (rad/s), corrected by the
+    biases ``b_a``, ``b_g``, are held over the step. Attitude by the exact exponential of the
+    rate (exact for a constant rate); velocity and position with the acceleration
+    ``a = R f + g_n`` of the step's start held (exact for a constant acceleration in NED).
+    """
+    R = quaternion_rotation(q)
+    a = R @ (f_m - b_a)
+    a[2] += g
+    q_next = quaternion_multiply(q, rotation_vector_quaternion((w_m - b_g) * dt))
+    q_next /= math.sqrt(q_next[0] ** 2 + q_next[1] ** 2 + q_next[2] ** 2 + q_next[3] ** 2)
+    return p + v * dt + 0.5 * a * dt * dt, v + a * dt, q_next
+
+
+@njit
+def error_dynamics(q, b_a, b_g, f_m, w_m, dt, accel_noise, gyro_noise, accel_bias_std, gyro_bias_std, T):
+    """The error state's transition ``Phi`` and process noise ``Q`` over ``dt`` (15 x 15).
+
+    ``F`` of the continuous error dynamics (Sola 2017, eq. 236, body-frame attitude error):
+    ``dp' = dv``, ``dv' = -R [f]x dtheta - R db_a``, ``dtheta' = -[w]x dtheta - db_g``,
+    ``db' = -db / T``; ``Phi = I + F dt + F^2 dt^2 / 2``; ``Q`` from the white-noise densities
+    (m/s^2/sqrt(Hz), rad/s/sqrt(Hz)) and the Gauss-Markov biases' driving noise
+    ``2 sigma^2 / T``, held over the step.
+    """
+    R = quaternion_rotation(q)
+    F = np.zeros((15, 15))
+    F[0:3, 3:6] = np.eye(3)
+    F[3:6, 6:9] = -R @ skew(f_m - b_a)
+    F[3:6, 9:12] = -R
+    F[6:9, 6:9] = -skew(w_m - b_g)
+    F[6:9, 12:15] = -np.eye(3)
+    F[9:12, 9:12] = -np.eye(3) / T
+    F[12:15, 12:15] = -np.eye(3) / T
+    Phi = np.eye(15) + F * dt + F @ F * (dt * dt / 2)
+    Q = np.zeros((15, 15))
+    Q[3:6, 3:6] = np.eye(3) * accel_noise ** 2 * dt
+    Q[6:9, 6:9] = np.eye(3) * gyro_noise ** 2 * dt
+    Q[9:12, 9:12] = np.eye(3) * 2 * accel_bias_std ** 2 / T * dt
+    Q[12:15, 12:15] = np.eye(3) * 2 * gyro_bias_std ** 2 / T * dt
+    return Phi, Q
