@@ -1,5 +1,7 @@
 """The claims report: the paper's claims against the measured metrics (``claims.md``)."""
 
+from statistics import median
+
 __all__ = ["claims_report", "metrics_table"]
 
 #: The columns of the metrics tables: (metrics key, format).
@@ -195,7 +197,7 @@ def claims_report(records, estimator_kind="ekf"):
                 "|" + "---|" * (len(cols) + 5), *rows, ""]
     ins = [m for m in noisy if m.get("estimator") == "ins"]
     if ins:
-        out += _navigation_section(ins, paper)
+        out += _navigation_section(ins, paper, [m for m in records if m["variant"] == "seeds"])
     out += _navigation_fault_section(records)
     opts = [m for m in records if m["variant"] in ("zero_s", "leakage", "deadzone", "thin_layer")]
     if opts:
@@ -209,29 +211,57 @@ def claims_report(records, estimator_kind="ekf"):
     return "\n".join(out)
 
 
-def _navigation_section(ins, paper):
-    """The inertial filter against issue 13's targets, run by run."""
+def _navigation_targets(m, truth):
+    """Issue 13's targets of one inertial-filter run: ``{name: (value, bound)}``, each met when
+    ``value <= bound``."""
+    bound = 1.2 * (truth["pos_rms_ss_m"] ** 2 + m["est_rms_eta"][0] ** 2) ** 0.5 if truth else float("nan")
+    return {"velocity est / DVL": (m["est_rms_nu"][0], m["meas_rms_nu"][0] / 3),
+            "position est / fix": (m["est_rms_eta"][0], m["meas_rms_eta"][0] / 3),
+            "attitude est / AHRS": (m["est_rms_eta"][1], m["meas_rms_eta"][1]),
+            "tracking / bound": (m["pos_rms_ss_m"], bound)}
+
+
+def _navigation_section(ins, paper, seeds=()):
+    """The inertial filter against issue 13's targets, run by run, then over the seeds."""
+    names = list(_navigation_targets(ins[0], None))
     lines = ["## Navigation with the inertial filter (`kf (ins)`)", "",
              "Targets: linear-velocity estimate RMS at most a third of the DVL samples' error, position at most a "
              "third of the fix's, attitude at most the AHRS's, and tracking at most "
              "1.2 sqrt(truth-feedback RMS^2 + position-estimate RMS^2) (the controller loses nothing beyond the "
-             "navigation error).", "",
-             "| scenario | controller | velocity est / DVL | position est / fix | attitude est / AHRS | tracking / bound "
-             "| NEES mean | wall (s) |", "|---|---|---|---|---|---|---|---|"]
+             "navigation error); a 100 s run at least 200 times faster than real time.", "",
+             "| scenario | controller | " + " | ".join(names) + " | NEES mean | wall (s) | x real time |",
+             "|---|---|" + "---|" * (len(names) + 3)]
     for m in sorted(ins, key=lambda m: (m["scenario"], m["controller"])):
-        truth = _find(paper, m["scenario"], m["controller"])
-        bound = 1.2 * (truth["pos_rms_ss_m"] ** 2 + m["est_rms_eta"][0] ** 2) ** 0.5 if truth else float("nan")
-
-        def verdict(a, b):
-            return f"{a:.4f} / {b:.4f} {'(met)' if a <= b else '(missed)'}"
-        lines.append(f"| {m['scenario']} | {m['controller']} | {verdict(m['est_rms_nu'][0], m['meas_rms_nu'][0] / 3)} | "
-                     f"{verdict(m['est_rms_eta'][0], m['meas_rms_eta'][0] / 3)} | "
-                     f"{verdict(m['est_rms_eta'][1], m['meas_rms_eta'][1])} | {verdict(m['pos_rms_ss_m'], bound)} | "
-                     f"{m['nees_mean']:.1f} | {m['wall_s']:.1f} |")
-    lines += ["", "The bounds shown are the targets (a third of the sensor's error, and the tracking bound). The "
-              "filter runs in the Python loop (it has no compiled kernel yet), so these runs are far from the "
-              "compiled loop's speed.", ""]
+        targets = _navigation_targets(m, _find(paper, m["scenario"], m["controller"]))
+        cells = [f"{a:.4f} / {b:.4f} {'(met)' if a <= b else '(missed)'}" for a, b in targets.values()]
+        lines.append(f"| {m['scenario']} | {m['controller']} | " + " | ".join(cells) +
+                     f" | {m['nees_mean']:.1f} | {m['wall_s']:.2f} | {m['duration_s'] / m['wall_s']:.0f} |")
+    lines += ["", "The bounds shown are the targets (a third of the sensor's error, and the tracking bound). Wall: "
+              "the simulation in one of `reproduce`'s worker processes, through the compiled loop (method "
+              f"{', '.join(sorted({m['method'] for m in ins}))}).", ""]
+    if seeds:
+        lines += _navigation_seed_lines(seeds, paper, names)
     return lines
+
+
+def _navigation_seed_lines(seeds, paper, names):
+    by = {}
+    for m in seeds:
+        by.setdefault((m["scenario"], m["controller"]), []).append(m)
+    n = max(len(v) for v in by.values())
+    lines = [f"### Over {n} seeds of the sensors' and the IMU's noise", "",
+             "Per target: the median over the seeds of value / bound (at most 1 meets it) and on how many seeds "
+             "it was met; NEES and speed, their medians.", "",
+             "| scenario | controller | " + " | ".join(names) + " | NEES mean | x real time |",
+             "|---|---|" + "---|" * (len(names) + 2)]
+    for (scenario, controller), runs in sorted(by.items()):
+        truth = _find(paper, scenario, controller)
+        ratios = [[a / b for a, b in _navigation_targets(m, truth).values()] for m in runs]
+        cells = [f"{median(col):.2f} ({sum(r <= 1 for r in col)}/{len(runs)})" for col in zip(*ratios)]
+        lines.append(f"| {scenario} | {controller} | " + " | ".join(cells) +
+                     f" | {median(m['nees_mean'] for m in runs):.1f} | "
+                     f"{median(m['duration_s'] / m['wall_s'] for m in runs):.0f} |")
+    return lines + [""]
 
 
 #: What each sensor fault must show, and the test of it on its metrics (sensor_fault_metrics).

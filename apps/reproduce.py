@@ -24,7 +24,7 @@ from .figures import fault_figures, navigation_fault_figure, noisy_figures, scen
 from .outputs import check_writable, write_atomic, write_json
 
 __all__ = ["RunSpec", "PAPER_RUNS", "EXTRA_RUNS", "EXTENSION_RUNS", "NOISY_RUNS", "NAVIGATION_FAULT_RUNS",
-           "reproduce"]
+           "NAVIGATION_SEED_RUNS", "reproduce"]
 
 
 @dataclass(frozen=True)
@@ -42,11 +42,12 @@ class RunSpec:
     feedback: str = "truth"       # "truth", "raw" (sensors held), "kf" (through the estimator)
     allocation: str = "naive"     # "naive" (the paper's pseudo-inverse, clipped) or "fault_aware"
     estimator: str = None         # of feedback "kf": None the model-based ESTIMATOR_KIND, or "ins"
+    seed: int = 0                 # the sensors' (and the IMU's) noise
 
     @property
     def label(self):
         return (f"{self.scenario}_{self.controller}_{self.variant}" + ("" if self.feedback == "truth" else f"_{self.feedback}")
-                + (f"_{self.estimator}" if self.estimator else ""))
+                + (f"_{self.estimator}" if self.estimator else "") + (f"_seed{self.seed}" if self.seed else ""))
 
 
 PAPER_RUNS = tuple(RunSpec(s, c) for s in ("line", "helix") for c in ("anitsmc", "apism"))
@@ -90,14 +91,23 @@ NAVIGATION_FAULT_RUNS = tuple(RunSpec(sc, "anitsmc", variant, feedback="kf", est
                                                   ("line_depth_stuck", "depth_stuck")))
 
 
+#: The inertial filter's targets over the noise (``--noisy``): within a few percent of a target, one
+#: seed's noise decides its verdict (the line's position estimate moves by a third from seed to
+#: seed), so the filter also flies both scenarios with both controllers on these seeds. Their
+#: metrics go to ``metrics.json`` (variant ``"seeds"``), not their time series.
+NAVIGATION_SEEDS = tuple(range(1, 11))
+NAVIGATION_SEED_RUNS = tuple(RunSpec(s, c, "seeds", feedback="kf", estimator="ins", seed=k)
+                             for s in ("line", "helix") for c in ("anitsmc", "apism") for k in NAVIGATION_SEEDS)
+
+
 def _execute(spec):
     sc = get_scenario(spec.scenario)
     gains = sc.gains.replace(**dict(spec.gains_changes)) if spec.gains_changes else None
     r = run(sc, spec.controller, dt=spec.dt, duration=spec.duration, zero_s=spec.zero_s, gains=gains,
             rtol=1e-4, atol=1e-6, feedback=spec.feedback, estimator_kind=spec.estimator or ESTIMATOR_KIND,
-            allocation=spec.allocation)
+            allocation=spec.allocation, seed=spec.seed)
     m = compute_metrics(r, steady_from=spec.steady_from)
-    m["variant"] = spec.variant
+    m["variant"], m["seed"] = spec.variant, spec.seed
     m.update(_chatter(r))
     if spec in EXTENSION_RUNS:
         m.update(_extension_metrics(r))
@@ -191,7 +201,8 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
     extras : bool
         Also run :data:`EXTRA_RUNS` (sensitivity and options).
     noisy : bool
-        Also run :data:`NOISY_RUNS` (feedback through sensors, raw and estimated).
+        Also run :data:`NOISY_RUNS` (feedback through sensors, raw and estimated),
+        :data:`NAVIGATION_FAULT_RUNS` and :data:`NAVIGATION_SEED_RUNS`.
     workers : int
         Processes to run in parallel.
     stream : file
@@ -206,7 +217,7 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
     check_writable(outdir / "metrics.json")          # before minutes of runs, not after
     (outdir / "runs").mkdir(parents=True, exist_ok=True)
     specs = (list(PAPER_RUNS) + (list(EXTRA_RUNS) + list(EXTENSION_RUNS) if extras else [])
-             + (list(NOISY_RUNS) + list(NAVIGATION_FAULT_RUNS) if noisy else []))
+             + (list(NOISY_RUNS) + list(NAVIGATION_FAULT_RUNS) + list(NAVIGATION_SEED_RUNS) if noisy else []))
     start = time.perf_counter()
     results = {}
     print(f"auvtrack reproduce: {len(specs)} runs ({len(PAPER_RUNS)} as in the paper"
@@ -223,7 +234,8 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
                 spec = pending.pop(fut)
                 spec, r, m = fut.result()
                 results[spec] = (r, m)
-                _save_run(r, outdir / "runs" / f"{spec.label}.npz")
+                if spec.variant != "seeds":
+                    _save_run(r, outdir / "runs" / f"{spec.label}.npz")
                 settle = m["settle_5cm_s"]
                 print(f"  [{len(results):2d}/{len(specs)}] {spec.label:28s} {m['wall_s']:6.1f} s   "
                       f"pos rms {m['pos_rms_ss_m']:.4f} m   settle(5 cm) "
@@ -256,6 +268,6 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
     total = time.perf_counter() - start
     paper_wall = sum(m["wall_s"] for m in records if m["variant"] == "paper")
     print(f"wrote {outdir}/metrics.json, {outdir}/claims.md, {len(figs)} figures, "
-          f"{len(specs)} time series in {outdir}/runs/; the four paper runs took {paper_wall:.1f} s "
+          f"{sum(s.variant != 'seeds' for s in specs)} time series in {outdir}/runs/; the four paper runs took {paper_wall:.1f} s "
           f"of compute, everything {total:.1f} s wall", file=stream, flush=True)
     return records

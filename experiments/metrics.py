@@ -202,7 +202,9 @@ def compute_metrics(r, steady_from=50.0, sat_after=10.0):
         "lam_final": sig["lam"][:, -1].tolist(),
         **(_estimation_metrics(t, sig, sat_after) if "eta_hat" in sig else {}),
         **(_nees_metrics(t, sig, sat_after) if "ins_state" in sig else {}),
+        "duration_s": float(t[-1] - t[0]),
         "wall_s": r.wall_s,
         "compile_s": r.compile_s,
+        "method": r.method,
         **{k: v for k, v in r.options.items()},
     }

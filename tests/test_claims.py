@@ -12,7 +12,7 @@ def _record(scenario, controller, variant="paper", **changes):
          "settle_5cm_s": 3.0, "settle_2cm_s": 4.0, "pos_rms_ss_m": 0.01, "pos_max_ss_m": 0.02,
          "att_rms_ss_rad": 0.01, "vel_rms_ss": 0.05, "sat_fraction_after_10s": 0.0, "last_saturation_s": 2.0,
          "max_thrust_N": 150.0, "thrust_tv_per_s": 10.0, "thrust_tv_per_s_after_10s": 5.0, "chatter_ratio": 1.2,
-         "lam_final": [1.0, 2.0, 3.0], "wall_s": 0.1}
+         "lam_final": [1.0, 2.0, 3.0], "wall_s": 0.1, "duration_s": 100.0, "method": "compiled"}
     m.update(changes)
     return m
 
@@ -109,6 +109,18 @@ def test_the_inertial_filter_s_targets_met_and_missed():
     assert rows["anitsmc"].count("(met)") == 4
     assert rows["apism"].count("(missed)") == 4                    # velocity, position, attitude, tracking
     assert "| line | anitsmc | kf (ins) |" in rep and "15.2 [14.9, 15.1], 93%" in rep
+    assert rows["anitsmc"].endswith("| 15.2 | 0.10 | 1000 |")               # NEES, wall, x real time
+    # over seeds: per target the median of value / bound and how many seeds met it
+    seeds = [_record("line", "anitsmc", est_rms_eta=[p, 0.001], pos_rms_ss_m=0.016, seed=k,
+                     **dict(est, variant="seeds", wall_s=w))
+             for k, (p, w) in enumerate([(0.020, 0.4), (0.030, 0.5), (0.025, 0.2)], start=1)]   # fix/3 = 0.026
+    rep = claims_report(_paper() + [good, bad] + seeds)
+    assert "### Over 3 seeds" in rep
+    section = rep.split("### Over 3 seeds")[1].splitlines()
+    row = next(line for line in section if line.startswith("| line | anitsmc |"))
+    cells = row.split(" | ")
+    assert cells[3] == f"{0.025 / (0.078 / 3):.2f} (2/3)"                   # position: 0.020 and 0.025 met it
+    assert cells[2] == f"{0.005 / (0.017 / 3):.2f} (3/3)" and cells[-1] == "250 |"     # median 0.4 s for 100 s
 
 
 def _fault(kind, **changes):
