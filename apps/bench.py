@@ -38,6 +38,12 @@ def _extended_loop(dt):
     return built.system, built.x0
 
 
+def _noisy_loop(dt, kind):
+    # the line with the default sensors' feedback through a filter (issue 13's bench rows)
+    built = build_loop("line", "anitsmc", dt=dt, feedback="kf", estimator_kind=kind, seed=1)
+    return built.system, built.x0
+
+
 def _time(fn, repeats):
     fn()  # warm-up
     walls, result = [], None
@@ -112,6 +118,21 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
         med, walls, res = _time(fn, repeats)
         rows[name] = {"median_wall_s": med, "walls_s": walls, "rt": sim_s / med}
         results[name] = res
+    noisy = {}
+    for kind in ("ins", "ekf"):
+        # the noisy loop's baseline is the fused path (filterpy's filter): input_output_response
+        # cannot run it (NaN, "no sample", would reach every block through its dense products)
+        nloop, nx0 = _noisy_loop(Ts, kind)
+        for method in ("fused", "compiled") if compiled else ("fused",):
+            name = f"{method}_{kind}"
+            print(f"  running {name} ...", file=stream, flush=True)
+            med, walls, res = _time(lambda: simulate(nloop, t, 0.0, nx0, method=method),
+                                    min(repeats, 3) if method == "fused" else repeats)
+            noisy[name] = {"median_wall_s": med, "walls_s": walls, "rt": duration / med}
+            results[name] = res
+        if compiled:
+            noisy[f"compiled_{kind}"]["max_abs_diff"] = float(np.abs(
+                np.asarray(results[f"compiled_{kind}"].states) - np.asarray(results[f"fused_{kind}"].states)).max())
     if sitl:
         print("  running sitl ...", file=stream, flush=True)
         runs = [_sitl_once(duration) for _ in range(repeats + 1)][1:]   # the first is the warm-up
@@ -137,6 +158,14 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
         diff = f"{r['max_abs_diff']:.1e}" if "max_abs_diff" in r else "-"
         print(f"| {name} | {r['median_wall_s']:.3g} | {r['rt']:.1f}x | {r['rt'] / rows['diagram']['rt']:.2f} | {diff} |",
               file=stream)
+    print("\nthe line with the default sensors, ANITSMC fed by the inertial filter (ins) or the model EKF (ekf):",
+          file=stream)
+    print("| path | median wall (s) | real-time factor | ratio to fused | max state diff from fused |", file=stream)
+    print("|---|---|---|---|---|", file=stream)
+    for name, r in noisy.items():
+        diff = f"{r['max_abs_diff']:.1e}" if "max_abs_diff" in r else "-"
+        base = noisy["fused_" + name.split("_")[1]]["rt"]
+        print(f"| {name} | {r['median_wall_s']:.3g} | {r['rt']:.1f}x | {r['rt'] / base:.1f} | {diff} |", file=stream)
     summary = {
         "diagram_rt": rows["diagram"]["rt"], "stepper_rt": rows["stepper"]["rt"],
         "solve_ivp_rt": rows["solve_ivp"]["rt"], "fused_rt": rows["fused"]["rt"],
@@ -146,7 +175,9 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
         "compiled_max_abs_diff": rows["compiled"]["max_abs_diff"],
         "compiled_extended_rt": rows["compiled_extended"]["rt"] if "compiled_extended" in rows else None,
         "sitl_steps_per_s": rows["sitl"]["steps_per_s"] if sitl else None,
-        "runs": rows, "duration_s": duration, "continuous_duration_s": continuous_duration,
+        "compiled_ins_rt": noisy["compiled_ins"]["rt"] if compiled else None,
+        "compiled_ekf_rt": noisy["compiled_ekf"]["rt"] if compiled else None,
+        "runs": rows, "noisy_runs": noisy, "duration_s": duration, "continuous_duration_s": continuous_duration,
     }
     if campaign_runs:
         summary["campaign"] = campaign_bench(campaign_runs, repeats=min(repeats, 3), stream=stream)

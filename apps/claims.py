@@ -269,10 +269,10 @@ _FAULT_TESTS = {
     "dropout": ("drifts gracefully (position estimate within 0.15 m, three fix sigmas, through the dropout) and "
                 "recovers (velocity estimate RMS 10-30 s after it at most 1.5 times that before it)",
                 lambda f: f["pos_est_max_during"] <= 0.15 and f["vel_est_rms_after"] <= 1.5 * f["vel_est_rms_before"]),
-    "offset": ("the outlier is refused (one refusal in the window) and moves nothing (position estimate within three "
-               "times its RMS before, from the outlier on)",
-               lambda f: f["refused_in_window"] == 1 and f["pos_est_max_after"] <= 3 * f["pos_est_rms_before"]
-               and f["pos_est_max_during"] <= 3 * f["pos_est_rms_before"]),
+    "offset": ("the outlier is refused (one refusal in the window) and moves nothing: from its onset on the position "
+               "estimate is, to the bit, that of the same run in which the outlier's sample never came (the noise is "
+               "a function of the seed and the step, so the two runs differ by what the filter let in)",
+               lambda f: f["refused_in_window"] == 1 and f.get("pos_est_change_max") == 0.0),
     "stuck": ("detected (refused within 5 s of the onset by the innovation gate) and outlived (position estimate "
               "within 0.15 m through it)",
               lambda f: f["first_refusal_after_onset_s"] is not None and f["first_refusal_after_onset_s"] <= 5.0
@@ -289,22 +289,24 @@ def _navigation_fault_section(records):
              "Each fault hits one aiding sensor over a window; the filter's chi-square gate (probability "
              "0.999) decides sample by sample. Velocity and position: the estimate's error norm against truth "
              "(RMS, m/s and m) over 20 s before the fault, during it, and over 20 s from 10 s after it; refusals: "
-             "the gate's refusals of that sensor inside the window and elsewhere in the run. "
+             "the gate's refusals of that sensor inside the window and elsewhere in the run; moved: the largest "
+             "difference of the position estimate from that of the same run without the fault (for the outlier: "
+             "with its sample lost instead), from the onset to the end of the after window. "
              "Figure: `navigation_faults.png`.", "",
              "| run | fault | aiding | velocity before / during / after | position before / max during / after "
-             "| refusals in window / elsewhere | first refusal after onset | NIS median before / max during (gate) "
-             "| verdict |", "|" + "---|" * 9]
+             "| moved (m) | refusals in window / elsewhere | first refusal after onset "
+             "| NIS median before / max during (gate) | verdict |", "|" + "---|" * 10]
     tests = []
     for m in runs:
         for f in m["sensor_faults"]:
             text, test = _FAULT_TESTS[f["fault"]]
             tests.append(f"- `{f['fault']}`: {text}.")
-            first = f["first_refusal_after_onset_s"]
+            first, moved = f["first_refusal_after_onset_s"], f.get("pos_est_change_max")
             lines.append(
                 f"| {m['scenario']} | {f['fault']} {f['window_s'][0]:g}-{f['window_s'][1]:g} s | {f['aiding']} | "
                 f"{f['vel_est_rms_before']:.4f} / {f['vel_est_rms_during']:.4f} / {f['vel_est_rms_after']:.4f} | "
                 f"{f['pos_est_rms_before']:.4f} / {f['pos_est_max_during']:.4f} / {f['pos_est_rms_after']:.4f} | "
-                f"{f['refused_in_window']:.0f} / {f['refused_elsewhere']:.0f} | "
+                f"{'-' if moved is None else f'{moved:.3g}'} | {f['refused_in_window']:.0f} / {f['refused_elsewhere']:.0f} | "
                 f"{'none' if first is None else f'{first:.2f} s'} | "
                 f"{f['nis_median_before']:.2f} / {f['nis_max_during']:.3g} ({f['nis_gate']:.1f}) | "
                 f"{'met' if test(f) else '**missed**'} |")

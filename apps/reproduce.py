@@ -12,19 +12,20 @@ import multiprocessing
 import os
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from ..experiments import compute_metrics, get_scenario, run
+from ..blocks.sensing import SensorFault
 from ..experiments.metrics import sensor_fault_metrics
 from .claims import claims_report
 from .figures import fault_figures, navigation_fault_figure, noisy_figures, scenario_figures
 from .outputs import check_writable, write_atomic, write_json
 
 __all__ = ["RunSpec", "PAPER_RUNS", "EXTRA_RUNS", "EXTENSION_RUNS", "NOISY_RUNS", "NAVIGATION_FAULT_RUNS",
-           "NAVIGATION_SEED_RUNS", "reproduce"]
+           "OUTLIER_REFERENCE_RUNS", "NAVIGATION_SEED_RUNS", "reproduce"]
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,7 @@ class RunSpec:
     allocation: str = "naive"     # "naive" (the paper's pseudo-inverse, clipped) or "fault_aware"
     estimator: str = None         # of feedback "kf": None the model-based ESTIMATOR_KIND, or "ins"
     seed: int = 0                 # the sensors' (and the IMU's) noise
+    sensor_faults: tuple = None   # replaces the scenario's (None: the scenario's own)
 
     @property
     def label(self):
@@ -100,8 +102,19 @@ NAVIGATION_SEED_RUNS = tuple(RunSpec(s, c, "seeds", feedback="kf", estimator="in
                              for s in ("line", "helix") for c in ("anitsmc", "apism") for k in NAVIGATION_SEEDS)
 
 
+#: The reference of the position-fix outlier: the same run with the outlier's sample lost instead
+#: (a dropout of its window). A refused outlier must leave the loop exactly as that.
+OUTLIER_REFERENCE_RUNS = tuple(
+    RunSpec(s.scenario, s.controller, s.variant + "_lost", feedback=s.feedback, estimator=s.estimator,
+            sensor_faults=tuple(SensorFault("dropout", f.channels, f.start, f.end)
+                                for f in get_scenario(s.scenario).sensor_faults))
+    for s in NAVIGATION_FAULT_RUNS if all(f.kind == "offset" for f in get_scenario(s.scenario).sensor_faults))
+
+
 def _execute(spec):
     sc = get_scenario(spec.scenario)
+    if spec.sensor_faults is not None:
+        sc = replace(sc, sensor_faults=spec.sensor_faults)
     gains = sc.gains.replace(**dict(spec.gains_changes)) if spec.gains_changes else None
     r = run(sc, spec.controller, dt=spec.dt, duration=spec.duration, zero_s=spec.zero_s, gains=gains,
             rtol=1e-4, atol=1e-6, feedback=spec.feedback, estimator_kind=spec.estimator or ESTIMATOR_KIND,
@@ -111,8 +124,6 @@ def _execute(spec):
     m.update(_chatter(r))
     if spec in EXTENSION_RUNS:
         m.update(_extension_metrics(r))
-    if sc.sensor_faults:
-        m["sensor_faults"] = [sensor_fault_metrics(r, f) for f in sc.sensor_faults]
     return spec, r, m
 
 
@@ -202,7 +213,8 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
         Also run :data:`EXTRA_RUNS` (sensitivity and options).
     noisy : bool
         Also run :data:`NOISY_RUNS` (feedback through sensors, raw and estimated),
-        :data:`NAVIGATION_FAULT_RUNS` and :data:`NAVIGATION_SEED_RUNS`.
+        :data:`NAVIGATION_FAULT_RUNS` (with :data:`OUTLIER_REFERENCE_RUNS`) and
+        :data:`NAVIGATION_SEED_RUNS`.
     workers : int
         Processes to run in parallel.
     stream : file
@@ -217,7 +229,8 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
     check_writable(outdir / "metrics.json")          # before minutes of runs, not after
     (outdir / "runs").mkdir(parents=True, exist_ok=True)
     specs = (list(PAPER_RUNS) + (list(EXTRA_RUNS) + list(EXTENSION_RUNS) if extras else [])
-             + (list(NOISY_RUNS) + list(NAVIGATION_FAULT_RUNS) + list(NAVIGATION_SEED_RUNS) if noisy else []))
+             + (list(NOISY_RUNS) + list(NAVIGATION_FAULT_RUNS) + list(OUTLIER_REFERENCE_RUNS)
+                + list(NAVIGATION_SEED_RUNS) if noisy else []))
     start = time.perf_counter()
     results = {}
     print(f"auvtrack reproduce: {len(specs)} runs ({len(PAPER_RUNS)} as in the paper"
@@ -248,6 +261,14 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
             elif done:
                 last_tick = time.perf_counter()
 
+    for spec in (NAVIGATION_FAULT_RUNS if noisy else ()):
+        # each fault against the same run without it (the line, the same seed and filter); an
+        # outlier against the run that lost its sample instead
+        lost = [ref for ref in OUTLIER_REFERENCE_RUNS if ref.variant == spec.variant + "_lost"]
+        reference = lost[0] if lost else replace(spec, scenario="line", variant="noisy")
+        r, m = results[spec]
+        m["sensor_faults"] = [sensor_fault_metrics(r, f, reference=results[reference][0])
+                              for f in get_scenario(spec.scenario).sensor_faults]
     records = [results[s][1] for s in specs]
     write_json(outdir / "metrics.json", records)
     figs = []

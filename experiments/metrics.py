@@ -93,7 +93,7 @@ def _nees_metrics(t, sig, after):
             "nees_share_inside_95": float(np.mean((nees >= lo) & (nees <= hi)))}
 
 
-def sensor_fault_metrics(r, fault, settle_s=10.0, span_s=20.0):
+def sensor_fault_metrics(r, fault, settle_s=10.0, span_s=20.0, reference=None):
     """How the inertial filter of run ``r`` met one sensor fault (issue 13).
 
     Estimate errors (norms of the linear-velocity and the position error, against truth) over
@@ -108,6 +108,10 @@ def sensor_fault_metrics(r, fault, settle_s=10.0, span_s=20.0):
     fault : SensorFault
     settle_s, span_s : float
         (s).
+    reference : Run, optional
+        The same run (same scenario otherwise, same seed) without the fault, or, for an
+        outlier, with its samples lost instead: the sensors' noise is a pure function of
+        (seed, step), so the two differ by what the fault did to the filter and nothing else.
 
     Returns
     -------
@@ -116,9 +120,15 @@ def sensor_fault_metrics(r, fault, settle_s=10.0, span_s=20.0):
         (m/s), ``pos_est_rms_{before,during,after}`` and ``pos_est_max_{during,after}`` (m),
         ``refused_in_window``, ``refused_elsewhere``, ``first_refusal_after_onset_s`` (None if
         none), ``nis_median_before``, ``nis_max_during``, ``nis_gate`` (the gate's threshold,
-        the chi-square quantile of the filter's ``gate`` probability).
+        the chi-square quantile of the filter's ``gate`` probability), and with a
+        ``reference``, ``pos_est_change_max`` (m): the largest difference of the position
+        estimate from the reference's, from the fault's onset to the end of the "after"
+        window (0 against the lost-sample reference when the filter refused the outlier:
+        the two loops are then the same to the bit).
     """
     t, sig = r.t, r.signals
+    if reference is not None and (reference.t.shape != t.shape or not np.array_equal(reference.t, t)):
+        raise ValueError("sensor_fault_metrics: the reference run has other sample times than the faulty run")
     x = ins_logged_states(sig["ins_state"])
     try:
         aiding = aiding_of(fault.channels)
@@ -147,6 +157,9 @@ def sensor_fault_metrics(r, fault, settle_s=10.0, span_s=20.0):
         out[f"pos_est_rms_{name}"] = _rms(pos[keep])
     out["pos_est_max_during"] = float(pos[windows["during"]].max())
     out["pos_est_max_after"] = float(pos[(t >= b) & (t < b + settle_s + span_s)].max())
+    if reference is not None:
+        change = np.linalg.norm(sig["eta_hat"][:3] - reference.signals["eta_hat"][:3], axis=0)
+        out["pos_est_change_max"] = float(change[(t >= a - edge) & (t < b + settle_s + span_s)].max())
     return out
 
 

@@ -129,7 +129,7 @@ def _fault(kind, **changes):
          "nis_median_before": 0.5, "nis_max_during": 2.0, "nis_gate": 13.8,
          "vel_est_rms_before": 0.005, "vel_est_rms_during": 0.02, "vel_est_rms_after": 0.006,
          "pos_est_rms_before": 0.02, "pos_est_rms_during": 0.05, "pos_est_rms_after": 0.02,
-         "pos_est_max_during": 0.08, "pos_est_max_after": 0.05}
+         "pos_est_max_during": 0.08, "pos_est_max_after": 0.05, "pos_est_change_max": 0.03}
     f.update(changes)
     return f
 
@@ -138,8 +138,10 @@ def _fault(kind, **changes):
     (_fault("dropout"), "met"),
     (_fault("dropout", vel_est_rms_after=0.009), "missed"),                   # has not recovered
     (_fault("dropout", pos_est_max_during=0.4), "missed"),                    # drifted off
-    (_fault("offset", refused_in_window=1.0, pos_est_max_during=0.05), "met"),
-    (_fault("offset", refused_in_window=0.0, pos_est_max_after=0.5), "missed"),   # the outlier got in
+    (_fault("offset", refused_in_window=1.0, pos_est_change_max=0.0), "met"),
+    (_fault("offset", refused_in_window=0.0, pos_est_change_max=0.5), "missed"),   # the outlier got in
+    (_fault("offset", refused_in_window=1.0, pos_est_change_max=1e-6), "missed"),  # refused, yet something moved
+    (_fault("offset", refused_in_window=1.0, pos_est_change_max=None), "missed"),  # no fault-free run to tell
     (_fault("stuck", refused_in_window=150.0, first_refusal_after_onset_s=1.2), "met"),
     (_fault("stuck", first_refusal_after_onset_s=None), "missed"),             # never detected
     (_fault("stuck", refused_in_window=150.0, first_refusal_after_onset_s=9.0), "missed"),   # too late

@@ -271,6 +271,35 @@ def test_sensor_faults_in_the_closed_loop_as_reproduce_measures_them():
     assert stuck["pos_est_max_during"] < 0.15
 
 
+def test_a_refused_outlier_is_as_if_its_sample_never_came_and_a_dropout_moves_the_estimate():
+    # the noise is a function of (seed, step): runs that differ only in a sensor fault differ
+    # by what the filter let in, and a refused outlier lets in nothing
+    import dataclasses
+
+    from auvtrack.blocks.sensing import SensorFault
+    from auvtrack.experiments import get_scenario, run
+    from auvtrack.experiments.metrics import sensor_fault_metrics
+
+    outlier, dropout = SensorFault("offset", (0, 1), 6.0, 6.5, offset=(0.0, 10.0)), SensorFault("dropout", (6, 7, 8), 9.5, 10.5)
+    lost = SensorFault("dropout", (0, 1), 6.0, 6.5)
+
+    def flown(*faults):
+        sc = dataclasses.replace(get_scenario("line"), name="line_faults", sensor_faults=faults)
+        return run(sc, "anitsmc", duration=12.0, feedback="kf", estimator_kind="ins", seed=3, method="fused")
+
+    faulty, without_the_sample, clean = flown(outlier, dropout), flown(lost), flown()
+    refused = sensor_fault_metrics(faulty, outlier, settle_s=1.0, span_s=2.0, reference=without_the_sample)
+    assert refused["refused_in_window"] == 1 and refused["pos_est_change_max"] == 0.0
+    # against the clean run it moved: the fix it replaced is missing
+    assert sensor_fault_metrics(faulty, outlier, settle_s=1.0, span_s=2.0, reference=clean)["pos_est_change_max"] > 0
+    moved = sensor_fault_metrics(faulty, dropout, settle_s=0.5, span_s=1.0, reference=clean)
+    assert 1e-5 < moved["pos_est_change_max"] < 0.05
+    assert "pos_est_change_max" not in sensor_fault_metrics(faulty, dropout, settle_s=0.5, span_s=1.0)
+    short = run("line", "anitsmc", duration=1.0, feedback="kf", estimator_kind="ins", seed=3, method="fused")
+    with pytest.raises(ValueError, match="other sample times"):
+        sensor_fault_metrics(faulty, outlier, reference=short)
+
+
 def test_a_fault_the_filter_does_not_read_is_refused_by_the_metrics():
     import types
 
