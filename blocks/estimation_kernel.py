@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..core.jit import njit
+from ..core.jit import mat_mat, mat_vec, njit, spd_inverse
 from ..plant.dynamics import Model, state_derivative
 
 __all__ = ["EkfParams", "ekf_kernel_output", "ekf_kernel_update"]
@@ -78,7 +78,7 @@ def _accepted_channels(z, x, P, gate_state, p):
                     y[a] = _wrapped(y[a])
                 for b in range(n):
                     S[a, b] = P[ch[a], ch[b]] + (p.R_diag[ch[a]] if a == b else 0.0)
-            if not y @ np.linalg.solve(S, y) <= p.thresholds[gi]:
+            if not y @ mat_vec(spd_inverse(S), y) <= p.thresholds[gi]:
                 gate_state[G + gi] += 1.0
                 gate_state[gi] += 1.0
                 continue
@@ -110,13 +110,13 @@ def ekf_kernel_update(t, xs, u, p):
             y[j] = z[idx[j]] - x[idx[j]]
             if 3 <= idx[j] <= 5:
                 y[j] = _wrapped(y[j])
-        PHT = P @ H.T
-        K = PHT @ np.linalg.inv(H @ PHT + R)
-        x = x + K @ y
-        I_KH = np.eye(nx) - K @ H
-        P = I_KH @ P @ I_KH.T + K @ R @ K.T
+        PHT = mat_mat(P, H.T)
+        K = mat_mat(PHT, spd_inverse(mat_mat(H, PHT) + R))
+        x = x + mat_vec(K, y)
+        I_KH = np.eye(nx) - mat_mat(K, H)
+        P = mat_mat(mat_mat(I_KH, P), I_KH.T) + mat_mat(mat_mat(K, R), K.T)
     n_u = p.u_min.size
-    tau = p.B @ np.minimum(np.maximum(u[12:12 + n_u], p.u_min), p.u_max)
+    tau = mat_vec(p.B, np.minimum(np.maximum(u[12:12 + n_u], p.u_min), p.u_max))
     fx0 = _predicted(x, tau, p)
     F = np.empty((nx, nx))
     for i in range(nx):
@@ -124,7 +124,7 @@ def ekf_kernel_update(t, xs, u, p):
         xp = x.copy()
         xp[i] += h
         F[:, i] = (_predicted(xp, tau, p) - fx0) / h
-    P = F @ P @ F.T + p.Q
+    P = mat_mat(mat_mat(F, P), F.T) + p.Q
     out = np.empty(xs.size)
     out[:nx] = fx0
     out[nx:n_filter] = (0.5 * (P + P.T)).ravel()

@@ -13,7 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..core.jit import njit
+from ..core.jit import mat_mat, mat_vec, njit, spd_inverse
 from ..plant.kinematics import skew
 from ..plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
 from .strapdown import (error_dynamics, quaternion_multiply, rotation_vector_between_one, rotation_vector_quaternion,
@@ -46,31 +46,25 @@ def _wrapped(a):
     return math.pi - (math.pi - a) % (2.0 * math.pi)
 
 
-@njit
-def _joseph_update(P, residual, H, R):
-    """filterpy ``KalmanFilter.update`` from a zero error state: ``(dx, P)``, Joseph form."""
-    PHT = P @ H.T
-    S = H @ PHT + R
-    K = PHT @ np.linalg.inv(S)
-    I_KH = np.eye(P.shape[0]) - K @ H
-    return K @ residual, I_KH @ P @ I_KH.T + K @ R @ K.T
-
-
-@njit
-def _correct(aid, residual, H, R, nominal, P, refused, nis, thresholds):
-    """Gate one aiding's innovation; if accepted, update ``P`` and inject the error into the
-    nominal state ``[p, v, q, b_a, b_g]`` (16, in place). Returns the new ``P``."""
-    S = H @ P @ H.T + R
-    nis[aid] = residual @ np.linalg.solve(S, residual)
-    if nis[aid] > thresholds[aid]:
-        refused[aid] += 1.0
-        return P
-    dx, P = _joseph_update(P, residual, H, R)
+@njit(inline="never")          # four call sites: compiled once, called (a call costs nothing beside its 15 x 15 products)
+def _correct(residual, H, R, threshold, nominal, P):
+    """Gate one aiding's innovation; if accepted (NIS at most ``threshold``), filterpy's
+    ``KalmanFilter.update`` from a zero error state (Joseph form) and the error injected into
+    the nominal state ``[p, v, q, b_a, b_g]`` (16, in place). Returns ``(nis, P)``."""
+    PHT = mat_mat(P, H.T)
+    S_inv = spd_inverse(mat_mat(H, PHT) + R)
+    nis = residual @ mat_vec(S_inv, residual)
+    if nis > threshold:
+        return nis, P
+    K = mat_mat(PHT, S_inv)
+    dx = mat_vec(K, residual)
+    I_KH = np.eye(15) - mat_mat(K, H)
+    P = mat_mat(mat_mat(I_KH, P), I_KH.T) + mat_mat(mat_mat(K, R), K.T)
     nominal[0:6] += dx[0:6]
     q = quaternion_multiply(nominal[6:10], rotation_vector_quaternion(dx[6:9]))
     nominal[6:10] = q / math.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
     nominal[10:16] += dx[9:15]
-    return P
+    return nis, P
 
 
 @njit(inline="never")
@@ -82,29 +76,38 @@ def ins_kernel_update(t, x, u, p):
     refused = x[N_NOMINAL + 225:N_NOMINAL + 225 + N_AIDINGS].copy()
     nis = x[N_NOMINAL + 225 + N_AIDINGS:N_NOMINAL + 225 + 2 * N_AIDINGS].copy()
     z, std = u[:12], p.std
-    if np.isfinite(z[0]) and np.isfinite(z[1]):
-        H = np.zeros((2, 15))
-        H[0, 0] = H[1, 1] = 1.0
-        P = _correct(0, z[0:2] - nominal[0:2], H, np.eye(2) * std[0] ** 2, nominal, P, refused, nis, p.thresholds)
-    if np.isfinite(z[2]):
-        H = np.zeros((1, 15))
-        H[0, 2] = 1.0
-        residual = np.array([z[2] - nominal[2]])
-        P = _correct(1, residual, H, np.eye(1) * std[2] ** 2, nominal, P, refused, nis, p.thresholds)
-    if np.isfinite(z[3]) and np.isfinite(z[4]) and np.isfinite(z[5]):
-        measured = np.array(quaternion_from_euler(z[3], z[4], z[5]))
+    # the aidings in AIDING_CHANNELS' order, each (residual, H, R) when its sample came
+    for aid in range(N_AIDINGS):
         H = np.zeros((3, 15))
-        H[:, 6:9] = np.eye(3)
-        R = np.diag(std[3:6] ** 2)
-        P = _correct(2, rotation_vector_between_one(nominal[6:10], measured), H, R, nominal, P, refused, nis,
-                     p.thresholds)
-    if np.isfinite(z[6]) and np.isfinite(z[7]) and np.isfinite(z[8]):
-        Rq = quaternion_rotation(nominal[6:10])
-        predicted = Rq.T @ nominal[3:6]
-        H = np.zeros((3, 15))
-        H[:, 3:6] = Rq.T
-        H[:, 6:9] = skew(predicted)
-        P = _correct(3, z[6:9] - predicted, H, np.eye(3) * std[6] ** 2, nominal, P, refused, nis, p.thresholds)
+        if aid == 0:                                        # position fix (x, y)
+            if not (np.isfinite(z[0]) and np.isfinite(z[1])):
+                continue
+            H = H[:2]
+            H[0, 0] = H[1, 1] = 1.0
+            residual, R = z[0:2] - nominal[0:2], np.eye(2) * std[0] ** 2
+        elif aid == 1:                                      # depth
+            if not np.isfinite(z[2]):
+                continue
+            H = H[:1]
+            H[0, 2] = 1.0
+            residual, R = np.array([z[2] - nominal[2]]), np.eye(1) * std[2] ** 2
+        elif aid == 2:                                      # attitude: the body-frame rotation to it
+            if not (np.isfinite(z[3]) and np.isfinite(z[4]) and np.isfinite(z[5])):
+                continue
+            H[:, 6:9] = np.eye(3)
+            measured = np.array(quaternion_from_euler(z[3], z[4], z[5]))
+            residual, R = rotation_vector_between_one(nominal[6:10], measured), np.diag(std[3:6] ** 2)
+        else:                                               # DVL body velocity
+            if not (np.isfinite(z[6]) and np.isfinite(z[7]) and np.isfinite(z[8])):
+                continue
+            Rq = quaternion_rotation(nominal[6:10])
+            predicted = Rq.T @ nominal[3:6]
+            H[:, 3:6] = Rq.T
+            H[:, 6:9] = skew(predicted)
+            residual, R = z[6:9] - predicted, np.eye(3) * std[6] ** 2
+        nis[aid], P = _correct(residual, np.ascontiguousarray(H), R, p.thresholds[aid], nominal, P)
+        if nis[aid] > p.thresholds[aid]:
+            refused[aid] += 1.0
     f_m, w_m = u[12:15], u[15:18]
     w_hat = x[16:19].copy()
     if np.all(np.isfinite(f_m)) and np.all(np.isfinite(w_m)):
@@ -113,7 +116,7 @@ def ins_kernel_update(t, x, u, p):
                                 p.gyro_bias_std, p.bias_time_constant)
         pos, vel, q_next = strapdown_step(nominal[0:3], nominal[3:6], q, b_a, b_g, f_m, w_m, p.dt, p.g)
         nominal[0:3], nominal[3:6], nominal[6:10] = pos, vel, q_next
-        P = Phi @ P @ Phi.T + Q
+        P = mat_mat(mat_mat(Phi, P), Phi.T) + Q
         w_hat = w_m - nominal[13:16]
     psi = euler_from_quaternion(nominal[6], nominal[7], nominal[8], nominal[9])[2]
     out = np.empty(x.size)

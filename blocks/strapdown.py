@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from ..core.jit import njit
+from ..core.jit import mat_mat, mat_vec, njit
 from ..plant.kinematics import skew
 from ..plant.quaternion import quaternion_rotation
 
@@ -57,7 +57,7 @@ def rotation_vector_between_one(a, b):
     return v * scale
 
 
-@njit
+@njit(inline="never")         # a step's work: compiled once, called by both filters' paths
 def strapdown_step(p, v, q, b_a, b_g, f_m, w_m, dt, g):
     """One strapdown step over ``dt``: ``(p, v, q)`` after it.
 
@@ -67,14 +67,14 @@ def strapdown_step(p, v, q, b_a, b_g, f_m, w_m, dt, g):
     ``a = R f + g_n`` of the step's start held (exact for a constant acceleration in NED).
     """
     R = quaternion_rotation(q)
-    a = R @ (f_m - b_a)
+    a = mat_vec(R, f_m - b_a)
     a[2] += g
     q_next = quaternion_multiply(q, rotation_vector_quaternion((w_m - b_g) * dt))
     q_next /= math.sqrt(q_next[0] ** 2 + q_next[1] ** 2 + q_next[2] ** 2 + q_next[3] ** 2)
     return p + v * dt + 0.5 * a * dt * dt, v + a * dt, q_next
 
 
-@njit
+@njit(inline="never")
 def error_dynamics(q, b_a, b_g, f_m, w_m, dt, accel_noise, gyro_noise, accel_bias_std, gyro_bias_std, T):
     """The error state's transition ``Phi`` and process noise ``Q`` over ``dt`` (15 x 15).
 
@@ -85,18 +85,24 @@ def error_dynamics(q, b_a, b_g, f_m, w_m, dt, accel_noise, gyro_noise, accel_bia
     ``2 sigma^2 / T``, held over the step.
     """
     R = quaternion_rotation(q)
+    RSf = mat_mat(R, skew(f_m - b_a))
+    Sw = skew(w_m - b_g)
     F = np.zeros((15, 15))
-    F[0:3, 3:6] = np.eye(3)
-    F[3:6, 6:9] = -R @ skew(f_m - b_a)
-    F[3:6, 9:12] = -R
-    F[6:9, 6:9] = -skew(w_m - b_g)
-    F[6:9, 12:15] = -np.eye(3)
-    F[9:12, 9:12] = -np.eye(3) / T
-    F[12:15, 12:15] = -np.eye(3) / T
-    Phi = np.eye(15) + F * dt + F @ F * (dt * dt / 2)
     Q = np.zeros((15, 15))
-    Q[3:6, 3:6] = np.eye(3) * accel_noise ** 2 * dt
-    Q[6:9, 6:9] = np.eye(3) * gyro_noise ** 2 * dt
-    Q[9:12, 9:12] = np.eye(3) * 2 * accel_bias_std ** 2 / T * dt
-    Q[12:15, 12:15] = np.eye(3) * 2 * gyro_bias_std ** 2 / T * dt
+    q_diag = (accel_noise ** 2 * dt, gyro_noise ** 2 * dt, 2 * accel_bias_std ** 2 / T * dt,
+              2 * gyro_bias_std ** 2 / T * dt)
+    for i in range(3):
+        F[i, 3 + i] = 1.0                                  # dp' = dv
+        F[6 + i, 12 + i] = -1.0                            # dtheta' = ... - db_g
+        F[9 + i, 9 + i] = F[12 + i, 12 + i] = -1.0 / T     # db' = -db / T
+        for j in range(3):
+            F[3 + i, 6 + j] = -RSf[i, j]                   # dv' = -R [f]x dtheta - R db_a
+            F[3 + i, 9 + j] = -R[i, j]
+            F[6 + i, 6 + j] = -Sw[i, j]                    # dtheta' = -[w]x dtheta ...
+        for block in range(4):
+            Q[3 + 3 * block + i, 3 + 3 * block + i] = q_diag[block]
+    Phi = mat_mat(F, F) * (dt * dt / 2)
+    for i in range(15):
+        for j in range(15):
+            Phi[i, j] += F[i, j] * dt + (1.0 if i == j else 0.0)
     return Phi, Q

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["njit", "inlining_into_loops", "kernel_array", "JIT_ENABLED", "mat_vec", "mat_mat", "vector_norm", "spectral_norm", "package_digest", "KERNEL_PACKAGES"]
+__all__ = ["njit", "inlining_into_loops", "kernel_array", "JIT_ENABLED", "mat_vec", "mat_mat", "spd_inverse", "vector_norm", "spectral_norm", "package_digest", "KERNEL_PACKAGES"]
 
 try:
     import numba as _numba
@@ -286,6 +286,31 @@ def _mat_mat_numpy(A, B, out=None):
 mat_vec = njit(_mat_vec_loops) if JIT_ENABLED else _mat_vec_numpy
 #: ``mat_mat(A, B, out=None) = A @ B``, the same way.
 mat_mat = njit(_mat_mat_loops) if JIT_ENABLED else _mat_mat_numpy
+
+
+def _spd_inverse_loops(S):
+    n = S.shape[0]
+    A = S.copy()
+    inv = np.eye(n)
+    for i in range(n):
+        pivot = A[i, i]
+        for j in range(n):
+            A[i, j] /= pivot
+            inv[i, j] /= pivot
+        for r in range(n):
+            if r != i:
+                f = A[r, i]
+                for j in range(n):
+                    A[r, j] -= f * A[i, j]
+                    inv[r, j] -= f * inv[i, j]
+    return inv
+
+
+#: ``spd_inverse(S) = inv(S)`` of a symmetric positive definite ``S`` (a Kalman filter's
+#: innovation covariance): Gauss-Jordan elimination without pivoting, whose pivots are then
+#: positive. Compiled, loops that numba compiles in a fraction of the time of its LAPACK
+#: bindings; in Python, ``numpy.linalg.inv``.
+spd_inverse = njit(_spd_inverse_loops) if JIT_ENABLED else np.linalg.inv
 
 
 def _vector_norm_loop(v):

@@ -13,7 +13,7 @@ import auvtrack
 from auvtrack.blocks.controller import ControlLaw
 from auvtrack.blocks.gains import Gains
 from auvtrack.plant import KinematicSingularityError, J_dot, plant_step, state_derivative
-from auvtrack.core.jit import JIT_ENABLED, mat_mat, mat_vec, spectral_norm
+from auvtrack.core.jit import JIT_ENABLED, mat_mat, mat_vec, spd_inverse, spectral_norm
 
 # A child process evaluates the kernels with numba's JIT switched off: the very same functions,
 # interpreted. It prints the results as JSON (floats round-trip exactly through repr).
@@ -93,6 +93,16 @@ def test_small_matrix_products_equal_numpy():
         y = rng.normal(size=n)
         np.testing.assert_allclose(mat_vec(A.T, y), A.T @ y, rtol=1e-13, atol=1e-14)   # a transposed view
         np.testing.assert_allclose(mat_mat(A, B), A @ B, rtol=1e-13, atol=1e-14)
+
+
+def test_the_spd_inverse_equals_numpys_on_innovation_covariances():
+    rng = np.random.default_rng(5)
+    for n in (1, 2, 3, 6, 12):
+        H, P = rng.normal(size=(n, 18)), np.diag(rng.uniform(1e-8, 1e-2, 18))
+        S = H @ P @ H.T + np.diag(rng.uniform(1e-6, 1e-3, n))          # H P H^T + R, as the filters form it
+        inv = spd_inverse(S)
+        np.testing.assert_allclose(inv, np.linalg.inv(S), rtol=1e-9, atol=0)
+        np.testing.assert_allclose(S @ inv, np.eye(n), rtol=0, atol=1e-10)
 
 
 def test_compiled_kinematics_refuse_the_singularity_and_nan():

@@ -34,7 +34,7 @@ _TWIST = ("u", "v", "w", "p", "q", "r")
 #: A row's columns besides the factors and the metrics.
 ROW_KEYS = ("run", "draw", "scenario", "controller", "status", "message", "success", "settle_band_s", "wall_s")
 _OPTION_KEYS = {"scenario", "controller", "feedback", "dt", "wall_s", "compile_s", "zero_s", "leakage", "deadzone",
-                "sigma", "allocation", "estimator"}
+                "sigma", "allocation", "estimator", "method", "duration_s"}
 
 
 def _uses(spec, prefix):
