@@ -41,7 +41,7 @@ class ImuParams(NamedTuple):
     g: float                   # m/s^2
 
 
-@njit
+@njit(inline="never")
 def _specific_force(eta, nu, nu_dot, r, g):
     v, w = nu[:3], nu[3:6]
     a = nu_dot[:3] + cross(w, v) + cross(nu_dot[3:6], r) + cross(w, cross(w, r))

@@ -36,7 +36,7 @@ def _mix(z):
     return z ^ (z >> _S31)
 
 
-@njit
+@njit(inline="never")      # compiled once and called: the sensors, the IMU (twice) and their loops share it
 def gaussian_noise(seed, stream, step, n):
     """``n`` independent standard normal samples, a pure function of the key.
 

@@ -26,10 +26,9 @@ def pytest_xdist_auto_num_workers(config):
 # Files whose tests mostly wait (on ground stations, Dask workers, subprocesses, the wall
 # clock) go first: xdist hands tests out in collection order, and a 14 s ground-station session
 # started last would leave the other workers idle at the end; started first, its waits overlap
-# the computing tests. So do the long compiles of one test (the filter kernels, 20 s cold).
-# The order within a file is kept.
+# the computing tests. The order within a file is kept.
 WAITING_FIRST = ("test_ground_stations.py", "test_campaign.py", "test_compiled.py", "test_sitl.py", "test_cli.py",
-                 "test_endpoint_faults.py", "test_estimator_kernels.py")
+                 "test_endpoint_faults.py")
 
 
 def pytest_collection_modifyitems(config, items):

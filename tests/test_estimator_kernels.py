@@ -61,6 +61,9 @@ def _measured(seed, steps, with_imu=False):
     return np.array(rows)
 
 
+# Each kernel test compiles a filter's kernel cold (the INS's 10 s of CPU, the EKF's 5 s): they
+# run in .ci/run's second pass, with the other cold compiles
+@pytest.mark.slow
 def test_the_inertial_filter_kernel_is_the_filterpy_filter_step_by_step():
     est = ins_estimator(DT)
     steps = 1300
@@ -72,6 +75,7 @@ def test_the_inertial_filter_kernel_is_the_filterpy_filter_step_by_step():
     assert refused["fix"] >= 1 and refused["depth"] >= 1          # the outlier and the stuck depth went through the gate
 
 
+@pytest.mark.slow
 def test_the_ekf_kernel_is_filterpys_extended_kalman_filter_step_by_step(odin):
     est = auvtrack.estimator(odin.scaled(0.8), dt=DT, kind="ekf", bias_std=0.5)
     steps = 1300
