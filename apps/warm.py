@@ -18,6 +18,9 @@ plant       the plant's other kernels: in a current, with the acceleration outpu
             quaternion attitude, the continuous right-hand side (eq. 29); the virtual velocity (35)
 allocation  the allocator's saturations: clipped, constrained (a box QP), fault-aware
 endpoint    the vehicle endpoint's physics (quaternion attitude, the surface)
+navigation  the noisy loop's Python path: the sensors, the IMU, the measurement hold, the
+            inertial filter's mechanisation (the filters' own kernels are compiled with the
+            loop that calls them)
 ==========  ==============================================================================
 """
 
@@ -68,8 +71,14 @@ def _warm_endpoint():
     VehicleEndpoint(load_vehicle("odin"), dt=0.01).close()     # compiles its physics as it starts
 
 
+def _warm_navigation():
+    for feedback, kind in (("raw", "ekf"), ("kf", "ins"), ("kf", "ekf")):
+        run("line", "anitsmc", duration=0.2, feedback=feedback, estimator_kind=kind, method="fused")
+
+
 #: The groups of kernels :func:`warm` compiles, each in a process of its own.
-WARM_GROUPS = {"loop": _warm_loop, "plant": _warm_plant, "allocation": _warm_allocation, "endpoint": _warm_endpoint}
+WARM_GROUPS = {"loop": _warm_loop, "plant": _warm_plant, "allocation": _warm_allocation, "endpoint": _warm_endpoint,
+               "navigation": _warm_navigation}
 
 
 def _timed(group):

@@ -42,6 +42,8 @@ from auvtrack.hil.endpoint import VehicleEndpoint
 
 run("line", "anitsmc", duration=0.3, method="fused")
 run("line", "apism", duration=0.3, method="fused")
+for feedback, kind in (("raw", "ekf"), ("kf", "ins"), ("kf", "ekf")):
+    run("line", "apism", duration=0.3, feedback=feedback, estimator_kind=kind, seed=4, method="fused")
 VehicleEndpoint(auvtrack.load_vehicle("odin"), dt=0.01).close()
 auvtrack.allocator(auvtrack.load_vehicle("odin"), dt=0.05, saturation="constrained", fault_aware=True).output(
     0.0, np.zeros(0), np.r_[np.full(6, 100.0), 0.0, np.ones(7)])
