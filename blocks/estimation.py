@@ -15,14 +15,13 @@ its Mahalanobis distance, so an outlier far outside the innovation covariance is
 Angle residuals wrap to (-pi, pi]; the estimated angles themselves stay continuous.
 """
 
-import math
 from typing import NamedTuple
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter, KalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
 from scipy.stats import chi2
 
-from ..core.angles import wrap_angle
+from ..core.angles import wrap_angle, wrapped
 from ..core.block import Block, BlockKernel
 from ..core.jit import kernel_array, njit
 from ..core.signals import signal_labels
@@ -358,7 +357,7 @@ def held_measurements(t, x, u, p):
         if not np.isfinite(u[i]):
             y[i] = x[i]
         elif p.angle_start <= i < p.angle_stop:
-            y[i] = x[i] + (math.pi - (math.pi - (u[i] - x[i])) % (2.0 * math.pi))     # unwrap_angle
+            y[i] = x[i] + wrapped(u[i] - x[i])                      # unwrap_angle
         else:
             y[i] = u[i]
     return y

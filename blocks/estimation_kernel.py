@@ -9,11 +9,11 @@ filterpy's ``ExtendedKalmanFilter`` update (Joseph form) and prediction, which n
 compile; the tests check the two step by step to 1e-9.
 """
 
-import math
 from typing import NamedTuple
 
 import numpy as np
 
+from ..core.angles import wrapped
 from ..core.jit import mat_mat, mat_vec, njit, spd_inverse
 from ..plant.dynamics import Model, state_derivative
 
@@ -36,11 +36,6 @@ class EkfParams(NamedTuple):
     gated: bool                  # whether the groups are gated at all
     thresholds: np.ndarray       # (G,) the chi-square gate of each group
     gate_reset: int              # consecutive rejections after which a sample is taken anyway
-
-
-@njit
-def _wrapped(a):
-    return math.pi - (math.pi - a) % (2.0 * math.pi)
 
 
 @njit(inline="never")
@@ -75,7 +70,7 @@ def _accepted_channels(z, x, P, gate_state, p):
             for a in range(n):
                 y[a] = z[ch[a]] - x[ch[a]]
                 if 3 <= ch[a] <= 5:
-                    y[a] = _wrapped(y[a])
+                    y[a] = wrapped(y[a])
                 for b in range(n):
                     S[a, b] = P[ch[a], ch[b]] + (p.R_diag[ch[a]] if a == b else 0.0)
             if not y @ mat_vec(spd_inverse(S), y) <= p.thresholds[gi]:
@@ -109,7 +104,7 @@ def ekf_kernel_update(t, xs, u, p):
             R[j, j] = p.R_diag[idx[j]]
             y[j] = z[idx[j]] - x[idx[j]]
             if 3 <= idx[j] <= 5:
-                y[j] = _wrapped(y[j])
+                y[j] = wrapped(y[j])
         PHT = mat_mat(P, H.T)
         K = mat_mat(PHT, spd_inverse(mat_mat(H, PHT) + R))
         x = x + mat_vec(K, y)

@@ -13,6 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..core.angles import wrapped
 from ..core.jit import mat_mat, mat_vec, njit, spd_inverse
 from ..plant.kinematics import skew
 from ..plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
@@ -39,11 +40,6 @@ class InsParams(NamedTuple):
     bias_time_constant: float   # s
     std: np.ndarray             # (12,) the aiding sensors' noise per channel of [eta_m, nu_m]
     thresholds: np.ndarray      # (4,) each aiding's gate: the chi-square quantile of its dof
-
-
-@njit
-def _wrapped(a):
-    return math.pi - (math.pi - a) % (2.0 * math.pi)
 
 
 @njit(inline="never")          # four call sites: compiled once, called (a call costs nothing beside its 15 x 15 products)
@@ -122,7 +118,7 @@ def ins_kernel_update(t, x, u, p):
     out = np.empty(x.size)
     out[0:16] = nominal
     out[16:19] = w_hat
-    out[19] = x[19] + _wrapped(psi - x[19])                          # the heading, continuous
+    out[19] = x[19] + wrapped(psi - x[19])                          # the heading, continuous
     out[N_NOMINAL:N_NOMINAL + 225] = P.ravel()
     out[N_NOMINAL + 225:N_NOMINAL + 225 + N_AIDINGS] = refused
     out[N_NOMINAL + 225 + N_AIDINGS:] = nis

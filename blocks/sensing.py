@@ -7,12 +7,12 @@ AHRS reports them. A :class:`SensorFault` makes a sensor misbehave over a time w
 ones do: a DVL losing bottom lock, an acoustic fix jumping, a pressure sensor stuck.
 """
 
-import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
+from ..core.angles import wrapped
 from ..core.block import Block, BlockKernel
 from ..core.jit import kernel_array, njit
 from ..core.noise import check_seed, gaussian_noise
@@ -206,12 +206,6 @@ _FAULT_CODES = {"dropout": 0, "offset": 1, "stuck": 2}
 
 
 @njit
-def _wrapped(a):
-    # core.angles.wrap_angle of one angle: (-pi, pi]
-    return math.pi - (math.pi - a) % (2.0 * math.pi)
-
-
-@njit
 def sensors_output(t, x, u, p):
     """The measurements ``[eta_m, nu_m]`` at ``t``: the block's output (NaN: no sample)."""
     k = int(round(t / p.dt))
@@ -231,7 +225,7 @@ def sensors_output(t, x, u, p):
                         y[c] = x[12 + c]
     for c in range(3, 6):
         if not np.isnan(y[c]):
-            y[c] = _wrapped(y[c])
+            y[c] = wrapped(y[c])
     return y
 
 

@@ -4,9 +4,13 @@ Every place that wraps or unwraps an angle calls these: the sensors' AHRS channe
 estimators' residuals, the measurement hold, the MAVLink link's heading, the metrics.
 """
 
+import math
+
 import numpy as np
 
-__all__ = ["wrap_angle", "unwrap_angle"]
+from .jit import njit
+
+__all__ = ["wrap_angle", "unwrap_angle", "wrapped"]
 
 
 def wrap_angle(a):
@@ -32,3 +36,10 @@ def unwrap_angle(a, previous):
     quaternion on the wire): ``previous + wrap_angle(a - previous)``.
     """
     return np.asarray(previous, dtype=float) + wrap_angle(np.asarray(a, dtype=float) - previous)
+
+
+@njit
+def wrapped(a):
+    """One angle wrapped to ``(-pi, pi]`` (rad), as :func:`wrap_angle`: for the compiled
+    kernels (a float in, a float out)."""
+    return math.pi - (math.pi - a) % (2.0 * math.pi)

@@ -122,3 +122,12 @@ def test_a_fault_on_an_unmeasured_channel_is_refused():
     suite = [g for g in DEFAULT_SUITE if 2 not in g.channels]
     with pytest.raises(ValueError, match=r"not all measured by the suite"):
         auvtrack.sensors(suite, dt=0.01, faults=[SensorFault("stuck", (2,), 1.0, 2.0)])
+
+
+def test_the_compiled_wrap_of_one_angle_is_wrap_angle():
+    from auvtrack.core.angles import wrap_angle, wrapped
+
+    a = np.r_[np.linspace(-20.0, 20.0, 4001), np.pi, -np.pi, 3 * np.pi, -3 * np.pi, 0.0, 1e-17, np.nan]
+    out = np.array([wrapped(v) for v in a])
+    np.testing.assert_array_equal(out, wrap_angle(a))                    # NaN stays NaN, +-pi goes to pi
+    assert np.all((out[:-1] > -np.pi) & (out[:-1] <= np.pi))
