@@ -237,8 +237,8 @@ def _navigation_section(ins, paper, seeds=()):
         lines.append(f"| {m['scenario']} | {m['controller']} | " + " | ".join(cells) +
                      f" | {m['nees_mean']:.1f} | {m['wall_s']:.2f} | {m['duration_s'] / m['wall_s']:.0f} |")
     lines += ["", "The bounds shown are the targets (a third of the sensor's error, and the tracking bound). Wall: "
-              "the simulation in one of `reproduce`'s worker processes, through the compiled loop (method "
-              f"{', '.join(sorted({m['method'] for m in ins}))}).", ""]
+              "the simulation in one of `reproduce`'s worker processes (`simulate` method: "
+              f"{', '.join(sorted({m.get('method') or '?' for m in ins}))}).", ""]
     if seeds:
         lines += _navigation_seed_lines(seeds, paper, names)
     return lines

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..experiments import compute_metrics, get_scenario, run
 from ..blocks.sensing import SensorFault
+from ..experiments import compute_metrics, get_scenario, run
 from ..experiments.metrics import sensor_fault_metrics
 from .claims import claims_report
 from .figures import fault_figures, navigation_fault_figure, noisy_figures, scenario_figures
@@ -288,7 +288,8 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
     write_atomic(outdir / "claims.md", claims_report(records, estimator_kind=ESTIMATOR_KIND))
     total = time.perf_counter() - start
     paper_wall = sum(m["wall_s"] for m in records if m["variant"] == "paper")
+    saved = sum(s.variant != "seeds" for s in specs)
     print(f"wrote {outdir}/metrics.json, {outdir}/claims.md, {len(figs)} figures, "
-          f"{sum(s.variant != 'seeds' for s in specs)} time series in {outdir}/runs/; the four paper runs took {paper_wall:.1f} s "
+          f"{saved} time series in {outdir}/runs/; the four paper runs took {paper_wall:.1f} s "
           f"of compute, everything {total:.1f} s wall", file=stream, flush=True)
     return records

@@ -15,7 +15,9 @@ What is filterpy's and what is written here: the covariance prediction and the m
 update are filterpy's ``KalmanFilter`` (its update is the Joseph form, so ``P`` stays symmetric
 positive definite with a gated, possibly suboptimal gain); the mechanisation, the error
 dynamics' Jacobian, the measurement models and the injection of the error into the nominal
-state are an error-state filter's own and have no filterpy counterpart.
+state are an error-state filter's own and have no filterpy counterpart (the first two are
+compiled functions in :mod:`.strapdown`, which the block's kernel, :mod:`.inertial_kernel`,
+calls too; the kernel writes filterpy's part out, and is checked against this filter).
 """
 
 import dataclasses
@@ -335,7 +337,8 @@ def ins_estimator(dt, suite=None, errors=TACTICAL_MEMS, gate=0.999, P0_std=None,
         ``eta_hat``, ``nu_hat``, no feedthrough (the estimate of this instant before its
         aiding); states: the nominal state, the error covariance (225), the refused counts and
         the latest NIS of each aiding (:func:`ins_logged_states`).
-        Its ``initial_state(vehicle_state)`` starts at the vehicle's state.
+        Its ``initial_state(vehicle_state)`` starts at the vehicle's state; its ``kernel`` is
+        :mod:`.inertial_kernel`'s, for the compiled loop.
     """
     groups = validate_suite(DEFAULT_SUITE if suite is None else suite, dt)
     std = np.full(12, np.nan)
