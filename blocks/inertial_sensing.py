@@ -14,7 +14,7 @@ import numpy as np
 
 from ..core.block import Block, BlockKernel
 from ..core.jit import kernel_array, njit
-from ..core.noise import check_seed, gaussian_noise
+from ..core.noise import check_seed, scaled_noise
 from ..core.signals import check_finite, signal_labels
 from ..plant.kinematics import J1, cross
 from .inertial import GRAVITY, TACTICAL_MEMS, ImuErrors
@@ -60,17 +60,22 @@ def imu_output(t, x, u, p):
     k = int(round(t / p.dt))
     if k % p.every:
         return np.full(6, np.nan)
-    y = np.empty(6)
-    y[:3] = _specific_force(u[:6], u[6:12], u[12:18], p.lever_arm, p.g)
-    y[3:] = u[9:12]
-    return y + x + p.white * gaussian_noise(p.seed, _WHITE, k, 6)
+    f = _specific_force(u[:6], u[6:12], u[12:18], p.lever_arm, p.g)
+    y = scaled_noise(p.white, p.seed, _WHITE, k)
+    for i in range(3):
+        y[i] += f[i] + x[i]
+        y[3 + i] += u[9 + i] + x[3 + i]
+    return y
 
 
 @njit
 def imu_update(t, x, u, p):
     """The biases at the next step: first-order Gauss-Markov."""
     k = int(round(t / p.dt))
-    return p.phi * x + p.drive * gaussian_noise(p.seed, _DRIVE, k, 6)
+    x_next = scaled_noise(p.drive, p.seed, _DRIVE, k)
+    for i in range(6):
+        x_next[i] += p.phi * x[i]
+    return x_next
 
 
 def imu(dt, seed=0, rate_hz=100.0, errors=TACTICAL_MEMS, lever_arm=(0.0, 0.0, 0.0), g=GRAVITY, name="imu"):
@@ -124,7 +129,7 @@ def imu(dt, seed=0, rate_hz=100.0, errors=TACTICAL_MEMS, lever_arm=(0.0, 0.0, 0.
         return imu_update(float(t), kernel_array(x), kernel_array(u), params)
 
     def initial_state(vehicle_state, reference):
-        return bias_std * gaussian_noise(seed, _INITIAL, 0, 6)
+        return scaled_noise(bias_std, seed, _INITIAL, 0)
 
     return Block(update, output, inputs=signal_labels("eta", 6) + signal_labels("nu", 6) + signal_labels("nu_dot", 6),
                  outputs=signal_labels("f_m", 3) + signal_labels("w_m", 3),

@@ -15,7 +15,7 @@ import numpy as np
 from ..core.angles import wrapped
 from ..core.block import Block, BlockKernel
 from ..core.jit import kernel_array, njit
-from ..core.noise import check_seed, gaussian_noise
+from ..core.noise import check_seed, scaled_noise
 from ..core.signals import check_finite, signal_labels
 
 __all__ = ["SensorGroup", "SensorFault", "SENSOR_FAULT_KINDS", "DEFAULT_SUITE", "sensors", "validate_suite",
@@ -233,7 +233,7 @@ def sensors_output(t, x, u, p):
 def sensors_update(t, x, u, p):
     """The next state: the next step's noise, and (with a stuck fault) the last samples."""
     k = int(round(t / p.dt))
-    noise = p.std * gaussian_noise(p.seed, SENSOR_NOISE_STREAM, k + 1, 12)
+    noise = scaled_noise(p.std, p.seed, SENSOR_NOISE_STREAM, k + 1)
     if not p.holds:
         return noise
     y = sensors_output(t, x, u, p)
@@ -254,7 +254,7 @@ def sensors(spec=None, dt=0.01, seed=0, faults=(), name="sensors"):
     dt : float
         Sample time (s).
     seed : int
-        The noise of step ``k`` is ``gaussian_noise(seed, SENSOR_NOISE_STREAM, k, 12)``
+        The noise of step ``k`` is ``std * gaussian_noise(seed, SENSOR_NOISE_STREAM, k, 12)``
         (:func:`~auvtrack.core.noise.gaussian_noise`), drawn in the update function, so a run is
         reproduced exactly by its seed, however often the block is simulated and by whichever
         driver (the Python block and its kernel in the compiled loop call the same functions).

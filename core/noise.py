@@ -18,7 +18,7 @@ import numpy as np
 
 from .jit import njit
 
-__all__ = ["gaussian_noise", "check_seed"]
+__all__ = ["gaussian_noise", "scaled_noise", "check_seed"]
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -70,6 +70,29 @@ def gaussian_noise(seed, stream, step, n):
         u2 = float(bits[2 * i + 1] >> _S11) * _TWO_TO_MINUS_53            # [0, 1)
         out[i] = math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
     return out
+
+
+@njit
+def scaled_noise(std, seed, stream, step):
+    """One step's noise of a kernel: ``std * gaussian_noise(seed, stream, step, std.size)``.
+
+    Parameters
+    ----------
+    std : ndarray, shape (n,)
+        Standard deviation per sample (units of the samples).
+    seed, stream, step : int
+        As :func:`gaussian_noise`.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    # np.int64: numba types a constant argument as a literal, and would compile gaussian_noise
+    # once for every call site's constant stream
+    z = gaussian_noise(seed, np.int64(stream), step, np.int64(std.size))
+    for i in range(z.size):
+        z[i] *= std[i]
+    return z
 
 
 def check_seed(seed, who):
