@@ -29,6 +29,8 @@ def _modules():
         rel = path.relative_to(ROOT)
         if rel.parts[0] in NOT_PACKAGE or any(p.startswith(".") for p in rel.parts):
             continue
+        if len(rel.parts) > 1 and not (ROOT / rel.parts[0] / "__init__.py").exists():
+            continue                          # a folder that is no package (a loop cache put in the tree)
         parts = ("auvtrack",) + rel.with_suffix("").parts
         if parts[-1] == "__init__":
             parts = parts[:-1]
