@@ -35,8 +35,8 @@ from ..plant.kinematics import skew
 from ..plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
 from .inertial_kernel import N_AIDINGS, N_NOMINAL, InsParams, ins_kernel_output, ins_kernel_update
 from .sensing import DEFAULT_SUITE, validate_suite
-from .strapdown import (error_dynamics, quaternion_multiply, rotation_vector_between_one, rotation_vector_quaternion,
-                        strapdown_step)
+from .strapdown import (error_dynamics, euler_noise_in_body, quaternion_multiply, rotation_vector_between_one,
+                        rotation_vector_quaternion, strapdown_step)
 
 __all__ = ["ImuErrors", "TACTICAL_MEMS", "InsState", "mechanise", "error_transition", "InertialFilter", "ins_estimator", "ins_logged_states",
            "AIDING_CHANNELS", "aiding_of", "gate_threshold",
@@ -224,11 +224,13 @@ class InertialFilter:
     def attitude(self, euler, std):
         """Correct with an AHRS attitude (roll, pitch, heading, rad), noise ``std`` (3, rad): the
         residual is the body-frame rotation from the estimate to the measurement, so angles
-        need no wrapping."""
+        need no wrapping, and its noise the Euler angles' mapped into the body frame
+        (:func:`~auvtrack.blocks.strapdown.euler_noise_in_body`)."""
         residual = rotation_vector_between(self.state.q, np.array(quaternion_from_euler(*euler)))
         H = np.zeros((3, 15))
         H[:, 6:9] = np.eye(3)
-        return self._correct("attitude", residual, H, np.diag(np.asarray(std, float) ** 2))
+        R = euler_noise_in_body(float(euler[0]), float(euler[1]), kernel_array(std))
+        return self._correct("attitude", residual, H, R)
 
     def estimate(self, w_m=None):
         """``(eta_hat, nu_hat)``: pose (m, rad) and body velocity; the angular velocity is the
@@ -302,7 +304,7 @@ def _pack(filt, w_hat, psi, last_nis):
                  [filt.rejected.get(k, 0) for k in AIDING_CHANNELS], nis]
 
 
-def ins_estimator(dt, suite=None, errors=TACTICAL_MEMS, gate=0.999, P0_std=None, noise_margin=(1.0, 2.0),
+def ins_estimator(dt, suite=None, errors=TACTICAL_MEMS, gate=0.999, P0_std=None, noise_margin=(1.0, 1.25),
                   name="estimator"):
     """The DVL-aided INS as a sampled block: :class:`InertialFilter`, its memory in the block state.
 
@@ -324,10 +326,11 @@ def ins_estimator(dt, suite=None, errors=TACTICAL_MEMS, gate=0.999, P0_std=None,
     P0_std : array_like, shape (15,), optional
     noise_margin : (float, float)
         The filter assumes the accelerometer's and the gyro's white noise times these. The
-        default doubles the gyro's: the mechanisation holds the rate over a step and the AHRS's
-        Euler-angle noise is taken as body-frame noise, and with the IMU's own figure the filter
-        is overconfident (on the paper's line, mean NEES 22.7 against 15 degrees of freedom,
-        72% of the steps inside the 95% interval; with the margin, 15.8 and 91%).
+        default raises the gyro's by a quarter, for what the filter's model leaves out (the
+        mechanisation holds the rate over a step; the AHRS's noise is mapped into the body
+        frame at the measured attitude): on the paper's line, ANITSMC, seeds 0-10, the median
+        NEES is 17.1 against 15 degrees of freedom with the IMU's own figures, 15.1 with the
+        default, 12.9 with the gyro's doubled.
     name : str
 
     Returns

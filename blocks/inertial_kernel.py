@@ -17,8 +17,8 @@ from ..core.angles import wrapped
 from ..core.jit import mat_mat, mat_vec, njit, spd_inverse
 from ..plant.kinematics import skew
 from ..plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
-from .strapdown import (error_dynamics, quaternion_multiply, rotation_vector_between_one, rotation_vector_quaternion,
-                        strapdown_step)
+from .strapdown import (error_dynamics, euler_noise_in_body, quaternion_multiply, rotation_vector_between_one,
+                        rotation_vector_quaternion, strapdown_step)
 
 __all__ = ["InsParams", "ins_kernel_output", "ins_kernel_update", "N_NOMINAL", "N_AIDINGS"]
 
@@ -92,7 +92,8 @@ def ins_kernel_update(t, x, u, p):
                 continue
             H[:, 6:9] = np.eye(3)
             measured = np.array(quaternion_from_euler(z[3], z[4], z[5]))
-            residual, R = rotation_vector_between_one(nominal[6:10], measured), np.diag(std[3:6] ** 2)
+            residual = rotation_vector_between_one(nominal[6:10], measured)
+            R = euler_noise_in_body(z[3], z[4], std[3:6])
         else:                                               # DVL body velocity
             if not (np.isfinite(z[6]) and np.isfinite(z[7]) and np.isfinite(z[8])):
                 continue

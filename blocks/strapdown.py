@@ -18,7 +18,7 @@ from ..plant.kinematics import skew
 from ..plant.quaternion import quaternion_rotation
 
 __all__ = ["quaternion_multiply", "rotation_vector_quaternion", "rotation_vector_between_one",
-           "strapdown_step", "error_dynamics"]
+           "strapdown_step", "error_dynamics", "euler_noise_in_body"]
 
 
 @njit
@@ -55,6 +55,26 @@ def rotation_vector_between_one(a, b):
     norm = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
     scale = 2 * math.atan2(norm, w) / norm if norm > 1e-12 else 2 / max(w, 1e-300)
     return v * scale
+
+
+@njit
+def euler_noise_in_body(phi, theta, std):
+    """The covariance (3 x 3, rad^2) of an attitude measured as ZYX Euler angles with
+    independent noise ``std`` (roll, pitch, heading; rad), as the body-frame rotation vector
+    the filter's attitude residual is: ``T diag(std^2) T^T``, ``T`` the map from Euler-angle
+    rates to body rates (Fossen 2021, eq. 2.41, ``T^-1``) at roll ``phi`` and pitch ``theta``.
+
+    Pitched, a heading error is a rotation about the vertical, which in body axes is partly a
+    roll: a diagonal covariance would read the heading's noise as tilt.
+    """
+    sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+    T = np.array([[1.0, 0.0, -st], [0.0, cf, ct * sf], [0.0, -sf, ct * cf]])
+    out = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = (T[i, 0] * T[j, 0] * std[0] ** 2 + T[i, 1] * T[j, 1] * std[1] ** 2
+                         + T[i, 2] * T[j, 2] * std[2] ** 2)
+    return out
 
 
 @njit(inline="never")         # a step's work: compiled once, called by both filters' paths

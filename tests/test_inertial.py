@@ -309,3 +309,27 @@ def test_a_fault_the_filter_does_not_read_is_refused_by_the_metrics():
     with pytest.raises(ValueError, match="hits no single aiding"):
         sensor_fault_metrics(types.SimpleNamespace(t=np.arange(3.0), signals={"ins_state": np.zeros((253, 3))}),
                              SensorFault("dropout", (9, 10, 11), 0.0, 1.0))
+
+
+def test_the_ahrs_noise_in_the_body_frame_is_the_euler_angles_mapped_by_their_jacobian():
+    # the attitude residual is log(q^* q_measured): its noise is J diag(std^2) J^T with J the
+    # derivative of that residual with respect to the measured Euler angles, here by central
+    # differences; pitched, the heading's noise reaches the body's roll axis
+    from auvtrack.blocks.inertial import rotation_vector_between
+    from auvtrack.blocks.strapdown import euler_noise_in_body
+
+    std = np.array([0.0035, 0.0035, 0.0087])
+    for euler in ([0.0, 0.0, 0.3], [0.2, -0.96, 2.5], [-0.4, 0.7, -1.0]):
+        q = np.array(quaternion_from_euler(*euler))
+        J = np.empty((3, 3))
+        for i in range(3):
+            d = np.zeros(3)
+            d[i] = 1e-6
+            J[:, i] = (rotation_vector_between(q, np.array(quaternion_from_euler(*(euler + d))))
+                       - rotation_vector_between(q, np.array(quaternion_from_euler(*(euler - d))))) / 2e-6
+        np.testing.assert_allclose(euler_noise_in_body(euler[0], euler[1], std), J @ np.diag(std ** 2) @ J.T,
+                                   rtol=1e-6, atol=1e-14)
+    level = euler_noise_in_body(0.0, 0.0, std)
+    np.testing.assert_allclose(level, np.diag(std ** 2), rtol=0, atol=1e-18)   # level: the Euler angles are body axes
+    pitched = euler_noise_in_body(0.0, -0.96, std)
+    assert pitched[0, 0] > 4 * std[0] ** 2 and pitched[0, 2] != 0.0          # the heading's noise, as roll
