@@ -62,7 +62,8 @@ def euler_noise_in_body(phi, theta, std):
     """The covariance (3 x 3, rad^2) of an attitude measured as ZYX Euler angles with
     independent noise ``std`` (roll, pitch, heading; rad), as the body-frame rotation vector
     the filter's attitude residual is: ``T diag(std^2) T^T``, ``T`` the map from Euler-angle
-    rates to body rates (Fossen 2021, eq. 2.41, ``T^-1``) at roll ``phi`` and pitch ``theta``.
+    rates to body rates (the inverse of Fossen's ``T_Theta``, 2021, ch. 2) at roll ``phi`` and pitch
+    ``theta``.
 
     Pitched, a heading error is a rotation about the vertical, which in body axes is partly a
     roll: a diagonal covariance would read the heading's noise as tilt.
