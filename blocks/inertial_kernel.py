@@ -74,22 +74,22 @@ def ins_kernel_update(t, x, u, p):
     z, std = u[:12], p.std
     # the aidings in AIDING_CHANNELS' order, each (residual, H, R) when its sample came
     for aid in range(N_AIDINGS):
-        H = np.zeros((3, 15))
         if aid == 0:                                        # position fix (x, y)
             if not (np.isfinite(z[0]) and np.isfinite(z[1])):
                 continue
-            H = H[:2]
+            H = np.zeros((2, 15))
             H[0, 0] = H[1, 1] = 1.0
             residual, R = z[0:2] - nominal[0:2], np.eye(2) * std[0] ** 2
         elif aid == 1:                                      # depth
             if not np.isfinite(z[2]):
                 continue
-            H = H[:1]
+            H = np.zeros((1, 15))
             H[0, 2] = 1.0
             residual, R = np.array([z[2] - nominal[2]]), np.eye(1) * std[2] ** 2
         elif aid == 2:                                      # attitude: the body-frame rotation to it
             if not (np.isfinite(z[3]) and np.isfinite(z[4]) and np.isfinite(z[5])):
                 continue
+            H = np.zeros((3, 15))
             H[:, 6:9] = np.eye(3)
             measured = np.array(quaternion_from_euler(z[3], z[4], z[5]))
             residual = rotation_vector_between_one(nominal[6:10], measured)
@@ -99,10 +99,11 @@ def ins_kernel_update(t, x, u, p):
                 continue
             Rq = quaternion_rotation(nominal[6:10])
             predicted = Rq.T @ nominal[3:6]
+            H = np.zeros((3, 15))
             H[:, 3:6] = Rq.T
             H[:, 6:9] = skew(predicted)
             residual, R = z[6:9] - predicted, np.eye(3) * std[6] ** 2
-        nis[aid], P = _correct(residual, np.ascontiguousarray(H), R, p.thresholds[aid], nominal, P)
+        nis[aid], P = _correct(residual, H, R, p.thresholds[aid], nominal, P)
         if nis[aid] > p.thresholds[aid]:
             refused[aid] += 1.0
     f_m, w_m = u[12:15], u[15:18]
