@@ -102,13 +102,20 @@ NAVIGATION_SEED_RUNS = tuple(RunSpec(s, c, "seeds", feedback="kf", estimator="in
                              for s in ("line", "helix") for c in ("anitsmc", "apism") for k in NAVIGATION_SEEDS)
 
 
-#: The reference of the position-fix outlier: the same run with the outlier's sample lost instead
-#: (a dropout of its window). A refused outlier must leave the loop exactly as that.
-OUTLIER_REFERENCE_RUNS = tuple(
-    RunSpec(s.scenario, s.controller, s.variant + "_lost", feedback=s.feedback, estimator=s.estimator,
-            sensor_faults=tuple(SensorFault("dropout", f.channels, f.start, f.end)
-                                for f in get_scenario(s.scenario).sensor_faults))
-    for s in NAVIGATION_FAULT_RUNS if all(f.kind == "offset" for f in get_scenario(s.scenario).sensor_faults))
+def _fault_reference(spec):
+    """The run a navigation-fault run is measured against: the same run without the fault (the
+    line, the same seed and filter), or for an outlier the same run with its samples lost
+    instead (a dropout of its window), which a refused outlier must leave the loop exactly as."""
+    faults = get_scenario(spec.scenario).sensor_faults
+    if all(f.kind == "offset" for f in faults):
+        return RunSpec(spec.scenario, spec.controller, spec.variant + "_lost", feedback=spec.feedback,
+                       estimator=spec.estimator, seed=spec.seed,
+                       sensor_faults=tuple(SensorFault("dropout", f.channels, f.start, f.end) for f in faults))
+    return replace(spec, scenario="line", variant="noisy")
+
+
+#: The outliers' references (:func:`_fault_reference`); the other faults' are among NOISY_RUNS.
+OUTLIER_REFERENCE_RUNS = tuple(ref for ref in map(_fault_reference, NAVIGATION_FAULT_RUNS) if ref not in NOISY_RUNS)
 
 
 def _execute(spec):
@@ -262,12 +269,8 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
                 last_tick = time.perf_counter()
 
     for spec in (NAVIGATION_FAULT_RUNS if noisy else ()):
-        # each fault against the same run without it (the line, the same seed and filter); an
-        # outlier against the run that lost its sample instead
-        lost = [ref for ref in OUTLIER_REFERENCE_RUNS if ref.variant == spec.variant + "_lost"]
-        reference = lost[0] if lost else replace(spec, scenario="line", variant="noisy")
         r, m = results[spec]
-        m["sensor_faults"] = [sensor_fault_metrics(r, f, reference=results[reference][0])
+        m["sensor_faults"] = [sensor_fault_metrics(r, f, reference=results[_fault_reference(spec)][0])
                               for f in get_scenario(spec.scenario).sensor_faults]
     records = [results[s][1] for s in specs]
     write_json(outdir / "metrics.json", records)
