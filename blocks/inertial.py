@@ -269,8 +269,7 @@ def gate_threshold(gate, dof):
     return float(chi2.ppf(gate, dof))
 
 
-_N_NOMINAL = N_NOMINAL                                # p, v, q, b_a, b_g, the rate, the continuous heading
-_N_STATES = _N_NOMINAL + 15 * 15 + 2 * len(AIDING_CHANNELS)   # ... P, each aiding's refused count and last NIS
+_N_STATES = N_NOMINAL + 15 * 15 + 2 * len(AIDING_CHANNELS)   # ... P, each aiding's refused count and last NIS
 assert list(AIDING_CHANNELS) == ["fix", "depth", "attitude", "dvl"] and N_AIDINGS == len(AIDING_CHANNELS)  # the kernel's order
 
 
@@ -282,18 +281,18 @@ def ins_logged_states(X):
     squared of its latest sample (held between samples; 0 before the first)."""
     X = np.asarray(X)
     out = {"p": X[0:3], "v": X[3:6], "q": X[6:10], "b_a": X[10:13], "b_g": X[13:16],
-           "P": X[_N_NOMINAL:_N_NOMINAL + 225].T.reshape(-1, 15, 15)}
+           "P": X[N_NOMINAL:N_NOMINAL + 225].T.reshape(-1, 15, 15)}
     for i, aid in enumerate(AIDING_CHANNELS):
-        out[f"refused_{aid}"] = X[_N_NOMINAL + 225 + i]
-        out[f"nis_{aid}"] = X[_N_NOMINAL + 225 + len(AIDING_CHANNELS) + i]
+        out[f"refused_{aid}"] = X[N_NOMINAL + 225 + i]
+        out[f"nis_{aid}"] = X[N_NOMINAL + 225 + len(AIDING_CHANNELS) + i]
     return out
 
 
 def _unpack(filt, x):
     s = filt.state
     s.p, s.v, s.q, s.b_a, s.b_g = x[0:3].copy(), x[3:6].copy(), x[6:10].copy(), x[10:13].copy(), x[13:16].copy()
-    filt.kf.P = x[_N_NOMINAL:_N_NOMINAL + 225].reshape(15, 15).copy()
-    filt.rejected = {k: int(x[_N_NOMINAL + 225 + i]) for i, k in enumerate(AIDING_CHANNELS)}
+    filt.kf.P = x[N_NOMINAL:N_NOMINAL + 225].reshape(15, 15).copy()
+    filt.rejected = {k: int(x[N_NOMINAL + 225 + i]) for i, k in enumerate(AIDING_CHANNELS)}
     filt.nis = {}
 
 
@@ -380,7 +379,7 @@ def ins_estimator(dt, suite=None, errors=TACTICAL_MEMS, gate=0.999, P0_std=None,
             filt.predict(f_m, w_m, dt)
             w_hat = w_m - filt.state.b_g
         psi = euler_from_quaternion(*filt.state.q)[2]
-        return _pack(filt, w_hat, float(unwrap_angle(psi, x[19])), x[_N_NOMINAL + 225 + len(AIDING_CHANNELS):])
+        return _pack(filt, w_hat, float(unwrap_angle(psi, x[19])), x[N_NOMINAL + 225 + len(AIDING_CHANNELS):])
 
     def initial_state(vehicle_state, reference):
         if vehicle_state is None:
