@@ -53,6 +53,27 @@ def _estimation_metrics(t, sig, after):
     }
 
 
+def _tracking_split(sig, keep):
+    """The position tracking error over ``keep`` split at the estimate the controller reads:
+    ``eta - eta_d = (eta - eta_hat) + (eta_hat - eta_d)``, the navigation error and the
+    controller's error against its estimate.
+
+    Returns ``est_pos_rms_ss_m`` and ``ctl_pos_rms_ss_m``, the RMS norms of the two (m), and
+    ``nav_ctl_correlation_ss``, their correlation ``mean(nav . ctl) / (RMS nav RMS ctl)``: 0 when
+    the controller's error is independent of the navigation error, and then the tracking RMS is
+    ``sqrt(est^2 + ctl^2)``. Samples without an estimate (NaN) are left out."""
+    nav = (sig["eta"] - sig["eta_hat"])[:3, keep]
+    ctl = (sig["eta_hat"] - sig["eta_d"])[:3, keep]
+    ok = np.all(np.isfinite(nav), axis=0)
+    if not ok.any():
+        return {"est_pos_rms_ss_m": None, "ctl_pos_rms_ss_m": None, "nav_ctl_correlation_ss": None}
+    nav, ctl = nav[:, ok], ctl[:, ok]
+    nn, cc = float(np.mean(np.sum(nav**2, axis=0))), float(np.mean(np.sum(ctl**2, axis=0)))
+    cross = float(np.mean(np.sum(nav * ctl, axis=0)))
+    return {"est_pos_rms_ss_m": math.sqrt(nn), "ctl_pos_rms_ss_m": math.sqrt(cc),
+            "nav_ctl_correlation_ss": cross / math.sqrt(nn * cc) if nn > 0 and cc > 0 else None}
+
+
 def _quaternions(euler):
     return np.array([quaternion_from_euler(*e) for e in euler.T])
 
@@ -214,6 +235,7 @@ def compute_metrics(r, steady_from=50.0, sat_after=10.0):
         "thrust_tv_per_s_after_10s": float(tv[:, after[1:]].sum() / (t[-1] - sat_after)) if t[-1] > sat_after else None,
         "lam_final": sig["lam"][:, -1].tolist(),
         **(_estimation_metrics(t, sig, sat_after) if "eta_hat" in sig else {}),
+        **(_tracking_split(sig, ss) if "eta_hat" in sig and ss.any() else {}),
         **(_nees_metrics(t, sig, sat_after) if "ins_state" in sig else {}),
         "duration_s": float(t[-1] - t[0]),
         "wall_s": r.wall_s,

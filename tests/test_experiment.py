@@ -4,6 +4,7 @@ Regenerate the stored values (after a deliberate change of the model or the law)
 ``python tests/test_experiment.py``.
 """
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -55,6 +56,26 @@ def test_metrics_on_synthetic_signals():
     assert m["last_saturation_s"] == pytest.approx(4.99)
     # thruster 1 steps 140 N once; thruster 2 moves 2 N every sample
     assert m["thrust_tv_per_s"] == pytest.approx((140 + 2 * 10000) / 100.0)
+
+
+def test_the_tracking_error_split_at_the_estimate():
+    # eta - eta_d = (eta - eta_hat) + (eta_hat - eta_d): a navigation error of 2 cm amplitude in x and
+    # a controller's error of 1 cm, in phase after 50 s (correlation +1) and in quadrature before
+    r = _synthetic()
+    t = r.t
+    nav = 0.02 * np.sin(2 * np.pi * t)
+    ctl = 0.01 * np.where(t >= 50, np.sin(2 * np.pi * t), np.cos(2 * np.pi * t))
+    sig = dict(r.signals, eta=np.zeros((6, t.size)), eta_d=np.zeros((6, t.size)), eta_hat=np.zeros((6, t.size)),
+               eta_m=np.zeros((6, t.size)), nu_m=np.zeros((6, t.size)), nu_hat=np.zeros((6, t.size)))
+    sig["eta"][0], sig["eta_hat"][0] = nav + ctl, ctl
+    m = compute_metrics(dataclasses.replace(r, feedback="kf", signals=sig))
+    e, c, rho = m["est_pos_rms_ss_m"], m["ctl_pos_rms_ss_m"], m["nav_ctl_correlation_ss"]
+    assert e == pytest.approx(0.02 / np.sqrt(2), rel=1e-3) and c == pytest.approx(0.01 / np.sqrt(2), rel=1e-3)
+    assert rho == pytest.approx(1.0, abs=1e-9)
+    assert m["pos_rms_ss_m"] ** 2 == pytest.approx(e * e + c * c + 2 * rho * e * c, rel=1e-9)  # they make it up
+    before = compute_metrics(dataclasses.replace(r, feedback="kf", signals=sig), steady_from=0.0)
+    assert before["nav_ctl_correlation_ss"] == pytest.approx(0.5, abs=1e-3)          # in quadrature half the run
+    assert "nav_ctl_correlation_ss" not in compute_metrics(r)                       # no estimate, no split
 
 
 def test_unknown_names():
