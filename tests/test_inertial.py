@@ -1,6 +1,6 @@
 """The inertial navigation filter: its mechanisation against closed-form trajectories, an
-accelerometer bias estimated through DVL aiding, and its consistency (NEES) over Monte Carlo
-runs, against the chi-square interval."""
+accelerometer bias estimated through DVL aiding, its consistency (NEES) over Monte Carlo runs,
+against the chi-square interval, and its covariance against the suite's information limit."""
 
 import dataclasses
 import math
@@ -11,6 +11,8 @@ from scipy.stats import chi2
 
 from auvtrack.blocks.inertial import (TACTICAL_MEMS, InertialFilter, InsState, mechanise, quaternion_multiply,
                                       rotation_vector_quaternion)
+from auvtrack.blocks.sensing import DEFAULT_SUITE
+from auvtrack.experiments.navigation_limit import position_information_limit
 from auvtrack.plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
 
 G_N = np.array([0.0, 0.0, 9.81])
@@ -333,3 +335,37 @@ def test_the_ahrs_noise_in_the_body_frame_is_the_euler_angles_mapped_by_their_ja
     np.testing.assert_allclose(level, np.diag(std ** 2), rtol=0, atol=1e-18)   # level: the Euler angles are body axes
     pitched = euler_noise_in_body(0.0, -0.96, std)
     assert pitched[0, 0] > 4 * std[0] ** 2 and pitched[0, 2] != 0.0          # the heading's noise, as roll
+
+def test_the_inertial_filter_s_covariance_settles_at_the_limit():
+    # the filter's steady-state position covariance on the level circle, 60-120 s (after each
+    # step's aiding), against the limit (before it): within 3%, the filter's attitude coupling
+    # and the aiding's own step between them
+    rng = np.random.default_rng(3)
+    p0, v0, _, q0, _ = _circle(0.0)
+    filt = InertialFilter(np.r_[p0, euler_from_quaternion(*q0)], np.r_[quaternion_rotation(q0).T @ v0, 0, 0, 0.1],
+                          errors=TACTICAL_MEMS)
+    variances = [np.diag(filt.P)[:3].copy() for k, _ in _fly(filt, rng, 12000, np.zeros(3), np.zeros(3), TACTICAL_MEMS)
+                 if k >= 6000]
+    np.testing.assert_allclose(np.sqrt(np.mean(variances, axis=0)), position_information_limit(0.01), rtol=0.03)
+
+
+def test_the_limit_follows_the_sensors():
+    base = position_information_limit(0.01)
+    # a fix twice as good, a DVL twice as good: each lowers the horizontal limit, not the depth's
+    better_fix = [dataclasses.replace(g, std=(0.025, 0.025)) if g.channels == (0, 1) else g for g in DEFAULT_SUITE]
+    better_dvl = [dataclasses.replace(g, std=(0.005,) * 3) if g.channels == (6, 7, 8) else g for g in DEFAULT_SUITE]
+    for suite in (better_fix, better_dvl):
+        limit = position_information_limit(0.01, suite)
+        assert np.all(limit[:2] < 0.9 * base[:2])
+    assert position_information_limit(0.01, better_fix)[2] == pytest.approx(base[2], rel=1e-6)
+    # a worse IMU raises it
+    assert np.all(position_information_limit(0.01, errors=dataclasses.replace(TACTICAL_MEMS, accel_noise=1e-2)) > base)
+
+
+def test_a_suite_the_limit_cannot_read_is_refused():
+    no_dvl = [g for g in DEFAULT_SUITE if g.channels != (6, 7, 8)]
+    with pytest.raises(ValueError, match=r"does not measure channel\(s\) \[6, 7, 8\]"):
+        position_information_limit(0.01, no_dvl)
+    uneven = [dataclasses.replace(g, std=(0.01, 0.01, 0.03)) if g.channels == (6, 7, 8) else g for g in DEFAULT_SUITE]
+    with pytest.raises(ValueError, match="the same on its three axes"):
+        position_information_limit(0.01, uneven)
