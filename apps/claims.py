@@ -2,6 +2,10 @@
 
 from statistics import median
 
+import numpy as np
+
+from ..experiments.navigation_limit import position_aiding_std, position_information_limit
+
 __all__ = ["claims_report", "metrics_table"]
 
 #: The columns of the metrics tables: (metrics key, format).
@@ -213,12 +217,25 @@ def claims_report(records, estimator_kind="ekf"):
 
 def _navigation_targets(m, truth):
     """Issue 13's targets of one inertial-filter run: ``{name: (value, bound)}``, each met when
-    ``value <= bound``."""
-    bound = 1.2 * (truth["pos_rms_ss_m"] ** 2 + m["est_rms_eta"][0] ** 2) ** 0.5 if truth else float("nan")
+    ``value <= bound``. The tracking bound takes the position estimate's RMS over the window of
+    the tracking RMS (after 50 s): the navigation error the tracking is measured against."""
+    bound = 1.2 * (truth["pos_rms_ss_m"] ** 2 + m["est_pos_rms_ss_m"] ** 2) ** 0.5 if truth else float("nan")
     return {"velocity est / DVL": (m["est_rms_nu"][0], m["meas_rms_nu"][0] / 3),
             "position est / fix": (m["est_rms_eta"][0], m["meas_rms_eta"][0] / 3),
             "attitude est / AHRS": (m["est_rms_eta"][1], m["meas_rms_eta"][1]),
             "tracking / bound": (m["pos_rms_ss_m"], bound)}
+
+
+def _position_limit_lines(dt):
+    """What the position target can expect: the default suite's information limit."""
+    limit = float(np.linalg.norm(position_information_limit(dt)))
+    fix = float(np.linalg.norm(position_aiding_std(dt)))
+    return [f"The position target against what the sensors allow: the suite's information limit "
+            f"(`experiments.navigation_limit`; per world axis the linear Kalman filter of the same fix, depth, DVL "
+            f"and IMU, the attitude known, in its steady state) is {limit:.4f} m: {limit / (fix / 3):.2f} of the target "
+            f"that the fix's and the depth's expected error sets ({fix:.4f} m / 3 = {fix / 3:.4f} m). No filter of these sensors does better on "
+            f"average; one run scatters about its expectation (the seeds below), so a run within a few percent of "
+            f"the target meets or misses it by the draw of its noise.", ""]
 
 
 def _navigation_section(ins, paper, seeds=()):
@@ -229,16 +246,20 @@ def _navigation_section(ins, paper, seeds=()):
              "third of the fix's, attitude at most the AHRS's, and tracking at most "
              "1.2 sqrt(truth-feedback RMS^2 + position-estimate RMS^2) (the controller loses nothing beyond the "
              "navigation error); a 100 s run at least 200 times faster than real time.", "",
-             "| scenario | controller | " + " | ".join(names) + " | NEES mean | wall (s) | x real time |",
-             "|---|---|" + "---|" * (len(names) + 3)]
+             "| scenario | controller | " + " | ".join(names) + " | NEES mean | wall (s) | x real time | correlation |",
+             "|---|---|" + "---|" * (len(names) + 4)]
     for m in sorted(ins, key=lambda m: (m["scenario"], m["controller"])):
         targets = _navigation_targets(m, _find(paper, m["scenario"], m["controller"]))
         cells = [f"{a:.4f} / {b:.4f} {'(met)' if a <= b else '(missed)'}" for a, b in targets.values()]
         lines.append(f"| {m['scenario']} | {m['controller']} | " + " | ".join(cells) +
-                     f" | {m['nees_mean']:.1f} | {m['wall_s']:.2f} | {m['duration_s'] / m['wall_s']:.0f} |")
-    lines += ["", "The bounds shown are the targets (a third of the sensor's error, and the tracking bound). Wall: "
+                     f" | {m['nees_mean']:.1f} | {m['wall_s']:.2f} | {m['duration_s'] / m['wall_s']:.0f} | "
+                     f"{m['nav_ctl_correlation_ss']:+.2f} |")
+    lines += ["", "The bounds shown are the targets (a third of the sensor's error, and the tracking bound). "
+              "Correlation: of the navigation error `eta - eta_hat` and the controller's error against its estimate "
+              "`eta_hat - eta_d` after 50 s; the tracking bound assumes the two independent (0). Wall: "
               "the simulation in one of `reproduce`'s worker processes (`simulate` method: "
               f"{', '.join(sorted({m.get('method') or '?' for m in ins}))}).", ""]
+    lines += _position_limit_lines(ins[0]["dt"])
     if seeds:
         lines += _navigation_seed_lines(seeds, paper, names)
     return lines
@@ -251,17 +272,24 @@ def _navigation_seed_lines(seeds, paper, names):
     n = max(len(v) for v in by.values())
     lines = [f"### Over {n} seeds of the sensors' and the IMU's noise", "",
              "Per target: the median over the seeds of value / bound (at most 1 meets it) and on how many seeds "
-             "it was met; NEES and speed, their medians.", "",
-             "| scenario | controller | " + " | ".join(names) + " | NEES mean | x real time |",
-             "|---|---|" + "---|" * (len(names) + 2)]
+             "it was met; NEES and speed, their medians; the correlation, its median and range.", "",
+             "| scenario | controller | " + " | ".join(names) + " | NEES mean | x real time | correlation |",
+             "|---|---|" + "---|" * (len(names) + 3)]
+    missed = []
     for (scenario, controller), runs in sorted(by.items()):
         truth = _find(paper, scenario, controller)
         ratios = [[a / b for a, b in _navigation_targets(m, truth).values()] for m in runs]
-        cells = [f"{median(col):.2f} ({sum(r <= 1 for r in col)}/{len(runs)})" for col in zip(*ratios)]
+        medians = [median(col) for col in zip(*ratios)]
+        missed += [f"{name} ({scenario}, {controller})" for name, r in zip(names, medians) if not r <= 1]
+        cells = [f"{r:.2f} ({sum(x <= 1 for x in col)}/{len(runs)})" for r, col in zip(medians, zip(*ratios))]
+        rho = [m["nav_ctl_correlation_ss"] for m in runs]
         lines.append(f"| {scenario} | {controller} | " + " | ".join(cells) +
                      f" | {median(m['nees_mean'] for m in runs):.1f} | "
-                     f"{median(m['duration_s'] / m['wall_s'] for m in runs):.0f} |")
-    return lines + [""]
+                     f"{median(m['duration_s'] / m['wall_s'] for m in runs):.0f} | "
+                     f"{median(rho):+.2f} [{min(rho):+.2f}, {max(rho):+.2f}] |")
+    verdict = ("every target's median is within its bound" if not missed else
+               "the median misses " + ", ".join(missed))
+    return lines + ["", f"Judged over the seeds (the median of value / bound at most 1): {verdict}.", ""]
 
 
 #: What each sensor fault must show, and the test of it on its metrics (sensor_fault_metrics).

@@ -100,27 +100,39 @@ def test_the_extension_section_compares_the_allocators_and_says_what_did_not_tra
 
 def test_the_inertial_filter_s_targets_met_and_missed():
     est = dict(variant="noisy", feedback="kf", estimator="ins", meas_rms_eta=[0.078, 0.010], meas_rms_nu=[0.017, 0.003],
-               est_rms_nu=[0.005, 0.002], nees_mean=15.2, nees_interval_95=[14.9, 15.1], nees_share_inside_95=0.93)
-    good = _record("line", "anitsmc", est_rms_eta=[0.015, 0.001], pos_rms_ss_m=0.016, **est)   # bound 1.2*sqrt(.01^2+.015^2)
-    bad = _record("line", "apism", est_rms_eta=[0.030, 0.02], pos_rms_ss_m=0.05, **dict(est, est_rms_nu=[0.009, 0.002]))
+               est_rms_nu=[0.005, 0.002], nees_mean=15.2, nees_interval_95=[14.9, 15.1], nees_share_inside_95=0.93,
+               dt=0.01)
+    # the tracking bound reads the position estimate after 50 s: 1.2 sqrt(.01^2 + .015^2) = 0.0216; with
+    # the estimate after 10 s (0.010) it would be 0.0170 and the 0.018 of tracking would miss it
+    good = _record("line", "anitsmc", est_rms_eta=[0.010, 0.001], est_pos_rms_ss_m=0.015, pos_rms_ss_m=0.018,
+                   nav_ctl_correlation_ss=0.25, **est)
+    bad = _record("line", "apism", est_rms_eta=[0.030, 0.02], est_pos_rms_ss_m=0.030, pos_rms_ss_m=0.05,
+                  nav_ctl_correlation_ss=-0.5, **dict(est, est_rms_nu=[0.009, 0.002]))
     rep = claims_report(_paper() + [good, bad])
     rows = {line.split(" | ")[1]: line for line in rep.splitlines() if line.startswith("| line | ") and "/" in line
             and "NEES" not in line and line.count("(") >= 4}
     assert rows["anitsmc"].count("(met)") == 4
+    assert "0.0180 / 0.0216 (met)" in rows["anitsmc"]
     assert rows["apism"].count("(missed)") == 4                    # velocity, position, attitude, tracking
     assert "| line | anitsmc | kf (ins) |" in rep and "15.2 [14.9, 15.1], 93%" in rep
-    assert rows["anitsmc"].endswith("| 15.2 | 0.10 | 1000 |")               # NEES, wall, x real time
+    assert rows["anitsmc"].endswith("| 15.2 | 0.10 | 1000 | +0.25 |")      # NEES, wall, x real time, correlation
+    # what the position target can expect of the default suite: its information limit, 0.89 of it
+    assert "is 0.0213 m: 0.89 of the target that the fix's and the depth's expected error sets (0.0714 m / 3" in rep
     # over seeds: per target the median of value / bound and how many seeds met it
-    seeds = [_record("line", "anitsmc", est_rms_eta=[p, 0.001], pos_rms_ss_m=0.016, seed=k,
-                     **dict(est, variant="seeds", wall_s=w))
-             for k, (p, w) in enumerate([(0.020, 0.4), (0.030, 0.5), (0.025, 0.2)], start=1)]   # fix/3 = 0.026
-    rep = claims_report(_paper() + [good, bad] + seeds)
+    seeds = [_record("line", "anitsmc", est_rms_eta=[p, 0.001], est_pos_rms_ss_m=p, pos_rms_ss_m=0.016, seed=k,
+                     nav_ctl_correlation_ss=rho, **dict(est, variant="seeds", wall_s=w))
+             for k, (p, w, rho) in enumerate([(0.020, 0.4, 0.1), (0.030, 0.5, -0.3), (0.025, 0.2, 0.2)], start=1)]
+    rep = claims_report(_paper() + [good, bad] + seeds)         # fix/3 = 0.026
     assert "### Over 3 seeds" in rep
     section = rep.split("### Over 3 seeds")[1].splitlines()
     row = next(line for line in section if line.startswith("| line | anitsmc |"))
     cells = row.split(" | ")
     assert cells[3] == f"{0.025 / (0.078 / 3):.2f} (2/3)"                   # position: 0.020 and 0.025 met it
-    assert cells[2] == f"{0.005 / (0.017 / 3):.2f} (3/3)" and cells[-1] == "250 |"     # median 0.4 s for 100 s
+    assert cells[2] == f"{0.005 / (0.017 / 3):.2f} (3/3)"
+    assert cells[-2:] == ["250", "+0.10 [-0.30, +0.20] |"]                # median 0.4 s for 100 s; correlation
+    assert "Judged over the seeds (the median of value / bound at most 1): every target's median" in rep
+    worse = [dict(m, est_rms_eta=[0.03, 0.001]) for m in seeds]
+    assert "the median misses position est / fix (line, anitsmc)." in claims_report(_paper() + [good, bad] + worse)
 
 
 def _fault(kind, **changes):
