@@ -231,11 +231,12 @@ def _position_limit_lines(dt):
     limit = float(np.linalg.norm(position_information_limit(dt)))
     fix = float(np.linalg.norm(position_aiding_std(dt)))
     return [f"The position target against what the sensors allow: the suite's information limit "
-            f"(`experiments.navigation_limit`; per world axis the linear Kalman filter of the same fix, depth, DVL "
-            f"and IMU, the attitude known, in its steady state) is {limit:.4f} m: {limit / (fix / 3):.2f} of the target "
-            f"that the fix's and the depth's expected error sets ({fix:.4f} m / 3 = {fix / 3:.4f} m). No filter of these sensors does better on "
-            f"average; one run scatters about its expectation (the seeds below), so a run within a few percent of "
-            f"the target meets or misses it by the draw of its noise.", ""]
+            f"(`experiments.navigation_limit`; per world axis the linear Kalman filter of the same fix, depth, "
+            f"DVL and IMU, the attitude known, in its steady state) is {limit:.4f} m: {limit / (fix / 3):.2f} of "
+            f"the target that the fix's and the depth's expected error sets ({fix:.4f} m / 3 = {fix / 3:.4f} m). "
+            f"No filter of these sensors does better on average; one run scatters about its expectation (the "
+            f"seeds below), so a run within a few percent of the target meets or misses it by the draw of its "
+            f"noise.", ""]
 
 
 def _navigation_section(ins, paper, seeds=()):
@@ -246,7 +247,8 @@ def _navigation_section(ins, paper, seeds=()):
              "third of the fix's, attitude at most the AHRS's, and tracking at most "
              "1.2 sqrt(truth-feedback RMS^2 + position-estimate RMS^2) (the controller loses nothing beyond the "
              "navigation error); a 100 s run at least 200 times faster than real time.", "",
-             "| scenario | controller | " + " | ".join(names) + " | NEES mean | wall (s) | x real time | correlation |",
+             "| scenario | controller | " + " | ".join(names)
+             + " | NEES mean | wall (s) | x real time | correlation |",
              "|---|---|" + "---|" * (len(names) + 4)]
     for m in sorted(ins, key=lambda m: (m["scenario"], m["controller"])):
         targets = _navigation_targets(m, _find(paper, m["scenario"], m["controller"]))

@@ -67,16 +67,16 @@ def position_information_limit(dt, suite=None, errors=TACTICAL_MEMS, tol=1e-12, 
     std, every = _channels(dt, suite)
     dvl = std[list(_DVL_CHANNELS)]
     if np.ptp(dvl) > 0 or np.ptp(every[list(_DVL_CHANNELS)]) > 0:
-        raise ValueError(f"position_information_limit: the DVL's noise must be the same on its three axes "
-                         f"(got std {dvl.tolist()} m/s); the limit of an anisotropic DVL depends on the attitude")
+        raise ValueError(f"position_information_limit: the DVL's noise and rate must be the same on its three "
+                         f"axes (got std {dvl.tolist()} m/s); the limit of an anisotropic DVL depends on the attitude")
     return np.array([_axis_limit(dt, errors, std[c], int(every[c]), dvl[0], int(every[6]), tol, max_periods)
                      for c in _POSITION_CHANNEL])
 
 
 def position_aiding_std(dt, suite=None):
     """The standard deviation (m) of the position aiding of each world axis: the fix's north and
-    east, the depth sensor's down; the error a position target is set against. Arguments and
-    errors as :func:`position_information_limit`'s."""
+    east, the depth sensor's down; the error a position target is set against. Its arguments
+    and what it raises: as :func:`position_information_limit`."""
     return _channels(dt, suite)[0][list(_POSITION_CHANNEL)]
 
 
@@ -90,6 +90,10 @@ def _channels(dt, suite):
     if missing:
         raise ValueError(f"position_information_limit: the suite does not measure channel(s) {missing} of "
                          "[eta, nu]; it needs the position fix (0, 1), the depth (2) and the DVL (6, 7, 8)")
+    noiseless = [c for c in _POSITION_CHANNEL + _DVL_CHANNELS if std[c] == 0]
+    if noiseless:
+        raise ValueError(f"position_information_limit: channel(s) {noiseless} have no noise (std 0), so the "
+                         "limit is 0 there; give each sensor its standard deviation")
     return std, every
 
 

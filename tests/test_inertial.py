@@ -367,5 +367,8 @@ def test_a_suite_the_limit_cannot_read_is_refused():
     with pytest.raises(ValueError, match=r"does not measure channel\(s\) \[6, 7, 8\]"):
         position_information_limit(0.01, no_dvl)
     uneven = [dataclasses.replace(g, std=(0.01, 0.01, 0.03)) if g.channels == (6, 7, 8) else g for g in DEFAULT_SUITE]
-    with pytest.raises(ValueError, match="the same on its three axes"):
+    with pytest.raises(ValueError, match="the same on its three"):
         position_information_limit(0.01, uneven)
+    perfect_fix = [dataclasses.replace(g, std=(0.0, 0.0)) if g.channels == (0, 1) else g for g in DEFAULT_SUITE]
+    with pytest.raises(ValueError, match=r"channel\(s\) \[0, 1\] have no noise"):
+        position_information_limit(0.01, perfect_fix)
