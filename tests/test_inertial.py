@@ -336,6 +336,7 @@ def test_the_ahrs_noise_in_the_body_frame_is_the_euler_angles_mapped_by_their_ja
     pitched = euler_noise_in_body(0.0, -0.96, std)
     assert pitched[0, 0] > 4 * std[0] ** 2 and pitched[0, 2] != 0.0          # the heading's noise, as roll
 
+
 def test_the_inertial_filter_s_covariance_settles_at_the_limit():
     # the filter's steady-state position covariance on the level circle, 60-120 s (after each
     # step's aiding), against the limit (before it): within 3%, the filter's attitude coupling
