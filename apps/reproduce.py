@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..blocks.sensing import SensorFault
-from ..experiments import compute_metrics, get_scenario, run
+from ..experiments import build_loop, compute_metrics, get_scenario, run
 from ..experiments.metrics import sensor_fault_metrics
 from .claims import claims_report
 from .figures import fault_figures, navigation_fault_figure, noisy_figures, scenario_figures
@@ -118,14 +118,19 @@ def _fault_reference(spec):
 OUTLIER_REFERENCE_RUNS = tuple(ref for ref in map(_fault_reference, NAVIGATION_FAULT_RUNS) if ref not in NOISY_RUNS)
 
 
-def _execute(spec):
+def _run_arguments(spec):
+    """The scenario of a spec and the keyword arguments it gives :func:`~auvtrack.experiments.build_loop`."""
     sc = get_scenario(spec.scenario)
     if spec.sensor_faults is not None:
         sc = replace(sc, sensor_faults=spec.sensor_faults)
     gains = sc.gains.replace(**dict(spec.gains_changes)) if spec.gains_changes else None
-    r = run(sc, spec.controller, dt=spec.dt, duration=spec.duration, zero_s=spec.zero_s, gains=gains,
-            rtol=1e-4, atol=1e-6, feedback=spec.feedback, estimator_kind=spec.estimator or ESTIMATOR_KIND,
-            allocation=spec.allocation, seed=spec.seed)
+    return sc, dict(controller=spec.controller, dt=spec.dt, zero_s=spec.zero_s, gains=gains, feedback=spec.feedback,
+                    estimator_kind=spec.estimator or ESTIMATOR_KIND, allocation=spec.allocation, seed=spec.seed)
+
+
+def _execute(spec):
+    sc, loop = _run_arguments(spec)
+    r = run(sc, duration=spec.duration, rtol=1e-4, atol=1e-6, **loop)
     m = compute_metrics(r, steady_from=spec.steady_from)
     m["variant"], m["seed"] = spec.variant, spec.seed
     m.update(_chatter(r))
@@ -169,14 +174,26 @@ def _save_run(r, path):
     np.savez_compressed(path, t=r.t, **r.signals)
 
 
+def _diagram(spec):
+    """What a spec's compiled loop is made of: per block its kernel's functions and its state
+    size (the numbers are the loop's parameters, not its code); None for the continuous loop."""
+    sc, loop = _run_arguments(spec)
+    if loop["dt"] == 0:
+        return None
+    system = build_loop(sc, **loop).system
+    return tuple((tuple(getattr(f, "__qualname__", None) for f in b.kernel[:2]) if b.kernel else None, b.nstates)
+                 for b in system.syslist)
+
+
 def _interleaved(specs):
-    """``specs`` with the scenarios taken in turn: on a fresh installation each diagram's loop is
-    compiled once, and the workers compile different ones (the line and the helix) at once
-    instead of the same one twice."""
-    by_scenario = {}
+    """``specs`` with the diagrams taken in turn: on a fresh installation each diagram's loop is
+    compiled once, and the workers compile different ones at once instead of the same one
+    twice (runs of different scenarios may share a diagram: the line's sensor faults are the
+    sensors' parameters)."""
+    by_diagram = {}
     for spec in specs:
-        by_scenario.setdefault(spec.scenario, []).append(spec)
-    queues = list(by_scenario.values())
+        by_diagram.setdefault(_diagram(spec), []).append(spec)
+    queues = list(by_diagram.values())
     order = []
     while any(queues):
         for q in queues:

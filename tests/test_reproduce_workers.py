@@ -1,11 +1,12 @@
 """``auvtrack reproduce``'s worker processes: spawned with BLAS on one thread, the user's
-setting kept, the parent's environment as it was."""
+setting kept, the parent's environment as it was; the runs handed to them one diagram at a time."""
 
 import concurrent.futures as cf
 import multiprocessing
 import os
 
-from auvtrack.apps.reproduce import WORKER_ENVIRONMENT, _worker_environment
+from auvtrack.apps.reproduce import (NAVIGATION_FAULT_RUNS, NOISY_RUNS, OUTLIER_REFERENCE_RUNS, PAPER_RUNS,
+                                    WORKER_ENVIRONMENT, _diagram, _interleaved, _worker_environment)
 
 
 def _started_workers_read(monkeypatch, **preset):
@@ -28,3 +29,17 @@ def test_a_thread_count_the_user_set_is_kept(monkeypatch):
     seen = _started_workers_read(monkeypatch, OPENBLAS_NUM_THREADS="2")
     assert seen["OPENBLAS_NUM_THREADS"] == "2" and seen["OMP_NUM_THREADS"] == "1"
     assert os.environ["OPENBLAS_NUM_THREADS"] == "2"
+
+
+def test_the_workers_start_on_different_diagrams():
+    # the line's DVL dropout and fix outlier are other scenarios but the same diagram as the noisy
+    # line (the faults are the sensors' parameters); a stuck sensor adds states, so a diagram of its own
+    specs = list(PAPER_RUNS + NOISY_RUNS + NAVIGATION_FAULT_RUNS + OUTLIER_REFERENCE_RUNS)
+    ins_line = next(s for s in NOISY_RUNS if s.scenario == "line" and s.estimator == "ins")
+    dropout, outlier, stuck = NAVIGATION_FAULT_RUNS
+    assert _diagram(dropout) == _diagram(outlier) == _diagram(ins_line) != _diagram(stuck)
+    assert _diagram(PAPER_RUNS[0]) == _diagram(PAPER_RUNS[1]) != _diagram(PAPER_RUNS[2])   # the controllers share one
+    order = _interleaved(specs)
+    assert sorted(order, key=specs.index) == specs
+    diagrams = {_diagram(s) for s in specs}
+    assert len({_diagram(s) for s in order[:len(diagrams)]}) == len(diagrams)       # each diagram once, first
