@@ -181,8 +181,9 @@ def _diagram(spec):
     if loop["dt"] == 0:
         return None
     system = build_loop(sc, **loop).system
-    return tuple((tuple(getattr(f, "__qualname__", None) for f in b.kernel[:2]) if b.kernel else None, b.nstates)
-                 for b in system.syslist)
+    kernels = [getattr(b, "kernel", None) for b in system.syslist]
+    return tuple((tuple(getattr(f, "__qualname__", None) for f in k[:2]) if k else None, b.nstates)
+                 for k, b in zip(kernels, system.syslist))
 
 
 def _interleaved(specs):
