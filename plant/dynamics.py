@@ -20,6 +20,7 @@ __all__ = [
     "coriolis",
     "coriolis_force",
     "damping",
+    "damping_force",
     "restoring",
     "model_forces",
     "body_acceleration",
@@ -44,6 +45,9 @@ class Model(NamedTuple):
     r_G: np.ndarray      #: (3,) centre of gravity, body axes (m)
     r_B: np.ndarray      #: (3,) centre of buoyancy, body axes (m)
     M_A: np.ndarray      #: (6, 6) added mass, the part of ``M`` that moves with the water (kg, ...)
+    D_lin_matrix: np.ndarray   #: (6, 6) linear damping matrix ``D_L`` (``diag(D_lin)`` for a diagonal vehicle)
+    D_quad_matrix: np.ndarray  #: (6, 6) quadratic damping matrix ``D_Q`` (``diag(D_quad)`` likewise)
+    damping_coupled: bool      #: a damping matrix has off-diagonal terms: the kernels use the matrices
 
 
 def rigid_body_mass(m, r_G, I_o):
@@ -79,7 +83,8 @@ def coriolis(M, nu):
 
     ``C = [[0, -S(M11 nu1 + M12 nu2)], [-S(M11 nu1 + M12 nu2), -S(M21 nu1 + M22 nu2)]]``
     is skew-symmetric, so ``nu^T C(nu) nu = 0``. It is linear in ``M``: called with
-    ``M = M_RB + M_A`` it returns ``C_RB + C_A``.
+    ``M = M_RB + M_A`` it returns ``C_RB + C_A``, and with a full (symmetric) ``M_A`` alone it is
+    Fossen 2011's eq. 6.43 for ``C_A(nu)``, off-diagonal couplings included.
 
     Parameters
     ----------
@@ -172,6 +177,46 @@ def _damping(D_lin, D_quad, nu, i):
 
 
 @njit
+def _damping_force_i(model, nu, i):
+    # the i-th entry of D(nu) nu, D(nu) = D_L + D_Q diag(|nu|); a diagonal vehicle takes the vectors
+    if model.damping_coupled:
+        D_L, D_Q = model.D_lin_matrix, model.D_quad_matrix
+        f = 0.0
+        for j in range(6):
+            f += (D_L[i, j] + D_Q[i, j] * abs(nu[j])) * nu[j]
+        return f
+    return _damping(model.D_lin, model.D_quad, nu, i) * nu[i]
+
+
+@njit
+def damping_force(model, nu, out=None):
+    """The damping force ``D(nu) nu`` with ``D(nu) = D_L + D_Q diag(|nu|)``.
+
+    ``d_i = sum_j (D_L[i, j] + D_Q[i, j] |nu_j|) nu_j`` (positive magnitudes: the force the
+    model subtracts). For diagonal ``D_L``, ``D_Q`` it is ``X_u u + X_|u|u |u| u`` and so on,
+    the diagonal form of Fossen's MSS and of uuv_simulator.
+
+    Parameters
+    ----------
+    model : Model
+        ``vehicle.model``.
+    nu : ndarray, shape (6,)
+        Body velocities (m/s, rad/s).
+    out : ndarray, shape (6,), optional
+
+    Returns
+    -------
+    ndarray, shape (6,)
+        (N, N m).
+    """
+    if out is None:
+        out = np.empty(6)
+    for i in range(6):
+        out[i] = _damping_force_i(model, nu, i)
+    return out
+
+
+@njit
 def _restoring(att, W, B, r_G, r_B):
     # g(eta) as a tuple (Fossen 2011, eq. 4.6), from the attitude's cosines and sines
     cf, sf, ct, st = att[0], att[1], att[2], att[3]
@@ -236,9 +281,8 @@ def model_forces(model, eta, nu, out=None):
 def _model_forces(model, att, nu, out):
     coriolis_force(model.M, nu, out)
     g = _restoring(att, model.weight, model.buoyancy, model.r_G, model.r_B)
-    D_lin, D_quad = model.D_lin, model.D_quad
     for i in range(6):
-        out[i] += _damping(D_lin, D_quad, nu, i) * nu[i] + g[i]
+        out[i] += _damping_force_i(model, nu, i) + g[i]
     return out
 
 
@@ -271,9 +315,8 @@ def _current_force_balance(model, att, nu, tau, tau_d, v_c, out):
     for i in range(6):
         for j in range(3):
             ma_cdot[i] += model.M_A[i, j] * c_dot[j]
-    D_lin, D_quad = model.D_lin, model.D_quad
     for i in range(6):
-        forces = out[i] - rb_minus[i] + added[i] + _damping(D_lin, D_quad, nu_r, i) * nu_r[i] + g[i]
+        forces = out[i] - rb_minus[i] + added[i] + _damping_force_i(model, nu_r, i) + g[i]
         out[i] = tau[i] - tau_d[i] - forces + ma_cdot[i]
     return out
 

@@ -27,7 +27,7 @@ BLUEROV_B = np.array([  # VEHICLES.md, as printed (3 decimals)
 
 
 def test_shipped_vehicles():
-    assert auvtrack.vehicle_names() == ["bluerov2_heavy", "odin"]
+    assert auvtrack.vehicle_names() == ["bluerov2_heavy", "odin", "rexrov"]
 
 
 def test_odin_B_built_from_geometry_equals_the_printed_matrix(odin):
@@ -116,11 +116,11 @@ BROKEN = [
     ("non-numeric", ("value = 125.0", 'value = "heavy"'), r"'rigid_body\.mass'.*number"),
     ("unknown field", ("[hydrodynamics]\n", "[hydrodynamics]\nlift = { value = 1.0, unit = \"N\", source = \"x\" }\n"),
      r"'hydrodynamics\.lift'.*unknown"),
-    ("negative mass", ("value = 125.0", "value = -125.0"), r"'mass'.*positive"),
+    ("negative mass", ("value = 125.0", "value = -125.0"), r"'rigid_body\.mass'.*positive"),
     ("inertia not SPD", ("[[6.0, 0.0, 0.0], [0.0, 6.0, 0.0], [0.0, 0.0, 6.0]]", "[[6.0, 0.0, 0.0], [0.0, -6.0, 0.0], [0.0, 0.0, 6.0]]"),
-     r"'inertia'.*positive definite"),
+     r"'rigid_body\.inertia'.*positive definite"),
     ("inertia not symmetric", ("[[6.0, 0.0, 0.0], [0.0, 6.0, 0.0], [0.0, 0.0, 6.0]]", "[[6.0, 1.0, 0.0], [0.0, 6.0, 0.0], [0.0, 0.0, 6.0]]"),
-     r"'inertia'.*symmetric"),
+     r"'rigid_body\.inertia'.*symmetric"),
     ("zero direction", ("direction = { value = [-1.0, 1.0, 0.0]", "direction = { value = [0.0, 0.0, 0.0]"),
      r"'thrusters\[0\]\.direction'.*zero length"),
     ("u_min >= u_max", ('u_min = { value = -150.0, unit = "N", source = "paper" }', 'u_min = { value = 150.0, unit = "N", source = "paper" }'),
@@ -130,7 +130,7 @@ BROKEN = [
     ("bare number", ('mass = { value = 125.0, unit = "kg", source = "assumed: near rho V = 127.9 kg, so W = m g = 1226.25 N" }', "mass = 125.0"),
      r"'rigid_body\.mass'.*inline table"),
     ("added mass sign", ("value = [63.95, 63.95, 63.95, 0.0, 0.0, 0.0]", "value = [63.95, -63.95, 63.95, 0.0, 0.0, 0.0]"),
-     r"'added_mass'.*>= 0"),
+     r"'hydrodynamics\.added_mass'.*>= 0"),
 ]
 
 
