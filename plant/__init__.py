@@ -3,8 +3,8 @@
 Imports only :mod:`auvtrack.core` (ARCHITECTURE.md: arrows point one way).
 """
 
-from .dynamics import (Model, body_acceleration, coriolis, coriolis_force, damping, model_forces, restoring,
-                       rigid_body_mass, state_derivative)
+from .dynamics import (Model, body_acceleration, coriolis, coriolis_force, current_force_balance, damping,
+                       damping_force, model_forces, restoring, rigid_body_mass, state_derivative)
 from .kinematics import (THETA_MARGIN, J, J1, J2, J_dot, J_dot_times, J_inv, J_inv_times, J_times,
                          KinematicSingularityError, skew)
 from .disturbances import no_disturbance, paper_disturbance
@@ -16,7 +16,8 @@ __all__ = [
     "Vehicle", "load_vehicle", "vehicle_names", "VEHICLE_DIR",
     "J", "J1", "J2", "J_inv", "J_dot", "J_times", "J_inv_times", "J_dot_times", "skew", "THETA_MARGIN",
     "KinematicSingularityError",
-    "Model", "rigid_body_mass", "coriolis", "coriolis_force", "damping", "restoring", "model_forces",
+    "Model", "rigid_body_mass", "coriolis", "coriolis_force", "damping", "damping_force", "restoring", "model_forces",
+    "current_force_balance",
     "body_acceleration",
     "state_derivative",
     "auv_plant", "plant_step", "thrusters", "paper_disturbance", "no_disturbance",
