@@ -33,9 +33,11 @@ def fossen_terms(v, added_mass, D_L, D_Q, eta, nu):
     writes them.
 
     ``M_RB`` (Fossen 2011, eq. 3.44); ``C_RB`` in the parametrisation independent of the linear
-    velocity (Fossen 2011, sec. 3.3.1: ``[[m S(w), -m S(w) S(r_G)], [m S(r_G) S(w), -S(I_o w)]]``);
-    ``C_A`` of a full added-mass matrix (Fossen 2011, eq. 6.43); ``D(nu) = D_L + D_Q diag(|nu|)``;
-    ``g(eta)`` from the weight and buoyancy rotated into the body (Fossen 2011, eq. 4.5).
+    velocity (Fossen 2011, ch. 3: ``[[m S(w), -m S(w) S(r_G)], [m S(r_G) S(w), -S(I_o w)]]``), not
+    the form from ``M nu`` that the kernels use; ``C_A`` of a full added-mass matrix (Fossen 2011,
+    eq. 6.43); ``D(nu) = D_L + D_Q diag(|nu|)``; ``g(eta)`` as the weight and the buoyancy rotated
+    into the body and their moments about the origin (Fossen 2011, sec. 4.1), not the expanded
+    trigonometric form the kernels use.
     """
     m, rG, rB, Io = v.mass, np.asarray(v.r_G), np.asarray(v.r_B), np.asarray(v.inertia)
     A = 0.5 * (added_mass + added_mass.T)
