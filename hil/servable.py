@@ -52,9 +52,10 @@ def check_servable(vehicle, dt, substeps=1):
                          f"{vehicle.weight:g} N accelerates it beyond {MAX_ACCELERATION:g} m/s^2 (100 g); "
                          "check the buoyancy (N) or the volume (m^3)")
     h = dt / substeps
-    rates = vehicle.D_lin / np.diag(vehicle.M)          # 1/time constant of each axis's linear damping
+    d_lin = np.diag(vehicle.D_L)                        # the linear damping's diagonal (a 6-vector or a 6x6 file)
+    rates = d_lin / np.diag(vehicle.M)                  # 1/time constant of each axis's linear damping
     worst = int(np.argmax(rates))
     if rates[worst] * h > RK4_STABILITY:
-        raise ValueError(f"{where}: hydrodynamics.linear_damping[{worst}] = {vehicle.D_lin[worst]:g} gives a "
+        raise ValueError(f"{where}: hydrodynamics.linear_damping[{worst}] = {d_lin[worst]:g} gives a "
                          f"damping time constant of {1 / rates[worst]:.3g} s, too short for RK4 steps of {h:g} s "
                          f"(stable up to {RK4_STABILITY / rates[worst]:.3g} s); lower --dt or check the damping")

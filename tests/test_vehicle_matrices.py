@@ -286,3 +286,13 @@ def test_whole_matrix_of_6x6_shapes_is_checked(odin):
         dataclasses.replace(odin, D_quad=np.ones((6, 5)))
     with pytest.raises(ValueError, match=r"'hydrodynamics\.added_mass'.*number array"):
         dataclasses.replace(odin, added_mass=[[1.0] * 6, [1.0] * 5])
+
+
+def test_a_full_damping_vehicle_is_checked_for_serving(rexrov, rng):
+    from auvtrack.hil.servable import check_servable
+
+    check_servable(coupled(rexrov, rng), dt=0.01)
+    D = np.diag(np.asarray(rexrov.D_lin) * 1e4)
+    D[0, 1] = D[1, 0] = 10.0
+    with pytest.raises(ValueError, match=r"hydrodynamics\.linear_damping\[3\] = 2\.688e\+06 .*lower --dt"):
+        check_servable(dataclasses.replace(rexrov, D_lin=D), dt=0.1)
