@@ -1,6 +1,6 @@
 """The vehicle side: data files, the validated vehicle, kinematics, dynamics, plant and thrusters.
 
-Imports only :mod:`auvtrack.core` (ARCHITECTURE.md: arrows point one way).
+Imports only :mod:`auvtrack.core`: the layers above import the plant, never the other way.
 """
 
 from .dynamics import (Model, body_acceleration, coriolis, coriolis_force, current_force_balance, damping,

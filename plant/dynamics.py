@@ -2,7 +2,7 @@
 
     M nu_dot + C(nu) nu + D(nu) nu + g(eta) + tau_d = tau                        (29)
 
-(PAPER-SPEC.md: eq. (29) as printed has a typo; ``tau_d`` stands on the left, so a positive
+(Eq. (29) as printed has a typo; ``tau_d`` stands on the left, so a positive
 disturbance opposes a positive control.) The functions are pure: they write only into the
 optional ``out`` array (as NumPy's do), which must not be one of their inputs.
 """
@@ -149,6 +149,9 @@ def coriolis_force(M, nu, out=None):
 @njit
 def damping(nu, D_lin, D_quad, out=None):
     """Diagonal of the damping matrix ``D(nu) = D_lin + D_quad |nu|``.
+
+    For diagonal damping (6-vectors); :func:`damping_force` gives ``D(nu) nu`` of any vehicle,
+    full matrices included.
 
     Parameters
     ----------

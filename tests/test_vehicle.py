@@ -8,7 +8,7 @@ from auvtrack.plant import coriolis, damping, restoring
 from auvtrack.plant.vehicle import VEHICLE_DIR
 
 s, r = np.sin(np.pi / 4), 0.38
-ODIN_B = np.array([  # VEHICLES.md, as printed
+ODIN_B = np.array([  # the reconstruction's matrix, as written out by hand
     [-s, -s, s, s, 0, 0, 0, 0],
     [s, -s, -s, s, 0, 0, 0, 0],
     [0, 0, 0, 0, 1, 1, 1, 1],
@@ -16,7 +16,7 @@ ODIN_B = np.array([  # VEHICLES.md, as printed
     [0, 0, 0, 0, -r, 0, r, 0],
     [r, r, r, r, 0, 0, 0, 0],
 ])
-BLUEROV_B = np.array([  # VEHICLES.md, as printed (3 decimals)
+BLUEROV_B = np.array([  # von Benzon et al. 2022's geometry evaluated by hand (3 decimals)
     [.707, .707, -.707, -.707, 0, 0, 0, 0],
     [-.707, .707, -.707, .707, 0, 0, 0, 0],
     [0, 0, 0, 0, -1, -1, -1, -1],
@@ -47,7 +47,7 @@ def test_pseudo_inverse(which, request):
     np.testing.assert_allclose(v.B_pinv, np.linalg.pinv(v.B), atol=1e-12)
 
 
-def test_odin_numbers_match_vehicles_md(odin):
+def test_odin_numbers_match_the_reconstruction(odin):
     assert odin.mass == 125.0 and odin.weight == pytest.approx(1226.25)
     assert odin.buoyancy == 1227.2
     np.testing.assert_allclose(odin.r_G, [0, 0, 0.05])
@@ -59,7 +59,7 @@ def test_odin_numbers_match_vehicles_md(odin):
     assert np.all(odin.u_max == 150) and np.all(odin.u_min == -150)
 
 
-def test_bluerov_numbers_match_vehicles_md(bluerov):
+def test_bluerov_numbers_match_the_publication(bluerov):
     assert bluerov.weight == pytest.approx(132.57)
     assert bluerov.buoyancy == pytest.approx(131.588)
     np.testing.assert_allclose(np.diag(bluerov.M), [19.86, 20.62, 32.18, 0.449, 0.365, 0.592])
