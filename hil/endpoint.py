@@ -3,8 +3,16 @@ over UDP.
 
 Every datagram passes :class:`~auvtrack.links.frames.FrameCheck` first (MAVLink 2 framing and,
 with a key, sound signing); whatever fails is dropped and counted by reason, and draws no
-reply. Peers are learnt from valid frames only (:class:`~auvtrack.hil.peers.PeerTable`) and
-get a HEARTBEAT (MAV_TYPE_SUBMARINE, its mode, armed or not) at 1 Hz of wall time.
+byte, to anyone. Peers are learnt from valid frames only (:class:`~auvtrack.hil.peers.PeerTable`)
+and get a HEARTBEAT (MAV_TYPE_SUBMARINE, its mode, armed or not) at 1 Hz of wall time.
+
+Bounded output. A peer is sent at most :data:`~auvtrack.hil.peers.AMPLIFICATION` (512) bytes
+per byte of valid frames it has sent, replies, streams and announcements together (``--out``
+peers, named by the operator, excepted); a stream runs at most
+:data:`~auvtrack.hil.telemetry.MAX_RATE_HZ` (50 Hz) however it is asked for. Telemetry is paced
+by the vehicle's clock: a publish pass runs when the vehicle's time has advanced (a lockstep
+step, a real-time physics step) or, while it stands still, every 1/50 s of wall time, never
+because a datagram came.
 
 Sessions. The vehicle is commanded by one peer at a time, its *session peer* (address,
 system id and component id). A session starts when a peer arms the vehicle (COMMAND_LONG
@@ -15,14 +23,25 @@ system id and component id). A session starts when a peer arms the vehicle (COMM
 else are refused (``not_session_peer``) with a STATUSTEXT the client can show ("busy with
 another session at t = 12.300 s"), at most one per second per address.
 
+A session starts from a known state (:meth:`VehicleEndpoint.start_settings`): mode EXTERNAL
+and the start-up value of every writable parameter (``CMD_TIMEOUT``, ``SESSION_TIMEOUT``,
+``DIST_*``, ``SR_*``, ``ORIGIN_*``), except those its own peer set while the vehicle was free;
+no pilot input, no held command, no failsafe. While the vehicle is free a non-peer may set the
+mode and the parameters that do not touch the physics, which last until the next session starts
+unless that session's peer set them; the disturbance (``DIST_*``) and pilot input are the
+session peer's alone, and ``SESSION_TIMEOUT`` is never longer than ``session_timeout``, so
+nobody can change the physics or hold the vehicle for longer than the operator allowed.
+
 Lockstep: a ``HIL_ACTUATOR_CONTROLS`` with the lockstep flag and ``time_usec`` equal to the
 vehicle's time is applied for exactly one ``dt`` and answered with the ODOMETRY of the new
 time; the same command again (its reply was lost) gets that ODOMETRY again; a *different*
 command for the time just applied is refused (``conflict``); any other time is refused.
 Real time: the plant runs on the wall clock, publishing ODOMETRY to the session peer at
-``publish_hz``; while armed it holds the last valid command (mode EXTERNAL) or the pilot's
-input (MANUAL), and drops to zero thrust (a failsafe) when none has come for
-``command_timeout`` s. Thrust is applied only while armed, and never in HOLD.
+``publish_hz``; a session starts by arming only. While armed it holds the last valid command
+(mode EXTERNAL) or the pilot's input (MANUAL), and drops to zero thrust (a failsafe) when none
+has come for ``command_timeout`` s; the next command (or input) clears it. Thrust is applied
+only while armed, and never in HOLD. A thruster command from the session peer in a mode other
+than EXTERNAL is refused (``mode``) with a STATUSTEXT of severity ERROR, which the link raises.
 
 Ground stations (:mod:`auvtrack.hil.ground`): flight modes (:mod:`auvtrack.hil.modes`),
 commands with COMMAND_ACK, parameters, per-peer telemetry streams
@@ -32,7 +51,11 @@ commands with COMMAND_ACK, parameters, per-peer telemetry streams
 The vehicle never dies: its attitude is a unit quaternion (:mod:`auvtrack.plant.quaternion`),
 so any finite, in-range command can be simulated for ever; a state that still diverges
 (non-finite or beyond :data:`STATE_LIMIT`) is reported, the session ended and the vehicle
-reset to ``eta0`` at t = 0.
+reset to ``eta0`` at t = 0; an ``eta0`` or ``nu0`` beyond :data:`START_LIMIT` is refused at
+start-up, naming the component. Every
+telemetry field is saturated to its type's range (:func:`~auvtrack.hil.telemetry.saturate`),
+and each datagram, physics step and publish pass is guarded: an error in one is counted and
+logged, and the vehicle goes on.
 """
 
 import math
@@ -57,17 +80,21 @@ from .modes import PilotMap, heartbeat_modes
 from .parameters import ParameterTable
 from .peers import PeerTable
 from .servable import check_servable
-from .telemetry import CONTROLLER_RATES_HZ, DEFAULT_RATES_HZ, Streams, battery_current, build
+from .telemetry import CONTROLLER_RATES_HZ, DEFAULT_RATES_HZ, MAX_RATE_HZ, Streams, battery_current, build
 
-__all__ = ["VehicleEndpoint", "DISTURBANCES", "STATE_LIMIT", "MODES"]
+__all__ = ["VehicleEndpoint", "DISTURBANCES", "STATE_LIMIT", "START_LIMIT", "MODES"]
 
 #: The endpoint's modes.
 MODES = ("lockstep", "realtime")
 #: A state component beyond this (m, m/s, rad/s) counts as diverged: far beyond any vehicle,
 #: and well inside float32, which the telemetry carries.
 STATE_LIMIT = 1e6
+#: Most ``|eta0|`` position and ``|nu0|`` component (m, m/s, rad/s): half the state limit, so a
+#: vehicle started there can move.
+START_LIMIT = STATE_LIMIT / 2
 _NAN_COV = [float("nan")] + [0.0] * 20
 _TELL_INTERVAL = 1.0                 # s between two refusals told to one address
+_START_MODE = "EXTERNAL"             # the mode every session starts in (unless its peer set another)
 
 
 @dataclass
@@ -151,6 +178,12 @@ class VehicleEndpoint:
         x12 = np.concatenate((np.asarray(eta0, float), np.asarray(nu0, float)))
         if x12.shape != (12,) or not np.all(np.isfinite(x12)):
             raise ValueError("eta0 and nu0 must be 6 finite numbers each")
+        for i in (0, 1, 2, 6, 7, 8, 9, 10, 11):          # (angles: any finite one is a quaternion)
+            if abs(x12[i]) >= START_LIMIT:
+                name, unit = ("eta0", "m") if i < 6 else ("nu0", "m/s" if i < 9 else "rad/s")
+                raise ValueError(f"{name}[{i % 6}] = {x12[i]:g} {unit} is beyond what the endpoint simulates "
+                                 f"(|value| < {START_LIMIT:g}; a state beyond {STATE_LIMIT:g} counts as "
+                                 "diverged); start the vehicle nearer the origin")
         self.x0 = quaternion_state(x12)          # [p, q, nu]
         self.x = self.x0.copy()
         self.k = 0
@@ -182,8 +215,10 @@ class VehicleEndpoint:
         self.default_rates_hz = dict(DEFAULT_RATES_HZ)
         self.peers = PeerTable(lambda addr: Streams(self.default_rates_hz), timeout=max(10.0, 2 * self.session_timeout),
                                pinned=[(h, int(p)) for h, p in out])
-        self.controllers = set()                        # peers that have sent thruster commands
         self.params = ParameterTable(ground.parameters(self))
+        self._start_values = {p.name: p.get() for p in self.params.writable()}
+        #: setting name ("MODE" or a parameter's) -> the peer that last set it
+        self.settings_set_by = {}
         self.session = None
         #: every datagram received, and what became of it (:meth:`handle`'s answers)
         self.stats = dict.fromkeys(("received", "applied", "repeated", "rejected", "hello", "armed", "disarmed",
@@ -191,6 +226,9 @@ class VehicleEndpoint:
         self.rejected = {}
         self.sessions = {"started": 0, "ended": {}, "resets": 0}
         self.sent = {}                                  # message name -> frames sent
+        self.throttled = 0                              # frames not sent: beyond their peer's budget
+        self.errors = {}                                # where -> internal errors caught (the vehicle went on)
+        self._published = (None, -math.inf)             # (vehicle step, wall time) of the last publish pass
         self._told = {}
         self._last_heartbeat = -math.inf
         self._last_command_wall = None
@@ -272,17 +310,37 @@ class VehicleEndpoint:
         self.failsafe = text
         self.announce(text or "failsafe cleared", mavlink.MAV_SEVERITY_WARNING if text else mavlink.MAV_SEVERITY_NOTICE)
 
-    def set_flight_mode(self, mode):
-        """Switch to ``mode`` (a key of :data:`~auvtrack.hil.modes.FLIGHT_MODES`) and say so."""
+    def set_flight_mode(self, mode, peer=None):
+        """Switch to ``mode`` (a key of :data:`~auvtrack.hil.modes.FLIGHT_MODES`), as ``peer``
+        asked (None: the endpoint itself), and say so."""
+        if peer is not None:
+            self.settings_set_by["MODE"] = peer
         if mode != self.flight_mode:
             self.flight_mode, self._mode_wall = mode, time.monotonic()
             self.announce(f"mode {mode}", mavlink.MAV_SEVERITY_INFO)
 
     # -- sessions ---------------------------------------------------------------------------
 
+    def start_settings(self, peer):
+        """Put the vehicle in the state a session of ``peer`` starts from: mode EXTERNAL and the
+        start-up value of every writable parameter, except those ``peer`` itself set; no pilot
+        input, no held command, no failsafe."""
+        for p in self.params.writable():
+            if self.settings_set_by.get(p.name) != peer and p.get() != self._start_values[p.name]:
+                p.set(self._start_values[p.name])
+                self.log(f"parameter {p.name} = {self._start_values[p.name]:g} (its start-up value)")
+        if self.settings_set_by.get("MODE") != peer:
+            self.set_flight_mode(_START_MODE)
+        self.settings_set_by = {k: v for k, v in self.settings_set_by.items() if v == peer}
+        self.pilot_u = np.zeros_like(self.u)
+        self.command_u = np.zeros_like(self.u)
+        self._last_pilot_wall = self._last_command_wall = None
+        self._set_failsafe(None)
+
     def _start_session(self, peer, now):
         if self.mode == "lockstep" and self.k != 0:
             self._reset()
+        self.start_settings(peer)
         self.session = Session(peer, now, now)
         self.sessions["started"] += 1
         self.announce(f"session {self.sessions['started']} started, t = {self.t:.3f} s", mavlink.MAV_SEVERITY_INFO,
@@ -313,9 +371,18 @@ class VehicleEndpoint:
     # -- sending ----------------------------------------------------------------------------
 
     def send(self, msg, addr):
-        """Pack (signed, with a sequence number) and send ``msg`` to ``addr``; never raises."""
+        """Pack (signed, with a sequence number) and send ``msg`` to ``addr``, if its budget
+        (:class:`~auvtrack.hil.peers.PeerTable`) covers it; never raises."""
         try:
-            self.sock.sendto(pack(self.mav, msg), addr)
+            frame = pack(self.mav, msg)
+        except Exception as exc:  # noqa: BLE001 - a message that cannot be packed must not stop the vehicle
+            self._caught(f"packing {msg.get_type()}", exc)
+            return
+        if not self.peers.spend(addr, len(frame)):
+            self.throttled += 1
+            return
+        try:
+            self.sock.sendto(frame, addr)
         except OSError:
             return  # a peer that went away must not stop the vehicle
         name = msg.get_type()
@@ -323,7 +390,18 @@ class VehicleEndpoint:
 
     def send_named(self, name, addr):
         """Send telemetry message ``name`` (:data:`~auvtrack.hil.telemetry.SUPPORTED`) now."""
-        self.send(build(name, self, self.mav), addr)
+        try:
+            msg = build(name, self, self.mav)
+        except Exception as exc:  # noqa: BLE001 - as in send()
+            self._caught(f"building {name}", exc)
+            return
+        self.send(msg, addr)
+
+    def _caught(self, where, exc):
+        """Count and log an internal error the vehicle survives (the first of each kind only)."""
+        self.errors[where] = self.errors.get(where, 0) + 1
+        if self.errors[where] == 1:
+            self.log(f"internal error in {where} (the vehicle goes on): {exc!r}")
 
     def _statustext(self, addr, text, severity):
         self.send(self.mav.statustext_encode(severity, text[:50].encode()), addr)
@@ -361,7 +439,11 @@ class VehicleEndpoint:
             self.send(hb, p)
 
     def _publish(self, now):
-        """Every peer's due telemetry streams."""
+        """Every peer's due telemetry streams: once per step of the vehicle's time or, while it
+        stands still, once per 1/:data:`~auvtrack.hil.telemetry.MAX_RATE_HZ` s of wall time."""
+        if self.k == self._published[0] and now - self._published[1] < 1.0 / MAX_RATE_HZ:
+            return
+        self._published = (self.k, now)
         t = self.t
         for addr, streams in list(self.peers.data.items()):
             for name in streams.due(t, now):
@@ -397,7 +479,8 @@ class VehicleEndpoint:
         if msg is None:
             return self.reject(why)
         session_addr = None if self.session is None else self.session.peer[0]
-        self.peers.heard(addr, now, keep=session_addr)
+        if not self.peers.heard(addr, now, len(data), keep=session_addr):
+            return self.reject("peers_full")       # every place held by a peer that speaks
         peer = (addr, msg.get_srcSystem(), msg.get_srcComponent())
         if self.is_session_peer(peer):
             self.session.last_wall = now
@@ -429,7 +512,10 @@ class VehicleEndpoint:
 
     def pilot_input(self, wrench, peer, now):
         """Hold the pilot's body wrench (N, N m); counts only from the session peer in MANUAL."""
-        if self.session is not None and not self.is_session_peer(peer):
+        if self.session is None:
+            self.tell(peer[0], "pilot input ignored: not armed; arm first", now, mavlink.MAV_SEVERITY_WARNING)
+            return self.reject("no_session")
+        if not self.is_session_peer(peer):
             self.tell(peer[0], self.busy_text(), now)
             return self.reject("not_session_peer")
         if self.flight_mode != "MANUAL":
@@ -442,11 +528,11 @@ class VehicleEndpoint:
 
     def _make_controller(self, addr):
         # the link: no ground station streams; in real time, ODOMETRY at publish_hz
-        if addr in self.controllers or addr not in self.peers:
+        streams = self.peers.data.get(addr)
+        if streams is None or streams.controller:
             return
-        self.controllers.add(addr)
         self.peers.data[addr] = Streams({"ODOMETRY": self.publish_hz} if self.mode == "realtime"
-                                        else CONTROLLER_RATES_HZ, after=self.peers.data[addr])
+                                        else CONTROLLER_RATES_HZ, after=streams, controller=True)
 
     def _actuator_controls(self, msg, peer, now):
         addr = peer[0]
@@ -463,7 +549,7 @@ class VehicleEndpoint:
         if lockstep and not msg.flags & LOCKSTEP_FLAG:
             return self.reject("not_lockstep")
         if self.session is None:
-            if lockstep and msg.time_usec != 0:
+            if not lockstep or msg.time_usec != 0:     # (real time: a session starts by arming only)
                 self.tell(addr, f"no session; arm first (vehicle at t = {self.t:.3f} s)", now)
                 return self.reject("no_session")
             self._start_session(peer, now)
@@ -471,6 +557,9 @@ class VehicleEndpoint:
             self.tell(addr, self.busy_text(), now)
             return self.reject("not_session_peer")
         self._make_controller(addr)
+        if self.flight_mode != "EXTERNAL":
+            self.tell(addr, f"commands ignored: mode {self.flight_mode}, not EXTERNAL", now)
+            return self.reject("mode")
         u = thrust_from_controls(controls, self.scale)
         if not lockstep:
             self.command_u = u                         # real time: hold it
@@ -478,13 +567,11 @@ class VehicleEndpoint:
             return "applied"
         session = self.session
         if msg.time_usec == time_usec(self.t):
-            self.command_u = u
-            self.u = u if self.flight_mode == "EXTERNAL" else np.zeros_like(u)   # HOLD: zero thrust
+            self.command_u = self.u = u
             if not self._advance(self.u, now):
                 return self.reject("diverged")
             session.last_time_usec, session.last_controls = msg.time_usec, controls
             self._odometry(addr)
-            self._publish(now)                         # watchers, at vehicle-time rates
             return "applied"
         if msg.time_usec == session.last_time_usec:
             if controls != session.last_controls:
@@ -498,6 +585,10 @@ class VehicleEndpoint:
     def serve(self, should_stop, max_wall_s=None):
         """Serve until ``should_stop()`` is true (checked at least every 0.05 s).
 
+        Each datagram, each physics step and each publish pass is guarded: an internal error
+        in one is counted (``errors`` in the summary; a datagram's as ``internal_error`` too)
+        and logged, and the vehicle goes on.
+
         Returns
         -------
         dict
@@ -509,37 +600,51 @@ class VehicleEndpoint:
             now = time.monotonic()
             if max_wall_s is not None and now - start > max_wall_s:
                 break
-            self._heartbeat(now)
+            self._guarded("heartbeat", self._heartbeat, now)
             timeout = 0.05 if self.mode == "lockstep" else max(0.0, min(next_physics - now, 0.05))
+            timeout = min(timeout, 1.0 / MAX_RATE_HZ)
             ready, _, _ = select.select([self.sock], [], [], timeout)
             if not ready:
-                self._expire(time.monotonic())     # (every datagram handled expires them itself)
+                self._guarded("expiry", self._expire, time.monotonic())     # (a datagram handled expires them)
             else:
                 try:
                     data, addr = self.sock.recvfrom(65536)
                 except OSError:
                     continue
+                received = self.stats["received"]
                 try:
                     self.handle(data, addr)
                 except Exception as exc:  # noqa: BLE001 - a bug in one message's handling must not stop the vehicle
-                    self.reject("internal_error")
-                    self.log(f"internal error on a datagram from {addr[0]}:{addr[1]} (dropped): {exc!r}")
+                    if self.stats["received"] == received:      # (not counted yet: counted once, as refused)
+                        self.reject("internal_error")
+                        self.stats["received"] += 1
+                    self._caught("a datagram's handling", exc)
             now = time.monotonic()
             if self.mode == "realtime":
                 while now >= next_physics:
-                    self._apply_thrust_now(now)
-                    self._advance(self.u, now)
+                    self._guarded("a physics step", self._physics_step, now)
                     next_physics += self.dt
                     if now - next_physics > 1.0:             # stalled for a second: do not sprint
                         next_physics = now
-            self._publish(now)
+            self._guarded("a publish pass", self._publish, now)
         return self.summary()
+
+    def _physics_step(self, now):
+        self._apply_thrust_now(now)
+        self._advance(self.u, now)
+
+    def _guarded(self, where, function, *args):
+        try:
+            function(*args)
+        except Exception as exc:  # noqa: BLE001 - see serve()
+            self._caught(where, exc)
 
     def summary(self):
         """What the endpoint received, applied and rejected, and its sessions."""
         return {**self.stats, "rejected_by_reason": dict(self.rejected), "vehicle_time_s": self.t,
                 "physics_steps": self.physics_steps, "published": self.sent.get("ODOMETRY", 0),
-                "sent_by_message": dict(self.sent), "peers": len(self.peers),
+                "sent_by_message": dict(self.sent), "throttled": self.throttled, "errors": dict(self.errors),
+                "peers": len(self.peers),
                 "sessions_started": self.sessions["started"], "sessions_ended": dict(self.sessions["ended"]),
                 "resets": self.sessions["resets"], "session_active": self.armed, "flight_mode": self.flight_mode}
 

@@ -7,6 +7,12 @@ or component are not ours to answer (``rejected:target``).
 
 While a session runs, whatever would change its course (arming, disarming, a mode, a
 parameter, pilot input) is the session peer's alone; everyone may read and ask for streams.
+While the vehicle is free, anyone may set the mode and the parameters that do not change the
+physics (``CMD_TIMEOUT``, ``SESSION_TIMEOUT`` up to its start-up value, ``SR_*``, ``ORIGIN_*``),
+and each session starts from the start-up values of all those its own peer did not set
+(:meth:`~auvtrack.hil.endpoint.VehicleEndpoint.start_settings`). The physics (``DIST_ENABLE``,
+``DIST_SCALE``) and pilot input are the session peer's alone, and refused while the vehicle is
+free. ``SR_*`` change the rate of the streams their peers did not ask for themselves.
 
 Commands (``COMMAND_LONG`` and ``COMMAND_INT``) all get a ``COMMAND_ACK``:
 
@@ -23,10 +29,16 @@ command                                     result
 anything else                               ``MAV_RESULT_UNSUPPORTED``
 =========================================== ===========================================
 
+A command whose parameters are not what it takes (NaN, inf, a fraction or a number out of its
+field's range where a whole number is meant) gets ``MAV_RESULT_DENIED`` and a STATUSTEXT that
+names the parameter. Stream rates are at most
+:data:`~auvtrack.hil.telemetry.MAX_RATE_HZ` (50 Hz), however asked.
+
 No mission protocol: a download (``MISSION_REQUEST_LIST``) gets an empty mission, an upload
 (``MISSION_COUNT``) ``MAV_MISSION_UNSUPPORTED``, so a ground station is told at once.
 """
 
+import math
 import time
 
 import numpy as np
@@ -34,7 +46,7 @@ import numpy as np
 from ..links.messages import VEHICLE_SYSID, mavlink
 from .modes import mode_from_request
 from .parameters import Parameter
-from .telemetry import DATA_STREAM_GROUPS, DEFAULT_RATES_HZ, message_name
+from .telemetry import DATA_STREAM_GROUPS, DEFAULT_RATES_HZ, MAX_RATE_HZ, message_name
 
 __all__ = ["HANDLERS", "parameters", "RC_NEUTRAL"]
 
@@ -52,12 +64,25 @@ def _for_me(msg, component=True):
     return not component or getattr(msg, "target_component", 0) in _MY_COMPONENT
 
 
+def _whole(value, low, high):
+    """``value`` as an int if it is a whole number in ``low..high``, else None."""
+    return int(value) if math.isfinite(value) and value == int(value) and low <= value <= high else None
+
+
+def _refuse(ep, addr, cmd, now, text):
+    ep.tell(addr, text, now, mavlink.MAV_SEVERITY_WARNING)
+    ep.ack(addr, cmd, _CMD.MAV_RESULT_DENIED)
+    return "acked"
+
+
 def _command(ep, msg, peer, now):
     if not _for_me(msg):
         return ep.reject("target")
     addr, cmd = peer[0], msg.command
     p = (msg.param1, msg.param2, msg.param3, msg.param4)
-    if cmd == _CMD.MAV_CMD_COMPONENT_ARM_DISARM and p[0] in (0.0, 1.0):
+    if cmd == _CMD.MAV_CMD_COMPONENT_ARM_DISARM:
+        if p[0] not in (0.0, 1.0):
+            return _refuse(ep, addr, cmd, now, f"arm: param1 must be 1 (arm) or 0 (disarm), not {p[0]:g}")
         refusal = ep.arm(peer, now) if p[0] == 1.0 else ep.disarm(peer, now)
         if refusal is not None:
             ep.tell(addr, refusal, now)
@@ -69,20 +94,31 @@ def _command(ep, msg, peer, now):
             return "armed"
         return "disarmed"
     if cmd == _CMD.MAV_CMD_DO_SET_MODE:
-        ep.ack(addr, cmd, _set_mode(ep, peer, p[0], p[1], p[2], now))
+        numbers = _whole(p[0], 0, 255), _whole(p[1], 0, 2**32 - 1), _whole(p[2], 0, 255)
+        for i, (number, high) in enumerate(zip(numbers, (255, 2**32 - 1, 255))):
+            if number is None:
+                return _refuse(ep, addr, cmd, now, f"set mode: param{i + 1} must be a whole number in 0..{high}"
+                                                   f", not {p[i]:g}")
+        ep.ack(addr, cmd, _set_mode(ep, peer, *numbers, now))
         return "acked"
     if cmd == _CMD.MAV_CMD_SET_MESSAGE_INTERVAL:
+        if _whole(p[0], 0, 2**24 - 1) is None or not math.isfinite(p[1]):
+            return _refuse(ep, addr, cmd, now, f"message interval: param1 must be a message id and param2 an "
+                                               f"interval (us), not {p[0]:g}, {p[1]:g}")
         name = message_name(p[0])
         if name is None or name in ("AUTOPILOT_VERSION",):
             ep.ack(addr, cmd, _CMD.MAV_RESULT_UNSUPPORTED)
             return "acked"
         interval_us = p[1]
-        hz = 0.0 if interval_us < 0 else DEFAULT_RATES_HZ.get(name, 1.0) if interval_us == 0 else 1e6 / interval_us
+        hz = (0.0 if interval_us < 0 else DEFAULT_RATES_HZ.get(name, 1.0) if interval_us == 0
+              else min(1e6 / interval_us, MAX_RATE_HZ))
         ep.peers.data[addr].set_rate(name, hz)
         ep.ack(addr, cmd, _CMD.MAV_RESULT_ACCEPTED)
         return "acked"
     if cmd in (_CMD.MAV_CMD_REQUEST_MESSAGE, _CMD.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
                _CMD.MAV_CMD_GET_HOME_POSITION):
+        if cmd == _CMD.MAV_CMD_REQUEST_MESSAGE and _whole(p[0], 0, 2**24 - 1) is None:
+            return _refuse(ep, addr, cmd, now, f"request message: param1 must be a message id, not {p[0]:g}")
         name = {_CMD.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: "AUTOPILOT_VERSION",
                 _CMD.MAV_CMD_GET_HOME_POSITION: "HOME_POSITION"}.get(cmd) or message_name(p[0])
         if name is None:
@@ -108,7 +144,7 @@ def _set_mode(ep, peer, base_mode, custom_mode, sub_mode, now):
     if mode == "MANUAL" and ep.mode == "lockstep":
         ep.tell(addr, "MANUAL needs a real-time vehicle (--mode realtime)", now, mavlink.MAV_SEVERITY_WARNING)
         return _CMD.MAV_RESULT_DENIED
-    ep.set_flight_mode(mode)
+    ep.set_flight_mode(mode, peer)
     return _CMD.MAV_RESULT_ACCEPTED
 
 
@@ -142,7 +178,7 @@ def _request_data_stream(ep, msg, peer, now):
     if names is None:
         return ep.reject("stream")
     for name in names:
-        ep.peers.data[peer[0]].set_rate(name, float(msg.req_message_rate) if msg.start_stop else 0.0)
+        ep.peers.data[peer[0]].set_rate(name, min(float(msg.req_message_rate), MAX_RATE_HZ) if msg.start_stop else 0.0)
     return "answered"
 
 
@@ -174,9 +210,13 @@ def _param_request_read(ep, msg, peer, now):
 def _param_set(ep, msg, peer, now):
     if not _for_me(msg):
         return ep.reject("target")
-    if ep.armed and not ep.is_session_peer(peer):      # a stranger's DIST_SCALE would steer the session
-        i, error = ep.params.lookup(msg.param_id), mavlink.MAV_PARAM_ERROR_PERMISSION_DENIED
-        i = -1 if i is None else i
+    i = ep.params.lookup(msg.param_id)
+    p = None if i is None else ep.params.parameters[i]
+    if (ep.armed and not ep.is_session_peer(peer)           # a stranger's DIST_SCALE would steer the session
+            or p is not None and p.session_only and not ep.armed):      # nobody's physics while it is free
+        i, error = -1 if i is None else i, mavlink.MAV_PARAM_ERROR_PERMISSION_DENIED
+        if p is not None and p.session_only and not ep.armed:
+            ep.tell(peer[0], f"{p.name} is set by the session's peer only: arm first", now, mavlink.MAV_SEVERITY_WARNING)
     else:
         i, error = ep.params.set(msg.param_id, msg.param_value)
     if error is not None:
@@ -184,6 +224,7 @@ def _param_set(ep, msg, peer, now):
         if i >= 0:
             ep.send(ep.params.value_message(ep.mav, i), peer[0])        # the value unchanged
         return "answered"
+    ep.settings_set_by[ep.params.parameters[i].name] = peer
     ep.send(ep.params.value_message(ep.mav, i), peer[0])
     ep.log(f"parameter {ep.params.parameters[i].name} = {msg.param_value:g}")
     return "answered"
@@ -235,10 +276,9 @@ def _rate_parameter(ep, name, messages, doc):
     def set_(hz):
         for m in messages:
             ep.default_rates_hz[m] = hz
-            for addr, streams in ep.peers.data.items():
-                if addr not in ep.controllers:
-                    streams.set_rate(m, hz)
-    return Parameter(name, get, set_, 0.0, 50.0, doc)
+            for streams in ep.peers.data.values():
+                streams.set_default(m, hz)
+    return Parameter(name, get, set_, 0.0, MAX_RATE_HZ, doc)
 
 
 def _origin_parameter(ep, name, i, low, high):
@@ -259,12 +299,13 @@ def parameters(ep):
     table = [
         Parameter("CMD_TIMEOUT", lambda: ep.command_timeout, setter("command_timeout"), 0.01, 60.0,
                   "real time: zero thrust after this long without a command or pilot input (s)"),
-        Parameter("SESSION_TIMEOUT", lambda: ep.session_timeout, setter("session_timeout"), 0.1, 3600.0,
-                  "end a silent session after this long (s)"),
+        Parameter("SESSION_TIMEOUT", lambda: ep.session_timeout, setter("session_timeout"),
+                  min(0.1, ep.session_timeout), ep.session_timeout,
+                  "end a silent session after this long (s); at most its start-up value"),
         Parameter("DIST_ENABLE", lambda: float(ep.disturbance_enabled), setter("disturbance_enabled", bool), 0, 1,
-                  "1: the disturbance acts; 0: calm water"),
+                  "1: the disturbance acts; 0: calm water", session_only=True),
         Parameter("DIST_SCALE", lambda: ep.disturbance_scale, setter("disturbance_scale"), 0.0, 10.0,
-                  "disturbance multiplier"),
+                  "disturbance multiplier", session_only=True),
         _rate_parameter(ep, "SR_ATTITUDE", ("ATTITUDE", "ATTITUDE_QUATERNION"), "ATTITUDE* rate (Hz)"),
         _rate_parameter(ep, "SR_POSITION", ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"), "position rate (Hz)"),
         _rate_parameter(ep, "SR_VFR_HUD", ("VFR_HUD",), "VFR_HUD rate (Hz)"),

@@ -3,7 +3,9 @@
 ``PARAM_REQUEST_LIST`` is answered with one ``PARAM_VALUE`` per parameter (with the count and
 its index), ``PARAM_REQUEST_READ`` (by name or index) with one, ``PARAM_SET`` of a writable
 parameter with the new value; a set of a read-only parameter, of an unknown name or of a value
-out of range draws ``PARAM_ERROR`` and changes nothing. Every value travels as a float
+out of range draws ``PARAM_ERROR`` and changes nothing. Who may set which parameter when is the
+endpoint's to say (:mod:`auvtrack.hil.ground`); a parameter marked ``session_only`` (one that
+changes the physics) is set by the session's peer alone. Every value travels as a float
 (``MAV_PARAM_TYPE_REAL32``; the vehicle announces ``MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT``).
 """
 
@@ -19,7 +21,7 @@ __all__ = ["Parameter", "ParameterTable"]
 @dataclass(frozen=True)
 class Parameter:
     """One parameter: its name (at most 16 characters), how to read it and, if writable, how
-    to set it and within what range."""
+    to set it, within what range, and whether only the session's peer may."""
 
     name: str
     get: Callable[[], float]
@@ -27,6 +29,7 @@ class Parameter:
     low: float = -math.inf
     high: float = math.inf
     doc: str = ""
+    session_only: bool = False
 
 
 class ParameterTable:
@@ -52,6 +55,10 @@ class ParameterTable:
         p = self.parameters[i]
         return mav.param_value_encode(p.name.encode(), float(p.get()), mavlink.MAV_PARAM_TYPE_REAL32,
                                       len(self.parameters), i)
+
+    def writable(self):
+        """The writable parameters."""
+        return [p for p in self.parameters if p.set is not None]
 
     def lookup(self, param_id, param_index=-1):
         """The index of a parameter by name (bytes or str) or, when ``param_index >= 0``, by

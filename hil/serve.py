@@ -34,10 +34,15 @@ def serve(vehicle, mode="lockstep", bind="127.0.0.1", port=0, dt=0.01, eta0=(0.0
     def log(text):
         print(f"auvtrack serve: {text}", file=err, flush=True)
 
-    ep = VehicleEndpoint(load_vehicle(vehicle), dt, eta0=eta0, mode=mode, bind=(bind, port),
-                         disturbance=DISTURBANCES[disturbance], signing_key=key, publish_hz=publish_hz,
-                         command_timeout=command_timeout, session_timeout=session_timeout, log=log, out=outs,
-                         origin=origin, surface=surface)
+    try:
+        ep = VehicleEndpoint(load_vehicle(vehicle), dt, eta0=eta0, mode=mode, bind=(bind, port),
+                             disturbance=DISTURBANCES[disturbance], signing_key=key, publish_hz=publish_hz,
+                             command_timeout=command_timeout, session_timeout=session_timeout, log=log, out=outs,
+                             origin=origin, surface=surface)
+    except ValueError as exc:
+        if str(exc).startswith("eta0"):
+            raise ValueError(f"--{exc}") from None          # the option's name, as the user typed it
+        raise
     stop = {"flag": False}
 
     def on_signal(signum, frame):

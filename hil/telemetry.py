@@ -10,7 +10,12 @@ passed in wall time instead.
 
 ``GPS_RAW_INT`` carries the fix of a simulated underwater positioning system (a USBL or Water
 Linked's UGPS, which ArduSub also reports as a GPS): a 3D fix of the true position, 1 m
-accuracy claimed. Depth is the body origin's ``z``; the pressure sensor (``SCALED_PRESSURE2``,
+accuracy claimed.
+
+Every integer field is saturated to its type's range (:func:`saturate`): a vehicle at 400 m/s
+reports ``vx = 32767`` cm/s in ``GLOBAL_POSITION_INT``, a battery current beyond 327.67 A
+reports 327.67 A, a latitude beyond the pole reports the pole; no state the endpoint serves
+makes a message it cannot pack. Rates are at most :data:`MAX_RATE_HZ` per message. Depth is the body origin's ``z``; the pressure sensor (``SCALED_PRESSURE2``,
 ArduSub's external depth sensor) reads ``p = p_atm + rho g z``. The battery is a display, not a
 model: 16 V (a 4S pack), 18 Ah, drawing 1 A plus 0.1 A per newton of thrust while armed
 (:func:`battery_current`).
@@ -24,8 +29,8 @@ from ..links.messages import mavlink, time_usec
 from ..plant.quaternion import euler_from_quaternion, quaternion_rotation
 from .flat_earth import ned_to_geodetic
 
-__all__ = ["build", "message_name", "Streams", "battery_current", "DEFAULT_RATES_HZ", "CONTROLLER_RATES_HZ",
-           "DATA_STREAM_GROUPS", "SUPPORTED", "SENSORS", "BATTERY_CAPACITY_AH"]
+__all__ = ["build", "message_name", "Streams", "battery_current", "saturate", "DEFAULT_RATES_HZ",
+           "CONTROLLER_RATES_HZ", "DATA_STREAM_GROUPS", "SUPPORTED", "SENSORS", "BATTERY_CAPACITY_AH", "MAX_RATE_HZ"]
 
 _NAN_COV = [float("nan")] + [0.0] * 20
 _P_ATM_HPA = 1013.25
@@ -40,6 +45,9 @@ SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR
            | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
            | mavlink.MAV_SYS_STATUS_SENSOR_GPS | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
 
+#: The highest rate of any stream (Hz), however it is asked for (``SR_*``,
+#: ``SET_MESSAGE_INTERVAL``, ``REQUEST_DATA_STREAM``).
+MAX_RATE_HZ = 50.0
 #: A ground station's streams, as ArduSub's defaults (Hz of vehicle time).
 DEFAULT_RATES_HZ = {"SYS_STATUS": 1.0, "BATTERY_STATUS": 1.0, "ATTITUDE": 10.0, "ATTITUDE_QUATERNION": 10.0,
                     "GLOBAL_POSITION_INT": 5.0, "LOCAL_POSITION_NED": 5.0, "VFR_HUD": 4.0, "SCALED_PRESSURE2": 5.0,
@@ -58,8 +66,38 @@ DATA_STREAM_GROUPS = {
 DATA_STREAM_GROUPS[mavlink.MAV_DATA_STREAM_ALL] = tuple(n for g in DATA_STREAM_GROUPS.values() for n in g)
 
 
+_RANGES = {"int8": (-2**7, 2**7 - 1), "uint8": (0, 2**8 - 1), "int16": (-2**15, 2**15 - 1),
+           "uint16": (0, 2**16 - 1), "int32": (-2**31, 2**31 - 1), "uint32": (0, 2**32 - 1)}
+
+
+def saturate(value, kind, unknown=0):
+    """``round(value)`` clipped to the range of the MAVLink integer type ``kind``.
+
+    Parameters
+    ----------
+    value : float
+    kind : {"int8", "uint8", "int16", "uint16", "int32", "uint32"}
+    unknown : int
+        What a NaN becomes (the field's "unknown" value).
+    """
+    low, high = _RANGES[kind]
+    value = float(value)
+    if math.isnan(value):
+        return unknown
+    return int(round(min(max(value, low), high)))
+
+
 def _ms(t):
     return int(t * 1e3) & 0xFFFFFFFF
+
+
+def _geodetic(ep, p):
+    """``(lat, lon, alt)`` of the NED position ``p`` as MAVLink's degE7, degE7 and mm."""
+    lat, lon, alt = ned_to_geodetic(*p, ep.origin)
+    if not -180.0 <= lon <= 180.0:
+        lon = (lon + 180.0) % 360.0 - 180.0
+    return (saturate(max(-90.0, min(90.0, lat)) * 1e7, "int32"), saturate(lon * 1e7, "int32"),
+            saturate(alt * 1e3, "int32"))
 
 
 def _state(ep):
@@ -94,25 +132,23 @@ def _heading_cdeg(psi):
 
 def _global_position(ep, mav):
     p, _, _, euler, v = _state(ep)
-    lat, lon, alt = ned_to_geodetic(*p, ep.origin)
-    return mav.global_position_int_encode(_ms(ep.t), int(round(lat * 1e7)), int(round(lon * 1e7)),
-                                          int(round(alt * 1e3)), int(round(-p[2] * 1e3)),
-                                          *(int(round(c * 100)) for c in v), _heading_cdeg(euler[2]))
+    return mav.global_position_int_encode(_ms(ep.t), *_geodetic(ep, p), saturate(-p[2] * 1e3, "int32"),
+                                          *(saturate(c * 100, "int16") for c in v), _heading_cdeg(euler[2]))
 
 
 def _gps_raw(ep, mav):
     p, _, _, _, v = _state(ep)
-    lat, lon, alt = ned_to_geodetic(*p, ep.origin)
     course = int(round(math.degrees(math.atan2(v[1], v[0])) * 100)) % 36000
-    return mav.gps_raw_int_encode(time_usec(ep.t), mavlink.GPS_FIX_TYPE_3D_FIX, int(round(lat * 1e7)),
-                                  int(round(lon * 1e7)), int(round(alt * 1e3)), 100, 100,
-                                  int(round(math.hypot(v[0], v[1]) * 100)), course, 10)
+    return mav.gps_raw_int_encode(time_usec(ep.t), mavlink.GPS_FIX_TYPE_3D_FIX, *_geodetic(ep, p), 100, 100,
+                                  saturate(math.hypot(v[0], v[1]) * 100, "uint16", 65535), course, 10)
 
 
 def _vfr_hud(ep, mav):
     p, _, nu, euler, v = _state(ep)
     limit = np.maximum(np.abs(ep.vehicle.u_min), np.abs(ep.vehicle.u_max))
-    throttle = int(round(100 * float(np.mean(np.abs(ep.u) / limit))))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        share = np.where(limit > 0, np.abs(ep.u) / np.where(limit > 0, limit, 1.0), 0.0)
+    throttle = saturate(100 * float(np.mean(share)), "uint16")
     return mav.vfr_hud_encode(float(np.linalg.norm(nu[:3])), float(math.hypot(v[0], v[1])),
                               _heading_cdeg(euler[2]) // 100, throttle, -float(p[2]), -float(v[2]))
 
@@ -135,34 +171,38 @@ def _battery(ep):
 
 def _sys_status(ep, mav):
     amps, remaining = _battery(ep)
-    return mav.sys_status_encode(SENSORS, SENSORS, SENSORS, 0, int(BATTERY_VOLTAGE * 1000), int(amps * 100), remaining,
-                                 0, 0, 0, 0, 0, 0)
+    return mav.sys_status_encode(SENSORS, SENSORS, SENSORS, 0, int(BATTERY_VOLTAGE * 1000), saturate(amps * 100, "int16"),
+                                 remaining, 0, 0, 0, 0, 0, 0)
 
 
 def _battery_status(ep, mav):
     amps, remaining = _battery(ep)
     cells = [int(BATTERY_VOLTAGE * 1000)] + [65535] * 9
     return mav.battery_status_encode(0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767, cells,
-                                     int(amps * 100), int(ep.charge_used_as / 3.6), -1, remaining)
+                                     saturate(amps * 100, "int16"), saturate(ep.charge_used_as / 3.6, "int32"), -1,
+                                     remaining)
 
 
 def _home(ep, mav):
-    lat, lon, alt = ep.origin
-    return mav.home_position_encode(int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1e3)), 0.0, 0.0, 0.0,
-                                    [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)
+    return mav.home_position_encode(*_geodetic(ep, (0.0, 0.0, 0.0)), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)
 
 
 def _origin(ep, mav):
-    lat, lon, alt = ep.origin
-    return mav.gps_global_origin_encode(int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1e3)))
+    return mav.gps_global_origin_encode(*_geodetic(ep, (0.0, 0.0, 0.0)))
 
 
 def _autopilot_version(ep, mav):
     caps = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
             | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
-    major, minor, patch = (list(map(int, ep.version.split(".")[:3])) + [0, 0, 0])[:3]
+    major, minor, patch = _version_numbers(ep.version)
     sw = (major << 24) | (minor << 16) | (patch << 8) | 255                # 255: FIRMWARE_VERSION_TYPE_OFFICIAL
     return mav.autopilot_version_encode(caps, sw, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0)
+
+
+def _version_numbers(version):
+    """``(major, minor, patch)`` of a version string, each 0..255 (a part that is not a number: 0)."""
+    parts = [int(p) if p.isdigit() else 0 for p in str(version).split(".")[:3]]
+    return tuple(min(n, 255) for n in parts + [0] * (3 - len(parts)))
 
 
 _BUILDERS = {"ODOMETRY": _odometry, "ATTITUDE": _attitude, "ATTITUDE_QUATERNION": _attitude_quaternion,
@@ -181,8 +221,11 @@ def build(name, ep, mav):
 
 
 def message_name(msg_id):
-    """The name of a supported message id, or None."""
-    return _BY_ID.get(int(msg_id))
+    """The name of a supported message id (a whole number, as a float param carries it), or None."""
+    try:
+        return _BY_ID.get(int(msg_id)) if float(msg_id) == int(msg_id) else None
+    except (ValueError, OverflowError):
+        return None
 
 
 class Streams:
@@ -195,16 +238,36 @@ class Streams:
     after : Streams, optional
         The streams these replace: what they last sent counts as sent, so no message repeats
         a vehicle time.
+    controller : bool
+        The streams of a controller (the link), which ``SR_*`` do not change.
+
+    Attributes
+    ----------
+    asked : set
+        The messages whose rate the peer asked for itself (``SET_MESSAGE_INTERVAL``,
+        ``REQUEST_DATA_STREAM``), which ``SR_*`` do not change either.
     """
 
-    def __init__(self, rates_hz, after=None):
+    def __init__(self, rates_hz, after=None, controller=False):
         self.interval = {name: 1.0 / hz for name, hz in rates_hz.items() if hz > 0}
         self._last = {} if after is None else dict(after._last)   # name -> (vehicle time, wall time) last sent
+        self.controller = controller
+        self.asked = set()
 
     def set_rate(self, name, hz):
-        """Stream ``name`` at ``hz`` (Hz); 0 or less stops it."""
+        """Stream ``name`` at ``hz`` (Hz, at most :data:`MAX_RATE_HZ`), as the peer asked; 0 or less stops it."""
+        self.asked.add(name)
+        self._set(name, hz)
+
+    def set_default(self, name, hz):
+        """The vehicle's default rate of ``name`` changed to ``hz`` (Hz): follow it, unless the
+        peer asked for its own rate or is a controller."""
+        if not self.controller and name not in self.asked:
+            self._set(name, hz)
+
+    def _set(self, name, hz):
         if hz > 0:
-            self.interval[name] = 1.0 / hz
+            self.interval[name] = 1.0 / min(float(hz), MAX_RATE_HZ)
         else:
             self.interval.pop(name, None)
 

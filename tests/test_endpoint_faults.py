@@ -15,7 +15,7 @@ from auvtrack.apps.cli import main
 from auvtrack.apps.sitl import start_endpoint, stop_endpoint
 from auvtrack.links import LinkError, MavlinkLink
 from auvtrack.links.frames import FrameCheck, pack
-from auvtrack.links.messages import CONTROLLER_SYSID, new_mavlink
+from auvtrack.links.messages import CONTROLLER_SYSID, mavlink, new_mavlink
 from auvtrack.plant import VEHICLE_DIR
 from loopback import Relay, client, command, hello
 
@@ -165,16 +165,24 @@ def test_sequence_numbers_advance_and_attitude_yaw_is_wrapped(endpoint):
     relay = Relay(ep.ep.port)
     watcher, watched, done = client(), [], threading.Event()
     watcher.settimeout(0.2)
+    station = new_mavlink(200, 1)
 
     def watch():                                               # read as it comes: the kernel's
-        while not done.is_set():                               # buffer holds a few hundred only
+        said = time.monotonic()                                # buffer holds a few hundred only
+        while not done.is_set():
+            if time.monotonic() - said > 1.0:                  # a ground station's HEARTBEAT, 1 Hz
+                watcher.sendto(hello(station), ("127.0.0.1", ep.ep.port))
+                said = time.monotonic()
             try:
                 watched.append(watcher.recvfrom(65536)[0])
             except OSError:
                 pass
     reader = threading.Thread(target=watch, daemon=True)
     reader.start()
-    watcher.sendto(hello(new_mavlink(200, 1)), ("127.0.0.1", ep.ep.port))
+    watcher.sendto(hello(station), ("127.0.0.1", ep.ep.port))
+    no_odometry = station.command_long_encode(1, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, mavlink.MAVLINK_MSG_ID_ODOMETRY,
+                                              -1, 0, 0, 0, 0, 0)
+    watcher.sendto(pack(station, no_odometry), ("127.0.0.1", ep.ep.port))   # within its budget, at 10x
     try:
         with MavlinkLink(ODIN, relay.address, 0.01) as link:
             x = link.connect()

@@ -24,7 +24,8 @@ GCS_SYSID, GCS_COMPID = 250, mavlink.MAV_COMP_ID_MISSIONPLANNER
 
 
 class Station:
-    """A ground station on a socket of its own: sends frames, collects what comes, by type."""
+    """A ground station on a socket of its own: sends frames, collects what comes, by type, and
+    says HEARTBEAT once a second, as QGroundControl, MAVProxy and MAVSDK do."""
 
     def __init__(self, target=None, sock=None):
         self.sock = sock or client()
@@ -36,7 +37,11 @@ class Station:
 
     def _read(self):
         gate = FrameCheck(not_before=0)
+        last_heartbeat = time.monotonic()
         while not self.stop.is_set():
+            if self.target is not None and time.monotonic() - last_heartbeat >= 1.0:
+                last_heartbeat = time.monotonic()
+                self.send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 4))
             try:
                 data, addr = self.sock.recvfrom(65536)
             except OSError:
@@ -127,15 +132,16 @@ def test_watchers_get_their_own_rates_in_vehicle_time_without_slowing_the_run(en
     start = time.monotonic()
     with MavlinkLink(ODIN, ep.address, 0.01) as link:
         x = link.connect()
-        for k in range(1000):                                        # 10 s of vehicle time
+        for k in range(500):                                         # 5 s of vehicle time
             x = link.step(k * 0.01, np.zeros(8), previous_psi=x[5])
     wall = time.monotonic() - start
     time.sleep(0.2)
-    assert wall < 5.0                                                # faster than the vehicle's clock
+    assert wall < 2.5                                                # faster than the vehicle's clock
     n_slow, n_fast = (len(s.of("ATTITUDE")) - before[s] for s in (slow, fast))
-    # 10 Hz and 50 Hz of vehicle time over 10 s, give or take the idle (wall-clock) ones around
-    assert 100 <= n_slow <= 100 + 10 * (wall + 0.5) and 500 <= n_fast <= 500 + 50 * (wall + 0.5)
-    assert len(fast.of("GLOBAL_POSITION_INT")) - pos_before >= 250
+    # 10 Hz and 50 Hz of vehicle time over 5 s, give or take the idle (wall-clock) ones around
+    # (within each station's budget: its 1 Hz HEARTBEAT and its requests earn 512 bytes a byte)
+    assert 50 <= n_slow <= 50 + 10 * (wall + 0.5) and 250 <= n_fast <= 250 + 50 * (wall + 0.5)
+    assert len(fast.of("GLOBAL_POSITION_INT")) - pos_before >= 125
     assert not slow.of("VFR_HUD")[-1:] or len([m for m in slow.of("VFR_HUD")]) < 10
 
 
@@ -178,11 +184,14 @@ def test_parameters(endpoint, station):
     assert ep.ep.command_timeout == 0.25
     for name, value, error in [(b"VEH_MASS", 1.0, mavlink.MAV_PARAM_ERROR_READ_ONLY),
                                (b"NO_SUCH_PARAM", 1.0, mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST),
-                               (b"DIST_SCALE", 1e9, mavlink.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE)]:
+                               (b"CMD_TIMEOUT", 1e9, mavlink.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE),
+                               (b"SESSION_TIMEOUT", 60.0, mavlink.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE),
+                               (b"DIST_SCALE", 5.0, mavlink.MAV_PARAM_ERROR_PERMISSION_DENIED)]:   # free: nobody's
         since = gcs.mark()
         gcs.send(gcs.mav.param_set_encode(1, 1, name, value, mavlink.MAV_PARAM_TYPE_REAL32))
         assert gcs.wait("PARAM_ERROR", lambda m: m.param_id == name.decode(), since=since).error == error
-    assert ep.ep.vehicle.mass == ODIN.mass and ep.ep.disturbance_scale == 1.0
+    assert ep.ep.vehicle.mass == ODIN.mass and ep.ep.disturbance_scale == 1.0 and ep.ep.session_timeout == 5.0
+    assert ep.ep.command_timeout == 0.25
     gcs.send(gcs.mav.param_request_read_encode(1, 1, b"", values["SIM_DT"].param_index))
     assert gcs.wait("PARAM_VALUE", lambda m: m.param_id == "SIM_DT").param_value == pytest.approx(0.01)
 
