@@ -11,7 +11,7 @@ per byte of valid frames it has sent, replies, streams and announcements togethe
 peers, named by the operator, excepted); a stream runs at most
 :data:`~auvtrack.hil.telemetry.MAX_RATE_HZ` (50 Hz) however it is asked for. Telemetry is paced
 by the vehicle's clock: a publish pass runs when the vehicle's time has advanced (a lockstep
-step, a real-time physics step) or, while it stands still, every 1/50 s of wall time, never
+step, a real-time physics step) or, while it stands still, every 1/100 s of wall time, never
 because a datagram came.
 
 Sessions. The vehicle is commanded by one peer at a time, its *session peer* (address,
@@ -94,6 +94,7 @@ STATE_LIMIT = 1e6
 START_LIMIT = STATE_LIMIT / 2
 _NAN_COV = [float("nan")] + [0.0] * 20
 _TELL_INTERVAL = 1.0                 # s between two refusals told to one address
+_PUBLISH_TICK = 0.5 / MAX_RATE_HZ    # s between two publish passes while the vehicle's time stands still
 _START_MODE = "EXTERNAL"             # the mode every session starts in (unless its peer set another)
 
 
@@ -440,8 +441,8 @@ class VehicleEndpoint:
 
     def _publish(self, now):
         """Every peer's due telemetry streams: once per step of the vehicle's time or, while it
-        stands still, once per 1/:data:`~auvtrack.hil.telemetry.MAX_RATE_HZ` s of wall time."""
-        if self.k == self._published[0] and now - self._published[1] < 1.0 / MAX_RATE_HZ:
+        stands still, once per ``1 / (2 MAX_RATE_HZ)`` s (0.01 s) of wall time."""
+        if self.k == self._published[0] and now - self._published[1] < _PUBLISH_TICK:
             return
         self._published = (self.k, now)
         t = self.t
@@ -602,7 +603,7 @@ class VehicleEndpoint:
                 break
             self._guarded("heartbeat", self._heartbeat, now)
             timeout = 0.05 if self.mode == "lockstep" else max(0.0, min(next_physics - now, 0.05))
-            timeout = min(timeout, 1.0 / MAX_RATE_HZ)
+            timeout = max(0.0, min(timeout, self._published[1] + _PUBLISH_TICK - now))
             ready, _, _ = select.select([self.sock], [], [], timeout)
             if not ready:
                 self._guarded("expiry", self._expire, time.monotonic())     # (a datagram handled expires them)

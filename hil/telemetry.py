@@ -276,8 +276,12 @@ class Streams:
         out = []
         for name, interval in self.interval.items():
             last = self._last.get(name)
-            if (last is None or t < last[0] or t - last[0] >= interval - 1e-9     # (t < last: a new session)
-                    or (t == last[0] and wall - last[1] >= interval)):
+            if last is None or t < last[0] or t - last[0] >= interval - 1e-9:     # (t < last: a new session)
                 self._last[name] = (t, wall)
-                out.append(name)
+            elif t == last[0] and wall - last[1] >= interval - 1e-9:
+                # on the wall clock's grid, so that late passes do not lower the rate
+                self._last[name] = (t, last[1] + interval if wall - last[1] < 2 * interval else wall)
+            else:
+                continue
+            out.append(name)
         return out
