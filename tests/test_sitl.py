@@ -158,6 +158,8 @@ def test_realtime_rates_and_command_timeout(endpoint):
     try:
         sock.sendto(_hello(mav), addr)
         _odometry(sock)
+        sock.sendto(pack(mav, mav.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)), addr)   # arm: a session
+        _odometry(sock)
         t0, steps0, stamps = time.monotonic(), ep.ep.physics_steps, []
         next_cmd = t0
         while time.monotonic() - t0 < 3.0:
