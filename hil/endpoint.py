@@ -25,12 +25,13 @@ another session at t = 12.300 s"), at most one per second per address.
 
 A session starts from a known state (:meth:`VehicleEndpoint.start_settings`): mode EXTERNAL
 and the start-up value of every writable parameter (``CMD_TIMEOUT``, ``SESSION_TIMEOUT``,
-``DIST_*``, ``SR_*``, ``ORIGIN_*``), except those its own peer set while the vehicle was free;
-no pilot input, no held command, no failsafe. While the vehicle is free a non-peer may set the
-mode and the parameters that do not touch the physics, which last until the next session starts
-unless that session's peer set them; the disturbance (``DIST_*``) and pilot input are the
-session peer's alone, and ``SESSION_TIMEOUT`` is never longer than ``session_timeout``, so
-nobody can change the physics or hold the vehicle for longer than the operator allowed.
+``DIST_*``, ``SR_*``, ``ORIGIN_*``) but those its own peer set; no pilot input, no held
+command, no failsafe. While the vehicle is free, anyone may set the mode and the parameters
+that do not touch the physics (``CMD_TIMEOUT``, ``SESSION_TIMEOUT``, ``SR_*``, ``ORIGIN_*``),
+and ask for streams of its own; what it sets lasts until a session of another peer starts.
+The disturbance (``DIST_*``) and pilot input are the session peer's alone, and
+``SESSION_TIMEOUT`` is never longer than ``session_timeout``: nobody but the session's peer
+changes the physics, and nobody holds the vehicle longer than the operator allowed.
 
 Lockstep: a ``HIL_ACTUATOR_CONTROLS`` with the lockstep flag and ``time_usec`` equal to the
 vehicle's time is applied for exactly one ``dt`` and answered with the ODOMETRY of the new
@@ -52,10 +53,9 @@ The vehicle never dies: its attitude is a unit quaternion (:mod:`auvtrack.plant.
 so any finite, in-range command can be simulated for ever; a state that still diverges
 (non-finite or beyond :data:`STATE_LIMIT`) is reported, the session ended and the vehicle
 reset to ``eta0`` at t = 0; an ``eta0`` or ``nu0`` beyond :data:`START_LIMIT` is refused at
-start-up, naming the component. Every
-telemetry field is saturated to its type's range (:func:`~auvtrack.hil.telemetry.saturate`),
-and each datagram, physics step and publish pass is guarded: an error in one is counted and
-logged, and the vehicle goes on.
+start-up, naming the component. Every telemetry field is saturated to its type's range
+(:func:`~auvtrack.hil.telemetry.saturate`), and each datagram, physics step and publish pass
+is guarded: an error in one is counted and logged, and the vehicle goes on.
 """
 
 import math

@@ -216,7 +216,8 @@ def _param_set(ep, msg, peer, now):
             or p is not None and p.session_only and not ep.armed):      # nobody's physics while it is free
         i, error = -1 if i is None else i, mavlink.MAV_PARAM_ERROR_PERMISSION_DENIED
         if p is not None and p.session_only and not ep.armed:
-            ep.tell(peer[0], f"{p.name} is set by the session's peer only: arm first", now, mavlink.MAV_SEVERITY_WARNING)
+            ep.tell(peer[0], f"{p.name} is set by the session's peer only: arm first", now,
+                    mavlink.MAV_SEVERITY_WARNING)
     else:
         i, error = ep.params.set(msg.param_id, msg.param_value)
     if error is not None:

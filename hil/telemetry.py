@@ -4,21 +4,22 @@ Every message is built from the endpoint's state on demand (:func:`build`). Each
 own streams (:class:`Streams`): a rate per message, ArduSub's defaults for a ground station,
 changed by ``SET_MESSAGE_INTERVAL`` and ``REQUEST_DATA_STREAM``. A stream is due when its
 interval has passed in vehicle time, so a lockstep run that goes 30 times faster than real
-time shows its watchers 30 times as many messages per second, and never waits for them; while
-the vehicle's time stands still (a lockstep vehicle between sessions), when its interval has
-passed in wall time instead.
+time shows its watchers 30 times as many messages per second (as their budgets allow), and
+never waits for them; while the vehicle's time stands still (a lockstep vehicle between
+sessions), when its interval has passed in wall time instead.
 
 ``GPS_RAW_INT`` carries the fix of a simulated underwater positioning system (a USBL or Water
 Linked's UGPS, which ArduSub also reports as a GPS): a 3D fix of the true position, 1 m
-accuracy claimed.
+accuracy claimed. Depth is the body origin's ``z``; the pressure sensor (``SCALED_PRESSURE2``,
+ArduSub's external depth sensor) reads ``p = p_atm + rho g z``. The battery is a display, not a
+model: 16 V (a 4S pack), 18 Ah, drawing 1 A plus 0.1 A per newton of thrust while armed
+(:func:`battery_current`).
 
 Every integer field is saturated to its type's range (:func:`saturate`): a vehicle at 400 m/s
 reports ``vx = 32767`` cm/s in ``GLOBAL_POSITION_INT``, a battery current beyond 327.67 A
 reports 327.67 A, a latitude beyond the pole reports the pole; no state the endpoint serves
-makes a message it cannot pack. Rates are at most :data:`MAX_RATE_HZ` per message. Depth is the body origin's ``z``; the pressure sensor (``SCALED_PRESSURE2``,
-ArduSub's external depth sensor) reads ``p = p_atm + rho g z``. The battery is a display, not a
-model: 16 V (a 4S pack), 18 Ah, drawing 1 A plus 0.1 A per newton of thrust while armed
-(:func:`battery_current`).
+makes a message it cannot pack. A stream runs at most :data:`MAX_RATE_HZ`, and what a peer is
+sent is bounded by its budget (:mod:`auvtrack.hil.peers`) besides.
 """
 
 import math
@@ -37,6 +38,7 @@ _P_ATM_HPA = 1013.25
 BATTERY_VOLTAGE = 16.0          # V
 BATTERY_CAPACITY_AH = 18.0      # Ah
 _IDLE_A, _A_PER_N = 1.0, 0.1    # A, A/N
+_MAX_CURRENT_A = 327.67         # A: SYS_STATUS and BATTERY_STATUS carry the current as int16 cA
 
 #: The sensors the vehicle simulates, for SYS_STATUS (present, enabled and healthy alike), and
 #: the pre-arm check (passed: the vehicle can always be armed).
@@ -164,23 +166,23 @@ def battery_current(u, armed):
 
 
 def _battery(ep):
-    amps = battery_current(ep.u, ep.armed)
+    """The current (A, at most the 327.67 A an int16 of cA carries) and the charge left (%)."""
+    amps = min(battery_current(ep.u, ep.armed), _MAX_CURRENT_A)
     remaining = max(0, int(round(100 * (1 - ep.charge_used_as / 3600 / BATTERY_CAPACITY_AH))))
     return amps, remaining
 
 
 def _sys_status(ep, mav):
     amps, remaining = _battery(ep)
-    return mav.sys_status_encode(SENSORS, SENSORS, SENSORS, 0, int(BATTERY_VOLTAGE * 1000), saturate(amps * 100, "int16"),
-                                 remaining, 0, 0, 0, 0, 0, 0)
+    return mav.sys_status_encode(SENSORS, SENSORS, SENSORS, 0, int(BATTERY_VOLTAGE * 1000), int(amps * 100), remaining,
+                                 0, 0, 0, 0, 0, 0)
 
 
 def _battery_status(ep, mav):
     amps, remaining = _battery(ep)
     cells = [int(BATTERY_VOLTAGE * 1000)] + [65535] * 9
     return mav.battery_status_encode(0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LIPO, 32767, cells,
-                                     saturate(amps * 100, "int16"), saturate(ep.charge_used_as / 3.6, "int32"), -1,
-                                     remaining)
+                                     int(amps * 100), saturate(ep.charge_used_as / 3.6, "int32"), -1, remaining)
 
 
 def _home(ep, mav):

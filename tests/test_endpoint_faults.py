@@ -180,8 +180,8 @@ def test_sequence_numbers_advance_and_attitude_yaw_is_wrapped(endpoint):
     reader = threading.Thread(target=watch, daemon=True)
     reader.start()
     watcher.sendto(hello(station), ("127.0.0.1", ep.ep.port))
-    no_odometry = station.command_long_encode(1, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, mavlink.MAVLINK_MSG_ID_ODOMETRY,
-                                              -1, 0, 0, 0, 0, 0)
+    no_odometry = station.command_long_encode(1, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                              mavlink.MAVLINK_MSG_ID_ODOMETRY, -1, 0, 0, 0, 0, 0)
     watcher.sendto(pack(station, no_odometry), ("127.0.0.1", ep.ep.port))   # within its budget, at 10x
     try:
         with MavlinkLink(ODIN, relay.address, 0.01) as link:

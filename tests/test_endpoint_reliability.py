@@ -124,7 +124,8 @@ def raw():
 
 STRANGER_SETTINGS = {
     "mode HOLD": lambda s: s.command(A.MAV_CMD_DO_SET_MODE, A.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 3),
-    "SET_MODE HOLD": lambda s: s.send(s.mav.set_mode_encode(1, A.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, (4 << 16) | (3 << 24))),
+    "SET_MODE HOLD": lambda s: s.send(s.mav.set_mode_encode(1, A.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                                                            (4 << 16) | (3 << 24))),
     "DIST_SCALE": lambda s: s.send(s.mav.param_set_encode(1, 1, b"DIST_SCALE", 5.0, A.MAV_PARAM_TYPE_REAL32)),
     "DIST_ENABLE": lambda s: s.send(s.mav.param_set_encode(1, 1, b"DIST_ENABLE", 0.0, A.MAV_PARAM_TYPE_REAL32)),
 }
