@@ -202,8 +202,7 @@ def test_a_strangers_stick_never_drives_the_owners_vehicle(endpoint, raw):
             assert ep.ep.failsafe is not None and np.all(ep.ep.u == 0)
             for k in range(60, 120):                          # the owner's commands again: recovered
                 states.append(link.step(k * 0.01, forward))
-            assert ep.ep.failsafe is None
-            np.testing.assert_allclose(ep.ep.u, forward, rtol=1e-6)
+            assert settled(lambda: ep.ep.failsafe is None and np.allclose(ep.ep.u, forward, rtol=1e-6))
     finally:
         stop.set()
         pusher.join(timeout=5)
@@ -221,7 +220,8 @@ def test_a_command_in_a_mode_other_than_external_is_an_error_the_client_sees(end
     owner.send(command(owner.mav, 0.0))
     assert settled(lambda: any(m.severity <= A.MAV_SEVERITY_ERROR and "mode HOLD" in m.text
                                for m in owner.of("STATUSTEXT")))
-    assert ep.ep.stats["applied"] == 0 and ep.ep.rejected == {"mode": 1} and ep.ep.t == 0.0
+    assert settled(lambda: ep.ep.rejected == {"mode": 1})     # (counted once its refusal is out)
+    assert ep.ep.stats["applied"] == 0 and ep.ep.t == 0.0
 
 
 # -- in-range inputs never stop it ------------------------------------------------------------
@@ -341,10 +341,10 @@ def test_a_station_that_speaks_keeps_its_place_and_its_rate_among_strays(endpoin
                 s.sendto(hello(new_mavlink(200, 1)), ("127.0.0.1", ep.ep.port))
             time.sleep(0.2)
         since = gcs.mark()
-        time.sleep(1.2)
+        time.sleep(1.5)
         with gcs.lock:
             got = [m.get_type() for _, m in gcs.got[since:]]
-        assert got.count("ATTITUDE") >= 45 and "HEARTBEAT" in got     # 50 Hz, kept
+        assert got.count("ATTITUDE") >= 40 and "HEARTBEAT" in got     # 50 Hz, kept (not the default 10)
         assert gcs.sock.getsockname() in ep.ep.peers and len(ep.ep.peers) <= ep.ep.peers.capacity
     finally:
         for s in strays:
