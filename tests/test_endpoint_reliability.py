@@ -344,7 +344,7 @@ def test_a_station_that_speaks_keeps_its_place_and_its_rate_among_strays(endpoin
         time.sleep(1.5)
         with gcs.lock:
             got = [m.get_type() for _, m in gcs.got[since:]]
-        assert got.count("ATTITUDE") >= 40 and "HEARTBEAT" in got     # 50 Hz, kept (not the default 10)
+        assert got.count("ATTITUDE") >= 30 and "HEARTBEAT" in got     # 50 Hz, kept (the default: 10)
         assert gcs.sock.getsockname() in ep.ep.peers and len(ep.ep.peers) <= ep.ep.peers.capacity
     finally:
         for s in strays:

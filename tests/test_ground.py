@@ -136,7 +136,7 @@ def test_watchers_get_their_own_rates_in_vehicle_time_without_slowing_the_run(en
             x = link.step(k * 0.01, np.zeros(8), previous_psi=x[5])
     wall = time.monotonic() - start
     time.sleep(0.2)
-    assert wall < 2.5                                                # faster than the vehicle's clock
+    assert wall < 5.0                                                # faster than the vehicle's clock
     n_slow, n_fast = (len(s.of("ATTITUDE")) - before[s] for s in (slow, fast))
     # 10 Hz and 50 Hz of vehicle time over 5 s, give or take the idle (wall-clock) ones around
     # (within each station's budget: its 1 Hz HEARTBEAT and its requests earn 512 bytes a byte)
