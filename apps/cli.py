@@ -121,9 +121,9 @@ def _cmd_serve(args):
 
 
 def _cmd_sitl(args):
-    sitl(args.scenario, args.controller, address=args.address, out=args.out, duration=args.duration,
-         signing_key_file=args.signing_key, mode=args.mode)
-    return 0
+    record = sitl(args.scenario, args.controller, address=args.address, out=args.out, duration=args.duration,
+                  signing_key_file=args.signing_key, mode=args.mode, json_path=args.json)
+    return 0 if record["complete"] else 1
 
 
 def _cmd_warm(args):
@@ -213,7 +213,9 @@ def build_parser():
     p.add_argument("--signing-key", help="file with the MAVLink 2 signing key (the endpoint must have the same)")
     p.add_argument("--mode", choices=MODES, default="lockstep",
                    help="lockstep (default: as fast as the loop goes) or realtime (on the wall clock)")
-    p.add_argument("--out", default="results", help="output folder (default results/)")
+    p.add_argument("--out", default="results", help="output folder of sitl.json (default results/)")
+    p.add_argument("--json", metavar="FILE", default=None,
+                   help="append the run's record to FILE instead of OUT/sitl.json (a JSON list of records)")
     p.set_defaults(func=_cmd_sitl)
 
     p = sub.add_parser("warm", help="compile the kernels into numba's cache now, in parallel, rather than at "

@@ -8,26 +8,46 @@ state, so nothing is sent from an output function.
 A session: :meth:`MavlinkLink.connect` arms the vehicle (``COMMAND_LONG``
 ``MAV_CMD_COMPONENT_ARM_DISARM``), which makes this link the session's only commander and, in
 lockstep, starts the vehicle from its initial state at t = 0; :meth:`MavlinkLink.close`
-disarms it, which ends the session, so the next client can start one. The link reads only
-frames from the endpoint's address and system id, and, with a key, only frames signed with it.
+disarms it, which ends the session, so the next client can start one. Between arming and the
+first step (while the caller builds or compiles its loop, which may take longer than the
+endpoint's session timeout) the link keeps the session alive: a thread sends a HEARTBEAT
+every ``keepalive_s`` and reads what the vehicle says. In real time the controller's t = 0 is
+the vehicle's time at the first step, not at arming.
+
+What the vehicle says is checked, not only its ODOMETRY:
+
+- ``COMMAND_ACK`` of the arming: a refusal raises :class:`LinkError` naming the
+  ``MAV_RESULT`` and the vehicle's last ``STATUSTEXT``;
+- ``HEARTBEAT``: the vehicle applies the link's thrust only while armed and in mode EXTERNAL
+  (:data:`~auvtrack.links.messages.EXTERNAL_MODE`); before the first step the link waits for a
+  HEARTBEAT sent after its arming, and any HEARTBEAT in another mode, or disarmed, raises;
+- ``STATUSTEXT``: severity ERROR or worse raises (the vehicle refuses the link: busy,
+  diverged, no session); a WARNING during the run (a failsafe: thrust cut) is kept in
+  :attr:`MavlinkLink.warnings`, so that the run is not taken for a complete one.
+
+The link reads only frames from the endpoint's address and system id, and, with a key, only
+frames signed with it.
 """
 
+import collections
 import select
 import socket
+import threading
 import time
 
 from ..core.block import Block
 from ..core.signals import check_finite, signal_labels
 from .frames import FrameCheck, enable_signing, pack
-from .messages import (CONTROLLER_SYSID, LOCKSTEP_FLAG, VEHICLE_SYSID, controls_from_thrust, mavlink, new_mavlink,
-                       odometry_state, thrust_scale, time_usec)
+from .messages import (CONTROLLER_SYSID, EXTERNAL_MODE, LOCKSTEP_FLAG, VEHICLE_SYSID, controls_from_thrust, enum_name,
+                       mavlink, mode_name, new_mavlink, odometry_state, thrust_scale, time_usec)
 
 __all__ = ["mavlink_link", "MavlinkLink", "LinkError", "parse_address"]
 
 
 class LinkError(RuntimeError):
     """The vehicle endpoint cannot serve the link: gone, not listening, busy with another
-    session, or refusing a command (its STATUSTEXT is the message).
+    session, refusing a command (its ``COMMAND_ACK`` result and ``STATUSTEXT`` are in the
+    message), or in a mode in which it does not apply the link's thrust.
 
     Attributes
     ----------
@@ -59,6 +79,11 @@ def parse_address(address):
     return host, port
 
 
+_ARM_DISARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+_SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+_POLL_S = 0.02            # the keep-alive thread's longest wait (s): the first step waits at most this for it
+
+
 class MavlinkLink:
     """One UDP socket to a vehicle endpoint, and the lockstep exchange over it.
 
@@ -77,9 +102,36 @@ class MavlinkLink:
         Raise :class:`LinkError` when nothing valid has come for this long (s).
     signing_key : bytes, optional
         32-byte key: sign every frame, and accept only frames signed with it.
+    keepalive_s : float
+        Between arming and the first step, a HEARTBEAT every this long (s); must be shorter than
+        the endpoint's session timeout (``auvtrack serve --session-timeout``, default 5 s).
+    hold_s : float
+        Keep the session alive for at most this long without a step (s); then the endpoint's
+        session timeout ends it (a caller that armed and went away does not hold the vehicle).
+    heartbeat_s : float
+        Raise :class:`LinkError` at the first step when no HEARTBEAT has come this long after
+        arming (s): the vehicle's mode cannot be checked (MAVLink vehicles send one a second).
+
+    Attributes
+    ----------
+    stats : dict
+        ``steps`` (commands answered), ``retransmissions`` (datagrams sent again: the arming
+        and commands whose reply had not come within ``retry_s``), ``keepalives`` (HEARTBEATs
+        sent before the first step), ``ignored`` (datagrams that were not a valid frame of the
+        vehicle's: a stranger's, a forgery, garbage), ``unawaited`` (the vehicle's own frames
+        that no exchange waited for: its HEARTBEATs, STATUSTEXTs, COMMAND_ACKs, ground-station
+        telemetry, the answers to keep-alives and ODOMETRY of another time), ``wall_s``
+        (wall time spent waiting in :meth:`step`, s), ``vehicle_time_s`` (the last vehicle time
+        received, s) and ``warnings`` (:attr:`warnings`).
+    warnings : list of (float or None, str)
+        The vehicle's ``STATUSTEXT`` warnings from the first step on: its vehicle time (s) and
+        text (a failsafe: the vehicle cut the link's thrust).
+    heard : collections.deque of str
+        The vehicle's last ``STATUSTEXT`` texts (any severity).
     """
 
-    def __init__(self, vehicle, address, dt, mode="lockstep", retry_s=0.02, give_up_s=1.5, signing_key=None):
+    def __init__(self, vehicle, address, dt, mode="lockstep", retry_s=0.02, give_up_s=1.5, signing_key=None,
+                 keepalive_s=0.25, hold_s=600.0, heartbeat_s=3.0):
         if mode not in ("lockstep", "realtime"):
             raise ValueError(f"mode must be 'lockstep' or 'realtime' (got {mode!r})")
         self.vehicle, self.dt, self.mode = vehicle, float(dt), mode
@@ -90,6 +142,7 @@ class MavlinkLink:
             raise ValueError(f"address {address!r}: cannot resolve {host!r} ({exc})") from None
         self.where = f"udp:{host}:{port}"
         self.retry_s, self.give_up_s = float(retry_s), float(give_up_s)
+        self.keepalive_s, self.hold_s, self.heartbeat_s = float(keepalive_s), float(hold_s), float(heartbeat_s)
         self.mav = new_mavlink(CONTROLLER_SYSID, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER)
         if signing_key is not None:
             enable_signing(self.mav, signing_key)
@@ -98,14 +151,22 @@ class MavlinkLink:
         self.sock.bind(("127.0.0.1" if self.address[0].startswith("127.") else "0.0.0.0", 0))
         self.sock.setblocking(False)
         self.scale = thrust_scale(vehicle)
-        self.stats = {"steps": 0, "retransmissions": 0, "ignored": 0, "wall_s": 0.0}
+        self.warnings = []
+        self.stats = {"steps": 0, "retransmissions": 0, "keepalives": 0, "ignored": 0, "unawaited": 0, "wall_s": 0.0,
+                      "vehicle_time_s": None, "warnings": self.warnings}
+        self.heard = collections.deque(maxlen=8)
         self.vehicle_time = None
         self.armed = False
+        self._arming = False         # an arming command is out: its COMMAND_ACK is checked
+        self._stepping = False       # the first step has begun
+        self._mode_checked = False   # a HEARTBEAT sent after the arming has been read
+        self._keeper = self._keeper_stop = self._keeper_error = None
         self._clock0 = 0.0       # real time: the vehicle time of the controller's t = 0 (s) ...
         self._latest = None      # ... and the newest ODOMETRY
 
     def close(self):
         """Disarm (end the session, one best-effort datagram) and close the socket."""
+        self._stop_keeping()
         if self.armed and self.sock.fileno() >= 0:
             try:
                 self._send(self._arm_command(False))
@@ -124,19 +185,20 @@ class MavlinkLink:
         self.sock.sendto(pack(self.mav, msg), self.address)
 
     def _arm_command(self, arm):
-        return self.mav.command_long_encode(VEHICLE_SYSID, mavlink.MAV_COMP_ID_AUTOPILOT1,
-                                            mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0 if arm else 0.0,
-                                            0, 0, 0, 0, 0, 0)
+        return self.mav.command_long_encode(VEHICLE_SYSID, mavlink.MAV_COMP_ID_AUTOPILOT1, _ARM_DISARM, 0,
+                                            1.0 if arm else 0.0, 0, 0, 0, 0, 0, 0)
 
     def _error(self, text):
         last = "no vehicle time yet" if self.vehicle_time is None else f"last vehicle time {self.vehicle_time:.3f} s"
         return LinkError(f"{text} ({self.where}, {last})", self.where, self.vehicle_time)
 
-    def _receive(self, want_usec, deadline):
-        """The first ODOMETRY at ``want_usec`` (None: any) before ``deadline``, or None.
+    def _last_said(self):
+        return f"; it said: {self.heard[-1]!r}" if self.heard else ""
 
-        Raises :class:`LinkError` when the vehicle says (STATUSTEXT, severity ERROR or worse)
-        that it cannot serve this link."""
+    # -- what the vehicle says ----------------------------------------------------------------
+
+    def _next(self, deadline):
+        """The next valid frame from the vehicle before ``deadline`` (``time.monotonic()``), or None."""
         looked = False
         while True:
             wait = deadline - time.monotonic()
@@ -156,13 +218,55 @@ class MavlinkLink:
             if msg is None or msg.get_srcSystem() != VEHICLE_SYSID:
                 self.stats["ignored"] += 1           # a stranger, a forgery or garbage
                 continue
-            kind = msg.get_type()
-            if kind == "STATUSTEXT" and msg.severity <= mavlink.MAV_SEVERITY_ERROR:
-                raise self._error(f"the vehicle says: {msg.text}")
-            if kind == "ODOMETRY" and (want_usec is None or msg.time_usec == want_usec):
-                self.vehicle_time = msg.time_usec * 1e-6
+            return msg
+
+    def _take(self, msg):
+        """Act on a frame from the vehicle; returns it if it is an ODOMETRY, else None.
+
+        Raises :class:`LinkError` when the vehicle says it cannot serve this link."""
+        kind = msg.get_type()
+        if kind == "ODOMETRY":
+            return msg
+        self.stats["unawaited"] += 1
+        if kind == "STATUSTEXT":
+            text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
+            self.heard.append(text)
+            if msg.severity <= mavlink.MAV_SEVERITY_ERROR:
+                raise self._error(f"the vehicle says: {text}")
+            if msg.severity == mavlink.MAV_SEVERITY_WARNING and self._stepping:
+                self.warnings.append((self.vehicle_time, text))
+        elif kind == "COMMAND_ACK" and msg.command == _ARM_DISARM and self._arming:
+            if msg.result not in (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_IN_PROGRESS):
+                raise self._error(f"the vehicle refused to arm: COMMAND_ACK {enum_name('MAV_RESULT', msg.result)}"
+                                  + self._last_said())
+        elif kind == "HEARTBEAT" and self.armed:
+            self._check_mode(msg)
+        return None
+
+    def _check_mode(self, heartbeat):
+        """Raise unless a HEARTBEAT says the vehicle applies the link's thrust (armed, EXTERNAL)."""
+        if not heartbeat.base_mode & _SAFETY_ARMED:
+            raise self._error("the vehicle is disarmed: its session ended" + (self._last_said() or
+                              " (it may have timed out; check --session-timeout)"))
+        if heartbeat.custom_mode != EXTERNAL_MODE:
+            raise self._error(f"the vehicle is in mode {mode_name(heartbeat.custom_mode)}, in which it does not apply "
+                              f"the link's thrust; switch it to EXTERNAL (custom_mode {EXTERNAL_MODE}) and run again")
+        self._mode_checked = True
+
+    def _receive(self, want_usec, deadline):
+        """The first ODOMETRY at ``want_usec`` (None: any) before ``deadline``, or None; every
+        other frame of the vehicle's is acted on (:meth:`_take`)."""
+        while True:
+            msg = self._next(deadline)
+            if msg is None:
+                return None
+            msg = self._take(msg)
+            if msg is None:
+                continue
+            if want_usec is None or msg.time_usec == want_usec:
+                self.vehicle_time = self.stats["vehicle_time_s"] = msg.time_usec * 1e-6
                 return msg
-            self.stats["ignored"] += 1
+            self.stats["unawaited"] += 1
 
     def _exchange(self, message, want_usec):
         start = time.monotonic()
@@ -175,7 +279,7 @@ class MavlinkLink:
                 waiting = "any time" if want_usec is None else f"t = {want_usec * 1e-6:.3f} s"
                 raise self._error(f"no ODOMETRY from the vehicle for {self.give_up_s:g} s (waiting for {waiting}): "
                                   "the endpoint is gone or not listening; check that 'auvtrack serve' runs there "
-                                  "with the same --dt and, if it signs, the same --signing-key")
+                                  "with the same --dt and, if it signs, the same --signing-key" + self._last_said())
             self.stats["retransmissions"] += 1
             self._send(message)
 
@@ -189,14 +293,72 @@ class MavlinkLink:
         while self._latest is None or self._latest.time_usec < time_usec(until) - 1:
             got = self._receive(None, deadline)
             if got is None:
-                raise self._error(f"no ODOMETRY from the vehicle for {self.give_up_s:g} s")
+                raise self._error(f"no ODOMETRY from the vehicle for {self.give_up_s:g} s" + self._last_said())
             self._latest = got
-        while (got := self._receive(None, 0.0)) is not None:     # and whatever newer has come
-            self._latest = got
+        self._drain()
         return self._latest
+
+    def _drain(self):
+        """Act on whatever has come; the newest ODOMETRY becomes :attr:`_latest`."""
+        while (got := self._receive(None, 0.0)) is not None:
+            self._latest = got
+
+    # -- the session before its first step ------------------------------------------------------
+
+    def _keep_alive(self, stop):
+        """The keep-alive thread: a HEARTBEAT every ``keepalive_s``, and what the vehicle says
+        acted on, until ``stop`` is set or ``hold_s`` has passed; an error is kept for the first step."""
+        hello = self.mav.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                          mavlink.MAV_STATE_ACTIVE)
+        start = time.monotonic()
+        beat = start + self.keepalive_s
+        try:
+            while not stop.is_set() and time.monotonic() - start < self.hold_s:
+                if time.monotonic() >= beat:
+                    self._send(hello)
+                    self.stats["keepalives"] += 1
+                    beat = time.monotonic() + self.keepalive_s
+                got = self._receive(None, time.monotonic() + _POLL_S)
+                if got is not None:
+                    self._latest = got
+        except LinkError as exc:
+            self._keeper_error = exc
+        except OSError as exc:
+            self._keeper_error = self._error(f"cannot send to the vehicle: {exc}")
+
+    def _stop_keeping(self):
+        if self._keeper is not None:
+            self._keeper_stop.set()
+            self._keeper.join()
+            self._keeper = None
+
+    def _start_stepping(self):
+        """Before the first step: stop the keep-alive, check the vehicle's mode (waiting for a
+        HEARTBEAT sent after the arming, if none has come), and, in real time, take the
+        vehicle's time now as the controller's t = 0."""
+        self._stop_keeping()
+        if self._keeper_error is not None:
+            raise self._keeper_error
+        deadline = time.monotonic() + self.heartbeat_s
+        while not self._mode_checked:
+            msg = self._next(deadline)
+            if msg is None:
+                raise self._error(f"no HEARTBEAT from the vehicle for {self.heartbeat_s:g} s after arming: cannot "
+                                  "check that it applies the link's thrust")
+            got = self._take(msg)
+            if got is not None:
+                self._latest = got
+        if self.mode == "realtime":
+            self._drain()
+            self._clock0 = self._latest.time_usec * 1e-6
+        self._stepping = True
 
     def connect(self):
         """Arm the vehicle (start a session) and return its state: at its time 0 (lockstep) or now.
+
+        Until the first :meth:`step` the link keeps the session alive (a HEARTBEAT every
+        ``keepalive_s``, at most ``hold_s``): the caller may build and compile its loop for as
+        long as that takes.
 
         Returns
         -------
@@ -205,11 +367,19 @@ class MavlinkLink:
         Raises
         ------
         LinkError
-            If it does not answer, or is busy with another session.
+            If it does not answer, is busy with another session or refuses to arm.
         """
-        reply = self._exchange(self._arm_command(True), 0 if self.mode == "lockstep" else None)
+        self._arming = True
+        try:
+            reply = self._exchange(self._arm_command(True), 0 if self.mode == "lockstep" else None)
+        finally:
+            self._arming = False
         self.armed = True
         self._clock0, self._latest = reply.time_usec * 1e-6, reply
+        self._keeper_stop = threading.Event()
+        self._keeper = threading.Thread(target=self._keep_alive, args=(self._keeper_stop,), daemon=True,
+                                        name=f"auvtrack link keep-alive {self.where}")
+        self._keeper.start()
         return odometry_state(reply)
 
     def step(self, t, u, previous_psi=None):
@@ -229,8 +399,18 @@ class MavlinkLink:
         Returns
         -------
         ndarray, shape (12,)
+
+        Raises
+        ------
+        LinkError
+            If the vehicle is gone, refuses the command, or does not apply the link's thrust
+            (disarmed, or in a mode other than EXTERNAL).
         """
         check_finite("link", "input u", u)
+        if not self._stepping:
+            if not self.armed:
+                raise self._error("not connected: call connect() before step()")
+            self._start_stepping()
         flags = LOCKSTEP_FLAG if self.mode == "lockstep" else 0
         msg = self.mav.hil_actuator_controls_encode(time_usec(t), controls_from_thrust(u, self.scale).tolist(), 0,
                                                     flags)

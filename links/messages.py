@@ -18,7 +18,8 @@ from ..plant.quaternion import euler_from_quaternion
 __all__ = ["mavlink", "new_mavlink", "time_usec", "odometry_state", "load_signing_key", "CONTROLLER_SYSID",
            "VEHICLE_SYSID",
            "thrust_scale", "controls_from_thrust", "thrust_from_controls", "N_CONTROLS",
-           "LOCKSTEP_FLAG", "MSG_HIL_ACTUATOR_CONTROLS", "MSG_ODOMETRY", "MSG_HEARTBEAT"]
+           "LOCKSTEP_FLAG", "MSG_HIL_ACTUATOR_CONTROLS", "MSG_ODOMETRY", "MSG_HEARTBEAT", "EXTERNAL_MODE",
+           "mode_name", "enum_name"]
 
 CONTROLLER_SYSID = 255     # a ground-control / offboard controller
 VEHICLE_SYSID = 1
@@ -28,6 +29,12 @@ MSG_ODOMETRY = mavlink.MAVLINK_MSG_ID_ODOMETRY
 MSG_HEARTBEAT = mavlink.MAVLINK_MSG_ID_HEARTBEAT
 #: HIL_ACTUATOR_CONTROLS carries this many normalised controls.
 N_CONTROLS = 16
+#: The vehicle applies the link's thrust only while armed and in this mode: HEARTBEAT
+#: ``custom_mode`` in the PX4 layout (main mode in bits 16-23), main mode 6 (OFFBOARD), which
+#: the endpoint calls EXTERNAL.
+EXTERNAL_MODE = 6 << 16
+#: The endpoint's modes by ``custom_mode`` (its HEARTBEAT's), for messages.
+_MODE_NAMES = {EXTERNAL_MODE: "EXTERNAL", 1 << 16: "MANUAL", (4 << 16) | (3 << 24): "HOLD"}
 
 
 def thrust_scale(vehicle):
@@ -45,6 +52,20 @@ def controls_from_thrust(u, scale):
 def thrust_from_controls(controls, scale):
     """Thrust commands (N) from the first ``scale.size`` normalised controls."""
     return np.asarray(controls[:scale.size], dtype=float) * scale
+
+
+def mode_name(custom_mode):
+    """The name of a HEARTBEAT ``custom_mode`` (``"HOLD"``), or ``"custom_mode N"``."""
+    return _MODE_NAMES.get(int(custom_mode), f"custom_mode {int(custom_mode)}")
+
+
+def enum_name(enum, value):
+    """The name of a value of a MAVLink enum without its prefix: ``enum_name("MAV_RESULT", 1)``
+    is ``"TEMPORARILY_REJECTED"``; a value the enum does not define is ``"<value> (not a MAV_RESULT)"``."""
+    entry = mavlink.enums.get(enum, {}).get(int(value))
+    if entry is None or entry.name.endswith("_ENUM_END"):
+        return f"{int(value)} (not a {enum})"
+    return entry.name[len(enum) + 1:] if entry.name.startswith(enum + "_") else entry.name
 
 
 def new_mavlink(system, component):

@@ -55,14 +55,14 @@ def test_a_lost_link_is_one_line_and_an_incomplete_record(tmp_path, capsys):
     assert main(["sitl", "--address", address, "--duration", "1", "--out", str(tmp_path)]) == 1
     err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("auvtrack sitl: link lost")]
     assert len(err) == 1 and address.replace("udpout", "udp") in err[0] and "no vehicle time yet" in err[0]
-    (record,) = json.loads((tmp_path / "metrics.json").read_text())
+    (record,) = json.loads((tmp_path / "sitl.json").read_text())
     assert record["complete"] is False and record["vehicle_time_s"] is None and "gone" in record["error"]
 
 
 @pytest.mark.parametrize("setup, match", [
-    (lambda out: (out / "metrics.json").write_text("{not json"), r"metrics.json is not a readable JSON file"),
-    (lambda out: (out / "metrics.json").write_text('{"a": 1}'), r"metrics.json holds a JSON dict"),
-    (lambda out: (out / "metrics.json").mkdir(), r"metrics.json is a folder"),
+    (lambda out: (out / "sitl.json").write_text("{not json"), r"sitl.json is not a readable JSON file"),
+    (lambda out: (out / "sitl.json").write_text('{"a": 1}'), r"sitl.json holds a JSON dict"),
+    (lambda out: (out / "sitl.json").mkdir(), r"sitl.json is a folder"),
 ])
 def test_sitl_outputs_are_checked_before_the_run(tmp_path, capsys, setup, match):
     setup(tmp_path)
@@ -95,7 +95,7 @@ def test_sitl_with_a_signing_key(tmp_path):
     key.write_text("correct horse battery staple\n")
     assert main(["sitl", "--scenario", "line", "--duration", "1", "--signing-key", str(key),
                  "--out", str(tmp_path)]) == 0
-    (record,) = json.loads((tmp_path / "metrics.json").read_text())
+    (record,) = json.loads((tmp_path / "sitl.json").read_text())
     assert record["complete"] and record["link_steps"] == 101
     assert record["endpoint"]["rejected"] == 0 and record["endpoint"]["applied"] == 101
 
@@ -114,7 +114,7 @@ def test_sitl_in_real_time_follows_the_vehicle_clock(tmp_path):
     finally:
         stop_endpoint(proc)
     wall = time.monotonic() - start
-    (record,) = json.loads((tmp_path / "metrics.json").read_text())
+    (record,) = json.loads((tmp_path / "sitl.json").read_text())
     assert record["complete"] and record["link_mode"] == "realtime" and record["link_steps"] == 301
     assert 2.9 < record["wall_s"] < 4.5 and wall < 15
     assert record["link_retransmissions"] == 0

@@ -1,5 +1,6 @@
 """Software-in-the-loop over real UDP sockets on loopback (ephemeral ports, closed in teardown)."""
 
+import json
 import select
 import socket
 import time
@@ -8,12 +9,16 @@ import numpy as np
 import pytest
 
 import auvtrack
-from auvtrack.experiments import run
+from auvtrack.apps.cli import main
+from auvtrack.apps.sitl import check_duration, sitl_record
+from auvtrack.experiments import run, runs
+from auvtrack.hil.modes import FLIGHT_MODES
 from auvtrack.links import LinkError, MavlinkLink
 from auvtrack.links.frames import FrameCheck, enable_signing, pack
-from auvtrack.links.messages import CONTROLLER_SYSID, LOCKSTEP_FLAG, new_mavlink, time_usec
+from auvtrack.links.messages import CONTROLLER_SYSID, LOCKSTEP_FLAG, MSG_HEARTBEAT, mavlink, new_mavlink, time_usec
 from auvtrack.apps.sitl import start_endpoint, stop_endpoint
-from loopback import Relay, client as _client, command as _command, hello as _hello, odometry as _odometry, settled
+from loopback import (Relay, client as _client, command as _command, free_udp_port, hello as _hello, msgid,
+                      odometry as _odometry, settled)
 
 
 @pytest.fixture(scope="module")
@@ -52,11 +57,12 @@ def test_lockstep_sitl_through_a_lossy_relay(endpoint, in_process):
     try:
         sitl = run("line", "apism", duration=20.0, link_address=relay.address, link_options={"retry_s": 0.005})
         link = sitl.options["link"]
-        # Exact accounting, whatever the timing: every datagram the link sent (the arming, one command
-        # per step, the retransmissions, the disarming at close) either reached the endpoint or was
-        # dropped by the relay. The relay keeps forwarding until it has: the disarming (or a last
-        # retransmission) may still sit in its socket when run() returns.
-        sent = 1 + link["steps"] + link["retransmissions"] + 1
+        # Exact accounting, whatever the timing: every datagram the link sent (the arming, the
+        # keep-alives before the first step, one command per step, the retransmissions, the
+        # disarming at close) either reached the endpoint or was dropped by the relay. The relay
+        # keeps forwarding until it has: the disarming (or a last retransmission) may still sit in
+        # its socket when run() returns.
+        sent = 1 + link["keepalives"] + link["steps"] + link["retransmissions"] + 1
         settled(lambda: ep.ep.stats["received"] + relay.dropped[0] >= sent)
     finally:
         relay.close()
@@ -67,7 +73,9 @@ def test_lockstep_sitl_through_a_lossy_relay(endpoint, in_process):
     assert stats["received"] == sent - up
     assert stats["applied"] == link["steps"] == 2001      # nothing applied twice
     assert stats["rejected"] == 0 and stats["armed"] >= 1 and stats["disarmed"] <= 1
-    assert stats["received"] == stats["applied"] + stats["repeated"] + stats["armed"] + stats["disarmed"], stats
+    assert stats["received"] == (stats["applied"] + stats["repeated"] + stats["armed"] + stats["disarmed"]
+                                 + stats["hello"]), stats
+    assert stats["hello"] == sum(msgid(d) == MSG_HEARTBEAT for d in relay.up) <= link["keepalives"]
     # Each transmission that arrives gets one ODOMETRY; a step ends on the first that comes back.
     # So a lost command or a lost reply costs a retransmission, and a lost reply means the
     # command came again and was answered without being applied again (COMMAND_ACK, ATTITUDE
@@ -225,3 +233,147 @@ def test_sigterm_exits_0_and_frees_the_port():
 def test_bad_address(address, match):
     with pytest.raises(ValueError, match=match):
         MavlinkLink(auvtrack.load_vehicle("odin"), address, 0.01)
+
+
+def test_a_client_that_loads_for_longer_than_the_session_timeout_keeps_its_one_session(endpoint, in_process,
+                                                                                       monkeypatch):
+    # The client arms, then builds and compiles its loop: held back here 10 s beyond the endpoint's
+    # session timeout before its first step. The link keeps its session alive meanwhile.
+    ep = endpoint(session_timeout=1.0)
+    real_simulate = runs.simulate
+
+    def slow_start(*args, **kwargs):
+        time.sleep(11.0)
+        return real_simulate(*args, **kwargs)
+
+    monkeypatch.setattr(runs, "simulate", slow_start)
+    sitl = run("line", "apism", duration=1.0, link_address=ep.address)
+    assert sitl.options["link"]["keepalives"] >= 30 and not sitl.options["link"]["warnings"]
+    assert settled(lambda: ep.ep.sessions["ended"] == {"disarmed by its peer": 1}), ep.ep.sessions
+    assert ep.ep.sessions["started"] == 1
+    for sig in ("eta", "nu"):
+        assert np.abs(sitl.signals[sig] - in_process.signals[sig][:, :101]).max() < 1e-4, sig
+
+
+def test_realtime_link_starts_its_clock_at_the_first_step(endpoint, odin):
+    # armed, then silent for twice the session timeout: one session, and the steps paced by the
+    # vehicle's clock from the first step on (from the arming, the first 2 s of steps would not wait)
+    ep = endpoint(mode="realtime", session_timeout=1.0)
+    link = MavlinkLink(odin, ep.address, 0.01, mode="realtime")
+    try:
+        x = link.connect()
+        time.sleep(2.0)
+        start = time.monotonic()
+        for k in range(50):
+            x = link.step(k * 0.01, np.zeros(8), previous_psi=x[5])
+        wall = time.monotonic() - start
+    finally:
+        link.close()
+    assert ep.ep.sessions["started"] == 1
+    assert wall >= 0.45, wall
+
+
+def test_a_refused_arming_is_named_at_once(endpoint, odin):
+    ep = endpoint()
+    owner, other = MavlinkLink(odin, ep.address, 0.01), MavlinkLink(odin, ep.address, 0.01)
+    try:
+        owner.connect()
+        with pytest.raises(LinkError, match=r"the vehicle says: busy with another session at t = 0\.000 s"):
+            other.connect()
+        # again within a second: the endpoint tells an address once a second; its COMMAND_ACK says it
+        start = time.monotonic()
+        with pytest.raises(LinkError, match=r"the vehicle refused to arm: COMMAND_ACK TEMPORARILY_REJECTED; it said: "
+                                            r"'busy with another session"):
+            other.connect()
+        assert time.monotonic() - start < 0.5                 # not after give_up_s as a vanished endpoint
+    finally:
+        other.close()
+        owner.close()
+
+
+def _set_mode(sock, mav, port, custom_mode):
+    msg = mav.command_long_encode(1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                                  custom_mode, 0, 0, 0, 0, 0)
+    sock.sendto(pack(mav, msg), ("127.0.0.1", port))
+
+
+def test_the_link_refuses_to_fly_in_hold(endpoint, odin):
+    # the session's own peer switches to HOLD after arming (as a ground station of the operator's
+    # would): the vehicle would apply no thrust, and the link says so instead of flying
+    ep = endpoint()
+    link = MavlinkLink(odin, ep.address, 0.01)
+    try:
+        link.connect()
+        same_peer = new_mavlink(CONTROLLER_SYSID, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER)
+        _set_mode(link.sock, same_peer, ep.ep.port, FLIGHT_MODES["HOLD"])
+        assert settled(lambda: ep.ep.flight_mode == "HOLD")
+        time.sleep(1.2)                                       # a HEARTBEAT in HOLD has come
+        with pytest.raises(LinkError, match=r"the vehicle is in mode HOLD, in which it does not apply the link's "
+                                            r"thrust; switch it to EXTERNAL \(custom_mode 393216\)"):
+            link.step(0.0, np.zeros(8))
+    finally:
+        link.close()
+    assert ep.ep.stats["applied"] == 0
+
+
+def test_a_run_after_a_strangers_hold_is_never_a_complete_zero_thrust_run(endpoint, in_process):
+    # a stranger sets HOLD while the vehicle is free: the owner's run either refuses (the vehicle
+    # is still in HOLD) or, where the session starts from EXTERNAL, is the in-process run
+    ep = endpoint()
+    stranger, mav = _client(), new_mavlink(200, 1)
+    try:
+        _set_mode(stranger, mav, ep.ep.port, FLIGHT_MODES["HOLD"])
+        assert settled(lambda: ep.ep.flight_mode == "HOLD")
+    finally:
+        stranger.close()
+    try:
+        sitl = run("line", "apism", duration=1.0, link_address=ep.address)
+    except LinkError as exc:
+        assert "mode HOLD" in str(exc)
+        assert ep.ep.stats["applied"] == 0
+    else:
+        for sig in ("eta", "nu"):
+            assert np.abs(sitl.signals[sig] - in_process.signals[sig][:, :101]).max() < 1e-4, sig
+
+
+def _documented_fields():
+    """The first column of the tables (reST simple tables) in :func:`sitl_record`'s docstring."""
+    names, borders = set(), 0
+    for line in sitl_record.__doc__.splitlines():
+        text = line.strip()
+        if text and set(text) <= {"=", " "}:
+            borders += 1
+            continue
+        if borders % 3 == 2 and text and len(line) - len(line.lstrip()) == 8:    # a row, not a continuation
+            names.update(n.strip() for n in text.split("  ")[0].split(",") if n.strip())
+    return names
+
+
+def test_a_failsafe_during_the_run_makes_it_incomplete_and_every_field_is_documented(endpoint, tmp_path, capsys):
+    # a command timeout shorter than the link's 10 ms between commands: the vehicle keeps cutting
+    # the thrust (a failsafe, a STATUSTEXT warning); the run reaches its end, but is not complete
+    ep = endpoint(mode="realtime", command_timeout=0.003)
+    path = tmp_path / "elsewhere.json"
+    assert main(["sitl", "--mode", "realtime", "--duration", "0.5", "--address", ep.address,
+                 "--json", str(path), "--out", str(tmp_path / "unused")]) == 1
+    err = capsys.readouterr().err
+    (record,) = json.loads(path.read_text())
+    assert not (tmp_path / "unused").exists() and not (tmp_path / "metrics.json").exists()
+    assert record["complete"] is False and record["link_steps"] == 51
+    assert record["vehicle_warnings"] and all("failsafe" in text for _, text in record["vehicle_warnings"])
+    assert record["error"].startswith("the vehicle warned during the run: failsafe")
+    assert "not complete: the vehicle warned" in err and "not started here" in err and "?" not in err
+    assert set(record) <= _documented_fields(), set(record) - _documented_fields()
+    lost = sitl_record("line", "apism", "lockstep", "udpout:127.0.0.1:1", {}, error="gone", vehicle_time=None)
+    assert set(lost) <= _documented_fields()
+
+
+@pytest.mark.parametrize("duration", ["0.001", "0.0099"])
+def test_a_duration_shorter_than_one_step_is_refused(duration, tmp_path, capsys):
+    start = time.monotonic()
+    assert main(["sitl", "--duration", duration, "--out", str(tmp_path),
+                 "--address", f"udpout:127.0.0.1:{free_udp_port()}"]) == 2
+    assert "shorter than one step of scenario 'line' (dt = 0.01 s)" in capsys.readouterr().err
+    assert time.monotonic() - start < 1.0 and not (tmp_path / "sitl.json").exists()
+    with pytest.raises(ValueError, match="give --duration 0.01 or more"):
+        check_duration("line", float("nan"))
