@@ -30,6 +30,7 @@ frames signed with it.
 """
 
 import collections
+import math
 import select
 import socket
 import threading
@@ -161,6 +162,7 @@ class MavlinkLink:
         self._stepping = False       # the first step has begun
         self._mode_checked = False   # a HEARTBEAT sent after the arming has been read
         self._keeper = self._keeper_stop = self._keeper_error = None
+        self._heard_wall = self._armed_wall = -math.inf   # time.monotonic() of the vehicle's last frame, of the arming
         self._clock0 = 0.0       # real time: the vehicle time of the controller's t = 0 (s) ...
         self._latest = None      # ... and the newest ODOMETRY
 
@@ -218,6 +220,7 @@ class MavlinkLink:
             if msg is None or msg.get_srcSystem() != VEHICLE_SYSID:
                 self.stats["ignored"] += 1           # a stranger, a forgery or garbage
                 continue
+            self._heard_wall = time.monotonic()
             return msg
 
     def _take(self, msg):
@@ -305,22 +308,37 @@ class MavlinkLink:
 
     # -- the session before its first step ------------------------------------------------------
 
-    def _keep_alive(self, stop):
-        """The keep-alive thread: a HEARTBEAT every ``keepalive_s``, and what the vehicle says
-        acted on, until ``stop`` is set or ``hold_s`` has passed; an error is kept for the first step."""
+    def _keep(self, done, heartbeat_by=math.inf):
+        """Send a HEARTBEAT every ``keepalive_s`` and act on what the vehicle says until
+        ``done()``; the newest ODOMETRY becomes :attr:`_latest`.
+
+        Raises :class:`LinkError` when nothing has come from the vehicle for ``give_up_s``, or
+        no HEARTBEAT of its own by ``heartbeat_by`` (``time.monotonic()``)."""
         hello = self.mav.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                                           mavlink.MAV_STATE_ACTIVE)
-        start = time.monotonic()
-        beat = start + self.keepalive_s
+        beat = time.monotonic() + self.keepalive_s
+        while not done():
+            now = time.monotonic()
+            if now - self._heard_wall > self.give_up_s:
+                raise self._error(f"no ODOMETRY from the vehicle for {self.give_up_s:g} s (waiting for its HEARTBEAT): "
+                                  "the endpoint is gone" + self._last_said())
+            if now > heartbeat_by:
+                raise self._error(f"no HEARTBEAT from the vehicle for {self.heartbeat_s:g} s after arming: cannot "
+                                  "check that it applies the link's thrust")
+            if now >= beat:
+                self._send(hello)
+                self.stats["keepalives"] += 1
+                beat = now + self.keepalive_s
+            got = self._receive(None, min(now + _POLL_S, beat))
+            if got is not None:
+                self._latest = got
+
+    def _keep_alive(self, stop):
+        """The keep-alive thread: :meth:`_keep` until ``stop`` is set or ``hold_s`` has passed;
+        an error is kept for the first step."""
+        until = time.monotonic() + self.hold_s
         try:
-            while not stop.is_set() and time.monotonic() - start < self.hold_s:
-                if time.monotonic() >= beat:
-                    self._send(hello)
-                    self.stats["keepalives"] += 1
-                    beat = time.monotonic() + self.keepalive_s
-                got = self._receive(None, time.monotonic() + _POLL_S)
-                if got is not None:
-                    self._latest = got
+            self._keep(lambda: stop.is_set() or time.monotonic() > until)
         except LinkError as exc:
             self._keeper_error = exc
         except OSError as exc:
@@ -339,15 +357,7 @@ class MavlinkLink:
         self._stop_keeping()
         if self._keeper_error is not None:
             raise self._keeper_error
-        deadline = time.monotonic() + self.heartbeat_s
-        while not self._mode_checked:
-            msg = self._next(deadline)
-            if msg is None:
-                raise self._error(f"no HEARTBEAT from the vehicle for {self.heartbeat_s:g} s after arming: cannot "
-                                  "check that it applies the link's thrust")
-            got = self._take(msg)
-            if got is not None:
-                self._latest = got
+        self._keep(lambda: self._mode_checked, heartbeat_by=self._armed_wall + self.heartbeat_s)
         if self.mode == "realtime":
             self._drain()
             self._clock0 = self._latest.time_usec * 1e-6
@@ -375,6 +385,7 @@ class MavlinkLink:
         finally:
             self._arming = False
         self.armed = True
+        self._armed_wall = time.monotonic()
         self._clock0, self._latest = reply.time_usec * 1e-6, reply
         self._keeper_stop = threading.Event()
         self._keeper = threading.Thread(target=self._keep_alive, args=(self._keeper_stop,), daemon=True,
