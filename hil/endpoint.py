@@ -22,7 +22,9 @@ command for the time just applied is refused (``conflict``); any other time is r
 Real time: the plant runs on the wall clock, publishing ODOMETRY to the session peer at
 ``publish_hz``; while armed it holds the last valid command (mode EXTERNAL) or the pilot's
 input (MANUAL), and drops to zero thrust (a failsafe) when none has come for
-``command_timeout`` s. Thrust is applied only while armed, and never in HOLD.
+``command_timeout`` s; the clock starts at the first input after arming or a mode change
+(until then the thrust is zero, and no failsafe is declared). Thrust is applied only while
+armed, and never in HOLD.
 
 Ground stations (:mod:`auvtrack.hil.ground`): flight modes (:mod:`auvtrack.hil.modes`),
 commands with COMMAND_ACK, parameters, per-peer telemetry streams
@@ -256,9 +258,11 @@ class VehicleEndpoint:
         else:
             last, source = ((self._last_command_wall, self.command_u) if self.flight_mode == "EXTERNAL"
                             else (self._last_pilot_wall, self.pilot_u))
-            # the clock starts at arming and at a mode change: a source gets command_timeout to speak
-            last = max(last if last is not None else -math.inf, self.session.started_wall, self._mode_wall)
-            if now - last <= self.command_timeout:
+            # the clock starts at the source's first input since arming or the mode change: until
+            # then the thrust is zero, and a vehicle armed and waiting is no failsafe
+            if last is None or last < max(self.session.started_wall, self._mode_wall):
+                self.u = np.zeros_like(self.u)
+            elif now - last <= self.command_timeout:
                 self.u = source
             else:
                 what = "command" if self.flight_mode == "EXTERNAL" else "pilot input"

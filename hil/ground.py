@@ -24,9 +24,14 @@ anything else                               ``MAV_RESULT_UNSUPPORTED``
 =========================================== ===========================================
 
 No mission protocol: a download (``MISSION_REQUEST_LIST``) gets an empty mission, an upload
-(``MISSION_COUNT``) ``MAV_MISSION_UNSUPPORTED``, so a ground station is told at once.
+(``MISSION_COUNT``) ``MAV_MISSION_UNSUPPORTED``, so a ground station is told at once. No file
+system: every MAVLink FTP request (``FILE_TRANSFER_PROTOCOL``) gets the protocol's NAK with
+``ERR_UnknownCommand``, so a ground station falls back at once (MAVProxy to
+``PARAM_REQUEST_LIST`` for the parameters) instead of retrying until it times out;
+``AUTOPILOT_VERSION`` does not advertise ``MAV_PROTOCOL_CAPABILITY_FTP``.
 """
 
+import struct
 import time
 
 import numpy as np
@@ -220,12 +225,30 @@ def _mission_count(ep, msg, peer, now):
     return "answered"
 
 
+#: MAVLink FTP (the payload of FILE_TRANSFER_PROTOCOL): its header, and the NAK's opcode and error.
+_FTP_HEADER = struct.Struct("<HBBBBBBI")      # seq, session, opcode, size, req_opcode, burst_complete, padding, offset
+_FTP_NAK, _FTP_ERR_UNKNOWN_COMMAND = 129, 7
+
+
+def _file_transfer(ep, msg, peer, now):
+    # no file system: NAK every request at once (a reply, opcode >= 128, is not a request)
+    if not _for_me(msg):
+        return ep.reject("target")
+    seq, session, opcode = _FTP_HEADER.unpack_from(bytes(msg.payload))[:3]
+    if opcode >= 128:
+        return ep.reject("target")
+    nak = _FTP_HEADER.pack((seq + 1) & 0xFFFF, session, _FTP_NAK, 1, opcode, 0, 0, 0) + bytes([_FTP_ERR_UNKNOWN_COMMAND])
+    ep.send(ep.mav.file_transfer_protocol_encode(0, peer[1], peer[2], list(nak.ljust(251, b"\0"))), peer[0])
+    return "answered"
+
+
 #: Message type -> handler.
 HANDLERS = {"COMMAND_LONG": _command, "COMMAND_INT": _command, "SET_MODE": _set_mode_message,
             "MANUAL_CONTROL": _manual_control, "RC_CHANNELS_OVERRIDE": _rc_override,
             "REQUEST_DATA_STREAM": _request_data_stream, "PARAM_REQUEST_LIST": _param_request_list,
             "PARAM_REQUEST_READ": _param_request_read, "PARAM_SET": _param_set, "PING": _ping,
-            "TIMESYNC": _timesync, "MISSION_REQUEST_LIST": _mission_request_list, "MISSION_COUNT": _mission_count}
+            "TIMESYNC": _timesync, "MISSION_REQUEST_LIST": _mission_request_list, "MISSION_COUNT": _mission_count,
+            "FILE_TRANSFER_PROTOCOL": _file_transfer}
 
 
 def _rate_parameter(ep, name, messages, doc):

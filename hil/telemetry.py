@@ -25,7 +25,7 @@ from ..plant.quaternion import euler_from_quaternion, quaternion_rotation
 from .flat_earth import ned_to_geodetic
 
 __all__ = ["build", "message_name", "Streams", "battery_current", "DEFAULT_RATES_HZ", "CONTROLLER_RATES_HZ",
-           "DATA_STREAM_GROUPS", "SUPPORTED", "SENSORS", "BATTERY_CAPACITY_AH"]
+           "DATA_STREAM_GROUPS", "SUPPORTED", "SENSORS", "HEALTHY_ABSENT", "BATTERY_CAPACITY_AH"]
 
 _NAN_COV = [float("nan")] + [0.0] * 20
 _P_ATM_HPA = 1013.25
@@ -39,6 +39,11 @@ SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR
            | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
            | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
            | mavlink.MAV_SYS_STATUS_SENSOR_GPS | mavlink.MAV_SYS_STATUS_PREARM_CHECK)
+
+#: Health bits SYS_STATUS sets for what the vehicle does not have: a ground station reads a clear
+#: GEOFENCE health bit as a fence breach whether a fence is present or not (MAVProxy's fence
+#: module does), so, as ArduPilot does, a vehicle without a fence reports its fence healthy.
+HEALTHY_ABSENT = mavlink.MAV_SYS_STATUS_GEOFENCE
 
 #: A ground station's streams, as ArduSub's defaults (Hz of vehicle time).
 DEFAULT_RATES_HZ = {"SYS_STATUS": 1.0, "BATTERY_STATUS": 1.0, "ATTITUDE": 10.0, "ATTITUDE_QUATERNION": 10.0,
@@ -135,8 +140,8 @@ def _battery(ep):
 
 def _sys_status(ep, mav):
     amps, remaining = _battery(ep)
-    return mav.sys_status_encode(SENSORS, SENSORS, SENSORS, 0, int(BATTERY_VOLTAGE * 1000), int(amps * 100), remaining,
-                                 0, 0, 0, 0, 0, 0)
+    return mav.sys_status_encode(SENSORS, SENSORS, SENSORS | HEALTHY_ABSENT, 0, int(BATTERY_VOLTAGE * 1000),
+                                 int(amps * 100), remaining, 0, 0, 0, 0, 0, 0)
 
 
 def _battery_status(ep, mav):

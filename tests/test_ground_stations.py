@@ -57,11 +57,11 @@ class MavProxy:
     """``mavproxy.py --master=udpin:...`` with its console on a pipe: type a command, wait for a
     line."""
 
-    def __init__(self, port, workdir):
+    def __init__(self, port, workdir, modules="log,signing,param,arm,mode,cmdlong,link"):
         self.tlog = workdir / "flight.tlog"
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "MAVProxy.mavproxy", f"--master=udpin:127.0.0.1:{port}", f"--logfile={self.tlog}",
-             f"--state-basedir={workdir}", "--default-modules=log,signing,param,arm,mode,cmdlong,link"],
+             f"--state-basedir={workdir}", *([f"--default-modules={modules}"] if modules else [])],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, bufsize=1,
             cwd=workdir)
         self.lines = []
@@ -69,16 +69,32 @@ class MavProxy:
     def expect(self, pattern, timeout=15.0):
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
+            line = self._line(deadline)
+            if line is None:
+                break
+            found = re.search(pattern, line)
+            if found:
+                return found
+        raise AssertionError(f"MAVProxy never printed {pattern!r}; it printed:\n" + "\n".join(self.lines[-30:]))
+
+    def _line(self, deadline):
+        """The next line before ``deadline`` (kept in :attr:`lines`); "" at the deadline, None at the end."""
+        while time.monotonic() < deadline:
             ready, _, _ = select.select([self.proc.stdout], [], [], 0.2)
             if ready:
                 line = self.proc.stdout.readline()
                 if not line:
-                    break
+                    return None
                 self.lines.append(line.rstrip())
-                found = re.search(pattern, line)
-                if found:
-                    return found
-        raise AssertionError(f"MAVProxy never printed {pattern!r}; it printed:\n" + "\n".join(self.lines[-30:]))
+                return line
+        return ""
+
+    def read_for(self, seconds):
+        """Everything it prints in the next ``seconds`` (s)."""
+        deadline, start = time.monotonic() + seconds, len(self.lines)
+        while time.monotonic() < deadline and self._line(deadline) is not None:
+            pass
+        return self.lines[start:]
 
     def type(self, command):
         self.proc.stdin.write(command + "\n")
@@ -119,3 +135,22 @@ def test_mavproxy_detects_fetches_arms_switches_mode_and_logs_a_track(vehicle, t
     points = int(re.search(r"with (\d+) points", gpx.stdout).group(1))
     assert points > 5, gpx.stdout + gpx.stderr
     assert (tmp_path / "flight.tlog.gpx").read_text().count("<trkpt") == points
+
+
+def test_mavproxy_with_its_default_modules_is_told_nothing_that_is_not_so(vehicle, tmp_path):
+    # MAVProxy as a user starts it (its fence and ftp modules loaded): no fence breach for a vehicle
+    # without a fence, its parameters without an FTP timeout first (the vehicle NAKs FTP), and no
+    # failsafe for a vehicle armed and waiting for its first command
+    _needs("MAVProxy")
+    mpx = MavProxy(vehicle, tmp_path, modules=None)
+    try:
+        mpx.expect(r"Detected vehicle 1:1")
+        mpx.expect(r"Received \d+ parameters")
+        mpx.type("arm throttle")
+        mpx.expect(r"ARMED")
+        after = mpx.read_for(3.0)                                         # six command timeouts
+    finally:
+        mpx.close()
+    printed = "\n".join(mpx.lines)
+    assert "fence breach" not in printed and "FTP" not in printed, printed
+    assert not any("failsafe" in line for line in after), printed
