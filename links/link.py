@@ -8,19 +8,22 @@ state, so nothing is sent from an output function.
 A session: :meth:`MavlinkLink.connect` arms the vehicle (``COMMAND_LONG``
 ``MAV_CMD_COMPONENT_ARM_DISARM``), which makes this link the session's only commander and, in
 lockstep, starts the vehicle from its initial state at t = 0; :meth:`MavlinkLink.close`
-disarms it, which ends the session, so the next client can start one. Between arming and the
-first step (while the caller builds or compiles its loop, which may take longer than the
-endpoint's session timeout) the link keeps the session alive: a thread sends a HEARTBEAT
-every ``keepalive_s`` and reads what the vehicle says. In real time the controller's t = 0 is
-the vehicle's time at the first step, not at arming.
+disarms it, which ends the session, so the next client can start one. Armed, the link sets
+the vehicle's mode to EXTERNAL (``MAV_CMD_DO_SET_MODE``, custom_mode
+:data:`~auvtrack.links.messages.EXTERNAL_MODE`), the only mode in which it applies the link's
+thrust, as an offboard controller does with PX4's OFFBOARD: whatever mode the vehicle was left
+in, the run starts in EXTERNAL, or not at all. Between arming and the first step (while the
+caller builds or compiles its loop, which may take longer than the endpoint's session timeout)
+the link keeps the session alive: a thread sends a HEARTBEAT every ``keepalive_s`` and reads
+what the vehicle says. In real time the controller's t = 0 is the vehicle's time at the first
+step, not at arming.
 
 What the vehicle says is checked, not only its ODOMETRY:
 
-- ``COMMAND_ACK`` of the arming: a refusal raises :class:`LinkError` naming the
-  ``MAV_RESULT`` and the vehicle's last ``STATUSTEXT``;
-- ``HEARTBEAT``: the vehicle applies the link's thrust only while armed and in mode EXTERNAL
-  (:data:`~auvtrack.links.messages.EXTERNAL_MODE`); before the first step the link waits for a
-  HEARTBEAT sent after its arming, and any HEARTBEAT in another mode, or disarmed, raises;
+- ``COMMAND_ACK`` of the arming and of the mode: a refusal raises :class:`LinkError` naming
+  the ``MAV_RESULT`` and the vehicle's last ``STATUSTEXT``;
+- ``HEARTBEAT``: from the arming on, one that says disarmed, or a mode other than EXTERNAL,
+  raises (the vehicle would not apply the link's thrust);
 - ``STATUSTEXT``: severity ERROR or worse raises (the vehicle refuses the link: busy,
   diverged, no session); a WARNING during the run (a failsafe: thrust cut) is kept in
   :attr:`MavlinkLink.warnings`, so that the run is not taken for a complete one.
@@ -81,6 +84,7 @@ def parse_address(address):
 
 
 _ARM_DISARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+_SET_MODE = mavlink.MAV_CMD_DO_SET_MODE
 _SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 _POLL_S = 0.02            # the keep-alive thread's longest wait (s): the first step waits at most this for it
 
@@ -109,9 +113,6 @@ class MavlinkLink:
     hold_s : float
         Keep the session alive for at most this long without a step (s); then the endpoint's
         session timeout ends it (a caller that armed and went away does not hold the vehicle).
-    heartbeat_s : float
-        Raise :class:`LinkError` at the first step when no HEARTBEAT has come this long after
-        arming (s): the vehicle's mode cannot be checked (MAVLink vehicles send one a second).
 
     Attributes
     ----------
@@ -132,7 +133,7 @@ class MavlinkLink:
     """
 
     def __init__(self, vehicle, address, dt, mode="lockstep", retry_s=0.02, give_up_s=1.5, signing_key=None,
-                 keepalive_s=0.25, hold_s=600.0, heartbeat_s=3.0):
+                 keepalive_s=0.25, hold_s=600.0):
         if mode not in ("lockstep", "realtime"):
             raise ValueError(f"mode must be 'lockstep' or 'realtime' (got {mode!r})")
         self.vehicle, self.dt, self.mode = vehicle, float(dt), mode
@@ -143,7 +144,7 @@ class MavlinkLink:
             raise ValueError(f"address {address!r}: cannot resolve {host!r} ({exc})") from None
         self.where = f"udp:{host}:{port}"
         self.retry_s, self.give_up_s = float(retry_s), float(give_up_s)
-        self.keepalive_s, self.hold_s, self.heartbeat_s = float(keepalive_s), float(hold_s), float(heartbeat_s)
+        self.keepalive_s, self.hold_s = float(keepalive_s), float(hold_s)
         self.mav = new_mavlink(CONTROLLER_SYSID, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER)
         if signing_key is not None:
             enable_signing(self.mav, signing_key)
@@ -158,11 +159,12 @@ class MavlinkLink:
         self.heard = collections.deque(maxlen=8)
         self.vehicle_time = None
         self.armed = False
-        self._arming = False         # an arming command is out: its COMMAND_ACK is checked
+        self._awaiting = None        # (command id, what it asks) whose COMMAND_ACK is checked ...
+        self._accepted = False       # ... and whether it came, accepted
+        self._checking = False       # HEARTBEATs are checked: armed, in EXTERNAL since its COMMAND_ACK
         self._stepping = False       # the first step has begun
-        self._mode_checked = False   # a HEARTBEAT sent after the arming has been read
         self._keeper = self._keeper_stop = self._keeper_error = None
-        self._heard_wall = self._armed_wall = -math.inf   # time.monotonic() of the vehicle's last frame, of the arming
+        self._heard_wall = -math.inf  # time.monotonic() of the vehicle's last frame
         self._clock0 = 0.0       # real time: the vehicle time of the controller's t = 0 (s) ...
         self._latest = None      # ... and the newest ODOMETRY
 
@@ -175,6 +177,7 @@ class MavlinkLink:
             except OSError:
                 pass
             self.armed = False
+        self._checking = False
         self.sock.close()
 
     def __enter__(self):
@@ -238,11 +241,13 @@ class MavlinkLink:
                 raise self._error(f"the vehicle says: {text}")
             if msg.severity == mavlink.MAV_SEVERITY_WARNING and self._stepping:
                 self.warnings.append((self.vehicle_time, text))
-        elif kind == "COMMAND_ACK" and msg.command == _ARM_DISARM and self._arming:
-            if msg.result not in (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_IN_PROGRESS):
-                raise self._error(f"the vehicle refused to arm: COMMAND_ACK {enum_name('MAV_RESULT', msg.result)}"
-                                  + self._last_said())
-        elif kind == "HEARTBEAT" and self.armed:
+        elif kind == "COMMAND_ACK" and self._awaiting is not None and msg.command == self._awaiting[0]:
+            if msg.result == mavlink.MAV_RESULT_ACCEPTED:
+                self._accepted = True
+            elif msg.result != mavlink.MAV_RESULT_IN_PROGRESS:
+                raise self._error(f"the vehicle refused {self._awaiting[1]}: COMMAND_ACK "
+                                  f"{enum_name('MAV_RESULT', msg.result)}" + self._last_said())
+        elif kind == "HEARTBEAT" and self._checking:
             self._check_mode(msg)
         return None
 
@@ -253,8 +258,8 @@ class MavlinkLink:
                               " (it may have timed out; check --session-timeout)"))
         if heartbeat.custom_mode != EXTERNAL_MODE:
             raise self._error(f"the vehicle is in mode {mode_name(heartbeat.custom_mode)}, in which it does not apply "
-                              f"the link's thrust; switch it to EXTERNAL (custom_mode {EXTERNAL_MODE}) and run again")
-        self._mode_checked = True
+                              f"the link's thrust (the link set EXTERNAL, custom_mode {EXTERNAL_MODE}, when it "
+                              "armed; something switched it since)" + self._last_said())
 
     def _receive(self, want_usec, deadline):
         """The first ODOMETRY at ``want_usec`` (None: any) before ``deadline``, or None; every
@@ -286,6 +291,31 @@ class MavlinkLink:
             self.stats["retransmissions"] += 1
             self._send(message)
 
+    def _command(self, message, command, what):
+        """Send a ``COMMAND_LONG`` until its ``COMMAND_ACK`` accepts it (retransmitted every
+        ``retry_s``); the newest ODOMETRY meanwhile becomes :attr:`_latest`.
+
+        Raises :class:`LinkError` if it is refused, or nothing answers within ``give_up_s``."""
+        start = time.monotonic()
+        resend = start + self.retry_s
+        self._awaiting, self._accepted = (command, what), False
+        self._send(message)
+        try:
+            while not self._accepted:
+                now = time.monotonic()
+                if now - start >= self.give_up_s:
+                    raise self._error(f"no COMMAND_ACK from the vehicle for {self.give_up_s:g} s (asking for {what}): "
+                                      "the endpoint is gone or not listening" + self._last_said())
+                if now >= resend:
+                    self.stats["retransmissions"] += 1
+                    self._send(message)
+                    resend = now + self.retry_s
+                msg = self._next(min(resend, start + self.give_up_s))
+                if msg is not None and (got := self._take(msg)) is not None:
+                    self._latest = got
+        finally:
+            self._awaiting = None
+
     def _paced(self, msg, until):
         """Real time: send ``msg``; return the newest ODOMETRY once the vehicle's clock has
         reached ``until`` (s). The controller's samples follow the vehicle's clock whatever the
@@ -308,23 +338,19 @@ class MavlinkLink:
 
     # -- the session before its first step ------------------------------------------------------
 
-    def _keep(self, done, heartbeat_by=math.inf):
+    def _keep(self, done):
         """Send a HEARTBEAT every ``keepalive_s`` and act on what the vehicle says until
         ``done()``; the newest ODOMETRY becomes :attr:`_latest`.
 
-        Raises :class:`LinkError` when nothing has come from the vehicle for ``give_up_s``, or
-        no HEARTBEAT of its own by ``heartbeat_by`` (``time.monotonic()``)."""
+        Raises :class:`LinkError` when nothing has come from the vehicle for ``give_up_s``."""
         hello = self.mav.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                                           mavlink.MAV_STATE_ACTIVE)
         beat = time.monotonic() + self.keepalive_s
         while not done():
             now = time.monotonic()
             if now - self._heard_wall > self.give_up_s:
-                raise self._error(f"no ODOMETRY from the vehicle for {self.give_up_s:g} s (waiting for its HEARTBEAT): "
-                                  "the endpoint is gone" + self._last_said())
-            if now > heartbeat_by:
-                raise self._error(f"no HEARTBEAT from the vehicle for {self.heartbeat_s:g} s after arming: cannot "
-                                  "check that it applies the link's thrust")
+                raise self._error(f"no ODOMETRY from the vehicle for {self.give_up_s:g} s (waiting for the first "
+                                  "step): the endpoint is gone" + self._last_said())
             if now >= beat:
                 self._send(hello)
                 self.stats["keepalives"] += 1
@@ -351,20 +377,19 @@ class MavlinkLink:
             self._keeper = None
 
     def _start_stepping(self):
-        """Before the first step: stop the keep-alive, check the vehicle's mode (waiting for a
-        HEARTBEAT sent after the arming, if none has come), and, in real time, take the
-        vehicle's time now as the controller's t = 0."""
+        """Before the first step: stop the keep-alive (raising what it met) and, in real time,
+        take the vehicle's time now as the controller's t = 0."""
         self._stop_keeping()
         if self._keeper_error is not None:
             raise self._keeper_error
-        self._keep(lambda: self._mode_checked, heartbeat_by=self._armed_wall + self.heartbeat_s)
         if self.mode == "realtime":
             self._drain()
             self._clock0 = self._latest.time_usec * 1e-6
         self._stepping = True
 
     def connect(self):
-        """Arm the vehicle (start a session) and return its state: at its time 0 (lockstep) or now.
+        """Arm the vehicle (start a session), set its mode to EXTERNAL and return its state: at
+        its time 0 (lockstep) or now.
 
         Until the first :meth:`step` the link keeps the session alive (a HEARTBEAT every
         ``keepalive_s``, at most ``hold_s``): the caller may build and compile its loop for as
@@ -377,21 +402,25 @@ class MavlinkLink:
         Raises
         ------
         LinkError
-            If it does not answer, is busy with another session or refuses to arm.
+            If it does not answer, is busy with another session, or refuses to arm or to switch
+            to EXTERNAL.
         """
-        self._arming = True
+        self._awaiting = (_ARM_DISARM, "to arm")
         try:
             reply = self._exchange(self._arm_command(True), 0 if self.mode == "lockstep" else None)
         finally:
-            self._arming = False
+            self._awaiting = None
         self.armed = True
-        self._armed_wall = time.monotonic()
         self._clock0, self._latest = reply.time_usec * 1e-6, reply
+        self._command(self.mav.command_long_encode(VEHICLE_SYSID, mavlink.MAV_COMP_ID_AUTOPILOT1, _SET_MODE, 0,
+                                                   mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, EXTERNAL_MODE, 0, 0,
+                                                   0, 0, 0), _SET_MODE, "mode EXTERNAL")
+        self._checking = True
         self._keeper_stop = threading.Event()
         self._keeper = threading.Thread(target=self._keep_alive, args=(self._keeper_stop,), daemon=True,
                                         name=f"auvtrack link keep-alive {self.where}")
         self._keeper.start()
-        return odometry_state(reply)
+        return odometry_state(reply if self.mode == "lockstep" else self._latest)
 
     def step(self, t, u, previous_psi=None):
         """Send the command of time ``t`` and return the state at ``t + dt``.

@@ -57,12 +57,12 @@ def test_lockstep_sitl_through_a_lossy_relay(endpoint, in_process):
     try:
         sitl = run("line", "apism", duration=20.0, link_address=relay.address, link_options={"retry_s": 0.005})
         link = sitl.options["link"]
-        # Exact accounting, whatever the timing: every datagram the link sent (the arming, the
-        # keep-alives before the first step, one command per step, the retransmissions, the
-        # disarming at close) either reached the endpoint or was dropped by the relay. The relay
-        # keeps forwarding until it has: the disarming (or a last retransmission) may still sit in
-        # its socket when run() returns.
-        sent = 1 + link["keepalives"] + link["steps"] + link["retransmissions"] + 1
+        # Exact accounting, whatever the timing: every datagram the link sent (the arming, the mode
+        # EXTERNAL, the keep-alives before the first step, one command per step, the
+        # retransmissions, the disarming at close) either reached the endpoint or was dropped by
+        # the relay. The relay keeps forwarding until it has: the disarming (or a last
+        # retransmission) may still sit in its socket when run() returns.
+        sent = 2 + link["keepalives"] + link["steps"] + link["retransmissions"] + 1
         settled(lambda: ep.ep.stats["received"] + relay.dropped[0] >= sent)
     finally:
         relay.close()
@@ -74,15 +74,15 @@ def test_lockstep_sitl_through_a_lossy_relay(endpoint, in_process):
     assert stats["applied"] == link["steps"] == 2001      # nothing applied twice
     assert stats["rejected"] == 0 and stats["armed"] >= 1 and stats["disarmed"] <= 1
     assert stats["received"] == (stats["applied"] + stats["repeated"] + stats["armed"] + stats["disarmed"]
-                                 + stats["hello"]), stats
+                                 + stats["hello"] + stats["acked"]), stats
     assert stats["hello"] == sum(msgid(d) == MSG_HEARTBEAT for d in relay.up) <= link["keepalives"]
-    # Each transmission that arrives gets one ODOMETRY; a step ends on the first that comes back.
-    # So a lost command or a lost reply costs a retransmission, and a lost reply means the
-    # command came again and was answered without being applied again (COMMAND_ACK, ATTITUDE
-    # and LOCAL_POSITION_NED also cross the relay, and their loss asks for nothing).
-    lost_disarm = 1 - stats["disarmed"]
-    assert link["retransmissions"] >= up - lost_disarm + down
-    assert stats["repeated"] + stats["armed"] - 1 == link["retransmissions"] - (up - lost_disarm)
+    # A lost arming, mode or command costs a retransmission (a lost keep-alive or disarming asks
+    # for nothing); and every retransmission that arrives is a repeated command, answered without
+    # being applied again, or a second arming or mode command.
+    lost_disarm, lost_keepalives = 1 - stats["disarmed"], link["keepalives"] - stats["hello"]
+    lost_asking = up - lost_disarm - lost_keepalives
+    assert link["retransmissions"] >= lost_asking
+    assert stats["repeated"] + stats["armed"] - 1 + stats["acked"] - 1 == link["retransmissions"] - lost_asking
 
 
 def test_every_bad_input_is_rejected_and_counted(endpoint):
@@ -309,16 +309,16 @@ def test_the_link_refuses_to_fly_in_hold(endpoint, odin):
         assert settled(lambda: ep.ep.flight_mode == "HOLD")
         time.sleep(1.2)                                       # a HEARTBEAT in HOLD has come
         with pytest.raises(LinkError, match=r"the vehicle is in mode HOLD, in which it does not apply the link's "
-                                            r"thrust; switch it to EXTERNAL \(custom_mode 393216\)"):
+                                            r"thrust \(the link set EXTERNAL, custom_mode 393216, when it armed"):
             link.step(0.0, np.zeros(8))
     finally:
         link.close()
     assert ep.ep.stats["applied"] == 0
 
 
-def test_a_run_after_a_strangers_hold_is_never_a_complete_zero_thrust_run(endpoint, in_process):
-    # a stranger sets HOLD while the vehicle is free: the owner's run either refuses (the vehicle
-    # is still in HOLD) or, where the session starts from EXTERNAL, is the in-process run
+def test_a_run_after_a_strangers_hold_is_the_in_process_run(endpoint, in_process):
+    # a stranger sets HOLD while the vehicle is free: the owner's link sets EXTERNAL when it arms,
+    # and its run is the in-process one, not a zero-thrust run
     ep = endpoint()
     stranger, mav = _client(), new_mavlink(200, 1)
     try:
@@ -326,14 +326,9 @@ def test_a_run_after_a_strangers_hold_is_never_a_complete_zero_thrust_run(endpoi
         assert settled(lambda: ep.ep.flight_mode == "HOLD")
     finally:
         stranger.close()
-    try:
-        sitl = run("line", "apism", duration=1.0, link_address=ep.address)
-    except LinkError as exc:
-        assert "mode HOLD" in str(exc)
-        assert ep.ep.stats["applied"] == 0
-    else:
-        for sig in ("eta", "nu"):
-            assert np.abs(sitl.signals[sig] - in_process.signals[sig][:, :101]).max() < 1e-4, sig
+    sitl = run("line", "apism", duration=1.0, link_address=ep.address)
+    for sig in ("eta", "nu"):
+        assert np.abs(sitl.signals[sig] - in_process.signals[sig][:, :101]).max() < 1e-4, sig
 
 
 def _documented_fields():
