@@ -138,8 +138,9 @@ def sitl_record(scenario, controller, mode, address, endpoint, r=None, error=Non
         field                       meaning
         =========================== ===============================================================
         link_steps                  commands answered (one per sample)
-        link_retransmissions        datagrams sent again: the arming, and commands whose reply had
-                                    not come within the link's ``retry_s`` (20 ms)
+        link_retransmissions        datagrams sent again: the arming and the mode command whose
+                                    answer had not come within 0.25 s, thruster commands whose
+                                    ODOMETRY had not come within 20 ms (lockstep)
         link_keepalives             HEARTBEATs the link sent to keep its session alive between
                                     arming and the first step (while the loop was compiled)
         link_ignored                datagrams received that were not a valid frame of the

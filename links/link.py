@@ -87,6 +87,7 @@ _ARM_DISARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
 _SET_MODE = mavlink.MAV_CMD_DO_SET_MODE
 _SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 _POLL_S = 0.02            # the keep-alive thread's longest wait (s): the first step waits at most this for it
+_COMMAND_RETRY_S = 0.25   # the arming and the mode are sent again after this long without their answer (s)
 
 
 class MavlinkLink:
@@ -102,7 +103,8 @@ class MavlinkLink:
         Sample time (s); must equal the endpoint's.
     mode : {"lockstep", "realtime"}
     retry_s : float
-        Retransmit a command when its ODOMETRY has not come within this (s).
+        Retransmit a thruster command when its ODOMETRY has not come within this (s); the
+        arming and the mode command wait 0.25 s (or ``retry_s``, if longer).
     give_up_s : float
         Raise :class:`LinkError` when nothing valid has come for this long (s).
     signing_key : bytes, optional
@@ -118,7 +120,8 @@ class MavlinkLink:
     ----------
     stats : dict
         ``steps`` (commands answered), ``retransmissions`` (datagrams sent again: the arming
-        and commands whose reply had not come within ``retry_s``), ``keepalives`` (HEARTBEATs
+        and the mode command whose answer had not come within 0.25 s, thruster commands whose
+        ODOMETRY had not come within ``retry_s``), ``keepalives`` (HEARTBEATs
         sent before the first step), ``ignored`` (datagrams that were not a valid frame of the
         vehicle's: a stranger's, a forgery, garbage), ``unawaited`` (the vehicle's own frames
         that no exchange waited for: its HEARTBEATs, STATUSTEXTs, COMMAND_ACKs, ground-station
@@ -276,11 +279,12 @@ class MavlinkLink:
                 return msg
             self.stats["unawaited"] += 1
 
-    def _exchange(self, message, want_usec):
+    def _exchange(self, message, want_usec, retry_s=None):
+        retry_s = self.retry_s if retry_s is None else retry_s
         start = time.monotonic()
         self._send(message)
         while True:
-            reply = self._receive(want_usec, min(time.monotonic() + self.retry_s, start + self.give_up_s))
+            reply = self._receive(want_usec, min(time.monotonic() + retry_s, start + self.give_up_s))
             if reply is not None:
                 return reply
             if time.monotonic() - start >= self.give_up_s:
@@ -292,12 +296,13 @@ class MavlinkLink:
             self._send(message)
 
     def _command(self, message, command, what):
-        """Send a ``COMMAND_LONG`` until its ``COMMAND_ACK`` accepts it (retransmitted every
-        ``retry_s``); the newest ODOMETRY meanwhile becomes :attr:`_latest`.
+        """Send a ``COMMAND_LONG`` until its ``COMMAND_ACK`` accepts it (sent again every
+        ``_COMMAND_RETRY_S``); the newest ODOMETRY meanwhile becomes :attr:`_latest`.
 
         Raises :class:`LinkError` if it is refused, or nothing answers within ``give_up_s``."""
+        retry_s = max(self.retry_s, _COMMAND_RETRY_S)
         start = time.monotonic()
-        resend = start + self.retry_s
+        resend = start + retry_s
         self._awaiting, self._accepted = (command, what), False
         self._send(message)
         try:
@@ -309,7 +314,7 @@ class MavlinkLink:
                 if now >= resend:
                     self.stats["retransmissions"] += 1
                     self._send(message)
-                    resend = now + self.retry_s
+                    resend = now + retry_s
                 msg = self._next(min(resend, start + self.give_up_s))
                 if msg is not None and (got := self._take(msg)) is not None:
                     self._latest = got
@@ -407,7 +412,8 @@ class MavlinkLink:
         """
         self._awaiting = (_ARM_DISARM, "to arm")
         try:
-            reply = self._exchange(self._arm_command(True), 0 if self.mode == "lockstep" else None)
+            reply = self._exchange(self._arm_command(True), 0 if self.mode == "lockstep" else None,
+                                   max(self.retry_s, _COMMAND_RETRY_S))
         finally:
             self._awaiting = None
         self.armed = True
