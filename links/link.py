@@ -22,8 +22,8 @@ What the vehicle says is checked, not only its ODOMETRY:
 
 - ``COMMAND_ACK`` of the arming and of the mode: a refusal raises :class:`LinkError` naming
   the ``MAV_RESULT`` and the vehicle's last ``STATUSTEXT``;
-- ``HEARTBEAT``: from the arming on, one that says disarmed, or a mode other than EXTERNAL,
-  raises (the vehicle would not apply the link's thrust);
+- ``HEARTBEAT``: once the mode is accepted, one that says disarmed, or a mode other than
+  EXTERNAL, raises (the vehicle would not apply the link's thrust);
 - ``STATUSTEXT``: severity ERROR or worse raises (the vehicle refuses the link: busy,
   diverged, no session); a WARNING during the run (a failsafe: thrust cut) is kept in
   :attr:`MavlinkLink.warnings`, so that the run is not taken for a complete one.
@@ -148,6 +148,9 @@ class MavlinkLink:
         self.where = f"udp:{host}:{port}"
         self.retry_s, self.give_up_s = float(retry_s), float(give_up_s)
         self.keepalive_s, self.hold_s = float(keepalive_s), float(hold_s)
+        if not (math.isfinite(self.keepalive_s) and self.keepalive_s > 0 and self.hold_s >= 0):
+            raise ValueError(f"keepalive_s must be a finite number > 0 and hold_s >= 0 (got {keepalive_s!r}, "
+                             f"{hold_s!r})")
         self.mav = new_mavlink(CONTROLLER_SYSID, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER)
         if signing_key is not None:
             enable_signing(self.mav, signing_key)
@@ -483,15 +486,16 @@ def mavlink_link(vehicle, address, dt, mode="lockstep", name="plant", **options)
     mode : {"lockstep", "realtime"}
     name : str
     **options
-        ``retry_s``, ``give_up_s``, ``signing_key`` of :class:`MavlinkLink`.
+        ``retry_s``, ``give_up_s``, ``signing_key``, ``keepalive_s``, ``hold_s`` of :class:`MavlinkLink`.
 
     Returns
     -------
     Block
         Input ``u[0..n-1]``; states and outputs ``eta[0..5]``, ``nu[0..5]``; no feedthrough.
         ``parameters["link"]`` is the :class:`MavlinkLink` (``link.connect()`` gives the
-        vehicle's state; ``link.stats``; ``link.close()``); ``initial_state()`` asks the
-        vehicle for its state (lockstep: at its time 0).
+        vehicle's state; ``link.stats``, ``link.warnings``; ``link.close()``);
+        ``initial_state()`` arms the vehicle and asks it for its state (lockstep: at its time 0);
+        the session is kept alive until the first step.
     """
     link = MavlinkLink(vehicle, address, dt, mode=mode, **options)
     states = signal_labels("eta", 6) + signal_labels("nu", 6)

@@ -15,7 +15,8 @@ from auvtrack.experiments import run, runs
 from auvtrack.hil.modes import FLIGHT_MODES
 from auvtrack.links import LinkError, MavlinkLink
 from auvtrack.links.frames import FrameCheck, enable_signing, pack
-from auvtrack.links.messages import CONTROLLER_SYSID, LOCKSTEP_FLAG, MSG_HEARTBEAT, mavlink, new_mavlink, time_usec
+from auvtrack.links.messages import (CONTROLLER_SYSID, EXTERNAL_MODE, LOCKSTEP_FLAG, MSG_HEARTBEAT, enum_name, mavlink,
+                                     mode_name, new_mavlink, time_usec)
 from auvtrack.apps.sitl import start_endpoint, stop_endpoint
 from loopback import (Relay, client as _client, command as _command, free_udp_port, hello as _hello, msgid,
                       odometry as _odometry, settled)
@@ -289,6 +290,14 @@ def test_a_refused_arming_is_named_at_once(endpoint, odin):
     finally:
         other.close()
         owner.close()
+
+
+def test_the_link_names_modes_and_results_as_the_endpoint_and_mavlink_do():
+    assert FLIGHT_MODES["EXTERNAL"] == EXTERNAL_MODE
+    assert {mode_name(number) for number in FLIGHT_MODES.values()} == set(FLIGHT_MODES)
+    assert mode_name(7 << 16) == "custom_mode 458752"
+    assert enum_name("MAV_RESULT", mavlink.MAV_RESULT_TEMPORARILY_REJECTED) == "TEMPORARILY_REJECTED"
+    assert enum_name("MAV_RESULT", 99) == "99 (not a MAV_RESULT)"
 
 
 def _set_mode(sock, mav, port, custom_mode):
