@@ -79,9 +79,11 @@ def check_duration(scenario, duration):
     if duration is None:
         return float(sc.duration)
     value = float(duration)
-    if not math.isfinite(value) or value < sc.Ts:
-        raise ValueError(f"duration {duration!r} s is shorter than one step of scenario {sc.name!r} (dt = {sc.Ts:g} s) "
-                         f"or not a number; give --duration {sc.Ts:g} or more")
+    if not math.isfinite(value):
+        raise ValueError(f"duration {duration!r} is not a finite number of seconds; give --duration {sc.Ts:g} or more")
+    if value < sc.Ts:
+        raise ValueError(f"duration {value:g} s is shorter than one step of scenario {sc.name!r} (dt = {sc.Ts:g} s); "
+                         f"give --duration {sc.Ts:g} or more")
     return value
 
 
@@ -179,7 +181,7 @@ def sitl_record(scenario, controller, mode, address, endpoint, r=None, error=Non
     metrics.pop("link", None)
     link, warnings = r.options["link"], r.options["link"]["warnings"]
     record.update(metrics)
-    record.update({"variant": "sitl", "vehicle_time_s": link["vehicle_time_s"],
+    record.update({"vehicle_time_s": link["vehicle_time_s"],
                    "vehicle_warnings": [list(w) for w in warnings],
                    "link_steps": link["steps"], "link_retransmissions": link["retransmissions"],
                    "link_keepalives": link["keepalives"], "link_ignored": link["ignored"],
@@ -273,7 +275,7 @@ def sitl(scenario="line", controller="anitsmc", address=None, out="results", dur
     record = sitl_record(scenario, controller, mode, address, summary, r=r)
     records.append(record)
     write_json(path, records)
-    print(f"  {record['link_steps']} steps, {record['link_steps_per_s']:.0f} steps/s, "
+    print(f"  {record['link_steps']} steps, {record['link_steps_per_s'] or 0:.0f} steps/s, "
           f"{record['link_retransmissions']} retransmissions; {_endpoint_line(summary, started_here, address)}"
           f"; appended to {path}", file=stream)
     if not record["complete"]:
