@@ -40,9 +40,11 @@ command for the time just applied is refused (``conflict``); any other time is r
 Real time: the plant runs on the wall clock, publishing ODOMETRY to the session peer at
 ``publish_hz``; a session starts by arming only. While armed it holds the last valid command
 (mode EXTERNAL) or the pilot's input (MANUAL), and drops to zero thrust (a failsafe) when none
-has come for ``command_timeout`` s; the next command (or input) clears it. Thrust is applied
-only while armed, and never in HOLD. A thruster command from the session peer in a mode other
-than EXTERNAL is refused (``mode``) with a STATUSTEXT of severity ERROR, which the link raises.
+has come for ``command_timeout`` s; the clock starts at the first input after arming or a mode
+change (until then the thrust is zero, and no failsafe is declared), and the next command (or
+input) clears a failsafe. Thrust is applied only while armed, and never in HOLD. A thruster
+command from the session peer in a mode other than EXTERNAL is refused (``mode``) with a
+STATUSTEXT of severity ERROR, which the link raises.
 
 Ground stations (:mod:`auvtrack.hil.ground`): flight modes (:mod:`auvtrack.hil.modes`),
 commands with COMMAND_ACK, parameters, per-peer telemetry streams
@@ -295,9 +297,11 @@ class VehicleEndpoint:
         else:
             last, source = ((self._last_command_wall, self.command_u) if self.flight_mode == "EXTERNAL"
                             else (self._last_pilot_wall, self.pilot_u))
-            # the clock starts at arming and at a mode change: a source gets command_timeout to speak
-            last = max(last if last is not None else -math.inf, self.session.started_wall, self._mode_wall)
-            if now - last <= self.command_timeout:
+            # the clock starts at the source's first input since arming or the mode change: until
+            # then the thrust is zero, and a vehicle armed and waiting is no failsafe
+            if last is None or last < max(self.session.started_wall, self._mode_wall):
+                self.u = np.zeros_like(self.u)
+            elif now - last <= self.command_timeout:
                 self.u = source
             else:
                 what = "command" if self.flight_mode == "EXTERNAL" else "pilot input"

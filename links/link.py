@@ -8,26 +8,50 @@ state, so nothing is sent from an output function.
 A session: :meth:`MavlinkLink.connect` arms the vehicle (``COMMAND_LONG``
 ``MAV_CMD_COMPONENT_ARM_DISARM``), which makes this link the session's only commander and, in
 lockstep, starts the vehicle from its initial state at t = 0; :meth:`MavlinkLink.close`
-disarms it, which ends the session, so the next client can start one. The link reads only
-frames from the endpoint's address and system id, and, with a key, only frames signed with it.
+disarms it, which ends the session, so the next client can start one. Armed, the link sets
+the vehicle's mode to EXTERNAL (``MAV_CMD_DO_SET_MODE``, custom_mode
+:data:`~auvtrack.links.messages.EXTERNAL_MODE`), the only mode in which it applies the link's
+thrust, as an offboard controller does with PX4's OFFBOARD: whatever mode the vehicle was left
+in, the run starts in EXTERNAL, or not at all. Between arming and the first step (while the
+caller builds or compiles its loop, which may take longer than the endpoint's session timeout)
+the link keeps the session alive: a thread sends a HEARTBEAT every ``keepalive_s`` and reads
+what the vehicle says. In real time the controller's t = 0 is the vehicle's time at the first
+step, not at arming.
+
+What the vehicle says is checked, not only its ODOMETRY:
+
+- ``COMMAND_ACK`` of the arming and of the mode: a refusal raises :class:`LinkError` naming
+  the ``MAV_RESULT`` and the vehicle's last ``STATUSTEXT``;
+- ``HEARTBEAT``: once the mode is accepted, one that says disarmed, or a mode other than
+  EXTERNAL, raises (the vehicle would not apply the link's thrust);
+- ``STATUSTEXT``: severity ERROR or worse raises (the vehicle refuses the link: busy,
+  diverged, no session); a WARNING during the run (a failsafe: thrust cut) is kept in
+  :attr:`MavlinkLink.warnings`, so that the run is not taken for a complete one.
+
+The link reads only frames from the endpoint's address and system id, and, with a key, only
+frames signed with it.
 """
 
+import collections
+import math
 import select
 import socket
+import threading
 import time
 
 from ..core.block import Block
 from ..core.signals import check_finite, signal_labels
 from .frames import FrameCheck, enable_signing, pack
-from .messages import (CONTROLLER_SYSID, LOCKSTEP_FLAG, VEHICLE_SYSID, controls_from_thrust, mavlink, new_mavlink,
-                       odometry_state, thrust_scale, time_usec)
+from .messages import (CONTROLLER_SYSID, EXTERNAL_MODE, LOCKSTEP_FLAG, VEHICLE_SYSID, controls_from_thrust, enum_name,
+                       mavlink, mode_name, new_mavlink, odometry_state, thrust_scale, time_usec)
 
 __all__ = ["mavlink_link", "MavlinkLink", "LinkError", "parse_address"]
 
 
 class LinkError(RuntimeError):
     """The vehicle endpoint cannot serve the link: gone, not listening, busy with another
-    session, or refusing a command (its STATUSTEXT is the message).
+    session, refusing a command (its ``COMMAND_ACK`` result and ``STATUSTEXT`` are in the
+    message), or in a mode in which it does not apply the link's thrust.
 
     Attributes
     ----------
@@ -59,6 +83,13 @@ def parse_address(address):
     return host, port
 
 
+_ARM_DISARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+_SET_MODE = mavlink.MAV_CMD_DO_SET_MODE
+_SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+_POLL_S = 0.02            # the keep-alive thread's longest wait (s): the first step waits at most this for it
+_COMMAND_RETRY_S = 0.25   # the arming and the mode are sent again after this long without their answer (s)
+
+
 class MavlinkLink:
     """One UDP socket to a vehicle endpoint, and the lockstep exchange over it.
 
@@ -72,14 +103,40 @@ class MavlinkLink:
         Sample time (s); must equal the endpoint's.
     mode : {"lockstep", "realtime"}
     retry_s : float
-        Retransmit a command when its ODOMETRY has not come within this (s).
+        Retransmit a thruster command when its ODOMETRY has not come within this (s); the
+        arming and the mode command wait 0.25 s (or ``retry_s``, if longer).
     give_up_s : float
         Raise :class:`LinkError` when nothing valid has come for this long (s).
     signing_key : bytes, optional
         32-byte key: sign every frame, and accept only frames signed with it.
+    keepalive_s : float
+        Between arming and the first step, a HEARTBEAT every this long (s); must be shorter than
+        the endpoint's session timeout (``auvtrack serve --session-timeout``, default 5 s).
+    hold_s : float
+        Keep the session alive for at most this long without a step (s); then the endpoint's
+        session timeout ends it (a caller that armed and went away does not hold the vehicle).
+
+    Attributes
+    ----------
+    stats : dict
+        ``steps`` (commands answered), ``retransmissions`` (datagrams sent again: the arming
+        and the mode command whose answer had not come within 0.25 s, thruster commands whose
+        ODOMETRY had not come within ``retry_s``), ``keepalives`` (HEARTBEATs
+        sent before the first step), ``ignored`` (datagrams that were not a valid frame of the
+        vehicle's: a stranger's, a forgery, garbage), ``unawaited`` (the vehicle's own frames
+        that no exchange waited for: its HEARTBEATs, STATUSTEXTs, COMMAND_ACKs, ground-station
+        telemetry, the answers to keep-alives and ODOMETRY of another time), ``wall_s``
+        (wall time spent waiting in :meth:`step`, s), ``vehicle_time_s`` (the last vehicle time
+        received, s) and ``warnings`` (:attr:`warnings`).
+    warnings : list of (float or None, str)
+        The vehicle's ``STATUSTEXT`` warnings from the first step on: its vehicle time (s) and
+        text (a failsafe: the vehicle cut the link's thrust).
+    heard : collections.deque of str
+        The vehicle's last ``STATUSTEXT`` texts (any severity).
     """
 
-    def __init__(self, vehicle, address, dt, mode="lockstep", retry_s=0.02, give_up_s=1.5, signing_key=None):
+    def __init__(self, vehicle, address, dt, mode="lockstep", retry_s=0.02, give_up_s=1.5, signing_key=None,
+                 keepalive_s=0.25, hold_s=600.0):
         if mode not in ("lockstep", "realtime"):
             raise ValueError(f"mode must be 'lockstep' or 'realtime' (got {mode!r})")
         self.vehicle, self.dt, self.mode = vehicle, float(dt), mode
@@ -90,6 +147,10 @@ class MavlinkLink:
             raise ValueError(f"address {address!r}: cannot resolve {host!r} ({exc})") from None
         self.where = f"udp:{host}:{port}"
         self.retry_s, self.give_up_s = float(retry_s), float(give_up_s)
+        self.keepalive_s, self.hold_s = float(keepalive_s), float(hold_s)
+        if not (math.isfinite(self.keepalive_s) and self.keepalive_s > 0 and self.hold_s >= 0):
+            raise ValueError(f"keepalive_s must be a finite number > 0 and hold_s >= 0 (got {keepalive_s!r}, "
+                             f"{hold_s!r})")
         self.mav = new_mavlink(CONTROLLER_SYSID, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER)
         if signing_key is not None:
             enable_signing(self.mav, signing_key)
@@ -98,20 +159,31 @@ class MavlinkLink:
         self.sock.bind(("127.0.0.1" if self.address[0].startswith("127.") else "0.0.0.0", 0))
         self.sock.setblocking(False)
         self.scale = thrust_scale(vehicle)
-        self.stats = {"steps": 0, "retransmissions": 0, "ignored": 0, "wall_s": 0.0}
+        self.warnings = []
+        self.stats = {"steps": 0, "retransmissions": 0, "keepalives": 0, "ignored": 0, "unawaited": 0, "wall_s": 0.0,
+                      "vehicle_time_s": None, "warnings": self.warnings}
+        self.heard = collections.deque(maxlen=8)
         self.vehicle_time = None
         self.armed = False
+        self._awaiting = None        # (command id, what it asks) whose COMMAND_ACK is checked ...
+        self._accepted = False       # ... and whether it came, accepted
+        self._checking = False       # HEARTBEATs are checked: armed, in EXTERNAL since its COMMAND_ACK
+        self._stepping = False       # the first step has begun
+        self._keeper = self._keeper_stop = self._keeper_error = None
+        self._heard_wall = -math.inf  # time.monotonic() of the vehicle's last frame
         self._clock0 = 0.0       # real time: the vehicle time of the controller's t = 0 (s) ...
         self._latest = None      # ... and the newest ODOMETRY
 
     def close(self):
         """Disarm (end the session, one best-effort datagram) and close the socket."""
+        self._stop_keeping()
         if self.armed and self.sock.fileno() >= 0:
             try:
                 self._send(self._arm_command(False))
             except OSError:
                 pass
             self.armed = False
+        self._checking = False
         self.sock.close()
 
     def __enter__(self):
@@ -124,19 +196,20 @@ class MavlinkLink:
         self.sock.sendto(pack(self.mav, msg), self.address)
 
     def _arm_command(self, arm):
-        return self.mav.command_long_encode(VEHICLE_SYSID, mavlink.MAV_COMP_ID_AUTOPILOT1,
-                                            mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1.0 if arm else 0.0,
-                                            0, 0, 0, 0, 0, 0)
+        return self.mav.command_long_encode(VEHICLE_SYSID, mavlink.MAV_COMP_ID_AUTOPILOT1, _ARM_DISARM, 0,
+                                            1.0 if arm else 0.0, 0, 0, 0, 0, 0, 0)
 
     def _error(self, text):
         last = "no vehicle time yet" if self.vehicle_time is None else f"last vehicle time {self.vehicle_time:.3f} s"
         return LinkError(f"{text} ({self.where}, {last})", self.where, self.vehicle_time)
 
-    def _receive(self, want_usec, deadline):
-        """The first ODOMETRY at ``want_usec`` (None: any) before ``deadline``, or None.
+    def _last_said(self):
+        return f"; it said: {self.heard[-1]!r}" if self.heard else ""
 
-        Raises :class:`LinkError` when the vehicle says (STATUSTEXT, severity ERROR or worse)
-        that it cannot serve this link."""
+    # -- what the vehicle says ----------------------------------------------------------------
+
+    def _next(self, deadline):
+        """The next valid frame from the vehicle before ``deadline`` (``time.monotonic()``), or None."""
         looked = False
         while True:
             wait = deadline - time.monotonic()
@@ -156,28 +229,100 @@ class MavlinkLink:
             if msg is None or msg.get_srcSystem() != VEHICLE_SYSID:
                 self.stats["ignored"] += 1           # a stranger, a forgery or garbage
                 continue
-            kind = msg.get_type()
-            if kind == "STATUSTEXT" and msg.severity <= mavlink.MAV_SEVERITY_ERROR:
-                raise self._error(f"the vehicle says: {msg.text}")
-            if kind == "ODOMETRY" and (want_usec is None or msg.time_usec == want_usec):
-                self.vehicle_time = msg.time_usec * 1e-6
-                return msg
-            self.stats["ignored"] += 1
+            self._heard_wall = time.monotonic()
+            return msg
 
-    def _exchange(self, message, want_usec):
+    def _take(self, msg):
+        """Act on a frame from the vehicle; returns it if it is an ODOMETRY, else None.
+
+        Raises :class:`LinkError` when the vehicle says it cannot serve this link."""
+        kind = msg.get_type()
+        if kind == "ODOMETRY":
+            return msg
+        self.stats["unawaited"] += 1
+        if kind == "STATUSTEXT":
+            text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
+            self.heard.append(text)
+            if msg.severity <= mavlink.MAV_SEVERITY_ERROR:
+                raise self._error(f"the vehicle says: {text}")
+            if msg.severity == mavlink.MAV_SEVERITY_WARNING and self._stepping:
+                self.warnings.append((self.vehicle_time, text))
+        elif kind == "COMMAND_ACK" and self._awaiting is not None and msg.command == self._awaiting[0]:
+            if msg.result == mavlink.MAV_RESULT_ACCEPTED:
+                self._accepted = True
+            elif msg.result != mavlink.MAV_RESULT_IN_PROGRESS:
+                raise self._error(f"the vehicle refused {self._awaiting[1]}: COMMAND_ACK "
+                                  f"{enum_name('MAV_RESULT', msg.result)}" + self._last_said())
+        elif kind == "HEARTBEAT" and self._checking:
+            self._check_mode(msg)
+        return None
+
+    def _check_mode(self, heartbeat):
+        """Raise unless a HEARTBEAT says the vehicle applies the link's thrust (armed, EXTERNAL)."""
+        if not heartbeat.base_mode & _SAFETY_ARMED:
+            raise self._error("the vehicle is disarmed: its session ended" + (self._last_said() or
+                              " (it may have timed out; check --session-timeout)"))
+        if heartbeat.custom_mode != EXTERNAL_MODE:
+            raise self._error(f"the vehicle is in mode {mode_name(heartbeat.custom_mode)}, in which it does not apply "
+                              f"the link's thrust (the link set EXTERNAL, custom_mode {EXTERNAL_MODE}, when it "
+                              "armed; something switched it since)" + self._last_said())
+
+    def _receive(self, want_usec, deadline):
+        """The first ODOMETRY at ``want_usec`` (None: any) before ``deadline``, or None; every
+        other frame of the vehicle's is acted on (:meth:`_take`)."""
+        while True:
+            msg = self._next(deadline)
+            if msg is None:
+                return None
+            msg = self._take(msg)
+            if msg is None:
+                continue
+            if want_usec is None or msg.time_usec == want_usec:
+                self.vehicle_time = self.stats["vehicle_time_s"] = msg.time_usec * 1e-6
+                return msg
+            self.stats["unawaited"] += 1
+
+    def _exchange(self, message, want_usec, retry_s=None):
+        retry_s = self.retry_s if retry_s is None else retry_s
         start = time.monotonic()
         self._send(message)
         while True:
-            reply = self._receive(want_usec, min(time.monotonic() + self.retry_s, start + self.give_up_s))
+            reply = self._receive(want_usec, min(time.monotonic() + retry_s, start + self.give_up_s))
             if reply is not None:
                 return reply
             if time.monotonic() - start >= self.give_up_s:
                 waiting = "any time" if want_usec is None else f"t = {want_usec * 1e-6:.3f} s"
                 raise self._error(f"no ODOMETRY from the vehicle for {self.give_up_s:g} s (waiting for {waiting}): "
                                   "the endpoint is gone or not listening; check that 'auvtrack serve' runs there "
-                                  "with the same --dt and, if it signs, the same --signing-key")
+                                  "with the same --dt and, if it signs, the same --signing-key" + self._last_said())
             self.stats["retransmissions"] += 1
             self._send(message)
+
+    def _command(self, message, command, what):
+        """Send a ``COMMAND_LONG`` until its ``COMMAND_ACK`` accepts it (sent again every
+        ``_COMMAND_RETRY_S``); the newest ODOMETRY meanwhile becomes :attr:`_latest`.
+
+        Raises :class:`LinkError` if it is refused, or nothing answers within ``give_up_s``."""
+        retry_s = max(self.retry_s, _COMMAND_RETRY_S)
+        start = time.monotonic()
+        resend = start + retry_s
+        self._awaiting, self._accepted = (command, what), False
+        self._send(message)
+        try:
+            while not self._accepted:
+                now = time.monotonic()
+                if now - start >= self.give_up_s:
+                    raise self._error(f"no COMMAND_ACK from the vehicle for {self.give_up_s:g} s (asking for {what}): "
+                                      "the endpoint is gone or not listening" + self._last_said())
+                if now >= resend:
+                    self.stats["retransmissions"] += 1
+                    self._send(message)
+                    resend = now + retry_s
+                msg = self._next(min(resend, start + self.give_up_s))
+                if msg is not None and (got := self._take(msg)) is not None:
+                    self._latest = got
+        finally:
+            self._awaiting = None
 
     def _paced(self, msg, until):
         """Real time: send ``msg``; return the newest ODOMETRY once the vehicle's clock has
@@ -189,14 +334,74 @@ class MavlinkLink:
         while self._latest is None or self._latest.time_usec < time_usec(until) - 1:
             got = self._receive(None, deadline)
             if got is None:
-                raise self._error(f"no ODOMETRY from the vehicle for {self.give_up_s:g} s")
+                raise self._error(f"no ODOMETRY from the vehicle for {self.give_up_s:g} s" + self._last_said())
             self._latest = got
-        while (got := self._receive(None, 0.0)) is not None:     # and whatever newer has come
-            self._latest = got
+        self._drain()
         return self._latest
 
+    def _drain(self):
+        """Act on whatever has come; the newest ODOMETRY becomes :attr:`_latest`."""
+        while (got := self._receive(None, 0.0)) is not None:
+            self._latest = got
+
+    # -- the session before its first step ------------------------------------------------------
+
+    def _keep(self, done):
+        """Send a HEARTBEAT every ``keepalive_s`` and act on what the vehicle says until
+        ``done()``; the newest ODOMETRY becomes :attr:`_latest`.
+
+        Raises :class:`LinkError` when nothing has come from the vehicle for ``give_up_s``."""
+        hello = self.mav.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                          mavlink.MAV_STATE_ACTIVE)
+        beat = time.monotonic() + self.keepalive_s
+        while not done():
+            now = time.monotonic()
+            if now - self._heard_wall > self.give_up_s:
+                raise self._error(f"no ODOMETRY from the vehicle for {self.give_up_s:g} s (waiting for the first "
+                                  "step): the endpoint is gone" + self._last_said())
+            if now >= beat:
+                self._send(hello)
+                self.stats["keepalives"] += 1
+                beat = now + self.keepalive_s
+            got = self._receive(None, min(now + _POLL_S, beat))
+            if got is not None:
+                self._latest = got
+
+    def _keep_alive(self, stop):
+        """The keep-alive thread: :meth:`_keep` until ``stop`` is set or ``hold_s`` has passed;
+        an error is kept for the first step."""
+        until = time.monotonic() + self.hold_s
+        try:
+            self._keep(lambda: stop.is_set() or time.monotonic() > until)
+        except LinkError as exc:
+            self._keeper_error = exc
+        except OSError as exc:
+            self._keeper_error = self._error(f"cannot send to the vehicle: {exc}")
+
+    def _stop_keeping(self):
+        if self._keeper is not None:
+            self._keeper_stop.set()
+            self._keeper.join()
+            self._keeper = None
+
+    def _start_stepping(self):
+        """Before the first step: stop the keep-alive (raising what it met) and, in real time,
+        take the vehicle's time now as the controller's t = 0."""
+        self._stop_keeping()
+        if self._keeper_error is not None:
+            raise self._keeper_error
+        if self.mode == "realtime":
+            self._drain()
+            self._clock0 = self._latest.time_usec * 1e-6
+        self._stepping = True
+
     def connect(self):
-        """Arm the vehicle (start a session) and return its state: at its time 0 (lockstep) or now.
+        """Arm the vehicle (start a session), set its mode to EXTERNAL and return its state: at
+        its time 0 (lockstep) or now.
+
+        Until the first :meth:`step` the link keeps the session alive (a HEARTBEAT every
+        ``keepalive_s``, at most ``hold_s``): the caller may build and compile its loop for as
+        long as that takes.
 
         Returns
         -------
@@ -205,12 +410,26 @@ class MavlinkLink:
         Raises
         ------
         LinkError
-            If it does not answer, or is busy with another session.
+            If it does not answer, is busy with another session, or refuses to arm or to switch
+            to EXTERNAL.
         """
-        reply = self._exchange(self._arm_command(True), 0 if self.mode == "lockstep" else None)
+        self._awaiting = (_ARM_DISARM, "to arm")
+        try:
+            reply = self._exchange(self._arm_command(True), 0 if self.mode == "lockstep" else None,
+                                   max(self.retry_s, _COMMAND_RETRY_S))
+        finally:
+            self._awaiting = None
         self.armed = True
         self._clock0, self._latest = reply.time_usec * 1e-6, reply
-        return odometry_state(reply)
+        self._command(self.mav.command_long_encode(VEHICLE_SYSID, mavlink.MAV_COMP_ID_AUTOPILOT1, _SET_MODE, 0,
+                                                   mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, EXTERNAL_MODE, 0, 0,
+                                                   0, 0, 0), _SET_MODE, "mode EXTERNAL")
+        self._checking = True
+        self._keeper_stop = threading.Event()
+        self._keeper = threading.Thread(target=self._keep_alive, args=(self._keeper_stop,), daemon=True,
+                                        name=f"auvtrack link keep-alive {self.where}")
+        self._keeper.start()
+        return odometry_state(reply if self.mode == "lockstep" else self._latest)
 
     def step(self, t, u, previous_psi=None):
         """Send the command of time ``t`` and return the state at ``t + dt``.
@@ -229,8 +448,18 @@ class MavlinkLink:
         Returns
         -------
         ndarray, shape (12,)
+
+        Raises
+        ------
+        LinkError
+            If the vehicle is gone, refuses the command, or does not apply the link's thrust
+            (disarmed, or in a mode other than EXTERNAL).
         """
         check_finite("link", "input u", u)
+        if not self._stepping:
+            if not self.armed:
+                raise self._error("not connected: call connect() before step()")
+            self._start_stepping()
         flags = LOCKSTEP_FLAG if self.mode == "lockstep" else 0
         msg = self.mav.hil_actuator_controls_encode(time_usec(t), controls_from_thrust(u, self.scale).tolist(), 0,
                                                     flags)
@@ -257,15 +486,16 @@ def mavlink_link(vehicle, address, dt, mode="lockstep", name="plant", **options)
     mode : {"lockstep", "realtime"}
     name : str
     **options
-        ``retry_s``, ``give_up_s``, ``signing_key`` of :class:`MavlinkLink`.
+        ``retry_s``, ``give_up_s``, ``signing_key``, ``keepalive_s``, ``hold_s`` of :class:`MavlinkLink`.
 
     Returns
     -------
     Block
         Input ``u[0..n-1]``; states and outputs ``eta[0..5]``, ``nu[0..5]``; no feedthrough.
         ``parameters["link"]`` is the :class:`MavlinkLink` (``link.connect()`` gives the
-        vehicle's state; ``link.stats``; ``link.close()``); ``initial_state()`` asks the
-        vehicle for its state (lockstep: at its time 0).
+        vehicle's state; ``link.stats``, ``link.warnings``; ``link.close()``);
+        ``initial_state()`` arms the vehicle and asks it for its state (lockstep: at its time 0);
+        the session is kept alive until the first step.
     """
     link = MavlinkLink(vehicle, address, dt, mode=mode, **options)
     states = signal_labels("eta", 6) + signal_labels("nu", 6)
