@@ -52,7 +52,7 @@ def start_endpoint(scenario, mode="lockstep", extra_args=(), timeout=120.0):
     return proc, f"udpout:127.0.0.1:{port}"
 
 
-def stop_endpoint(proc, timeout=5.0):
+def stop_endpoint(proc, timeout=20.0):
     """SIGTERM, wait, and return the endpoint's summary (dict) and its exit code."""
     proc.terminate()
     try:

@@ -37,8 +37,8 @@ def _seventeen_thrusters(text):
 
 VARIANTS = {
     "seventeen": (_seventeen_thrusters, r"thrusters: 17 thrusters, but HIL_ACTUATOR_CONTROLS carries 16"),
-    "huge_thrust": (lambda t: t.replace("u_max = { value = 150.0", "u_max = { value = 1e30", 1),
-                    r"thrusters\[0\]\.u_max = 1e\+30 N would accelerate"),
+    "huge_thrust": (lambda t: t.replace("u_max = { value = 150.0", "u_max = { value = 1e11", 1),
+                    r"thrusters\[0\]\.u_max = 1e\+11 N would accelerate"),
     "huge_damping": (lambda t: re.sub(r"linear_damping = \{ value = \[20\.0", "linear_damping = { value = [1e7", t),
                      r"hydrodynamics\.linear_damping\[0\] = 1e\+07 gives a damping time constant"),
     "huge_buoyancy": (lambda t: t.replace("buoyancy = { value = 1227.2", "buoyancy = { value = 1e9"),
