@@ -7,16 +7,19 @@ water and start, so a comparison between them is paired.
 """
 
 import dataclasses
+import functools
 import math
 import tomllib
 from dataclasses import dataclass, field
 
 from ...blocks import CONTROLLERS, Gains
 from ..runs import ALLOCATIONS, ESTIMATOR_KINDS, FEEDBACKS
-from ..scenarios import EXTENSIONS, SCENARIOS
+from ...plant import load_vehicle
+from ..scenarios import EXTENSIONS, SCENARIOS, get_scenario
 from .factors import Factor
 
-__all__ = ["CampaignSpec", "load_spec", "parse_spec", "example_spec", "METRIC_COLUMNS"]
+__all__ = ["CampaignSpec", "load_spec", "parse_spec", "example_spec", "METRIC_COLUMNS", "MAX_RUNS", "MAX_BATCHES",
+           "MAX_STEPS", "MIN_STEPS", "INT64_MAX"]
 
 #: How runs are simulated (:class:`CampaignSpec`'s ``method``).
 METHODS = ("auto", "compiled", "fused")
@@ -24,6 +27,17 @@ METHODS = ("auto", "compiled", "fused")
 METRIC_COLUMNS = ("settle_5cm_s", "settle_2cm_s", "pos_rms_ss_m", "pos_max_ss_m", "att_rms_ss_rad", "vel_rms_ss",
                   "sat_fraction_after_10s", "thrust_tv_per_s", "thrust_tv_per_s_after_10s")
 _GAIN_FIELDS = tuple(f.name for f in dataclasses.fields(Gains))
+#: The most runs a campaign may have.
+MAX_RUNS = 10_000_000
+#: The most batches (result files) a campaign may have: ``ceil(runs / batch)``.
+MAX_BATCHES = 100_000
+#: The most and fewest controller steps a run may have: ``duration / dt``. A run holds its
+#: states and outputs for every step (up to about 4 kB a step, with an estimator's covariance
+#: in the state), so a run at the limit holds up to about 4 GB in its worker.
+MAX_STEPS = 1_000_000
+MIN_STEPS = 10
+#: The largest integer a results column holds (Parquet's int64).
+INT64_MAX = 2**63 - 1
 
 
 @dataclass(frozen=True)
@@ -33,9 +47,10 @@ class CampaignSpec:
     Attributes
     ----------
     runs : int
-        Number of runs (simulations) in all.
+        Number of runs (simulations) in all, 1 .. :data:`MAX_RUNS` (ten million).
     seed : int
-        Master seed: run ``i`` is a pure function of ``(seed, i)``.
+        Master seed, 0 .. :data:`INT64_MAX` (2**63 - 1): run ``i`` is a pure function of
+        ``(seed, i)``.
     name : str
     scenarios : tuple of str
         Scenario names (:data:`~auvtrack.experiments.SCENARIOS` or extensions).
@@ -44,7 +59,8 @@ class CampaignSpec:
     gains : dict
         ``{controller: {Gains field: value}}`` replacing the scenario's gains field by field.
     duration, dt : float or None
-        Run length and controller sample time (s); None: the scenario's.
+        Run length and controller sample time (s); None: the scenario's. Each scenario's run
+        has ``duration / dt`` steps, :data:`MIN_STEPS` (10) .. :data:`MAX_STEPS` (a million).
     feedback : {"truth", "raw", "kf"}
     estimator : {"ukf", "ekf", "kf", "ins"}
         With ``feedback = "kf"``.
@@ -53,12 +69,20 @@ class CampaignSpec:
         How each run is simulated: "compiled" flies every run of a case through one compiled
         loop (compiled once, then cached on disk), "fused" through the Python loop of the same
         kernels (no compilation: for short runs, or a block without a kernel); "auto" compiles
-        where every block has a kernel. Both give the same numbers.
+        where every block has a kernel. Both give the same numbers. "compiled" with a
+        feedback whose estimator has no kernel is refused when the campaign starts, before any
+        run flies.
     factors : tuple of Factor
+        Integer quantities (``fault.thruster``, ``sensors.seed``) take ``fixed``, ``choice``,
+        ``uniform`` or ``truncnormal`` (bounded: never ``normal``), with values in
+        0 .. :data:`INT64_MAX`; ``fault.thruster`` in 1..n, the thrusters of every scenario's
+        vehicle; ``fault.at`` bounded in the same way, within 0 .. the run's duration (s).
     batch : int
-        Runs per task (and per results file).
+        Runs per task (and per results file), such that there are at most
+        :data:`MAX_BATCHES` (100,000) batches.
     keep_worst : int
-        Time series kept for the ``keep_worst`` worst runs by ``keep_by`` (per controller).
+        Time series kept for the ``keep_worst`` worst runs by ``keep_by`` (per controller),
+        0 .. 1000.
     keep_by : str
         A metric of :data:`METRIC_COLUMNS`.
     keep_runs : tuple of int
@@ -196,15 +220,19 @@ def _fail(field_name, message):
 
 
 def _validate(spec):
-    def integer(name, low):
+    def integer(name, low, high, hint):
         v = getattr(spec, name)
-        if isinstance(v, bool) or not isinstance(v, int) or v < low:
-            _fail(name, f"an integer >= {low} (got {v!r})")
+        if isinstance(v, bool) or not isinstance(v, int) or not low <= v <= high:
+            _fail(name, f"an integer {low} .. {high:,} (got {v!r}){hint}")
 
-    integer("runs", 1)
-    integer("seed", 0)
-    integer("batch", 1)
-    integer("keep_worst", 0)
+    integer("runs", 1, MAX_RUNS, "; split a larger study into campaigns of different seeds")
+    integer("seed", 0, INT64_MAX, "")
+    integer("batch", 1, MAX_RUNS, "")
+    integer("keep_worst", 0, 1000, "")
+    batches = -(-spec.runs // spec.batch)
+    if batches > MAX_BATCHES:
+        _fail("batch", f"{spec.runs:,} runs in batches of {spec.batch} are {batches:,} result files, more than "
+                       f"{MAX_BATCHES:,}; set batch = {-(-spec.runs // MAX_BATCHES)} or more")
     if not isinstance(spec.name, str) or not spec.name:
         _fail("name", f"a non-empty string (got {spec.name!r})")
     valid_scenarios = sorted(SCENARIOS) + sorted(EXTENSIONS)
@@ -221,6 +249,7 @@ def _validate(spec):
         v = getattr(spec, key)
         if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0):
             _fail(key, f"a positive number of seconds, or leave it out for the scenario's (got {v!r})")
+    _validate_steps(spec)
     for key, valid in (("feedback", FEEDBACKS), ("estimator", ESTIMATOR_KINDS), ("allocation", ALLOCATIONS),
                        ("method", METHODS)):
         if getattr(spec, key) not in valid:
@@ -241,6 +270,8 @@ def _validate(spec):
         _fail("factors", f"each quantity at most once (got {names})")
     if spec.feedback == "truth" and "sensors.seed" in names:
         _fail("factors", "'sensors.seed' varies the sensors, which feedback = \"truth\" does not read")
+    for f in spec.factors:
+        _validate_factor_range(spec, f)
     if not isinstance(spec.gains, dict):
         _fail("gains", "a table {controller = {field = value}}")
     for controller, overrides in spec.gains.items():
@@ -255,6 +286,79 @@ def _validate(spec):
             Gains(**overrides)
         except (TypeError, ValueError) as exc:
             _fail(f"gains.{controller}", str(exc))
+
+
+def _scenario_timing(spec):
+    """``{scenario: (duration, dt)}`` (s) of the spec's runs."""
+    out = {}
+    for name in spec.scenarios:
+        base = get_scenario(name)
+        out[name] = (base.duration if spec.duration is None else float(spec.duration),
+                     base.Ts if spec.dt is None else float(spec.dt))
+    return out
+
+
+def _validate_steps(spec):
+    for name, (duration, dt) in _scenario_timing(spec).items():
+        steps = duration / dt
+        where = "duration" if spec.duration is not None else "dt"
+        if steps > MAX_STEPS:
+            _fail(where, f"the {name} runs would have {steps:.3g} steps of dt = {dt:g} s in {duration:g} s, more than "
+                         f"{MAX_STEPS:,} (each step's states are kept in memory); shorten duration or raise dt")
+        if steps < MIN_STEPS:
+            _fail(where, f"the {name} runs would have {steps:.3g} steps of dt = {dt:g} s in {duration:g} s, fewer "
+                         f"than {MIN_STEPS}; lengthen duration or lower dt")
+
+
+@functools.lru_cache(maxsize=None)
+def _n_thrusters(vehicle):
+    return load_vehicle(vehicle).n_thrusters
+
+
+def _factor_bounds(f):
+    """The smallest and largest value a numeric factor can draw (None for ``normal``, unbounded)."""
+    p = f.kwargs
+    if f.dist == "fixed":
+        return p["value"], p["value"]
+    if f.dist == "choice":
+        return min(p["values"]), max(p["values"])
+    if f.dist == "normal":
+        return None
+    return p["low"], p["high"]
+
+
+def _validate_factor_range(spec, f):
+    """Integer factors within int64 and their quantity; thrusters within every vehicle; fault
+    onsets within every run."""
+    if f.name not in ("sensors.seed", "fault.thruster", "fault.at"):
+        return
+    where = f"factors.{f.name}"
+    bounds = _factor_bounds(f)
+    if bounds is None:
+        _fail(where, "a normal draw is unbounded; use dist = \"truncnormal\" (with low and high), \"uniform\", "
+                     "\"choice\" or \"fixed\"")
+    low, high = bounds
+    if f.name == "fault.at":
+        for name, (duration, _) in _scenario_timing(spec).items():
+            if not 0.0 <= low <= high <= duration:
+                _fail(where, f"the fault's onset must fall within the {name} run, 0 .. {duration:g} s (this factor "
+                             f"draws {low:g} .. {high:g} s)")
+        return
+    values = (f.kwargs["value"],) if f.dist == "fixed" else f.kwargs.get("values", ())
+    if any(isinstance(v, float) and not v.is_integer() for v in values):
+        _fail(where, f"whole numbers (got {list(values)})")
+    lo, hi = round(low), round(high)
+    if f.name == "sensors.seed":
+        if not 0 <= lo <= hi <= INT64_MAX:
+            _fail(where, f"seeds 0 .. {INT64_MAX} (2**63 - 1), what a results column holds (this factor draws "
+                         f"{lo} .. {hi})")
+        return
+    for name in spec.scenarios:
+        vehicle = get_scenario(name).vehicle
+        n = _n_thrusters(vehicle)
+        if not 1 <= lo <= hi <= n:
+            _fail(where, f"thruster numbers 1..{n}, as in the {name} scenario's vehicle file ({vehicle}); this "
+                         f"factor draws {lo} .. {hi}")
 
 
 def example_spec():
