@@ -5,26 +5,36 @@ each factor, the worst runs' position errors)."""
 import signal
 import sys
 import threading
-import time
 from pathlib import Path
 
 import numpy as np
 
 from ..experiments.campaign import example_spec, load_spec
 from ..experiments.campaign import run as run_campaign
-from ..experiments.campaign.factors import _TEXT
+from ..experiments.campaign.cases import check_cases
+from ..experiments.campaign.execution import WorkersLost
+from ..experiments.campaign.factors import _TEXT, QUANTITIES
 from ..experiments.campaign.summary import (SENSITIVITY_METRICS, SUMMARY_METRICS, sensitivity_metrics,
                                            summary_markdown)
 from .figures import new_figure, save_figure
 from .outputs import check_writable, write_atomic
 
-__all__ = ["campaign", "campaign_figures"]
+__all__ = ["campaign", "campaign_figures", "factor_label"]
 
 _TITLES = {"anitsmc": "ANITSMC", "apism": "APISM"}
 
 
 def _label(controller):
     return _TITLES.get(controller, controller)
+
+
+def factor_label(name):
+    """An axis label for a factor, with its unit from :data:`QUANTITIES`: ``initial.yaw (deg)``,
+    ``model.mass (x nominal)``."""
+    unit = QUANTITIES.get(name, ("",))[0]
+    if unit == "x":
+        return f"{name} (x nominal)"
+    return f"{name} ({unit})" if unit else name
 
 
 def _groups(table):
@@ -96,7 +106,7 @@ def campaign_figures(spec, table, out):
                 ax.scatter(x, y, s=4, alpha=0.35, color=f"C{j}", label=name)
                 centres, medians = _binned_median(x, y)
                 ax.plot(centres, medians, color=f"C{j}", lw=1.8)
-            ax.set_xlabel(f.name, fontsize=9)
+            ax.set_xlabel(factor_label(f.name), fontsize=9)
             _log_scale_if_positive(ax, "y", [g[metric].to_numpy(dtype=float, na_value=np.nan) for _, g in groups])
         for ax in axes.ravel()[len(numeric):]:
             ax.set_visible(False)
@@ -107,21 +117,30 @@ def campaign_figures(spec, table, out):
         file = "sensitivity.png" if metric == "pos_rms_ss_m" else f"sensitivity_{metric}.png"
         names.append(save_figure(fig, out / file).name)
 
-    series = sorted((out / "series").glob("run_*.npz"))
+    # the series this campaign kept (its run's record), never whatever else the folder holds
+    series = sorted(table.attrs.get("series", {}).items())
+    by_run = table.set_index("run")
+    shown = 0
     if series:
         fig, ax = new_figure(figsize=(9, 4.5))
-        by_run = table.set_index("run")
-        for path in series:
-            run = int(path.stem.split("_")[1])
-            with np.load(path) as d:
-                err = np.linalg.norm(d["eta"][:3] - d["eta_d"][:3], axis=0)
-                ax.semilogy(d["t"], np.maximum(err, 1e-6), lw=0.9,
-                            label=f"run {run} ({_label(by_run.loc[run, 'controller'])})")
+        for run, path in series:
+            try:
+                with np.load(path) as d:
+                    err = np.linalg.norm(d["eta"][:3] - d["eta_d"][:3], axis=0)
+                    t = d["t"]
+                controller = _label(by_run.loc[run, "controller"])
+            except (OSError, ValueError, KeyError, IndexError) as exc:
+                print(f"auvtrack campaign: left {path} out of worst_runs.png ({type(exc).__name__}: {exc})",
+                      file=sys.stderr)
+                continue
+            ax.semilogy(t, np.maximum(err, 1e-6), lw=0.9, label=f"run {run} ({controller})")
+            shown += 1
         ax.axhline(spec.success_band, color="k", ls=":", lw=0.8)
         ax.set_xlabel("t (s)")
         ax.set_ylabel("|position error| (m)")
         ax.set_title(f"worst runs by {spec.keep_by}, and the chosen ones")
-        ax.legend(fontsize=8, ncol=2)
+        if shown:
+            ax.legend(fontsize=8, ncol=2)
         names.append(save_figure(fig, out / "worst_runs.png").name)
     return names
 
@@ -176,9 +195,9 @@ def campaign(spec_path=None, out=None, workers=None, scheduler=None, example=Fal
     if spec_path is None or out is None:
         raise ValueError("give a spec and --out DIR (auvtrack campaign SPEC.toml --out DIR), or --example")
     spec = load_spec(spec_path)
+    check_cases(spec)                   # a case that cannot run as asked: refused before --out is touched
     out = Path(out)
     check_writable(out / "summary.md")
-    started = time.perf_counter()
     stop = threading.Event()
 
     def on_sigint(signum, frame):
@@ -197,13 +216,23 @@ def campaign(spec_path=None, out=None, workers=None, scheduler=None, example=Fal
         print(f"auvtrack campaign: interrupted; the finished batches are in {out / 'runs'}: run the same "
               "command again to go on from there", file=sys.stderr)
         return 130
+    except WorkersLost as exc:
+        print(f"auvtrack campaign: error: {exc} ({out / 'runs'})", file=sys.stderr)
+        return 1
     finally:
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
-    wall = time.perf_counter() - started
+    wall = table.attrs["wall_s"]
     figures = campaign_figures(spec, table, out)
-    write_atomic(out / "summary.md", summary_markdown(spec, table, wall, figures))
+    write_atomic(out / "summary.md", summary_markdown(spec, table, wall, figures, table.attrs["runs_flown"]))
     ok = int((table["status"] == "ok").sum())
-    print(f"{len(table)} runs ({ok} ok) in {wall:.1f} s: {out / 'summary.md'}, {len(figures)} figures, "
-          f"rows in {out / 'runs'}")
+    flown = table.attrs["runs_flown"]
+    print(f"auvtrack campaign: {len(table)} runs ({ok} ok; {flown} flown now, in {wall:.1f} s); wrote in {out}:")
+    print("  summary.md        the statistics, per controller")
+    for name in figures:
+        print(f"  {name:<17} figure")
+    print(f"  runs/             the rows, {len(table)} runs in Parquet (one file per batch)")
+    if table.attrs["series"]:
+        print(f"  series/           time series of {len(table.attrs['series'])} runs (the worst, and those chosen)")
+    print("  campaign.json     version, spec digest, wall time; spec.toml: the spec")
     return 0

@@ -25,7 +25,7 @@ from ..runs import build_loop, record_run
 from ..scenarios import get_scenario
 from .factors import _stream_tag, draw_factors
 
-__all__ = ["Case", "case_for", "fly_runs", "ROW_KEYS"]
+__all__ = ["Case", "case_for", "check_cases", "fly_runs", "ROW_KEYS"]
 
 #: How much of the paper's disturbance each known scenario disturbance is.
 _DISTURBANCE_SCALE = {paper_disturbance: 1.0, tenth_paper_disturbance: 0.1, no_disturbance: 0.0}
@@ -55,9 +55,17 @@ class Case:
     ----------
     spec : CampaignSpec
     scenario, controller : str
+    compile : bool
+        Compile (or load from the cache) the case's loop; False only checks that the case
+        can run as the spec asks.
+
+    Raises
+    ------
+    ValueError
+        Naming the spec's field, when the case cannot run as the spec asks.
     """
 
-    def __init__(self, spec, scenario, controller):
+    def __init__(self, spec, scenario, controller, compile=True):
         self.spec, self.controller = spec, controller
         base = get_scenario(scenario)
         self.base = base
@@ -85,7 +93,7 @@ class Case:
             raise ValueError(f"campaign spec: field 'method': the {scenario} loop with {controller} cannot be "
                              f"compiled: {'; '.join(why)}; use method = \"fused\" or \"auto\"")
         self.loop = None
-        if spec.method == "compiled" or (spec.method == "auto" and not why):
+        if compile and (spec.method == "compiled" or (spec.method == "auto" and not why)):
             self.loop = compiled_loop(reference.system, Plan(reference.system, direct=True))
 
     def scenario_for(self, values):
@@ -157,6 +165,8 @@ class Case:
         try:
             return self._fly(dict(row), values, draw, start)
         except Exception as exc:  # noqa: BLE001 - a run that fails is a row, never the campaign's end
+            if isinstance(exc.__context__, KeyboardInterrupt) or isinstance(exc.__cause__, KeyboardInterrupt):
+                raise KeyboardInterrupt from exc          # Ctrl-C inside a compiled call: not the run's failure
             diverged = isinstance(exc, (ArithmeticError, KinematicSingularityError)) or "finite" in str(exc)
             row.update(status="diverged" if diverged else "error", message=f"{type(exc).__name__}: {exc}",
                        wall_s=time.perf_counter() - start)
@@ -212,6 +222,19 @@ class Case:
 
 
 _CASES = {}
+_CHECKED = set()             # specs whose every case check_cases built
+
+
+def check_cases(spec):
+    """Refuse, before anything flies, a spec one of whose cases cannot run as it asks (each
+    case's diagram is built, nothing compiled): ``ValueError`` naming the field."""
+    text = spec.to_toml()
+    if text in _CHECKED:
+        return
+    for scenario, controller in spec.cases:
+        if (text, scenario, controller) not in _CASES:
+            Case(spec, scenario, controller, compile=False)
+    _CHECKED.add(text)
 
 
 def case_for(spec, scenario, controller):

@@ -10,19 +10,21 @@ result arrives, so no run is lost or counted twice.
 
 import importlib.metadata
 import logging
+import multiprocessing
 import os
 import signal
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
-from .cases import case_for, fly_runs
+from .cases import check_cases, case_for, fly_runs
 from .spec import CampaignSpec, load_spec, parse_spec
 from .store import ResultStore, batch_runs
 
-__all__ = ["run", "EXECUTORS", "rerun"]
+__all__ = ["run", "EXECUTORS", "rerun", "WorkersLost"]
 
 #: Where the batches run: "dask" (default), "processes" (``concurrent.futures``), "inprocess".
 EXECUTORS = ("dask", "processes", "inprocess")
@@ -36,6 +38,14 @@ CLUSTER_START_ATTEMPTS = 2
 #: Seconds the processes executor's workers may take to load (or compile, on a cold cache) the
 #: campaign's loops before the campaign gives up: its workers are forked too.
 POOL_WARM_TIMEOUT_S = 600
+#: How many times the processes executor starts its pool again after a worker died.
+POOL_RESTARTS = 3
+#: Tasks (batches) in flight per worker: enough to keep each busy, few enough that an
+#: interruption or a dead worker loses little, and that a campaign of many batches does not
+#: hold a future for each.
+TASKS_PER_WORKER = 2
+#: Seconds the Dask client and LocalCluster may take to close (on an interrupt, too).
+DASK_CLOSE_TIMEOUT_S = 10
 
 
 def _as_spec(spec):
@@ -50,11 +60,16 @@ def _as_spec(spec):
     raise ValueError(f"spec: a CampaignSpec, a dict, TOML text or a .toml path (got {type(spec).__name__})")
 
 
-def _warm(spec):
+def _load_cases(spec):
     """Build (and compile, or load from the cache) each case in this process: a worker's first
-    task then starts flying at once."""
+    task then starts flying at once, and workers forked from here inherit the loops."""
     for scenario, controller in spec.cases:
         case_for(spec, scenario, controller)
+
+
+def _warm(spec):
+    """A worker's first task: :func:`_load_cases`; its process id."""
+    _load_cases(spec)
     return os.getpid()
 
 
@@ -66,9 +81,10 @@ def run(spec, out=None, workers=None, scheduler=None, executor="dask", progress=
     ----------
     spec : CampaignSpec, dict, TOML text or path to a .toml file
     out : str or Path, optional
-        Results folder (:class:`~auvtrack.experiments.campaign.store.ResultStore`). Rerunning
-        with the same spec and ``out`` skips the batches already there. None: a temporary
-        folder, removed after.
+        Results folder (:class:`~auvtrack.experiments.campaign.store.ResultStore`): new, empty,
+        or this campaign's own. Rerunning with the same spec and ``out`` skips the batches
+        already there (each verified against its checksum; a damaged one is flown again). None:
+        a temporary folder, removed after.
     workers : int, optional
         Worker processes (default: one per core); 1 runs in this process.
     scheduler : str, optional
@@ -92,8 +108,19 @@ def run(spec, out=None, workers=None, scheduler=None, executor="dask", progress=
     Returns
     -------
     pandas.DataFrame
-        One row per run, sorted by ``run``.
+        One row per run, sorted by ``run``. Its ``attrs`` hold ``wall_s`` (this call's wall
+        time, s, as in ``campaign.json``), ``runs_flown`` (the runs flown by this call) and
+        ``series`` (``{run: path}`` of the time series kept).
+
+    Raises
+    ------
+    ValueError
+        Before anything flies: a case that cannot run as the spec asks (e.g. ``method =
+        "compiled"`` with a block without a kernel), or an ``out`` that is not this campaign's.
+    WorkersLost
+        When pool workers died more than :data:`POOL_RESTARTS` times; what was written is kept.
     """
+    started = time.perf_counter()
     spec = _as_spec(spec)
     if executor not in EXECUTORS:
         raise ValueError(f"executor: one of {EXECUTORS} (got {executor!r})")
@@ -107,33 +134,53 @@ def run(spec, out=None, workers=None, scheduler=None, executor="dask", progress=
     if out is None:
         with tempfile.TemporaryDirectory(prefix="auvtrack-campaign-") as tmp:
             return run(spec, tmp, workers, scheduler, executor, progress, keep_series, log, stop)
+    check_cases(spec)                        # refused here, before the folder is touched
     store = ResultStore(out, spec)
-    done = store.done()                      # reads every batch file: once
+    done = store.done()                      # reads and verifies every batch file: once
+    for b, why in store.damaged:
+        say(f"batch {b}'s file was damaged ({why}): moved to {store.damaged_dir}; flying it again")
     todo = [b for b in range(store.n_batches) if b not in done]
     if len(todo) < store.n_batches:
         say(f"resuming: {store.n_batches - len(todo)} of {store.n_batches} batches are in {store.runs_dir}")
-    bar = _Progress(spec.runs, spec.runs - sum(len(batch_runs(spec, b)) for b in todo), progress)
-    started = time.perf_counter()
-    pool = {"inprocess": _InProcess, "processes": _ProcessPool, "dask": _DaskPool}[executor](spec, workers, scheduler,
-                                                                                           say)
-    with pool:
-        try:
-            for b, rows in pool.map(_fly_batch, todo):
-                store.write(b, rows)
-                done.add(b)
-                bar.update(len(rows))
-                if stop is not None and stop.is_set():
-                    raise KeyboardInterrupt(f"stopped after batch {b}")
-        finally:
-            bar.close()
-        wall = time.perf_counter() - started
+    runs_flown = sum(len(batch_runs(spec, b)) for b in todo)
+    previous = store.series_kept()
+    series = {}
+    pool = None
+    try:
+        if todo:
+            bar = _Progress(spec.runs, spec.runs - runs_flown, progress)
+            pool = {"inprocess": _InProcess, "processes": _ProcessPool, "dask": _DaskPool}[executor](
+                spec, workers, scheduler, say).__enter__()
+            try:
+                for b, rows in pool.map(_fly_batch, todo):
+                    store.write(b, rows)
+                    done.add(b)
+                    bar.update(len(rows))
+                    if stop is not None and stop.is_set():
+                        raise KeyboardInterrupt(f"stopped after batch {b}")
+            finally:
+                bar.close()
         table = store.table(done)
         if keep_series:
-            for r, record in pool.map(_fly_series, _runs_to_keep(spec, table)):
+            keep = _runs_to_keep(spec, table)
+            series = {r: previous[r] for r in keep if r in previous}
+            missing = [r for r in keep if r not in series]
+            if missing and pool is None:      # nothing else to fly: these few here, not on a cluster
+                pool = _InProcess(spec, 1, None, say).__enter__()
+            for r, record in (pool.map(_fly_series, missing) if missing else ()):
                 if record is not None:
-                    store.write_series(r, record)
-    store.write_manifest(_version(), len(done), wall_s=round(wall, 3), executor=executor, workers=workers,
-                         scheduler=scheduler)
+                    series[r] = store.write_series(r, record)[1]
+    except BaseException:
+        if pool is not None:
+            pool.__exit__(*sys.exc_info())
+        raise
+    if pool is not None:
+        pool.__exit__(None, None, None)
+    wall = round(time.perf_counter() - started, 3)
+    store.write_manifest(_version(), len(done), series=series, wall_s=wall, runs_flown=runs_flown,
+                         executor=executor if todo else None, workers=workers if todo else None,
+                         scheduler=scheduler if todo else None)
+    table.attrs.update(wall_s=wall, runs_flown=runs_flown, series={r: store.series_path(r) for r in series})
     return table
 
 
@@ -217,38 +264,95 @@ def _ignore_sigint():
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+class WorkersLost(RuntimeError):
+    """Pool worker processes died (killed, or out of memory) more often than the campaign
+    replaces them; the batches written are kept, and the same call resumes."""
+
+
 class _ProcessPool(_InProcess):
-    """Tasks on a ``concurrent.futures.ProcessPoolExecutor``, yielded as they finish."""
+    """Tasks on a ``concurrent.futures.ProcessPoolExecutor`` of forked workers, at most
+    :data:`TASKS_PER_WORKER` per worker in flight, yielded as they finish. A worker that dies
+    breaks the pool: a new one is started and the tasks in flight are run again, up to
+    :data:`POOL_RESTARTS` times. On an exception (a second Ctrl-C) the workers are killed."""
 
     def __init__(self, spec, workers, scheduler, say):
-        self.spec, self.workers = spec, workers
+        self.spec, self.workers, self.say = spec, workers, say
+        self.pool = None
 
     def __enter__(self):
-        self.pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_ignore_sigint)
+        # forked once this process holds every case's loop, the workers start flying at once
+        _load_cases(self.spec)
+        self._start()
+        return self
+
+    def _processes(self):
+        return list((getattr(self.pool, "_processes", None) or {}).values())
+
+    def _kill(self):
+        """Kill the pool's workers and reap them (bounded): nothing waits for a task."""
+        processes = self._processes()
+        for process in processes:
+            try:
+                process.kill()
+            except (OSError, ValueError):
+                pass
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        for process in processes:
+            process.join(timeout=5)
+
+    def _start(self):
+        self.pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_ignore_sigint,
+                                        mp_context=multiprocessing.get_context("fork"))
         warms = [self.pool.submit(_warm, self.spec) for _ in range(self.workers)]
         try:
             for w in warms:
                 w.result(timeout=POOL_WARM_TIMEOUT_S)
         except TimeoutError:
-            hung = list(getattr(self.pool, "_processes", {}).values())
-            for process in hung:                               # a hung worker: kill it, and reap it
-                process.kill()
-            for process in hung:
-                process.join(timeout=5)
-            self.pool.shutdown(wait=False, cancel_futures=True)
+            self._kill()
             raise TimeoutError(f"the {self.workers} worker processes did not load the campaign's loops within "
                                f"{POOL_WARM_TIMEOUT_S} s; nothing was run. Run the campaign again (it resumes), "
                                f"or with --executor inprocess") from None
-        return self
 
-    def __exit__(self, *exc):
-        self.pool.shutdown(wait=True, cancel_futures=True)
+    def __exit__(self, exc_type, *exc):
+        if self.pool is not None:
+            if exc_type is None:
+                self.pool.shutdown(wait=True)
+            else:
+                self._kill()
         return False
 
     def map(self, fn, items):
-        futures = {self.pool.submit(fn, self.spec, item): item for item in items}
-        for fut in as_completed(futures):
-            yield futures[fut], fut.result()
+        pending = list(items)[::-1]               # popped from the end: in order
+        in_flight = {}
+        restarts = 0
+        while pending or in_flight:
+            while pending and len(in_flight) < TASKS_PER_WORKER * self.workers:
+                item = pending.pop()
+                in_flight[self.pool.submit(fn, self.spec, item)] = item
+            finished, _ = wait(in_flight, return_when=FIRST_COMPLETED)
+            results = []
+            for fut in finished:
+                try:
+                    results.append((in_flight[fut], fut.result()))
+                except BrokenProcessPool:
+                    results = None
+                    break
+            if results is None:                      # a worker died: every task in flight is lost
+                restarts += 1
+                pending.extend(sorted(in_flight.values(), reverse=True))
+                in_flight.clear()
+                self._kill()
+                if restarts > POOL_RESTARTS:
+                    raise WorkersLost(f"worker processes died {restarts} times (killed, or out of memory?); the "
+                                      "finished batches are kept: run the campaign again to go on from there, "
+                                      "or with fewer --workers") from None
+                self.say(f"a worker process died; starting the pool again ({restarts} of {POOL_RESTARTS}) and "
+                         f"flying its {len(pending)} unfinished tasks")
+                self._start()
+                continue
+            for fut, (item, result) in zip(finished, results):
+                del in_flight[fut]
+                yield item, result
 
 
 class _DaskPool(_InProcess):
@@ -266,7 +370,7 @@ class _DaskPool(_InProcess):
         if self.scheduler is None:
             # the workers are forked from this process once it holds every case's compiled loop,
             # so they start flying at once instead of importing and loading for seconds each
-            _warm(self.spec)
+            _load_cases(self.spec)
             self.cluster = self._start_cluster(dask, LocalCluster)
             self.client = Client(self.cluster)
             where = f"a LocalCluster of {self.workers} single-threaded workers"
@@ -296,22 +400,38 @@ class _DaskPool(_InProcess):
                            f"{WORKER_START_TIMEOUT_S} s, {CLUSTER_START_ATTEMPTS} times; nothing was run. Run the "
                            f"campaign again (it resumes), or with --executor processes")
 
-    def __exit__(self, *exc):
-        self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
+    def __exit__(self, exc_type, *exc):
+        # bounded, on an interrupt too: a second Ctrl-C must end the campaign within seconds
+        try:
+            self.client.close(timeout=DASK_CLOSE_TIMEOUT_S)
+        finally:
+            if self.cluster is not None:
+                self.cluster.close(timeout=DASK_CLOSE_TIMEOUT_S)
         return False
 
     def map(self, fn, items):
         from distributed import as_completed as dask_completed
 
-        items = list(items)
-        futures = self.client.map(fn, [self.spec] * len(items), items, pure=False, retries=3)
-        item_of = {f.key: item for f, item in zip(futures, items)}
+        pending = list(items)[::-1]
+        window = TASKS_PER_WORKER * max(1, sum(self.client.nthreads().values()) if self.cluster is None
+                                        else self.workers)
+        in_flight = {}
+
+        def submit():
+            item = pending.pop()
+            fut = self.client.submit(fn, self.spec, item, pure=False, retries=3)
+            in_flight[fut.key] = (fut, item)
+            return fut
+
         try:
-            for fut in dask_completed(futures):
-                yield item_of[fut.key], fut.result()
+            running = dask_completed([submit() for _ in range(min(window, len(pending)))])
+            for fut in running:
+                _, item = in_flight.pop(fut.key)
+                result = fut.result()
                 fut.release()
+                if pending:
+                    running.add(submit())
+                yield item, result
         except BaseException:
-            self.client.cancel(futures)
+            self.client.cancel([f for f, _ in in_flight.values()])
             raise

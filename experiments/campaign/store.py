@@ -5,13 +5,26 @@ complete batches, which a rerun with the same spec skips.
 Layout of ``out``::
 
     spec.toml              the campaign, as given
-    campaign.json          package version, spec digest, batches
+    campaign.json          package version, spec digest, batches, the series kept, wall time
     runs/batch_000012.parquet    runs 12*batch .. 13*batch - 1, one row each
     series/run_000123.npz  time series of the runs kept (worst and chosen)
+    damaged/               batch files found damaged, moved aside (their batches were redone)
+
+What is in the folder is trusted only as far as it is verified:
+
+- The folder belongs to one campaign: it is empty (or new) when the campaign starts, or its
+  ``spec.toml`` is this campaign's. Any other folder is refused, and nothing in it is read,
+  overwritten or removed.
+- Each batch file carries, in its Parquet metadata, the digest of its campaign's spec and a
+  SHA-256 of its rows' values. A batch counts as done only when the whole file reads and both
+  match: a damaged file (a flipped byte, a truncated write) is renamed ``*.damaged`` and its
+  batch flown again; a batch file of another campaign is never adopted.
+- A series file counts only when its SHA-256 is the one ``campaign.json`` recorded for it.
 """
 
 import hashlib
 import json
+import math
 import os
 from pathlib import Path
 
@@ -21,7 +34,7 @@ from .cases import ROW_KEYS
 from .factors import _INTEGER, _TEXT
 from .spec import METRIC_COLUMNS, parse_spec
 
-__all__ = ["ResultStore", "batch_runs"]
+__all__ = ["ResultStore", "batch_runs", "rows_digest"]
 
 _STRING_COLUMNS = {"scenario", "controller", "status", "message"}
 _INT_COLUMNS = {"run", "draw"}
@@ -37,6 +50,33 @@ def _digest(spec):
     return hashlib.sha256(spec.to_toml().encode()).hexdigest()[:16]
 
 
+#: The Parquet metadata keys of a batch file.
+_META_SPEC, _META_BATCH, _META_ROWS = b"auvtrack.spec_digest", b"auvtrack.batch", b"auvtrack.rows_sha256"
+
+
+def _plain(v):
+    # a value as JSON writes it the same way every time: floats by repr, NaN and inf by name
+    if isinstance(v, float) and not math.isfinite(v):
+        return repr(v)
+    return v
+
+
+def rows_digest(table):
+    """SHA-256 (hex) of a ``pyarrow.Table``'s column names, types and values, in order."""
+    h = hashlib.sha256()
+    for name, column in zip(table.column_names, table.columns):
+        h.update(json.dumps([name, str(column.type), [_plain(v) for v in column.to_pylist()]]).encode())
+    return h.hexdigest()
+
+
+def _file_digest(path):
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
 class ResultStore:
     """The results folder of one campaign.
 
@@ -48,7 +88,8 @@ class ResultStore:
     Raises
     ------
     ValueError
-        If ``out`` holds another campaign's results (a different spec), or is not a folder.
+        If ``out`` is not a folder, holds another campaign's results (a different spec), or
+        holds files and no ``spec.toml`` (not a campaign's folder).
     """
 
     def __init__(self, out, spec):
@@ -57,15 +98,26 @@ class ResultStore:
             raise ValueError(f"--out {self.out}: exists and is not a folder")
         self.runs_dir = self.out / "runs"
         self.series_dir = self.out / "series"
+        self.damaged_dir = self.out / "damaged"
+        self.digest = _digest(spec)
+        self.damaged = []                  # (batch, why) of the files found damaged by done()
         held = self.out / "spec.toml"
         if held.exists():
             try:
                 other = parse_spec(held.read_text())
-            except ValueError as exc:
-                raise ValueError(f"{held}: not a campaign spec ({exc}); use another --out or remove it") from None
+            except (ValueError, OSError, UnicodeDecodeError) as exc:
+                raise ValueError(f"{held}: not a campaign spec ({exc}); give another --out (an empty or new "
+                                 "folder), or move that file away") from None
             if other != spec:
                 raise ValueError(f"{self.out} holds the results of another campaign ({held} differs from this "
                                  "spec); use another --out, or remove that folder to start again")
+        elif self.out.exists():
+            foreign = sorted(p.name for p in self.out.iterdir() if not p.name.startswith("."))
+            if foreign:
+                shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
+                raise ValueError(f"--out {self.out} is not empty and is not a campaign's results folder (no spec.toml; "
+                                 f"it holds {shown}); give an empty or new folder, or this campaign's own --out to "
+                                 "resume it")
         self.runs_dir.mkdir(parents=True, exist_ok=True)
         self.series_dir.mkdir(exist_ok=True)
         if not held.exists():
@@ -78,23 +130,56 @@ class ResultStore:
     def path(self, batch):
         return self.runs_dir / f"batch_{batch:06d}.parquet"
 
-    def done(self):
-        """Batches already written whole (a file that is not a valid batch is removed)."""
+    def _batch_files(self):
+        """``{batch: path}`` of the batch files in ``runs/`` that belong to this campaign's range."""
+        found = {}
+        for path in self.runs_dir.glob("batch_*.parquet"):
+            stem = path.stem[len("batch_"):]
+            if stem.isdigit() and len(stem) == 6 and int(stem) < self.n_batches:
+                found[int(stem)] = path
+        return found
+
+    def verify(self, batch):
+        """Why batch ``batch``'s file is not this campaign's whole batch (None: it is).
+
+        The whole file is read; its spec digest, batch number, runs and the SHA-256 of its rows
+        must match. Raises ``ValueError`` if the file is a batch of another campaign.
+        """
         import pyarrow.parquet as pq
 
+        path = self.path(batch)
+        try:
+            table = pq.read_table(path)
+        except Exception as exc:  # noqa: BLE001 - any unreadable file is damaged
+            return f"unreadable ({type(exc).__name__}: {exc})"
+        meta = table.schema.metadata or {}
+        if meta.get(_META_SPEC) is not None and meta[_META_SPEC] != self.digest.encode() \
+                and meta.get(_META_ROWS) is not None and rows_digest(table.replace_schema_metadata()) \
+                == meta[_META_ROWS].decode(errors="replace"):
+            raise ValueError(f"{path} is a batch of another campaign (spec digest {meta[_META_SPEC].decode()}, this "
+                             f"one's is {self.digest}); move it out of {self.out}, or give another --out")
+        if meta.get(_META_SPEC) != self.digest.encode() or meta.get(_META_BATCH) != str(batch).encode():
+            return "its metadata does not name this campaign's batch"
+        if rows_digest(table.replace_schema_metadata()) != meta.get(_META_ROWS, b"").decode(errors="replace"):
+            return "its rows do not match their checksum"
+        if "run" not in table.column_names or sorted(table.column("run").to_pylist()) != \
+                list(batch_runs(self.spec, batch)):
+            return "it does not hold the batch's runs"
+        return None
+
+    def done(self):
+        """Batches written whole and verified (:meth:`verify`). A damaged file is moved to
+        ``damaged/`` (kept, never read again) and its batch is to do; each is listed in
+        :attr:`damaged` as ``(batch, why)``."""
         done = set()
-        for batch in range(self.n_batches):
-            path = self.path(batch)
-            if not path.exists():
-                continue
-            try:
-                runs = pq.read_table(path, columns=["run"]).column("run").to_pylist()
-            except Exception:  # noqa: BLE001 - any unreadable file is redone
-                runs = None
-            if runs is not None and sorted(runs) == list(batch_runs(self.spec, batch)):
+        for batch, path in sorted(self._batch_files().items()):
+            why = self.verify(batch)
+            if why is None:
                 done.add(batch)
             else:
-                path.unlink()
+                self.damaged_dir.mkdir(exist_ok=True)
+                os.replace(path, self.damaged_dir / path.name)
+                self.damaged.append((batch, why))
         return done
 
     def schema(self):
@@ -129,9 +214,13 @@ class ResultStore:
                 values = [None if v is None else float(v) for v in values]
             columns[field.name] = pa.array(values, type=field.type)
         table = pa.table(columns, schema=schema)
+        table = table.replace_schema_metadata({_META_SPEC: self.digest.encode(), _META_BATCH: str(batch).encode(),
+                                               _META_ROWS: rows_digest(table).encode()})
         path = self.path(batch)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")      # hidden: Parquet readers of runs/ skip it
         pq.write_table(table, tmp)
+        with open(tmp, "rb+") as f:                 # on disk before the rename makes it count
+            os.fsync(f.fileno())
         os.replace(tmp, path)
 
     def table(self, batches=None):
@@ -155,22 +244,49 @@ class ResultStore:
                 df[name] = np.nan
         return df.sort_values("run", kind="stable").reset_index(drop=True)
 
-    def write_series(self, run, record):
-        """Save one run's time series as ``series/run_NNNNNN.npz`` (t, and each logged signal)."""
-        path = self.series_dir / f"run_{run:06d}.npz"
-        tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
-        np.savez_compressed(tmp, t=record.t, **record.signals)
-        os.replace(tmp, path)
-        return path
+    def series_path(self, run):
+        return self.series_dir / f"run_{run:06d}.npz"
 
-    def write_manifest(self, version, batches_done, **extra):
-        """``campaign.json``: the package version, the spec's digest, the batches and ``extra``."""
-        data = {"auvtrack_version": version, "spec_digest": _digest(self.spec), "runs": self.spec.runs,
-                "batches": self.n_batches, "batches_done": batches_done, **extra}
+    def write_series(self, run, record):
+        """Save one run's time series as ``series/run_NNNNNN.npz`` (t, and each logged signal);
+        return its path and SHA-256 (hex), which :meth:`write_manifest` records."""
+        path = self.series_path(run)
+        tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
+        np.savez_compressed(tmp, t=record.t, **record.signals)
+        digest = _file_digest(tmp)
+        os.replace(tmp, path)
+        return path, digest
+
+    def manifest(self):
+        """``campaign.json`` as a dict, if it is this campaign's (else an empty dict)."""
+        try:
+            data = json.loads((self.out / "campaign.json").read_text())
+        except (OSError, ValueError):
+            return {}
+        return data if isinstance(data, dict) and data.get("spec_digest") == self.digest else {}
+
+    def series_kept(self):
+        """``{run: SHA-256}`` of the series files recorded in ``campaign.json`` whose contents
+        still match."""
+        recorded = self.manifest().get("series", {})
+        kept = {}
+        if isinstance(recorded, dict):
+            for run, digest in recorded.items():
+                path = self.series_path(int(run)) if str(run).isdigit() else None
+                if path is not None and path.is_file() and _file_digest(path) == digest:
+                    kept[int(run)] = digest
+        return kept
+
+    def write_manifest(self, version, batches_done, series=None, **extra):
+        """``campaign.json``: the package version, the spec's digest, the batches, the series
+        kept (``{run: SHA-256}``) and ``extra``."""
+        data = {"auvtrack_version": version, "spec_digest": self.digest, "runs": self.spec.runs,
+                "batches": self.n_batches, "batches_done": batches_done,
+                "series": {str(r): d for r, d in sorted((series or {}).items())}, **extra}
         self._write_text(self.out / "campaign.json", json.dumps(data, indent=2) + "\n")
 
     @staticmethod
     def _write_text(path, text):
-        tmp = path.with_suffix(path.suffix + f".{os.getpid()}.tmp")
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         tmp.write_text(text)
         os.replace(tmp, path)

@@ -150,13 +150,30 @@ def _fmt(v, metric=""):
     return f"{v:.4g}"
 
 
-def summary_markdown(spec, table, wall_s=None, figures=()):
+def summary_markdown(spec, table, wall_s=None, figures=(), runs_flown=None):
     """``summary.md`` of a campaign: what ran, per-case statistics, the paired comparison,
-    sensitivities and the figures (file names relative to the summary)."""
+    sensitivities and the figures (file names relative to the summary).
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+    table : pandas.DataFrame
+    wall_s : float, optional
+        Wall time of the call that ran the campaign (s), as in ``campaign.json``.
+    figures : sequence of str
+    runs_flown : int, optional
+        Runs that call flew (default: every row); the rest were there already.
+    """
     lines = [f"# Campaign `{spec.name}`", ""]
+    flown = len(table) if runs_flown is None else runs_flown
+    if wall_s and flown:
+        timing = f"; {flown} runs flown in {wall_s:.1f} s wall ({flown / wall_s:.1f} runs/s)"
+    elif wall_s is not None:
+        timing = f"; every run was there already (checked in {wall_s:.1f} s)"
+    else:
+        timing = ""
     lines.append(f"{len(table)} of {spec.runs} runs: scenarios {', '.join(spec.scenarios)}; controllers "
-                 f"{', '.join(spec.controllers)}; feedback {spec.feedback}; master seed {spec.seed}"
-                 + (f"; {wall_s:.1f} s wall ({len(table) / wall_s:.1f} runs/s)" if wall_s else "") + ".")
+                 f"{', '.join(spec.controllers)}; feedback {spec.feedback}; master seed {spec.seed}" + timing + ".")
     lines.append(f"Success: the position error below {spec.success_band * 100:g} cm from t = {spec.success_by:g} s "
                  "to the end. Percentiles are over the runs that finished; a run that never settles counts as "
                  "never.")
