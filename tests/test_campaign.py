@@ -243,15 +243,15 @@ def test_a_diverged_run_is_a_row(tmp_path):
 
 
 @pytest.mark.slow      # a loop with a thruster fault compiles cold in about 30 s
-def test_a_run_that_cannot_be_built_is_an_error_row(tmp_path):
+def test_the_failing_thruster_is_a_factor(tmp_path):
+    # (a thruster the vehicle does not have is refused by the spec: test_campaign_reliability)
     spec = CampaignSpec(runs=4, duration=5.0, controllers=("anitsmc",), batch=4, keep_worst=0,
-                        scenarios=("line_fault",), factors=(Factor("fault.thruster", "choice", values=[2, 99]),))
+                        scenarios=("line_fault",), factors=(Factor("fault.thruster", "choice", values=[2, 8]),
+                                                            Factor("fault.at", "fixed", value=1.0)))
     table = run_campaign(spec, tmp_path, workers=1, progress=False)
-    for _, r in table.iterrows():
-        if r["fault.thruster"] == 99:
-            assert r["status"] == "error" and "thruster number 1..8" in r["message"]
-        else:
-            assert r["status"] == "ok" and r["thrust_tv_per_s"] > 0
+    assert (table["status"] == "ok").all() and (table["thrust_tv_per_s"] > 0).all()
+    by_thruster = table.groupby("fault.thruster")["thrust_tv_per_s"].first()
+    assert set(by_thruster.index) == {2, 8} and by_thruster[2] != by_thruster[8]
 
 
 def test_the_summary_s_statistics_against_numpy(rng):
