@@ -401,7 +401,19 @@ class _DaskPool(_InProcess):
                            f"campaign again (it resumes), or with --executor processes")
 
     def __exit__(self, exc_type, *exc):
-        # bounded, on an interrupt too: a second Ctrl-C must end the campaign within seconds
+        # bounded, on an interrupt too: a second Ctrl-C must end the campaign within seconds. On
+        # an exception the LocalCluster's workers are killed first (their tasks are lost either
+        # way, and a worker in a long run would hold the close up), and the closing cluster's
+        # complaints about them are not the user's news
+        if exc_type is not None and self.cluster is not None:
+            logging.getLogger("distributed").setLevel(logging.CRITICAL)
+            for nanny in list(getattr(self.cluster, "workers", {}).values()):
+                pid = getattr(nanny, "pid", None)
+                if pid:
+                    try:
+                        os.kill(pid, signal.SIGKILL)
+                    except OSError:
+                        pass
         try:
             self.client.close(timeout=DASK_CLOSE_TIMEOUT_S)
         finally:
