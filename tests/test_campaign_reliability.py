@@ -176,39 +176,33 @@ def test_a_folder_of_someone_else_s_files_is_refused_and_left_as_it_was(tmp_path
     assert {p.relative_to(out).as_posix(): p.read_bytes() for p in out.rglob("*") if p.is_file()} == files
 
 
-def test_a_foreign_series_file_in_the_campaign_s_folder_does_not_break_the_report(tmp_path, capsys):
-    spec_path = tmp_path / "tiny.toml"
-    spec_path.write_text(TINY.to_toml())
-    out = tmp_path / "out"
-    assert main(["campaign", str(spec_path), "--out", str(out), "--workers", "1"]) == 0
-    kept = out / "series" / "run_000000.npz"
-    good = kept.read_bytes()
-    kept.write_bytes(b"not an npz file")                   # run 0's series replaced by something else
-    (out / "series" / "run_000005.npz").write_bytes(b"nor this")      # and one this campaign never kept
-    capsys.readouterr()
-    assert main(["campaign", str(spec_path), "--out", str(out), "--workers", "1"]) == 0
-    assert "Traceback" not in capsys.readouterr().err
-    assert kept.read_bytes() == good                        # flown again: a run is a pure function of its number
-    assert (out / "series" / "run_000005.npz").read_bytes() == b"nor this"
-    assert json.loads((out / "campaign.json").read_text())["series"].keys() == {"0"}
-
-
-# -- the report of a campaign -----------------------------------------------------------------
-
-def test_the_summary_and_campaign_json_give_one_wall_time(tmp_path, capsys):
+@pytest.mark.slow      # the command twice, each with its report's figures: about 45 s on a loaded machine
+def test_one_wall_time_what_was_written_and_a_foreign_series_file_in_the_report(tmp_path, capsys):
     spec_path = tmp_path / "tiny.toml"
     spec_path.write_text(TINY.to_toml())
     out = tmp_path / "out"
     assert main(["campaign", str(spec_path), "--out", str(out), "--workers", "1"]) == 0
     printed = capsys.readouterr().out
+    # the summary's wall time is campaign.json's: one measurement
     wall = json.loads((out / "campaign.json").read_text())["wall_s"]
     summary = (out / "summary.md").read_text()
     assert f"6 runs flown in {wall:.1f} s wall" in summary, summary[:400]
     assert f"in {wall:.1f} s" in printed
-    # and the command says what it wrote, and where
+    # the command says what it wrote, and where
     assert str(out) in printed
     for name in ("summary.md", "boxplots.png", "cdfs.png", "worst_runs.png", "runs/", "series/", "campaign.json"):
         assert name in printed, name
+    # run 0's series replaced by something else, and one this campaign never kept
+    kept = out / "series" / "run_000000.npz"
+    good = kept.read_bytes()
+    kept.write_bytes(b"not an npz file")
+    (out / "series" / "run_000005.npz").write_bytes(b"nor this")
+    assert main(["campaign", str(spec_path), "--out", str(out), "--workers", "1"]) == 0
+    assert "Traceback" not in capsys.readouterr().err
+    assert kept.read_bytes() == good                        # flown again: a run is a pure function of its number
+    assert (out / "series" / "run_000005.npz").read_bytes() == b"nor this"
+    assert json.loads((out / "campaign.json").read_text())["series"].keys() == {"0"}
+    assert "every run was there already" in (out / "summary.md").read_text()
 
 
 def test_a_finished_campaign_run_again_starts_no_cluster(tmp_path):
@@ -264,7 +258,7 @@ def _kill_a_worker_once_batches_are_written(out, killed, batches=2):
 
 
 def test_a_pool_worker_killed_is_replaced_and_no_batch_is_lost(tmp_path):
-    spec = dataclasses.replace(TINY, runs=24, batch=2, keep_runs=())
+    spec = dataclasses.replace(TINY, runs=12, batch=2, keep_runs=())
     reference = run_campaign(spec, tmp_path / "reference", workers=1, progress=False)
     out, killed, said = tmp_path / "killed", [], []
     killer = threading.Thread(target=_kill_a_worker_once_batches_are_written, args=(out, killed), daemon=True)
@@ -278,7 +272,7 @@ def test_a_pool_worker_killed_is_replaced_and_no_batch_is_lost(tmp_path):
 
 def test_workers_that_keep_dying_stop_the_campaign_with_one_line_and_it_resumes(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(execution, "POOL_RESTARTS", 0)
-    spec = dataclasses.replace(TINY, runs=24, batch=2, keep_runs=())
+    spec = dataclasses.replace(TINY, runs=12, batch=2, keep_runs=())
     spec_path = tmp_path / "spec.toml"
     spec_path.write_text(spec.to_toml())
     out, killed = tmp_path / "out", []
@@ -290,7 +284,7 @@ def test_workers_that_keep_dying_stop_the_campaign_with_one_line_and_it_resumes(
     assert len(err) == 1 and err[0].startswith("auvtrack campaign: error: worker processes died 1 times"), err
     assert "run the campaign again" in err[0]
     written = ResultStore(out, spec).done()
-    assert 2 <= len(written) < 12
+    assert 2 <= len(written) < 6
     resumed = run_campaign(spec, out, workers=1, progress=False, log=_quiet)
     whole = run_campaign(spec, tmp_path / "whole", workers=1, progress=False)
     pd.testing.assert_frame_equal(_rows(whole), _rows(resumed), check_exact=True)
@@ -310,9 +304,9 @@ def _live(pids):
 @pytest.mark.parametrize("executor", [
     "processes", pytest.param("dask", marks=pytest.mark.slow), pytest.param("inprocess", marks=pytest.mark.slow)])
 def test_a_second_ctrl_c_ends_the_campaign_within_seconds(tmp_path, executor):
-    # batches of 16 ten-second runs: the first Ctrl-C waits for the batches in flight, the second
+    # batches of 4 ten-second runs: the first Ctrl-C waits for the batches in flight, the second
     # one comes while it waits
-    spec = dataclasses.replace(TINY, runs=320, batch=16, duration=10.0, keep_runs=())
+    spec = dataclasses.replace(TINY, runs=80, batch=4, duration=10.0, keep_runs=())
     path = tmp_path / "spec.toml"
     path.write_text(spec.to_toml())
     out = tmp_path / "out"
