@@ -4,10 +4,13 @@ finished batch written at once, so memory holds one batch and an interruption lo
 batches in flight.
 
 A batch is a pure function of the spec and its run numbers. A worker that dies mid-task is
-replaced and its task run again by Dask; the batch is written once, by this process, when its
-result arrives, so no run is lost or counted twice.
+replaced and its task run again (by Dask; by a new pool under the processes executor, a few
+times, before the campaign stops with :class:`WorkersLost`); the batch is written once, by this
+process, when its result arrives, so no run is lost or counted twice. A second Ctrl-C (or any
+exception) kills the pool's workers rather than wait for their tasks.
 """
 
+import contextlib
 import importlib.metadata
 import logging
 import multiprocessing
@@ -145,12 +148,11 @@ def run(spec, out=None, workers=None, scheduler=None, executor="dask", progress=
     runs_flown = sum(len(batch_runs(spec, b)) for b in todo)
     previous = store.series_kept()
     series = {}
-    pool = None
-    try:
+    with contextlib.ExitStack() as stack:         # the pool's exit sees the exception (a second Ctrl-C)
+        pool = None
         if todo:
             bar = _Progress(spec.runs, spec.runs - runs_flown, progress)
-            pool = {"inprocess": _InProcess, "processes": _ProcessPool, "dask": _DaskPool}[executor](
-                spec, workers, scheduler, say).__enter__()
+            pool = stack.enter_context(_POOLS[executor](spec, workers, scheduler, say))
             try:
                 for b, rows in pool.map(_fly_batch, todo):
                     store.write(b, rows)
@@ -166,16 +168,10 @@ def run(spec, out=None, workers=None, scheduler=None, executor="dask", progress=
             series = {r: previous[r] for r in keep if r in previous}
             missing = [r for r in keep if r not in series]
             if missing and pool is None:      # nothing else to fly: these few here, not on a cluster
-                pool = _InProcess(spec, 1, None, say).__enter__()
+                pool = stack.enter_context(_InProcess(spec, 1, None, say))
             for r, record in (pool.map(_fly_series, missing) if missing else ()):
                 if record is not None:
                     series[r] = store.write_series(r, record)[1]
-    except BaseException:
-        if pool is not None:
-            pool.__exit__(*sys.exc_info())
-        raise
-    if pool is not None:
-        pool.__exit__(None, None, None)
     wall = round(time.perf_counter() - started, 3)
     store.write_manifest(_version(), len(done), series=series, wall_s=wall, runs_flown=runs_flown,
                          executor=executor if todo else None, workers=workers if todo else None,
@@ -447,3 +443,6 @@ class _DaskPool(_InProcess):
         except BaseException:
             self.client.cancel([f for f, _ in in_flight.values()])
             raise
+
+
+_POOLS = {"inprocess": _InProcess, "processes": _ProcessPool, "dask": _DaskPool}
