@@ -187,7 +187,7 @@ def claims_report(records, estimator_kind="ekf"):
             rows.append("| " + " | ".join(_fmt(k, f, m.get(k)) for k, f in cols) + (est if est else " | - | - | - | -")
                         + nees + " |")
         out += ["## Noisy feedback (`--noisy`)", "",
-                "The default sensor suite (`auvtrack.blocks.sensors.DEFAULT_SUITE`: position fix 5 cm at 1 Hz, depth 1 cm "
+                "The default sensor suite (`auvtrack.blocks.navigation.sensors.DEFAULT_SUITE`: position fix 5 cm at 1 Hz, depth 1 cm "
                 "at 10 Hz, AHRS 0.0035 / 0.0087 rad at 100 Hz, DVL 1 cm/s at 5 Hz, gyro 0.0017 rad/s at 100 Hz). "
                 "`raw`: the controller reads the measurements, each channel holding its last sample; `kf`: it reads "
                 f"the estimate of an {estimator_kind.upper()} (filterpy) on the nominal model with an acceleration-bias "

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..blocks.inertial import AIDING_CHANNELS, aiding_of, gate_threshold, ins_logged_states
+from ..blocks.navigation.ins import AIDING_CHANNELS, aiding_of, gate_threshold, ins_logged_states
 
 __all__ = ["scenario_figures", "noisy_figures", "fault_figures", "navigation_fault_figure", "new_figure", "save_figure"]
 

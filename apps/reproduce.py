@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..blocks.sensing import SensorFault
+from ..blocks.navigation.sensors import SensorFault
 from ..experiments import build_loop, compute_metrics, get_scenario, run
 from ..experiments.metrics import sensor_fault_metrics
 from .claims import claims_report

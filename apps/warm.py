@@ -31,9 +31,9 @@ import time
 
 import numpy as np
 
-from ..blocks.allocation import allocator
-from ..blocks.controller import ControlLaw
-from ..blocks.gains import Gains
+from ..blocks.control.allocation import allocator
+from ..blocks.control.sliding_mode import ControlLaw
+from ..blocks.control.gains import Gains
 from ..core.jit import JIT_ENABLED
 from ..experiments import run
 from ..hil.endpoint import VehicleEndpoint

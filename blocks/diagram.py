@@ -6,10 +6,10 @@ import numpy as np
 
 from ..core.block import initial_state_of
 from ..plant import auv_plant, thrusters as thruster_block
-from .allocation import allocator as allocator_block
-from .ocean_current import current as current_block
-from .disturbances import disturbance as disturbance_block, no_disturbance, paper_disturbance
-from .estimation import measurement_hold
+from .control.allocation import allocator as allocator_block
+from .environment.ocean_current import current as current_block
+from .environment.disturbances import disturbance as disturbance_block, no_disturbance, paper_disturbance
+from .navigation.estimators import measurement_hold
 
 __all__ = ["closed_loop", "initial_state", "reading", "LOGGED_SIGNALS"]
 
@@ -69,10 +69,10 @@ def closed_loop(vehicle, controller, reference, dt=0, *, disturbance=paper_distu
         sensors the controller reads ``eta_hat``, ``nu_hat`` instead of the true state:
     estimator : control.NonlinearIOSystem, optional
         ... from this estimator (:func:`~auvtrack.estimator`); with sensors and no estimator,
-        from :func:`~auvtrack.blocks.estimator.measurement_hold` (raw feedback, each channel
+        from :func:`~auvtrack.blocks.navigation.estimators.measurement_hold` (raw feedback, each channel
         holding its last sample).
     current : control.NonlinearIOSystem, optional
-        An ocean current, outputs ``v_c[0..2]`` (:func:`~auvtrack.blocks.current.current`); the
+        An ocean current, outputs ``v_c[0..2]`` (:func:`~auvtrack.blocks.current`); the
         default plant is then built with ``current=True``. A plant with ``v_c`` inputs and no
         current block gets still water (a zero current).
     extra : sequence of control.NonlinearIOSystem, optional

@@ -42,7 +42,7 @@ class BlockKernel(NamedTuple):
     inputs), so a diagram composed from kernels computes what the diagram of blocks does. The
     filters are the exception: their Python path is filterpy's (the reference), and their
     kernels write its Kalman algebra out, checked against it step by step to 1e-9
-    (``blocks/inertial_kernel.py``, ``blocks/estimation_kernel.py``).
+    (``blocks/navigation/ins_kernel.py``, ``blocks/navigation/ekf_kernel.py``).
     Each function takes ``(t, x, u, params)``, ``params`` the named tuple below.
 
     Attributes

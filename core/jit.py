@@ -42,7 +42,7 @@ except ImportError:  # not on Windows: there each process compiles what it needs
 JIT_ENABLED = _numba is not None and os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
 
 #: The layers whose modules hold compiled kernels: every compiled function of auvtrack is in one
-#: of these folders of the package, and calls only functions of these folders.
+#: of these folders of the package (or of their sub-packages), and calls only functions of these folders.
 KERNEL_PACKAGES = ("core", "plant", "blocks")
 _ROOT = Path(__file__).resolve().parent.parent
 _PACKAGE_DIRS = tuple(_ROOT / name for name in KERNEL_PACKAGES)
@@ -60,8 +60,8 @@ def package_digest():
     """
     h = hashlib.sha256((_numba.__version__ if _numba else "").encode())
     for folder in _PACKAGE_DIRS:
-        for path in sorted(folder.glob("*.py")):
-            h.update(path.name.encode())
+        for path in sorted(folder.rglob("*.py")):
+            h.update(path.relative_to(folder).as_posix().encode())
             h.update(path.read_bytes())
     return h.hexdigest()[:16]
 
@@ -82,7 +82,8 @@ def _stamp_caches_with_the_package():
 
         @classmethod
         def from_function(cls, py_func, py_file):
-            if Path(py_file).resolve().parent not in _PACKAGE_DIRS:
+            folder = Path(py_file).resolve().parent
+            if not any(folder == d or d in folder.parents for d in _PACKAGE_DIRS):
                 return None
             return super().from_function(py_func, py_file)
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 import auvtrack
-from auvtrack.blocks.reference import helix_trajectory, reference_block
+from auvtrack.blocks.guidance.reference import helix_trajectory, reference_block
 from auvtrack.sim import simulate
 
 

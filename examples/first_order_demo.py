@@ -9,7 +9,7 @@ from pathlib import Path
 import control as ct
 import numpy as np
 
-from auvtrack.blocks.first_order import anitsmc_first_order, first_order_plant
+from auvtrack.blocks.control.first_order import anitsmc_first_order, first_order_plant
 from auvtrack.sim import simulate
 
 

@@ -6,7 +6,7 @@ import math
 import numpy as np
 from scipy.stats import chi2
 
-from ..blocks.inertial import AIDING_CHANNELS, aiding_of, gate_threshold, ins_logged_states, rotation_vector_between
+from ..blocks.navigation.ins import AIDING_CHANNELS, aiding_of, gate_threshold, ins_logged_states, rotation_vector_between
 from ..core.angles import wrap_angle
 from ..plant.kinematics import J1
 from ..plant.quaternion import quaternion_from_euler

@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from ..blocks.inertial import TACTICAL_MEMS
-from ..blocks.sensing import DEFAULT_SUITE, validate_suite
+from ..blocks.navigation.imu import TACTICAL_MEMS
+from ..blocks.navigation.sensors import DEFAULT_SUITE, validate_suite
 
 __all__ = ["position_information_limit", "position_aiding_std"]
 
@@ -32,7 +32,7 @@ def position_information_limit(dt, suite=None, errors=TACTICAL_MEMS, tol=1e-12, 
     dt : float
         The IMU's sample time (s); each sensor's rate must divide ``1 / dt``.
     suite : sequence of SensorGroup, optional
-        The aiding sensors; default :data:`~auvtrack.blocks.sensing.DEFAULT_SUITE`. It must
+        The aiding sensors; default :data:`~auvtrack.blocks.navigation.sensors.DEFAULT_SUITE`. It must
         measure ``eta[0]``, ``eta[1]``, ``eta[2]`` and the three DVL channels ``nu[0:3]``, those
         with one standard deviation (a DVL whose noise is the same along its three beams'
         axes is the same in every world axis, whatever the attitude).

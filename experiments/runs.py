@@ -7,11 +7,11 @@ import numpy as np
 from ..blocks import CONTROLLERS, allocator, closed_loop, controller_state0, current, initial_state, spow
 from ..blocks import estimator as make_estimator
 from ..blocks import sensors as make_sensors
-from ..blocks.controller import velocity_error_series
-from ..blocks.estimation import ESTIMATORS
-from ..blocks.inertial import ins_estimator
-from ..blocks.inertial_sensing import imu
-from ..blocks.reference import reference_block
+from ..blocks.control.sliding_mode import velocity_error_series
+from ..blocks.navigation.estimators import ESTIMATORS
+from ..blocks.navigation.ins import ins_estimator
+from ..blocks.navigation.imu import imu
+from ..blocks.guidance.reference import reference_block
 from ..links import mavlink_link
 from ..plant import Vehicle, auv_plant, load_vehicle, thrusters
 from ..plant.propulsion import thrust_limits, thruster_health
@@ -71,7 +71,7 @@ def _block_states(loop, xs, name):
 FEEDBACKS = ("truth", "raw", "kf")
 #: The estimators of ``feedback="kf"``: filterpy's UKF, EKF and linear KF on the controller's
 #: model (:func:`~auvtrack.estimator`), or the IMU-driven inertial filter
-#: (:func:`~auvtrack.blocks.inertial.ins_estimator`).
+#: (:func:`~auvtrack.blocks.navigation.ins.ins_estimator`).
 ESTIMATOR_KINDS = ESTIMATORS + ("ins",)
 
 

@@ -4,8 +4,8 @@ from dataclasses import dataclass, field
 
 
 from ..blocks import Gains, paper_disturbance
-from ..blocks.reference import helix_trajectory, line_trajectory
-from ..blocks.sensing import SensorFault
+from ..blocks.guidance.reference import helix_trajectory, line_trajectory
+from ..blocks.navigation.sensors import SensorFault
 from ..plant.disturbances import tenth_paper_disturbance
 
 __all__ = ["Scenario", "SCENARIOS", "EXTENSIONS", "get_scenario"]
@@ -40,7 +40,7 @@ class Scenario:
     faults : tuple of dict
         Thruster faults (:func:`~auvtrack.plant.propulsion.parse_faults`).
     sensor_faults : tuple of SensorFault
-        Sensors misbehaving over time windows (:class:`~auvtrack.blocks.sensing.SensorFault`);
+        Sensors misbehaving over time windows (:class:`~auvtrack.blocks.navigation.sensors.SensorFault`);
         they matter to a run whose feedback goes through the sensors.
     thruster_dynamics : bool
         The vehicle file's ``[thruster_model]`` in the thrusters and the allocator.

@@ -173,7 +173,7 @@ def test_one_compiled_loop_runs_other_constants_as_their_own_diagram(odin, bluer
 
     def diagram(vehicle, scale):
         thr = auvtrack.thrusters(vehicle, dt=Ts)
-        dist = auvtrack.blocks.disturbances.sinusoidal_disturbance(paper_sinusoids(scale, 1.5, 0.2), dt=Ts)
+        dist = auvtrack.blocks.environment.disturbances.sinusoidal_disturbance(paper_sinusoids(scale, 1.5, 0.2), dt=Ts)
         thr2 = auvtrack.thrusters(odin, dt=Ts, name="fixed")
         return ct.interconnect([thr, dist, thr2], inplist=["thrusters.u", "fixed.u"],
                                outlist=["thrusters.tau", "disturbance.tau_d", "fixed.tau"])

@@ -6,7 +6,7 @@ import pytest
 from scipy.optimize import lsq_linear
 
 import auvtrack
-from auvtrack.blocks.allocation import allocator, constrained_allocation
+from auvtrack.blocks.control.allocation import allocator, constrained_allocation
 from auvtrack.core.box_qp import box_qp
 from auvtrack.plant import thrusters
 from auvtrack.plant.propulsion import parse_faults, thruster_health

@@ -3,7 +3,7 @@ import pytest
 
 import auvtrack
 from auvtrack import Gains, spow
-from auvtrack.blocks.controller import ControlLaw, controller_state0
+from auvtrack.blocks.control.sliding_mode import ControlLaw, controller_state0
 from auvtrack.plant import state_derivative
 from auvtrack.experiments import build_loop
 from auvtrack.experiments import run as run_experiment

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import auvtrack
-from auvtrack.blocks.ocean_current import current
+from auvtrack.blocks.environment.ocean_current import current
 from auvtrack.plant import auv_plant, state_derivative
 from auvtrack.plant.dynamics import damping
 from auvtrack.plant.kinematics import J1

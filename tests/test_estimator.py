@@ -5,8 +5,8 @@ from scipy.stats import chi2
 
 import auvtrack
 from auvtrack import SensorGroup
-from auvtrack.blocks.estimation import default_process_noise
-from auvtrack.blocks.sensing import DEFAULT_SUITE
+from auvtrack.blocks.navigation.estimators import default_process_noise
+from auvtrack.blocks.navigation.sensors import DEFAULT_SUITE
 from auvtrack.core import wrap_angle
 from auvtrack.experiments import compute_metrics, run
 from auvtrack.core import signal_labels

@@ -2,7 +2,7 @@ import control as ct
 import numpy as np
 import pytest
 
-from auvtrack.blocks.first_order import anitsmc_first_order, convergence_time, first_order_plant
+from auvtrack.blocks.control.first_order import anitsmc_first_order, convergence_time, first_order_plant
 from auvtrack.sim import simulate
 
 ALPHA, P1, P2, B = 0.5, 5, 3, 2.0

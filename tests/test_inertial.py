@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from auvtrack.blocks.inertial import (TACTICAL_MEMS, InertialFilter, InsState, mechanise, quaternion_multiply,
-                                      rotation_vector_quaternion)
-from auvtrack.blocks.sensing import DEFAULT_SUITE
+from auvtrack.blocks.navigation.imu import TACTICAL_MEMS
+from auvtrack.blocks.navigation.ins import (InertialFilter, InsState, mechanise, quaternion_multiply,
+                                            rotation_vector_quaternion)
+from auvtrack.blocks.navigation.sensors import DEFAULT_SUITE
 from auvtrack.experiments.navigation_limit import position_information_limit
 from auvtrack.plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
 
@@ -183,7 +184,7 @@ def test_a_stuck_depth_sensor_shows_in_its_innovations(frozen_at):
 
 
 def test_the_imu_reads_gravity_at_rest_and_the_lever_arm_in_a_turn():
-    from auvtrack.blocks.inertial_sensing import imu, specific_force
+    from auvtrack.blocks.navigation.imu import imu, specific_force
 
     eta = np.r_[0.0, 0.0, 5.0, 0.1, -0.2, 1.0]
     R = quaternion_rotation(np.array(quaternion_from_euler(*eta[3:])))
@@ -218,7 +219,7 @@ def test_the_ins_in_the_closed_loop_beats_its_sensors():
     again = run("line", "anitsmc", duration=2.0, feedback="kf", estimator_kind="ins", seed=1, method="fused")
     np.testing.assert_array_equal(again.signals["eta_hat"], r.signals["eta_hat"][:, :again.t.size])
     # the metrics' NEES, vectorised over the run, against the filter's own error at a few steps
-    from auvtrack.blocks.inertial import ins_logged_states
+    from auvtrack.blocks.navigation.ins import ins_logged_states
     from auvtrack.experiments.metrics import nees_series
     from auvtrack.plant.kinematics import J1
 
@@ -235,7 +236,7 @@ def test_the_ins_in_the_closed_loop_beats_its_sensors():
 
 
 def test_the_rotation_vector_between_two_attitudes_inverts_the_exponential(rng):
-    from auvtrack.blocks.inertial import rotation_vector_between
+    from auvtrack.blocks.navigation.ins import rotation_vector_between
 
     q0 = np.array([np.array(quaternion_from_euler(*rng.uniform(-1.2, 1.2, 3))) for _ in range(50)])
     phi = rng.normal(scale=0.8, size=(50, 3))
@@ -251,7 +252,7 @@ def test_sensor_faults_in_the_closed_loop_as_reproduce_measures_them():
     # the DVL lost for 5 s, one fix 10 m off, the depth sensor stuck for 5 s while the line descends
     import dataclasses
 
-    from auvtrack.blocks.sensing import SensorFault
+    from auvtrack.blocks.navigation.sensors import SensorFault
     from auvtrack.experiments import get_scenario, run
     from auvtrack.experiments.metrics import sensor_fault_metrics
 
@@ -278,7 +279,7 @@ def test_a_refused_outlier_is_as_if_its_sample_never_came_and_a_dropout_moves_th
     # by what the filter let in, and a refused outlier lets in nothing
     import dataclasses
 
-    from auvtrack.blocks.sensing import SensorFault
+    from auvtrack.blocks.navigation.sensors import SensorFault
     from auvtrack.experiments import get_scenario, run
     from auvtrack.experiments.metrics import sensor_fault_metrics
 
@@ -305,7 +306,7 @@ def test_a_refused_outlier_is_as_if_its_sample_never_came_and_a_dropout_moves_th
 def test_a_fault_the_filter_does_not_read_is_refused_by_the_metrics():
     import types
 
-    from auvtrack.blocks.sensing import SensorFault
+    from auvtrack.blocks.navigation.sensors import SensorFault
     from auvtrack.experiments.metrics import sensor_fault_metrics
 
     with pytest.raises(ValueError, match="hits no single aiding"):
@@ -317,8 +318,8 @@ def test_the_ahrs_noise_in_the_body_frame_is_the_euler_angles_mapped_by_their_ja
     # the attitude residual is log(q^* q_measured): its noise is J diag(std^2) J^T with J the
     # derivative of that residual with respect to the measured Euler angles, here by central
     # differences; pitched, the heading's noise reaches the body's roll axis
-    from auvtrack.blocks.inertial import rotation_vector_between
-    from auvtrack.blocks.strapdown import euler_noise_in_body
+    from auvtrack.blocks.navigation.ins import rotation_vector_between
+    from auvtrack.blocks.navigation.strapdown import euler_noise_in_body
 
     std = np.array([0.0035, 0.0035, 0.0087])
     for euler in ([0.0, 0.0, 0.3], [0.2, -0.96, 2.5], [-0.4, 0.7, -1.0]):

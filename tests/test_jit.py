@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 import auvtrack
-from auvtrack.blocks.controller import ControlLaw
-from auvtrack.blocks.gains import Gains
+from auvtrack.blocks.control.sliding_mode import ControlLaw
+from auvtrack.blocks.control.gains import Gains
 from auvtrack.plant import KinematicSingularityError, J_dot, plant_step, state_derivative
 from auvtrack.core.jit import JIT_ENABLED, mat_mat, mat_vec, spd_inverse, spectral_norm
 
@@ -21,8 +21,8 @@ _CHILD = r"""
 import json, sys
 import numpy as np
 import auvtrack
-from auvtrack.blocks.controller import ControlLaw
-from auvtrack.blocks.gains import Gains
+from auvtrack.blocks.control.sliding_mode import ControlLaw
+from auvtrack.blocks.control.gains import Gains
 from auvtrack.plant import plant_step, state_derivative
 from auvtrack.core.jit import JIT_ENABLED
 from auvtrack.experiments import run
@@ -130,7 +130,7 @@ def test_spectral_norm_equals_the_largest_singular_value():
 def test_kernel_caches_are_stamped_with_all_the_kernel_sources():
     # numba would reuse dynamics' cache after kinematics changed (it stamps a function with its
     # own file only); auvtrack's locator stamps every kernel with the digest of all of them
-    from auvtrack.blocks.controller import control_law
+    from auvtrack.blocks.control.sliding_mode import control_law
     from auvtrack.plant import J1
     from auvtrack.core.jit import package_digest
 

@@ -74,7 +74,7 @@ def test_reference_wrong_shape_is_reported():
 
 
 def test_bad_line_and_helix_parameters_are_refused_by_name():
-    from auvtrack.blocks.reference import helix_trajectory, line_trajectory
+    from auvtrack.blocks.guidance.reference import helix_trajectory, line_trajectory
 
     with pytest.raises(ValueError, match="start must be 3 finite numbers"):
         line_trajectory(start=(0.0, 1.0))

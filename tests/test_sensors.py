@@ -3,7 +3,7 @@ import pytest
 
 import auvtrack
 from auvtrack import SensorGroup
-from auvtrack.blocks.sensing import DEFAULT_SUITE, SensorFault
+from auvtrack.blocks.navigation.sensors import DEFAULT_SUITE, SensorFault
 from auvtrack.core import wrap_angle
 from auvtrack.sim import simulate
 

@@ -230,4 +230,4 @@ def test_block_protocol_declares_and_copies(odin):
     assert c.input_labels[0] == "eta_hat[0]" and ctrl.input_labels[0] == "eta[0]"
     x0 = c.initial_state(np.zeros(12))
     assert x0.shape == (15,) and x0[12:].tolist() == list(ctrl.parameters["gains"].lam0)
-    assert auvtrack.blocks.estimation.default_process_noise(0.01).shape == (12, 12)   # the module, not shadowed
+    assert auvtrack.blocks.navigation.estimators.default_process_noise(0.01).shape == (12, 12)   # the module, not shadowed

@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from ...blocks.disturbances import sinusoidal_disturbance
+from ...blocks.environment.disturbances import sinusoidal_disturbance
 from ...plant import KinematicSingularityError, load_vehicle
 from ...plant.disturbances import no_disturbance, paper_disturbance, paper_sinusoids, tenth_paper_disturbance
 from ...sim import simulate

@@ -12,9 +12,9 @@ from typing import NamedTuple
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ..core.block import Block, BlockKernel
-from ..core.jit import njit
-from ..core.signals import check_finite, signal_labels
+from ...core.block import Block, BlockKernel
+from ...core.jit import njit
+from ...core.signals import check_finite, signal_labels
 
 __all__ = ["line", "helix", "from_function", "waypoints", "line_trajectory", "helix_trajectory",
            "reference_block", "OUTPUTS"]

@@ -16,7 +16,7 @@ update are filterpy's ``KalmanFilter`` (its update is the Joseph form, so ``P`` 
 positive definite with a gated, possibly suboptimal gain); the mechanisation, the error
 dynamics' Jacobian, the measurement models and the injection of the error into the nominal
 state are an error-state filter's own and have no filterpy counterpart (the first two are
-compiled functions in :mod:`.strapdown`, which the block's kernel, :mod:`.inertial_kernel`,
+compiled functions in :mod:`.strapdown`, which the block's kernel, :mod:`.ins_kernel`,
 calls too; the kernel writes filterpy's part out, and is checked against this filter).
 """
 
@@ -27,55 +27,21 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 from scipy.stats import chi2
 
-from ..core.angles import unwrap_angle
-from ..core.block import Block, BlockKernel
-from ..core.jit import kernel_array, njit
-from ..core.signals import signal_labels
-from ..plant.kinematics import skew
-from ..plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
-from .inertial_kernel import N_AIDINGS, N_NOMINAL, InsParams, ins_kernel_output, ins_kernel_update
-from .sensing import DEFAULT_SUITE, validate_suite
+from ...core.angles import unwrap_angle
+from ...core.block import Block, BlockKernel
+from ...core.jit import kernel_array, njit
+from ...core.signals import signal_labels
+from ...plant.kinematics import skew
+from ...plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
+from .imu import GRAVITY, TACTICAL_MEMS, ImuErrors
+from .ins_kernel import N_AIDINGS, N_NOMINAL, InsParams, ins_kernel_output, ins_kernel_update
+from .sensors import DEFAULT_SUITE, validate_suite
 from .strapdown import (error_dynamics, euler_noise_in_body, quaternion_multiply, rotation_vector_between_one,
                         rotation_vector_quaternion, strapdown_step)
 
-__all__ = ["ImuErrors", "TACTICAL_MEMS", "InsState", "mechanise", "error_transition", "InertialFilter", "ins_estimator", "ins_logged_states",
+__all__ = ["InsState", "mechanise", "error_transition", "InertialFilter", "ins_estimator", "ins_logged_states",
            "AIDING_CHANNELS", "aiding_of", "gate_threshold",
            "skew", "quaternion_multiply", "rotation_vector_quaternion", "rotation_vector_between"]
-
-GRAVITY = 9.81
-
-
-@dataclass(frozen=True)
-class ImuErrors:
-    """An IMU's error model: white noise and a first-order Gauss-Markov bias per sensor.
-
-    Attributes
-    ----------
-    accel_noise : float
-        Velocity random walk as white-noise density (m/s^2 per sqrt(Hz)).
-    gyro_noise : float
-        Angle random walk as white-noise density (rad/s per sqrt(Hz)).
-    accel_bias_std, gyro_bias_std : float
-        Steady-state standard deviation of the biases (m/s^2, rad/s).
-    bias_time_constant : float
-        Correlation time of both biases (s).
-    source : str
-    """
-
-    accel_noise: float = 1.0e-3
-    gyro_noise: float = 1.0e-4
-    accel_bias_std: float = 2.0e-3
-    gyro_bias_std: float = 5.0e-5
-    bias_time_constant: float = 300.0
-    source: str = ""
-
-
-#: A tactical-grade MEMS IMU (e.g. the class of the Xsens MTi-600 or the STIM300): velocity random
-#: walk 0.06 m/s/sqrt(h) (1e-3 m/s^2/sqrt(Hz)), angle random walk 0.34 deg/sqrt(h)
-#: (1e-4 rad/s/sqrt(Hz)), accelerometer bias stability about 0.2 mg, gyro bias stability about
-#: 10 deg/h (5e-5 rad/s); a Gauss-Markov time of 300 s. Order-of-magnitude values of the grade,
-#: not one data sheet's.
-TACTICAL_MEMS = ImuErrors(source="tactical-grade MEMS class (orders of magnitude of the grade, not one data sheet)")
 
 
 def rotation_vector_between(q_from, q_to):
@@ -114,7 +80,7 @@ class InsState:
 
 
 def mechanise(s, f_m, w_m, dt, g=GRAVITY):
-    """One strapdown step over ``dt`` (:func:`~auvtrack.blocks.strapdown.strapdown_step`) with the
+    """One strapdown step over ``dt`` (:func:`~auvtrack.blocks.navigation.strapdown.strapdown_step`) with the
     IMU's specific force ``f_m`` (m/s^2) and rate ``w_m`` (rad/s). Returns the new :class:`InsState`."""
     p, v, q = strapdown_step(s.p, s.v, s.q, s.b_a, s.b_g, kernel_array(f_m), kernel_array(w_m), float(dt), float(g))
     return InsState(p, v, q, s.b_a.copy(), s.b_g.copy())
@@ -122,7 +88,7 @@ def mechanise(s, f_m, w_m, dt, g=GRAVITY):
 
 def error_transition(s, f_m, w_m, dt, errors):
     """The error state's transition ``Phi`` and process noise ``Q`` over ``dt`` (15 x 15):
-    :func:`~auvtrack.blocks.strapdown.error_dynamics` with the IMU's ``errors``."""
+    :func:`~auvtrack.blocks.navigation.strapdown.error_dynamics` with the IMU's ``errors``."""
     return error_dynamics(s.q, s.b_a, s.b_g, kernel_array(f_m), kernel_array(w_m), float(dt), errors.accel_noise,
                           errors.gyro_noise, errors.accel_bias_std, errors.gyro_bias_std, errors.bias_time_constant)
 
@@ -225,7 +191,7 @@ class InertialFilter:
         """Correct with an AHRS attitude (roll, pitch, heading, rad), noise ``std`` (3, rad): the
         residual is the body-frame rotation from the estimate to the measurement, so angles
         need no wrapping, and its noise the Euler angles' mapped into the body frame
-        (:func:`~auvtrack.blocks.strapdown.euler_noise_in_body`)."""
+        (:func:`~auvtrack.blocks.navigation.strapdown.euler_noise_in_body`)."""
         residual = rotation_vector_between(self.state.q, np.array(quaternion_from_euler(*euler)))
         H = np.zeros((3, 15))
         H[:, 6:9] = np.eye(3)
@@ -340,7 +306,7 @@ def ins_estimator(dt, suite=None, errors=TACTICAL_MEMS, gate=0.999, P0_std=None,
         aiding); states: the nominal state, the error covariance (225), the refused counts and
         the latest NIS of each aiding (:func:`ins_logged_states`).
         Its ``initial_state(vehicle_state)`` starts at the vehicle's state; its ``kernel`` is
-        :mod:`.inertial_kernel`'s, for the compiled loop.
+        :mod:`.ins_kernel`'s, for the compiled loop.
     """
     groups = validate_suite(DEFAULT_SUITE if suite is None else suite, dt)
     std = np.full(12, np.nan)

@@ -12,11 +12,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..core.angles import wrapped
-from ..core.block import Block, BlockKernel
-from ..core.jit import kernel_array, njit
-from ..core.noise import check_seed, scaled_noise
-from ..core.signals import check_finite, signal_labels
+from ...core.angles import wrapped
+from ...core.block import Block, BlockKernel
+from ...core.jit import kernel_array, njit
+from ...core.noise import check_seed, scaled_noise
+from ...core.signals import check_finite, signal_labels
 
 __all__ = ["SensorGroup", "SensorFault", "SENSOR_FAULT_KINDS", "DEFAULT_SUITE", "sensors", "validate_suite",
            "validate_faults", "samples_per_measurement", "ANGLE_CHANNELS", "SensorParams", "SENSOR_NOISE_STREAM"]

@@ -17,11 +17,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..core.block import Block, BlockKernel
-from ..core.box_qp import box_qp
-from ..core.jit import kernel_array, mat_vec, njit
-from ..core.signals import check_finite, signal_labels
-from ..plant.propulsion import clip_thrust, thrust_limits
+from ...core.block import Block, BlockKernel
+from ...core.box_qp import box_qp
+from ...core.jit import kernel_array, mat_vec, njit
+from ...core.signals import check_finite, signal_labels
+from ...plant.propulsion import clip_thrust, thrust_limits
 
 __all__ = ["allocator", "allocation_matrix", "saturate", "SATURATIONS", "Saturation", "AllocatorParams",
            "ConstrainedAllocatorParams", "constrained_allocation"]

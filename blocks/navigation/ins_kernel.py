@@ -1,8 +1,8 @@
-"""The DVL-aided inertial filter's kernel: :func:`~auvtrack.blocks.inertial.ins_estimator`'s
+"""The DVL-aided inertial filter's kernel: :func:`~auvtrack.blocks.navigation.ins.ins_estimator`'s
 update and output in compiled form, for the compiled loop.
 
-The same filter as the block's Python path, :class:`~auvtrack.blocks.inertial.InertialFilter`:
-the same mechanisation and error dynamics (:mod:`auvtrack.blocks.strapdown`, called by both),
+The same filter as the block's Python path, :class:`~auvtrack.blocks.navigation.ins.InertialFilter`:
+the same mechanisation and error dynamics (:mod:`auvtrack.blocks.navigation.strapdown`, called by both),
 the same measurement models, gates and state layout. What is written out here is the Kalman
 algebra that the Python path takes from filterpy (``KalmanFilter.predict`` and its Joseph-form
 ``update``), which numba cannot compile; the tests check the two step by step to 1e-9.
@@ -13,10 +13,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..core.angles import wrapped
-from ..core.jit import mat_mat, mat_vec, njit, spd_inverse
-from ..plant.kinematics import skew
-from ..plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
+from ...core.angles import wrapped
+from ...core.jit import mat_mat, mat_vec, njit, spd_inverse
+from ...plant.kinematics import skew
+from ...plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
 from .strapdown import (error_dynamics, euler_noise_in_body, quaternion_multiply, rotation_vector_between_one,
                         rotation_vector_quaternion, strapdown_step)
 

@@ -17,9 +17,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..core.block import Block, BlockKernel
-from ..core.jit import njit
-from ..core.signals import signal_labels
+from ...core.block import Block, BlockKernel
+from ...core.jit import njit
+from ...core.signals import signal_labels
 
 __all__ = ["current", "CurrentParams", "GAUSS_MARKOV_DEFAULTS"]
 

@@ -1,4 +1,4 @@
-"""The model-based EKF's kernel: :func:`~auvtrack.blocks.estimation.estimator` ``(kind="ekf")``'s
+"""The model-based EKF's kernel: :func:`~auvtrack.blocks.navigation.estimators.estimator` ``(kind="ekf")``'s
 update and output in compiled form, for the compiled loop.
 
 The same filter as the block's Python path: the same process model (one Euler step of the
@@ -13,9 +13,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..core.angles import wrapped
-from ..core.jit import mat_mat, mat_vec, njit, spd_inverse
-from ..plant.dynamics import Model, state_derivative
+from ...core.angles import wrapped
+from ...core.jit import mat_mat, mat_vec, njit, spd_inverse
+from ...plant.dynamics import Model, state_derivative
 
 __all__ = ["EkfParams", "ekf_kernel_output", "ekf_kernel_update"]
 

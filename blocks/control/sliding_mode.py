@@ -8,12 +8,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..core.block import Block, BlockKernel
-from ..core.integrators import euler_step
-from ..core.jit import kernel_array, mat_vec, njit, spectral_norm, vector_norm
-from ..core.signals import check_finite, signal_labels
-from ..plant.dynamics import Model, _model_forces
-from ..plant.kinematics import _attitude, _J_dot_times, _J_inv_times, _J_times
+from ...core.block import Block, BlockKernel
+from ...core.integrators import euler_step
+from ...core.jit import kernel_array, mat_vec, njit, spectral_norm, vector_norm
+from ...core.signals import check_finite, signal_labels
+from ...plant.dynamics import Model, _model_forces
+from ...plant.kinematics import _attitude, _J_dot_times, _J_inv_times, _J_times
 from .gains import GainArrays, Gains
 
 __all__ = ["spow", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "control_law",

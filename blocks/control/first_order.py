@@ -8,10 +8,10 @@ with the nominal ``f^`` and ``b`` known and ``f~ + d`` bounded by ``h0 + h1 |x| 
 
 import numpy as np
 
-from ..core.block import Block
-from ..core.integrators import euler_step, rk4
-from ..core.signals import check_finite
-from .controller import spow
+from ...core.block import Block
+from ...core.integrators import euler_step, rk4
+from ...core.signals import check_finite
+from .sliding_mode import spow
 
 __all__ = ["anitsmc_first_order", "first_order_plant", "convergence_time"]
 

@@ -21,14 +21,14 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter, KalmanFilter, MerweScaledSigmaPoints, UnscentedKalmanFilter
 from scipy.stats import chi2
 
-from ..core.angles import wrap_angle, wrapped
-from ..core.block import Block, BlockKernel
-from ..core.jit import kernel_array, njit
-from ..core.signals import signal_labels
-from ..plant import J1, J2, J_inv, state_derivative
-from .allocation import saturate
-from .estimation_kernel import EkfParams, ekf_kernel_output, ekf_kernel_update
-from .sensing import DEFAULT_SUITE, validate_suite
+from ...core.angles import wrap_angle, wrapped
+from ...core.block import Block, BlockKernel
+from ...core.jit import kernel_array, njit
+from ...core.signals import signal_labels
+from ...plant import J1, J2, J_inv, state_derivative
+from ..control.allocation import saturate
+from .ekf_kernel import EkfParams, ekf_kernel_output, ekf_kernel_update
+from .sensors import DEFAULT_SUITE, validate_suite
 
 __all__ = ["estimator", "measurement_hold", "ESTIMATORS", "default_process_noise", "estimator_counters"]
 

@@ -1,9 +1,9 @@
 """Strapdown inertial navigation: the mechanisation and the error dynamics of the DVL-aided INS,
 as compiled functions of plain arrays that the inertial filter's Python block
-(:class:`~auvtrack.blocks.inertial.InertialFilter`) and its kernel in the compiled loop
-(:mod:`auvtrack.blocks.inertial_kernel`) both call.
+(:class:`~auvtrack.blocks.navigation.ins.InertialFilter`) and its kernel in the compiled loop
+(:mod:`auvtrack.blocks.navigation.ins_kernel`) both call.
 
-Conventions (:mod:`auvtrack.blocks.inertial`): NED on a flat, non-rotating earth, gravity
+Conventions (:mod:`auvtrack.blocks.navigation.ins`): NED on a flat, non-rotating earth, gravity
 ``g_n = [0, 0, g]``; quaternions ``[w, x, y, z]``, body to NED; error state
 ``[dp, dv, dtheta, db_a, db_g]`` with the attitude error in the body frame,
 ``R_true = R(q) (I + [dtheta]x)`` (Sola 2017).
@@ -13,9 +13,9 @@ import math
 
 import numpy as np
 
-from ..core.jit import mat_mat, mat_vec, njit
-from ..plant.kinematics import skew
-from ..plant.quaternion import quaternion_rotation
+from ...core.jit import mat_mat, mat_vec, njit
+from ...plant.kinematics import skew
+from ...plant.quaternion import quaternion_rotation
 
 __all__ = ["quaternion_multiply", "rotation_vector_quaternion", "rotation_vector_between_one",
            "strapdown_step", "error_dynamics", "euler_noise_in_body"]

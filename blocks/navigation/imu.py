@@ -8,24 +8,60 @@ acceleration in body axes (Fossen 2021, sec. 14.1); the plant gives ``nu' ``
 """
 
 import math
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
-from ..core.block import Block, BlockKernel
-from ..core.jit import kernel_array, njit
-from ..core.noise import check_seed, scaled_noise
-from ..core.signals import check_finite, signal_labels
-from ..plant.kinematics import J1, cross
-from .inertial import GRAVITY, TACTICAL_MEMS, ImuErrors
-from .sensing import samples_per_measurement
+from ...core.block import Block, BlockKernel
+from ...core.jit import kernel_array, njit
+from ...core.noise import check_seed, scaled_noise
+from ...core.signals import check_finite, signal_labels
+from ...plant.kinematics import J1, cross
+from .sensors import samples_per_measurement
 
-__all__ = ["imu", "specific_force", "ImuParams", "IMU_NOISE_STREAMS"]
+__all__ = ["imu", "specific_force", "ImuErrors", "TACTICAL_MEMS", "GRAVITY", "ImuParams", "IMU_NOISE_STREAMS"]
 
 #: The :func:`~auvtrack.core.noise.gaussian_noise` streams of the IMU: its white noise, its
 #: biases' driving noise, its initial biases (the sensors' own is stream 0).
 IMU_NOISE_STREAMS = {"white": 1, "bias drive": 2, "initial bias": 3}
 _WHITE, _DRIVE, _INITIAL = IMU_NOISE_STREAMS.values()
+
+
+GRAVITY = 9.81
+
+
+@dataclass(frozen=True)
+class ImuErrors:
+    """An IMU's error model: white noise and a first-order Gauss-Markov bias per sensor.
+
+    Attributes
+    ----------
+    accel_noise : float
+        Velocity random walk as white-noise density (m/s^2 per sqrt(Hz)).
+    gyro_noise : float
+        Angle random walk as white-noise density (rad/s per sqrt(Hz)).
+    accel_bias_std, gyro_bias_std : float
+        Steady-state standard deviation of the biases (m/s^2, rad/s).
+    bias_time_constant : float
+        Correlation time of both biases (s).
+    source : str
+    """
+
+    accel_noise: float = 1.0e-3
+    gyro_noise: float = 1.0e-4
+    accel_bias_std: float = 2.0e-3
+    gyro_bias_std: float = 5.0e-5
+    bias_time_constant: float = 300.0
+    source: str = ""
+
+
+#: A tactical-grade MEMS IMU (e.g. the class of the Xsens MTi-600 or the STIM300): velocity random
+#: walk 0.06 m/s/sqrt(h) (1e-3 m/s^2/sqrt(Hz)), angle random walk 0.34 deg/sqrt(h)
+#: (1e-4 rad/s/sqrt(Hz)), accelerometer bias stability about 0.2 mg, gyro bias stability about
+#: 10 deg/h (5e-5 rad/s); a Gauss-Markov time of 300 s. Order-of-magnitude values of the grade,
+#: not one data sheet's.
+TACTICAL_MEMS = ImuErrors(source="tactical-grade MEMS class (orders of magnitude of the grade, not one data sheet)")
 
 
 class ImuParams(NamedTuple):
@@ -93,7 +129,7 @@ def imu(dt, seed=0, rate_hz=100.0, errors=TACTICAL_MEMS, lever_arm=(0.0, 0.0, 0.
     rate_hz : float
         Sample rate (default 100 Hz); between samples the outputs are NaN.
     errors : ImuErrors
-        Default :data:`~auvtrack.blocks.inertial.TACTICAL_MEMS`.
+        Default :data:`TACTICAL_MEMS`.
     lever_arm : array_like, shape (3,)
         IMU position in the body frame (m).
     g : float

@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from ..core.block import Block, BlockKernel
-from ..core.signals import check_finite, signal_labels
-from ..plant.disturbances import Sinusoids, no_disturbance, paper_disturbance, sinusoids_output
+from ...core.block import Block, BlockKernel
+from ...core.signals import check_finite, signal_labels
+from ...plant.disturbances import Sinusoids, no_disturbance, paper_disturbance, sinusoids_output
 
 __all__ = ["disturbance", "sinusoidal_disturbance", "paper_disturbance", "no_disturbance"]
 

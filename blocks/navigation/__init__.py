@@ -1,0 +1,6 @@
+"""Navigation: the aiding sensors (:mod:`.sensors`), the IMU and its error model (:mod:`.imu`), the
+model-based estimators (:mod:`.estimators`, the EKF's kernel :mod:`.ekf_kernel`), and the
+DVL-aided inertial filter (:mod:`.ins`, its strapdown mechanisation :mod:`.strapdown` and its
+kernel :mod:`.ins_kernel`). Imports nothing of :mod:`auvtrack.blocks.control`.
+
+The public names are gathered in :mod:`auvtrack.blocks`."""
