@@ -19,7 +19,26 @@ ALLOWED = {
     "experiments": {"core", "plant", "blocks", "sim", "links"},
     "apps": {"core", "plant", "blocks", "links", "sim", "hil", "experiments"},
 }
-NOT_PACKAGE = {"tests", "examples", "docs", "_build", "results", "build", "dist"}
+#: The parts of ``blocks/``: none imports another (``blocks/__init__.py`` and ``diagram.py``, which
+#: wires them into Fig. 2, sit above them). Navigation must not lean on the controller, nor the
+#: controller on the filters: each is swapped without the other.
+BLOCK_PARTS = ("guidance", "control", "navigation", "environment")
+
+
+def _build_backend():
+    """``_build/backend.py``, loaded from its file (it is no module of the package)."""
+    sys.path.insert(0, str(ROOT / "_build"))
+    try:
+        spec = importlib.util.spec_from_file_location("auvtrack_build_backend", ROOT / "_build" / "backend.py")
+        backend = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(backend)
+    finally:
+        sys.path.pop(0)
+    return backend
+
+
+#: The folders that are not the package: the build backend's set, so the two cannot disagree.
+NOT_PACKAGE = _build_backend().NOT_PACKAGE
 
 
 def _modules():
@@ -87,6 +106,20 @@ def test_no_import_goes_up_a_layer():
     assert not wrong, "imports against the layer table (ARCHITECTURE.md): " + ", ".join(sorted(wrong))
 
 
+def _block_part(module):
+    parts = module.split(".")
+    return parts[2] if len(parts) > 2 and parts[1] == "blocks" and parts[2] in BLOCK_PARTS else None
+
+
+def test_the_parts_of_blocks_import_none_of_each_other():
+    _, edges, _ = _imports()
+    assert {p.name for p in (ROOT / "blocks").iterdir() if (p / "__init__.py").exists()} == set(BLOCK_PARTS)
+    wrong = sorted(f"{src} -> {dst}" for src, targets in edges.items() for dst in targets
+                   if _block_part(src) and _block_part(dst) and _block_part(src) != _block_part(dst))
+    assert not wrong, ("a part of blocks/ (guidance, control, navigation, environment) imports another; "
+                       "share the function through core or plant instead: " + ", ".join(wrong))
+
+
 def test_no_import_cycle_and_none_hidden_in_a_function():
     mods, edges, nested = _imports()
     assert not nested, "imports of auvtrack inside functions (they hide cycles): " + ", ".join(nested)
@@ -132,14 +165,7 @@ def test_no_function_shadows_the_module_it_lives_in():
 def test_every_package_folder_is_in_the_installed_package():
     # the installed (or editable) package must hold every folder with an __init__.py: the
     # build discovers them (_build/backend.py) instead of a list that can miss a new one
-    sys.path.insert(0, str(ROOT / "_build"))
-    try:
-        spec = importlib.util.spec_from_file_location("auvtrack_build_backend", ROOT / "_build" / "backend.py")
-        backend = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(backend)
-    finally:
-        sys.path.pop(0)
-    discovered = set(backend.discover_packages(ROOT))
+    discovered = set(_build_backend().discover_packages(ROOT))
     on_disk = {m for m, (p, _) in _modules().items() if p.name == "__init__.py"}
     assert discovered == on_disk
     for name in sorted(on_disk):

@@ -26,7 +26,7 @@ from ...core.block import Block, BlockKernel
 from ...core.jit import kernel_array, njit
 from ...core.signals import signal_labels
 from ...plant import J1, J2, J_inv, state_derivative
-from ..control.allocation import saturate
+from ...plant.propulsion import clip_thrust
 from .ekf_kernel import EkfParams, ekf_kernel_output, ekf_kernel_update
 from .sensors import DEFAULT_SUITE, validate_suite
 
@@ -137,7 +137,7 @@ def estimator(vehicle_nominal, dt=0.01, kind="ukf", suite=None, Q=None, P0=None,
     n_groups = len(groups)
 
     def thrust_wrench(u):
-        return B @ saturate(u, lo, hi)
+        return B @ clip_thrust(np.asarray(u, dtype=float), lo, hi)
 
     def predicted(x, tau):
         xdot = state_derivative(vehicle_nominal.model, x[:12], tau, zero6)
