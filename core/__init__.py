@@ -3,10 +3,10 @@ checks, angle wrapping, the one Runge-Kutta step, and the block protocol. Import
 else of auvtrack (ARCHITECTURE.md: arrows point one way)."""
 
 from .angles import unwrap_angle, wrap_angle
-from .block import Block, BlockKernel, feedthrough_of, initial_state_of
+from .block import Block, BlockKernel, KernelRuleError, feedthrough_of, initial_state_of, kernel_block
 from .jit import JIT_ENABLED, njit
 from .integrators import euler_step, rk4, rk4_step
 from .signals import check_finite, signal_labels
 
-__all__ = ["Block", "BlockKernel", "feedthrough_of", "initial_state_of", "wrap_angle", "unwrap_angle",
+__all__ = ["Block", "BlockKernel", "kernel_block", "KernelRuleError", "feedthrough_of", "initial_state_of", "wrap_angle", "unwrap_angle",
            "rk4", "rk4_step", "euler_step", "JIT_ENABLED", "njit", "signal_labels", "check_finite"]

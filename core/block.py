@@ -1,4 +1,5 @@
-"""The block protocol: what a block declares so that every driver can run it.
+"""The block protocol: what a block declares so that every driver can run it, and the one
+recipe for a block with a kernel (:func:`kernel_block`).
 
 A block is a ``control.NonlinearIOSystem``; python-control's ``input_output_response``,
 ``interconnect``, ``linearize`` and ``copy`` take it as they take any other. :class:`Block`
@@ -20,11 +21,44 @@ drivers of :mod:`auvtrack.sim` need and cannot find out safely by themselves:
     The block's state when the vehicle starts at ``vehicle_state`` and the reference at
     ``reference``; one signature for every block (:func:`initial_state_of`).
 
-To write a block of your own: build it with :class:`Block` (or any python-control system, then
-the drivers assume feedthrough unless it has no inputs), keep its output function pure, and put
-whatever it remembers in its state (ARCHITECTURE.md).
+Any python-control system runs in a diagram under ``simulate(method="fused")`` (the drivers
+then assume feedthrough unless it has no inputs). A block that should also run in the compiled
+loop (``simulate(method="compiled")``, one numba function for the whole diagram) carries a
+kernel, written to these rules:
+
+1. **Two functions, one signature.** ``output(t, x, u, params) -> y`` and, for a block with
+   states, ``update(t, x, u, params) -> x_next``: ``t`` a float (s), ``x`` the block's states
+   and ``u`` its inputs as contiguous float64 arrays, ``params`` the block's constants; ``y``
+   and ``x_next`` new arrays of the block's numbers of outputs and states. The block is
+   sampled (``dt > 0``): ``update`` gives the state at the next sample, not a derivative.
+2. **Compiled in nopython mode** with :func:`auvtrack.core.jit.njit` (numba's ``njit``, cached
+   and invalidated with auvtrack's own kernels), so the loop can inline them.
+3. **Defined at module level** of a file (a module, or the script being run), not inside a
+   function: the compiled loop is cached on disk and imports the kernels by name.
+4. **Pure.** The output reads ``t``, ``x``, ``u`` and ``params`` only and changes none of them;
+   whatever the block remembers is in ``x`` and advanced by ``update`` (the loop calls the
+   outputs of every block, then every update, once a step). No global state, no Python
+   objects, no I/O: a kernel raises only exceptions with fixed messages (a numba restriction).
+5. **Constants in a named tuple.** ``params`` is a ``typing.NamedTuple`` whose fields are
+   numbers (float, int, bool), numeric NumPy arrays, or named tuples of these;
+   it is an argument of the loop, so another block built with other numbers of the same types
+   reuses the compiled loop (a campaign's trick).
+6. **Feedthrough declared.** ``direct_feedthrough=True`` when ``y`` reads ``u`` at the same
+   instant (a gain, an allocator, a sensor); False when it reads only ``x`` (a lag, a filter,
+   a plant). The loop orders the blocks by it: a block declared without feedthrough is asked
+   for its output before this step's inputs are known.
+7. **Allocation is allowed, not free.** A small array costs a heap allocation, more than most
+   kernels' arithmetic; compute in scalars and loops where it matters.
+
+:func:`kernel_block` takes the two functions, their ``params`` and the signal names, refuses a
+kernel that breaks rules 1, 2, 3, 5 or 6 (when a probe can show it) with the rule named, and
+returns a sampled :class:`Block` whose Python path (``fused``, ``stepper``,
+``control.input_output_response``) calls the same kernels, so every method gives the same
+numbers to the bit. ``docs/tutorials/custom_block.py`` builds one and flies it in the paper's
+loop.
 """
 
+import inspect
 from copy import deepcopy
 from types import MappingProxyType
 from typing import NamedTuple
@@ -32,7 +66,10 @@ from typing import NamedTuple
 import control as ct
 import numpy as np
 
-__all__ = ["Block", "BlockKernel", "feedthrough_of", "initial_state_of"]
+from .jit import JIT_ENABLED, kernel_array
+from .signals import check_finite
+
+__all__ = ["Block", "BlockKernel", "kernel_block", "KernelRuleError", "feedthrough_of", "initial_state_of"]
 
 
 class BlockKernel(NamedTuple):
@@ -179,3 +216,160 @@ def initial_state_of(block, vehicle_state=None, reference=None):
     if isinstance(block, Block):
         return block.initial_state(vehicle_state, reference)
     return np.zeros(block.nstates)
+
+
+class KernelRuleError(ValueError):
+    """A kernel given to :func:`kernel_block` breaks one of the rules of :mod:`auvtrack.core.block`
+    (the message names the rule and how to follow it)."""
+
+
+def _refuse(name, rule, message):
+    raise KernelRuleError(f"block '{name}': rule {rule} of a kernel (auvtrack.core.block): {message}")
+
+
+def _check_kernel_function(name, role, fn):
+    if not callable(fn):
+        _refuse(name, 1, f"the {role} kernel must be a function (t, x, u, params) (got {fn!r})")
+    py = getattr(fn, "py_func", fn)
+    if JIT_ENABLED and py is fn:
+        _refuse(name, 2, f"the {role} kernel {getattr(fn, '__qualname__', fn)!r} is not compiled: decorate it "
+                         "with @auvtrack.core.jit.njit (nopython mode)")
+    try:
+        params = list(inspect.signature(py).parameters.values())
+    except (TypeError, ValueError):
+        params = None
+    positional = (inspect.Parameter.POSITIONAL_ONLY, inspect.Parameter.POSITIONAL_OR_KEYWORD)
+    if params is None or len(params) != 4 or any(p.kind not in positional for p in params):
+        _refuse(name, 1, f"the {role} kernel {getattr(py, '__qualname__', py)!r} must take exactly "
+                         f"(t, x, u, params) (got {inspect.signature(py) if params is not None else 'no signature'})")
+    if "<locals>" in getattr(py, "__qualname__", "<locals>"):
+        _refuse(name, 3, f"the {role} kernel {py.__qualname__!r} is defined inside a function: define it at "
+                         "module level, where the cached compiled loop can import it")
+
+
+def _check_params(name, params, path="params"):
+    if not (isinstance(params, tuple) and hasattr(params, "_fields")):
+        _refuse(name, 5, f"{path} must be a typing.NamedTuple of numbers and arrays (got {type(params).__name__})")
+    for field, value in zip(params._fields, params):
+        where = f"{path}.{field}"
+        if isinstance(value, tuple) and hasattr(value, "_fields"):
+            _check_params(name, value, where)
+        elif isinstance(value, np.ndarray):
+            if value.dtype.kind not in "biuf":
+                _refuse(name, 5, f"{where} is an array of {value.dtype}: use numbers (float64, int64, bool)")
+        elif not isinstance(value, (bool, int, float, np.bool_, np.integer, np.floating)):
+            _refuse(name, 5, f"{where} is a {type(value).__name__}: a field is a number, a NumPy array or a "
+                             "named tuple of these (convert lists with np.asarray(..., dtype=float))")
+
+
+def _reads_input(output, nx, nu, params):
+    """Whether ``output`` is seen to read ``u``: two probes that differ in ``u`` alone."""
+    x = np.zeros(nx)
+    try:
+        y0 = np.asarray(output(0.0, x, np.zeros(nu), params), dtype=float)
+        y1 = np.asarray(output(0.0, x, np.ones(nu), params), dtype=float)
+    except Exception:  # noqa: BLE001 - a probe the kernel refuses shows nothing
+        return False
+    return y0.shape != y1.shape or not np.array_equal(y0, y1, equal_nan=True)
+
+
+def kernel_block(output, update=None, params=None, *, inputs, outputs, states=0, dt, name, direct_feedthrough,
+                 finite_input=None, initial_state=None, parameters=None):
+    """A sampled block from its kernel functions: the one recipe (:mod:`auvtrack.core.block`).
+
+    Parameters
+    ----------
+    output : callable
+        ``output(t, x, u, params) -> y``, compiled with :func:`auvtrack.core.jit.njit`.
+    update : callable, optional
+        ``update(t, x, u, params) -> x_next`` (the state at the next sample), compiled the same
+        way; required exactly when the block has states.
+    params : typing.NamedTuple
+        The kernels' constants: numbers, numeric NumPy arrays, or named tuples of these.
+    inputs, outputs, states : int or list of str
+        As ``control.NonlinearIOSystem``: counts, or signal names (``["tau[0]", ...]``,
+        :func:`auvtrack.core.signal_labels` writes them).
+    dt : float
+        Sample time (s), > 0. A block without states also accepts ``dt=0`` (continuous): the
+        same output function, without a kernel (the compiled loop is sampled).
+    name : str
+        The block's name (python-control's), used in every message.
+    direct_feedthrough : bool
+        Whether ``y`` reads ``u`` at the same instant (rule 6).
+    finite_input : str, optional
+        How messages call the input (``"input tau_c"``): when given, the Python path refuses a
+        NaN or inf input with the block's name before calling ``output``.
+    initial_state : callable, optional
+        ``initial_state(vehicle_state, reference) -> x0``; None: zeros.
+    parameters : dict, optional
+        The objects the block was built from, shown read-only as ``block.parameters``.
+
+    Returns
+    -------
+    Block
+        ``outfcn`` and ``updfcn`` call ``output`` and ``update`` with ``float(t)`` and
+        contiguous float64 ``x``, ``u``; ``block.kernel`` is ``BlockKernel(output, update,
+        params)`` when sampled.
+
+    Raises
+    ------
+    KernelRuleError
+        A kernel that breaks a rule: not a function of ``(t, x, u, params)``, not compiled,
+        defined inside a function, ``params`` not a named tuple of numbers and arrays, an update
+        without states (or states without one), a continuous block with states, or an output
+        seen to read ``u`` when ``direct_feedthrough`` is False.
+
+    Examples
+    --------
+    A first-order low-pass filter ``x[k+1] = x[k] + a (u[k] - x[k])``, ``y = x``:
+
+    >>> from typing import NamedTuple
+    >>> from auvtrack.core.jit import njit
+    >>> class LagParams(NamedTuple):
+    ...     a: float
+    >>> @njit
+    ... def lag_output(t, x, u, p):
+    ...     return x.copy()
+    >>> @njit
+    ... def lag_update(t, x, u, p):
+    ...     return x + p.a * (u - x)
+    >>> lag = kernel_block(lag_output, lag_update, LagParams(0.1), inputs=1, outputs=1, states=1,
+    ...                    dt=0.01, name="lag", direct_feedthrough=False)   # doctest: +SKIP
+    """
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"kernel_block: name must be a non-empty string (got {name!r})")
+    _check_kernel_function(name, "output", output)
+    sys_kwargs = {"inputs": inputs, "outputs": outputs, "states": states}
+    counts = {k: v if isinstance(v, int) else len(v) for k, v in sys_kwargs.items()}
+    nx, nu, ny = counts["states"], counts["inputs"], counts["outputs"]
+    if update is not None:
+        _check_kernel_function(name, "update", update)
+    if (update is None) != (nx == 0):
+        _refuse(name, 1, "a block with states needs an update kernel, and only a block with states has one "
+                         f"(states={nx}, update={'None' if update is None else 'given'})")
+    _check_params(name, params)
+    if not (isinstance(dt, (int, float)) and not isinstance(dt, bool) and dt >= 0):
+        raise ValueError(f"block '{name}': dt must be a sample time in seconds, > 0 (got {dt!r})")
+    if nx and not dt:
+        _refuse(name, 1, "update gives the next sample's state: a block with states is sampled (dt > 0); "
+                         "a continuous block with a derivative is built with auvtrack.core.Block")
+    if not isinstance(direct_feedthrough, (bool, np.bool_)):
+        raise ValueError(f"block '{name}': direct_feedthrough must be True or False (got {direct_feedthrough!r})")
+    if not direct_feedthrough and nu and _reads_input(output, nx, nu, params):
+        _refuse(name, 6, "the output kernel reads its input u, but direct_feedthrough=False: declare "
+                         "direct_feedthrough=True, or compute y from the states x only")
+
+    def outfcn(t, x, u, _):
+        u = kernel_array(u)
+        if finite_input is not None:
+            check_finite(name, finite_input, u)
+        return output(float(t), kernel_array(x), u, params)
+
+    def updfcn(t, x, u, _):
+        return update(float(t), kernel_array(x), kernel_array(u), params)
+
+    if nx == 0:
+        del sys_kwargs["states"]                  # python-control: states come with an update function
+    return Block(updfcn if update is not None else None, outfcn, **sys_kwargs, dt=dt, name=name,
+                 direct_feedthrough=direct_feedthrough, initial_state=initial_state, parameters=parameters,
+                 kernel=BlockKernel(output, update, params) if dt else None)

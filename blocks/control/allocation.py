@@ -17,10 +17,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ...core.block import Block, BlockKernel
+from ...core.block import kernel_block
 from ...core.box_qp import box_qp
-from ...core.jit import kernel_array, mat_vec, njit
-from ...core.signals import check_finite, signal_labels
+from ...core.jit import mat_vec, njit
+from ...core.signals import signal_labels
 from ...plant.propulsion import clip_thrust, thrust_limits
 
 __all__ = ["allocator", "allocation_matrix", "saturate", "SATURATIONS", "Saturation", "AllocatorParams",
@@ -268,15 +268,10 @@ def allocator(vehicle, dt=0, name="allocator", weights=None, saturation="clip", 
     allocate = _saturation(saturation).allocate
     B_pinv = vehicle.B_pinv if weights is None else allocation_matrix(vehicle.B, weights)
     params = AllocatorParams(B_pinv, vehicle.u_min, vehicle.u_max)
-
-    def output(t, x, tau_c, _):
-        check_finite(name, "input tau_c", tau_c)
-        return allocate(float(t), kernel_array(x), kernel_array(tau_c), params)   # one compile per kernel
-
-    return Block(None, output, inputs=signal_labels("tau_c", 6), outputs=signal_labels("u", vehicle.n_thrusters),
-                 dt=dt, name=name, direct_feedthrough=True,
-                 kernel=BlockKernel(allocate, None, params) if dt else None,
-                 parameters={"vehicle": vehicle, "B_pinv": B_pinv, "saturation": saturation})
+    return kernel_block(allocate, None, params, inputs=signal_labels("tau_c", 6),
+                        outputs=signal_labels("u", vehicle.n_thrusters), dt=dt, name=name, direct_feedthrough=True,
+                        finite_input="input tau_c",
+                        parameters={"vehicle": vehicle, "B_pinv": B_pinv, "saturation": saturation})
 
 
 def _constrained_allocator(vehicle, dt, name, weights, saturation, fault_aware, dynamics, tau_weights, eps):
@@ -295,13 +290,8 @@ def _constrained_allocator(vehicle, dt, name, weights, saturation, fault_aware, 
                                         u_max, w, float(eps))
     allocate = _allocate_fault_aware if fault_aware else _allocate_constrained
     inputs = signal_labels("tau_c", 6) + (signal_labels("health", n) if fault_aware else [])
-
-    def output(t, x, inp, _):
-        inp = kernel_array(inp)
-        check_finite(name, "input [tau_c, health]" if fault_aware else "input tau_c", inp)
-        return allocate(float(t), np.zeros(0), inp, params)
-
-    return Block(None, output, inputs=inputs, outputs=signal_labels("u", n), dt=dt, name=name,
-                 direct_feedthrough=True, kernel=BlockKernel(allocate, None, params) if dt else None,
-                 parameters={"vehicle": vehicle, "B_pinv": vehicle.B_pinv, "saturation": saturation,
-                             "fault_aware": fault_aware})
+    return kernel_block(allocate, None, params, inputs=inputs, outputs=signal_labels("u", n), dt=dt, name=name,
+                        direct_feedthrough=True,
+                        finite_input="input [tau_c, health]" if fault_aware else "input tau_c",
+                        parameters={"vehicle": vehicle, "B_pinv": vehicle.B_pinv, "saturation": saturation,
+                                    "fault_aware": fault_aware})

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from ...core.block import Block, BlockKernel
+from ...core.block import Block, BlockKernel, kernel_block
 from ...core.signals import check_finite, signal_labels
 from ...plant.disturbances import Sinusoids, no_disturbance, paper_disturbance, sinusoids_output
 
@@ -71,10 +71,5 @@ def sinusoidal_disturbance(sinusoids, dt=0, name="disturbance"):
     for field, values in zip(Sinusoids._fields, p):
         if not np.all(np.isfinite(values)):
             raise ValueError(f"block '{name}': sinusoids.{field} must be finite (got {values})")
-
-    def output(t, x, u, params):
-        return sinusoids_output(t, x, u, p)
-
-    return Block(None, output, inputs=0, outputs=signal_labels("tau_d", 6), dt=dt, name=name,
-                 direct_feedthrough=False, kernel=BlockKernel(sinusoids_output, None, p) if dt else None,
-                 parameters={"sinusoids": p})
+    return kernel_block(sinusoids_output, None, p, inputs=0, outputs=signal_labels("tau_d", 6), dt=dt, name=name,
+                        direct_feedthrough=False, parameters={"sinusoids": p})

@@ -17,7 +17,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ...core.block import Block, BlockKernel
+from ...core.block import Block, kernel_block
 from ...core.jit import njit
 from ...core.signals import signal_labels
 
@@ -86,13 +86,8 @@ def current(dt=0, speed=0.0, direction_deg=0.0, velocity=None, gauss_markov=Fals
         v_c = _velocity(speed, math.radians(direction_deg))
     outputs = signal_labels("v_c", 3)
     if not gauss_markov:
-        params = CurrentParams(v_c)
-
-        def output(t, x, u, _):
-            return params.v_c.copy()
-        return Block(None, output, inputs=0, outputs=outputs, dt=dt, name=name, direct_feedthrough=False,
-                     kernel=BlockKernel(_constant_output, None, params) if dt else None,
-                     parameters={"v_c": v_c, "gauss_markov": False})
+        return kernel_block(_constant_output, None, CurrentParams(v_c), inputs=0, outputs=outputs, dt=dt, name=name,
+                            direct_feedthrough=False, parameters={"v_c": v_c, "gauss_markov": False})
 
     unknown = set(gauss_markov_options) - set(GAUSS_MARKOV_DEFAULTS)
     if unknown:

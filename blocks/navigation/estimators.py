@@ -22,8 +22,8 @@ from filterpy.kalman import ExtendedKalmanFilter, KalmanFilter, MerweScaledSigma
 from scipy.stats import chi2
 
 from ...core.angles import wrap_angle, wrapped
-from ...core.block import Block, BlockKernel
-from ...core.jit import kernel_array, njit
+from ...core.block import Block, BlockKernel, kernel_block
+from ...core.jit import njit
 from ...core.signals import signal_labels
 from ...plant import J1, J2, J_inv, state_derivative
 from ...plant.propulsion import clip_thrust
@@ -373,18 +373,13 @@ def measurement_hold(dt=0.01, name="hold"):
         Inputs ``eta_m``, ``nu_m``; outputs ``eta_hat``, ``nu_hat`` (what the controller reads,
         feedthrough); states ``held[0..11]`` (initial: the vehicle's initial state).
     """
-    params = HoldParams()
-
-    def value(t, x, u, params_):
-        return held_measurements(float(t), kernel_array(x), kernel_array(u), params)
-
     def initial_state(vehicle_state, reference):
         if vehicle_state is None:
             raise ValueError(f"block '{name}': initial_state needs the vehicle's initial state [eta0, nu0]")
         return np.asarray(vehicle_state, dtype=float).copy()
 
-    return Block(value, value,
-                 inputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6),
-                 outputs=signal_labels("eta_hat", 6) + signal_labels("nu_hat", 6),
-                 states=signal_labels("held", 12), dt=dt, name=name, direct_feedthrough=True,
-                 initial_state=initial_state, kernel=BlockKernel(held_measurements, held_measurements, params))
+    return kernel_block(held_measurements, held_measurements, HoldParams(),
+                        inputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6),
+                        outputs=signal_labels("eta_hat", 6) + signal_labels("nu_hat", 6),
+                        states=signal_labels("held", 12), dt=dt, name=name, direct_feedthrough=True,
+                        initial_state=initial_state)

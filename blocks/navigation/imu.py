@@ -13,10 +13,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ...core.block import Block, BlockKernel
+from ...core.block import kernel_block
 from ...core.jit import kernel_array, njit
 from ...core.noise import check_seed, scaled_noise
-from ...core.signals import check_finite, signal_labels
+from ...core.signals import signal_labels
 from ...plant.kinematics import J1, cross
 from .sensors import samples_per_measurement
 
@@ -157,18 +157,12 @@ def imu(dt, seed=0, rate_hz=100.0, errors=TACTICAL_MEMS, lever_arm=(0.0, 0.0, 0.
         raise ValueError(f"block '{name}': lever_arm must be 3 finite numbers (m, body; got {lever_arm!r})")
     params = ImuParams(float(dt), div, seed, white, phi, drive, arm, float(g))
 
-    def output(t, x, u, params_):
-        check_finite(name, "input [eta, nu, nu_dot]", u)
-        return imu_output(float(t), kernel_array(x), kernel_array(u), params)
-
-    def update(t, x, u, params_):
-        return imu_update(float(t), kernel_array(x), kernel_array(u), params)
-
     def initial_state(vehicle_state, reference):
         return scaled_noise(bias_std, seed, _INITIAL, 0)
 
-    return Block(update, output, inputs=signal_labels("eta", 6) + signal_labels("nu", 6) + signal_labels("nu_dot", 6),
-                 outputs=signal_labels("f_m", 3) + signal_labels("w_m", 3),
-                 states=signal_labels("b_a", 3) + signal_labels("b_g", 3), dt=dt, name=name,
-                 direct_feedthrough=True, initial_state=initial_state, kernel=BlockKernel(imu_output, imu_update, params),
-                 parameters={"errors": errors, "rate_hz": rate_hz, "lever_arm": tuple(arm), "seed": seed})
+    return kernel_block(imu_output, imu_update, params,
+                        inputs=signal_labels("eta", 6) + signal_labels("nu", 6) + signal_labels("nu_dot", 6),
+                        outputs=signal_labels("f_m", 3) + signal_labels("w_m", 3),
+                        states=signal_labels("b_a", 3) + signal_labels("b_g", 3), dt=dt, name=name,
+                        direct_feedthrough=True, finite_input="input [eta, nu, nu_dot]", initial_state=initial_state,
+                        parameters={"errors": errors, "rate_hz": rate_hz, "lever_arm": tuple(arm), "seed": seed})

@@ -33,7 +33,7 @@ from ...core.jit import kernel_array, njit
 from ...core.signals import signal_labels
 from ...plant.kinematics import skew
 from ...plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
-from .imu import GRAVITY, TACTICAL_MEMS, ImuErrors
+from .imu import GRAVITY, TACTICAL_MEMS
 from .ins_kernel import N_AIDINGS, N_NOMINAL, InsParams, ins_kernel_output, ins_kernel_update
 from .sensors import DEFAULT_SUITE, validate_suite
 from .strapdown import (error_dynamics, euler_noise_in_body, quaternion_multiply, rotation_vector_between_one,

@@ -13,10 +13,10 @@ from typing import NamedTuple
 import numpy as np
 
 from ...core.angles import wrapped
-from ...core.block import Block, BlockKernel
-from ...core.jit import kernel_array, njit
+from ...core.block import kernel_block
+from ...core.jit import njit
 from ...core.noise import check_seed, scaled_noise
-from ...core.signals import check_finite, signal_labels
+from ...core.signals import signal_labels
 
 __all__ = ["SensorGroup", "SensorFault", "SENSOR_FAULT_KINDS", "DEFAULT_SUITE", "sensors", "validate_suite",
            "validate_faults", "samples_per_measurement", "ANGLE_CHANNELS", "SensorParams", "SENSOR_NOISE_STREAM"]
@@ -288,17 +288,8 @@ def sensors(spec=None, dt=0.01, seed=0, faults=(), name="sensors"):
                           np.array([_FAULT_CODES[f.kind] for f in faults], dtype=np.int64),
                           np.array([f.start - tolerance for f in faults]), np.array([f.end - tolerance for f in faults]),
                           channels, offsets, holds)
-
-    def output(t, x, u, params_):
-        check_finite(name, "input [eta, nu]", u)
-        return sensors_output(float(t), kernel_array(x), kernel_array(u), params)
-
-    def update(t, x, u, params_):
-        return sensors_update(float(t), kernel_array(x), kernel_array(u), params)
-
     states = signal_labels("noise", 12) + (signal_labels("held", 12) if holds else [])
-    return Block(update, output, inputs=signal_labels("eta", 6) + signal_labels("nu", 6),
-                 outputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6),
-                 states=states, dt=dt, name=name, direct_feedthrough=True,
-                 kernel=BlockKernel(sensors_output, sensors_update, params),
-                 parameters={"groups": tuple(groups), "std": std_all, "seed": seed, "faults": faults})
+    return kernel_block(sensors_output, sensors_update, params, inputs=signal_labels("eta", 6) + signal_labels("nu", 6),
+                        outputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6), states=states, dt=dt,
+                        name=name, direct_feedthrough=True, finite_input="input [eta, nu]",
+                        parameters={"groups": tuple(groups), "std": std_all, "seed": seed, "faults": faults})
