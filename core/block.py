@@ -33,8 +33,12 @@ kernel, written to these rules:
    sampled (``dt > 0``): ``update`` gives the state at the next sample, not a derivative.
 2. **Compiled in nopython mode** with :func:`auvtrack.core.jit.njit` (numba's ``njit``, cached
    and invalidated with auvtrack's own kernels), so the loop can inline them.
-3. **Defined at module level** of a file (a module, or the script being run), not inside a
-   function: the compiled loop is cached on disk and imports the kernels by name.
+3. **Defined at module level of an importable module**, with the class of their ``params``:
+   not inside a function, not in the script being run (``__main__``). The compiled loop is
+   cached on disk and imports the kernels by name, and numba cannot cache a function keyed on
+   a class of ``__main__``. A script imports its kernels from a module beside it; run from
+   ``__main__``, the block still runs in every Python method, and ``method="auto"`` says why
+   it did not compile.
 4. **Pure.** The output reads ``t``, ``x``, ``u`` and ``params`` only and changes none of them;
    whatever the block remembers is in ``x`` and advanced by ``update`` (the loop calls the
    outputs of every block, then every update, once a step). No global state, no Python
@@ -51,11 +55,11 @@ kernel, written to these rules:
    kernels' arithmetic; compute in scalars and loops where it matters.
 
 :func:`kernel_block` takes the two functions, their ``params`` and the signal names, refuses a
-kernel that breaks rules 1, 2, 3, 5 or 6 (when a probe can show it) with the rule named, and
-returns a sampled :class:`Block` whose Python path (``fused``, ``stepper``,
-``control.input_output_response``) calls the same kernels, so every method gives the same
-numbers to the bit. ``docs/tutorials/custom_block.py`` builds one and flies it in the paper's
-loop.
+kernel that breaks rules 1, 2, 3, 5 or 6 with the rule named (6 when a probe can show it; a
+kernel of ``__main__`` is named by the compiled loop), and returns a sampled :class:`Block`
+whose Python path (``fused``, ``stepper``, ``control.input_output_response``) calls the same
+kernels, so every method gives the same numbers to the bit. ``docs/tutorials/custom_block.py``
+builds one and flies it in the paper's loop.
 """
 
 import inspect

@@ -15,6 +15,7 @@ parameter values are arguments, so another vehicle or other gains reuse it) and 
 
 import hashlib
 import importlib.util
+import inspect
 import os
 from pathlib import Path
 from sys import modules as _loaded_modules
@@ -55,7 +56,19 @@ def missing_kernels(sys):
                            "afresh would take tens of seconds every run; define it at module level in an "
                            "importable module")
                 break
+        else:
+            if _defined_in_main(kernel.params):
+                why.append(f"block '{b.name}' has kernel params of a class defined in __main__ "
+                           f"({type(kernel.params).__qualname__}): numba's cache cannot key the loop on it, so "
+                           "every run would compile the loop again; define the class in an importable module")
     return why
+
+
+def _defined_in_main(params):
+    """Whether ``params`` (a named tuple, or a tuple of them) has a class of ``__main__`` in it."""
+    if not isinstance(params, tuple):
+        return False
+    return type(params).__module__ == "__main__" or any(_defined_in_main(v) for v in params)
 
 
 def _contiguous(index):
@@ -157,14 +170,28 @@ def _importable(fn):
     return mod, name
 
 
+def _sources_outside_the_package(funcs):
+    """The source text of the files of the kernels that are not auvtrack's (a user's module): a
+    loop inlines them, so its cached file must change when they do."""
+    files = set()
+    for fn in funcs:
+        py = getattr(fn, "py_func", fn)
+        if (getattr(py, "__module__", "") or "").split(".")[0] != "auvtrack":
+            try:
+                files.add(inspect.getsourcefile(py))
+            except TypeError:
+                continue
+    return "".join(Path(f).read_text() for f in sorted(f for f in files if f and Path(f).is_file()))
+
+
 def _compile(source, g, name):
     """Compile ``run_steps`` from a module file on disk (every kernel can be imported:
     :func:`missing_kernels` refuses closures and ``__main__`` functions first).
 
     numba caches compiled code only for functions defined in files; the generated loop is
     written once to ``loop_<hash>.py`` in :func:`_cache_dir` (the hash covers the source, the
-    kernels' sources and numba's version), so later processes load it instead of compiling
-    it again. Without a writable cache folder the loop is compiled in memory, once a process.
+    kernels' sources, the files of a user's kernels and numba's version), so later processes
+    load it instead of compiling it again. Without a writable cache folder the loop is compiled in memory, once a process.
     """
     import numba
 
@@ -180,7 +207,8 @@ def _compile(source, g, name):
                 header.append(f"{k} = {int(v)}")
         text = "\n".join(header) + "\n\n\n" + source.replace(
             "def run_steps", "@numba.njit(cache=True, error_model='numpy')\ndef run_steps", 1)
-        digest = hashlib.sha256((text + package_digest()).encode()).hexdigest()[:20]
+        digest = hashlib.sha256((text + package_digest() + _sources_outside_the_package(funcs.values())).encode()
+                                ).hexdigest()[:20]
         try:
             folder = _cache_dir()
             path = folder / f"loop_{digest}.py"
