@@ -26,7 +26,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import auvtrack
-from auvtrack.blocks.reference import helix_trajectory, reference_block
+from auvtrack.blocks.guidance.reference import helix_trajectory, reference_block
 from auvtrack.sim import simulate
 
 rexrov = auvtrack.load_vehicle("rexrov")
