@@ -5,9 +5,15 @@ functions of plain arrays, floats and named tuples that both CPython and numba's
 mode run. :func:`njit` compiles them when numba is installed (``pip install "auvtrack[fast]"``)
 and leaves them as ordinary Python functions when it is not, or when the environment sets
 ``NUMBA_DISABLE_JIT=1`` (numba's own switch, which the tests use to check that both give the
-same numbers). Compiled code is cached on disk next to the sources (``cache=True``), so a
-process pays the compilation once per installation, not once per run; each kernel's cache is
-stamped with :func:`package_digest`, so that a change to any kernel recompiles them all.
+same numbers). Compiled code is cached on disk (``cache=True``), so a process pays the
+compilation once per set of sources, not once per run.
+
+auvtrack's kernels are cached in the user's cache folder (:func:`cache_root`), never beside
+the sources, where a cache inside ``site-packages`` would outlive an uninstall, in a folder
+named by :func:`package_digest`: a change to any kernel recompiles them all, and every
+installation of the same sources shares one cache. A kernel of another module compiled with
+:func:`njit` (a user's own block, which may inline auvtrack's kernels) is cached where numba
+puts it, stamped with its own file and :func:`package_digest` (:func:`user_kernel_stamp`).
 Processes that start together on a cold cache compile each kernel once between them: the
 first takes a file lock beside the kernel's cache, the others wait for it and load its result.
 
@@ -19,6 +25,8 @@ import contextlib
 import functools
 import hashlib
 import os
+import shutil
+import tempfile
 import threading
 import time
 import warnings
@@ -26,7 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["njit", "inlining_into_loops", "kernel_array", "JIT_ENABLED", "mat_vec", "mat_mat", "spd_inverse", "vector_norm", "spectral_norm", "package_digest", "KERNEL_PACKAGES"]
+__all__ = ["njit", "inlining_into_loops", "kernel_array", "JIT_ENABLED", "mat_vec", "mat_mat", "spd_inverse", "vector_norm", "spectral_norm", "package_digest", "KERNEL_PACKAGES",
+           "cache_root", "kernel_cache_dir", "is_kernel_source", "user_kernel_stamp"]
 
 try:
     import numba as _numba
@@ -42,67 +51,224 @@ except ImportError:  # not on Windows: there each process compiles what it needs
 JIT_ENABLED = _numba is not None and os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
 
 #: The layers whose modules hold compiled kernels: every compiled function of auvtrack is in one
-#: of these folders of the package, and calls only functions of these folders.
+#: of these folders of the package (or a sub-folder of one), and calls only functions of these folders.
 KERNEL_PACKAGES = ("core", "plant", "blocks")
 _ROOT = Path(__file__).resolve().parent.parent
 _PACKAGE_DIRS = tuple(_ROOT / name for name in KERNEL_PACKAGES)
+#: Days a cached build of other sources is kept after its last use (:func:`kernel_cache_dir`).
+STALE_CACHE_DAYS = 7
+_DIGEST_LENGTH = 16
+
+
+def _kernel_sources():
+    # every module of the kernel packages, sub-folders included, in a fixed order
+    for folder in _PACKAGE_DIRS:
+        for path in sorted(folder.rglob("*.py")):
+            if not any(part.startswith(".") for part in path.relative_to(_ROOT).parts):
+                yield path
 
 
 @functools.lru_cache(maxsize=1)
 def package_digest():
-    """A digest of the kernels' sources (the folders of :data:`KERNEL_PACKAGES`) and numba's
-    version: what any compiled kernel depends on.
+    """A digest of the kernels' sources (the folders of :data:`KERNEL_PACKAGES`, sub-folders
+    included) and of numba's and NumPy's versions: what any compiled kernel depends on.
 
     Returns
     -------
     str
         16 hexadecimal digits.
     """
-    h = hashlib.sha256((_numba.__version__ if _numba else "").encode())
-    for folder in _PACKAGE_DIRS:
-        for path in sorted(folder.glob("*.py")):
-            h.update(path.name.encode())
-            h.update(path.read_bytes())
-    return h.hexdigest()[:16]
+    h = hashlib.sha256(f"{_numba.__version__ if _numba else ''} {np.__version__}".encode())
+    for path in _kernel_sources():
+        h.update(path.relative_to(_ROOT).as_posix().encode())
+        h.update(b"\0")
+        h.update(path.read_bytes())
+    return h.hexdigest()[:_DIGEST_LENGTH]
 
 
-def _stamp_caches_with_the_package():
+def is_kernel_source(py_file):
+    """Whether ``py_file`` is a module of auvtrack's kernel packages (a sub-folder of one too).
+
+    Parameters
+    ----------
+    py_file : str or path
+
+    Returns
+    -------
+    bool
+    """
+    try:
+        path = Path(py_file).resolve()
+    except (OSError, ValueError):
+        return False
+    return any(path.is_relative_to(folder) for folder in _PACKAGE_DIRS)
+
+
+def cache_root():
+    """The folder under which auvtrack's compiled kernels are cached, for every installation.
+
+    In this order: ``$NUMBA_CACHE_DIR/auvtrack`` when numba's own cache folder is set (a
+    read-only installation, a CI cache), ``$AUVTRACK_CACHE_DIR/numba``, else the user's cache
+    folder, ``$XDG_CACHE_HOME/auvtrack/numba`` (``~/.cache/auvtrack/numba``). Never beside the
+    sources: a cache inside ``site-packages`` would outlive the package's uninstall.
+
+    Returns
+    -------
+    Path
+    """
+    numba_dir = getattr(getattr(_numba, "config", None), "CACHE_DIR", "") or os.environ.get("NUMBA_CACHE_DIR", "")
+    if numba_dir:
+        return Path(numba_dir) / "auvtrack"
+    explicit = os.environ.get("AUVTRACK_CACHE_DIR")
+    if explicit:
+        return Path(explicit) / "numba"
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "auvtrack" / "numba"
+
+
+def kernel_cache_dir(py_file, root=None):
+    """Where the compiled kernels of the auvtrack module ``py_file`` are cached.
+
+    ``root / package_digest() / <the module's folder in the package>``: every installation of
+    the same sources (a wheel in ``site-packages``, an editable checkout) shares one cache, and
+    a change to any kernel source, or to numba's or NumPy's version, starts a folder of its own,
+    so compiled code of other sources is never loaded. Folders of other digests not used for
+    :data:`STALE_CACHE_DAYS` days are removed as a new one is first used.
+
+    Parameters
+    ----------
+    py_file : str or path
+        A module of the kernel packages (:func:`is_kernel_source`).
+    root : path, optional
+        Default :func:`cache_root`.
+
+    Returns
+    -------
+    Path
+    """
+    root = Path(root) if root is not None else cache_root()
+    rel = Path(py_file).resolve().parent.relative_to(_ROOT)
+    return _used(root, package_digest()) / rel
+
+
+@functools.lru_cache(maxsize=None)
+def _used(root, digest):
+    # the digest's folder, its time of use refreshed once a process; stale siblings removed
+    folder = root / digest
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        os.utime(folder)
+        _remove_stale_caches(root, keep=digest)
+    except OSError:
+        pass                                     # read-only: the locator falls back (ensure_cache_path)
+    return folder
+
+
+def _remove_stale_caches(root, keep, days=None):
+    cutoff = time.time() - 86400.0 * (STALE_CACHE_DAYS if days is None else days)
+    for entry in root.iterdir():
+        if (entry.name != keep and len(entry.name) == _DIGEST_LENGTH and entry.is_dir()
+                and all(c in "0123456789abcdef" for c in entry.name)):
+            try:
+                if entry.stat().st_mtime < cutoff:
+                    shutil.rmtree(entry, ignore_errors=True)
+            except OSError:
+                pass
+
+
+def user_kernel_stamp(py_file):
+    """The cache stamp of a kernel outside auvtrack compiled with :func:`njit`: a digest of
+    its own file and of :func:`package_digest` (it may inline auvtrack's kernels), so that a
+    change to either compiles it again.
+
+    Parameters
+    ----------
+    py_file : str or path
+
+    Returns
+    -------
+    str
+    """
+    h = hashlib.sha256(package_digest().encode())
+    h.update(Path(py_file).read_bytes())
+    return h.hexdigest()[:_DIGEST_LENGTH]
+
+
+#: An attribute :func:`njit` sets on the Python functions it compiles.
+_MARK = "_auvtrack_njit"
+
+
+def _install_cache_locators():
     # numba invalidates a cached function when its own file changes, not when a function it
     # calls from another file does: a stale dynamics cache would keep an old J1 inlined (and,
-    # seen here, break J1's own boxing). auvtrack's kernels are stamped with the digest of all
-    # the kernels' sources instead; other code's caches are left as numba makes them.
+    # seen here, break J1's own boxing). auvtrack's kernels are cached under the digest of all
+    # the kernels' sources (kernel_cache_dir); a kernel of another module compiled with njit
+    # keeps numba's places and is stamped with its file and that digest; other code's caches
+    # are left as numba makes them.
     try:
         from numba.core import caching
     except ImportError:
         return
 
-    class _PackageStamp:
+    class AuvtrackKernelLocator(caching._CacheLocator):
+        """auvtrack's own kernels: in :func:`kernel_cache_dir`, stamped with :func:`package_digest`."""
+
+        def __init__(self, py_func, py_file, cache_path):
+            self._py_file = py_file
+            self._lineno = py_func.__code__.co_firstlineno
+            self._cache_path = str(cache_path)
+
+        def get_cache_path(self):
+            return self._cache_path
+
         def get_source_stamp(self):
             return package_digest()
 
+        def get_disambiguator(self):
+            return str(self._lineno)
+
         @classmethod
         def from_function(cls, py_func, py_file):
-            if Path(py_file).resolve().parent not in _PACKAGE_DIRS:
+            if not is_kernel_source(py_file):
+                return None
+            # the user's cache folder, else a private one in the temporary folder
+            fallback = Path(tempfile.gettempdir()) / f"auvtrack-{getattr(os, 'getuid', lambda: 0)()}" / "numba"
+            for root in (cache_root(), fallback):
+                self = cls(py_func, py_file, kernel_cache_dir(py_file, root))
+                try:
+                    self.ensure_cache_path()
+                except OSError:
+                    continue
+                return self
+            return None
+
+    class _UserKernelStamp:
+        def get_source_stamp(self):
+            return user_kernel_stamp(self._py_file)
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            if not getattr(py_func, _MARK, False) or is_kernel_source(py_file):
                 return None
             return super().from_function(py_func, py_file)
 
-    # in numba's order: NUMBA_CACHE_DIR when it is set, else beside the sources, else the user's
-    user_provided = type("AuvtrackUserProvidedLocator", (_PackageStamp, caching.UserProvidedCacheLocator), {})
-    in_tree = type("AuvtrackInTreeLocator", (_PackageStamp, caching.InTreeCacheLocator), {})
-    user_wide = type("AuvtrackUserWideLocator", (_PackageStamp, caching.UserWideCacheLocator), {})
+    # a user's kernel in numba's order: NUMBA_CACHE_DIR when it is set, else beside the sources,
+    # else the user's
+    user_kernels = [type(f"AuvtrackUser{base.__name__}", (_UserKernelStamp, base), {})
+                    for base in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator,
+                                 caching.UserWideCacheLocator)]
     impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)   # named either way
     locators = getattr(impl, "_locator_classes", None)
     if not isinstance(locators, list):
         warnings.warn("auvtrack: this numba version's cache locators were not found; after changing auvtrack's "
-                      "sources delete its __pycache__/*.nbi files, or numba may reuse stale compiled kernels",
+                      "sources delete numba's cache files (*.nbi, *.nbc), or numba may reuse stale compiled kernels",
                       RuntimeWarning, stacklevel=2)
         return
-    if not any(c.__name__ == in_tree.__name__ for c in locators):
-        locators[:0] = [user_provided, in_tree, user_wide]
+    if not any(c.__name__ == AuvtrackKernelLocator.__name__ for c in locators):
+        locators[:0] = [AuvtrackKernelLocator, *user_kernels]
 
 
 if JIT_ENABLED:
-    _stamp_caches_with_the_package()
+    _install_cache_locators()
 
 
 def njit(fn=None, *, inline="always"):
@@ -136,6 +302,7 @@ def njit(fn=None, *, inline="always"):
     if _numba is None:
         return fn
     policy = _inline_into_loops if inline == "loops" else inline
+    setattr(fn, _MARK, True)                 # its cache is stamped with auvtrack's sources too
     return _compiled_once_across_processes(_numba.njit(cache=True, error_model="numpy", inline=policy)(fn))
 
 

@@ -1,10 +1,13 @@
 """The compiled kernels against the same functions run as Python (NUMBA_DISABLE_JIT=1)."""
 
+import inspect
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -127,24 +130,29 @@ def test_spectral_norm_equals_the_largest_singular_value():
 
 
 @pytest.mark.skipif(not JIT_ENABLED, reason="numba is not installed or NUMBA_DISABLE_JIT is set")
-def test_kernel_caches_are_stamped_with_all_the_kernel_sources():
+def test_kernel_caches_are_stamped_with_all_the_kernel_sources_and_kept_out_of_the_package():
     # numba would reuse dynamics' cache after kinematics changed (it stamps a function with its
-    # own file only); auvtrack's locator stamps every kernel with the digest of all of them
+    # own file only); auvtrack's locator stamps every kernel with the digest of all of them, and
+    # keeps the cache out of the package's folders (in site-packages it would outlive an uninstall)
     from auvtrack.blocks.controller import control_law
     from auvtrack.plant import J1
-    from auvtrack.core.jit import package_digest
+    from auvtrack.core.jit import cache_root, package_digest
 
-    for fn in (J1, state_derivative, control_law):
+    package = Path(auvtrack.__file__).resolve().parent
+    for fn in (J1, state_derivative, control_law, mat_vec):
         locator = fn._cache._impl.locator
-        assert type(locator).__name__.startswith("Auvtrack")
+        assert type(locator).__name__ == "AuvtrackKernelLocator"
         assert locator.get_source_stamp() == package_digest()
+        where = Path(locator.get_cache_path()).resolve()
+        assert not where.is_relative_to(package) and "site-packages" not in where.parts, where
+        relative = Path(inspect.getfile(fn.py_func)).resolve().parent.relative_to(package)
+        assert where == (cache_root() / package_digest() / relative).resolve()
 
 
 @pytest.mark.skipif(not JIT_ENABLED, reason="numba is not installed or its JIT is off: nothing is cached")
 def test_the_kernels_are_cached_in_numba_cache_dir_when_it_is_set(tmp_path, monkeypatch):
-    # numba's own order of places: NUMBA_CACHE_DIR first (a read-only install, a CI cache)
-    import inspect
-
+    # numba's own switch first (a read-only install, a CI cache), then AUVTRACK_CACHE_DIR, then
+    # the user's cache folder
     from numba import config
     from numba.core import caching
 
@@ -158,11 +166,135 @@ def test_the_kernels_are_cached_in_numba_cache_dir_when_it_is_set(tmp_path, monk
         return next(loc for loc in (c.from_function(J1.py_func, source) for c in impl._locator_classes)
                     if loc is not None)
 
-    monkeypatch.setattr(config, "CACHE_DIR", str(tmp_path))
+    digest = package_digest()
+    monkeypatch.setattr(config, "CACHE_DIR", str(tmp_path / "numba"))
+    monkeypatch.setenv("AUVTRACK_CACHE_DIR", str(tmp_path / "auvtrack"))
     there = chosen()
-    assert there.get_cache_path().startswith(str(tmp_path)) and there.get_source_stamp() == package_digest()
+    assert there.get_cache_path() == str(tmp_path / "numba" / "auvtrack" / digest / "plant")
+    assert there.get_source_stamp() == digest
     monkeypatch.setattr(config, "CACHE_DIR", "")
-    assert not chosen().get_cache_path().startswith(str(tmp_path))
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    assert chosen().get_cache_path() == str(tmp_path / "auvtrack" / "numba" / digest / "plant")
+    monkeypatch.delenv("AUVTRACK_CACHE_DIR")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert chosen().get_cache_path() == str(tmp_path / "xdg" / "auvtrack" / "numba" / digest / "plant")
+
+
+# package_digest and the kernel-file check, on a copy of the kernel packages with a sub-folder
+# added (numba switched off: only the module's path functions run)
+_DIGEST_CHILD = r"""
+import importlib.util, json, sys
+spec = importlib.util.spec_from_file_location("jit_copy", sys.argv[1])
+jit = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(jit)
+print(json.dumps([jit.package_digest(), jit.is_kernel_source(sys.argv[2]), jit.is_kernel_source(sys.argv[3]),
+                  str(jit.kernel_cache_dir(sys.argv[2], root=sys.argv[4]))]))
+"""
+
+
+def test_the_digest_and_the_kernel_check_cover_sub_folders_of_the_kernel_packages(tmp_path):
+    package = Path(auvtrack.__file__).resolve().parent
+    copy = tmp_path / "pkg"
+    for name in ("core", "plant", "blocks", "sim"):
+        shutil.copytree(package / name, copy / name, ignore=shutil.ignore_patterns("__pycache__"))
+    nested = copy / "blocks" / "control" / "law.py"
+    outside = copy / "sim" / "driver.py"
+
+    def child():
+        proc = subprocess.run([sys.executable, "-c", _DIGEST_CHILD, str(copy / "core" / "jit.py"), str(nested),
+                               str(outside), str(tmp_path / "cache")], capture_output=True, text=True, timeout=120,
+                              env={**os.environ, "NUMBA_DISABLE_JIT": "1"})
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        return json.loads(proc.stdout)
+
+    nested.parent.mkdir()
+    nested.write_text("X = 1\n")
+    first, is_kernel, outside_is_kernel, where = child()
+    assert is_kernel and not outside_is_kernel
+    assert where == str(tmp_path / "cache" / first / "blocks" / "control")
+    assert child()[0] == first                                          # the same sources, the same digest
+    nested.write_text("X = 2\n")
+    assert child()[0] != first                                          # a file of a sub-folder counts
+    nested.write_text("X = 1\n")
+    (copy / "sim" / "extra.py").write_text("Y = 1\n")
+    assert child()[0] == first                                          # a layer without kernels does not
+
+
+def test_caches_of_other_sources_are_removed_after_a_week_unused(tmp_path):
+    from auvtrack.core import jit
+
+    root = tmp_path / "cache"
+    old, recent, other = root / ("a" * 16), root / ("b" * 16), root / "notes"
+    for folder in (old, recent, other):
+        (folder / "plant").mkdir(parents=True)
+    then = time.time() - 86400 * (jit.STALE_CACHE_DAYS + 1)
+    for folder in (old, other):
+        os.utime(folder, (then, then))
+    where = jit.kernel_cache_dir(jit.__file__, root=root)
+    assert where == root / jit.package_digest() / "core" and where.parent.is_dir()
+    assert sorted(p.name for p in root.iterdir()) == sorted([jit.package_digest(), "b" * 16, "notes"])
+
+
+# A user's own kernel, outside auvtrack, inlining one of auvtrack's, run against a copy of the
+# package (so that the test can change auvtrack's sources): it runs from the cache only while
+# neither its own file nor auvtrack's kernels have changed.
+_USER_KERNEL = """
+from auvtrack.core.jit import njit
+from auvtrack.plant.kinematics import J1
+
+
+@njit
+def heading_x(psi):
+    return J1(0.0, 0.0, psi)[0, 0] * SCALE
+
+
+SCALE = 1.0
+"""
+
+_USER_CHILD = r"""
+import json, sys
+sys.path[:0] = [sys.argv[1], sys.argv[2]]
+import auvtrack, my_block
+assert auvtrack.__file__.startswith(sys.argv[1]), auvtrack.__file__
+value = my_block.heading_x(0.5)
+stats = my_block.heading_x.stats
+print(json.dumps([value, sum(stats.cache_hits.values()), sum(stats.cache_misses.values()),
+                  type(my_block.heading_x._cache._impl.locator).__name__]))
+"""
+
+
+@pytest.mark.skipif(not JIT_ENABLED, reason="numba is not installed or its JIT is off: nothing is cached")
+def test_a_users_kernel_is_compiled_again_when_its_file_or_auvtrack_changes(tmp_path):
+    package = Path(auvtrack.__file__).resolve().parent
+    site = tmp_path / "site"
+    shutil.copytree(package, site / "auvtrack", ignore=shutil.ignore_patterns(
+        "__pycache__", ".*", "tests", "docs", "examples", "results", "build", "*.egg-info"))
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "my_block.py").write_text(_USER_KERNEL)
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["AUVTRACK_CACHE_DIR"] = str(tmp_path / "cache")
+
+    def child():
+        proc = subprocess.run([sys.executable, "-c", _USER_CHILD, str(site), str(user)], capture_output=True,
+                              text=True, timeout=300, env=env)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        return json.loads(proc.stdout.splitlines()[-1])
+
+    value, hits, misses, locator = child()
+    assert locator == "AuvtrackUserInTreeCacheLocator"
+    assert value == pytest.approx(np.cos(0.5), rel=1e-15) and (hits, misses) == (0, 1)
+    assert child()[1:3] == [1, 0]                                       # nothing changed: from the cache
+    (user / "my_block.py").write_text(_USER_KERNEL.replace("SCALE = 1.0", "SCALE = 2.0"))
+    value, hits, misses, _ = child()                                    # its own file changed
+    assert value == pytest.approx(2 * np.cos(0.5), rel=1e-15) and (hits, misses) == (0, 1)
+    kinematics = site / "auvtrack" / "plant" / "kinematics.py"
+    source = kinematics.read_text()
+    marker = '    """Rotation matrix from body FRD to NED'
+    assert marker in source
+    kinematics.write_text(source.replace(marker, "    psi = psi + 0.0\n" + marker, 1))
+    assert child()[1:3] == [0, 1]                                       # auvtrack's kernels changed
+    assert child()[1:3] == [1, 0]
 
 
 # Two processes started together on a cold cache, both calling one new kernel at the same
