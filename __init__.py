@@ -6,28 +6,29 @@ Every part of the paper's Fig. 2 is a factory returning a :class:`~auvtrack.core
 of blocks, wired by name, and :func:`simulate` runs any python-control system with
 ``control.input_output_response``'s answer, by a method of choice.
 
-Importing this package has no side effects (pymavlink is imported only by :mod:`auvtrack.links`).
+Importing this package has no side effects and imports none of its layers: the names below are
+imported when first used (PEP 562), so ``import auvtrack`` (and the ``auvtrack`` command's
+``--help``) does not pay for python-control, SciPy and numba until they are needed.
+pymavlink is imported only by :mod:`auvtrack.links`.
 """
 
 import importlib
 
-from .blocks import (CONTROLLERS, DEFAULT_SUITE, SATURATIONS, ControlLaw, Gains, SensorFault, SensorGroup,
-                     allocation_matrix, allocator, anitsmc, apism, closed_loop, controller_state0, current, disturbance, estimator,
-                     initial_state, no_disturbance, paper_disturbance, reference, saturate, sensors, spow)
-from .core import Block, BlockKernel
-from .plant import KinematicSingularityError, Vehicle, auv_plant, load_vehicle, thrusters, vehicle_names
-from .sim import METHODS, AlgebraicLoopError, MethodError, simulate
-
-__version__ = "0.1.0"
-
-
-def __getattr__(name):
-    # auvtrack.campaign is auvtrack.experiments.campaign, imported when first used (PEP 562):
-    # `import auvtrack` does not import the upper layers (tests/test_layout.py), and the root
-    # sits above every layer, so this import hides no cycle
-    if name == "campaign":
-        return importlib.import_module(".experiments.campaign", __name__)
-    raise AttributeError(f"module 'auvtrack' has no attribute {name!r}")
+#: Where each public name lives: ``{name: layer}``.
+_EXPORTS = {
+    **dict.fromkeys(("Vehicle", "load_vehicle", "vehicle_names", "KinematicSingularityError", "auv_plant",
+                     "thrusters"), "plant"),
+    **dict.fromkeys(("allocator", "allocation_matrix", "saturate", "SATURATIONS", "disturbance",
+                     "paper_disturbance", "no_disturbance", "current", "reference", "Gains", "anitsmc", "apism",
+                     "ControlLaw", "CONTROLLERS", "controller_state0", "spow", "closed_loop", "initial_state",
+                     "sensors", "estimator", "SensorGroup", "SensorFault", "DEFAULT_SUITE"), "blocks"),
+    **dict.fromkeys(("Block", "BlockKernel"), "core"),
+    **dict.fromkeys(("simulate", "METHODS", "MethodError", "AlgebraicLoopError"), "sim"),
+}
+#: The layers, importable as attributes (``auvtrack.plant``); ``auvtrack.campaign`` is
+#: :mod:`auvtrack.experiments.campaign`.
+_LAYERS = {"core": ".core", "plant": ".plant", "blocks": ".blocks", "links": ".links", "sim": ".sim", "hil": ".hil",
+           "experiments": ".experiments", "apps": ".apps", "campaign": ".experiments.campaign"}
 
 __all__ = [
     "Vehicle", "load_vehicle", "vehicle_names", "KinematicSingularityError",
@@ -39,3 +40,31 @@ __all__ = [
     "sensors", "estimator", "SensorGroup", "SensorFault", "DEFAULT_SUITE",
     "Block", "BlockKernel", "simulate", "METHODS", "MethodError", "AlgebraicLoopError",
 ]
+
+
+def _version():
+    # one source: the installed distribution's metadata (pyproject.toml's version)
+    from importlib import metadata
+
+    try:
+        return metadata.version("auvtrack")
+    except metadata.PackageNotFoundError:           # the sources, not installed
+        return "0+unknown"
+
+
+def __getattr__(name):
+    # PEP 562: a public name is imported from its layer when first used, then kept here
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module("." + _EXPORTS[name], __name__), name)
+    elif name in _LAYERS:
+        value = importlib.import_module(_LAYERS[name], __name__)
+    elif name == "__version__":
+        value = _version()
+    else:
+        raise AttributeError(f"module 'auvtrack' has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__) | set(_LAYERS) | {"__version__"})

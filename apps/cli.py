@@ -1,43 +1,124 @@
-"""The ``auvtrack`` command line. Each subcommand is a thin wrapper over the library."""
+"""The ``auvtrack`` command line. Each subcommand is a thin wrapper over the library.
+
+The command line imports the library's layers only in the command (or the argument check)
+that needs them, so that ``auvtrack --help`` and every subcommand's ``--help`` answer at once,
+without importing python-control, SciPy, numba or pymavlink. The names it offers as choices
+(scenarios, controllers, ...) are therefore listed here; ``tests/test_cli.py`` checks them
+against the library's own tables.
+"""
 
 import argparse
 import math
+import os
 import sys
-
-from ..blocks import CONTROLLERS
-from ..experiments import SCENARIOS
-from ..experiments.campaign import EXECUTORS
-from ..hil.flat_earth import DEFAULT_ORIGIN, parse_origin
-from ..hil.serve import serve
-from ..links import LinkError, parse_address
-from ..plant.disturbances import DISTURBANCES
-from .bench import bench
-from .campaign import campaign
-from .open_loop import open_loop_demo
-from .reproduce import reproduce
-from .sitl import sitl
-from .warm import WARM_GROUPS, warm
 
 __all__ = ["main", "build_parser"]
 
 #: The modes of a vehicle endpoint and of the link (hil.endpoint, links.link).
 MODES = ("lockstep", "realtime")
+#: The paper's scenarios (experiments.SCENARIOS).
+SCENARIOS = ("helix", "line")
+#: The controllers (blocks.CONTROLLERS).
+CONTROLLERS = ("anitsmc", "apism")
+#: How a campaign runs its cases (experiments.campaign.EXECUTORS).
+EXECUTORS = ("dask", "processes", "inprocess")
+#: The vehicle endpoint's disturbances (plant.disturbances.DISTURBANCES).
+DISTURBANCES = ("none", "paper", "tenth")
+#: The groups of kernels ``auvtrack warm`` compiles (apps.warm.WARM_GROUPS).
+WARM_GROUPS = ("loop", "plant", "allocation", "endpoint", "navigation")
+#: The NED origin of the vehicle endpoint's global position (hil.flat_earth.DEFAULT_ORIGIN):
+#: latitude, longitude (deg), altitude (m), Honolulu Harbor.
+DEFAULT_ORIGIN = (21.3069, -157.8670, 0.0)
 
+DESCRIPTION = """\
+AUV trajectory-tracking control as python-control block diagrams: the ANITSMC and APISM
+controllers, thruster allocation, 6-DOF vehicle models and MAVLink software-in-the-loop.
+Each command is a thin wrapper over the Python library; "auvtrack COMMAND --help" describes
+one. Results go to a folder (--out, default results/), and every command says what it wrote."""
+
+DESCRIPTIONS = {
+    "simulate": """\
+The open-loop response of a vehicle to a constant commanded wrench, through the thrust
+allocator, the thrusters and the sampled plant, with no disturbance. Writes open_loop.csv
+(time, eta, nu), open_loop.png and open_loop.json (the final state) into --out.""",
+    "reproduce": """\
+The seed paper's Section 5: the straight line and the helix, each with ANITSMC and APISM;
+unless --paper-only also the sensitivity runs (a 1 kHz and a continuous-time loop, the
+reaching-phase and adaptation options, a thin boundary layer) and the runs beyond the paper
+(a cross current, a thruster failing, the BlueROV2 Heavy). Writes figures (PNG), each run's
+time series (runs/*.npz), metrics.json and claims.md (which of the paper's claims hold)
+into --out. The first run in a fresh environment also compiles numba's kernels into its
+cache, which takes minutes of CPU; later runs load them.""",
+    "bench": """\
+Times the simulation paths side by side on the paper's line (the python-control diagram,
+the fused Python loop, the compiled loop, solve_ivp, SITL over loopback UDP, campaign rows)
+and prints medians and ratios. A benchmark, not a test: run it on an idle machine.""",
+    "campaign": """\
+A Monte Carlo campaign: many seeded runs of a scenario with factors drawn from
+distributions (the TOML spec; --example prints one), on Dask workers. Writes each run's
+row (Parquet), summary.md and figures into --out; the same spec and folder again resumes
+a campaign that was stopped.""",
+    "serve": """\
+A simulated vehicle endpoint speaking MAVLink 2 over UDP, until Ctrl-C: the vehicle that
+"auvtrack sitl" or a ground station (QGroundControl, MAVProxy, MAVSDK) flies. In lockstep
+the vehicle advances one physics step per actuator command; in realtime it runs on the wall
+clock and zeroes its thrust when commands stop. Prints "listening on HOST:PORT" first and a
+JSON summary when stopped.""",
+    "sitl": """\
+A scenario's controller in this process, the vehicle behind MAVLink: against a running
+endpoint (--address), or one started for the run. Writes the run's record (metrics, link
+and endpoint counters) into --out.""",
+    "warm": """\
+Compiles the kernels into numba's on-disk cache now, one group per process in parallel,
+instead of at the first run of each process. Afterwards every process loads them from the
+cache in a fraction of a second.""",
+}
+
+
+class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
+    """Descriptions as written (plain text, paragraphs kept), and each option's default after
+    its help, unless the help already names it or the option is a flag."""
+
+    def _get_help_string(self, action):
+        help = action.help or ""
+        if ("default" in help or action.default in (None, False, argparse.SUPPRESS)
+                or not (action.option_strings or action.nargs in (argparse.OPTIONAL, argparse.ZERO_OR_MORE))):
+            return help
+        default = action.default
+        if isinstance(default, (list, tuple)):
+            shown = ",".join(f"{v:g}" if isinstance(v, float) else str(v) for v in default) or "none"
+        else:
+            shown = "%(default)s"
+        return f"{help} (default: {shown})"
+
+
+# The commands import the layers they run when they run (see the module's docstring), and
+# hand them this moment's sys.stdout and sys.stderr (a default argument holds the streams of
+# the moment its module was imported).
 
 def _cmd_simulate(args):
+    from .open_loop import OPEN_LOOP_FILES, open_loop_demo
+
     open_loop_demo(args.vehicle, out=args.out, duration=args.duration)
+    print(f"auvtrack simulate: wrote {', '.join(os.path.join(args.out, name) for name in OPEN_LOOP_FILES)}")
     return 0
 
 
 def _cmd_reproduce(args):
-    reproduce(out=args.out, extras=not args.paper_only, noisy=args.noisy, workers=args.workers)
+    from .reproduce import reproduce
+
+    reproduce(out=args.out, extras=not args.paper_only, noisy=args.noisy, workers=args.workers, stream=sys.stderr)
     return 0
 
 
 def _cmd_bench(args):
+    from .bench import bench
+
     bench(duration=args.duration, repeats=args.repeats, continuous_duration=args.continuous_duration,
           json_path=args.json, profile=args.profile, sitl=not args.no_sitl,
-          campaign_runs=args.campaign_runs)
+          campaign_runs=args.campaign_runs, stream=sys.stdout)
+    if args.json:
+        print(f"auvtrack bench: wrote {args.json}")
     return 0
 
 
@@ -85,6 +166,8 @@ def _floats6(text):
 
 
 def _address(text):
+    from ..links import parse_address
+
     try:
         parse_address(text)
     except ValueError as exc:
@@ -94,6 +177,8 @@ def _address(text):
 
 def _out_address(text):
     """``udp:HOST:PORT`` (or ``udpout:``, or ``HOST:PORT``) of a listening ground station."""
+    from ..links import parse_address
+
     body = text.split(":", 1)[1] if text.startswith(("udp:", "udpout:")) else text
     try:
         return parse_address(f"udpout:{body}")
@@ -102,31 +187,54 @@ def _out_address(text):
 
 
 def _origin(text):
+    from ..hil.flat_earth import parse_origin
+
     try:
         return parse_origin(text)
     except ValueError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def _vehicle(text):
+    """A shipped vehicle's name, or the path of a vehicle file (checked when it is loaded)."""
+    from ..plant.vehicle import vehicle_names
+
+    if "/" in text or "\\" in text or text.endswith(".toml") or os.path.exists(text):
+        return text
+    names = vehicle_names()
+    if text not in names:
+        raise argparse.ArgumentTypeError(f"unknown vehicle {text!r}: the shipped vehicles are {', '.join(names)}; "
+                                         "or give the path of a vehicle file (.toml)")
+    return text
+
+
 def _cmd_campaign(args):
+    from .campaign import campaign
+
     return campaign(args.spec, args.out, workers=args.workers, scheduler=args.scheduler, example=args.example,
                     executor=args.executor)
 
 
 def _cmd_serve(args):
+    from ..hil.serve import serve
+
     return serve(args.vehicle, mode=args.mode, bind=args.bind, port=args.port, dt=args.dt, eta0=args.eta0,
                  disturbance=args.disturbance, signing_key_file=args.signing_key, publish_hz=args.publish_rate,
                  command_timeout=args.command_timeout, session_timeout=args.session_timeout, outs=args.out,
-                 origin=args.origin, surface=args.surface)
+                 origin=args.origin, surface=args.surface, out=sys.stdout, err=sys.stderr)
 
 
 def _cmd_sitl(args):
+    from .sitl import sitl
+
     sitl(args.scenario, args.controller, address=args.address, out=args.out, duration=args.duration,
-         signing_key_file=args.signing_key, mode=args.mode)
+         signing_key_file=args.signing_key, mode=args.mode, stream=sys.stderr)
     return 0
 
 
 def _cmd_warm(args):
+    from .warm import warm
+
     seconds = warm(args.groups or None, processes=args.processes,
                    progress=lambda group, s: print(f"warm: {group} in {s:.1f} s", flush=True))
     if not seconds:
@@ -135,42 +243,55 @@ def _cmd_warm(args):
 
 
 def build_parser():
-    parser = argparse.ArgumentParser(prog="auvtrack", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+    """The ``auvtrack`` argument parser, with a subparser per command.
 
-    p = sub.add_parser("simulate", help="open-loop response of a vehicle to a constant commanded "
-                                        "wrench, through allocator, thrusters and plant")
-    p.add_argument("--vehicle", default="odin", help="vehicle name or TOML path (default odin)")
+    Returns
+    -------
+    argparse.ArgumentParser
+    """
+    parser = argparse.ArgumentParser(prog="auvtrack", description=DESCRIPTION, formatter_class=_Formatter)
+    version = sys.modules[__name__.split(".")[0]].__version__     # the package's, from its metadata
+    parser.add_argument("--version", action="version", version=f"auvtrack {version}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def command(name, help):
+        return sub.add_parser(name, help=help, description=DESCRIPTIONS[name], formatter_class=_Formatter)
+
+    p = command("simulate", help="open-loop response of a vehicle to a constant commanded wrench, through "
+                                 "allocator, thrusters and plant")
+    p.add_argument("--vehicle", type=_vehicle, default="odin",
+                   help="a shipped vehicle (odin, bluerov2_heavy) or the path of a vehicle file (.toml)")
     p.add_argument("--duration", type=_duration, default=20.0, help="simulated time (s)")
-    p.add_argument("--out", default="results", help="output folder (default results/)")
+    p.add_argument("--out", default="results", help="output folder (created)")
     p.set_defaults(func=_cmd_simulate)
 
-    p = sub.add_parser("reproduce", help="the paper's Section 5 experiments: figures, time series, "
-                                         "metrics.json and claims.md")
-    p.add_argument("--out", default="results", help="output folder (default results/)")
+    p = command("reproduce", help="the paper's Section 5 experiments: figures, time series, metrics.json and "
+                                  "claims.md")
+    p.add_argument("--out", default="results", help="output folder (created)")
     p.add_argument("--paper-only", action="store_true",
                    help="only the paper's four runs, not the sensitivity and option runs")
     p.add_argument("--noisy", action="store_true",
                    help="also close the loop through noisy sensors: raw and through the estimator")
-    p.add_argument("--workers", type=_whole(1, 64), default=2, help="parallel processes (default 2)")
+    p.add_argument("--workers", type=_whole(1, 64), default=2, help="parallel processes")
     p.set_defaults(func=_cmd_reproduce)
 
-    p = sub.add_parser("bench", help="benchmark the simulation paths side by side (not a test)")
-    p.add_argument("--json", help="write the figures to this JSON file")
-    p.add_argument("--duration", type=_duration, default=100.0, help="simulated seconds (default 100)")
-    p.add_argument("--repeats", type=_whole(1, 1000), default=5, help="timed runs per path (default 5)")
+    p = command("bench", help="benchmark the simulation paths side by side (not a test)")
+    p.add_argument("--json", metavar="PATH", help="also write the figures to this JSON file (default: none)")
+    p.add_argument("--duration", type=_duration, default=100.0, help="simulated seconds")
+    p.add_argument("--repeats", type=_whole(1, 1000), default=5, help="timed runs per path")
     p.add_argument("--continuous-duration", type=_duration, default=20.0,
-                   help="simulated seconds of the continuous path (default 20)")
+                   help="simulated seconds of the continuous path")
     p.add_argument("--profile", action="store_true", help="print where the fused path spends its time")
     p.add_argument("--no-sitl", action="store_true", help="leave out the SITL loop over loopback UDP")
     p.add_argument("--campaign-runs", type=_whole(0, 100_000), default=1000,
-                   help="runs of the campaign rows (default 1000; 0 leaves them out)")
+                   help="runs of the campaign rows (0 leaves them out)")
     p.set_defaults(func=_cmd_bench)
 
-    p = sub.add_parser("campaign", help="a Monte Carlo campaign: many seeded runs on Dask, rows as Parquet, "
-                                        "summary.md and figures")
+    p = command("campaign", help="a Monte Carlo campaign: many seeded runs on Dask, rows as Parquet, "
+                                 "summary.md and figures")
     p.add_argument("spec", nargs="?", help="the campaign's TOML file (auvtrack campaign --example > spec.toml)")
-    p.add_argument("--out", help="results folder; the same spec and folder again resumes")
+    p.add_argument("--out", help="results folder, required unless --example (no default); the same spec and "
+                                 "folder again resumes")
     p.add_argument("--workers", type=_whole(1, 1024), default=None,
                    help="worker processes (default one per core; 1: in this process)")
     p.add_argument("--scheduler", default=None, metavar="ADDR",
@@ -181,43 +302,53 @@ def build_parser():
     p.add_argument("--example", action="store_true", help="print the example spec (TOML) and exit")
     p.set_defaults(func=_cmd_campaign)
 
-    p = sub.add_parser("serve", help="a simulated vehicle endpoint speaking MAVLink 2 over UDP")
-    p.add_argument("--vehicle", default="odin", help="vehicle name or TOML path (default odin)")
-    p.add_argument("--mode", choices=MODES, default="lockstep")
-    p.add_argument("--bind", default="127.0.0.1")
-    p.add_argument("--port", type=_whole(0, 65535), default=14560, help="UDP port (0: a free one, printed)")
-    p.add_argument("--dt", type=_step, default=0.01, help="physics step (s, default 0.01)")
-    p.add_argument("--eta0", type=_floats6, default=[0.0] * 6, help="x,y,z,phi,theta,psi (m, rad)")
-    p.add_argument("--disturbance", choices=sorted(DISTURBANCES), default="paper")
-    p.add_argument("--signing-key", help="file with the MAVLink 2 signing key: every frame must be signed with it")
+    p = command("serve", help="a simulated vehicle endpoint speaking MAVLink 2 over UDP")
+    p.add_argument("--vehicle", type=_vehicle, default="odin",
+                   help="a shipped vehicle (odin, bluerov2_heavy) or the path of a vehicle file (.toml)")
+    p.add_argument("--mode", choices=MODES, default="lockstep",
+                   help="lockstep: one physics step per actuator command, as fast as the controller goes; "
+                        "realtime: the physics on the wall clock")
+    p.add_argument("--bind", default="127.0.0.1", metavar="HOST",
+                   help="the address to listen on: 127.0.0.1 this machine only, 0.0.0.0 every interface")
+    p.add_argument("--port", type=_whole(0, 65535), default=14560, help="UDP port to listen on (0: a free one, printed)")
+    p.add_argument("--dt", type=_step, default=0.01, help="physics step (s)")
+    p.add_argument("--eta0", type=_floats6, default=[0.0] * 6, metavar="X,Y,Z,PHI,THETA,PSI",
+                   help="initial position (m, NED) and attitude (rad)")
+    p.add_argument("--disturbance", choices=sorted(DISTURBANCES), default="paper",
+                   help="the wrench on the vehicle: paper, the paper's Section 5 sinusoids (N, N m); tenth, a tenth "
+                        "of them (for a vehicle the BlueROV2's size); none")
+    p.add_argument("--signing-key", metavar="FILE",
+                   help="file with the MAVLink 2 signing key: every frame must be signed with it (default: unsigned)")
     p.add_argument("--publish-rate", type=_number(0, 1000, " Hz"), default=None,
                    help="real time: the controller's ODOMETRY rate (Hz, default the physics rate 1/dt)")
     p.add_argument("--command-timeout", type=_number(0, 60, " s"), default=0.5,
-                   help="real time: zero thrust after this long without a command (s, default 0.5)")
+                   help="real time: zero thrust after this long without a command (s)")
     p.add_argument("--session-timeout", type=_number(0, 3600, " s"), default=5.0,
-                   help="end a session whose peer has been silent this long (s, default 5)")
+                   help="end a session whose peer has been silent this long (s)")
     p.add_argument("--out", type=_out_address, action="append", default=[], metavar="udp:HOST:PORT",
                    help="also stream telemetry to a listening ground station (repeatable; QGroundControl "
-                        "listens on udp:127.0.0.1:14550)")
+                        "listens on udp:127.0.0.1:14550; default: none)")
     p.add_argument("--origin", type=_origin, default=DEFAULT_ORIGIN, metavar="LAT,LON[,ALT]",
-                   help="latitude, longitude (deg) and altitude (m) of the NED origin (default Honolulu Harbor)")
+                   help="latitude, longitude (deg) and altitude (m) of the NED origin (default Honolulu Harbor, "
+                        f"{','.join(f'{v:g}' for v in DEFAULT_ORIGIN)})")
     p.add_argument("--surface", action=argparse.BooleanOptionalAction, default=True,
                    help="buoyancy fades above z = 0 (default); --no-surface: the paper's deep water")
     p.set_defaults(func=_cmd_serve)
 
-    p = sub.add_parser("sitl", help="a scenario's controller here, the vehicle behind MAVLink (lockstep or real time)")
-    p.add_argument("--scenario", choices=sorted(SCENARIOS), default="line")
-    p.add_argument("--controller", choices=sorted(CONTROLLERS), default="anitsmc")
+    p = command("sitl", help="a scenario's controller here, the vehicle behind MAVLink (lockstep or real time)")
+    p.add_argument("--scenario", choices=sorted(SCENARIOS), default="line", help="the paper's reference trajectory")
+    p.add_argument("--controller", choices=sorted(CONTROLLERS), default="anitsmc", help="the control law")
     p.add_argument("--address", type=_address, help="udpout:HOST:PORT of a running endpoint (default: start one)")
     p.add_argument("--duration", type=_duration, default=None, help="simulated seconds (default: the scenario's)")
-    p.add_argument("--signing-key", help="file with the MAVLink 2 signing key (the endpoint must have the same)")
+    p.add_argument("--signing-key", help="file with the MAVLink 2 signing key (the endpoint must have the same; "
+                                         "default: unsigned)")
     p.add_argument("--mode", choices=MODES, default="lockstep",
                    help="lockstep (default: as fast as the loop goes) or realtime (on the wall clock)")
     p.add_argument("--out", default="results", help="output folder (default results/)")
     p.set_defaults(func=_cmd_sitl)
 
-    p = sub.add_parser("warm", help="compile the kernels into numba's cache now, in parallel, rather than at "
-                                    "the first run of each process")
+    p = command("warm", help="compile the kernels into numba's cache now, in parallel, rather than at the first "
+                             "run of each process")
     p.add_argument("groups", nargs="*", metavar="GROUP",
                    help=f"which kernels (default all): {', '.join(WARM_GROUPS)}")
     p.add_argument("--processes", type=_whole(1, 64), default=None, help="at once (default one per core)")
@@ -230,9 +361,13 @@ def main(argv=None):
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except LinkError as exc:        # the run began; what was measured is written, marked incomplete
-        print(f"auvtrack {args.command}: link lost: {exc}", file=sys.stderr)
-        return 1
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, RuntimeError) as exc:
+        links = sys.modules.get(__name__.rsplit(".", 2)[0] + ".links")    # imported if a link could be lost
+        if links is not None and isinstance(exc, links.LinkError):
+            # the run began; what was measured is written, marked incomplete
+            print(f"auvtrack {args.command}: link lost: {exc}", file=sys.stderr)
+            return 1
+        if isinstance(exc, RuntimeError):
+            raise
         print(f"auvtrack {args.command}: error: {exc}", file=sys.stderr)
         return 2

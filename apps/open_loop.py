@@ -1,6 +1,5 @@
 """Short documented simulations used by the command line."""
 
-import json
 from pathlib import Path
 
 import control as ct
@@ -11,15 +10,20 @@ from ..core import signal_labels
 from ..plant import auv_plant, load_vehicle, thrusters
 from ..sim import simulate
 from .figures import new_figure, save_figure
+from .outputs import write_json
 
-__all__ = ["open_loop_demo"]
+__all__ = ["open_loop_demo", "OPEN_LOOP_FILES"]
+
+#: What :func:`open_loop_demo` writes into its folder.
+OPEN_LOOP_FILES = ("open_loop.csv", "open_loop.png", "open_loop.json")
 
 
 def open_loop_demo(vehicle="odin", out="results", duration=20.0, dt=0.01,
                    tau_c=(20.0, 10.0, 5.0, 0.0, 0.0, 2.0)):
     """Open-loop response to a constant commanded wrench: allocator, thrusters, sampled plant.
 
-    Writes ``open_loop.csv`` (time, eta, nu) and ``open_loop.png`` into ``out``.
+    Writes ``open_loop.csv`` (time, eta, nu), ``open_loop.png`` and ``open_loop.json`` (the
+    final state) into ``out`` (:data:`OPEN_LOOP_FILES`).
 
     Parameters
     ----------
@@ -50,9 +54,9 @@ def open_loop_demo(vehicle="odin", out="results", duration=20.0, dt=0.01,
 
     outdir = Path(out)
     outdir.mkdir(parents=True, exist_ok=True)
+    csv_name, png_name, json_name = OPEN_LOOP_FILES
     header = "t," + ",".join(signal_labels("eta", 6) + signal_labels("nu", 6))
-    np.savetxt(outdir / "open_loop.csv", np.column_stack((t, resp.outputs.T)), delimiter=",",
-               header=header, comments="")
+    np.savetxt(outdir / csv_name, np.column_stack((t, resp.outputs.T)), delimiter=",", header=header, comments="")
     fig, axes = new_figure(2, 1, figsize=(8, 6), sharex=True)
     for i, lab in enumerate(["x", "y", "z"]):
         axes[0].plot(t, resp.outputs[i], label=lab)
@@ -65,8 +69,7 @@ def open_loop_demo(vehicle="odin", out="results", duration=20.0, dt=0.01,
         ax.legend()
         ax.grid(True)
     fig.suptitle(f"{v.name}: open-loop response to tau_c = {list(tau_c)}")
-    save_figure(fig, outdir / "open_loop.png", dpi=120)
-    (outdir / "open_loop.json").write_text(json.dumps(
-        {"vehicle": v.name, "tau_c": list(tau_c), "final_eta": resp.outputs[:6, -1].tolist(),
-         "final_nu": resp.outputs[6:, -1].tolist()}, indent=2))
+    save_figure(fig, outdir / png_name, dpi=120)
+    write_json(outdir / json_name, {"vehicle": v.name, "tau_c": list(tau_c), "final_eta": resp.outputs[:6, -1].tolist(),
+                                    "final_nu": resp.outputs[6:, -1].tolist()})
     return resp

@@ -4,11 +4,13 @@ A run that takes minutes must not fail at its last line because its folder is re
 because ``metrics.json`` there holds something that is not a list of records. And a write
 interrupted halfway (a full disk, Ctrl-C) must not leave half a file where a good one was:
 :func:`write_atomic` writes a temporary file in the same folder and renames it over the
-target, which POSIX makes atomic.
+target, which POSIX makes atomic. The file gets the permissions an ordinary ``open(path, "w")``
+would give it (``0o666`` less the user's umask), not a temporary file's private ``0o600``.
 """
 
 import json
 import os
+import secrets
 import tempfile
 from pathlib import Path
 
@@ -59,7 +61,13 @@ def read_records(path):
 def write_atomic(path, text):
     """Write ``text`` to ``path`` through a temporary file in the same folder, renamed over it."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    while True:
+        tmp = path.parent / f".{path.name}.{secrets.token_hex(4)}.tmp"
+        try:                                     # the mode open() uses: the umask applies to it
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            break
+        except FileExistsError:
+            continue
     try:
         with os.fdopen(fd, "w") as fh:
             fh.write(text)

@@ -118,3 +118,145 @@ def test_sitl_in_real_time_follows_the_vehicle_clock(tmp_path):
     assert record["complete"] and record["link_mode"] == "realtime" and record["link_steps"] == 301
     assert 2.9 < record["wall_s"] < 4.5 and wall < 15
     assert record["link_retransmissions"] == 0
+
+
+def _subparsers():
+    from auvtrack.apps.cli import build_parser
+
+    parser = build_parser()
+    (sub,) = [a for a in parser._actions if a.choices and hasattr(a, "_name_parser_map")]
+    return parser, sub.choices
+
+
+def test_every_option_of_every_command_is_documented_with_its_default():
+    import argparse
+
+    from auvtrack.apps.cli import _Formatter
+
+    parser, commands = _subparsers()
+    assert sorted(commands) == ["bench", "campaign", "reproduce", "serve", "simulate", "sitl", "warm"]
+    undocumented = []
+    for name, sub in commands.items():
+        for action in sub._actions:
+            if isinstance(action, (argparse._HelpAction, argparse._VersionAction)):
+                continue
+            text = _Formatter(f"auvtrack {name}")._expand_help(action) if action.help else ""
+            # a flag's default is off; a positional argument without a default has none to show
+            no_default = isinstance(action, argparse._StoreTrueAction) or (not action.option_strings
+                                                                             and action.default is None)
+            if not text or not (no_default or "default" in text):
+                undocumented.append(f"{name} {'/'.join(action.option_strings) or action.dest}: {text!r}")
+    assert not undocumented, undocumented
+
+
+@pytest.mark.parametrize("argv, shown", [
+    (["simulate", "--help"], ["(default: odin)", "(default: 20.0)", "(default: results)"]),
+    (["reproduce", "--help"], ["(default: 2)"]),
+    (["serve", "--help"], ["(default: lockstep)", "(default: 127.0.0.1)", "(default: paper)", "tenth",
+                           "(default: 14560)", "(default: 0,0,0,0,0,0)", "21.3069,-157.867,0"]),
+    (["sitl", "--help"], ["(default: line)", "(default: anitsmc)"]),
+])
+def test_each_commands_help_is_plain_text_and_shows_the_defaults(argv, shown, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())           # argparse wraps lines
+    for item in shown:
+        assert item in text, item
+    for markup in ("``", ":func:", ":mod:", ":data:"):
+        assert markup not in text
+
+
+def test_the_top_level_help_and_the_version(capsys):
+    from importlib import metadata
+
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    text = capsys.readouterr().out
+    assert "``" not in text and "thin wrapper" in text and all(c in text for c in ("simulate", "serve", "warm"))
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"auvtrack {metadata.version('auvtrack')}"
+
+
+def test_the_command_lines_choices_are_the_librarys():
+    from auvtrack.apps import cli
+    from auvtrack.apps.warm import WARM_GROUPS
+    from auvtrack.blocks import CONTROLLERS
+    from auvtrack.experiments import SCENARIOS
+    from auvtrack.experiments.campaign import EXECUTORS
+    from auvtrack.hil.endpoint import MODES
+    from auvtrack.hil.flat_earth import DEFAULT_ORIGIN
+    from auvtrack.plant.disturbances import DISTURBANCES
+
+    assert sorted(cli.SCENARIOS) == sorted(SCENARIOS) and sorted(cli.CONTROLLERS) == sorted(CONTROLLERS)
+    assert tuple(cli.EXECUTORS) == tuple(EXECUTORS) and sorted(cli.DISTURBANCES) == sorted(DISTURBANCES)
+    assert tuple(cli.WARM_GROUPS) == tuple(WARM_GROUPS) and tuple(cli.MODES) == tuple(MODES)
+    assert tuple(cli.DEFAULT_ORIGIN) == tuple(DEFAULT_ORIGIN)
+
+
+# What the console script runs (`auvtrack = auvtrack.apps.cli:main`), then the modules it imported
+_HELP_CHILD = r"""
+import contextlib, io, json, sys
+from auvtrack.apps.cli import main
+out = io.StringIO()
+for argv in [["--help"]] + [[name, "--help"] for name in sys.argv[1:]]:
+    with contextlib.redirect_stdout(out):
+        try:
+            main(argv)
+        except SystemExit as exc:
+            assert exc.code == 0, (argv, exc.code)
+heavy = ["control", "numba", "scipy", "matplotlib", "pymavlink", "dask", "numpy", "auvtrack.plant", "auvtrack.core"]
+print(json.dumps([m for m in heavy if m in sys.modules]))
+"""
+
+
+def test_help_imports_none_of_the_heavy_layers():
+    import subprocess
+    import sys
+
+    commands = ["simulate", "reproduce", "bench", "campaign", "serve", "sitl", "warm"]
+    proc = subprocess.run([sys.executable, "-c", _HELP_CHILD, *commands], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert json.loads(proc.stdout.splitlines()[-1]) == []
+
+
+def test_an_unknown_vehicle_is_named_without_a_path(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["simulate", "--vehicle", "odn"])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "unknown vehicle 'odn': the shipped vehicles are bluerov2_heavy, odin" in err
+    assert "/" not in err.splitlines()[-1]
+
+
+def test_simulate_says_what_it_wrote_and_the_files_get_the_umask(tmp_path, capsys):
+    import os
+
+    old = os.umask(0o022)
+    try:
+        assert main(["simulate", "--duration", "0.5", "--out", str(tmp_path)]) == 0
+    finally:
+        os.umask(old)
+    out = capsys.readouterr().out
+    written = [tmp_path / name for name in ("open_loop.csv", "open_loop.png", "open_loop.json")]
+    assert out.strip() == "auvtrack simulate: wrote " + ", ".join(map(str, written))
+    for path in written:
+        assert path.stat().st_mode & 0o777 == 0o644, path
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077, 0o002])
+def test_atomic_writes_get_the_users_umask(tmp_path, umask):
+    import os
+
+    from auvtrack.apps.outputs import write_atomic
+    path = tmp_path / "claims.md"
+    old = os.umask(umask)
+    try:
+        write_atomic(path, "text")
+        write_atomic(path, "again")                                # and over an existing file
+    finally:
+        os.umask(old)
+    assert path.read_text() == "again" and path.stat().st_mode & 0o777 == 0o666 & ~umask
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["claims.md"]

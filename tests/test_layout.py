@@ -58,6 +58,13 @@ def _layer(module):
     return parts[1] if len(parts) > 1 else ""
 
 
+#: Modules allowed to import auvtrack inside functions: the command line imports the layers a
+#: command runs in that command (and an argument's check in that check), so that ``auvtrack
+#: --help`` imports none of them. Nothing but ``__main__`` imports it, so no cycle hides there
+#: (test_no_import_cycle_and_none_hidden_in_a_function checks that too).
+LAZY_IMPORTERS = {"auvtrack.apps.cli"}
+
+
 def _imports():
     mods = _modules()
     edges, nested = {}, []
@@ -68,7 +75,7 @@ def _imports():
             if isinstance(node, (ast.Import, ast.ImportFrom)):
                 found = [t for t in _resolve(name, node, is_package) if t in mods]
                 targets.update(found)
-                if found and node.col_offset > 0:
+                if found and node.col_offset > 0 and name not in LAZY_IMPORTERS:
                     nested.append(f"{path.relative_to(ROOT)}:{node.lineno}")
         edges[name] = targets - {name}
     return mods, edges, nested
@@ -90,6 +97,8 @@ def test_no_import_goes_up_a_layer():
 def test_no_import_cycle_and_none_hidden_in_a_function():
     mods, edges, nested = _imports()
     assert not nested, "imports of auvtrack inside functions (they hide cycles): " + ", ".join(nested)
+    importers = {m for m, ts in edges.items() for lazy in LAZY_IMPORTERS if lazy in ts}
+    assert importers <= {"auvtrack.__main__"}, f"{sorted(importers)} import {sorted(LAZY_IMPORTERS)}"
     # a module importing its own package's __init__ is the package being set up, not a cycle
     graph = {m: {t for t in ts if not m.startswith(t + ".")} for m, ts in edges.items()}
     state, cycle = {}, []
