@@ -227,6 +227,42 @@ def _worker_environment():
                 os.environ[k] = v
 
 
+class _Status:
+    """Progress on ``stream``: a line per finished run and, while runs go on, one status line:
+    on a terminal it is rewritten in place every second, elsewhere (a log, CI) it is printed
+    once a minute."""
+
+    #: Seconds between status lines when ``stream`` is not a terminal.
+    LOG_EVERY_S = 60.0
+
+    def __init__(self, stream, total, start):
+        self.stream, self.total, self.start = stream, total, start
+        isatty = getattr(stream, "isatty", None)
+        self.tty = bool(isatty and isatty())
+        self.shown = False                    # a status line is on the terminal now
+        self.last = time.perf_counter()
+
+    def line(self, text):
+        self.clear()
+        print(text, file=self.stream, flush=True)
+        self.last = time.perf_counter()
+
+    def waiting(self, finished, running):
+        now = time.perf_counter()
+        text = f"  ... {now - self.start:.0f} s, {finished}/{self.total} runs done, {running} running"
+        if self.tty:
+            print(f"\r{text}\033[K", end="", file=self.stream, flush=True)
+            self.shown = True
+        elif now - self.last >= self.LOG_EVERY_S:
+            print(text, file=self.stream, flush=True)
+            self.last = now
+
+    def clear(self):
+        if self.shown:
+            print("\r\033[K", end="", file=self.stream, flush=True)
+            self.shown = False
+
+
 def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.stderr):
     """Run the experiments and write everything into ``out``.
 
@@ -265,9 +301,9 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
     with cf.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         with _worker_environment():                # spawned workers start with the first submits
             pending = {pool.submit(_execute, s): s for s in _interleaved(specs)}
-        last_tick = time.perf_counter()
+        status = _Status(stream, len(specs), start)
         while pending:
-            done, _ = cf.wait(pending, timeout=5.0, return_when=cf.FIRST_COMPLETED)
+            done, _ = cf.wait(pending, timeout=1.0, return_when=cf.FIRST_COMPLETED)
             for fut in done:
                 spec = pending.pop(fut)
                 spec, r, m = fut.result()
@@ -275,16 +311,11 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
                 if spec.variant != "seeds":
                     _save_run(r, outdir / "runs" / f"{spec.label}.npz")
                 settle = m["settle_5cm_s"]
-                print(f"  [{len(results):2d}/{len(specs)}] {spec.label:28s} {m['wall_s']:6.1f} s   "
-                      f"pos rms {m['pos_rms_ss_m']:.4f} m   settle(5 cm) "
-                      f"{'never' if settle is None else f'{settle:.2f} s'}", file=stream, flush=True)
-            if not done and time.perf_counter() - last_tick > 15:
-                running = ", ".join(s.label for s in pending.values())
-                print(f"  ... {time.perf_counter() - start:5.0f} s elapsed; waiting for {running}",
-                      file=stream, flush=True)
-                last_tick = time.perf_counter()
-            elif done:
-                last_tick = time.perf_counter()
+                status.line(f"  [{len(results):2d}/{len(specs)}] {spec.label:28s} {m['wall_s']:6.1f} s   "
+                            f"pos rms {m['pos_rms_ss_m']:.4f} m   settle(5 cm) "
+                            f"{'never' if settle is None else f'{settle:.2f} s'}")
+            status.waiting(len(results), sum(f.running() for f in pending))
+        status.clear()
 
     for spec in (NAVIGATION_FAULT_RUNS if noisy else ()):
         r, m = results[spec]
