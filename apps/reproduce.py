@@ -247,9 +247,9 @@ class _Status:
         print(text, file=self.stream, flush=True)
         self.last = time.perf_counter()
 
-    def waiting(self, finished, running):
+    def waiting(self, finished):
         now = time.perf_counter()
-        text = f"  ... {now - self.start:.0f} s, {finished}/{self.total} runs done, {running} running"
+        text = f"  ... {now - self.start:.0f} s, {finished}/{self.total} runs done"
         if self.tty:
             print(f"\r{text}\033[K", end="", file=self.stream, flush=True)
             self.shown = True
@@ -314,7 +314,7 @@ def reproduce(out="results", extras=True, noisy=False, workers=2, stream=sys.std
                 status.line(f"  [{len(results):2d}/{len(specs)}] {spec.label:28s} {m['wall_s']:6.1f} s   "
                             f"pos rms {m['pos_rms_ss_m']:.4f} m   settle(5 cm) "
                             f"{'never' if settle is None else f'{settle:.2f} s'}")
-            status.waiting(len(results), sum(f.running() for f in pending))
+            status.waiting(len(results))
         status.clear()
 
     for spec in (NAVIGATION_FAULT_RUNS if noisy else ()):

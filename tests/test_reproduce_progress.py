@@ -16,14 +16,14 @@ def test_on_a_terminal_the_status_is_one_line_rewritten_in_place(monkeypatch):
     clock = iter(range(100, 200))
     monkeypatch.setattr("auvtrack.apps.reproduce.time.perf_counter", lambda: next(clock))
     for _ in range(30):
-        status.waiting(0, 2)
+        status.waiting(0)
     status.line("  [ 1/23] line_anitsmc_paper")
-    status.waiting(1, 2)
+    status.waiting(1)
     status.clear()
     text = stream.getvalue()
     assert text.count("\n") == 1                                   # only the finished run's line
     assert text.count("\r") == 30 + 1 + 1 + 1                       # each status rewritten, cleared twice
-    assert "1/23 runs done, 2 running" in text and "waiting for" not in text
+    assert "1/23 runs done" in text and "waiting for" not in text
 
 
 def test_in_a_log_the_status_is_a_short_line_once_a_minute(monkeypatch):
@@ -33,7 +33,7 @@ def test_in_a_log_the_status_is_a_short_line_once_a_minute(monkeypatch):
     status = _Status(stream, total=23, start=0.0)
     for second in range(1, 181):                                   # three minutes of waiting, polled each second
         now[0] = float(second)
-        status.waiting(0, 2)
+        status.waiting(0)
     lines = stream.getvalue().splitlines()
-    assert lines == [f"  ... {s} s, 0/23 runs done, 2 running" for s in (60, 120, 180)]
+    assert lines == [f"  ... {s} s, 0/23 runs done" for s in (60, 120, 180)]
     assert "\r" not in stream.getvalue()
