@@ -95,7 +95,6 @@ class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescription
 # The commands import the layers they run when they run (see the module's docstring), and
 # hand them this moment's sys.stdout and sys.stderr (a default argument holds the streams of
 # the moment its module was imported).
-
 def _cmd_simulate(args):
     from .open_loop import OPEN_LOOP_FILES, open_loop_demo
 
