@@ -10,6 +10,7 @@ Importing this package has no side effects (pymavlink is imported only by :mod:`
 """
 
 import importlib
+import importlib.metadata
 
 from .blocks import (CONTROLLERS, DEFAULT_SUITE, SATURATIONS, ControlLaw, Gains, SensorFault, SensorGroup,
                      allocation_matrix, allocator, anitsmc, apism, closed_loop, controller_state0, current, disturbance, estimator,
@@ -18,7 +19,8 @@ from .core import Block, BlockKernel
 from .plant import KinematicSingularityError, Vehicle, auv_plant, load_vehicle, thrusters, vehicle_names
 from .sim import METHODS, AlgebraicLoopError, MethodError, simulate
 
-__version__ = "0.1.0"
+#: The installed distribution's version: pyproject.toml is its one source.
+__version__ = importlib.metadata.version("auvtrack")
 
 
 def __getattr__(name):
