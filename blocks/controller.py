@@ -280,7 +280,7 @@ class ControlLaw:
     """The control law of eqs. (35)-(45) for one nominal vehicle and one set of gains.
 
     Pure functions of the controller state ``xc = [z_eta (6), z_nu (6), lam (3)]`` and the
-    inputs, all through :func:`control_law`; the blocks of :func:`anitsmc` call the same.
+    inputs, all through ``control_law``; the blocks of :func:`anitsmc` call the same.
 
     Parameters
     ----------
@@ -318,9 +318,9 @@ class ControlLaw:
         info : dict
             ``s``, ``nu_tilde``, ``nu_c``, ``Psi``, ``tau0``, ``tau1``, ``tau2``.
 
-        See Also
-        --------
-        control_law
+        Notes
+        -----
+        The same terms as ``control_law``, the compiled entry point the blocks call.
         """
         u = np.concatenate([np.asarray(a, dtype=float) for a in (eta, nu, eta_d, eta_d_dot, eta_d_ddot)])
         out = _control_terms(self.model, self.arrays, kernel_array(xc), u)

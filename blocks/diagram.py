@@ -69,10 +69,10 @@ def closed_loop(vehicle, controller, reference, dt=0, *, disturbance=paper_distu
         sensors the controller reads ``eta_hat``, ``nu_hat`` instead of the true state:
     estimator : control.NonlinearIOSystem, optional
         ... from this estimator (:func:`~auvtrack.estimator`); with sensors and no estimator,
-        from :func:`~auvtrack.blocks.estimator.measurement_hold` (raw feedback, each channel
+        from :func:`~auvtrack.blocks.measurement_hold` (raw feedback, each channel
         holding its last sample).
     current : control.NonlinearIOSystem, optional
-        An ocean current, outputs ``v_c[0..2]`` (:func:`~auvtrack.blocks.current.current`); the
+        An ocean current, outputs ``v_c[0..2]`` (:func:`~auvtrack.current`); the
         default plant is then built with ``current=True``. A plant with ``v_c`` inputs and no
         current block gets still water (a zero current).
     extra : sequence of control.NonlinearIOSystem, optional
@@ -82,7 +82,7 @@ def closed_loop(vehicle, controller, reference, dt=0, *, disturbance=paper_distu
     Returns
     -------
     control.InterconnectedSystem
-        No external inputs; outputs are the signals of :data:`LOGGED_SIGNALS` that the
+        No external inputs; outputs are the signals of :data:`~auvtrack.blocks.LOGGED_SIGNALS` that the
         blocks produce, named as the signals (``eta[0]``, ..., ``u[7]``, ...).
     """
     if allocator is None:

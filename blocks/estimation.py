@@ -83,7 +83,7 @@ def estimator(vehicle_nominal, dt=0.01, kind="ukf", suite=None, Q=None, P0=None,
     suite : sequence of SensorGroup, optional
         The sensors feeding it (their noise gives ``R``); default the default suite.
     Q : array_like (12, 12), optional
-        Process noise per sample; default :func:`default_process_noise`. For ``kind="kf"``
+        Process noise per sample; default ``default_process_noise``. For ``kind="kf"``
         it is the noise of ``[eta, eta_dot]``.
     P0 : array_like (12, 12), optional
         Initial covariance; default ``diag(0.1^2)``.
@@ -110,7 +110,7 @@ def estimator(vehicle_nominal, dt=0.01, kind="ukf", suite=None, Q=None, P0=None,
         Its ``initial_state(vehicle_state)`` starts the estimate at the vehicle's state
         ``[eta0, nu0]``; its ``parameters``: ``vehicle``, ``kind``, ``Q``, ``R_diag``, ``P0``,
         ``groups``, ``process_model`` (the filter's one-step prediction ``f(x, u)``, kinds
-        ukf and ekf). :func:`estimator_counters` reads the counts from a response.
+        ukf and ekf). :func:`~auvtrack.blocks.estimator_counters` reads the counts from a response.
     """
     if kind not in ESTIMATORS:
         raise ValueError(f"estimator: kind must be one of {ESTIMATORS} (got {kind!r})")

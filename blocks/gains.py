@@ -103,7 +103,7 @@ class Gains:
 
     @property
     def arrays(self):
-        """The :class:`GainArrays` of these gains."""
+        """The ``GainArrays`` of these gains."""
         return GainArrays(self.K1, self.K2, self.K3, int(self.q1), int(self.q2), float(self.sigma), self.chi,
                           self.lam0, float(self.leakage), float(self.deadzone))
 

@@ -128,7 +128,7 @@ def error_transition(s, f_m, w_m, dt, errors):
 
 
 class InertialFilter:
-    """The error-state Kalman filter of a DVL-aided INS: :func:`mechanise` between aiding
+    """The error-state Kalman filter of a DVL-aided INS: ``mechanise`` between aiding
     measurements, filterpy's ``KalmanFilter`` for the covariance and the updates.
 
     Parameters
@@ -225,7 +225,7 @@ class InertialFilter:
         """Correct with an AHRS attitude (roll, pitch, heading, rad), noise ``std`` (3, rad): the
         residual is the body-frame rotation from the estimate to the measurement, so angles
         need no wrapping, and its noise the Euler angles' mapped into the body frame
-        (:func:`~auvtrack.blocks.strapdown.euler_noise_in_body`)."""
+        (``euler_noise_in_body``)."""
         residual = rotation_vector_between(self.state.q, np.array(quaternion_from_euler(*euler)))
         H = np.zeros((3, 15))
         H[:, 6:9] = np.eye(3)
@@ -338,9 +338,9 @@ def ins_estimator(dt, suite=None, errors=TACTICAL_MEMS, gate=0.999, P0_std=None,
         Inputs ``eta_m``, ``nu_m`` (the sensors'), ``f_m``, ``w_m`` (the IMU's); outputs
         ``eta_hat``, ``nu_hat``, no feedthrough (the estimate of this instant before its
         aiding); states: the nominal state, the error covariance (225), the refused counts and
-        the latest NIS of each aiding (:func:`ins_logged_states`).
+        the latest NIS of each aiding (``ins_logged_states``).
         Its ``initial_state(vehicle_state)`` starts at the vehicle's state; its ``kernel`` is
-        :mod:`.inertial_kernel`'s, for the compiled loop.
+        ``inertial_kernel``'s, for the compiled loop.
     """
     groups = validate_suite(DEFAULT_SUITE if suite is None else suite, dt)
     std = np.full(12, np.nan)

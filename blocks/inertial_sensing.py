@@ -87,13 +87,13 @@ def imu(dt, seed=0, rate_hz=100.0, errors=TACTICAL_MEMS, lever_arm=(0.0, 0.0, 0.
         Block sample time (s); ``1 / (rate_hz dt)`` must be a whole number.
     seed : int
         The white noise of step ``k``, the biases' driving noise and the initial biases are
-        :func:`~auvtrack.core.noise.gaussian_noise` of ``seed``, their stream
-        (:data:`IMU_NOISE_STREAMS`) and the step: a pure function of ``(seed, step)``, the same
+        ``gaussian_noise`` of ``seed``, their stream
+        (``IMU_NOISE_STREAMS``) and the step: a pure function of ``(seed, step)``, the same
         in the Python block and in its kernel.
     rate_hz : float
         Sample rate (default 100 Hz); between samples the outputs are NaN.
     errors : ImuErrors
-        Default :data:`~auvtrack.blocks.inertial.TACTICAL_MEMS`.
+        Default ``TACTICAL_MEMS``.
     lever_arm : array_like, shape (3,)
         IMU position in the body frame (m).
     g : float

@@ -66,7 +66,7 @@ def current(dt=0, speed=0.0, direction_deg=0.0, velocity=None, gauss_markov=Fals
     name : str, optional
     **gauss_markov_options
         ``mu_speed``, ``sigma_speed``, ``mu_direction``, ``sigma_direction``
-        (:data:`GAUSS_MARKOV_DEFAULTS`).
+        (``GAUSS_MARKOV_DEFAULTS``).
 
     Returns
     -------

@@ -87,7 +87,7 @@ class SensorFault:
     Attributes
     ----------
     kind : str
-        One of :data:`SENSOR_FAULT_KINDS`: ``"dropout"``, ``"offset"`` or ``"stuck"``.
+        One of ``SENSOR_FAULT_KINDS``: ``"dropout"``, ``"offset"`` or ``"stuck"``.
     channels : tuple of int
         Indices into ``[eta, nu]`` (a sensor group's channels, or some of them).
     start, end : float
@@ -255,11 +255,11 @@ def sensors(spec=None, dt=0.01, seed=0, faults=(), name="sensors"):
         Sample time (s).
     seed : int
         The noise of step ``k`` is ``std * gaussian_noise(seed, SENSOR_NOISE_STREAM, k, 12)``
-        (:func:`~auvtrack.core.noise.gaussian_noise`), drawn in the update function, so a run is
+        (``gaussian_noise``), drawn in the update function, so a run is
         reproduced exactly by its seed, however often the block is simulated and by whichever
         driver (the Python block and its kernel in the compiled loop call the same functions).
     faults : sequence of SensorFault, optional
-        Sensors misbehaving over time windows (:data:`SENSOR_FAULT_KINDS`).
+        Sensors misbehaving over time windows (``SENSOR_FAULT_KINDS``).
     name : str
 
     Returns
@@ -269,7 +269,7 @@ def sensors(spec=None, dt=0.01, seed=0, faults=(), name="sensors"):
         ``noise[0..11]`` (the noise of the current step; the first step, t = 0, is
         noise-free) and, with a ``"stuck"`` fault, ``held[0..11]`` (the last sample of each
         channel, what a stuck sensor repeats). Its ``parameters``: ``groups``
-        (:func:`validate_suite`), ``std`` (12), ``seed``, ``faults``.
+        (``validate_suite``), ``std`` (12), ``seed``, ``faults``.
     """
     groups = validate_suite(DEFAULT_SUITE if spec is None else spec, dt)
     std_all, bias_all, every = np.zeros(12), np.zeros(12), np.zeros(12, dtype=np.int64)

@@ -125,7 +125,7 @@ def njit(fn=None, *, inline="always"):
     iterative solver): it is compiled once and called, at no measurable cost at run time.
 
     ``inline="loops"`` is for a whole model (the vehicle's right-hand side, the control law):
-    inlined into a generated loop (compiled inside :func:`inlining_into_loops`), where a call
+    inlined into a generated loop (compiled inside ``inlining_into_loops``), where a call
     would cost a fifth of the step, and called from every other kernel. The kernels that
     Python calls one step at a time (the blocks' own, ``plant_step``) then share one compile
     of the model instead of each inlining and compiling all of it again, for a call that costs

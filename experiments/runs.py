@@ -198,7 +198,7 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
         What the controller reads: the true state (the paper), the default sensors' raw
         measurements (each channel holding its last sample), or their estimate.
     estimator_kind : {"ukf", "ekf", "kf", "ins"}
-        The estimator of ``feedback="kf"`` (:data:`ESTIMATOR_KINDS`).
+        The estimator of ``feedback="kf"`` (``ESTIMATOR_KINDS``).
     seed : int
         The sensors' noise seed.
     link_address : str, optional

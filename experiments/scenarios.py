@@ -38,7 +38,7 @@ class Scenario:
     current : tuple, optional
         ``(speed m/s, direction deg from north)`` of a constant ocean current (issue 14).
     faults : tuple of dict
-        Thruster faults (:func:`~auvtrack.plant.propulsion.parse_faults`).
+        Thruster faults (``parse_faults``).
     sensor_faults : tuple of SensorFault
         Sensors misbehaving over time windows (:class:`~auvtrack.blocks.sensing.SensorFault`);
         they matter to a run whose feedback goes through the sensors.

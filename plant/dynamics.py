@@ -31,7 +31,7 @@ __all__ = [
 class Model(NamedTuple):
     """The arrays and numbers that eq. (29) needs, as the compiled kernels take them.
 
-    A vehicle's is :attr:`Vehicle.model`. A named tuple of arrays and floats, so that numba
+    A vehicle's is ``Vehicle.model``. A named tuple of arrays and floats, so that numba
     passes it to compiled code as it is (a ``Vehicle`` holds strings and dictionaries too).
     """
 
@@ -341,7 +341,7 @@ def state_derivative(model, x, tau, tau_d, out=None, v_c=None):
     out : ndarray, shape (12,), optional
         Must not be ``x``.
     v_c : ndarray, shape (3,), optional
-        Ocean current in NED (m/s), :func:`current_force_balance`. None or zero: still water,
+        Ocean current in NED (m/s), ``current_force_balance``. None or zero: still water,
         the paper's model, computed as before to the bit.
 
     Returns

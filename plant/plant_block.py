@@ -58,7 +58,7 @@ def plant_step(model, x, tau, tau_d, h, substeps, out=None, v_c=None):
     out : ndarray, shape (12,), optional
         Where to write ``x_next``.
     v_c : ndarray, shape (3,), optional
-        Ocean current in NED (m/s), held (:func:`~auvtrack.plant.dynamics.current_force_balance`).
+        Ocean current in NED (m/s), held (``current_force_balance``).
 
     Returns
     -------
@@ -140,12 +140,12 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant", attitude="euler", current
     name : str, optional
     attitude : {"euler", "quaternion"}, optional
         The state's attitude: the paper's ZYX Euler angles (eq. 27), singular at pitch +-90 deg,
-        or a unit quaternion (:mod:`auvtrack.plant.quaternion`), which has no singularity and
+        or a unit quaternion (``auvtrack.plant.quaternion``), which has no singularity and
         needs a sampled block (it is renormalised after every RK4 step).
     current : bool, optional
         Also inputs ``v_c[0..2]``, the ocean current in NED (m/s): added mass and damping act on
         the velocity relative to the water (Fossen 2021, sec. 10.3;
-        :func:`~auvtrack.plant.dynamics.current_force_balance`). Euler attitude only.
+        ``current_force_balance``). Euler attitude only.
     acceleration : bool, optional
         Also outputs ``nu_dot[0..5]`` (m/s^2, rad/s^2), the body acceleration of eq. (29) under
         this instant's inputs, for an IMU (:func:`auvtrack.blocks.imu`). The block then has

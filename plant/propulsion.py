@@ -218,7 +218,7 @@ def thrusters(vehicle, dt=0, time_constant=None, name="thrusters", dynamics=Fals
         its dead band, rate limit and lag (each only if given; ``time_constant`` overrides the
         file's). Sampled blocks only.
     faults : sequence of dict, optional
-        Faults as data (:func:`parse_faults`), e.g.
+        Faults as data (``parse_faults``), e.g.
         ``[{"thruster": 3, "at": 30.0, "kind": "failed"}]``. Sampled blocks only.
 
     Returns
@@ -336,7 +336,7 @@ def thruster_health(vehicle, dt, faults=(), name="thruster_health"):
     dt : float
         Sample time (s).
     faults : sequence of dict
-        The schedule given to :func:`thrusters` (:func:`parse_faults`).
+        The schedule given to :func:`thrusters` (``parse_faults``).
     name : str, optional
 
     Returns

@@ -90,7 +90,7 @@ class Vehicle:
     thruster_names : tuple of str
         In file order; thrusters are numbered from 1 in that order (T1, T2, ...).
     thruster_model : dict
-        The optional ``[thruster_model]`` table (:data:`THRUSTER_MODEL_FIELDS`), by field;
+        The optional ``[thruster_model]`` table (``THRUSTER_MODEL_FIELDS``), by field;
         empty when the file has none (ODIN: nothing sourced, so none).
     sources : dict
         ``"table.field" -> source text`` for every number of the file.
@@ -291,7 +291,7 @@ def _validate(v):
 
 
 def vehicle_names():
-    """Names of the vehicle files shipped in :data:`VEHICLE_DIR`."""
+    """Names of the vehicle files shipped in :data:`~auvtrack.plant.VEHICLE_DIR`."""
     return sorted(p.stem for p in VEHICLE_DIR.glob("*.toml"))
 
 

@@ -1,4 +1,8 @@
-"""The examples a user copies still run and still do what they say (short durations)."""
+"""The tutorials a user copies (docs/tutorials/*.py) still run and still do what they say.
+
+Each is imported as a module and its ``main`` called with a short duration; the documentation's
+build runs them whole.
+"""
 
 import importlib.util
 from pathlib import Path
@@ -6,18 +10,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+TUTORIALS = Path(__file__).resolve().parent.parent / "docs" / "tutorials"
 
 
 def load(name):
-    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
+    spec = importlib.util.spec_from_file_location(f"tutorial_{name}", TUTORIALS / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
 
 
 def test_fig2_by_hand_converges():
-    err = load("fig2_by_hand").main(duration=8.0)
+    t, err = load("fig2_by_hand").main(duration=8.0)
     assert err[0] > 0.5 and err[-1] < 0.05
 
 
@@ -29,12 +33,34 @@ def test_controller_swap_anitsmc_beats_apism():
 
 
 def test_bluerov2_helix_tracks_within_limits():
-    t, err, u = load("bluerov2_helix").main(duration=30.0, plot=False)
+    t, err, u, eta, eta_d = load("bluerov2_helix").main(duration=30.0)
     assert err[-1] < 0.01
     assert np.abs(u).max() <= 30.4 + 1e-9
 
 
-@pytest.mark.parametrize("duration", [6.0])
-def test_first_order_demo_tracks(duration):
-    t, e = load("first_order_demo").main(duration=duration, plot=False)
-    assert np.abs(e[t > duration - 1]).max() < 0.03
+def test_first_order_demo_tracks():
+    t, e, _ = load("first_order_demo").main(duration=6.0)
+    assert np.abs(e[t > 5.0]).max() < 0.03
+
+
+def test_noisy_feedback_estimates_within_centimetres():
+    t, out = load("noisy_feedback").main(duration=10.0)
+    late = t >= 5.0
+    nav = np.linalg.norm(out["eta_hat"][:3, late] - out["eta"][:3, late], axis=0)
+    truth_err = np.linalg.norm(out["eta"][:3, late] - out["eta_d"][:3, late], axis=0)
+    assert np.sqrt(np.mean(nav ** 2)) < 0.05          # the fix alone is 5 cm: the filter does better
+    assert np.all(np.isfinite(out["eta_hat"])) and truth_err.max() < 0.2
+
+
+@pytest.mark.slow
+def test_campaign_tutorial_pairs_the_controllers():
+    table = load("campaign").main(runs=4, duration=5.0)
+    assert len(table) == 4 and set(table["controller"]) == {"anitsmc", "apism"}
+    assert (table["status"] == "ok").all()
+
+
+@pytest.mark.slow
+def test_sitl_tutorial_flies_over_loopback_and_the_station_sees_the_vehicle():
+    r, seen, summary = load("sitl_ground_station").main(duration=2.0)
+    assert seen["heartbeat"] == "MAV_TYPE_SUBMARINE" and seen["VEH_MASS"] == pytest.approx(125.0)
+    assert r.t[-1] == pytest.approx(2.0) and seen["attitude_messages"] > 0

@@ -66,7 +66,7 @@ def run(spec, out=None, workers=None, scheduler=None, executor="dask", progress=
     ----------
     spec : CampaignSpec, dict, TOML text or path to a .toml file
     out : str or Path, optional
-        Results folder (:class:`~auvtrack.experiments.campaign.store.ResultStore`). Rerunning
+        Results folder (``ResultStore``). Rerunning
         with the same spec and ``out`` skips the batches already there. None: a temporary
         folder, removed after.
     workers : int, optional

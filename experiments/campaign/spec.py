@@ -60,7 +60,7 @@ class CampaignSpec:
     keep_worst : int
         Time series kept for the ``keep_worst`` worst runs by ``keep_by`` (per controller).
     keep_by : str
-        A metric of :data:`METRIC_COLUMNS`.
+        A metric of ``METRIC_COLUMNS``.
     keep_runs : tuple of int
         Runs whose time series are kept besides.
     success_band : float
