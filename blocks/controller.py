@@ -435,6 +435,19 @@ def apism(vehicle_nominal, gains=None, dt=0, name="controller", zero_s=False):
     """APISM (Remark 8, eqs. 77-78): :func:`anitsmc` with ``q1 = q2 = 1``.
 
     ``gains`` (default Table 1) keeps its other entries; its ``q1``, ``q2`` are replaced.
+
+    Parameters
+    ----------
+    vehicle_nominal : Vehicle
+        The controller's model of the vehicle (the paper: the vehicle scaled by 0.8).
+    gains : Gains, optional
+        Table 1's gains by default; ``q1`` and ``q2`` are set to 1.
+    dt : float, optional
+        Sample time (s); 0 for the continuous controller.
+    name : str, optional
+        The block's name.
+    zero_s : bool, optional
+        Start on the sliding surface, ``s(0) = 0`` (not the paper's set-up).
     """
     gains = Gains() if gains is None else gains
     return anitsmc(vehicle_nominal, gains.replace(q1=1, q2=1), dt=dt, name=name, zero_s=zero_s)

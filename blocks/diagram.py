@@ -23,6 +23,13 @@ def reading(block, renames):
 
     python-control's own ``copy()`` and ``update_names()``: the copy keeps everything the
     block declares (kernel, feedthrough, parameters, initial state); the original is left as it was.
+
+    Parameters
+    ----------
+    block : control.NonlinearIOSystem
+        The block to copy.
+    renames : dict of str to str
+        Input signal names (without index) and the names they read instead.
     """
     if not isinstance(block, ct.NonlinearIOSystem) or isinstance(block, ct.InterconnectedSystem):
         raise ValueError(f"block '{block.name}': only a NonlinearIOSystem can be re-pointed to other signals")

@@ -367,6 +367,13 @@ def measurement_hold(dt=0.01, name="hold"):
     """Raw measurements as feedback: each channel holds its last sample; angles are unwrapped
     against the held value, so a growing heading stays continuous.
 
+    Parameters
+    ----------
+    dt : float, optional
+        Sample time (s).
+    name : str, optional
+        The block's name.
+
     Returns
     -------
     Block

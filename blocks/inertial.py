@@ -141,6 +141,8 @@ class InertialFilter:
     gate : float
         Chi-square probability of the innovation gate (0.999: an innovation outside 99.9% of
         its distribution is refused).
+    g : float, optional
+        Gravity (m/s^2).
     """
 
     def __init__(self, eta0, nu0, P0_std=None, errors=TACTICAL_MEMS, gate=0.999, g=GRAVITY):

@@ -34,6 +34,13 @@ def unwrap_angle(a, previous):
 
     A heading that keeps growing stays continuous when it comes wrapped (an AHRS, a
     quaternion on the wire): ``previous + wrap_angle(a - previous)``.
+
+    Parameters
+    ----------
+    a : float or ndarray
+        The wrapped angle (rad).
+    previous : float or ndarray
+        The angle it continues (rad).
     """
     return np.asarray(previous, dtype=float) + wrap_angle(np.asarray(a, dtype=float) - previous)
 

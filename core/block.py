@@ -161,6 +161,11 @@ def feedthrough_of(block):
     a probe). The drivers evaluate blocks assumed to have feedthrough that feed each other
     as python-control does, by sweeping them until their outputs stop changing.
 
+    Parameters
+    ----------
+    block : control.InputOutputSystem
+        Any python-control system.
+
     Returns
     -------
     bool
@@ -175,7 +180,17 @@ def feedthrough_of(block):
 
 
 def initial_state_of(block, vehicle_state=None, reference=None):
-    """``block.initial_state(vehicle_state, reference)`` for a :class:`Block`, zeros otherwise."""
+    """``block.initial_state(vehicle_state, reference)`` for a :class:`Block`, zeros otherwise.
+
+    Parameters
+    ----------
+    block : control.InputOutputSystem
+        Any python-control system.
+    vehicle_state : array_like, shape (12,), optional
+        ``[eta0, nu0]`` (m, rad, m/s, rad/s).
+    reference : tuple of array_like, optional
+        ``(eta_d, eta_d_dot, eta_d_ddot)`` at the start.
+    """
     if isinstance(block, Block):
         return block.initial_state(vehicle_state, reference)
     return np.zeros(block.nstates)

@@ -130,6 +130,13 @@ def njit(fn=None, *, inline="always"):
     Python calls one step at a time (the blocks' own, ``plant_step``) then share one compile
     of the model instead of each inlining and compiling all of it again, for a call that costs
     about 0.15 us against their microseconds of Python around it.
+
+    Parameters
+    ----------
+    fn : callable, optional
+        The function; None when used as ``@njit(...)``.
+    inline : {"always", "never", "loops"}, optional
+        Where numba inlines it (below).
     """
     if fn is None:
         return lambda f: njit(f, inline=inline)

@@ -30,7 +30,15 @@ _looks_finite = njit(_finite_by_loop) if JIT_ENABLED else _finite_by_sum
 
 
 def signal_labels(name, n):
-    """``["name[0]", ..., "name[n-1]"]``."""
+    """``["name[0]", ..., "name[n-1]"]``.
+
+    Parameters
+    ----------
+    name : str
+        The signal's name.
+    n : int
+        Its size.
+    """
     return [f"{name}[{i}]" for i in range(n)]
 
 

@@ -15,7 +15,17 @@ __all__ = ["compute_metrics", "settle_time", "nees_series", "sensor_fault_metric
 
 
 def settle_time(t, err, band):
-    """Time after which ``err`` stays below ``band`` (s); None if it is not below at the end."""
+    """Time after which ``err`` stays below ``band`` (s); None if it is not below at the end.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Times (s).
+    err : ndarray, shape (N,)
+        The error norm at those times.
+    band : float
+        The band, in the error's unit.
+    """
     above = np.flatnonzero(err >= band)
     if above.size == 0:
         return float(t[0])

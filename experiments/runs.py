@@ -34,8 +34,8 @@ class Run:
     signals : dict of str -> ndarray, shape (k, N)
         ``eta``, ``nu``, ``eta_d``, ``eta_d_dot``, ``tau_c``, ``u``, ``tau``, ``tau_d``,
         ``nu_tilde`` (eq. 36), ``s`` (eq. 37), ``z_eta``, ``z_nu``, ``lam``.
-    u_max : ndarray
-        Thrust limits (N), for the saturation measure.
+    u_max, u_min : ndarray
+        Upper and lower thrust limits (N), for the saturation measure.
     wall_s : float
         Wall time of the simulation (s).
     options : dict
@@ -77,7 +77,21 @@ ESTIMATOR_KINDS = ESTIMATORS + ("ins",)
 
 @dataclasses.dataclass
 class Loop:
-    """A scenario's closed loop, ready to simulate: the diagram, its initial state and parts."""
+    """A scenario's closed loop, ready to simulate: the diagram, its initial state and parts.
+
+    Attributes
+    ----------
+    system : control.InterconnectedSystem
+        The diagram.
+    x0 : ndarray
+        Its initial state.
+    controller : Block
+        The controller block (its law in ``controller.parameters["law"]``).
+    vehicle : Vehicle
+        The vehicle the plant simulates.
+    link : Block or None
+        The MAVLink link standing for thrusters and plant, if the loop flies over one.
+    """
 
     system: object
     x0: np.ndarray
@@ -95,6 +109,13 @@ def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gai
                estimator_kind="ukf", seed=0, link_address=None, link_options=None, allocation="naive",
                nominal=None):
     """The closed loop of a scenario and its initial state (the parameters as :func:`run`).
+
+    Parameters
+    ----------
+    scenario, controller, dt, zero_s, gains, feedback, estimator_kind, seed, link_address, link_options, allocation
+        As :func:`run`.
+    nominal : Vehicle, optional
+        The controller's model; None: the scenario's vehicle scaled by its model factor.
 
     Returns
     -------
@@ -194,6 +215,8 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
         Replaces the scenario's gains.
     progress : callable, optional
         ``progress(k, N)`` for sampled runs.
+    rtol, atol : float, optional
+        ``solve_ivp``'s tolerances for the continuous loop (``dt=0``).
     feedback : {"truth", "raw", "kf"}
         What the controller reads: the true state (the paper), the default sensors' raw
         measurements (each channel holding its last sample), or their estimate.

@@ -117,7 +117,13 @@ EXTENSIONS = {
 
 
 def get_scenario(name):
-    """The scenario called ``name`` (:data:`SCENARIOS`, or an extension of :data:`EXTENSIONS`)."""
+    """The scenario called ``name`` (:data:`SCENARIOS`, or an extension of :data:`EXTENSIONS`).
+
+    Parameters
+    ----------
+    name : str
+        The scenario's name.
+    """
     try:
         return SCENARIOS[name] if name in SCENARIOS else EXTENSIONS[name]
     except KeyError:

@@ -43,7 +43,13 @@ class LinkError(RuntimeError):
 
 
 def parse_address(address):
-    """``"udpout:HOST:PORT"`` or ``(host, port)`` -> ``(host, port)``, the port in 1..65535."""
+    """``"udpout:HOST:PORT"`` or ``(host, port)`` -> ``(host, port)``, the port in 1..65535.
+
+    Parameters
+    ----------
+    address : str or tuple
+        ``"udpout:HOST:PORT"``, ``"udp:HOST:PORT"`` or ``(host, port)``.
+    """
     if isinstance(address, tuple):
         host, port = address[0], int(address[1])
     else:

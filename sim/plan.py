@@ -94,6 +94,9 @@ class Plan:
         False: evaluate blocks through python-control's ``_out`` and ``_rhs`` (the "stepper");
         True: call each block's ``outfcn`` and ``updfcn`` with its parameters bound (the
         "fused" Python loop).
+    ninputs, noutputs, nstates : int, optional
+        The sizes of a single block given as ``sys`` that leaves them to the data (python-control
+        allows it; :func:`~auvtrack.simulate` knows them from its arguments); ignored otherwise.
 
     Attributes
     ----------

@@ -153,7 +153,15 @@ def _fly_series(spec, run_number):
 
 
 def rerun(spec, run_number):
-    """Fly one run of a campaign alone: ``(row, Run)``, the same numbers as in the campaign."""
+    """Fly one run of a campaign alone: ``(row, Run)``, the same numbers as in the campaign.
+
+    Parameters
+    ----------
+    spec : CampaignSpec, dict, TOML text or path to a .toml file
+        The campaign.
+    run_number : int
+        The run to fly, ``0 <= run_number < spec.runs``.
+    """
     spec = _as_spec(spec)
     if not 0 <= run_number < spec.runs:
         raise ValueError(f"run {run_number}: the campaign has runs 0..{spec.runs - 1}")

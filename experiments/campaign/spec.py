@@ -131,6 +131,11 @@ class CampaignSpec:
 def parse_spec(data):
     """A :class:`CampaignSpec` from TOML text or its parsed dict.
 
+    Parameters
+    ----------
+    data : str or dict
+        TOML text, or the dict it parses to.
+
     Raises
     ------
     ValueError
@@ -162,7 +167,13 @@ def parse_spec(data):
 
 
 def load_spec(path):
-    """A :class:`CampaignSpec` from a TOML file (``ValueError`` naming the file and field)."""
+    """A :class:`CampaignSpec` from a TOML file (``ValueError`` naming the file and field).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The TOML file.
+    """
     try:
         text = open(path, encoding="utf-8").read()
     except OSError as exc:
