@@ -1,6 +1,6 @@
 """The build backend: setuptools, with the package's folders discovered, not listed.
 
-The repository root is the package ``auvtrack`` (ARCHITECTURE.md). setuptools' own discovery
+The repository root is the package ``auvtrack`` (docs/architecture.md). setuptools' own discovery
 (``packages.find``) names what it finds after the folders (``blocks``, ``plant``, ...), not
 ``auvtrack.blocks``, and a ``setup.py`` would be a loose module at the root. So this backend
 hands setuptools every folder below the root that holds an ``__init__.py`` (outside the

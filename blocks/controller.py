@@ -1,5 +1,5 @@
 """ANITSMC and APISM: adaptive non-singular integral terminal sliding mode control (eqs. 34-45,
-Remarks 7-8), with the boundary-layer robust term of Section 5 and the errata of PAPER-SPEC.md.
+Remarks 7-8), with the boundary-layer robust term of Section 5 and the errata of docs/paper.md.
 
 One implementation serves both: APISM is ANITSMC with ``q1 = q2`` (exponent 1).
 """
@@ -71,7 +71,7 @@ def virtual_velocity(gains, eta, nu, eta_d, eta_d_dot, eta_d_ddot, z_eta):
 
     ``w = eta_d_dot - K1 eta~ - K2 int eta~`` and, along ``eta_dot = J nu``,
     ``nu_c_dot = -J^-1 Jdot J^-1 w + J^-1 (eta_d_ddot - K1 (J nu - eta_d_dot) - K2 eta~)``
-    (PAPER-SPEC.md; not in the paper).
+    (docs/paper.md, "Errata"; not in the paper).
 
     Parameters
     ----------

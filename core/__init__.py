@@ -1,6 +1,6 @@
 """The bottom layer: the compilation switch and small-matrix helpers, signal labels and input
 checks, angle wrapping, the one Runge-Kutta step, and the block protocol. Imports nothing
-else of auvtrack (ARCHITECTURE.md: arrows point one way)."""
+else of auvtrack (docs/architecture.md: imports point one way)."""
 
 from .angles import unwrap_angle, wrap_angle
 from .block import Block, BlockKernel, feedthrough_of, initial_state_of

@@ -22,7 +22,7 @@ drivers of :mod:`auvtrack.sim` need and cannot find out safely by themselves:
 
 To write a block of your own: build it with :class:`Block` (or any python-control system, then
 the drivers assume feedthrough unless it has no inputs), keep its output function pure, and put
-whatever it remembers in its state (ARCHITECTURE.md).
+whatever it remembers in its state (docs/architecture.md, "The block protocol").
 """
 
 from copy import deepcopy

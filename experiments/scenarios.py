@@ -1,4 +1,4 @@
-"""The paper's Section 5 experiments as data (PAPER-SPEC.md, "Simulation setup")."""
+"""The paper's Section 5 experiments as data (docs/paper.md, "Section 5's set-up")."""
 
 from dataclasses import dataclass, field
 

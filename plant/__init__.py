@@ -1,6 +1,6 @@
 """The vehicle side: data files, the validated vehicle, kinematics, dynamics, plant and thrusters.
 
-Imports only :mod:`auvtrack.core` (ARCHITECTURE.md: arrows point one way).
+Imports only :mod:`auvtrack.core` (docs/architecture.md: imports point one way).
 """
 
 from .dynamics import (Model, body_acceleration, coriolis, coriolis_force, damping, model_forces, restoring,

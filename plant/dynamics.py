@@ -2,7 +2,7 @@
 
     M nu_dot + C(nu) nu + D(nu) nu + g(eta) + tau_d = tau                        (29)
 
-(PAPER-SPEC.md: eq. (29) as printed has a typo; ``tau_d`` stands on the left, so a positive
+(docs/paper.md, "Errata": eq. (29) as printed has a typo; ``tau_d`` stands on the left, so a positive
 disturbance opposes a positive control.) The functions are pure: they write only into the
 optional ``out`` array (as NumPy's do), which must not be one of their inputs.
 """

@@ -1,6 +1,6 @@
 """The compiled control law against a line-by-line NumPy transcription of eqs. (35)-(45).
 
-The oracle below is written from PAPER-SPEC.md alone, with the matrices formed (J, J^-1, Jdot,
+The oracle below is written from docs/paper.md alone, with the matrices formed (J, J^-1, Jdot,
 C(nu), D(nu)) and NumPy's own norms, so that it shares nothing with the kernel's loops, tuples
 and Jacobi spectral norm. The two must agree at random states, for ANITSMC and APISM.
 """

@@ -11,7 +11,7 @@ from auvtrack.sim import simulate
 from scipy.linalg import expm
 
 
-# -- the fractional power (Section 2.1, Remark 1; PAPER-SPEC.md) ----------------------------
+# -- the fractional power (Section 2.1, Remark 1; docs/paper.md) ----------------------------
 
 def test_spow_odd_numerator_keeps_sign():
     x = np.array([-8.0, -1.0, 0.0, 1.0, 8.0])

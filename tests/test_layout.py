@@ -1,5 +1,5 @@
 """The package's shape, read from its own sources (ast): layers, import arrows, the root, and
-the installed package against the folders (ARCHITECTURE.md, "Layout")."""
+the installed package against the folders (docs/architecture.md, "The layers")."""
 
 import ast
 import importlib.util
@@ -8,7 +8,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 
-#: What each layer may import of auvtrack (ARCHITECTURE.md's table), the root package last.
+#: What each layer may import of auvtrack (docs/architecture.md's table), the root package last.
 ALLOWED = {
     "core": set(),
     "plant": {"core"},
@@ -84,7 +84,7 @@ def test_no_import_goes_up_a_layer():
         for dst in targets:
             if _layer(dst) not in ALLOWED[layer] | {layer}:
                 wrong.append(f"{src} -> {dst}")
-    assert not wrong, "imports against the layer table (ARCHITECTURE.md): " + ", ".join(sorted(wrong))
+    assert not wrong, "imports against the layer table (docs/architecture.md): " + ", ".join(sorted(wrong))
 
 
 def test_no_import_cycle_and_none_hidden_in_a_function():

@@ -8,7 +8,7 @@ from auvtrack.plant import coriolis, damping, restoring
 from auvtrack.plant.vehicle import VEHICLE_DIR
 
 s, r = np.sin(np.pi / 4), 0.38
-ODIN_B = np.array([  # VEHICLES.md, as printed
+ODIN_B = np.array([  # the reconstruction's geometry, worked out by hand
     [-s, -s, s, s, 0, 0, 0, 0],
     [s, -s, -s, s, 0, 0, 0, 0],
     [0, 0, 0, 0, 1, 1, 1, 1],
@@ -16,7 +16,7 @@ ODIN_B = np.array([  # VEHICLES.md, as printed
     [0, 0, 0, 0, -r, 0, r, 0],
     [r, r, r, r, 0, 0, 0, 0],
 ])
-BLUEROV_B = np.array([  # VEHICLES.md, as printed (3 decimals)
+BLUEROV_B = np.array([  # the benchmark paper's matrix, as printed (3 decimals)
     [.707, .707, -.707, -.707, 0, 0, 0, 0],
     [-.707, .707, -.707, .707, 0, 0, 0, 0],
     [0, 0, 0, 0, -1, -1, -1, -1],
