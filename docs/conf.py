@@ -29,6 +29,7 @@ sys.path.insert(0, str(DOCS / "_ext"))
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 import auvtrack  # noqa: E402  (the package is installed: pip install -e ".[docs]")
+from auvtrack.apps import paper_table  # noqa: E402  (the README's table is formatted by it too)
 
 project = "auvtrack"
 author = "the auvtrack developers"
@@ -47,8 +48,9 @@ extensions = [
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 root_doc = "index"
-exclude_patterns = ["_build", "**.ipynb_checkpoints", "tutorials/*.md", "tutorials/GALLERY_HEADER.rst", "tutorials_gallery/*.ipynb",
-                    "tutorials_gallery/*.py", "tutorials_gallery/*.zip", "tutorials_gallery/*.json"]
+exclude_patterns = ["_build", "**.ipynb_checkpoints", "tutorials/*.md", "tutorials/GALLERY_HEADER.rst",
+                    "tutorials_gallery/*.ipynb", "tutorials_gallery/*.py", "tutorials_gallery/*.zip",
+                    "tutorials_gallery/*.json"]
 templates_path = ["_templates"]
 
 # -- warnings are errors, references are checked --------------------------------------------------
@@ -160,8 +162,6 @@ def _api_pages():
 
 def _results_pages():
     """The reproduction's results from ``results/``, as ``auvtrack reproduce`` wrote them."""
-    from auvtrack.apps import paper_table   # the package's own formatting, as the README's table
-
     results = Path(os.environ.get("AUVTRACK_RESULTS", ROOT / "results"))
     needed = [results / "metrics.json", results / "claims.md"]
     missing = [str(p) for p in needed if not p.exists()]
