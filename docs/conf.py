@@ -166,9 +166,11 @@ def _results_pages():
     needed = [results / "metrics.json", results / "claims.md"]
     missing = [str(p) for p in needed if not p.exists()]
     if missing:
-        raise ConfigError(f"the documentation shows the reproduction's results, and {', '.join(missing)} "
-                          f"is missing: run `auvtrack reproduce` first (it writes {results}/), or point "
-                          f"AUVTRACK_RESULTS at the folder it wrote")
+        message = (f"the documentation shows the reproduction's results, and {' and '.join(missing)} "
+                   f"{'is' if len(missing) == 1 else 'are'} missing: run `auvtrack reproduce` first (it writes "
+                   f"{results}/), or point AUVTRACK_RESULTS at the folder it wrote")
+        print(f"docs/conf.py: {message}", file=sys.stderr)
+        raise ConfigError(message)
     out = GENERATED / "results"
     out.mkdir(parents=True, exist_ok=True)
     records = paper_table.load_records(results / "metrics.json")
