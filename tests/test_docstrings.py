@@ -7,6 +7,7 @@ for a dataclass or named tuple, ``Attributes``). A docstring entry may name seve
 (``allocator, thrusters, plant : ...``) and python-control's aliases (``timepts (or T)``).
 """
 
+import functools
 import importlib
 import inspect
 import re
@@ -18,6 +19,7 @@ PACKAGES = ["auvtrack", "auvtrack.core", "auvtrack.plant", "auvtrack.blocks", "a
             "auvtrack.experiments", "auvtrack.experiments.campaign"]
 
 
+@functools.cache
 def public_objects():
     """``{qualified name: object}`` of every function and class in the packages' ``__all__``."""
     found, seen = {}, set()
