@@ -23,6 +23,13 @@ def reading(block, renames):
 
     python-control's own ``copy()`` and ``update_names()``: the copy keeps everything the
     block declares (kernel, feedthrough, parameters, initial state); the original is left as it was.
+
+    Parameters
+    ----------
+    block : control.NonlinearIOSystem
+        The block to copy.
+    renames : dict of str to str
+        Input signal names (without index) and the names they read instead.
     """
     if not isinstance(block, ct.NonlinearIOSystem) or isinstance(block, ct.InterconnectedSystem):
         raise ValueError(f"block '{block.name}': only a NonlinearIOSystem can be re-pointed to other signals")
@@ -69,10 +76,10 @@ def closed_loop(vehicle, controller, reference, dt=0, *, disturbance=paper_distu
         sensors the controller reads ``eta_hat``, ``nu_hat`` instead of the true state:
     estimator : control.NonlinearIOSystem, optional
         ... from this estimator (:func:`~auvtrack.estimator`); with sensors and no estimator,
-        from :func:`~auvtrack.blocks.navigation.estimators.measurement_hold` (raw feedback, each channel
+        from :func:`~auvtrack.blocks.measurement_hold` (raw feedback, each channel
         holding its last sample).
     current : control.NonlinearIOSystem, optional
-        An ocean current, outputs ``v_c[0..2]`` (:func:`~auvtrack.blocks.current`); the
+        An ocean current, outputs ``v_c[0..2]`` (:func:`~auvtrack.current`); the
         default plant is then built with ``current=True``. A plant with ``v_c`` inputs and no
         current block gets still water (a zero current).
     extra : sequence of control.NonlinearIOSystem, optional
@@ -82,7 +89,7 @@ def closed_loop(vehicle, controller, reference, dt=0, *, disturbance=paper_distu
     Returns
     -------
     control.InterconnectedSystem
-        No external inputs; outputs are the signals of :data:`LOGGED_SIGNALS` that the
+        No external inputs; outputs are the signals of :data:`~auvtrack.blocks.LOGGED_SIGNALS` that the
         blocks produce, named as the signals (``eta[0]``, ..., ``u[7]``, ...).
     """
     if allocator is None:

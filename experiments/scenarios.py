@@ -1,4 +1,4 @@
-"""The paper's Section 5 experiments as data (PAPER-SPEC.md, "Simulation setup")."""
+"""The paper's Section 5 experiments as data (docs/paper.md, "Section 5's set-up")."""
 
 from dataclasses import dataclass, field
 
@@ -38,7 +38,7 @@ class Scenario:
     current : tuple, optional
         ``(speed m/s, direction deg from north)`` of a constant ocean current (issue 14).
     faults : tuple of dict
-        Thruster faults (:func:`~auvtrack.plant.propulsion.parse_faults`).
+        Thruster faults (``parse_faults``).
     sensor_faults : tuple of SensorFault
         Sensors misbehaving over time windows (:class:`~auvtrack.blocks.navigation.sensors.SensorFault`);
         they matter to a run whose feedback goes through the sensors.
@@ -117,7 +117,13 @@ EXTENSIONS = {
 
 
 def get_scenario(name):
-    """The scenario called ``name`` (:data:`SCENARIOS`, or an extension of :data:`EXTENSIONS`)."""
+    """The scenario called ``name`` (:data:`SCENARIOS`, or an extension of :data:`EXTENSIONS`).
+
+    Parameters
+    ----------
+    name : str
+        The scenario's name.
+    """
     try:
         return SCENARIOS[name] if name in SCENARIOS else EXTENSIONS[name]
     except KeyError:

@@ -2,7 +2,7 @@
 
     M nu_dot + C(nu) nu + D(nu) nu + g(eta) + tau_d = tau                        (29)
 
-(Eq. (29) as printed has a typo; ``tau_d`` stands on the left, so a positive
+(docs/paper.md, "Errata": eq. (29) as printed has a typo; ``tau_d`` stands on the left, so a positive
 disturbance opposes a positive control.) The functions are pure: they write only into the
 optional ``out`` array (as NumPy's do), which must not be one of their inputs.
 """
@@ -32,7 +32,7 @@ __all__ = [
 class Model(NamedTuple):
     """The arrays and numbers that eq. (29) needs, as the compiled kernels take them.
 
-    A vehicle's is :attr:`Vehicle.model`. A named tuple of arrays and floats, so that numba
+    A vehicle's is ``Vehicle.model``. A named tuple of arrays and floats, so that numba
     passes it to compiled code as it is (a ``Vehicle`` holds strings and dictionaries too).
     """
 
@@ -387,7 +387,7 @@ def state_derivative(model, x, tau, tau_d, out=None, v_c=None):
     out : ndarray, shape (12,), optional
         Must not be ``x``.
     v_c : ndarray, shape (3,), optional
-        Ocean current in NED (m/s), :func:`current_force_balance`. None or zero: still water,
+        Ocean current in NED (m/s), ``current_force_balance``. None or zero: still water,
         the paper's model, computed as before to the bit.
 
     Returns

@@ -1,5 +1,5 @@
 """ANITSMC and APISM: adaptive non-singular integral terminal sliding mode control (eqs. 34-45,
-Remarks 7-8), with the boundary-layer robust term of Section 5 and the errata of PAPER-SPEC.md.
+Remarks 7-8), with the boundary-layer robust term of Section 5 and the errata of docs/paper.md.
 
 One implementation serves both: APISM is ANITSMC with ``q1 = q2`` (exponent 1).
 """
@@ -71,7 +71,7 @@ def virtual_velocity(gains, eta, nu, eta_d, eta_d_dot, eta_d_ddot, z_eta):
 
     ``w = eta_d_dot - K1 eta~ - K2 int eta~`` and, along ``eta_dot = J nu``,
     ``nu_c_dot = -J^-1 Jdot J^-1 w + J^-1 (eta_d_ddot - K1 (J nu - eta_d_dot) - K2 eta~)``
-    (PAPER-SPEC.md; not in the paper).
+    (docs/paper.md, "Errata"; not in the paper).
 
     Parameters
     ----------
@@ -280,7 +280,7 @@ class ControlLaw:
     """The control law of eqs. (35)-(45) for one nominal vehicle and one set of gains.
 
     Pure functions of the controller state ``xc = [z_eta (6), z_nu (6), lam (3)]`` and the
-    inputs, all through :func:`control_law`; the blocks of :func:`anitsmc` call the same.
+    inputs, all through ``control_law``; the blocks of :func:`anitsmc` call the same.
 
     Parameters
     ----------
@@ -318,9 +318,9 @@ class ControlLaw:
         info : dict
             ``s``, ``nu_tilde``, ``nu_c``, ``Psi``, ``tau0``, ``tau1``, ``tau2``.
 
-        See Also
-        --------
-        control_law
+        Notes
+        -----
+        The same terms as ``control_law``, the compiled entry point the blocks call.
         """
         u = np.concatenate([np.asarray(a, dtype=float) for a in (eta, nu, eta_d, eta_d_dot, eta_d_ddot)])
         out = _control_terms(self.model, self.arrays, kernel_array(xc), u)
@@ -435,6 +435,19 @@ def apism(vehicle_nominal, gains=None, dt=0, name="controller", zero_s=False):
     """APISM (Remark 8, eqs. 77-78): :func:`anitsmc` with ``q1 = q2 = 1``.
 
     ``gains`` (default Table 1) keeps its other entries; its ``q1``, ``q2`` are replaced.
+
+    Parameters
+    ----------
+    vehicle_nominal : Vehicle
+        The controller's model of the vehicle (the paper: the vehicle scaled by 0.8).
+    gains : Gains, optional
+        Table 1's gains by default; ``q1`` and ``q2`` are set to 1.
+    dt : float, optional
+        Sample time (s); 0 for the continuous controller.
+    name : str, optional
+        The block's name.
+    zero_s : bool, optional
+        Start on the sliding surface, ``s(0) = 0`` (not the paper's set-up).
     """
     gains = Gains() if gains is None else gains
     return anitsmc(vehicle_nominal, gains.replace(q1=1, q2=1), dt=dt, name=name, zero_s=zero_s)

@@ -84,7 +84,7 @@ def run(spec, out=None, workers=None, scheduler=None, executor="dask", progress=
     ----------
     spec : CampaignSpec, dict, TOML text or path to a .toml file
     out : str or Path, optional
-        Results folder (:class:`~auvtrack.experiments.campaign.store.ResultStore`): new, empty,
+        Results folder (``ResultStore``): new, empty,
         or this campaign's own. Rerunning with the same spec and ``out`` skips the batches
         already there (each verified against its checksum; a damaged one is flown again). None:
         a temporary folder, removed after.
@@ -196,7 +196,15 @@ def _fly_series(spec, run_number):
 
 
 def rerun(spec, run_number):
-    """Fly one run of a campaign alone: ``(row, Run)``, the same numbers as in the campaign."""
+    """Fly one run of a campaign alone: ``(row, Run)``, the same numbers as in the campaign.
+
+    Parameters
+    ----------
+    spec : CampaignSpec, dict, TOML text or path to a .toml file
+        The campaign.
+    run_number : int
+        The run to fly, ``0 <= run_number < spec.runs``.
+    """
     spec = _as_spec(spec)
     if not 0 <= run_number < spec.runs:
         raise ValueError(f"run {run_number}: the campaign has runs 0..{spec.runs - 1}")

@@ -84,7 +84,7 @@ class CampaignSpec:
         Time series kept for the ``keep_worst`` worst runs by ``keep_by`` (per controller),
         0 .. 1000.
     keep_by : str
-        A metric of :data:`METRIC_COLUMNS`.
+        A metric of ``METRIC_COLUMNS``.
     keep_runs : tuple of int
         Runs whose time series are kept besides.
     success_band : float
@@ -155,6 +155,11 @@ class CampaignSpec:
 def parse_spec(data):
     """A :class:`CampaignSpec` from TOML text or its parsed dict.
 
+    Parameters
+    ----------
+    data : str or dict
+        TOML text, or the dict it parses to.
+
     Raises
     ------
     ValueError
@@ -186,7 +191,13 @@ def parse_spec(data):
 
 
 def load_spec(path):
-    """A :class:`CampaignSpec` from a TOML file (``ValueError`` naming the file and field)."""
+    """A :class:`CampaignSpec` from a TOML file (``ValueError`` naming the file and field).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The TOML file.
+    """
     try:
         text = open(path, encoding="utf-8").read()
     except OSError as exc:
