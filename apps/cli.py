@@ -345,7 +345,7 @@ def build_parser():
                    help="lockstep (default: as fast as the loop goes) or realtime (on the wall clock)")
     p.add_argument("--out", default="results", help="output folder of sitl.json (default results/)")
     p.add_argument("--json", metavar="FILE", default=None,
-                   help="append the run's record to FILE instead of OUT/sitl.json (a JSON list of records)")
+                   help="append the run's record to FILE (a JSON list of records; default: OUT/sitl.json)")
     p.set_defaults(func=_cmd_sitl)
 
     p = command("warm", help="compile the kernels into numba's cache now, in parallel, rather than at the first "

@@ -207,7 +207,7 @@ def test_the_digest_and_the_kernel_check_cover_sub_folders_of_the_kernel_package
         assert proc.returncode == 0, proc.stderr[-2000:]
         return json.loads(proc.stdout)
 
-    nested.parent.mkdir()
+    nested.parent.mkdir(exist_ok=True)
     nested.write_text("X = 1\n")
     first, is_kernel, outside_is_kernel, where = child()
     assert is_kernel and not outside_is_kernel
