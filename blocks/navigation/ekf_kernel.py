@@ -3,10 +3,11 @@ update and output in compiled form, for the compiled loop.
 
 The same filter as the block's Python path: the same process model (one Euler step of the
 controller's nominal model, :func:`~auvtrack.plant.state_derivative`, with the acceleration
-bias when augmented), its forward-difference Jacobian, the same per-group chi-square gate with
-its reset, the same wrapped angle residuals and state layout. What is written out here is
-filterpy's ``ExtendedKalmanFilter`` update (Joseph form) and prediction, which numba cannot
-compile; the tests check the two step by step to 1e-9.
+bias when augmented), its forward-difference Jacobian (:func:`process_jacobian`, which the
+Python path calls too), the same per-group chi-square gate with its reset, the same wrapped angle
+residuals and state layout. filterpy's ``ExtendedKalmanFilter`` update (Joseph form) and
+prediction, which numba cannot compile, are :mod:`auvtrack.blocks.navigation.kalman`'s here; the
+tests check the two step by step to 1e-9.
 """
 
 from typing import NamedTuple
@@ -16,8 +17,9 @@ import numpy as np
 from ...core.angles import wrapped
 from ...core.jit import mat_mat, mat_vec, njit, spd_inverse
 from ...plant.dynamics import Model, state_derivative
+from .kalman import forward_difference_jacobian, joseph_update
 
-__all__ = ["EkfParams", "ekf_kernel_output", "ekf_kernel_update"]
+__all__ = ["EkfParams", "ekf_kernel_output", "ekf_kernel_update", "process_jacobian"]
 
 
 class EkfParams(NamedTuple):
@@ -46,6 +48,13 @@ def _predicted(x, tau, p):
     for i in range(12):
         out[i] += p.dt * (xdot[i] + (x[6 + i] if i >= 6 and p.nx > 12 else 0.0))
     return out
+
+
+@njit(inline="never")
+def process_jacobian(x, tau, p):
+    """The one-step prediction of ``x`` under the wrench ``tau`` (N, N m) and its forward-difference
+    Jacobian: ``(x_next, F)``, for the kernel and the block's Python path."""
+    return forward_difference_jacobian(_predicted, x, tau, p)
 
 
 @njit
@@ -105,20 +114,11 @@ def ekf_kernel_update(t, xs, u, p):
             y[j] = z[idx[j]] - x[idx[j]]
             if 3 <= idx[j] <= 5:
                 y[j] = wrapped(y[j])
-        PHT = mat_mat(P, H.T)
-        K = mat_mat(PHT, spd_inverse(mat_mat(H, PHT) + R))
-        x = x + mat_vec(K, y)
-        I_KH = np.eye(nx) - mat_mat(K, H)
-        P = mat_mat(mat_mat(I_KH, P), I_KH.T) + mat_mat(mat_mat(K, R), K.T)
+        _, dx, P = joseph_update(P, H, R, y, np.inf)         # the groups were gated above
+        x = x + dx
     n_u = p.u_min.size
     tau = mat_vec(p.B, np.minimum(np.maximum(u[12:12 + n_u], p.u_min), p.u_max))
-    fx0 = _predicted(x, tau, p)
-    F = np.empty((nx, nx))
-    for i in range(nx):
-        h = 1e-6 * max(1.0, abs(x[i]))
-        xp = x.copy()
-        xp[i] += h
-        F[:, i] = (_predicted(xp, tau, p) - fx0) / h
+    fx0, F = process_jacobian(x, tau, p)
     P = mat_mat(mat_mat(F, P), F.T) + p.Q
     out = np.empty(xs.size)
     out[:nx] = fx0

@@ -27,7 +27,7 @@ from ...core.jit import kernel_array, njit
 from ...core.signals import signal_labels
 from ...plant import J1, J2, J_inv, state_derivative
 from ...plant.propulsion import clip_thrust
-from .ekf_kernel import EkfParams, ekf_kernel_output, ekf_kernel_update
+from .ekf_kernel import EkfParams, ekf_kernel_output, ekf_kernel_update, process_jacobian
 from .sensors import DEFAULT_SUITE, validate_suite
 
 __all__ = ["estimator", "measurement_hold", "ESTIMATORS", "default_process_noise", "estimator_counters"]
@@ -183,6 +183,16 @@ def estimator(vehicle_nominal, dt=0.01, kind="ukf", suite=None, Q=None, P0=None,
     def direct(ch, zg, x):
         return ch, zg, np.diag(R_diag[ch])
 
+    if kind == "ekf":
+        channels = np.full((n_groups, 12), -1, dtype=np.int64)
+        for gi, (ch, *_) in enumerate(groups):
+            channels[gi, :ch.size] = ch
+        ekf_params = EkfParams(
+            float(dt), vehicle_nominal.model, np.ascontiguousarray(B, float), np.asarray(lo, float),
+            np.asarray(hi, float), nx, np.ascontiguousarray(Q), R_diag.copy(), channels,
+            np.array([ch.size for ch, *_ in groups], dtype=np.int64), gate is not None,
+            np.array([np.inf if thr is None else thr for thr in thresholds]), int(gate_reset))
+
     if kind == "ukf":
         points = MerweScaledSigmaPoints(nx, alpha=0.5, beta=2.0, kappa=0.0)
         f = UnscentedKalmanFilter(dim_x=nx, dim_z=12, dt=dt, hx=None, fx=lambda x, dt, u: process_model(x, u),
@@ -210,15 +220,8 @@ def estimator(vehicle_nominal, dt=0.01, kind="ukf", suite=None, Q=None, P0=None,
         f.Q = Q
 
         def jacobian(x, u):
-            tau = thrust_wrench(u)                   # held over the step: once, not per column
-            fx0 = predicted(x, tau)
-            F = np.empty((nx, nx))
-            for i in range(nx):
-                h = 1e-6 * max(1.0, abs(x[i]))
-                xp = x.copy()
-                xp[i] += h
-                F[:, i] = (predicted(xp, tau) - fx0) / h
-            return fx0, F
+            # the kernel's prediction and Jacobian, the wrench held over the step
+            return process_jacobian(kernel_array(x), kernel_array(thrust_wrench(u)), ekf_params)
 
         def filt_step(x, P, z, u, gate_state):
             f.x, f.P = x.copy(), P.copy()
@@ -294,16 +297,7 @@ def estimator(vehicle_nominal, dt=0.01, kind="ukf", suite=None, Q=None, P0=None,
             x0 = np.concatenate((x0[:6], J1(*x0[3:6]) @ x0[6:9], J2(x0[3], x0[4]) @ x0[9:12]))
         return np.concatenate((x0, np.zeros(nb), P0.ravel(), np.zeros(2 * n_groups + 1)))
 
-    kernel = None
-    if kind == "ekf":
-        channels = np.full((n_groups, 12), -1, dtype=np.int64)
-        for gi, (ch, *_) in enumerate(groups):
-            channels[gi, :ch.size] = ch
-        kernel = BlockKernel(ekf_kernel_output, ekf_kernel_update, EkfParams(
-            float(dt), vehicle_nominal.model, np.ascontiguousarray(B, float), np.asarray(lo, float),
-            np.asarray(hi, float), nx, np.ascontiguousarray(Q), R_diag.copy(), channels,
-            np.array([ch.size for ch, *_ in groups], dtype=np.int64), gate is not None,
-            np.array([np.inf if thr is None else thr for thr in thresholds]), int(gate_reset)))
+    kernel = None if kind != "ekf" else BlockKernel(ekf_kernel_output, ekf_kernel_update, ekf_params)
 
     states = (signal_labels("x_hat", nx) + signal_labels("P", nx * nx) + signal_labels("streak", n_groups)
               + signal_labels("rejected", n_groups) + ["missing"])

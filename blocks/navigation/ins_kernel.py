@@ -3,9 +3,10 @@ update and output in compiled form, for the compiled loop.
 
 The same filter as the block's Python path, :class:`~auvtrack.blocks.navigation.ins.InertialFilter`:
 the same mechanisation and error dynamics (:mod:`auvtrack.blocks.navigation.strapdown`, called by both),
-the same measurement models, gates and state layout. What is written out here is the Kalman
-algebra that the Python path takes from filterpy (``KalmanFilter.predict`` and its Joseph-form
-``update``), which numba cannot compile; the tests check the two step by step to 1e-9.
+the same measurement models, gates and state layout. The Kalman algebra that the Python path
+takes from filterpy (``KalmanFilter.predict`` and its Joseph-form ``update``), which numba cannot
+compile, is :mod:`auvtrack.blocks.navigation.kalman`'s here; the tests check the two step by step
+to 1e-9.
 """
 
 import math
@@ -14,9 +15,10 @@ from typing import NamedTuple
 import numpy as np
 
 from ...core.angles import wrapped
-from ...core.jit import mat_mat, mat_vec, njit, spd_inverse
+from ...core.jit import mat_mat, njit
 from ...plant.kinematics import skew
 from ...plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
+from .kalman import joseph_update
 from .strapdown import (error_dynamics, euler_noise_in_body, quaternion_multiply, rotation_vector_between_one,
                         rotation_vector_quaternion, strapdown_step)
 
@@ -45,22 +47,16 @@ class InsParams(NamedTuple):
 @njit(inline="never")          # four call sites: compiled once, called (a call costs nothing beside its 15 x 15 products)
 def _correct(residual, H, R, threshold, nominal, P):
     """Gate one aiding's innovation; if accepted (NIS at most ``threshold``), filterpy's
-    ``KalmanFilter.update`` from a zero error state (Joseph form) and the error injected into
-    the nominal state ``[p, v, q, b_a, b_g]`` (16, in place). Returns ``(nis, P)``."""
-    PHT = mat_mat(P, H.T)
-    S_inv = spd_inverse(mat_mat(H, PHT) + R)
-    nis = residual @ mat_vec(S_inv, residual)
+    ``KalmanFilter.update`` from a zero error state (:func:`~auvtrack.blocks.navigation.kalman.joseph_update`) and the error
+    injected into the nominal state ``[p, v, q, b_a, b_g]`` (16, in place). Returns ``(nis, P)``."""
+    nis, dx, P_posterior = joseph_update(P, H, R, residual, threshold)
     if nis > threshold:
         return nis, P
-    K = mat_mat(PHT, S_inv)
-    dx = mat_vec(K, residual)
-    I_KH = np.eye(15) - mat_mat(K, H)
-    P = mat_mat(mat_mat(I_KH, P), I_KH.T) + mat_mat(mat_mat(K, R), K.T)
     nominal[0:6] += dx[0:6]
     q = quaternion_multiply(nominal[6:10], rotation_vector_quaternion(dx[6:9]))
     nominal[6:10] = q / math.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
     nominal[10:16] += dx[9:15]
-    return nis, P
+    return nis, P_posterior
 
 
 @njit(inline="never")
