@@ -15,9 +15,9 @@ What is filterpy's and what is written here: the covariance prediction and the m
 update are filterpy's ``KalmanFilter`` (its update is the Joseph form, so ``P`` stays symmetric
 positive definite with a gated, possibly suboptimal gain); the mechanisation, the error
 dynamics' Jacobian, the measurement models and the injection of the error into the nominal
-state are an error-state filter's own and have no filterpy counterpart (the first two are
-compiled functions in :mod:`.strapdown`, which the block's kernel, :mod:`.ins_kernel`,
-calls too; the kernel writes filterpy's part out, and is checked against this filter).
+state are an error-state filter's own and have no filterpy counterpart (compiled functions in
+:mod:`.strapdown` and :mod:`.aiding`, which the block's kernel, :mod:`.ins_kernel`, calls too;
+the kernel takes filterpy's part from :mod:`.kalman`, and is checked against this filter).
 """
 
 import dataclasses
@@ -33,10 +33,11 @@ from ...core.jit import kernel_array, njit
 from ...core.signals import signal_labels
 from ...plant.kinematics import skew
 from ...plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
+from .aiding import attitude_model, depth_model, dvl_model, position_fix_model
 from .imu import GRAVITY, TACTICAL_MEMS, ImuErrors
 from .ins_kernel import N_AIDINGS, N_NOMINAL, InsParams, ins_kernel_output, ins_kernel_update
 from .sensors import DEFAULT_SUITE, validate_suite
-from .strapdown import (error_dynamics, euler_noise_in_body, quaternion_multiply, rotation_vector_between_one,
+from .strapdown import (error_dynamics, quaternion_multiply, rotation_vector_between_one,
                         rotation_vector_quaternion, strapdown_step)
 
 __all__ = ["InsState", "mechanise", "error_transition", "InertialFilter", "ins_estimator", "ins_logged_states",
@@ -168,35 +169,21 @@ class InertialFilter:
 
     def dvl(self, v_b, std):
         """Correct with a DVL body velocity ``v_b`` (m/s), noise ``std`` (m/s)."""
-        R = quaternion_rotation(self.state.q)
-        predicted = R.T @ self.state.v
-        H = np.zeros((3, 15))
-        H[:, 3:6] = R.T
-        H[:, 6:9] = skew(predicted)
-        return self._correct("dvl", np.asarray(v_b, float) - predicted, H, np.eye(3) * std ** 2)
+        s = self.state
+        return self._correct("dvl", *dvl_model(s.v, s.q, kernel_array(v_b), float(std)))
 
     def depth(self, z, std):
         """Correct with a pressure depth ``z`` (m, down), noise ``std`` (m)."""
-        H = np.zeros((1, 15))
-        H[0, 2] = 1.0
-        return self._correct("depth", [z - self.state.p[2]], H, np.array([[std ** 2]]))
+        return self._correct("depth", *depth_model(self.state.p, float(z), float(std)))
 
     def position_fix(self, xy, std):
         """Correct with a horizontal position fix ``(x, y)`` (m, NED), noise ``std`` (m)."""
-        H = np.zeros((2, 15))
-        H[0, 0] = H[1, 1] = 1.0
-        return self._correct("fix", np.asarray(xy, float) - self.state.p[:2], H, np.eye(2) * std ** 2)
+        return self._correct("fix", *position_fix_model(self.state.p, kernel_array(xy), float(std)))
 
     def attitude(self, euler, std):
-        """Correct with an AHRS attitude (roll, pitch, heading, rad), noise ``std`` (3, rad): the
-        residual is the body-frame rotation from the estimate to the measurement, so angles
-        need no wrapping, and its noise the Euler angles' mapped into the body frame
-        (:func:`~auvtrack.blocks.navigation.strapdown.euler_noise_in_body`)."""
-        residual = rotation_vector_between(self.state.q, np.array(quaternion_from_euler(*euler)))
-        H = np.zeros((3, 15))
-        H[:, 6:9] = np.eye(3)
-        R = euler_noise_in_body(float(euler[0]), float(euler[1]), kernel_array(std))
-        return self._correct("attitude", residual, H, R)
+        """Correct with an AHRS attitude (roll, pitch, heading, rad), noise ``std`` (3, rad)
+        (:func:`~auvtrack.blocks.navigation.aiding.attitude_model`)."""
+        return self._correct("attitude", *attitude_model(self.state.q, kernel_array(euler), kernel_array(std)))
 
     def estimate(self, w_m=None):
         """``(eta_hat, nu_hat)``: pose (m, rad) and body velocity; the angular velocity is the

@@ -3,10 +3,10 @@ update and output in compiled form, for the compiled loop.
 
 The same filter as the block's Python path, :class:`~auvtrack.blocks.navigation.ins.InertialFilter`:
 the same mechanisation and error dynamics (:mod:`auvtrack.blocks.navigation.strapdown`, called by both),
-the same measurement models, gates and state layout. The Kalman algebra that the Python path
-takes from filterpy (``KalmanFilter.predict`` and its Joseph-form ``update``), which numba cannot
-compile, is :mod:`auvtrack.blocks.navigation.kalman`'s here; the tests check the two step by step
-to 1e-9.
+the same measurement models (:mod:`auvtrack.blocks.navigation.aiding`, called by both), gates and
+state layout. The Kalman algebra that the Python path takes from filterpy (``KalmanFilter.predict``
+and its Joseph-form ``update``), which numba cannot compile, is
+:mod:`auvtrack.blocks.navigation.kalman`'s here; the tests check the two step by step to 1e-9.
 """
 
 import math
@@ -16,11 +16,10 @@ import numpy as np
 
 from ...core.angles import wrapped
 from ...core.jit import mat_mat, njit
-from ...plant.kinematics import skew
-from ...plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
+from ...plant.quaternion import euler_from_quaternion, quaternion_rotation
+from .aiding import attitude_model, depth_model, dvl_model, position_fix_model
 from .kalman import joseph_update
-from .strapdown import (error_dynamics, euler_noise_in_body, quaternion_multiply, rotation_vector_between_one,
-                        rotation_vector_quaternion, strapdown_step)
+from .strapdown import error_dynamics, quaternion_multiply, rotation_vector_quaternion, strapdown_step
 
 __all__ = ["InsParams", "ins_kernel_output", "ins_kernel_update", "N_NOMINAL", "N_AIDINGS"]
 
@@ -68,37 +67,24 @@ def ins_kernel_update(t, x, u, p):
     refused = x[N_NOMINAL + 225:N_NOMINAL + 225 + N_AIDINGS].copy()
     nis = x[N_NOMINAL + 225 + N_AIDINGS:N_NOMINAL + 225 + 2 * N_AIDINGS].copy()
     z, std = u[:12], p.std
-    # the aidings in AIDING_CHANNELS' order, each (residual, H, R) when its sample came
+    # the aidings in AIDING_CHANNELS' order, each when its sample came
     for aid in range(N_AIDINGS):
-        if aid == 0:                                        # position fix (x, y)
+        if aid == 0:
             if not (np.isfinite(z[0]) and np.isfinite(z[1])):
                 continue
-            H = np.zeros((2, 15))
-            H[0, 0] = H[1, 1] = 1.0
-            residual, R = z[0:2] - nominal[0:2], np.eye(2) * std[0] ** 2
-        elif aid == 1:                                      # depth
+            residual, H, R = position_fix_model(nominal[0:3], z[0:2], std[0])
+        elif aid == 1:
             if not np.isfinite(z[2]):
                 continue
-            H = np.zeros((1, 15))
-            H[0, 2] = 1.0
-            residual, R = np.array([z[2] - nominal[2]]), np.eye(1) * std[2] ** 2
-        elif aid == 2:                                      # attitude: the body-frame rotation to it
+            residual, H, R = depth_model(nominal[0:3], z[2], std[2])
+        elif aid == 2:
             if not (np.isfinite(z[3]) and np.isfinite(z[4]) and np.isfinite(z[5])):
                 continue
-            H = np.zeros((3, 15))
-            H[:, 6:9] = np.eye(3)
-            measured = np.array(quaternion_from_euler(z[3], z[4], z[5]))
-            residual = rotation_vector_between_one(nominal[6:10], measured)
-            R = euler_noise_in_body(z[3], z[4], std[3:6])
-        else:                                               # DVL body velocity
+            residual, H, R = attitude_model(nominal[6:10], z[3:6], std[3:6])
+        else:
             if not (np.isfinite(z[6]) and np.isfinite(z[7]) and np.isfinite(z[8])):
                 continue
-            Rq = quaternion_rotation(nominal[6:10])
-            predicted = Rq.T @ nominal[3:6]
-            H = np.zeros((3, 15))
-            H[:, 3:6] = Rq.T
-            H[:, 6:9] = skew(predicted)
-            residual, R = z[6:9] - predicted, np.eye(3) * std[6] ** 2
+            residual, H, R = dvl_model(nominal[3:6], nominal[6:10], z[6:9], std[6])
         nis[aid], P = _correct(residual, H, R, p.thresholds[aid], nominal, P)
         if nis[aid] > p.thresholds[aid]:
             refused[aid] += 1.0
