@@ -35,7 +35,10 @@ from ...plant.kinematics import skew
 from ...plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
 from .aiding import attitude_model, depth_model, dvl_model, position_fix_model
 from .imu import GRAVITY, TACTICAL_MEMS, ImuErrors
-from .ins_kernel import N_AIDINGS, N_NOMINAL, InsParams, ins_kernel_output, ins_kernel_update
+from .ins_kernel import InsParams, ins_kernel_output, ins_kernel_update
+from .ins_layout import (ACCEL_BIAS, AIDINGS, COVARIANCE, ERROR_ACCEL_BIAS, ERROR_ATTITUDE, ERROR_GYRO_BIAS,
+                         ERROR_POSITION, ERROR_VELOCITY, GYRO_BIAS, HEADING, N_ERROR, N_STATES, NIS, POSITION,
+                         QUATERNION, RATE, REFUSED, VELOCITY)
 from .sensors import DEFAULT_SUITE, validate_suite
 from .strapdown import (error_dynamics, quaternion_multiply, rotation_vector_between_one,
                         rotation_vector_quaternion, strapdown_step)
@@ -119,7 +122,7 @@ class InertialFilter:
         if P0_std is None:
             P0_std = np.r_[[0.1] * 3, [0.05] * 3, [0.01] * 3, [errors.accel_bias_std] * 3,
                            [errors.gyro_bias_std] * 3]
-        self.kf = KalmanFilter(dim_x=15, dim_z=3)
+        self.kf = KalmanFilter(dim_x=N_ERROR, dim_z=3)
         self.kf.P = np.diag(np.asarray(P0_std, float) ** 2)
         self.rejected = {}
         self.nis = {}
@@ -139,7 +142,7 @@ class InertialFilter:
         """Propagate the nominal state and the error covariance over one IMU sample."""
         Phi, Q = error_transition(self.state, f_m, w_m, dt, self.errors)
         self.state = mechanise(self.state, f_m, w_m, dt, self.g)
-        self.kf.x = np.zeros((15, 1))
+        self.kf.x = np.zeros((N_ERROR, 1))
         self.kf.predict(F=Phi, Q=Q)
 
     def _correct(self, name, residual, H, R_noise):
@@ -152,20 +155,20 @@ class InertialFilter:
         if nis > self._threshold(residual.size):
             self.rejected[name] = self.rejected.get(name, 0) + 1
             return False
-        self.kf.x = np.zeros((15, 1))
+        self.kf.x = np.zeros((N_ERROR, 1))
         self.kf.update(residual, R=R_noise, H=H)
         self._inject(self.kf.x.ravel())
         return True
 
     def _inject(self, dx):
         s = self.state
-        s.p = s.p + dx[0:3]
-        s.v = s.v + dx[3:6]
-        q = quaternion_multiply(s.q, rotation_vector_quaternion(dx[6:9]))
+        s.p = s.p + dx[ERROR_POSITION]
+        s.v = s.v + dx[ERROR_VELOCITY]
+        q = quaternion_multiply(s.q, rotation_vector_quaternion(dx[ERROR_ATTITUDE]))
         s.q = q / np.linalg.norm(q)
-        s.b_a = s.b_a + dx[9:12]
-        s.b_g = s.b_g + dx[12:15]
-        self.kf.x = np.zeros((15, 1))
+        s.b_a = s.b_a + dx[ERROR_ACCEL_BIAS]
+        s.b_g = s.b_g + dx[ERROR_GYRO_BIAS]
+        self.kf.x = np.zeros((N_ERROR, 1))
 
     def dvl(self, v_b, std):
         """Correct with a DVL body velocity ``v_b`` (m/s), noise ``std`` (m/s)."""
@@ -222,8 +225,7 @@ def gate_threshold(gate, dof):
     return float(chi2.ppf(gate, dof))
 
 
-_N_STATES = N_NOMINAL + 15 * 15 + 2 * len(AIDING_CHANNELS)   # ... P, each aiding's refused count and last NIS
-assert list(AIDING_CHANNELS) == ["fix", "depth", "attitude", "dvl"] and N_AIDINGS == len(AIDING_CHANNELS)  # the kernel's order
+assert tuple(AIDING_CHANNELS) == AIDINGS        # the kernel's order
 
 
 def ins_logged_states(X):
@@ -233,27 +235,30 @@ def ins_logged_states(X):
     of its samples the gate refused so far, and ``nis_<aid>`` (N), the normalised innovation
     squared of its latest sample (held between samples; 0 before the first)."""
     X = np.asarray(X)
-    out = {"p": X[0:3], "v": X[3:6], "q": X[6:10], "b_a": X[10:13], "b_g": X[13:16],
-           "P": X[N_NOMINAL:N_NOMINAL + 225].T.reshape(-1, 15, 15)}
-    for i, aid in enumerate(AIDING_CHANNELS):
-        out[f"refused_{aid}"] = X[N_NOMINAL + 225 + i]
-        out[f"nis_{aid}"] = X[N_NOMINAL + 225 + len(AIDING_CHANNELS) + i]
+    out = {"p": X[POSITION], "v": X[VELOCITY], "q": X[QUATERNION], "b_a": X[ACCEL_BIAS], "b_g": X[GYRO_BIAS],
+           "P": X[COVARIANCE].T.reshape(-1, N_ERROR, N_ERROR)}
+    for aid, refused, nis in zip(AIDINGS, X[REFUSED], X[NIS]):
+        out[f"refused_{aid}"], out[f"nis_{aid}"] = refused, nis
     return out
 
 
 def _unpack(filt, x):
     s = filt.state
-    s.p, s.v, s.q, s.b_a, s.b_g = x[0:3].copy(), x[3:6].copy(), x[6:10].copy(), x[10:13].copy(), x[13:16].copy()
-    filt.kf.P = x[N_NOMINAL:N_NOMINAL + 225].reshape(15, 15).copy()
-    filt.rejected = {k: int(x[N_NOMINAL + 225 + i]) for i, k in enumerate(AIDING_CHANNELS)}
+    s.p, s.v, s.q = x[POSITION].copy(), x[VELOCITY].copy(), x[QUATERNION].copy()
+    s.b_a, s.b_g = x[ACCEL_BIAS].copy(), x[GYRO_BIAS].copy()
+    filt.kf.P = x[COVARIANCE].reshape(N_ERROR, N_ERROR).copy()
+    filt.rejected = {k: int(n) for k, n in zip(AIDINGS, x[REFUSED])}
     filt.nis = {}
 
 
 def _pack(filt, w_hat, psi, last_nis):
     s = filt.state
-    nis = [filt.nis[k][-1] if filt.nis.get(k) else last_nis[i] for i, k in enumerate(AIDING_CHANNELS)]
-    return np.r_[s.p, s.v, s.q, s.b_a, s.b_g, w_hat, psi, filt.kf.P.ravel(),
-                 [filt.rejected.get(k, 0) for k in AIDING_CHANNELS], nis]
+    x = np.empty(N_STATES)
+    x[POSITION], x[VELOCITY], x[QUATERNION], x[ACCEL_BIAS], x[GYRO_BIAS] = s.p, s.v, s.q, s.b_a, s.b_g
+    x[RATE], x[HEADING], x[COVARIANCE] = w_hat, psi, filt.kf.P.ravel()
+    x[REFUSED] = [filt.rejected.get(k, 0) for k in AIDINGS]
+    x[NIS] = [filt.nis[k][-1] if filt.nis.get(k) else last_nis[i] for i, k in enumerate(AIDINGS)]
+    return x
 
 
 def ins_estimator(dt, suite=None, errors=TACTICAL_MEMS, gate=0.999, P0_std=None, noise_margin=(1.0, 1.25),
@@ -311,9 +316,9 @@ def ins_estimator(dt, suite=None, errors=TACTICAL_MEMS, gate=0.999, P0_std=None,
                               np.array([filt._threshold(len(ch)) for ch in AIDING_CHANNELS.values()]))
 
     def output(t, x, u, params):
-        R = quaternion_rotation(x[6:10])
-        euler = euler_from_quaternion(*x[6:10])
-        return np.r_[x[0:3], euler[0], euler[1], x[19], R.T @ x[3:6], x[16:19]]
+        R = quaternion_rotation(x[QUATERNION])
+        euler = euler_from_quaternion(*x[QUATERNION])
+        return np.r_[x[POSITION], euler[0], euler[1], x[HEADING], R.T @ x[VELOCITY], x[RATE]]
 
     def update(t, x, u, params):
         _unpack(filt, x)
@@ -327,24 +332,24 @@ def ins_estimator(dt, suite=None, errors=TACTICAL_MEMS, gate=0.999, P0_std=None,
         if np.all(np.isfinite(z[6:9])):
             filt.dvl(z[6:9], std[6])
         f_m, w_m = u[12:15], u[15:18]
-        w_hat = x[16:19]
+        w_hat = x[RATE]
         if np.all(np.isfinite(f_m)) and np.all(np.isfinite(w_m)):
             filt.predict(f_m, w_m, dt)
             w_hat = w_m - filt.state.b_g
         psi = euler_from_quaternion(*filt.state.q)[2]
-        return _pack(filt, w_hat, float(unwrap_angle(psi, x[19])), x[N_NOMINAL + 225 + len(AIDING_CHANNELS):])
+        return _pack(filt, w_hat, float(unwrap_angle(psi, x[HEADING])), x[NIS])
 
     def initial_state(vehicle_state, reference):
         if vehicle_state is None:
             raise ValueError(f"block '{name}': initial_state needs the vehicle's initial state [eta0, nu0]")
         start = InertialFilter(vehicle_state[:6], vehicle_state[6:12], P0_std=P0_std, errors=errors, gate=gate)
         start.kf.P = P0.copy()
-        return _pack(start, np.asarray(vehicle_state[9:12], float), float(vehicle_state[5]), np.zeros(len(AIDING_CHANNELS)))
+        return _pack(start, np.asarray(vehicle_state[9:12], float), float(vehicle_state[5]), np.zeros(len(AIDINGS)))
 
     states = (signal_labels("p", 3) + signal_labels("v", 3) + signal_labels("q", 4) + signal_labels("b_a", 3)
-              + signal_labels("b_g", 3) + signal_labels("w_hat", 3) + ["psi"] + signal_labels("P", 225)
+              + signal_labels("b_g", 3) + signal_labels("w_hat", 3) + ["psi"] + signal_labels("P", N_ERROR * N_ERROR)
               + [f"refused_{k}" for k in AIDING_CHANNELS] + [f"nis_{k}" for k in AIDING_CHANNELS])
-    assert len(states) == _N_STATES
+    assert len(states) == N_STATES
     return Block(update, output,
                  inputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6) + signal_labels("f_m", 3)
                  + signal_labels("w_m", 3),

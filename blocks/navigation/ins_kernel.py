@@ -18,15 +18,13 @@ from ...core.angles import wrapped
 from ...core.jit import mat_mat, njit
 from ...plant.quaternion import euler_from_quaternion, quaternion_rotation
 from .aiding import attitude_model, depth_model, dvl_model, position_fix_model
+from .ins_layout import (ACCEL_BIAS, COVARIANCE, ERROR_ACCEL_BIAS, ERROR_ATTITUDE, ERROR_GYRO_BIAS, ERROR_POSITION,
+                         ERROR_VELOCITY, GYRO_BIAS, HEADING, N_AIDINGS, N_ERROR, NIS, NOMINAL, POSITION, QUATERNION, RATE,
+                         REFUSED, VELOCITY)
 from .kalman import joseph_update
 from .strapdown import error_dynamics, quaternion_multiply, rotation_vector_quaternion, strapdown_step
 
-__all__ = ["InsParams", "ins_kernel_output", "ins_kernel_update", "N_NOMINAL", "N_AIDINGS"]
-
-#: p, v, q, b_a, b_g, the rate, the continuous heading: the states before ``P``.
-N_NOMINAL = 3 + 3 + 4 + 3 + 3 + 3 + 1
-#: The aidings, in the order the filter applies them: fix, depth, attitude, DVL.
-N_AIDINGS = 4
+__all__ = ["InsParams", "ins_kernel_output", "ins_kernel_update"]
 
 
 class InsParams(NamedTuple):
@@ -47,14 +45,17 @@ class InsParams(NamedTuple):
 def _correct(residual, H, R, threshold, nominal, P):
     """Gate one aiding's innovation; if accepted (NIS at most ``threshold``), filterpy's
     ``KalmanFilter.update`` from a zero error state (:func:`~auvtrack.blocks.navigation.kalman.joseph_update`) and the error
-    injected into the nominal state ``[p, v, q, b_a, b_g]`` (16, in place). Returns ``(nis, P)``."""
+    injected into the nominal state (:data:`~auvtrack.blocks.navigation.ins_layout.NOMINAL`, in
+    place). Returns ``(nis, P)``."""
     nis, dx, P_posterior = joseph_update(P, H, R, residual, threshold)
     if nis > threshold:
         return nis, P
-    nominal[0:6] += dx[0:6]
-    q = quaternion_multiply(nominal[6:10], rotation_vector_quaternion(dx[6:9]))
-    nominal[6:10] = q / math.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
-    nominal[10:16] += dx[9:15]
+    nominal[POSITION] += dx[ERROR_POSITION]
+    nominal[VELOCITY] += dx[ERROR_VELOCITY]
+    q = quaternion_multiply(nominal[QUATERNION], rotation_vector_quaternion(dx[ERROR_ATTITUDE]))
+    nominal[QUATERNION] = q / math.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
+    nominal[ACCEL_BIAS] += dx[ERROR_ACCEL_BIAS]
+    nominal[GYRO_BIAS] += dx[ERROR_GYRO_BIAS]
     return nis, P_posterior
 
 
@@ -62,61 +63,63 @@ def _correct(residual, H, R, threshold, nominal, P):
 def ins_kernel_update(t, x, u, p):
     """The filter's next state: this instant's aiding samples, then the prediction to the next
     instant with the IMU's sample. Inputs ``[eta_m, nu_m, f_m, w_m]`` (NaN: no sample)."""
-    nominal = x[0:16].copy()
-    P = x[N_NOMINAL:N_NOMINAL + 225].copy().reshape(15, 15)
-    refused = x[N_NOMINAL + 225:N_NOMINAL + 225 + N_AIDINGS].copy()
-    nis = x[N_NOMINAL + 225 + N_AIDINGS:N_NOMINAL + 225 + 2 * N_AIDINGS].copy()
+    nominal = x[NOMINAL].copy()
+    P = x[COVARIANCE].copy().reshape(N_ERROR, N_ERROR)
+    refused = x[REFUSED].copy()
+    nis = x[NIS].copy()
     z, std = u[:12], p.std
-    # the aidings in AIDING_CHANNELS' order, each when its sample came
+    # the aidings in AIDINGS' order, each when its sample came
     for aid in range(N_AIDINGS):
         if aid == 0:
             if not (np.isfinite(z[0]) and np.isfinite(z[1])):
                 continue
-            residual, H, R = position_fix_model(nominal[0:3], z[0:2], std[0])
+            residual, H, R = position_fix_model(nominal[POSITION], z[0:2], std[0])
         elif aid == 1:
             if not np.isfinite(z[2]):
                 continue
-            residual, H, R = depth_model(nominal[0:3], z[2], std[2])
+            residual, H, R = depth_model(nominal[POSITION], z[2], std[2])
         elif aid == 2:
             if not (np.isfinite(z[3]) and np.isfinite(z[4]) and np.isfinite(z[5])):
                 continue
-            residual, H, R = attitude_model(nominal[6:10], z[3:6], std[3:6])
+            residual, H, R = attitude_model(nominal[QUATERNION], z[3:6], std[3:6])
         else:
             if not (np.isfinite(z[6]) and np.isfinite(z[7]) and np.isfinite(z[8])):
                 continue
-            residual, H, R = dvl_model(nominal[3:6], nominal[6:10], z[6:9], std[6])
+            residual, H, R = dvl_model(nominal[VELOCITY], nominal[QUATERNION], z[6:9], std[6])
         nis[aid], P = _correct(residual, H, R, p.thresholds[aid], nominal, P)
         if nis[aid] > p.thresholds[aid]:
             refused[aid] += 1.0
     f_m, w_m = u[12:15], u[15:18]
-    w_hat = x[16:19].copy()
+    w_hat = x[RATE].copy()
     if np.all(np.isfinite(f_m)) and np.all(np.isfinite(w_m)):
-        q, b_a, b_g = nominal[6:10], nominal[10:13], nominal[13:16]
+        q, b_a, b_g = nominal[QUATERNION], nominal[ACCEL_BIAS], nominal[GYRO_BIAS]
         Phi, Q = error_dynamics(q, b_a, b_g, f_m, w_m, p.dt, p.accel_noise, p.gyro_noise, p.accel_bias_std,
                                 p.gyro_bias_std, p.bias_time_constant)
-        pos, vel, q_next = strapdown_step(nominal[0:3], nominal[3:6], q, b_a, b_g, f_m, w_m, p.dt, p.g)
-        nominal[0:3], nominal[3:6], nominal[6:10] = pos, vel, q_next
+        pos, vel, q_next = strapdown_step(nominal[POSITION], nominal[VELOCITY], q, b_a, b_g, f_m, w_m, p.dt, p.g)
+        nominal[POSITION], nominal[VELOCITY], nominal[QUATERNION] = pos, vel, q_next
         P = mat_mat(mat_mat(Phi, P), Phi.T) + Q
-        w_hat = w_m - nominal[13:16]
-    psi = euler_from_quaternion(nominal[6], nominal[7], nominal[8], nominal[9])[2]
+        w_hat = w_m - nominal[GYRO_BIAS]
+    q = nominal[QUATERNION]
+    psi = euler_from_quaternion(q[0], q[1], q[2], q[3])[2]
     out = np.empty(x.size)
-    out[0:16] = nominal
-    out[16:19] = w_hat
-    out[19] = x[19] + wrapped(psi - x[19])                          # the heading, continuous
-    out[N_NOMINAL:N_NOMINAL + 225] = P.ravel()
-    out[N_NOMINAL + 225:N_NOMINAL + 225 + N_AIDINGS] = refused
-    out[N_NOMINAL + 225 + N_AIDINGS:] = nis
+    out[NOMINAL] = nominal
+    out[RATE] = w_hat
+    out[HEADING] = x[HEADING] + wrapped(psi - x[HEADING])          # the heading, continuous
+    out[COVARIANCE] = P.ravel()
+    out[REFUSED] = refused
+    out[NIS] = nis
     return out
 
 
 @njit(inline="never")
 def ins_kernel_output(t, x, u, p):
     """``[eta_hat, nu_hat]`` of the filter's state: pose (m, rad) and body velocity."""
-    R = quaternion_rotation(x[6:10])
-    phi, theta, _ = euler_from_quaternion(x[6], x[7], x[8], x[9])
+    q = x[QUATERNION]
+    R = quaternion_rotation(q)
+    phi, theta, _ = euler_from_quaternion(q[0], q[1], q[2], q[3])
     y = np.empty(12)
-    y[0:3] = x[0:3]
-    y[3], y[4], y[5] = phi, theta, x[19]
-    y[6:9] = R.T @ x[3:6]
-    y[9:12] = x[16:19]
+    y[0:3] = x[POSITION]
+    y[3], y[4], y[5] = phi, theta, x[HEADING]
+    y[6:9] = R.T @ x[VELOCITY]
+    y[9:12] = x[RATE]
     return y
