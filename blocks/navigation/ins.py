@@ -34,7 +34,7 @@ from ...core.signals import signal_labels
 from ...plant.kinematics import skew
 from ...plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation
 from .aiding import attitude_model, depth_model, dvl_model, position_fix_model
-from .imu import GRAVITY, TACTICAL_MEMS, ImuErrors
+from .imu import GRAVITY, TACTICAL_MEMS
 from .ins_kernel import InsParams, ins_kernel_output, ins_kernel_update
 from .ins_layout import (ACCEL_BIAS, AIDINGS, COVARIANCE, ERROR_ACCEL_BIAS, ERROR_ATTITUDE, ERROR_GYRO_BIAS,
                          ERROR_POSITION, ERROR_VELOCITY, GYRO_BIAS, HEADING, N_ERROR, N_STATES, NIS, POSITION,
