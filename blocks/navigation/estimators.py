@@ -116,8 +116,31 @@ def estimator(vehicle_nominal, dt=0.01, kind="ukf", suite=None, Q=None, P0=None,
         raise ValueError(f"estimator: kind must be one of {ESTIMATORS} (got {kind!r})")
     if bias_std is not None and kind == "kf":
         raise ValueError("estimator: bias_std needs a model (kind 'ukf' or 'ekf'); 'kf' uses kinematics only")
+    setup = _filter_setup(vehicle_nominal, dt, suite, Q, P0, gate, gate_reset, bias_std, name)
+    return {"ukf": _ukf_block, "ekf": _ekf_block, "kf": _kf_block}[kind](setup)
+
+
+class _FilterSetup(NamedTuple):
+    """What every estimator builder starts from, checked: the sizes, the sensor groups, the noise."""
+
+    vehicle: object          # the nominal Vehicle
+    dt: float                # s
+    name: str
+    nb: int                  # 6 with the acceleration bias, else 0
+    nx: int                  # 12 + nb
+    groups: list             # the validated sensor suite
+    R_diag: np.ndarray       # (12,) measurement variances (inf: not measured)
+    Q: np.ndarray            # (nx, nx) process noise per sample
+    P0: np.ndarray           # (nx, nx) initial covariance
+    thresholds: list         # per group the chi-square gate, or None (not gated)
+    gate: object             # the gate's probability, or None
+    gate_reset: int
+
+
+def _filter_setup(vehicle_nominal, dt, suite, Q, P0, gate, gate_reset, bias_std, name):
+    """The shared part of :func:`estimator`: the suite's ``R``, ``Q`` and ``P0`` (augmented with the
+    bias when ``bias_std`` is given) and the gates' thresholds."""
     nb = 0 if bias_std is None else 6
-    nx = 12 + nb
     groups = validate_suite(DEFAULT_SUITE if suite is None else suite, dt)
     R_diag = np.full(12, np.inf)
     for ch, std, _, _ in groups:
@@ -131,16 +154,63 @@ def estimator(vehicle_nominal, dt=0.01, kind="ukf", suite=None, Q=None, P0=None,
         Q = np.block([[Q, np.zeros((12, 6))], [np.zeros((6, 12)), np.diag(bs**2 * dt)]])
         P0 = np.block([[P0, np.zeros((12, 6))], [np.zeros((6, 12)), np.diag((2 * bs) ** 2)]])
     thresholds = [None if gate is None else chi2.ppf(gate, ch.size) for ch, *_ in groups]
-    B, lo, hi = vehicle_nominal.B, vehicle_nominal.u_min, vehicle_nominal.u_max
-    n_u = vehicle_nominal.n_thrusters
+    return _FilterSetup(vehicle_nominal, dt, name, nb, 12 + nb, groups, R_diag, Q, P0, thresholds, gate, gate_reset)
+
+
+def _accepted(setup, z, x, P, gate_state, to_measurement):
+    """Indices, values and noise of the channels to use this step, after the gate (None: none);
+    updates ``gate_state = [streak (per group), rejected (per group), missing]`` in place.
+    ``to_measurement(ch, zg, x)`` gives a group's ``(indices, values, R)`` in the filter's state."""
+    n_groups = len(setup.groups)
+    streak, rejected = gate_state[:n_groups], gate_state[n_groups:2 * n_groups]
+    keep_idx, keep_z, keep_R = [], [], []
+    for gi, ((ch, _, _, _), thr) in enumerate(zip(setup.groups, setup.thresholds)):
+        zg = z[ch]
+        if not np.all(np.isfinite(zg)):
+            gate_state[-1] += float(np.any(np.isfinite(zg)))    # partly present: dropped whole
+            continue
+        idx, zz, RR = to_measurement(ch, zg, x)
+        if thr is not None and streak[gi] < setup.gate_reset:
+            y = _residual(zz, x[idx], idx)
+            S = P[np.ix_(idx, idx)] + RR
+            if not y @ np.linalg.solve(S, y) <= thr:
+                rejected[gi] += 1.0
+                streak[gi] += 1.0
+                continue
+        streak[gi] = 0.0
+        keep_idx.append(idx)
+        keep_z.append(zz)
+        keep_R.append(RR)
+    if not keep_idx:
+        return None
+    idx = np.concatenate(keep_idx)
+    R = np.zeros((idx.size, idx.size))
+    o = 0
+    for RR in keep_R:
+        R[o:o + len(RR), o:o + len(RR)] = RR
+        o += len(RR)
+    return idx, np.concatenate(keep_z), R
+
+
+def _direct(setup):
+    """The measurement of a group of the state's own channels: ``(ch, zg, diag(R))``."""
+    def direct(ch, zg, x):
+        return ch, zg, np.diag(setup.R_diag[ch])
+    return direct
+
+
+def _nominal_model(setup):
+    """The filter's process model on the nominal vehicle: ``(thrust_wrench(u), predicted(x, tau),
+    process_model(x, u))``, one Euler step, the bias (when there is one) a random walk."""
+    v = setup.vehicle
+    B, lo, hi, nb, dt = v.B, v.u_min, v.u_max, setup.nb, setup.dt
     zero6 = np.zeros(6)
-    n_groups = len(groups)
 
     def thrust_wrench(u):
         return B @ clip_thrust(np.asarray(u, dtype=float), lo, hi)
 
     def predicted(x, tau):
-        xdot = state_derivative(vehicle_nominal.model, x[:12], tau, zero6)
+        xdot = state_derivative(v.model, x[:12], tau, zero6)
         if nb:
             xdot = np.concatenate((xdot[:6], xdot[6:] + x[12:], zero6))     # b: a random walk
         return x + dt * xdot                                                 # one Euler step
@@ -148,165 +218,160 @@ def estimator(vehicle_nominal, dt=0.01, kind="ukf", suite=None, Q=None, P0=None,
     def process_model(x, u):
         return predicted(x, thrust_wrench(u))
 
-    def accepted(z, x, P, gate_state, to_measurement):
-        """Indices and values of the channels to use this step, after the gate; updates
-        ``gate_state = [streak (per group), rejected (per group), missing]`` in place."""
-        streak, rejected = gate_state[:n_groups], gate_state[n_groups:2 * n_groups]
-        keep_idx, keep_z, keep_R = [], [], []
-        for gi, ((ch, _, _, _), thr) in enumerate(zip(groups, thresholds)):
-            zg = z[ch]
-            if not np.all(np.isfinite(zg)):
-                gate_state[-1] += float(np.any(np.isfinite(zg)))    # partly present: dropped whole
-                continue
-            idx, zz, RR = to_measurement(ch, zg, x)
-            if thr is not None and streak[gi] < gate_reset:
-                y = _residual(zz, x[idx], idx)
-                S = P[np.ix_(idx, idx)] + RR
-                if not y @ np.linalg.solve(S, y) <= thr:
-                    rejected[gi] += 1.0
-                    streak[gi] += 1.0
-                    continue
-            streak[gi] = 0.0
-            keep_idx.append(idx)
-            keep_z.append(zz)
-            keep_R.append(RR)
-        if not keep_idx:
-            return None
-        idx = np.concatenate(keep_idx)
-        R = np.zeros((idx.size, idx.size))
-        o = 0
-        for RR in keep_R:
-            R[o:o + len(RR), o:o + len(RR)] = RR
-            o += len(RR)
-        return idx, np.concatenate(keep_z), R
+    return thrust_wrench, predicted, process_model
 
-    def direct(ch, zg, x):
-        return ch, zg, np.diag(R_diag[ch])
 
-    if kind == "ekf":
-        channels = np.full((n_groups, 12), -1, dtype=np.int64)
-        for gi, (ch, *_) in enumerate(groups):
-            channels[gi, :ch.size] = ch
-        ekf_params = EkfParams(
-            float(dt), vehicle_nominal.model, np.ascontiguousarray(B, float), np.asarray(lo, float),
-            np.asarray(hi, float), nx, np.ascontiguousarray(Q), R_diag.copy(), channels,
-            np.array([ch.size for ch, *_ in groups], dtype=np.int64), gate is not None,
-            np.array([np.inf if thr is None else thr for thr in thresholds]), int(gate_reset))
-
-    if kind == "ukf":
-        points = MerweScaledSigmaPoints(nx, alpha=0.5, beta=2.0, kappa=0.0)
-        f = UnscentedKalmanFilter(dim_x=nx, dim_z=12, dt=dt, hx=None, fx=lambda x, dt, u: process_model(x, u),
-                                  points=points)
-        f.Q = Q
-
-        def set_residual(idx):
-            f.residual_z = lambda a, b: _residual(a, b, idx)
-
-        def filt_step(x, P, z, u, gate_state):
-            # the state holds the prior x_{k|k-1}: update with step k's measurements on sigma
-            # points of that prior, then predict to k+1 with step k's thrust
-            f.x, f.P = x.copy(), P.copy()
-            sel = accepted(z, x, P, gate_state, direct)
-            if sel is not None:
-                idx, zz, R = sel
-                set_residual(idx)
-                f.sigmas_f = points.sigma_points(f.x, f.P)
-                f.update(zz, R=R, hx=lambda s, idx=idx: s[idx])
-            f.predict(u=u)
-            return f.x, f.P
-
-    elif kind == "ekf":
-        f = ExtendedKalmanFilter(dim_x=nx, dim_z=12)
-        f.Q = Q
-
-        def jacobian(x, u):
-            # the kernel's prediction and Jacobian, the wrench held over the step
-            return process_jacobian(kernel_array(x), kernel_array(thrust_wrench(u)), ekf_params)
-
-        def filt_step(x, P, z, u, gate_state):
-            f.x, f.P = x.copy(), P.copy()
-            sel = accepted(z, x, P, gate_state, direct)
-            if sel is not None:
-                idx, zz, R = sel
-                H = np.eye(nx)[idx]
-                f.update(zz, HJacobian=lambda s: H, Hx=lambda s: s[idx], R=R,
-                         residual=lambda a, b: _residual(a, b, idx))
-            fx0, F = jacobian(f.x, u)
-            f.F = F
-            f.predict_x = lambda u_: setattr(f, "x", fx0)
-            f.predict(u=u)
-            return f.x, f.P
-
-    else:  # "kf": [eta, eta_dot], constant velocity, linear
-        f = KalmanFilter(dim_x=12, dim_z=12)
-        f.F = np.block([[np.eye(6), dt * np.eye(6)], [np.zeros((6, 6)), np.eye(6)]])
-        f.Q = Q
-
-        def to_world(ch, zg, x):
-            # eta channels are measured directly; body velocities are rotated into world rates
-            if ch[0] < 6:
-                return ch, zg, np.diag(R_diag[ch])
-            phi, theta, psi = x[3:6]
-            full = np.full(6, np.nan)
-            full[ch - 6] = zg
-            if set(ch.tolist()) == {6, 7, 8}:
-                T, rows = J1(phi, theta, psi), np.arange(6, 9)
-                zz = T @ full[:3]
-                R = T @ np.diag(R_diag[6:9]) @ T.T
-            elif set(ch.tolist()) == {9, 10, 11}:
-                T, rows = J2(phi, theta), np.arange(9, 12)
-                zz = T @ full[3:]
-                R = T @ np.diag(R_diag[9:12]) @ T.T
-            else:
-                raise ValueError("estimator kind 'kf': body velocities must come as whole groups "
-                                 "(u, v, w) and (p, q, r)")
-            return rows, zz, R
-
-        def filt_step(x, P, z, u, gate_state):
-            f.x, f.P = x.copy(), P.copy()
-            sel = accepted(z, x, P, gate_state, to_world)
-            if sel is not None:
-                idx, zz, R = sel
-                f.H = np.eye(12)[idx]
-                y = _residual(zz, f.H @ f.x, idx)
-                # filterpy's update on a residual that wraps angles: z = H x + y
-                f.update(f.H @ f.x + y, R=R, H=f.H)
-            f.predict()
-            return f.x, f.P
-
-    def output(t, xs, u, params):
-        x = xs[:12]
-        if kind == "kf":
-            return np.concatenate((x[:6], J_inv(x[:6]) @ x[6:]))
-        return x.copy()
-
+def _filter_block(setup, kind, filt_step, to_measurement, output, initial_state, process_model, kernel=None):
+    """The estimator's Block around one filter step ``filt_step(x, P, sel, u) -> (x, P)``, ``sel``
+    the gated measurements of :func:`_accepted` (read with ``to_measurement``) or None. The
+    filter's memory is the block's state ``[x, P, gate_state]``; ``output(t, xs, u, params)``
+    reads the estimate from it and ``initial_state(x0)`` maps the vehicle's ``[eta0, nu0]`` to the
+    filter's first estimate."""
+    nx, n_groups, name = setup.nx, len(setup.groups), setup.name
+    n_u = setup.vehicle.n_thrusters
     n_filter = nx + nx * nx
 
     def update(t, xs, u, params):
         z = u[:12]
         gate_state = xs[n_filter:].copy()
-        x, P = filt_step(xs[:nx], xs[nx:n_filter].reshape(nx, nx), z, u[12:12 + n_u], gate_state)
+        x, P = xs[:nx], xs[nx:n_filter].reshape(nx, nx)
+        x, P = filt_step(x, P, _accepted(setup, z, x, P, gate_state, to_measurement), u[12:12 + n_u])
         P = 0.5 * (P + P.T)
         return np.concatenate((x, P.ravel(), gate_state))
 
-    def initial_state(vehicle_state, reference):
+    def block_initial_state(vehicle_state, reference):
         if vehicle_state is None:
             raise ValueError(f"block '{name}': initial_state needs the vehicle's initial state [eta0, nu0]")
-        x0 = np.asarray(vehicle_state, dtype=float)
-        if kind == "kf":
-            x0 = np.concatenate((x0[:6], J1(*x0[3:6]) @ x0[6:9], J2(x0[3], x0[4]) @ x0[9:12]))
-        return np.concatenate((x0, np.zeros(nb), P0.ravel(), np.zeros(2 * n_groups + 1)))
-
-    kernel = None if kind != "ekf" else BlockKernel(ekf_kernel_output, ekf_kernel_update, ekf_params)
+        x0 = initial_state(np.asarray(vehicle_state, dtype=float))
+        return np.concatenate((x0, np.zeros(setup.nb), setup.P0.ravel(), np.zeros(2 * n_groups + 1)))
 
     states = (signal_labels("x_hat", nx) + signal_labels("P", nx * nx) + signal_labels("streak", n_groups)
               + signal_labels("rejected", n_groups) + ["missing"])
     return Block(update, output,
                  inputs=signal_labels("eta_m", 6) + signal_labels("nu_m", 6) + signal_labels("u", n_u),
-                 outputs=signal_labels("eta_hat", 6) + signal_labels("nu_hat", 6), states=states, dt=dt,
-                 name=name, direct_feedthrough=False, initial_state=initial_state, kernel=kernel,
-                 parameters={"vehicle": vehicle_nominal, "kind": kind, "Q": Q, "R_diag": R_diag, "P0": P0,
-                             "groups": tuple(groups), "process_model": process_model})
+                 outputs=signal_labels("eta_hat", 6) + signal_labels("nu_hat", 6), states=states, dt=setup.dt,
+                 name=name, direct_feedthrough=False, initial_state=block_initial_state, kernel=kernel,
+                 parameters={"vehicle": setup.vehicle, "kind": kind, "Q": setup.Q, "R_diag": setup.R_diag,
+                             "P0": setup.P0, "groups": tuple(setup.groups), "process_model": process_model})
+
+
+def _model_output(t, xs, u, params):
+    """``[eta_hat, nu_hat]`` of a model-based filter: its first 12 states."""
+    return xs[:12].copy()
+
+
+def _ukf_block(setup):
+    """filterpy's ``UnscentedKalmanFilter`` on the nominal model."""
+    nx = setup.nx
+    _, _, process_model = _nominal_model(setup)
+    points = MerweScaledSigmaPoints(nx, alpha=0.5, beta=2.0, kappa=0.0)
+    f = UnscentedKalmanFilter(dim_x=nx, dim_z=12, dt=setup.dt, hx=None, fx=lambda x, dt, u: process_model(x, u),
+                              points=points)
+    f.Q = setup.Q
+
+    def filt_step(x, P, sel, u):
+        # the state holds the prior x_{k|k-1}: update with step k's measurements on sigma
+        # points of that prior, then predict to k+1 with step k's thrust
+        f.x, f.P = x.copy(), P.copy()
+        if sel is not None:
+            idx, zz, R = sel
+            f.residual_z = lambda a, b: _residual(a, b, idx)
+            f.sigmas_f = points.sigma_points(f.x, f.P)
+            f.update(zz, R=R, hx=lambda s, idx=idx: s[idx])
+        f.predict(u=u)
+        return f.x, f.P
+
+    return _filter_block(setup, "ukf", filt_step, _direct(setup), _model_output, lambda x0: x0, process_model)
+
+
+def _ekf_params(setup):
+    """The EKF kernel's constants (:class:`~auvtrack.blocks.navigation.ekf_kernel.EkfParams`)."""
+    v, groups = setup.vehicle, setup.groups
+    channels = np.full((len(groups), 12), -1, dtype=np.int64)
+    for gi, (ch, *_) in enumerate(groups):
+        channels[gi, :ch.size] = ch
+    return EkfParams(
+        float(setup.dt), v.model, np.ascontiguousarray(v.B, float), np.asarray(v.u_min, float),
+        np.asarray(v.u_max, float), setup.nx, np.ascontiguousarray(setup.Q), setup.R_diag.copy(), channels,
+        np.array([ch.size for ch, *_ in groups], dtype=np.int64), setup.gate is not None,
+        np.array([np.inf if thr is None else thr for thr in setup.thresholds]), int(setup.gate_reset))
+
+
+def _ekf_block(setup):
+    """filterpy's ``ExtendedKalmanFilter`` on the nominal model, with the compiled kernel
+    (:mod:`~auvtrack.blocks.navigation.ekf_kernel`) for the compiled loop."""
+    nx = setup.nx
+    thrust_wrench, _, process_model = _nominal_model(setup)
+    params = _ekf_params(setup)
+    f = ExtendedKalmanFilter(dim_x=nx, dim_z=12)
+    f.Q = setup.Q
+
+    def filt_step(x, P, sel, u):
+        f.x, f.P = x.copy(), P.copy()
+        if sel is not None:
+            idx, zz, R = sel
+            H = np.eye(nx)[idx]
+            f.update(zz, HJacobian=lambda s: H, Hx=lambda s: s[idx], R=R,
+                     residual=lambda a, b: _residual(a, b, idx))
+        # the kernel's prediction and Jacobian, the wrench held over the step
+        fx0, F = process_jacobian(kernel_array(f.x), kernel_array(thrust_wrench(u)), params)
+        f.F = F
+        f.predict_x = lambda u_: setattr(f, "x", fx0)
+        f.predict(u=u)
+        return f.x, f.P
+
+    return _filter_block(setup, "ekf", filt_step, _direct(setup), _model_output, lambda x0: x0, process_model,
+                         kernel=BlockKernel(ekf_kernel_output, ekf_kernel_update, params))
+
+
+def _kf_block(setup):
+    """filterpy's linear ``KalmanFilter`` on ``[eta, eta_dot]``: constant world-frame velocity, the
+    body velocities rotated into world-frame rates."""
+    dt, R_diag = setup.dt, setup.R_diag
+    _, _, process_model = _nominal_model(setup)
+    f = KalmanFilter(dim_x=12, dim_z=12)
+    f.F = np.block([[np.eye(6), dt * np.eye(6)], [np.zeros((6, 6)), np.eye(6)]])
+    f.Q = setup.Q
+
+    def to_world(ch, zg, x):
+        # eta channels are measured directly; body velocities are rotated into world rates
+        if ch[0] < 6:
+            return ch, zg, np.diag(R_diag[ch])
+        phi, theta, psi = x[3:6]
+        full = np.full(6, np.nan)
+        full[ch - 6] = zg
+        if set(ch.tolist()) == {6, 7, 8}:
+            T, rows = J1(phi, theta, psi), np.arange(6, 9)
+            zz = T @ full[:3]
+            R = T @ np.diag(R_diag[6:9]) @ T.T
+        elif set(ch.tolist()) == {9, 10, 11}:
+            T, rows = J2(phi, theta), np.arange(9, 12)
+            zz = T @ full[3:]
+            R = T @ np.diag(R_diag[9:12]) @ T.T
+        else:
+            raise ValueError("estimator kind 'kf': body velocities must come as whole groups "
+                             "(u, v, w) and (p, q, r)")
+        return rows, zz, R
+
+    def filt_step(x, P, sel, u):
+        f.x, f.P = x.copy(), P.copy()
+        if sel is not None:
+            idx, zz, R = sel
+            f.H = np.eye(12)[idx]
+            y = _residual(zz, f.H @ f.x, idx)
+            # filterpy's update on a residual that wraps angles: z = H x + y
+            f.update(f.H @ f.x + y, R=R, H=f.H)
+        f.predict()
+        return f.x, f.P
+
+    def output(t, xs, u, params):
+        x = xs[:12]
+        return np.concatenate((x[:6], J_inv(x[:6]) @ x[6:]))
+
+    def initial_state(x0):
+        return np.concatenate((x0[:6], J1(*x0[3:6]) @ x0[6:9], J2(x0[3], x0[4]) @ x0[9:12]))
+
+    return _filter_block(setup, "kf", filt_step, to_world, output, initial_state, process_model)
 
 
 def estimator_counters(resp, name="estimator"):
