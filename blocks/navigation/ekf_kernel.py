@@ -17,7 +17,7 @@ import numpy as np
 from ...core.angles import wrapped
 from ...core.jit import mat_mat, mat_vec, njit, spd_inverse
 from ...plant.dynamics import Model, state_derivative
-from .kalman import forward_difference_jacobian, joseph_update
+from .kalman import joseph_update
 
 __all__ = ["EkfParams", "ekf_kernel_output", "ekf_kernel_update", "process_jacobian"]
 
@@ -53,8 +53,17 @@ def _predicted(x, tau, p):
 @njit(inline="never")
 def process_jacobian(x, tau, p):
     """The one-step prediction of ``x`` under the wrench ``tau`` (N, N m) and its forward-difference
-    Jacobian: ``(x_next, F)``, for the kernel and the block's Python path."""
-    return forward_difference_jacobian(_predicted, x, tau, p)
+    Jacobian ``F[:, i] = (f(x + h_i e_i) - f(x)) / h_i``, ``h_i = 1e-6 max(1, |x_i|)``:
+    ``(x_next, F)``, for the kernel and the block's Python path."""
+    nx = x.size
+    fx0 = _predicted(x, tau, p)
+    F = np.empty((nx, nx))
+    for i in range(nx):
+        h = 1e-6 * max(1.0, abs(x[i]))
+        xp = x.copy()
+        xp[i] += h
+        F[:, i] = (_predicted(xp, tau, p) - fx0) / h
+    return fx0, F
 
 
 @njit

@@ -1,18 +1,16 @@
-"""Compiled Kalman algebra, written once for the filters' kernels and their Python paths.
+"""Compiled Kalman algebra, written once for the filters' kernels.
 
-:func:`joseph_update` is filterpy's ``KalmanFilter.update`` (Simon, *Optimal State Estimation*,
-2006, eq. 5.19 for the Joseph form) on a gated innovation; :func:`forward_difference_jacobian` is
-the EKF's Jacobian of a process model. The inertial filter's kernel
-(:mod:`.ins_kernel`) and the model EKF's kernel (:mod:`.ekf_kernel`) call the first, the EKF's
-kernel and its Python path (:func:`~auvtrack.blocks.navigation.estimators.estimator`) the second.
-filterpy stays the Python paths' update, and the tests check these functions against it.
+:func:`joseph_update` is filterpy's ``KalmanFilter.update`` (its Joseph form of the covariance)
+on a gated innovation. The inertial filter's kernel
+(:mod:`.ins_kernel`) and the model EKF's kernel (:mod:`.ekf_kernel`) call it; filterpy stays the
+Python paths' update, and the tests check the kernels against it step by step.
 """
 
 import numpy as np
 
 from ...core.jit import mat_mat, mat_vec, njit, spd_inverse
 
-__all__ = ["joseph_update", "forward_difference_jacobian"]
+__all__ = ["joseph_update"]
 
 
 @njit(inline="never")
@@ -52,33 +50,3 @@ def joseph_update(P, H, R, residual, threshold):
     I_KH = np.eye(P.shape[0]) - mat_mat(K, H)
     return nis, dx, mat_mat(mat_mat(I_KH, P), I_KH.T) + mat_mat(mat_mat(K, R), K.T)
 
-
-@njit
-def forward_difference_jacobian(f, x, *args):
-    """``f(x, *args)`` and its Jacobian in ``x`` by forward differences.
-
-    Parameters
-    ----------
-    f : compiled function
-        ``f(x, *args)``, returning an array of the shape of ``x``.
-    x : ndarray, shape (n,)
-        Where to linearise.
-    *args
-        ``f``'s further arguments, held over the differences.
-
-    Returns
-    -------
-    fx : ndarray, shape (n,)
-        ``f(x, *args)``.
-    F : ndarray, shape (n, n)
-        ``F[:, i] = (f(x + h_i e_i) - f(x)) / h_i``, with ``h_i = 1e-6 max(1, |x_i|)``.
-    """
-    n = x.size
-    fx = f(x, *args)
-    F = np.empty((n, n))
-    for i in range(n):
-        h = 1e-6 * max(1.0, abs(x[i]))
-        xp = x.copy()
-        xp[i] += h
-        F[:, i] = (f(xp, *args) - fx) / h
-    return fx, F
