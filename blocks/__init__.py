@@ -1,7 +1,8 @@
 """Blocks of the paper's Fig. 2 that are not the vehicle, in the field's four parts:
 
 - :mod:`.guidance`: the references;
-- :mod:`.control`: gains, the ANITSMC/APISM controllers, the first-order ANITSMC, allocation;
+- :mod:`.control`: gains, the ANITSMC/APISM controllers and the baselines (PID, computed torque,
+  backstepping, sliding mode, super-twisting), the first-order ANITSMC, allocation;
 - :mod:`.navigation`: sensors, the IMU, the model-based estimators, the inertial filter;
 - :mod:`.environment`: disturbances and the ocean current;
 
@@ -10,7 +11,13 @@ gathered here. Imports :mod:`auvtrack.core` and :mod:`auvtrack.plant` only."""
 
 from .control.allocation import SATURATIONS, allocation_matrix, allocator, saturate
 from .control.gains import Gains
-from .control.sliding_mode import CONTROLLERS, ControlLaw, anitsmc, apism, controller_state0, spow
+from .control.backstepping import BacksteppingGains, backstepping
+from .control.boundary_layer_smc import SMCGains, smc
+from .control.computed_torque import ComputedTorqueGains, computed_torque
+from .control.controllers import BASELINE_CONTROLLERS, CONTROLLERS, PAPER_CONTROLLERS
+from .control.pid import PIDGains, pid
+from .control.sliding_mode import ControlLaw, anitsmc, apism, controller_state0, spow
+from .control.super_twisting import SuperTwistingGains, super_twisting
 from .diagram import LOGGED_SIGNALS, closed_loop, initial_state, reading
 from .environment.disturbances import disturbance, no_disturbance, paper_disturbance
 from .environment.ocean_current import current
@@ -27,4 +34,6 @@ __all__ = [
     "closed_loop", "initial_state", "reading", "LOGGED_SIGNALS",
     "sensors", "SensorGroup", "SensorFault", "DEFAULT_SUITE", "estimator", "estimator_counters", "measurement_hold", "ESTIMATORS",
     "imu", "ins_estimator", "InertialFilter",
+    "pid", "PIDGains", "computed_torque", "ComputedTorqueGains", "backstepping", "BacksteppingGains",
+    "smc", "SMCGains", "super_twisting", "SuperTwistingGains", "PAPER_CONTROLLERS", "BASELINE_CONTROLLERS",
 ]

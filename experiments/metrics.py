@@ -206,7 +206,7 @@ def compute_metrics(r, steady_from=50.0, sat_after=10.0):
     t, sig = r.t, r.signals
     e = sig["eta"] - sig["eta_d"]
     pos, att = np.linalg.norm(e[:3], axis=0), np.linalg.norm(e[3:], axis=0)
-    vel = np.linalg.norm(sig["nu_tilde"], axis=0)
+    vel = np.linalg.norm(sig["nu_tilde"], axis=0) if "nu_tilde" in sig else None    # ANITSMC's and APISM's (36)
     ss = t >= steady_from - 1e-9
     u = sig["u"]
     at_limit = np.any((u >= r.u_max[:, None] - 1e-9) | (u <= r.u_min[:, None] + 1e-9), axis=0)
@@ -228,12 +228,12 @@ def compute_metrics(r, steady_from=50.0, sat_after=10.0):
         "pos_rms_ss_m": clean(_rms(pos[ss])) if ss.any() else None,
         "pos_max_ss_m": clean(float(pos[ss].max())) if ss.any() else None,
         "att_rms_ss_rad": clean(_rms(att[ss])) if ss.any() else None,
-        "vel_rms_ss": clean(_rms(vel[ss])) if ss.any() else None,
+        "vel_rms_ss": clean(_rms(vel[ss])) if ss.any() and vel is not None else None,
         "sat_fraction_after_10s": float(at_limit[after].mean()) if after.any() else 0.0,
         "last_saturation_s": float(sat_times[-1]) if sat_times.size else None,
         "thrust_tv_per_s": float(tv.sum() / duration),
         "thrust_tv_per_s_after_10s": float(tv[:, after[1:]].sum() / (t[-1] - sat_after)) if t[-1] > sat_after else None,
-        "lam_final": sig["lam"][:, -1].tolist(),
+        "lam_final": sig["lam"][:, -1].tolist() if "lam" in sig else None,
         **(_estimation_metrics(t, sig, sat_after) if "eta_hat" in sig else {}),
         **(_tracking_split(sig, ss) if "eta_hat" in sig and ss.any() else {}),
         **(_nees_metrics(t, sig, sat_after) if "ins_state" in sig else {}),

@@ -4,7 +4,7 @@ import dataclasses
 
 import numpy as np
 
-from ..blocks import CONTROLLERS, allocator, closed_loop, controller_state0, current, initial_state, spow
+from ..blocks import CONTROLLERS, PAPER_CONTROLLERS, allocator, closed_loop, controller_state0, current, initial_state, spow
 from ..blocks import estimator as make_estimator
 from ..blocks import sensors as make_sensors
 from ..blocks.control.sliding_mode import velocity_error_series
@@ -104,14 +104,18 @@ def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gai
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; choose one of {sorted(CONTROLLERS)}")
     dt = sc.Ts if dt is None else float(dt)
-    gains = sc.gains if gains is None else gains
+    if controller in PAPER_CONTROLLERS:
+        gains = sc.gains if gains is None else gains
     vehicle = sc.vehicle if isinstance(sc.vehicle, Vehicle) else load_vehicle(sc.vehicle)
     if feedback not in FEEDBACKS:
         raise ValueError(f"unknown feedback {feedback!r}; choose one of {FEEDBACKS}")
     if feedback != "truth" and dt == 0:
         raise ValueError("noisy feedback needs a sampled loop (dt > 0)")
     nominal = vehicle.scaled(sc.model_factor) if nominal is None else nominal
-    ctrl = CONTROLLERS[controller](nominal, gains, dt=dt, zero_s=zero_s)
+    if controller in PAPER_CONTROLLERS:
+        ctrl = CONTROLLERS[controller](nominal, gains, dt=dt, zero_s=zero_s)
+    else:           # a baseline: its own gains (None: its defaults for the nominal model); no zero_s
+        ctrl = CONTROLLERS[controller](nominal, gains, dt=dt)
     ref = reference_block(sc.trajectory, dt=dt)
     sens = est = plant = None
     extra = []
@@ -182,7 +186,8 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
     Parameters
     ----------
     scenario : str or Scenario
-    controller : {"anitsmc", "apism"}
+    controller : str
+        A key of :data:`~auvtrack.CONTROLLERS`.
     dt : float, optional
         Controller (and diagram) sample time (s); None: the scenario's; 0: the continuous loop,
         integrated by ``solve_ivp`` (RK45 with ``rtol``, ``atol``).
@@ -190,8 +195,9 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
         Run length (s); None: the scenario's.
     zero_s : bool, optional
         Start on the manifold, ``s(0) = 0`` (not the paper's set-up).
-    gains : Gains, optional
-        Replaces the scenario's gains.
+    gains : optional
+        Replaces the scenario's gains (a :class:`~auvtrack.Gains` for ANITSMC and APISM); a
+        baseline's own gains type, None for its defaults.
     progress : callable, optional
         ``progress(k, N)`` for sampled runs.
     feedback : {"truth", "raw", "kf"}
@@ -224,7 +230,8 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     dt = sc.Ts if dt is None else float(dt)
     T = sc.duration if duration is None else float(duration)
-    gains = sc.gains if gains is None else gains
+    if controller in PAPER_CONTROLLERS:
+        gains = sc.gains if gains is None else gains
     built = build_loop(sc, controller, dt=dt, zero_s=zero_s, gains=gains, feedback=feedback,
                        estimator_kind=estimator_kind, seed=seed, link_address=link_address,
                        link_options=link_options, allocation=allocation, nominal=nominal)
@@ -271,15 +278,23 @@ def record_run(built, sc, controller, feedback, dt, t, outputs, states, wall_s, 
     sig = {name: _signal(outputs, labels, name) for name in names if name in present}
     xs = np.asarray(states)
     xc = _block_states(loop, xs, "controller")
-    sig["z_eta"], sig["z_nu"], sig["lam"] = xc[:6], xc[6:12], xc[12:15]
+    paper = controller in PAPER_CONTROLLERS
+    if paper:
+        sig["z_eta"], sig["z_nu"], sig["lam"] = xc[:6], xc[6:12], xc[12:15]
+    else:
+        sig["controller_states"] = xc
     est = next((b for b in loop.syslist if b.name == "estimator"), None)
     if est is not None and est.parameters.get("kind") == "ins":
         # the inertial filter's state and covariance, and the IMU's true biases: its NEES
         sig["ins_state"] = _block_states(loop, xs, "estimator")
         sig["imu_bias"] = _block_states(loop, xs, "imu")
-    law = built.controller.parameters["law"]
-    add_sliding_signals(sig, law)
-    gains = law.gains
+    if paper:
+        law = built.controller.parameters["law"]
+        add_sliding_signals(sig, law)
+        gains = law.gains
+        sliding = {"zero_s": zero_s, "leakage": gains.leakage, "deadzone": gains.deadzone, "sigma": gains.sigma}
+    else:
+        sliding = {}
     if link_block is not None:
         feedback = "sitl"
         options_link = dict(link_block.parameters["link"].stats)
@@ -289,8 +304,7 @@ def record_run(built, sc, controller, feedback, dt, t, outputs, states, wall_s, 
     u_min, u_max = thrust_limits(vehicle, sc.thruster_dynamics and allocation == "fault_aware")
     return Run(scenario=sc.name, controller=controller, feedback=feedback, dt=dt, t=t, signals=sig,
                u_max=u_max, u_min=u_min, wall_s=wall_s, compile_s=compile_s, method=method,
-               options={"zero_s": zero_s, "leakage": gains.leakage, "deadzone": gains.deadzone,
-                        "sigma": gains.sigma, "allocation": allocation,
+               options={**sliding, "allocation": allocation,
                         **({"estimator": est.parameters.get("kind", "model")} if est is not None else {}),
                         **({"gate": est.parameters["gate"]} if est is not None and "gate" in est.parameters else {}),
                         **({"link": options_link} if options_link else {})})

@@ -16,7 +16,7 @@ from ...plant.dynamics import Model, _model_forces
 from ...plant.kinematics import _attitude, _J_dot_times, _J_inv_times, _J_times
 from .gains import GainArrays, Gains
 
-__all__ = ["spow", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "control_law",
+__all__ = ["spow", "anitsmc", "apism", "ControlLaw", "controller_state0", "control_law",
            "ControllerParams", "velocity_error_series"]
 
 
@@ -438,7 +438,3 @@ def apism(vehicle_nominal, gains=None, dt=0, name="controller", zero_s=False):
     """
     gains = Gains() if gains is None else gains
     return anitsmc(vehicle_nominal, gains.replace(q1=1, q2=1), dt=dt, name=name, zero_s=zero_s)
-
-
-#: Controllers by name.
-CONTROLLERS = {"anitsmc": anitsmc, "apism": apism}

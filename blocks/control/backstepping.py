@@ -1,0 +1,126 @@
+"""MIMO integrator backstepping for tracking in the NED frame.
+
+Fossen, *Handbook of Marine Craft Hydrodynamics and Motion Control*, 2nd ed., 2021, ch. 16
+(integrator backstepping, section 16.3; the vectorial design of Fossen and Fjellstad's
+MIMO backstepping):
+
+- ``nu_r = J^-1 (eta_d_dot - Lambda e)``, the virtual (reference) velocity;
+- ``nu_r_dot = J^-1 (eta_d_ddot - Lambda e_dot - Jdot nu_r)``;
+- ``s = nu - nu_r``;
+- ``tau_c = M nu_r_dot + C(nu) nu_r + D(nu) nu_r + g(eta) - J^T Kp e - Kd s``.
+
+Gains are per-axis 6-vectors: ``Lambda`` (1/s), ``Kp`` (N/m, N m/rad), ``Kd`` (N s/m, N m s/rad).
+The controller has no states.
+"""
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ...core.jit import mat_vec, njit
+from ...plant.dynamics import _restoring
+from ...plant.kinematics import _attitude, _J_dot_times, _J_inv_times
+from .tracking import (TrackingParams, J_transpose_times, check_gain_vectors, coriolis_times, damping_times,
+                       sample_time, tracking_controller, tracking_errors)
+
+__all__ = ["BacksteppingGains", "backstepping", "backstepping_law", "default_backstepping_gains"]
+
+
+class BacksteppingGains(NamedTuple):
+    """The backstepping gains, each a float 6-vector (one entry per axis)."""
+
+    Lambda: np.ndarray   #: the virtual velocity's gain (1/s)
+    Kp: np.ndarray       #: the pose error's force gain (N/m, N m/rad)
+    Kd: np.ndarray       #: the velocity error's force gain (N s/m, N m s/rad)
+
+    @classmethod
+    def of(cls, Lambda, Kp, Kd):
+        """Checked gains: scalars (every axis) or 6-vectors, finite and positive."""
+        return cls(**check_gain_vectors("backstepping", Lambda=Lambda, Kp=Kp, Kd=Kd))
+
+
+def default_backstepping_gains(vehicle_nominal, bandwidth=1.0):
+    """``Lambda = w``, ``Kp = m_i w^2``, ``Kd = 2 m_i w`` with ``m_i = M[i, i]`` of the model.
+
+    Parameters
+    ----------
+    vehicle_nominal : Vehicle
+        The controller's model.
+    bandwidth : float, optional
+        ``w`` (rad/s).
+
+    Returns
+    -------
+    BacksteppingGains
+    """
+    m, w = np.diag(vehicle_nominal.model.M), float(bandwidth)
+    return BacksteppingGains.of(Lambda=w, Kp=m * w**2, Kd=2.0 * m * w)
+
+
+@njit
+def backstepping_law(model, gains, x, u):
+    """``tau_c`` of backstepping (module docstring); it has no states (``x`` is empty).
+
+    Returns
+    -------
+    tau_c : ndarray, shape (6,)
+        (N, N m).
+    x_dot : ndarray, shape (0,)
+    """
+    eta, nu, eta_d, eta_d_dot, eta_d_ddot = u[0:6], u[6:12], u[12:18], u[18:24], u[24:30]
+    att = _attitude(eta[3], eta[4], eta[5])
+    rows = np.empty((6, 6))
+    e, e_dot, nu_r, nu_r_dot, w, tau_c = rows[0], rows[1], rows[2], rows[3], rows[4], rows[5]
+    tracking_errors(att, eta, nu, eta_d, eta_d_dot, e, e_dot)
+    for i in range(6):
+        w[i] = eta_d_dot[i] - gains.Lambda[i] * e[i]
+    _J_inv_times(att, w, nu_r)                                             # nu_r
+    _J_dot_times(att, nu, nu_r, w)
+    for i in range(6):
+        w[i] = eta_d_ddot[i] - gains.Lambda[i] * e_dot[i] - w[i]
+    _J_inv_times(att, w, nu_r_dot)                                         # nu_r_dot
+    mat_vec(model.M, nu_r_dot, tau_c)
+    coriolis_times(model.M, nu, nu_r, w)
+    for i in range(6):
+        tau_c[i] += w[i]
+    damping_times(model, nu, nu_r, w)
+    g = _restoring(att, model.weight, model.buoyancy, model.r_G, model.r_B)
+    for i in range(6):
+        tau_c[i] += w[i] + g[i] - gains.Kd[i] * (nu[i] - nu_r[i])         # - Kd s
+        e[i] *= gains.Kp[i]
+    J_transpose_times(att, e, w)
+    for i in range(6):
+        tau_c[i] -= w[i]                                                   # - J^T Kp e
+    return tau_c, np.empty(0)
+
+
+@njit
+def _bs_output(t, x, u, p):
+    return backstepping_law(p.model, p.gains, x, u)[0]
+
+
+def backstepping(vehicle_nominal, gains=None, dt=0, name="controller"):
+    """Integrator backstepping (module docstring) as a block.
+
+    Parameters
+    ----------
+    vehicle_nominal : Vehicle
+        The controller's model.
+    gains : BacksteppingGains, optional
+        None: :func:`default_backstepping_gains`.
+    dt : float, optional
+        0: continuous; ``Ts``: sampled (the output held over the sample).
+    name : str, optional
+
+    Returns
+    -------
+    Block
+        Inputs ``eta, nu, eta_d, eta_d_dot, eta_d_ddot``; no states; output ``tau_c[0..5]``
+        (N, N m).
+    """
+    gains = default_backstepping_gains(vehicle_nominal) if gains is None else gains
+    if not isinstance(gains, BacksteppingGains):
+        raise ValueError(f"backstepping: gains must be BacksteppingGains (got {type(gains).__name__})")
+    params = TrackingParams(vehicle_nominal.model, gains, sample_time("backstepping", dt))
+    return tracking_controller(name, backstepping_law, (_bs_output, None, None), params, [], np.zeros(0),
+                               {"vehicle": vehicle_nominal, "gains": gains})
