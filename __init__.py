@@ -21,7 +21,9 @@ _EXPORTS = {
     **dict.fromkeys(("allocator", "allocation_matrix", "saturate", "SATURATIONS", "disturbance",
                      "paper_disturbance", "no_disturbance", "current", "reference", "Gains", "anitsmc", "apism",
                      "ControlLaw", "CONTROLLERS", "controller_state0", "spow", "closed_loop", "initial_state",
-                     "sensors", "estimator", "SensorGroup", "SensorFault", "DEFAULT_SUITE"), "blocks"),
+                     "sensors", "estimator", "SensorGroup", "SensorFault", "DEFAULT_SUITE", "pid", "PIDGains",
+                     "computed_torque", "ComputedTorqueGains", "backstepping", "BacksteppingGains", "smc", "SMCGains",
+                     "super_twisting", "SuperTwistingGains", "PAPER_CONTROLLERS", "BASELINE_CONTROLLERS"), "blocks"),
     **dict.fromkeys(("Block", "BlockKernel"), "core"),
     **dict.fromkeys(("simulate", "METHODS", "MethodError", "AlgebraicLoopError"), "sim"),
 }
@@ -38,6 +40,8 @@ __all__ = [
     "reference", "Gains", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "spow",
     "closed_loop", "initial_state",
     "sensors", "estimator", "SensorGroup", "SensorFault", "DEFAULT_SUITE",
+    "pid", "PIDGains", "computed_torque", "ComputedTorqueGains", "backstepping", "BacksteppingGains",
+    "smc", "SMCGains", "super_twisting", "SuperTwistingGains", "PAPER_CONTROLLERS", "BASELINE_CONTROLLERS",
     "Block", "BlockKernel", "simulate", "METHODS", "MethodError", "AlgebraicLoopError",
 ]
 

@@ -19,7 +19,7 @@ MODES = ("lockstep", "realtime")
 #: The paper's scenarios (experiments.SCENARIOS).
 SCENARIOS = ("helix", "line")
 #: The controllers (blocks.CONTROLLERS).
-CONTROLLERS = ("anitsmc", "apism")
+CONTROLLERS = ("anitsmc", "apism", "backstepping", "computed_torque", "pid", "smc", "super_twisting")
 #: How a campaign runs its cases (experiments.campaign.EXECUTORS).
 EXECUTORS = ("dask", "processes", "inprocess")
 #: The vehicle endpoint's disturbances (plant.disturbances.DISTURBANCES).

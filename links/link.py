@@ -92,6 +92,9 @@ def parse_address(address):
 _ARM_DISARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
 _SET_MODE = mavlink.MAV_CMD_DO_SET_MODE
 _SAFETY_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+#: Before the first step, the vehicle is taken as gone after this long without a frame (s): five
+#: of its 1 Hz HEARTBEATs missed, as ground stations count a lost link.
+_SILENT_BEFORE_STEP_S = 5.0
 _POLL_S = 0.02            # the keep-alive thread's longest wait (s): the first step waits at most this for it
 _COMMAND_RETRY_S = 0.25   # the arming and the mode are sent again after this long without their answer (s)
 
@@ -356,15 +359,18 @@ class MavlinkLink:
         """Send a HEARTBEAT every ``keepalive_s`` and act on what the vehicle says until
         ``done()``; the newest ODOMETRY becomes :attr:`_latest`.
 
-        Raises :class:`LinkError` when nothing has come from the vehicle for ``give_up_s``."""
+        Raises :class:`LinkError` when nothing has come from the vehicle for ``give_up_s``, or
+        for :data:`_SILENT_BEFORE_STEP_S` if that is longer: before the first step a lockstep
+        vehicle only sends its 1 Hz HEARTBEAT, and a link is lost after several are missed."""
+        quiet_s = max(self.give_up_s, _SILENT_BEFORE_STEP_S)
         hello = self.mav.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                                           mavlink.MAV_STATE_ACTIVE)
         beat = time.monotonic() + self.keepalive_s
         while not done():
             now = time.monotonic()
-            if now - self._heard_wall > self.give_up_s:
-                raise self._error(f"no ODOMETRY from the vehicle for {self.give_up_s:g} s (waiting for the first "
-                                  "step): the endpoint is gone" + self._last_said())
+            if now - self._heard_wall > quiet_s:
+                raise self._error(f"nothing from the vehicle for {quiet_s:g} s (waiting for the first step): the "
+                                  "endpoint is gone" + self._last_said())
             if now >= beat:
                 self._send(hello)
                 self.stats["keepalives"] += 1
