@@ -1,6 +1,7 @@
 """``auvtrack campaign``: run a Monte Carlo campaign and write the report a person reads:
 ``summary.md`` and its figures (per-controller box plots, empirical CDFs, each metric against
-each factor, the worst runs' position errors)."""
+each factor, the worst runs' position errors).
+"""
 
 import signal
 import sys
@@ -14,8 +15,7 @@ from ..experiments.campaign import run as run_campaign
 from ..experiments.campaign.cases import check_cases
 from ..experiments.campaign.execution import WorkersLost
 from ..experiments.campaign.factors import _TEXT, QUANTITIES
-from ..experiments.campaign.summary import (SENSITIVITY_METRICS, SUMMARY_METRICS, sensitivity_metrics,
-                                           summary_markdown)
+from ..experiments.campaign.summary import SENSITIVITY_METRICS, SUMMARY_METRICS, sensitivity_metrics, summary_markdown
 from .figures import new_figure, save_figure
 from .outputs import check_writable, write_atomic
 
@@ -30,7 +30,8 @@ def _label(controller):
 
 def factor_label(name):
     """An axis label for a factor, with its unit from :data:`QUANTITIES`: ``initial.yaw (deg)``,
-    ``model.mass (x nominal)``."""
+    ``model.mass (x nominal)``.
+    """
     unit = QUANTITIES.get(name, ("",))[0]
     if unit == "x":
         return f"{name} (x nominal)"

@@ -77,7 +77,8 @@ cache in a fraction of a second.""",
 
 class _Formatter(argparse.ArgumentDefaultsHelpFormatter, argparse.RawDescriptionHelpFormatter):
     """Descriptions as written (plain text, paragraphs kept), and each option's default after
-    its help, unless the help already names it or the option is a flag."""
+    its help, unless the help already names it or the option is a flag.
+    """
 
     def _get_help_string(self, action):
         help = action.help or ""

@@ -1,5 +1,6 @@
 """Figures like the paper's Figs. 5-8: 3-D path, position errors, velocity errors, thrusts,
-ANITSMC and APISM side by side."""
+ANITSMC and APISM side by side.
+"""
 
 from pathlib import Path
 

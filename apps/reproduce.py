@@ -105,7 +105,8 @@ NAVIGATION_SEED_RUNS = tuple(RunSpec(s, c, "seeds", feedback="kf", estimator="in
 def _fault_reference(spec):
     """The run a navigation-fault run is measured against: the same run without the fault (the
     line, the same seed and filter), or for an outlier the same run with its samples lost
-    instead (a dropout of its window), which a refused outlier must leave the loop exactly as."""
+    instead (a dropout of its window), which a refused outlier must leave the loop exactly as.
+    """
     faults = get_scenario(spec.scenario).sensor_faults
     if all(f.kind == "offset" for f in faults):
         return RunSpec(spec.scenario, spec.controller, spec.variant + "_lost", feedback=spec.feedback,
@@ -156,7 +157,8 @@ def _extension_metrics(r):
 
 def _chatter(r, after=10.0, window_s=1.0):
     """Chattering index: total variation of the thrust after ``after`` divided by that of its
-    ``window_s`` moving average (about 1 for a smooth thrust, much larger for chattering)."""
+    ``window_s`` moving average (about 1 for a smooth thrust, much larger for chattering).
+    """
     t, u = r.t, r.signals["u"]
     keep = t >= after
     step = t[1] - t[0]
@@ -176,7 +178,8 @@ def _save_run(r, path):
 
 def _diagram(spec):
     """What a spec's compiled loop is made of: per block its kernel's functions and its state
-    size (the numbers are the loop's parameters, not its code); None for the continuous loop."""
+    size (the numbers are the loop's parameters, not its code); None for the continuous loop.
+    """
     sc, loop = _run_arguments(spec)
     if loop["dt"] == 0:
         return None
@@ -190,7 +193,8 @@ def _interleaved(specs):
     """``specs`` with the diagrams taken in turn: on a fresh installation each diagram's loop is
     compiled once, and the workers compile different ones at once instead of the same one
     twice (runs of different scenarios may share a diagram: the line's sensor faults are the
-    sensors' parameters)."""
+    sensors' parameters).
+    """
     by_diagram = {}
     for spec in specs:
         by_diagram.setdefault(_diagram(spec), []).append(spec)
@@ -230,7 +234,8 @@ def _worker_environment():
 class _Status:
     """Progress on ``stream``: a line per finished run and, while runs go on, one status line:
     on a terminal it is rewritten in place every second, elsewhere (a log, CI) it is printed
-    once a minute."""
+    once a minute.
+    """
 
     #: Seconds between status lines when ``stream`` is not a terminal.
     LOG_EVERY_S = 60.0

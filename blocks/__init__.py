@@ -6,7 +6,8 @@
 - :mod:`.environment`: disturbances and the ocean current;
 
 and :mod:`.diagram`, which wires them into Fig. 2 (:func:`closed_loop`). Their public names are
-gathered here. Imports :mod:`auvtrack.core` and :mod:`auvtrack.plant` only."""
+gathered here. Imports :mod:`auvtrack.core` and :mod:`auvtrack.plant` only.
+"""
 
 from .control.allocation import SATURATIONS, allocation_matrix, allocator, saturate
 from .control.gains import Gains

@@ -1,14 +1,17 @@
 """The paper's Fig. 2: reference, controller, allocator, thrusters, plant and disturbance,
-wired by signal name with ``control.interconnect``."""
+wired by signal name with ``control.interconnect``.
+"""
 
 import control as ct
 import numpy as np
 
 from ..core.block import initial_state_of
-from ..plant import auv_plant, thrusters as thruster_block
+from ..plant import auv_plant
+from ..plant import thrusters as thruster_block
 from .control.allocation import allocator as allocator_block
+from .environment.disturbances import disturbance as disturbance_block
+from .environment.disturbances import no_disturbance, paper_disturbance
 from .environment.ocean_current import current as current_block
-from .environment.disturbances import disturbance as disturbance_block, no_disturbance, paper_disturbance
 from .navigation.estimators import measurement_hold
 
 __all__ = ["closed_loop", "initial_state", "reading", "LOGGED_SIGNALS"]

@@ -48,5 +48,6 @@ def unwrap_angle(a, previous):
 @njit
 def wrapped(a):
     """One angle wrapped to ``(-pi, pi]`` (rad), as :func:`wrap_angle`: for the compiled
-    kernels (a float in, a float out)."""
+    kernels (a float in, a float out).
+    """
     return math.pi - (math.pi - a) % (2.0 * math.pi)

@@ -239,7 +239,8 @@ def initial_state_of(block, vehicle_state=None, reference=None):
 
 class KernelRuleError(ValueError):
     """A kernel given to :func:`kernel_block` breaks one of the rules of :mod:`auvtrack.core.block`
-    (the message names the rule and how to follow it)."""
+    (the message names the rule and how to follow it).
+    """
 
 
 def _refuse(name, rule, message):

@@ -150,7 +150,7 @@ def kernel_cache_dir(py_file, root=None):
     return _used(root, package_digest()) / rel
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _used(root, digest):
     # the digest's folder, its time of use refreshed once a process; stale siblings removed
     folder = root / digest
@@ -319,7 +319,8 @@ _LOOP_COMPILES = threading.local()
 @contextlib.contextmanager
 def inlining_into_loops():
     """While it lasts, the functions compiled with ``njit(inline="loops")`` are inlined into the
-    kernels compiled in this thread (the generated loop of :mod:`auvtrack.sim.compiled`)."""
+    kernels compiled in this thread (the generated loop of :mod:`auvtrack.sim.compiled`).
+    """
     depth = getattr(_LOOP_COMPILES, "depth", 0)
     _LOOP_COMPILES.depth = depth + 1
     try:

@@ -1,5 +1,6 @@
 """Experiments: the paper's scenarios as data, one run of a scenario and its metrics. Imports
-:mod:`auvtrack.core`, ``plant``, ``blocks``, ``sim`` and ``links``."""
+:mod:`auvtrack.core`, ``plant``, ``blocks``, ``sim`` and ``links``.
+"""
 
 from .metrics import compute_metrics, settle_time
 from .runs import ALLOCATIONS, FEEDBACKS, Loop, Run, build_loop, run

@@ -1,12 +1,19 @@
 """The metrics of ``metrics.json`` for one run: settling, steady-state errors, saturation,
-thrust variation, estimation errors."""
+thrust variation, estimation errors.
+"""
 
 import math
 
 import numpy as np
 from scipy.stats import chi2
 
-from ..blocks.navigation.ins import AIDING_CHANNELS, aiding_of, gate_threshold, ins_logged_states, rotation_vector_between
+from ..blocks.navigation.ins import (
+    AIDING_CHANNELS,
+    aiding_of,
+    gate_threshold,
+    ins_logged_states,
+    rotation_vector_between,
+)
 from ..core.angles import wrap_angle
 from ..plant.kinematics import J1
 from ..plant.quaternion import quaternion_from_euler
@@ -46,7 +53,8 @@ def _split_rms(err):
 
 def _estimation_metrics(t, sig, after):
     """Estimate and measurement against truth after ``after`` s: ``[position m, attitude rad]``
-    for eta, ``[linear m/s, angular rad/s]`` for nu; measurements over the samples that exist."""
+    for eta, ``[linear m/s, angular rad/s]`` for nu; measurements over the samples that exist.
+    """
     keep = t >= after - 1e-9
 
     def err(a, b, angles):
@@ -71,7 +79,8 @@ def _tracking_split(sig, keep):
     Returns ``est_pos_rms_ss_m`` and ``ctl_pos_rms_ss_m``, the RMS norms of the two (m), and
     ``nav_ctl_correlation_ss``, their correlation ``mean(nav . ctl) / (RMS nav RMS ctl)``: 0 when
     the controller's error is independent of the navigation error, and then the tracking RMS is
-    ``sqrt(est^2 + ctl^2)``. Samples without an estimate (NaN) are left out."""
+    ``sqrt(est^2 + ctl^2)``. Samples without an estimate (NaN) are left out.
+    """
     nav = (sig["eta"] - sig["eta_hat"])[:3, keep]
     ctl = (sig["eta_hat"] - sig["eta_d"])[:3, keep]
     ok = np.all(np.isfinite(nav), axis=0)

@@ -76,13 +76,15 @@ def position_information_limit(dt, suite=None, errors=TACTICAL_MEMS, tol=1e-12, 
 def position_aiding_std(dt, suite=None):
     """The standard deviation (m) of the position aiding of each world axis: the fix's north and
     east, the depth sensor's down; the error a position target is set against. Its arguments
-    and what it raises: as :func:`position_information_limit`."""
+    and what it raises: as :func:`position_information_limit`.
+    """
     return _channels(dt, suite)[0][list(_POSITION_CHANNEL)]
 
 
 def _channels(dt, suite):
     """Per channel of ``[eta, nu]``: the suite's std and samples between measurements (NaN, 0 where it
-    has none), checked to have the channels the limit reads."""
+    has none), checked to have the channels the limit reads.
+    """
     std, every = np.full(12, np.nan), np.zeros(12, dtype=int)
     for ch, s, _, n in validate_suite(DEFAULT_SUITE if suite is None else suite, dt):
         std[ch], every[ch] = s, n

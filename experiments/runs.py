@@ -8,10 +8,10 @@ from ..blocks import CONTROLLERS, allocator, closed_loop, controller_state0, cur
 from ..blocks import estimator as make_estimator
 from ..blocks import sensors as make_sensors
 from ..blocks.control.sliding_mode import velocity_error_series
-from ..blocks.navigation.estimators import ESTIMATORS
-from ..blocks.navigation.ins import ins_estimator
-from ..blocks.navigation.imu import imu
 from ..blocks.guidance.reference import reference_block
+from ..blocks.navigation.estimators import ESTIMATORS
+from ..blocks.navigation.imu import imu
+from ..blocks.navigation.ins import ins_estimator
 from ..links import mavlink_link
 from ..plant import Vehicle, auv_plant, load_vehicle, thrusters
 from ..plant.propulsion import thrust_limits, thruster_health
@@ -187,7 +187,8 @@ def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gai
 
 def add_sliding_signals(sig, law):
     """Add ``nu_tilde`` (36) and ``s`` (37) to a run's logged signals, from ``eta``, ``nu``,
-    ``eta_d``, ``eta_d_dot``, ``z_eta`` and ``z_nu`` and the run's :class:`ControlLaw`."""
+    ``eta_d``, ``eta_d_dot``, ``z_eta`` and ``z_nu`` and the run's :class:`ControlLaw`.
+    """
     samples = [np.ascontiguousarray(np.asarray(sig[k], dtype=float).T) for k in ("eta", "nu", "eta_d", "eta_d_dot",
                                                                                  "z_eta")]
     nt = velocity_error_series(law.arrays, *samples).T

@@ -2,7 +2,6 @@
 
 from dataclasses import dataclass, field
 
-
 from ..blocks import Gains, paper_disturbance
 from ..blocks.guidance.reference import helix_trajectory, line_trajectory
 from ..blocks.navigation.sensors import SensorFault

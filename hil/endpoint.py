@@ -70,8 +70,16 @@ from importlib import metadata
 import numpy as np
 
 from ..links.frames import FrameCheck, enable_signing, pack
-from ..links.messages import (CONTROLLER_SYSID, LOCKSTEP_FLAG, VEHICLE_SYSID, mavlink, new_mavlink,
-                              thrust_from_controls, thrust_scale, time_usec)
+from ..links.messages import (
+    CONTROLLER_SYSID,
+    LOCKSTEP_FLAG,
+    VEHICLE_SYSID,
+    mavlink,
+    new_mavlink,
+    thrust_from_controls,
+    thrust_scale,
+    time_usec,
+)
 from ..plant.disturbances import DISTURBANCES, paper_disturbance
 from ..plant.propulsion import thrust_wrench
 from ..plant.quaternion import quaternion_state, quaternion_step
@@ -290,7 +298,8 @@ class VehicleEndpoint:
     def _apply_thrust_now(self, now):
         """Real time: apply the thrust the mode gives now; a stale source is a failsafe (zero
         thrust). The thrust is applied before the failsafe is announced, so that a station
-        that reads "zero thrust" finds it so."""
+        that reads "zero thrust" finds it so.
+        """
         failsafe = None
         if not self.armed or self.flight_mode == "HOLD":
             self.u = np.zeros_like(self.u)
@@ -317,7 +326,8 @@ class VehicleEndpoint:
 
     def set_flight_mode(self, mode, peer=None):
         """Switch to ``mode`` (a key of :data:`~auvtrack.hil.modes.FLIGHT_MODES`), as ``peer``
-        asked (None: the endpoint itself), and say so."""
+        asked (None: the endpoint itself), and say so.
+        """
         if peer is not None:
             self.settings_set_by["MODE"] = peer
         if mode != self.flight_mode:
@@ -329,7 +339,8 @@ class VehicleEndpoint:
     def start_settings(self, peer):
         """Put the vehicle in the state a session of ``peer`` starts from: mode EXTERNAL and the
         start-up value of every writable parameter, except those ``peer`` itself set; no pilot
-        input, no held command, no failsafe."""
+        input, no held command, no failsafe.
+        """
         for p in self.params.writable():
             if self.settings_set_by.get(p.name) != peer and p.get() != self._start_values[p.name]:
                 p.set(self._start_values[p.name])
@@ -377,7 +388,8 @@ class VehicleEndpoint:
 
     def send(self, msg, addr):
         """Pack (signed, with a sequence number) and send ``msg`` to ``addr``, if its budget
-        (:class:`~auvtrack.hil.peers.PeerTable`) covers it; never raises."""
+        (:class:`~auvtrack.hil.peers.PeerTable`) covers it; never raises.
+        """
         try:
             frame = pack(self.mav, msg)
         except Exception as exc:  # noqa: BLE001 - a message that cannot be packed must not stop the vehicle
@@ -445,7 +457,8 @@ class VehicleEndpoint:
 
     def _publish(self, now):
         """Every peer's due telemetry streams: once per step of the vehicle's time or, while it
-        stands still, once per ``1 / (2 MAX_RATE_HZ)`` s (0.01 s) of wall time."""
+        stands still, once per ``1 / (2 MAX_RATE_HZ)`` s (0.01 s) of wall time.
+        """
         if self.k == self._published[0] and now - self._published[1] < _PUBLISH_TICK:
             return
         self._published = (self.k, now)

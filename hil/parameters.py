@@ -10,8 +10,8 @@ changes the physics) is set by the session's peer alone. Every value travels as 
 """
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Optional
 
 from ..links.messages import mavlink
 
@@ -21,11 +21,12 @@ __all__ = ["Parameter", "ParameterTable"]
 @dataclass(frozen=True)
 class Parameter:
     """One parameter: its name (at most 16 characters), how to read it and, if writable, how
-    to set it, within what range, and whether only the session's peer may."""
+    to set it, within what range, and whether only the session's peer may.
+    """
 
     name: str
     get: Callable[[], float]
-    set: Optional[Callable[[float], None]] = None
+    set: Callable[[float], None] | None = None
     low: float = -math.inf
     high: float = math.inf
     doc: str = ""
@@ -62,7 +63,8 @@ class ParameterTable:
 
     def lookup(self, param_id, param_index=-1):
         """The index of a parameter by name (bytes or str) or, when ``param_index >= 0``, by
-        index; None if there is none."""
+        index; None if there is none.
+        """
         if param_index is not None and param_index >= 0:
             return param_index if param_index < len(self.parameters) else None
         name = param_id.decode(errors="replace") if isinstance(param_id, bytes) else str(param_id)

@@ -270,7 +270,8 @@ class Streams:
 
     def set_default(self, name, hz):
         """The vehicle's default rate of ``name`` changed to ``hz`` (Hz): follow it, unless the
-        peer asked for its own rate or is a controller."""
+        peer asked for its own rate or is a controller.
+        """
         if not self.controller and name not in self.asked:
             self._set(name, hz)
 

@@ -1,5 +1,6 @@
 """Blocks that carry signals to another process (the MAVLink link). pymavlink is imported only
-here, never on ``import auvtrack``."""
+here, never on ``import auvtrack``.
+"""
 
 from .link import LinkError, MavlinkLink, mavlink_link, parse_address
 

@@ -42,8 +42,20 @@ import time
 from ..core.block import Block
 from ..core.signals import check_finite, signal_labels
 from .frames import FrameCheck, enable_signing, pack
-from .messages import (CONTROLLER_SYSID, EXTERNAL_MODE, LOCKSTEP_FLAG, VEHICLE_SYSID, controls_from_thrust, enum_name,
-                       mavlink, mode_name, new_mavlink, odometry_state, thrust_scale, time_usec)
+from .messages import (
+    CONTROLLER_SYSID,
+    EXTERNAL_MODE,
+    LOCKSTEP_FLAG,
+    VEHICLE_SYSID,
+    controls_from_thrust,
+    enum_name,
+    mavlink,
+    mode_name,
+    new_mavlink,
+    odometry_state,
+    thrust_scale,
+    time_usec,
+)
 
 __all__ = ["mavlink_link", "MavlinkLink", "LinkError", "parse_address"]
 
@@ -241,7 +253,8 @@ class MavlinkLink:
     def _take(self, msg):
         """Act on a frame from the vehicle; returns it if it is an ODOMETRY, else None.
 
-        Raises :class:`LinkError` when the vehicle says it cannot serve this link."""
+        Raises :class:`LinkError` when the vehicle says it cannot serve this link.
+        """
         kind = msg.get_type()
         if kind == "ODOMETRY":
             return msg
@@ -275,7 +288,8 @@ class MavlinkLink:
 
     def _receive(self, want_usec, deadline):
         """The first ODOMETRY at ``want_usec`` (None: any) before ``deadline``, or None; every
-        other frame of the vehicle's is acted on (:meth:`_take`)."""
+        other frame of the vehicle's is acted on (:meth:`_take`).
+        """
         while True:
             msg = self._next(deadline)
             if msg is None:
@@ -308,7 +322,8 @@ class MavlinkLink:
         """Send a ``COMMAND_LONG`` until its ``COMMAND_ACK`` accepts it (sent again every
         ``_COMMAND_RETRY_S``); the newest ODOMETRY meanwhile becomes :attr:`_latest`.
 
-        Raises :class:`LinkError` if it is refused, or nothing answers within ``give_up_s``."""
+        Raises :class:`LinkError` if it is refused, or nothing answers within ``give_up_s``.
+        """
         retry_s = max(self.retry_s, _COMMAND_RETRY_S)
         start = time.monotonic()
         resend = start + retry_s
@@ -334,7 +349,8 @@ class MavlinkLink:
         """Real time: send ``msg``; return the newest ODOMETRY once the vehicle's clock has
         reached ``until`` (s). The controller's samples follow the vehicle's clock whatever the
         telemetry rate: with ODOMETRY at half the sample rate, every other sample gets the
-        state that is already there, instead of every sample waiting for a new one."""
+        state that is already there, instead of every sample waiting for a new one.
+        """
         self._send(msg)
         deadline = time.monotonic() + self.give_up_s
         while self._latest is None or self._latest.time_usec < time_usec(until) - 1:
@@ -356,7 +372,8 @@ class MavlinkLink:
         """Send a HEARTBEAT every ``keepalive_s`` and act on what the vehicle says until
         ``done()``; the newest ODOMETRY becomes :attr:`_latest`.
 
-        Raises :class:`LinkError` when nothing has come from the vehicle for ``give_up_s``."""
+        Raises :class:`LinkError` when nothing has come from the vehicle for ``give_up_s``.
+        """
         hello = self.mav.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                                           mavlink.MAV_STATE_ACTIVE)
         beat = time.monotonic() + self.keepalive_s
@@ -375,7 +392,8 @@ class MavlinkLink:
 
     def _keep_alive(self, stop):
         """The keep-alive thread: :meth:`_keep` until ``stop`` is set or ``hold_s`` has passed;
-        an error is kept for the first step."""
+        an error is kept for the first step.
+        """
         until = time.monotonic() + self.hold_s
         try:
             self._keep(lambda: stop.is_set() or time.monotonic() > until)
@@ -392,7 +410,8 @@ class MavlinkLink:
 
     def _start_stepping(self):
         """Before the first step: stop the keep-alive (raising what it met) and, in real time,
-        take the vehicle's time now as the controller's t = 0."""
+        take the vehicle's time now as the controller's t = 0.
+        """
         self._stop_keeping()
         if self._keeper_error is not None:
             raise self._keeper_error

@@ -61,7 +61,8 @@ def mode_name(custom_mode):
 
 def enum_name(enum, value):
     """The name of a value of a MAVLink enum without its prefix: ``enum_name("MAV_RESULT", 1)``
-    is ``"TEMPORARILY_REJECTED"``; a value the enum does not define is ``"<value> (not a MAV_RESULT)"``."""
+    is ``"TEMPORARILY_REJECTED"``; a value the enum does not define is ``"<value> (not a MAV_RESULT)"``.
+    """
     entry = mavlink.enums.get(enum, {}).get(int(value))
     if entry is None or entry.name.endswith("_ENUM_END"):
         return f"{int(value)} (not a {enum})"
@@ -80,7 +81,8 @@ def time_usec(t):
 
 def odometry_state(msg, previous_psi=None):
     """``[eta, nu]`` from an ODOMETRY message; ``psi`` continued from ``previous_psi``
-    (the wire carries a quaternion, so a heading that keeps growing must be unwrapped)."""
+    (the wire carries a quaternion, so a heading that keeps growing must be unwrapped).
+    """
     phi, theta, psi = euler_from_quaternion(*msg.q)
     if previous_psi is not None:
         psi = float(unwrap_angle(psi, previous_psi))

@@ -3,11 +3,33 @@
 Imports only :mod:`auvtrack.core`: the layers above import the plant, never the other way.
 """
 
-from .dynamics import (Model, body_acceleration, coriolis, coriolis_force, current_force_balance, damping,
-                       damping_force, model_forces, restoring, rigid_body_mass, state_derivative)
-from .kinematics import (THETA_MARGIN, J, J1, J2, J_dot, J_dot_times, J_inv, J_inv_times, J_times,
-                         KinematicSingularityError, skew)
 from .disturbances import no_disturbance, paper_disturbance
+from .dynamics import (
+    Model,
+    body_acceleration,
+    coriolis,
+    coriolis_force,
+    current_force_balance,
+    damping,
+    damping_force,
+    model_forces,
+    restoring,
+    rigid_body_mass,
+    state_derivative,
+)
+from .kinematics import (
+    J1,
+    J2,
+    THETA_MARGIN,
+    J,
+    J_dot,
+    J_dot_times,
+    J_inv,
+    J_inv_times,
+    J_times,
+    KinematicSingularityError,
+    skew,
+)
 from .plant_block import auv_plant, plant_step
 from .propulsion import thrusters
 from .vehicle import VEHICLE_DIR, Vehicle, load_vehicle, vehicle_names

@@ -5,8 +5,8 @@ from typing import NamedTuple
 import numpy as np
 
 from ..core.block import Block, BlockKernel
-from ..core.jit import kernel_array, njit
 from ..core.integrators import rk4_step
+from ..core.jit import kernel_array, njit
 from ..core.signals import check_finite, signal_labels
 from .dynamics import Model, state_derivative
 from .quaternion import N_QUATERNION_STATES, euler_state, quaternion_state, quaternion_step

@@ -268,7 +268,8 @@ def thrusters(vehicle, dt=0, time_constant=None, name="thrusters", dynamics=Fals
 
 def thrust_limits(vehicle, dynamics=False):
     """``(u_min, u_max)`` (N, arrays): the vehicle's, or with ``dynamics`` its file's
-    ``[thruster_model]`` limits where it gives them, as the thrusters and the allocator apply them."""
+    ``[thruster_model]`` limits where it gives them, as the thrusters and the allocator apply them.
+    """
     n = vehicle.n_thrusters
     model = vehicle.thruster_model if dynamics else {}
     u_min = np.full(n, model["u_min"]) if "u_min" in model else np.asarray(vehicle.u_min, float)

@@ -211,7 +211,8 @@ def quaternion_state(x12):
 def euler_state(x13, previous_psi):
     """The 12-state ``[eta, nu]`` of a 13-state ``[p, q, nu]``; ``psi`` is moved by whole
     turns to within half a turn of ``previous_psi`` (rad), so a heading that keeps growing
-    stays continuous, as the Euler model's does."""
+    stays continuous, as the Euler model's does.
+    """
     out = np.empty(12)
     out[:3] = x13[:3]
     phi, theta, psi = euler_from_quaternion(x13[3], x13[4], x13[5], x13[6])

@@ -31,7 +31,8 @@ def equivalent_radius(vehicle):
 @njit
 def submerged_fraction(z, radius):
     """Share (0..1) of a sphere of ``radius`` (m) centred at depth ``z`` (m, down) below the
-    surface ``z = 0``; 1 for ``radius = 0`` (no surface: the paper's deep water)."""
+    surface ``z = 0``; 1 for ``radius = 0`` (no surface: the paper's deep water).
+    """
     if radius <= 0.0:
         return 1.0
     h = min(max(z + radius, 0.0), 2.0 * radius)

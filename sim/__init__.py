@@ -1,5 +1,6 @@
 """The drivers: :func:`simulate` and its methods, the evaluation plan, the compiled loop.
-Imports :mod:`auvtrack.core` only."""
+Imports :mod:`auvtrack.core` only.
+"""
 
 from .compiled import missing_kernels
 from .driver import METHODS, simulate

@@ -172,7 +172,8 @@ def _importable(fn):
 
 def _sources_outside_the_package(funcs):
     """The source text of the files of the kernels that are not auvtrack's (a user's module): a
-    loop inlines them, so its cached file must change when they do."""
+    loop inlines them, so its cached file must change when they do.
+    """
     files = set()
     for fn in funcs:
         py = getattr(fn, "py_func", fn)
@@ -242,7 +243,8 @@ def _cache_dir():
 def _output_map(plan):
     """Where the compiled loop reads each system output in ``sig``, and how to finish them:
     ``(y_index, finish)``; ``finish`` is None when the outputs are read directly, else a
-    function of the logged signal vectors (outputs with gains or sums, as python-control)."""
+    function of the logged signal vectors (outputs with gains or sums, as python-control).
+    """
     if plan.y_index is not None:
         in_sources = [plan.sources[i] for i in range(len(plan.blocks))]
         if not plan.reads_inputs:

@@ -49,7 +49,8 @@ __all__ = ["simulate", "METHODS", "MethodError", "AlgebraicLoopError"]
 def _ufun(T, U):
     """python-control's input interpolation (``nlsys.input_output_response``): ``ufun(t)`` at one
     time, and ``ufun.at(times)`` at many in one NumPy expression, element by element the same
-    arithmetic (so the same bits), without a Python call per step."""
+    arithmetic (so the same bits), without a Python call per step.
+    """
     def at(times):
         times = np.asarray(times, dtype=float)
         idx = np.clip(np.searchsorted(T, times, side='left'), 1, len(T) - 1)

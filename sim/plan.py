@@ -40,7 +40,8 @@ class AlgebraicLoopError(ValueError, RuntimeError):
 
 def _strongly_connected(n, deps):
     """Tarjan's strongly connected components of ``deps`` (j -> set of i that j reads), in an
-    order where every component comes after the components it reads."""
+    order where every component comes after the components it reads.
+    """
     index, low, on_stack, stack, out = {}, {}, set(), [], []
     counter = [0]
 
@@ -196,7 +197,8 @@ class Plan:
 
     def outputs(self, t, x, u_ext):
         """Every block's output, once per block (swept groups until they settle), in
-        dependency order; then every block's input. Returns the signal vector ``sig``."""
+        dependency order; then every block's input. Returns the signal vector ``sig``.
+        """
         sig = self.sig
         n_out = self.n_out
         yout = sig[:n_out]
@@ -242,7 +244,8 @@ class Plan:
 
     def advance(self, t, x):
         """Every stateful block's update (next state, or derivative if continuous), with the
-        inputs of the last :meth:`outputs` call."""
+        inputs of the last :meth:`outputs` call.
+        """
         out = np.zeros(self.nstates)
         inputs, rhs, xs = self.inputs, self._rhs_fns, self.xs
         for i in self.stateful:

@@ -18,8 +18,7 @@ from scipy.stats import spearmanr
 
 from auvtrack.apps.cli import main
 from auvtrack.experiments import compute_metrics, run
-from auvtrack.experiments.campaign import CampaignSpec, Factor, draw_factors, example_spec, parse_spec, rerun
-from auvtrack.experiments.campaign import execution
+from auvtrack.experiments.campaign import CampaignSpec, Factor, draw_factors, example_spec, execution, parse_spec, rerun
 from auvtrack.experiments.campaign import run as run_campaign
 from auvtrack.experiments.campaign.cases import case_for
 from auvtrack.experiments.campaign.store import ResultStore

@@ -10,11 +10,10 @@ import pytest
 
 import auvtrack
 from auvtrack import reference
-from auvtrack.sim import MethodError, missing_kernels
+from auvtrack.core.jit import JIT_ENABLED
 from auvtrack.experiments import build_loop
 from auvtrack.plant import KinematicSingularityError
-from auvtrack.core.jit import JIT_ENABLED
-from auvtrack.sim import simulate
+from auvtrack.sim import MethodError, missing_kernels, simulate
 
 pytestmark = pytest.mark.skipif(not JIT_ENABLED, reason="numba is not installed or NUMBA_DISABLE_JIT is set")
 numba = pytest.importorskip("numba")

@@ -10,7 +10,7 @@ import pytest
 
 from auvtrack import Gains
 from auvtrack.blocks.control.sliding_mode import CONTROL_TERMS, ControlLaw
-from auvtrack.plant import kinematics, dynamics
+from auvtrack.plant import dynamics, kinematics
 
 # the matrices as Python (numba's py_func where the function is compiled): the oracle needs their
 # values, not their compiled form, and compiling them here would only cost the suite time

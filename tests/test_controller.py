@@ -1,15 +1,14 @@
 import numpy as np
 import pytest
+from scipy.linalg import expm
 
 import auvtrack
 from auvtrack import Gains, spow
 from auvtrack.blocks.control.sliding_mode import ControlLaw, controller_state0
-from auvtrack.plant import state_derivative
 from auvtrack.experiments import build_loop
 from auvtrack.experiments import run as run_experiment
+from auvtrack.plant import state_derivative
 from auvtrack.sim import simulate
-from scipy.linalg import expm
-
 
 # -- the fractional power (Section 2.1, Remark 1; docs/paper.md) ----------------------------
 

@@ -4,7 +4,6 @@ analytic answer and the Python paths; each rule a kernel can break, refused by n
 import os
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 from typing import NamedTuple
 

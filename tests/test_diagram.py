@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 import auvtrack
-from auvtrack.experiments import run
 from auvtrack.core import signal_labels
+from auvtrack.experiments import run
 from auvtrack.sim import simulate
 
 
@@ -81,8 +81,8 @@ def test_continuous_and_sampled_loops_agree_to_first_order_in_Ts():
 
 def test_the_paper_disturbance_as_sinusoids():
     # the campaigns' disturbance block, its terms as parameters, against the paper's function
-    from auvtrack.plant.disturbances import paper_disturbance, paper_sinusoids, sinusoids_output
     from auvtrack.blocks.environment.disturbances import sinusoidal_disturbance
+    from auvtrack.plant.disturbances import paper_disturbance, paper_sinusoids, sinusoids_output
 
     p, empty = paper_sinusoids(), np.zeros(0)
     for t in np.linspace(0.0, 200.0, 401):

@@ -4,8 +4,16 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from auvtrack.plant import (J, body_acceleration, coriolis, coriolis_force, damping, model_forces, restoring,
-                            state_derivative)
+from auvtrack.plant import (
+    J,
+    body_acceleration,
+    coriolis,
+    coriolis_force,
+    damping,
+    model_forces,
+    restoring,
+    state_derivative,
+)
 
 
 def test_coriolis_is_skew_in_effect(odin, bluerov, rng):

@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+from loopback import Relay, client, command, hello
 
 import auvtrack
 from auvtrack.apps.cli import main
@@ -17,7 +18,6 @@ from auvtrack.links import LinkError, MavlinkLink
 from auvtrack.links.frames import FrameCheck, pack
 from auvtrack.links.messages import CONTROLLER_SYSID, mavlink, new_mavlink
 from auvtrack.plant import VEHICLE_DIR
-from loopback import Relay, client, command, hello
 
 ODIN = auvtrack.load_vehicle("odin")
 ODIN_TOML = (VEHICLE_DIR / "odin.toml").read_text()

@@ -14,15 +14,15 @@ import time
 
 import numpy as np
 import pytest
+from loopback import client, command, hello, settled
+from test_ground import GCS_COMPID, GCS_SYSID, Station
 
 import auvtrack
 from auvtrack.hil.peers import AMPLIFICATION
-from auvtrack.links import LinkError, MavlinkLink
+from auvtrack.links import MavlinkLink
 from auvtrack.links.frames import FrameCheck, enable_signing, pack
 from auvtrack.links.messages import CONTROLLER_SYSID, mavlink, new_mavlink
 from auvtrack.plant import VEHICLE_DIR
-from loopback import client, command, hello, settled
-from test_ground import GCS_COMPID, GCS_SYSID, Station
 
 ODIN = auvtrack.load_vehicle("odin")
 A = mavlink

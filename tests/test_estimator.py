@@ -7,9 +7,8 @@ import auvtrack
 from auvtrack import SensorGroup
 from auvtrack.blocks.navigation.estimators import default_process_noise
 from auvtrack.blocks.navigation.sensors import DEFAULT_SUITE
-from auvtrack.core import wrap_angle
+from auvtrack.core import signal_labels, wrap_angle
 from auvtrack.experiments import compute_metrics, run
-from auvtrack.core import signal_labels
 from auvtrack.sim import simulate
 
 DT = 0.01

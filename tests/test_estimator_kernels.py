@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 import auvtrack
-from auvtrack.blocks.navigation.ins import ins_estimator
 from auvtrack.blocks.navigation.imu import imu as make_imu
+from auvtrack.blocks.navigation.ins import ins_estimator
 from auvtrack.blocks.navigation.sensors import SensorFault
 from auvtrack.core.jit import JIT_ENABLED
 from auvtrack.core.noise import check_seed, gaussian_noise

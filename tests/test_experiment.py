@@ -11,9 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from auvtrack.experiments import Run, compute_metrics, run, settle_time
 from auvtrack.core.jit import JIT_ENABLED
-from auvtrack.experiments import SCENARIOS, get_scenario
+from auvtrack.experiments import SCENARIOS, Run, compute_metrics, get_scenario, run, settle_time
 
 STORED = Path(__file__).parent / "data" / "short_runs.json"
 SHORT = 15.0           # s

@@ -8,16 +8,16 @@ import time
 
 import numpy as np
 import pytest
+from loopback import client, hello, settled
 
 import auvtrack
 from auvtrack.hil.flat_earth import DEFAULT_ORIGIN, ned_to_geodetic
 from auvtrack.hil.modes import FLIGHT_MODES
-from auvtrack.plant.quaternion import quaternion_state, quaternion_step
-from auvtrack.plant.surface import equivalent_radius
 from auvtrack.links import MavlinkLink
 from auvtrack.links.frames import FrameCheck, pack
 from auvtrack.links.messages import mavlink, new_mavlink
-from loopback import client, hello, settled
+from auvtrack.plant.quaternion import quaternion_state, quaternion_step
+from auvtrack.plant.surface import equivalent_radius
 
 ODIN = auvtrack.load_vehicle("odin")
 GCS_SYSID, GCS_COMPID = 250, mavlink.MAV_COMP_ID_MISSIONPLANNER

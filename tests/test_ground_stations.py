@@ -14,9 +14,9 @@ import time
 from pathlib import Path
 
 import pytest
+from loopback import free_udp_port
 
 from auvtrack.apps.sitl import start_endpoint, stop_endpoint
-from loopback import free_udp_port
 
 CLIENTS = Path(__file__).parent / "clients"
 

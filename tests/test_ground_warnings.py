@@ -6,10 +6,10 @@ import struct
 import time
 
 import numpy as np
-
-from auvtrack.links.messages import CONTROLLER_SYSID, mavlink, new_mavlink
 from loopback import command
 from test_ground import GCS_COMPID, GCS_SYSID, station  # noqa: F401 - the fixture
+
+from auvtrack.links.messages import CONTROLLER_SYSID, mavlink, new_mavlink
 
 _FTP = struct.Struct("<HBBBBBBI")           # MAVLink FTP's header: seq, session, opcode, size, req_opcode, ...
 _OPEN_FILE_RO, _LIST_DIRECTORY, _ACK, _NAK, _ERR_UNKNOWN_COMMAND = 4, 3, 128, 129, 7

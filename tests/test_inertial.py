@@ -10,8 +10,13 @@ import pytest
 from scipy.stats import chi2
 
 from auvtrack.blocks.navigation.imu import TACTICAL_MEMS
-from auvtrack.blocks.navigation.ins import (InertialFilter, InsState, mechanise, quaternion_multiply,
-                                            rotation_vector_quaternion)
+from auvtrack.blocks.navigation.ins import (
+    InertialFilter,
+    InsState,
+    mechanise,
+    quaternion_multiply,
+    rotation_vector_quaternion,
+)
 from auvtrack.blocks.navigation.sensors import DEFAULT_SUITE
 from auvtrack.experiments.navigation_limit import position_information_limit
 from auvtrack.plant.quaternion import euler_from_quaternion, quaternion_from_euler, quaternion_rotation

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 import auvtrack
-from auvtrack.blocks.control.sliding_mode import ControlLaw
 from auvtrack.blocks.control.gains import Gains
-from auvtrack.plant import KinematicSingularityError, J_dot, plant_step, state_derivative
+from auvtrack.blocks.control.sliding_mode import ControlLaw
 from auvtrack.core.jit import JIT_ENABLED, mat_mat, mat_vec, spd_inverse, spectral_norm
+from auvtrack.plant import J_dot, KinematicSingularityError, plant_step, state_derivative
 
 # A child process evaluates the kernels with numba's JIT switched off: the very same functions,
 # interpreted. It prints the results as JSON (floats round-trip exactly through repr).
@@ -135,8 +135,8 @@ def test_kernel_caches_are_stamped_with_all_the_kernel_sources_and_kept_out_of_t
     # own file only); auvtrack's locator stamps every kernel with the digest of all of them, and
     # keeps the cache out of the package's folders (in site-packages it would outlive an uninstall)
     from auvtrack.blocks.control.sliding_mode import control_law
-    from auvtrack.plant import J1
     from auvtrack.core.jit import cache_root, package_digest
+    from auvtrack.plant import J1
 
     package = Path(auvtrack.__file__).resolve().parent
     for fn in (J1, state_derivative, control_law, mat_vec):
@@ -156,10 +156,10 @@ def test_the_kernels_are_cached_in_numba_cache_dir_when_it_is_set(tmp_path, monk
     from numba import config
     from numba.core import caching
 
-    from auvtrack.plant import J1
     from auvtrack.core.jit import package_digest
+    from auvtrack.plant import J1
 
-    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl")
+    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl
     source = inspect.getfile(J1.py_func)
 
     def chosen():

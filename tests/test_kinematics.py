@@ -2,8 +2,19 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from auvtrack.plant import (THETA_MARGIN, J, J1, J2, J_dot, J_dot_times, J_inv, J_inv_times, J_times,
-                            KinematicSingularityError, skew)
+from auvtrack.plant import (
+    J1,
+    J2,
+    THETA_MARGIN,
+    J,
+    J_dot,
+    J_dot_times,
+    J_inv,
+    J_inv_times,
+    J_times,
+    KinematicSingularityError,
+    skew,
+)
 
 
 def random_eta(rng):

@@ -7,8 +7,13 @@ from scipy.spatial.transform import Rotation
 
 import auvtrack
 from auvtrack.plant import KinematicSingularityError, auv_plant, body_acceleration, state_derivative
-from auvtrack.plant.quaternion import (euler_from_quaternion, quaternion_from_euler, quaternion_rotation,
-                                       quaternion_state, quaternion_state_derivative)
+from auvtrack.plant.quaternion import (
+    euler_from_quaternion,
+    quaternion_from_euler,
+    quaternion_rotation,
+    quaternion_state,
+    quaternion_state_derivative,
+)
 
 
 def test_round_trip_and_rotation_against_scipy(rng):

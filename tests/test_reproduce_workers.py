@@ -5,8 +5,16 @@ import concurrent.futures as cf
 import multiprocessing
 import os
 
-from auvtrack.apps.reproduce import (NAVIGATION_FAULT_RUNS, NOISY_RUNS, OUTLIER_REFERENCE_RUNS, PAPER_RUNS,
-                                    WORKER_ENVIRONMENT, _diagram, _interleaved, _worker_environment)
+from auvtrack.apps.reproduce import (
+    NAVIGATION_FAULT_RUNS,
+    NOISY_RUNS,
+    OUTLIER_REFERENCE_RUNS,
+    PAPER_RUNS,
+    WORKER_ENVIRONMENT,
+    _diagram,
+    _interleaved,
+    _worker_environment,
+)
 
 
 def _started_workers_read(monkeypatch, **preset):

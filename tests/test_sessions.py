@@ -6,12 +6,12 @@ import time
 
 import numpy as np
 import pytest
+from loopback import client, command, hello, odometry, settled
 
 import auvtrack
 from auvtrack.links import LinkError, MavlinkLink
 from auvtrack.links.frames import FrameCheck
 from auvtrack.links.messages import CONTROLLER_SYSID, new_mavlink, time_usec
-from loopback import client, command, hello, odometry, settled
 
 ODIN = auvtrack.load_vehicle("odin")
 STEPS = 300

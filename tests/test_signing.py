@@ -6,12 +6,12 @@ import time
 
 import numpy as np
 import pytest
+from loopback import Relay, client, command, hello, settled
 
 import auvtrack
 from auvtrack.links import LinkError, MavlinkLink
 from auvtrack.links.frames import FrameCheck, enable_signing, pack, signing_time
 from auvtrack.links.messages import CONTROLLER_SYSID, VEHICLE_SYSID, mavlink, new_mavlink, time_usec
-from loopback import Relay, client, command, hello, settled
 
 ODIN = auvtrack.load_vehicle("odin")
 KEY, WRONG = bytes(range(32)), bytes(range(1, 33))

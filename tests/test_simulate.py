@@ -2,7 +2,6 @@
 small diagram a python-control user writes, every method, to the bit where the arithmetic is
 the same."""
 
-import warnings
 
 import control as ct
 import numpy as np

@@ -7,19 +7,30 @@ import time
 
 import numpy as np
 import pytest
+from loopback import Relay, free_udp_port, msgid, settled
+from loopback import client as _client
+from loopback import command as _command
+from loopback import hello as _hello
+from loopback import odometry as _odometry
 
 import auvtrack
 from auvtrack.apps.cli import main
-from auvtrack.apps.sitl import check_duration, sitl_record
+from auvtrack.apps.sitl import check_duration, sitl_record, start_endpoint, stop_endpoint
 from auvtrack.experiments import run, runs
 from auvtrack.hil.modes import FLIGHT_MODES
 from auvtrack.links import LinkError, MavlinkLink
 from auvtrack.links.frames import FrameCheck, enable_signing, pack
-from auvtrack.links.messages import (CONTROLLER_SYSID, EXTERNAL_MODE, LOCKSTEP_FLAG, MSG_HEARTBEAT, enum_name, mavlink,
-                                     mode_name, new_mavlink, time_usec)
-from auvtrack.apps.sitl import start_endpoint, stop_endpoint
-from loopback import (Relay, client as _client, command as _command, free_udp_port, hello as _hello, msgid,
-                      odometry as _odometry, settled)
+from auvtrack.links.messages import (
+    CONTROLLER_SYSID,
+    EXTERNAL_MODE,
+    LOCKSTEP_FLAG,
+    MSG_HEARTBEAT,
+    enum_name,
+    mavlink,
+    mode_name,
+    new_mavlink,
+    time_usec,
+)
 
 
 @pytest.fixture(scope="module")

@@ -2,4 +2,5 @@
 the first-order ANITSMC of the paper's Section 3 (:mod:`.first_order`), and thruster allocation
 (:mod:`.allocation`). Imports nothing of :mod:`auvtrack.blocks.navigation`.
 
-The public names are gathered in :mod:`auvtrack.blocks`."""
+The public names are gathered in :mod:`auvtrack.blocks`.
+"""

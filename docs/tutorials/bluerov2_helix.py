@@ -15,7 +15,6 @@ import numpy as np
 
 import auvtrack
 from auvtrack.blocks.guidance.reference import helix_trajectory, reference_block
-from auvtrack.sim import simulate
 
 
 def main(duration=60.0, Ts=0.01):

@@ -51,7 +51,6 @@ from auvtrack.sim import simulate  # noqa: E402
 sys.path.insert(0, str(Path(__file__).resolve().parent))    # low_pass.py, wherever this runs from
 from low_pass import low_pass  # noqa: E402
 
-
 # %%
 # Into the paper's loop
 # ---------------------

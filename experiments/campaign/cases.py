@@ -139,7 +139,8 @@ class Case:
 
     def build(self, scenario, values, draw=0):
         """The run's diagram and initial state (:class:`~auvtrack.experiments.Loop`), for its
-        scenario (:meth:`scenario_for`) and factor values."""
+        scenario (:meth:`scenario_for`) and factor values.
+        """
         return build_loop(scenario, self.controller, dt=self.dt, gains=self.gains,
                           feedback=self.spec.feedback, estimator_kind=self.spec.estimator,
                           seed=self.sensor_seed(draw, values), allocation=self.spec.allocation,
@@ -227,7 +228,8 @@ _CHECKED = set()             # specs whose every case check_cases built
 
 def check_cases(spec):
     """Refuse, before anything flies, a spec one of whose cases cannot run as it asks (each
-    case's diagram is built, nothing compiled): ``ValueError`` naming the field."""
+    case's diagram is built, nothing compiled): ``ValueError`` naming the field.
+    """
     text = spec.to_toml()
     if text in _CHECKED:
         return

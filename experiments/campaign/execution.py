@@ -23,7 +23,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
-from .cases import check_cases, case_for, fly_runs
+from .cases import case_for, check_cases, fly_runs
 from .spec import CampaignSpec, load_spec, parse_spec
 from .store import ResultStore, batch_runs
 
@@ -65,7 +65,8 @@ def _as_spec(spec):
 
 def _load_cases(spec):
     """Build (and compile, or load from the cache) each case in this process: a worker's first
-    task then starts flying at once, and workers forked from here inherit the loops."""
+    task then starts flying at once, and workers forked from here inherit the loops.
+    """
     for scenario, controller in spec.cases:
         case_for(spec, scenario, controller)
 
@@ -215,7 +216,8 @@ def rerun(spec, run_number):
 def _runs_to_keep(spec, table):
     """The spec's chosen runs and, per case, the ``keep_worst`` worst finished runs by ``keep_by``
     (a settle time that never came is the worst; a metric without a value, e.g. a steady state
-    after the run's end, ranks no run)."""
+    after the run's end, ranks no run).
+    """
     keep = set(spec.keep_runs)
     if spec.keep_worst and len(table):
         ok = table[table["status"] == "ok"]
@@ -270,14 +272,16 @@ def _ignore_sigint():
 
 class WorkersLost(RuntimeError):
     """Pool worker processes died (killed, or out of memory) more often than the campaign
-    replaces them; the batches written are kept, and the same call resumes."""
+    replaces them; the batches written are kept, and the same call resumes.
+    """
 
 
 class _ProcessPool(_InProcess):
     """Tasks on a ``concurrent.futures.ProcessPoolExecutor`` of forked workers, at most
     :data:`TASKS_PER_WORKER` per worker in flight, yielded as they finish. A worker that dies
     breaks the pool: a new one is started and the tasks in flight are run again, up to
-    :data:`POOL_RESTARTS` times. On an exception (a second Ctrl-C) the workers are killed."""
+    :data:`POOL_RESTARTS` times. On an exception (a second Ctrl-C) the workers are killed.
+    """
 
     def __init__(self, spec, workers, scheduler, say):
         self.spec, self.workers, self.say = spec, workers, say
@@ -361,7 +365,8 @@ class _ProcessPool(_InProcess):
 
 class _DaskPool(_InProcess):
     """Tasks on Dask: a ``LocalCluster`` of single-threaded worker processes started here, or
-    the cluster at ``scheduler``. A task whose worker dies is run again elsewhere (``retries``)."""
+    the cluster at ``scheduler``. A task whose worker dies is run again elsewhere (``retries``).
+    """
 
     def __init__(self, spec, workers, scheduler, say):
         self.spec, self.workers, self.scheduler, self.say = spec, workers, scheduler, say

@@ -13,8 +13,8 @@ import tomllib
 from dataclasses import dataclass, field
 
 from ...blocks import CONTROLLERS, Gains
-from ..runs import ALLOCATIONS, ESTIMATOR_KINDS, FEEDBACKS
 from ...plant import load_vehicle
+from ..runs import ALLOCATIONS, ESTIMATOR_KINDS, FEEDBACKS
 from ..scenarios import EXTENSIONS, SCENARIOS, get_scenario
 from .factors import Factor
 
@@ -121,7 +121,7 @@ class CampaignSpec:
 
     @property
     def cases(self):
-        """list of (scenario, controller): run ``i`` is case ``i % len(cases)``."""
+        """List of (scenario, controller): run ``i`` is case ``i % len(cases)``."""
         return [(s, c) for s in self.scenarios for c in self.controllers]
 
     def case_of(self, run):
@@ -321,7 +321,7 @@ def _validate_steps(spec):
                          f"than {MIN_STEPS}; lengthen duration or lower dt")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _n_thrusters(vehicle):
     return load_vehicle(vehicle).n_thrusters
 
@@ -340,7 +340,8 @@ def _factor_bounds(f):
 
 def _validate_factor_range(spec, f):
     """Integer factors within int64 and their quantity; thrusters within every vehicle; fault
-    onsets within every run."""
+    onsets within every run.
+    """
     if f.name not in ("sensors.seed", "fault.thruster", "fault.at"):
         return
     where = f"factors.{f.name}"
@@ -377,7 +378,8 @@ def example_spec():
     controller's model off by up to 30% (mass with its trim, inertia, added mass, both dampings,
     the net buoyancy) and its centre of gravity by up to 1 cm, the disturbance 0.5 to 2 times
     the paper's, the start spread around the paper's, 1,000 runs (500 draws, each flown by both
-    controllers)."""
+    controllers).
+    """
     model = {f"model.{term}": Factor(f"model.{term}", "uniform", low=0.7, high=1.3)
              for term in ("mass", "inertia", "added_mass", "linear_damping", "quadratic_damping", "net_buoyancy")}
     model["model.cg_z"] = Factor("model.cg_z", "uniform", low=-0.01, high=0.01)

@@ -170,7 +170,8 @@ class ResultStore:
     def done(self):
         """Batches written whole and verified (:meth:`verify`). A damaged file is moved to
         ``damaged/`` (kept, never read again) and its batch is to do; each is listed in
-        :attr:`damaged` as ``(batch, why)``."""
+        :attr:`damaged` as ``(batch, why)``.
+        """
         done = set()
         for batch, path in sorted(self._batch_files().items()):
             why = self.verify(batch)
@@ -249,7 +250,8 @@ class ResultStore:
 
     def write_series(self, run, record):
         """Save one run's time series as ``series/run_NNNNNN.npz`` (t, and each logged signal);
-        return its path and SHA-256 (hex), which :meth:`write_manifest` records."""
+        return its path and SHA-256 (hex), which :meth:`write_manifest` records.
+        """
         path = self.series_path(run)
         tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
         np.savez_compressed(tmp, t=record.t, **record.signals)
@@ -267,7 +269,8 @@ class ResultStore:
 
     def series_kept(self):
         """``{run: SHA-256}`` of the series files recorded in ``campaign.json`` whose contents
-        still match."""
+        still match.
+        """
         recorded = self.manifest().get("series", {})
         kept = {}
         if isinstance(recorded, dict):
@@ -279,7 +282,8 @@ class ResultStore:
 
     def write_manifest(self, version, batches_done, series=None, **extra):
         """``campaign.json``: the package version, the spec's digest, the batches, the series
-        kept (``{run: SHA-256}``) and ``extra``."""
+        kept (``{run: SHA-256}``) and ``extra``.
+        """
         data = {"auvtrack_version": version, "spec_digest": self.digest, "runs": self.spec.runs,
                 "batches": self.n_batches, "batches_done": batches_done,
                 "series": {str(r): d for r, d in sorted((series or {}).items())}, **extra}
