@@ -8,6 +8,7 @@ difference of the fast paths from the baseline.
 
 import cProfile
 import dataclasses
+import functools
 import io
 import pstats
 import statistics
@@ -126,7 +127,7 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
         for method in ("fused", "compiled") if compiled else ("fused",):
             name = f"{method}_{kind}"
             print(f"  running {name} ...", file=stream, flush=True)
-            med, walls, res = _time(lambda: simulate(nloop, t, 0.0, nx0, method=method),
+            med, walls, res = _time(functools.partial(simulate, nloop, t, 0.0, nx0, method=method),
                                     min(repeats, 3) if method == "fused" else repeats)
             noisy[name] = {"median_wall_s": med, "walls_s": walls, "rt": duration / med}
             results[name] = res
@@ -156,8 +157,8 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
     print("|---|---|---|---|---|", file=stream)
     for name, r in rows.items():
         diff = f"{r['max_abs_diff']:.1e}" if "max_abs_diff" in r else "-"
-        print(f"| {name} | {r['median_wall_s']:.3g} | {r['rt']:.1f}x | {r['rt'] / rows['diagram']['rt']:.2f} | {diff} |",
-              file=stream)
+        print(f"| {name} | {r['median_wall_s']:.3g} | {r['rt']:.1f}x | {r['rt'] / rows['diagram']['rt']:.2f} "
+              f"| {diff} |", file=stream)
     print("\nthe line with the default sensors, ANITSMC fed by the inertial filter (ins) or the model EKF (ekf):",
           file=stream)
     print("| path | median wall (s) | real-time factor | ratio to fused | max state diff from fused |", file=stream)

@@ -64,7 +64,7 @@ def campaign_figures(spec, table, out):
     names = []
 
     fig, axes = new_figure(1, len(SUMMARY_METRICS), figsize=(4.2 * len(SUMMARY_METRICS), 4.2))
-    for ax, (metric, label) in zip(np.atleast_1d(axes), SUMMARY_METRICS.items()):
+    for ax, (metric, label) in zip(np.atleast_1d(axes), SUMMARY_METRICS.items(), strict=True):
         data = [g[metric].to_numpy(dtype=float, na_value=np.nan) for _, g in groups]
         data = [d[np.isfinite(d)] for d in data]
         ax.boxplot(data, showfliers=True, whis=(5, 95))
@@ -77,7 +77,7 @@ def campaign_figures(spec, table, out):
     names.append(save_figure(fig, out / "boxplots.png").name)
 
     fig, axes = new_figure(1, 2, figsize=(11, 4.2))
-    for ax, metric in zip(axes, ("settle_5cm_s", "pos_rms_ss_m")):
+    for ax, metric in zip(axes, ("settle_5cm_s", "pos_rms_ss_m"), strict=True):
         for name, g in groups:
             v = np.sort(g[metric].to_numpy(dtype=float, na_value=np.nan))
             finite = v[np.isfinite(v)]
@@ -100,7 +100,7 @@ def campaign_figures(spec, table, out):
         cols = min(4, len(numeric))
         rows = -(-len(numeric) // cols)
         fig, axes = new_figure(rows, cols, figsize=(3.6 * cols, 3.0 * rows), squeeze=False)
-        for ax, f in zip(axes.ravel(), numeric):
+        for ax, f in zip(axes.ravel(), numeric, strict=False):
             for j, (name, g) in enumerate(groups):
                 x = g[f.name].to_numpy(dtype=float)
                 y = g[metric].to_numpy(dtype=float, na_value=np.nan)
@@ -161,7 +161,7 @@ def _binned_median(x, y, bins=8):
         return np.array([]), np.array([])
     edges = np.quantile(x, np.linspace(0, 1, bins + 1))
     centres, medians = [], []
-    for lo, hi in zip(edges[:-1], edges[1:]):
+    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
         inside = (x >= lo) & (x <= hi)
         if inside.any():
             centres.append(np.median(x[inside]))

@@ -93,12 +93,12 @@ def campaign_bench(runs=1000, repeats=3, workers=None, stream=sys.stdout):
     print(f"\n| campaign ({runs} runs) | median wall (s) | runs/s | runs/s per worker | client peak RSS (MB) |",
           file=stream)
     print("|---|---|---|---|---|", file=stream)
-    for name, r in rows.items():
+    for _name, r in rows.items():
         print(f"| {r['executor']}, {r['workers']} worker{'s' if r['workers'] > 1 else ''} | {r['median_wall_s']:.1f} | "
               f"{r['runs_per_s']:.1f} | {r['runs_per_s_per_worker']:.1f} | {r['maxrss_mb']:.0f} |", file=stream)
     print(f"  parallel efficiency, 1 -> {workers} workers (dask against in-process): "
-          f"{summary['parallel_efficiency'] * 100:.0f}%; dask / process pool wall: {summary['dask_over_processes']:.2f}",
-          file=stream)
+          f"{summary['parallel_efficiency'] * 100:.0f}%; "
+          f"dask / process pool wall: {summary['dask_over_processes']:.2f}", file=stream)
     print(f"  client memory: {light['maxrss_mb']:.0f} MB at {small} runs, {heavy:.0f} MB at {runs}: "
           f"{per_run_kb:.2f} kB per run, about {at_100k:.0f} MB for 100,000 runs", file=stream)
     return summary

@@ -310,7 +310,8 @@ def build_parser():
                         "realtime: the physics on the wall clock")
     p.add_argument("--bind", default="127.0.0.1", metavar="HOST",
                    help="the address to listen on: 127.0.0.1 this machine only, 0.0.0.0 every interface")
-    p.add_argument("--port", type=_whole(0, 65535), default=14560, help="UDP port to listen on (0: a free one, printed)")
+    p.add_argument("--port", type=_whole(0, 65535), default=14560,
+                   help="UDP port to listen on (0: a free one, printed)")
     p.add_argument("--dt", type=_step, default=0.01, help="physics step (s)")
     p.add_argument("--eta0", type=_floats6, default=[0.0] * 6, metavar="X,Y,Z,PHI,THETA,PSI",
                    help="initial position (m, NED) and attitude (rad)")

@@ -136,7 +136,7 @@ def noisy_figures(runs, name, outdir):
     for col, (key, label) in enumerate(columns):
         r = runs[key]
         window = r.t <= 20.0
-        for ax, (sig, i, lab) in zip(axes[:, col], channels):
+        for ax, (sig, i, lab) in zip(axes[:, col], channels, strict=True):
             truth = r.signals[sig][i]
             meas = r.signals[sig + "_m"][i]
             est = r.signals[sig + "_hat"][i]
@@ -148,12 +148,13 @@ def noisy_figures(runs, name, outdir):
             ax.set_ylabel(lab)
             ax.grid(True, alpha=0.3)
         axes[0, col].legend(loc="upper right", fontsize=8)
-        axes[0, col].set_title(f"{name}: truth, measurements and the {label}'s estimate (ANITSMC fed by it, first 20 s)")
+        axes[0, col].set_title(f"{name}: truth, measurements and the {label}'s estimate "
+                               "(ANITSMC fed by it, first 20 s)")
         axes[-1, col].set_xlabel("time (s)")
     paths.append(save_figure(fig, outdir / f"{name}_estimation.png"))
 
     fig, axes = new_figure(1, 2, figsize=(12, 4), sharey=True)
-    for ax, ctrl in zip(axes, ("anitsmc", "apism")):
+    for ax, ctrl in zip(axes, ("anitsmc", "apism"), strict=True):
         for fb, color in (("truth", "k"), ("raw", "C0"), ("kf", "C3"), ("ins", "C2")):
             rr = runs.get((ctrl, fb))
             if rr is None:
@@ -184,7 +185,7 @@ def fault_figures(runs, outdir, onset=30.0):
         ``line_fault_errors.png``.
     """
     fig, axes = new_figure(1, 2, figsize=(12, 4), sharey=True)
-    for ax, ctrl in zip(axes, ("anitsmc", "apism")):
+    for ax, ctrl in zip(axes, ("anitsmc", "apism"), strict=True):
         for alloc, color, label in (("naive", "C0", "pseudo-inverse, clipped (blind to the fault)"),
                                     ("fault_aware", "C3", "constrained, told the thrusters' health")):
             rr = runs.get((ctrl, alloc))

@@ -48,7 +48,9 @@ class RunSpec:
 
     @property
     def label(self):
-        return (f"{self.scenario}_{self.controller}_{self.variant}" + ("" if self.feedback == "truth" else f"_{self.feedback}")
+        """The run's name in file names and tables: scenario, controller, variant, and the non-default options."""
+        return (f"{self.scenario}_{self.controller}_{self.variant}"
+                + ("" if self.feedback == "truth" else f"_{self.feedback}")
                 + (f"_{self.estimator}" if self.estimator else "") + (f"_seed{self.seed}" if self.seed else ""))
 
 
@@ -89,7 +91,8 @@ ESTIMATOR_KIND = "ekf"
 #: line with the DVL losing bottom lock for 20 s, one position fix 10 m off, the depth sensor
 #: stuck for 20 s; ANITSMC fed by the inertial filter.
 NAVIGATION_FAULT_RUNS = tuple(RunSpec(sc, "anitsmc", variant, feedback="kf", estimator="ins")
-                              for sc, variant in (("line_dvl_dropout", "dvl_dropout"), ("line_fix_outlier", "fix_outlier"),
+                              for sc, variant in (("line_dvl_dropout", "dvl_dropout"),
+                                                  ("line_fix_outlier", "fix_outlier"),
                                                   ("line_depth_stuck", "depth_stuck")))
 
 
@@ -186,7 +189,7 @@ def _diagram(spec):
     system = build_loop(sc, **loop).system
     kernels = [getattr(b, "kernel", None) for b in system.syslist]
     return tuple((tuple(getattr(f, "__qualname__", None) for f in k[:2]) if k else None, b.nstates)
-                 for k, b in zip(kernels, system.syslist))
+                 for k, b in zip(kernels, system.syslist, strict=True))
 
 
 def _interleaved(specs):

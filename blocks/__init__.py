@@ -1,4 +1,6 @@
-"""Blocks of the paper's Fig. 2 that are not the vehicle, in the field's four parts:
+"""Blocks of the paper's Fig. 2 that are not the vehicle.
+
+They come in the field's four parts:
 
 - :mod:`.guidance`: the references;
 - :mod:`.control`: gains, the ANITSMC/APISM controllers, the first-order ANITSMC, allocation;
@@ -26,6 +28,7 @@ __all__ = [
     "disturbance", "paper_disturbance", "no_disturbance", "current",
     "reference", "Gains", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "spow",
     "closed_loop", "initial_state", "reading", "LOGGED_SIGNALS",
-    "sensors", "SensorGroup", "SensorFault", "DEFAULT_SUITE", "estimator", "estimator_counters", "measurement_hold", "ESTIMATORS",
+    "sensors", "SensorGroup", "SensorFault", "DEFAULT_SUITE", "estimator", "estimator_counters", "measurement_hold",
+    "ESTIMATORS",
     "imu", "ins_estimator", "InertialFilter",
 ]

@@ -9,5 +9,6 @@ from .integrators import euler_step, rk4, rk4_step
 from .jit import JIT_ENABLED, njit
 from .signals import check_finite, signal_labels
 
-__all__ = ["Block", "BlockKernel", "kernel_block", "KernelRuleError", "feedthrough_of", "initial_state_of", "wrap_angle", "unwrap_angle",
-           "rk4", "rk4_step", "euler_step", "JIT_ENABLED", "njit", "signal_labels", "check_finite"]
+__all__ = ["Block", "BlockKernel", "kernel_block", "KernelRuleError", "feedthrough_of", "initial_state_of",
+           "wrap_angle", "unwrap_angle", "rk4", "rk4_step", "euler_step", "JIT_ENABLED", "njit", "signal_labels",
+           "check_finite"]

@@ -270,7 +270,7 @@ def _check_kernel_function(name, role, fn):
 def _check_params(name, params, path="params"):
     if not (isinstance(params, tuple) and hasattr(params, "_fields")):
         _refuse(name, 5, f"{path} must be a typing.NamedTuple of numbers and arrays (got {type(params).__name__})")
-    for field, value in zip(params._fields, params):
+    for field, value in zip(params._fields, params, strict=False):
         where = f"{path}.{field}"
         if isinstance(value, tuple) and hasattr(value, "_fields"):
             _check_params(name, value, where)
@@ -361,7 +361,7 @@ def kernel_block(output, update=None, params=None, *, inputs, outputs, states=0,
     _check_kernel_function(name, "output", output)
     sys_kwargs = {"inputs": inputs, "outputs": outputs, "states": states}
     counts = {k: v if isinstance(v, int) else len(v) for k, v in sys_kwargs.items()}
-    nx, nu, ny = counts["states"], counts["inputs"], counts["outputs"]
+    nx, nu = counts["states"], counts["inputs"]
     if update is not None:
         _check_kernel_function(name, "update", update)
     if (update is None) != (nx == 0):

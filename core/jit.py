@@ -34,8 +34,9 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["njit", "inlining_into_loops", "kernel_array", "JIT_ENABLED", "mat_vec", "mat_mat", "spd_inverse", "vector_norm", "spectral_norm", "package_digest", "KERNEL_PACKAGES",
-           "cache_root", "kernel_cache_dir", "is_kernel_source", "user_kernel_stamp"]
+__all__ = ["njit", "inlining_into_loops", "kernel_array", "JIT_ENABLED", "mat_vec", "mat_mat", "spd_inverse",
+           "vector_norm", "spectral_norm", "package_digest", "KERNEL_PACKAGES", "cache_root", "kernel_cache_dir",
+           "is_kernel_source", "user_kernel_stamp"]
 
 try:
     import numba as _numba

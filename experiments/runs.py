@@ -65,7 +65,8 @@ def _signal(resp, labels, name):
 
 
 def _block_states(loop, xs, name):
-    return xs[[i for i, lab in enumerate(loop.state_labels) if lab.startswith(name + "_") or lab.startswith(name + ".")]]
+    return xs[[i for i, lab in enumerate(loop.state_labels)
+               if lab.startswith(name + "_") or lab.startswith(name + ".")]]
 
 
 FEEDBACKS = ("truth", "raw", "kf")

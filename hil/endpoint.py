@@ -382,6 +382,7 @@ class VehicleEndpoint:
         return f"busy with another session at t = {self.t:.3f} s"
 
     def is_session_peer(self, peer):
+        """Whether ``peer`` (``((host, port), system id, component id)``) holds the current session."""
         return self.session is not None and self.session.peer == peer
 
     # -- sending ----------------------------------------------------------------------------
@@ -439,6 +440,7 @@ class VehicleEndpoint:
         self._statustext(addr, text, severity)
 
     def ack(self, addr, command, result):
+        """Send ``addr`` a COMMAND_ACK of ``command`` with ``result`` (a ``MAV_RESULT``)."""
         self.send(self.mav.command_ack_encode(command, result), addr)
 
     def _odometry(self, addr):
@@ -667,6 +669,7 @@ class VehicleEndpoint:
                 "resets": self.sessions["resets"], "session_active": self.armed, "flight_mode": self.flight_mode}
 
     def close(self):
+        """Close the endpoint's UDP socket."""
         self.sock.close()
 
 

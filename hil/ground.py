@@ -100,7 +100,7 @@ def _command(ep, msg, peer, now):
         return "disarmed"
     if cmd == _CMD.MAV_CMD_DO_SET_MODE:
         numbers = _whole(p[0], 0, 255), _whole(p[1], 0, 2**32 - 1), _whole(p[2], 0, 255)
-        for i, (number, high) in enumerate(zip(numbers, (255, 2**32 - 1, 255))):
+        for i, (number, high) in enumerate(zip(numbers, (255, 2**32 - 1, 255), strict=True)):
             if number is None:
                 return _refuse(ep, addr, cmd, now, f"set mode: param{i + 1} must be a whole number in 0..{high}"
                                                    f", not {p[i]:g}")
@@ -279,7 +279,8 @@ def _file_transfer(ep, msg, peer, now):
     seq, session, opcode = _FTP_HEADER.unpack_from(bytes(msg.payload))[:3]
     if opcode >= 128:
         return ep.reject("target")
-    nak = _FTP_HEADER.pack((seq + 1) & 0xFFFF, session, _FTP_NAK, 1, opcode, 0, 0, 0) + bytes([_FTP_ERR_UNKNOWN_COMMAND])
+    nak = (_FTP_HEADER.pack((seq + 1) & 0xFFFF, session, _FTP_NAK, 1, opcode, 0, 0, 0)
+           + bytes([_FTP_ERR_UNKNOWN_COMMAND]))
     ep.send(ep.mav.file_transfer_protocol_encode(0, peer[1], peer[2], list(nak.ljust(251, b"\0"))), peer[0])
     return "answered"
 

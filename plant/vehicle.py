@@ -348,7 +348,8 @@ def _validate(v, where):
         if shape not in allowed:
             _fail(where, FILE_FIELDS[fname], f"must have shape {' or '.join(map(str, allowed))} (got {shape})")
     n = v.thruster_positions.shape[0] if v.thruster_positions.ndim == 2 else -1
-    if n < 1 or v.thruster_positions.shape != (n, 3) or v.thruster_directions.shape != (n, 3)             or v.u_min.shape != (n,) or v.u_max.shape != (n,):
+    if (n < 1 or v.thruster_positions.shape != (n, 3) or v.thruster_directions.shape != (n, 3)
+            or v.u_min.shape != (n,) or v.u_max.shape != (n,)):
         _fail(where, "thrusters", "positions and directions must be (n, 3), limits (n,), n >= 1")
     for fname in ("rho", "g", "mass", "buoyancy", "r_G", "r_B", "inertia", "added_mass", "D_lin", "D_quad"):
         values = np.asarray(getattr(v, fname), dtype=float)
@@ -418,7 +419,7 @@ def _validate(v, where):
         if abs(nrm - 1.0) > 1e-9:
             _fail(where, f"thrusters[{i}].direction", "must be a unit vector (load_vehicle "
                                                       "normalises file values)")
-    for i, (lo, hi) in enumerate(zip(v.u_min, v.u_max)):
+    for i, (lo, hi) in enumerate(zip(v.u_min, v.u_max, strict=True)):
         if not lo < hi:
             _fail(where, f"thrusters[{i}].u_min", f"must be below u_max (got u_min = {lo:g} N, "
                                                   f"u_max = {hi:g} N)")
@@ -549,7 +550,8 @@ def load_vehicle(name_or_path):
         given = [f for f in ("direction", "rpy") if f in th]
         if len(given) != 1:
             _fail(where, f"thrusters[{i}].direction", "give exactly one of direction (a 3-vector in body FRD) "
-                                                      f"or rpy (roll, pitch, yaw of the thruster's x axis) (got {given})")
+                                                      "or rpy (roll, pitch, yaw of the thruster's x axis) "
+                                                      f"(got {given})")
         tdoc = {f"thrusters[{i}]": th}
         q = {f: _quantity(tdoc, f"thrusters[{i}]", f, s, where) for f, s in _THRUSTER_SCHEMA.items()
              if f in ("position", "u_min", "u_max", *given)}

@@ -192,7 +192,8 @@ def _compile(source, g, name):
     numba caches compiled code only for functions defined in files; the generated loop is
     written once to ``loop_<hash>.py`` in :func:`_cache_dir` (the hash covers the source, the
     kernels' sources, the files of a user's kernels and numba's version), so later processes
-    load it instead of compiling it again. Without a writable cache folder the loop is compiled in memory, once a process.
+    load it instead of compiling it again. Without a writable cache folder the loop is compiled in
+    memory, once a process.
     """
     import numba
 
@@ -309,7 +310,7 @@ def compiled_loop(sys, plan):
             raise MethodError(f"compiled_loop: block '{b.name}' reads a weighted sum of signals (a gain or a sum "
                              "in the connections): the compiled loop gathers inputs by index; use "
                              "simulate(method='fused'), or put the gain in a block")
-    for group, swept in zip(plan.groups, plan._swept):
+    for group, swept in zip(plan.groups, plan._swept, strict=True):
         if swept:
             raise MethodError(f"compiled_loop: blocks {plan.describe_group(group)} feed each other through "
                              "feedthrough; use simulate(method='fused')")
@@ -336,7 +337,7 @@ def compiled_loop(sys, plan):
             if unknown:
                 raise ValueError(f"compiled loop of '{sys.name}': no block {unknown} with parameters; "
                                  f"choose among {list(param_names)}")
-            P = tuple(params.get(name, p) for name, p in zip(param_names, kernel_params))
+            P = tuple(params.get(name, p) for name, p in zip(param_names, kernel_params, strict=True))
         N = T.size
         X, Y = np.empty((x0.size, N)), np.empty((n_y, N))
         U = np.ascontiguousarray(U, dtype=float).reshape(n_ext, N)

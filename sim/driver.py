@@ -293,11 +293,12 @@ def simulate(sys, timepts=None, inputs=0., initial_state=0., *, method="auto", p
     start = time.perf_counter()
     if sys.nstates == 0:                        # static: outputs at the evaluation times only
         if t_eval is None:
-            warnings.warn("t_eval set to None, but no dynamics; using T instead")
+            warnings.warn("t_eval set to None, but no dynamics; using T instead", stacklevel=1)   # as python-control
             t_eval = T
         extra = {}
         if method == "compiled":
-            _, y, u, extra = _run_compiled(sys, T, t_eval, X0, ufun, noutputs, {"progress": progress, "ninputs": ninputs})
+            _, y, u, extra = _run_compiled(sys, T, t_eval, X0, ufun, noutputs,
+                                           {"progress": progress, "ninputs": ninputs})
         else:
             plan = Plan(sys, direct=(method != "stepper"), ninputs=ninputs, noutputs=noutputs)
             u, y = _outputs_at(plan, t_eval, np.zeros((0, len(t_eval))), ufun, noutputs)

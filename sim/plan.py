@@ -204,7 +204,7 @@ class Plan:
         yout = sig[:n_out]
         sig[n_out:] = u_ext
         inputs, out_fns, xs, ys = self.inputs, self._out_fns, self.xs, self.ys
-        for group, swept in zip(self.groups, self._swept):
+        for group, swept in zip(self.groups, self._swept, strict=True):
             if not swept:
                 i = group[0]
                 if self.feedthrough[i]:
@@ -215,10 +215,10 @@ class Plan:
                 yout[ys[i]] = 0.0
             ulist = [self._input(i, sig, yout, u_ext) for i in group]
             for _ in range(len(group) + 1):
-                for i, u in zip(group, ulist):
+                for i, u in zip(group, ulist, strict=True):
                     yout[ys[i]] = out_fns[i](t, x[xs[i]], u)
                 new = [self._input(i, sig, yout, u_ext) for i in group]
-                if all(np.array_equal(a, b) for a, b in zip(new, ulist)):
+                if all(np.array_equal(a, b) for a, b in zip(new, ulist, strict=True)):
                     break
                 ulist = new
             else:
@@ -227,7 +227,7 @@ class Plan:
                     "its input and they feed each other without settling; break the loop with a block that "
                     "has state (a delay or a plant), or build the blocks with auvtrack.core.Block("
                     "..., direct_feedthrough=False) where the output does not read the input")
-            for i, u in zip(group, ulist):
+            for i, u in zip(group, ulist, strict=True):
                 inputs[i] = u
         for i in self.no_feedthrough:                     # their inputs, now that every output exists
             inputs[i] = self._input(i, sig, yout, u_ext)

@@ -26,7 +26,8 @@ from auvtrack.experiments.campaign.summary import case_statistics, sensitivity, 
 
 #: A short campaign: 10 s runs, three factors, both controllers, batches of 3 runs.
 SHORT = CampaignSpec(
-    runs=12, seed=7, name="short", duration=10.0, batch=3, method="fused", keep_worst=1, keep_by="thrust_tv_per_s", keep_runs=(0,),
+    runs=12, seed=7, name="short", duration=10.0, batch=3, method="fused", keep_worst=1, keep_by="thrust_tv_per_s",
+    keep_runs=(0,),
     factors=(Factor("model.mass", "uniform", low=0.7, high=1.3),
              Factor("disturbance.amplitude", "choice", values=[0.5, 1.0, 2.0], weights=[1, 2, 1]),
              Factor("initial.yaw", "truncnormal", mean=0.0, std=10.0, low=-15.0, high=15.0)))

@@ -52,7 +52,8 @@ def _quiet(text):
      "factors.sensors.seed", "2**63 - 1"),
     ("runs = 2\nfeedback = 'raw'\n[factors]\n'sensors.seed' = { dist = 'normal', mean = 0, std = 1e3 }",
      "factors.sensors.seed", "truncnormal"),
-    ("runs = 2\nscenarios = ['line_fault']\n[factors]\n'fault.thruster' = { dist = 'fixed', value = 9223372036854775808 }",
+    ("runs = 2\nscenarios = ['line_fault']\n[factors]\n"
+     "'fault.thruster' = { dist = 'fixed', value = 9223372036854775808 }",
      "factors.fault.thruster", "1..8"),
     ("runs = 2\nscenarios = ['line_fault']\n[factors]\n'fault.thruster' = { dist = 'fixed', value = 0 }",
      "factors.fault.thruster", "1..8"),
@@ -236,7 +237,8 @@ def test_factor_axes_are_labelled_with_their_units(tmp_path, monkeypatch):
     table = pd.DataFrame({"run": range(40), "draw": np.arange(40) // 2, "scenario": "line",
                           "controller": ["anitsmc", "apism"] * 20, "status": "ok", "message": "",
                           "settle_5cm_s": np.linspace(1, 4, 40), "thrust_tv_per_s": np.linspace(10, 20, 40),
-                          "pos_rms_ss_m": np.nan, "thrust_tv_per_s_after_10s": np.nan, "sat_fraction_after_10s": 0.0, "model.mass": np.linspace(0.8, 1.2, 40),
+                          "pos_rms_ss_m": np.nan, "thrust_tv_per_s_after_10s": np.nan, "sat_fraction_after_10s": 0.0,
+                          "model.mass": np.linspace(0.8, 1.2, 40),
                           "initial.yaw": np.linspace(-10, 10, 40), "current.speed": np.linspace(0, 0.2, 40)})
     campaign_app.campaign_figures(spec, table, tmp_path)
     for label in ("model.mass (x nominal)", "initial.yaw (deg)", "current.speed (m/s)"):

@@ -86,7 +86,8 @@ def _extension(variant, controller, before, after, wrench, sat=0.0, max_tau_c=10
 
 
 def test_the_extension_section_compares_the_allocators_and_says_what_did_not_track():
-    ext = [_extension("fault_naive", "anitsmc", 0.01, 0.03, 30.0), _extension("fault_aware", "anitsmc", 0.01, 0.01, 0.0),
+    ext = [_extension("fault_naive", "anitsmc", 0.01, 0.03, 30.0),
+           _extension("fault_aware", "anitsmc", 0.01, 0.01, 0.0),
            _extension("t200", "apism", 0.1, 1.5, 5e4, sat=0.7, max_tau_c=7.6e5),
            _extension("t200", "anitsmc", 0.01, 0.001, 6.0)]
     rep = claims_report(_paper() + ext)

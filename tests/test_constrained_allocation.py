@@ -77,7 +77,8 @@ def test_fault_aware_allocation_leaves_the_failed_thruster_and_still_delivers(od
 
 def test_thruster_faults_as_data(odin):
     faults = [{"thruster": 3, "at": 1.0, "kind": "failed"}, {"thruster": 1, "at": 0.5, "kind": "weakened", "gain": 0.5},
-              {"thruster": 5, "at": 0.0, "kind": "stuck", "value": 20.0}, {"thruster": 8, "at": 2.0, "kind": "reversed"}]
+              {"thruster": 5, "at": 0.0, "kind": "stuck", "value": 20.0},
+              {"thruster": 8, "at": 2.0, "kind": "reversed"}]
     block, monitor = thrusters(odin, 0.01, faults=faults), thruster_health(odin, 0.01, faults)
     u = np.full(8, 10.0)
     for t, f in [(0.2, [10, 10, 10, 10, 20, 10, 10, 10]), (0.7, [5, 10, 10, 10, 20, 10, 10, 10]),

@@ -77,7 +77,7 @@ def test_the_kernel_is_eqs_35_to_45(odin, rng, gains):
         args = (xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot)
         got = kernel(law, *args)
         want = oracle(model, gains, *args)
-        for name, a, b in zip(names, got, want):
+        for name, a, b in zip(names, got, want, strict=True):
             np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * (1 + np.abs(b).max()), err_msg=name)
 
 

@@ -88,7 +88,10 @@ def test_nu_c_dot_matches_finite_difference_along_a_trajectory(odin, law):
     t = np.arange(0, 2 + Ts / 2, Ts)
     res = simulate(loop, t, 0, x0, method="stepper")
     lab = loop.output_labels
-    get = lambda name: res.outputs[[i for i, s in enumerate(lab) if s.startswith(name + "[")]]
+
+    def get(name):
+        return res.outputs[[i for i, s in enumerate(lab) if s.startswith(name + "[")]]
+
     eta, nu = get("eta"), get("nu")
     z_eta = res.states[[i for i, s in enumerate(loop.state_labels) if "z_eta" in s]]
     checked = 0
@@ -225,7 +228,10 @@ def _exact_run(odin, controller, T, Ts, eta0):
     t = np.arange(0, T + Ts / 2, Ts)
     res = simulate(loop, t, 0, x0, method="stepper")
     lab = loop.output_labels
-    get = lambda name: res.outputs[[i for i, s in enumerate(lab) if s.startswith(name + "[")]]
+
+    def get(name):
+        return res.outputs[[i for i, s in enumerate(lab) if s.startswith(name + "[")]]
+
     z = res.states[[i for i, s in enumerate(loop.state_labels) if "z_eta" in s]]
     eta, nu, eta_d, eta_d_dot = get("eta"), get("nu"), get("eta_d"), get("eta_d_dot")
     nt = np.array([nu[:, k] - ctrl.parameters["law"].nu_c(eta[:, k], eta_d[:, k], eta_d_dot[:, k], z[:, k])

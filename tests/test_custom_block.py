@@ -141,7 +141,7 @@ def test_a_kernel_that_is_not_compiled_or_is_a_closure_is_refused_with_the_rule_
 @pytest.mark.skipif(not JIT_ENABLED, reason="numba is not installed or NUMBA_DISABLE_JIT is set")
 def test_params_of_a_class_of_main_are_refused_by_the_compiled_loop_with_the_reason():
     # numba cannot cache a loop keyed on a class of __main__: every run would compile it again
-    MainParams = NamedTuple("MainParams", [("a", float)])
+    MainParams = NamedTuple("MainParams", [("a", float)])   # noqa: UP014 (a plain qualname, as at a module's top)
     MainParams.__module__ = "__main__"
     block = _build(params=MainParams(0.1))
     why = missing_kernels(block)

@@ -12,7 +12,8 @@ def test_closed_loop_wires_fig_2_by_name(odin):
     Ts = 0.01
     loop = auvtrack.closed_loop(odin, auvtrack.anitsmc(odin.scaled(0.8), dt=Ts), auvtrack.reference.line(dt=Ts), dt=Ts)
     assert loop.ninputs == 0
-    assert [b.name for b in loop.syslist] == ["reference", "controller", "allocator", "thrusters", "plant", "disturbance"]
+    assert [b.name for b in loop.syslist] == ["reference", "controller", "allocator", "thrusters", "plant",
+                                              "disturbance"]
     for sig in ("eta", "nu", "eta_d", "tau_c", "u", "tau", "tau_d"):
         assert f"{sig}[0]" in loop.output_labels
     # every input of every block is driven: the connect map has a 1 in each row
@@ -28,11 +29,13 @@ def test_hand_built_interconnect_equals_closed_loop(odin):
     by_hand = ct.interconnect(blocks, inplist=[], outlist=["eta", "nu"])
     loop = auvtrack.closed_loop(odin, auvtrack.anitsmc(nom, dt=Ts), auvtrack.reference.line(dt=Ts), dt=Ts)
     eta0 = np.array([0.5, 1.1, 1, 0.2, 0, 0.5])
-    xc0 = auvtrack.controller_state0(blocks[1].parameters["law"], eta0, np.zeros(6), *ref.parameters["trajectory"](0)[:2])
+    xc0 = auvtrack.controller_state0(blocks[1].parameters["law"], eta0, np.zeros(6),
+                                     *ref.parameters["trajectory"](0)[:2])
     x0 = np.r_[xc0, eta0, np.zeros(6)]
     T = np.arange(0, 1 + Ts / 2, Ts)
     a = simulate(by_hand, T, 0, x0, method="stepper")
-    b = simulate(loop, T, 0, auvtrack.initial_state(loop, plant=np.r_[eta0, np.zeros(6)], controller=xc0), method="stepper")
+    b = simulate(loop, T, 0, auvtrack.initial_state(loop, plant=np.r_[eta0, np.zeros(6)], controller=xc0),
+                 method="stepper")
     np.testing.assert_array_equal(a.outputs, b.outputs[:12])
 
 

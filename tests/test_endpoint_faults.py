@@ -196,10 +196,10 @@ def test_sequence_numbers_advance_and_attitude_yaw_is_wrapped(endpoint):
         relay.close()
         watcher.close()
     up = [f[4] for f in relay.up]                              # the link: one sender, nothing lost
-    assert len(up) > 2000 and all((b - a) % 256 == 1 for a, b in zip(up, up[1:]))
+    assert len(up) > 2000 and all((b - a) % 256 == 1 for a, b in zip(up, up[1:], strict=False))
     for frames in (relay.down, watched):                       # the vehicle's one counter, shared by
         seqs = [f[4] for f in frames]                          # its two peers: it advances, gaps and all
-        assert len(seqs) > 200 and all((b - a) % 256 != 0 for a, b in zip(seqs, seqs[1:]))
+        assert len(seqs) > 200 and all((b - a) % 256 != 0 for a, b in zip(seqs, seqs[1:], strict=False))
     gate = FrameCheck(not_before=0)
     yaws = [m.yaw for m in (gate.check(f)[0] for f in watched) if m is not None and m.get_type() == "ATTITUDE"]
     assert len(yaws) >= 150 and all(-math.pi < y <= math.pi for y in yaws)

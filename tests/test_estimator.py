@@ -53,7 +53,10 @@ def test_kf_variant_reproduces_filterpys_kalman_filter(odin, rng):
 def _open_loop(vehicle, T=20.0, seed=3, kind="ukf"):
     """The plant under a smooth known thrust, default sensors, an estimator with the exact model."""
     Ts = DT
-    u_of_t = lambda t: np.array([20 * np.sin(0.3 * t), 10, -10, 5 * np.cos(0.2 * t), 30, -20, 30, -20])
+
+    def u_of_t(t):
+        return np.array([20 * np.sin(0.3 * t), 10, -10, 5 * np.cos(0.2 * t), 30, -20, 30, -20])
+
     import control as ct
     thrust = ct.nlsys(None, lambda t, x, u, p: u_of_t(t), inputs=0, outputs=signal_labels("u", 8), dt=Ts, name="thrust")
     est = auvtrack.estimator(vehicle, dt=Ts, kind=kind, Q=default_process_noise(Ts, accel_std=(0.02,) * 6))

@@ -71,8 +71,9 @@ def test_the_inertial_filter_kernel_is_the_filterpy_filter_step_by_step():
     eta0, nu0, _ = _circle(0.0)
     worst_x, worst_y, x = _drive(est, lambda k: z[k], steps, est.initial_state(np.r_[eta0, nu0]))
     assert worst_x < 1e-9 and worst_y < 1e-9
-    refused = dict(zip(("fix", "depth", "attitude", "dvl"), x[-8:-4]))
-    assert refused["fix"] >= 1 and refused["depth"] >= 1          # the outlier and the stuck depth went through the gate
+    refused = dict(zip(("fix", "depth", "attitude", "dvl"), x[-8:-4], strict=True))
+    # the outlier and the stuck depth went through the gate
+    assert refused["fix"] >= 1 and refused["depth"] >= 1
 
 
 @pytest.mark.slow

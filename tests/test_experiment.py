@@ -32,7 +32,8 @@ def test_settle_time():
 def _synthetic():
     t = np.arange(0, 100.0 + 1e-9, 0.01)
     n = t.size
-    sig = {k: np.zeros((6, n)) for k in ("eta", "eta_d", "eta_d_dot", "nu", "tau_c", "tau", "tau_d", "nu_tilde", "s", "z_eta", "z_nu")}
+    sig = {k: np.zeros((6, n))
+           for k in ("eta", "eta_d", "eta_d_dot", "nu", "tau_c", "tau", "tau_d", "nu_tilde", "s", "z_eta", "z_nu")}
     sig["eta"][0] = 0.03                           # a constant 3 cm error in x
     sig["eta"][4] = 0.04                           # and 0.04 rad in pitch
     sig["nu_tilde"][1] = np.where(t >= 50, 0.02, 1.0)

@@ -44,7 +44,10 @@ def test_error_reaches_zero_in_the_time_of_eq_25():
 
 def test_adaptation_rejects_an_unknown_disturbance():
     Ts = 1e-3
-    f_true = lambda t, x: f_hat(x) + 0.3 * x + 0.5 * np.sin(3 * t)   # f~ and d(t)
+
+    def f_true(t, x):
+        return f_hat(x) + 0.3 * x + 0.5 * np.sin(3 * t)   # f~ and d(t)
+
     ctrl, loop = _loop(Ts, f_true, h0=(0.01, 0.01, 0.01), rho=(20.0, 20.0, 20.0), boundary_layer=0.02)
     t = np.arange(0, 10.0 + Ts / 2, Ts)
     res = simulate(loop, t, 0, np.r_[ctrl.initial_state(), 1.0], method="stepper")

@@ -189,7 +189,7 @@ def test_parameters(endpoint, station):
                                (b"DIST_SCALE", 5.0, mavlink.MAV_PARAM_ERROR_PERMISSION_DENIED)]:   # free: nobody's
         since = gcs.mark()
         gcs.send(gcs.mav.param_set_encode(1, 1, name, value, mavlink.MAV_PARAM_TYPE_REAL32))
-        assert gcs.wait("PARAM_ERROR", lambda m: m.param_id == name.decode(), since=since).error == error
+        assert gcs.wait("PARAM_ERROR", lambda m, name=name: m.param_id == name.decode(), since=since).error == error
     assert ep.ep.vehicle.mass == ODIN.mass and ep.ep.disturbance_scale == 1.0 and ep.ep.session_timeout == 5.0
     assert ep.ep.command_timeout == 0.25
     gcs.send(gcs.mav.param_request_read_encode(1, 1, b"", values["SIM_DT"].param_index))

@@ -136,7 +136,7 @@ def test_a_dvl_dropout_drifts_gracefully_and_recovers():
     p0, v0, _, q0, _ = _circle(0.0)
     filt = InertialFilter(np.r_[p0, euler_from_quaternion(*q0)], np.r_[quaternion_rotation(q0).T @ v0, 0, 0, 0.1])
     errs = []
-    for k, (p, v, q) in _fly(filt, rng, 6000, np.array([2e-3, -1e-3, 1e-3]), np.zeros(3), TACTICAL_MEMS,
+    for _k, (_p, v, _q) in _fly(filt, rng, 6000, np.array([2e-3, -1e-3, 1e-3]), np.zeros(3), TACTICAL_MEMS,
                              dropout=(20.0, 40.0)):
         errs.append(np.linalg.norm(filt.state.v - v))
     errs = np.array(errs)
@@ -247,7 +247,7 @@ def test_the_rotation_vector_between_two_attitudes_inverts_the_exponential(rng):
     phi = rng.normal(scale=0.8, size=(50, 3))
     phi[0] = 0.0
     phi[1] = [1e-9, -2e-9, 3e-10]                                        # the small-angle branch
-    q1 = np.array([quaternion_multiply(a, rotation_vector_quaternion(p)) for a, p in zip(q0, phi)])
+    q1 = np.array([quaternion_multiply(a, rotation_vector_quaternion(p)) for a, p in zip(q0, phi, strict=True)])
     np.testing.assert_allclose(rotation_vector_between(q0, q1), phi, rtol=0, atol=1e-12)
     np.testing.assert_allclose(rotation_vector_between(q0[3], -q1[3]), phi[3], atol=1e-12)   # -q is q
 
@@ -261,7 +261,8 @@ def test_sensor_faults_in_the_closed_loop_as_reproduce_measures_them():
     from auvtrack.experiments import get_scenario, run
     from auvtrack.experiments.metrics import sensor_fault_metrics
 
-    faults = (SensorFault("dropout", (6, 7, 8), 5.0, 10.0), SensorFault("offset", (0, 1), 12.0, 12.5, offset=(10.0, 0.0)),
+    faults = (SensorFault("dropout", (6, 7, 8), 5.0, 10.0),
+              SensorFault("offset", (0, 1), 12.0, 12.5, offset=(10.0, 0.0)),
               SensorFault("stuck", (2,), 16.0, 21.0))
     sc = dataclasses.replace(get_scenario("line"), name="line_faults", sensor_faults=faults)
     r = run(sc, "anitsmc", duration=30.0, feedback="kf", estimator_kind="ins", seed=2, method="fused")
@@ -288,7 +289,8 @@ def test_a_refused_outlier_is_as_if_its_sample_never_came_and_a_dropout_moves_th
     from auvtrack.experiments import get_scenario, run
     from auvtrack.experiments.metrics import sensor_fault_metrics
 
-    outlier, dropout = SensorFault("offset", (0, 1), 6.0, 6.5, offset=(0.0, 10.0)), SensorFault("dropout", (6, 7, 8), 9.5, 10.5)
+    outlier = SensorFault("offset", (0, 1), 6.0, 6.5, offset=(0.0, 10.0))
+    dropout = SensorFault("dropout", (6, 7, 8), 9.5, 10.5)
     lost = SensorFault("dropout", (0, 1), 6.0, 6.5)
 
     def flown(*faults):

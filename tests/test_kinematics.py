@@ -104,5 +104,5 @@ def test_out_receives_the_result_and_the_inputs_are_untouched(rng):
     R = np.full((3, 3), np.nan)
     np.testing.assert_array_equal(J1(*eta[3:], R), R)
     np.testing.assert_array_equal(R, J1(*eta[3:]))
-    for a, b in zip(before, (eta, nu, v)):
+    for a, b in zip(before, (eta, nu, v), strict=True):
         np.testing.assert_array_equal(a, b)

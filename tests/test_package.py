@@ -11,7 +11,8 @@ import json, sys
 import auvtrack
 before = [m for m in ("control", "numba", "scipy", "numpy", "auvtrack.plant", "auvtrack.blocks") if m in sys.modules]
 from auvtrack import anitsmc
-after_one = sorted(m for m in ("auvtrack.blocks", "auvtrack.links", "auvtrack.hil", "auvtrack.apps") if m in sys.modules)
+after_one = sorted(m for m in ("auvtrack.blocks", "auvtrack.links", "auvtrack.hil", "auvtrack.apps")
+                   if m in sys.modules)
 print(json.dumps([before, after_one, anitsmc.__module__]))
 """
 
@@ -46,4 +47,4 @@ def test_the_layers_the_campaign_and_the_version_are_attributes():
     assert auvtrack.campaign is campaign and auvtrack.plant.load_vehicle is auvtrack.load_vehicle
     assert auvtrack.__version__ == metadata.version("auvtrack")
     with pytest.raises(AttributeError, match="module 'auvtrack' has no attribute 'nope'"):
-        auvtrack.nope
+        auvtrack.nope  # noqa: B018 (the attribute access is what is tested)

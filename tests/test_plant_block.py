@@ -64,7 +64,7 @@ def test_sampled_plant_follows_continuous(which, request):
     x, ref = x0.copy(), [x0]
     for k in range(t.size - 1):
         u = U[:, k]
-        x = solve_ivp(lambda s, xx: state_derivative(v.model, xx, u[:6], u[6:]), (0, dt), x,
+        x = solve_ivp(lambda s, xx, u=u: state_derivative(v.model, xx, u[:6], u[6:]), (0, dt), x,
                       method="DOP853", rtol=1e-12, atol=1e-13).y[:, -1]
         ref.append(x)
     ref = np.array(ref).T

@@ -14,7 +14,8 @@ def _fd_check(traj, ts, h=1e-5, tol=1e-7):
 def test_line_is_eq_81():
     traj = reference.line_trajectory()
     t = 12.5
-    np.testing.assert_allclose(traj(t)[0], [0.1 * t, 0.1 * t + 0.5, 0.2 * t + 1.5, 0, -np.arctan(np.sqrt(2)), np.pi / 4])
+    np.testing.assert_allclose(traj(t)[0],
+                               [0.1 * t, 0.1 * t + 0.5, 0.2 * t + 1.5, 0, -np.arctan(np.sqrt(2)), np.pi / 4])
     _fd_check(traj, [0.0, 3.3, 70.0])
 
 
@@ -47,7 +48,7 @@ def test_waypoints_are_c2_and_pass_through_the_points():
     pts = np.array([[0, 0, 1, 0, 0, 0], [2, 1, 2, 0, 0.1, 0.5], [3, 4, 2.5, 0, 0, 1.5], [5, 5, 3, 0, 0, 3.5]], float)
     ref = reference.waypoints(times, pts)
     traj = ref.parameters["trajectory"]
-    for tk, p in zip(times, pts):
+    for tk, p in zip(times, pts, strict=True):
         np.testing.assert_allclose(traj(tk)[0], p, atol=1e-12)
     _fd_check(traj, [1.0, 12.0, 30.0], tol=1e-6)
     # C2: the second derivative is continuous across an inner knot

@@ -128,7 +128,7 @@ def test_stateless_blocks_alone_under_input_output_response(odin):
 
 
 def test_python_controls_argument_forms(odin):
-    src, acc = _src(), _acc("e")
+    acc = _acc("e")
     S = ct.summing_junction(["u1", "-z"], "e", dt=DT, name="sum")
     sys = ct.interconnect([acc, S], inplist=["sum.u1"], outlist=["z", "e"], name="fb")
     T = np.arange(0, 2, DT)
@@ -137,7 +137,7 @@ def test_python_controls_argument_forms(odin):
     for kw in ({"return_x": True}, {"transpose": True}, {"squeeze": False}, {"t_eval": T[::1]}):
         want = ct.input_output_response(sys, T, np.sin(T), [0.2], **kw)
         got = simulate(sys, T, np.sin(T), [0.2], method="stepper", **kw)
-        for a, b in zip(want, got):
+        for a, b in zip(want, got, strict=False):
             np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     # a list of systems gives a TimeResponseList
     both = simulate([sys, sys], T, np.sin(T), [0.2], method="fused")
@@ -229,4 +229,5 @@ def test_block_protocol_declares_and_copies(odin):
     assert c.input_labels[0] == "eta_hat[0]" and ctrl.input_labels[0] == "eta[0]"
     x0 = c.initial_state(np.zeros(12))
     assert x0.shape == (15,) and x0[12:].tolist() == list(ctrl.parameters["gains"].lam0)
-    assert auvtrack.blocks.navigation.estimators.default_process_noise(0.01).shape == (12, 12)   # the module, not shadowed
+    # the module, not shadowed
+    assert auvtrack.blocks.navigation.estimators.default_process_noise(0.01).shape == (12, 12)

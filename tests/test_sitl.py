@@ -199,7 +199,7 @@ def test_realtime_rates_and_command_timeout(endpoint):
         assert steps <= wall / 0.01 + 2, steps
         assert steps >= (wall - 0.5) / 0.01, steps
         assert 0 < len(stamps) <= 50.0 * wall + 2, len(stamps)
-        assert all(b > a for a, b in zip(stamps, stamps[1:]))
+        assert all(b > a for a, b in zip(stamps, stamps[1:], strict=False))
         assert np.allclose(ep.ep.u, 0.2 * 150.0)                       # the held command
         time.sleep(0.5)                                                 # commands stop: timeout 0.3 s
         assert np.all(ep.ep.u == 0.0)
@@ -242,8 +242,10 @@ def test_sigterm_exits_0_and_frees_the_port():
         s.close()
 
 
-@pytest.mark.parametrize("address, match", [("tcp:localhost", "udpout:HOST:PORT"), ("udpout:127.0.0.1:99999", "1..65535"),
-                                            ("udpout:127.0.0.1:0", "1..65535"), ("udpout:no.such.host.invalid:5", "resolve")])
+@pytest.mark.parametrize("address, match", [("tcp:localhost", "udpout:HOST:PORT"),
+                                            ("udpout:127.0.0.1:99999", "1..65535"),
+                                            ("udpout:127.0.0.1:0", "1..65535"),
+                                            ("udpout:no.such.host.invalid:5", "resolve")])
 def test_bad_address(address, match):
     with pytest.raises(ValueError, match=match):
         MavlinkLink(auvtrack.load_vehicle("odin"), address, 0.01)

@@ -1,3 +1,4 @@
+import dataclasses
 import re
 
 import numpy as np
@@ -73,7 +74,7 @@ def test_every_odin_number_is_labelled(odin):
 
 
 def test_vehicle_is_frozen(odin):
-    with pytest.raises(Exception):
+    with pytest.raises(dataclasses.FrozenInstanceError):
         odin.mass = 1.0
     with pytest.raises(ValueError):
         odin.M[0, 0] = 1.0
@@ -111,25 +112,31 @@ def _write(tmp_path, text):
 
 BROKEN = [
     # (description, substitution (old, new), expected match)
-    ("missing field", ('mass = { value = 125.0, unit = "kg", source = "assumed: near rho V = 127.9 kg, so W = m g = 1226.25 N" }\n', ""),
+    ("missing field", ('mass = { value = 125.0, unit = "kg", '
+                       'source = "assumed: near rho V = 127.9 kg, so W = m g = 1226.25 N" }\n', ""),
      r"broken\.toml.*'rigid_body\.mass'.*missing"),
     ("non-numeric", ("value = 125.0", 'value = "heavy"'), r"'rigid_body\.mass'.*number"),
     ("unknown field", ("[hydrodynamics]\n", "[hydrodynamics]\nlift = { value = 1.0, unit = \"N\", source = \"x\" }\n"),
      r"'hydrodynamics\.lift'.*unknown"),
     ("negative mass", ("value = 125.0", "value = -125.0"), r"'rigid_body\.mass'.*positive"),
-    ("inertia not SPD", ("[[6.0, 0.0, 0.0], [0.0, 6.0, 0.0], [0.0, 0.0, 6.0]]", "[[6.0, 0.0, 0.0], [0.0, -6.0, 0.0], [0.0, 0.0, 6.0]]"),
+    ("inertia not SPD", ("[[6.0, 0.0, 0.0], [0.0, 6.0, 0.0], [0.0, 0.0, 6.0]]",
+                         "[[6.0, 0.0, 0.0], [0.0, -6.0, 0.0], [0.0, 0.0, 6.0]]"),
      r"'rigid_body\.inertia'.*positive definite"),
-    ("inertia not symmetric", ("[[6.0, 0.0, 0.0], [0.0, 6.0, 0.0], [0.0, 0.0, 6.0]]", "[[6.0, 1.0, 0.0], [0.0, 6.0, 0.0], [0.0, 0.0, 6.0]]"),
+    ("inertia not symmetric", ("[[6.0, 0.0, 0.0], [0.0, 6.0, 0.0], [0.0, 0.0, 6.0]]",
+                               "[[6.0, 1.0, 0.0], [0.0, 6.0, 0.0], [0.0, 0.0, 6.0]]"),
      r"'rigid_body\.inertia'.*symmetric"),
     ("zero direction", ("direction = { value = [-1.0, 1.0, 0.0]", "direction = { value = [0.0, 0.0, 0.0]"),
      r"'thrusters\[0\]\.direction'.*zero length"),
-    ("u_min >= u_max", ('u_min = { value = -150.0, unit = "N", source = "paper" }', 'u_min = { value = 150.0, unit = "N", source = "paper" }'),
+    ("u_min >= u_max", ('u_min = { value = -150.0, unit = "N", source = "paper" }',
+                        'u_min = { value = 150.0, unit = "N", source = "paper" }'),
      r"'thrusters\[0\]\.u_min'.*below u_max"),
     ("wrong shape", ("r_G = { value = [0.0, 0.0, 0.05]", "r_G = { value = [0.0, 0.05]"), r"'rigid_body\.r_G'.*shape"),
     ("no unit", ('mass = { value = 125.0, unit = "kg", ', 'mass = { value = 125.0, '), r"'rigid_body\.mass'.*unit"),
-    ("bare number", ('mass = { value = 125.0, unit = "kg", source = "assumed: near rho V = 127.9 kg, so W = m g = 1226.25 N" }', "mass = 125.0"),
+    ("bare number", ('mass = { value = 125.0, unit = "kg", '
+                     'source = "assumed: near rho V = 127.9 kg, so W = m g = 1226.25 N" }', "mass = 125.0"),
      r"'rigid_body\.mass'.*inline table"),
-    ("added mass sign", ("value = [63.95, 63.95, 63.95, 0.0, 0.0, 0.0]", "value = [63.95, -63.95, 63.95, 0.0, 0.0, 0.0]"),
+    ("added mass sign", ("value = [63.95, 63.95, 63.95, 0.0, 0.0, 0.0]",
+                         "value = [63.95, -63.95, 63.95, 0.0, 0.0, 0.0]"),
      r"'hydrodynamics\.added_mass'.*>= 0"),
 ]
 
@@ -145,7 +152,8 @@ def test_broken_vehicle_file(tmp_path, desc, sub, match):
 
 def test_rank_deficient_B(tmp_path):
     # all vertical thrusters on one point: no roll or pitch moment
-    text = re.sub(r"value = \[(0\.38, 0\.0|0\.0, 0\.38|-0\.38, 0\.0|0\.0, -0\.38), 0\.0\]", "value = [0.0, 0.0, 0.0]", ODIN_TEXT)
+    text = re.sub(r"value = \[(0\.38, 0\.0|0\.0, 0\.38|-0\.38, 0\.0|0\.0, -0\.38), 0\.0\]", "value = [0.0, 0.0, 0.0]",
+                  ODIN_TEXT)
     assert text != ODIN_TEXT
     with pytest.raises(ValueError, match=r"'thrusters'.*rank 4 < 6"):
         auvtrack.load_vehicle(_write(tmp_path, text))

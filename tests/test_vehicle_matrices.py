@@ -39,18 +39,18 @@ def fossen_terms(v, added_mass, D_L, D_Q, eta, nu):
     into the body and their moments about the origin (Fossen 2011, sec. 4.1), not the expanded
     trigonometric form the kernels use.
     """
-    m, rG, rB, Io = v.mass, np.asarray(v.r_G), np.asarray(v.r_B), np.asarray(v.inertia)
+    m, r_G, r_B, Io = v.mass, np.asarray(v.r_G), np.asarray(v.r_B), np.asarray(v.inertia)
     A = 0.5 * (added_mass + added_mass.T)
-    M_RB = np.block([[m * np.eye(3), -m * S(rG)], [m * S(rG), Io]])
+    M_RB = np.block([[m * np.eye(3), -m * S(r_G)], [m * S(r_G), Io]])
     nu1, w = nu[:3], nu[3:]
-    C_RB = np.block([[m * S(w), -m * S(w) @ S(rG)], [m * S(rG) @ S(w), -S(Io @ w)]])
+    C_RB = np.block([[m * S(w), -m * S(w) @ S(r_G)], [m * S(r_G) @ S(w), -S(Io @ w)]])
     a = A[:3, :3] @ nu1 + A[:3, 3:] @ w
     b = A[3:, :3] @ nu1 + A[3:, 3:] @ w
     C_A = np.block([[np.zeros((3, 3)), -S(a)], [-S(a), -S(b)]])
     D = D_L + D_Q @ np.diag(np.abs(nu))
     R = rotation(*eta[3:])
     f_g, f_b = R.T @ [0, 0, m * v.g], R.T @ [0, 0, -v.buoyancy]
-    g = -np.concatenate((f_g + f_b, np.cross(rG, f_g) + np.cross(rB, f_b)))
+    g = -np.concatenate((f_g + f_b, np.cross(r_G, f_g) + np.cross(r_B, f_b)))
     return {"M": M_RB + A, "C_RB": C_RB @ nu, "C_A": C_A @ nu, "D": D @ nu, "g": g}
 
 
@@ -84,7 +84,8 @@ def coupled(v, rng):
     """``v`` with full, dissipative linear and quadratic damping (off-diagonal terms everywhere)."""
     d_l, d_q = np.asarray(v.D_lin), np.asarray(v.D_quad)
     G = rng.normal(size=(6, 6))
-    D_L = np.diag(d_l) + 0.2 * np.sqrt(np.outer(d_l, d_l)) * (G + G.T) / 8 + 0.05 * np.sqrt(np.outer(d_l, d_l)) * (G - G.T)
+    D_L = (np.diag(d_l) + 0.2 * np.sqrt(np.outer(d_l, d_l)) * (G + G.T) / 8
+           + 0.05 * np.sqrt(np.outer(d_l, d_l)) * (G - G.T))
     D_L += np.eye(6) * max(0.0, -np.linalg.eigvalsh(0.5 * (D_L + D_L.T)).min())
     D_Q = np.diag(d_q) + 0.01 * np.sqrt(np.outer(d_q, d_q)) * rng.uniform(-1, 1, (6, 6)) * (1 - np.eye(6))
     return dataclasses.replace(v, D_lin=D_L, D_quad=D_Q)
@@ -241,14 +242,15 @@ BAD = [
     ("damping as uuv_simulator writes it", ("value = [74.82, 69.48,", "value = [-74.82, -69.48,"),
      r"'hydrodynamics\.linear_damping'.*positive magnitudes"),
     ("linear damping not dissipative", ("linear_damping = { value = [74.82, 69.48, 728.4, 268.8, 309.77, 105.0]",
-                                        "linear_damping = { value = [[74.82, 500, 0, 0, 0, 0], [500, 69.48, 0, 0, 0, 0], "
-                                        "[0, 0, 728.4, 0, 0, 0], [0, 0, 0, 268.8, 0, 0], [0, 0, 0, 0, 309.77, 0], "
-                                        "[0, 0, 0, 0, 0, 105.0]]"),
+                                        "linear_damping = { value = [[74.82, 500, 0, 0, 0, 0], "
+                                        "[500, 69.48, 0, 0, 0, 0], [0, 0, 728.4, 0, 0, 0], [0, 0, 0, 268.8, 0, 0], "
+                                        "[0, 0, 0, 0, 309.77, 0], [0, 0, 0, 0, 0, 105.0]]"),
      r"'hydrodynamics\.linear_damping'.*dissipative"),
-    ("quadratic damping not dissipative", ("quadratic_damping = { value = [748.22, 992.53, 1821.01, 672.0, 774.44, 523.27]",
-                                           "quadratic_damping = { value = [[748.22, 0, 0, 0, 0, 0], [0, 992.53, 0, 0, 0, 0], "
-                                           "[0, 0, 1821.01, 0, 0, 0], [0, 0, 0, 672, 0, 0], [0, 0, 0, 0, 774.44, 0], "
-                                           "[0, 0, 0, 0, 3000, 523.27]]"),
+    ("quadratic damping not dissipative", ("quadratic_damping = { value = "
+                                           "[748.22, 992.53, 1821.01, 672.0, 774.44, 523.27]",
+                                           "quadratic_damping = { value = [[748.22, 0, 0, 0, 0, 0], "
+                                           "[0, 992.53, 0, 0, 0, 0], [0, 0, 1821.01, 0, 0, 0], [0, 0, 0, 672, 0, 0], "
+                                           "[0, 0, 0, 0, 774.44, 0], [0, 0, 0, 0, 3000, 523.27]]"),
      r"'hydrodynamics\.quadratic_damping'.*dissipative.*k = 4"),
     ("ragged inertia", ("[[525.39, -1.44, -33.41], [-1.44, 794.2, 2.6],", "[[525.39, -1.44, -33.41], [-1.44, 794.2],"),
      r"'rigid_body\.inertia'.*ragged"),
@@ -261,14 +263,17 @@ BAD = [
     ("damping 5-vector", ("linear_damping = { value = [74.82, 69.48, 728.4, 268.8, 309.77, 105.0]",
                              "linear_damping = { value = [74.82, 69.48, 728.4, 268.8, 309.77]"),
      r"'hydrodynamics\.linear_damping'.*shape \(6,\) or \(6, 6\).*\(5,\)"),
-    ("added mass rows of 5", ("[779.79, -6.8773, -103.32, 8.5426, -165.54, -7.8033],\n    [-6.8773, 1222.0, 51.29, 409.44, -5.8488, 62.726],",
-                        "[779.79, -6.8773, -103.32, 8.5426, -165.54],\n    [-6.8773, 1222.0, 51.29, 409.44, -5.8488],"),
+    ("added mass rows of 5", ("[779.79, -6.8773, -103.32, 8.5426, -165.54, -7.8033],\n"
+                              "    [-6.8773, 1222.0, 51.29, 409.44, -5.8488, 62.726],",
+                              "[779.79, -6.8773, -103.32, 8.5426, -165.54],\n"
+                              "    [-6.8773, 1222.0, 51.29, 409.44, -5.8488],"),
      r"'hydrodynamics\.added_mass'.*ragged"),
     ("rpy unit", ('unit = "deg", source = "published: uuv_descriptions/urdf/rexrov_actuators.xacro@30413ef line 35',
                   'unit = "grad", source = "published: uuv_descriptions/urdf/rexrov_actuators.xacro@30413ef line 35'),
      r"'thrusters\[0\]\.rpy'.*'rad' or 'deg'"),
-    ("direction and rpy", ('rpy = { value = [0.0, 74.53, 53.21]', 'direction = { value = [1, 0, 0], unit = "1", source = "x" }\n'
-                                                                   'rpy = { value = [0.0, 74.53, 53.21]'),
+    ("direction and rpy", ('rpy = { value = [0.0, 74.53, 53.21]',
+                           'direction = { value = [1, 0, 0], unit = "1", source = "x" }\n'
+                           'rpy = { value = [0.0, 74.53, 53.21]'),
      r"'thrusters\[0\]\.direction'.*exactly one"),
 ]
 

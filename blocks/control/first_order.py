@@ -1,4 +1,6 @@
-"""The first-order ANITSMC of Theorem 1 (Section 3, eqs. 8-13), for a scalar plant
+"""The first-order ANITSMC of Theorem 1 (Section 3, eqs. 8-13), for a scalar plant.
+
+The plant is
 
     x_dot = f^(x) + f~(x) + d(t) + b u                                            (5)
 

@@ -68,7 +68,7 @@ def sinusoidal_disturbance(sinusoids, dt=0, name="disturbance"):
     if not isinstance(sinusoids, Sinusoids):
         raise ValueError(f"sinusoids must be a Sinusoids (got {type(sinusoids).__name__})")
     p = Sinusoids(*(np.array(a, dtype=float).reshape(6) for a in sinusoids))
-    for field, values in zip(Sinusoids._fields, p):
+    for field, values in zip(Sinusoids._fields, p, strict=True):
         if not np.all(np.isfinite(values)):
             raise ValueError(f"block '{name}': sinusoids.{field} must be finite (got {values})")
     return kernel_block(sinusoids_output, None, p, inputs=0, outputs=signal_labels("tau_d", 6), dt=dt, name=name,

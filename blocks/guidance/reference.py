@@ -103,7 +103,7 @@ def _helix_output(t, x, u, p):
 
 
 def line_trajectory(start=(0.0, 0.5, 1.5), velocity=(0.1, 0.1, 0.2),
-                    attitude=(0.0, -np.arctan(np.sqrt(2.0)), np.pi / 4)):
+                    attitude=(0.0, -np.arctan(np.sqrt(2.0)), np.pi / 4)):  # noqa: B008 (a tuple of floats, immutable)
     """Straight line at constant velocity and attitude; defaults are the paper's eq. (81).
 
     ``p(t) = start + velocity t``, ``[phi, theta, psi] = attitude`` (the defaults point the
@@ -132,7 +132,7 @@ def line_trajectory(start=(0.0, 0.5, 1.5), velocity=(0.1, 0.1, 0.2),
     return trajectory
 
 
-def helix_trajectory(radius=1.0, omega=0.2, climb=0.1, z0=1.0, theta=-np.arctan(0.5)):
+def helix_trajectory(radius=1.0, omega=0.2, climb=0.1, z0=1.0, theta=-np.arctan(0.5)):  # noqa: B008 (a float)
     """Helix; defaults are the paper's eq. (82).
 
     ``x = R sin(w t)``, ``y = R cos(w t)``, ``z = climb t + z0``, ``phi = 0``,

@@ -77,7 +77,8 @@ gains, eta, eta_d, u, err, settled = runs[chosen]
 print(f"chosen a = {chosen} rad/s: K1 = {gains.K1[0]:g}, K2 = {gains.K2[0]:g}, K3 = {gains.K3[0]:g}, "
       f"sigma = {gains.sigma:g}, chi = {gains.chi[0]:g}")
 print(f"over the last 20 s: mean position error {err[t > duration - 20].mean() * 1000:.2f} mm, "
-      f"largest attitude error {np.degrees(np.abs(eta[3:, t > duration - 20] - eta_d[3:, t > duration - 20]).max()):.3f} deg")
+      "largest attitude error "
+      f"{np.degrees(np.abs(eta[3:, t > duration - 20] - eta_d[3:, t > duration - 20]).max()):.3f} deg")
 
 # %%
 # The figure

@@ -99,10 +99,12 @@ def vehicle_text(D_lin):
         f"volume = {q(sheet['volume'], 'm^3', 'example data sheet; buoyancy = rho g V')}",
         f"r_G = {q(r_G, 'm', 'example data sheet: CoG (FLU) -> FRD (x, -y, -z)')}",
         f"r_B = {q(P @ sheet['cob'], 'm', 'example data sheet: CoB (FLU) -> FRD (x, -y, -z)')}",
-        f"inertia = {q(I_o, 'kg m^2', 'example data sheet: about the CoG, products of inertia negated to tensor entries, P I P to FRD, moved to the body origin with I_o = I_g - m S(r_G)^2')}",
+        "inertia = " + q(I_o, "kg m^2", "example data sheet: about the CoG, products of inertia negated to tensor "
+                                        "entries, P I P to FRD, moved to the body origin with I_o = I_g - m S(r_G)^2"),
         "",
         "[hydrodynamics]",
-        f"added_mass = {q(A, 'kg, kg m, kg m^2', 'example data sheet: derivatives negated to magnitudes, T A T to FRD')}",
+        "added_mass = " + q(A, "kg, kg m, kg m^2",
+                            "example data sheet: derivatives negated to magnitudes, T A T to FRD"),
         f"linear_damping = {q(D_lin, 'N s/m, N m s', 'example data sheet: derivatives negated to magnitudes')}",
         f"quadratic_damping = {q(D_quad, 'kg/m, N m s^2', 'example data sheet: derivatives negated to magnitudes')}",
     ]
@@ -111,7 +113,8 @@ def vehicle_text(D_lin):
         r, p, y = rpy
         lines += ["", "[[thrusters]]", f"name = {json.dumps(name)}",
                   f"position = {q(P @ pos, 'm', 'example data sheet: FLU -> FRD (x, -y, -z)')}",
-                  f"rpy = {q([r, -p, -y], 'deg', f'example data sheet: rpy ({r}, {p}, {y}) deg FLU -> FRD (r, -p, -y)')}",
+                  "rpy = " + q([r, -p, -y], "deg",
+                               f"example data sheet: rpy ({r}, {p}, {y}) deg FLU -> FRD (r, -p, -y)"),
                   f"u_min = {q(lo, 'N', 'example data sheet: full reverse')}",
                   f"u_max = {q(hi, 'N', 'example data sheet: full forward')}"]
     return "\n".join(lines) + "\n"

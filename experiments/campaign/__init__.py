@@ -6,5 +6,5 @@ from .execution import EXECUTORS, rerun, run
 from .factors import DISTRIBUTIONS, QUANTITIES, Factor, draw_factors
 from .spec import CampaignSpec, example_spec, load_spec, parse_spec
 
-__all__ = ["run", "rerun", "EXECUTORS", "CampaignSpec", "Factor", "QUANTITIES", "DISTRIBUTIONS", "draw_factors", "example_spec", "load_spec",
-           "parse_spec"]
+__all__ = ["run", "rerun", "EXECUTORS", "CampaignSpec", "Factor", "QUANTITIES", "DISTRIBUTIONS", "draw_factors",
+           "example_spec", "load_spec", "parse_spec"]

@@ -270,7 +270,7 @@ def _ignore_sigint():
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-class WorkersLost(RuntimeError):
+class WorkersLost(RuntimeError):  # noqa: N818 (the public name campaigns catch)
     """Pool worker processes died (killed, or out of memory) more often than the campaign
     replaces them; the batches written are kept, and the same call resumes.
     """
@@ -358,7 +358,7 @@ class _ProcessPool(_InProcess):
                          f"flying its {len(pending)} unfinished tasks")
                 self._start()
                 continue
-            for fut, (item, result) in zip(finished, results):
+            for fut, (item, result) in zip(finished, results, strict=True):
                 del in_flight[fut]
                 yield item, result
 
@@ -395,7 +395,7 @@ class _DaskPool(_InProcess):
             self.client.run(_warm, self.spec)
         return self
 
-    def _start_cluster(self, dask, LocalCluster):
+    def _start_cluster(self, dask, LocalCluster):  # noqa: N803 (the class distributed.LocalCluster)
         for attempt in range(1, CLUSTER_START_ATTEMPTS + 1):
             try:
                 with dask.config.set({"distributed.worker.multiprocessing-method": "fork"}):

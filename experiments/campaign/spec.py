@@ -220,7 +220,8 @@ def _flatten(table, prefix=""):
 
 def _factor(name, value):
     if not isinstance(value, dict):
-        raise ValueError(f"factors.{name!r}: a table like {{dist = \"uniform\", low = 0.7, high = 1.3}} (got {value!r})")
+        raise ValueError(f"factors.{name!r}: a table like {{dist = \"uniform\", low = 0.7, high = 1.3}} "
+                         f"(got {value!r})")
     params = dict(value)
     dist = params.pop("dist", None)
     return Factor(name, dist, params)

@@ -64,7 +64,7 @@ def _plain(v):
 def rows_digest(table):
     """SHA-256 (hex) of a ``pyarrow.Table``'s column names, types and values, in order."""
     h = hashlib.sha256()
-    for name, column in zip(table.column_names, table.columns):
+    for name, column in zip(table.column_names, table.columns, strict=True):
         h.update(json.dumps([name, str(column.type), [_plain(v) for v in column.to_pylist()]]).encode())
     return h.hexdigest()
 
@@ -125,9 +125,11 @@ class ResultStore:
 
     @property
     def n_batches(self):
+        """Number of batches the campaign's runs fill (the last one may be partial)."""
         return -(-self.spec.runs // self.spec.batch)
 
     def path(self, batch):
+        """Path of batch ``batch``'s Parquet file in ``runs/``."""
         return self.runs_dir / f"batch_{batch:06d}.parquet"
 
     def _batch_files(self):
@@ -246,6 +248,7 @@ class ResultStore:
         return df.sort_values("run", kind="stable").reset_index(drop=True)
 
     def series_path(self, run):
+        """Path of run ``run``'s time-series file in ``series/``."""
         return self.series_dir / f"run_{run:06d}.npz"
 
     def write_series(self, run, record):

@@ -179,7 +179,7 @@ def summary_markdown(spec, table, wall_s=None, figures=(), runs_flown=None):
                  "never.")
     lines += ["", "## Per controller", ""]
     head = ["scenario", "controller", "runs", "ok", "diverged", "error", "success (95% CI)"]
-    for metric, label in SUMMARY_METRICS.items():
+    for _metric, label in SUMMARY_METRICS.items():
         head.append(f"{label} p5 / p50 / p95")
     lines.append("| " + " | ".join(head) + " |")
     lines.append("|" + "---|" * len(head))

@@ -79,7 +79,8 @@ def pytest_configure(config):
             raise
         if sampled:
             ref = original(sys, *args, **kwargs)
-            for o, r in zip(ours if isinstance(ours, list) else [ours], ref if isinstance(ref, list) else [ref]):
+            for o, r in zip(ours if isinstance(ours, list) else [ours], ref if isinstance(ref, list) else [ref],
+                            strict=False):
                 worst, bitwise = _compare(o, r)
                 if bitwise:
                     _STATS["bitwise"] += 1
