@@ -162,7 +162,8 @@ def _claim_early_saturation(paper):
 
 def _claim_no_chattering(paper, records):
     """Claim 5: the boundary layer keeps the thrust from chattering; with where the chattering
-    comes from, when the sample-time and boundary-layer runs are among ``records``."""
+    comes from, when the sample-time and boundary-layer runs are among ``records``.
+    """
     rows, oks = [], []
     for m in paper:
         smooth = m["chatter_ratio"] is not None and m["chatter_ratio"] < 3
@@ -269,7 +270,8 @@ def _reaching_section(paper, records):
 def _navigation_targets(m, truth):
     """The navigation targets of one inertial-filter run: ``{name: (value, bound)}``, each met when
     ``value <= bound``. The tracking bound takes the position estimate's RMS over the window of
-    the tracking RMS (after 50 s): the navigation error the tracking is measured against."""
+    the tracking RMS (after 50 s): the navigation error the tracking is measured against.
+    """
     bound = 1.2 * (truth["pos_rms_ss_m"] ** 2 + m["est_pos_rms_ss_m"] ** 2) ** 0.5 if truth else float("nan")
     return {"velocity est / DVL": (m["est_rms_nu"][0], m["meas_rms_nu"][0] / 3),
             "position est / fix": (m["est_rms_eta"][0], m["meas_rms_eta"][0] / 3),

@@ -1,4 +1,6 @@
-"""Blocks of the paper's Fig. 2 that are not the vehicle, in the field's four parts:
+"""Blocks of the paper's Fig. 2 that are not the vehicle.
+
+They come in the field's four parts:
 
 - :mod:`.guidance`: the references;
 - :mod:`.control`: gains, the ANITSMC/APISM controllers and the baselines (PID, computed torque,
@@ -7,14 +9,15 @@
 - :mod:`.environment`: disturbances and the ocean current;
 
 and :mod:`.diagram`, which wires them into Fig. 2 (:func:`closed_loop`). Their public names are
-gathered here. Imports :mod:`auvtrack.core` and :mod:`auvtrack.plant` only."""
+gathered here. Imports :mod:`auvtrack.core` and :mod:`auvtrack.plant` only.
+"""
 
 from .control.allocation import SATURATIONS, allocation_matrix, allocator, saturate
-from .control.gains import Gains
 from .control.backstepping import BacksteppingGains, backstepping
 from .control.boundary_layer_smc import SMCGains, smc
 from .control.computed_torque import ComputedTorqueGains, computed_torque
 from .control.controllers import BASELINE_CONTROLLERS, CONTROLLERS, PAPER_CONTROLLERS
+from .control.gains import Gains
 from .control.pid import PIDGains, pid
 from .control.sliding_mode import ControlLaw, anitsmc, apism, controller_state0, spow
 from .control.super_twisting import SuperTwistingGains, super_twisting
@@ -32,7 +35,8 @@ __all__ = [
     "disturbance", "paper_disturbance", "no_disturbance", "current",
     "reference", "Gains", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "spow",
     "closed_loop", "initial_state", "reading", "LOGGED_SIGNALS",
-    "sensors", "SensorGroup", "SensorFault", "DEFAULT_SUITE", "estimator", "estimator_counters", "measurement_hold", "ESTIMATORS",
+    "sensors", "SensorGroup", "SensorFault", "DEFAULT_SUITE", "estimator", "estimator_counters", "measurement_hold",
+    "ESTIMATORS",
     "imu", "ins_estimator", "InertialFilter",
     "pid", "PIDGains", "computed_torque", "ComputedTorqueGains", "backstepping", "BacksteppingGains",
     "smc", "SMCGains", "super_twisting", "SuperTwistingGains", "PAPER_CONTROLLERS", "BASELINE_CONTROLLERS",

@@ -7,8 +7,18 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
 import auvtrack
-from auvtrack.blocks import (BacksteppingGains, ComputedTorqueGains, PIDGains, SMCGains, SuperTwistingGains,
-                             backstepping, computed_torque, pid, smc, super_twisting)
+from auvtrack.blocks import (
+    BacksteppingGains,
+    ComputedTorqueGains,
+    PIDGains,
+    SMCGains,
+    SuperTwistingGains,
+    backstepping,
+    computed_torque,
+    pid,
+    smc,
+    super_twisting,
+)
 from auvtrack.plant.dynamics import coriolis, restoring, state_derivative
 from auvtrack.plant.kinematics import J, J_dot
 

@@ -10,7 +10,7 @@ import pytest
 
 from auvtrack import Gains
 from auvtrack.blocks.control.sliding_mode import CONTROL_TERMS, ControlLaw
-from auvtrack.plant import kinematics, dynamics
+from auvtrack.plant import dynamics, kinematics
 
 # the matrices as Python (numba's py_func where the function is compiled): the oracle needs their
 # values, not their compiled form, and compiling them here would only cost the suite time
@@ -77,7 +77,7 @@ def test_the_kernel_is_eqs_35_to_45(odin, rng, gains):
         args = (xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot)
         got = kernel(law, *args)
         want = oracle(model, gains, *args)
-        for name, a, b in zip(names, got, want):
+        for name, a, b in zip(names, got, want, strict=True):
             np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * (1 + np.abs(b).max()), err_msg=name)
 
 

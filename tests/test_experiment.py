@@ -11,9 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from auvtrack.experiments import Run, compute_metrics, run, settle_time
 from auvtrack.core.jit import JIT_ENABLED
-from auvtrack.experiments import SCENARIOS, get_scenario
+from auvtrack.experiments import SCENARIOS, Run, compute_metrics, get_scenario, run, settle_time
 
 STORED = Path(__file__).parent / "data" / "short_runs.json"
 SHORT = 15.0           # s
@@ -33,7 +32,8 @@ def test_settle_time():
 def _synthetic():
     t = np.arange(0, 100.0 + 1e-9, 0.01)
     n = t.size
-    sig = {k: np.zeros((6, n)) for k in ("eta", "eta_d", "eta_d_dot", "nu", "tau_c", "tau", "tau_d", "nu_tilde", "s", "z_eta", "z_nu")}
+    sig = {k: np.zeros((6, n))
+           for k in ("eta", "eta_d", "eta_d_dot", "nu", "tau_c", "tau", "tau_d", "nu_tilde", "s", "z_eta", "z_nu")}
     sig["eta"][0] = 0.03                           # a constant 3 cm error in x
     sig["eta"][4] = 0.04                           # and 0.04 rad in pitch
     sig["nu_tilde"][1] = np.where(t >= 50, 0.02, 1.0)

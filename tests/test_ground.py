@@ -8,16 +8,16 @@ import time
 
 import numpy as np
 import pytest
+from loopback import client, hello, settled
 
 import auvtrack
 from auvtrack.hil.flat_earth import DEFAULT_ORIGIN, ned_to_geodetic
 from auvtrack.hil.modes import FLIGHT_MODES
-from auvtrack.plant.quaternion import quaternion_state, quaternion_step
-from auvtrack.plant.surface import equivalent_radius
 from auvtrack.links import MavlinkLink
 from auvtrack.links.frames import FrameCheck, pack
 from auvtrack.links.messages import mavlink, new_mavlink
-from loopback import client, hello, settled
+from auvtrack.plant.quaternion import quaternion_state, quaternion_step
+from auvtrack.plant.surface import equivalent_radius
 
 ODIN = auvtrack.load_vehicle("odin")
 GCS_SYSID, GCS_COMPID = 250, mavlink.MAV_COMP_ID_MISSIONPLANNER
@@ -189,7 +189,7 @@ def test_parameters(endpoint, station):
                                (b"DIST_SCALE", 5.0, mavlink.MAV_PARAM_ERROR_PERMISSION_DENIED)]:   # free: nobody's
         since = gcs.mark()
         gcs.send(gcs.mav.param_set_encode(1, 1, name, value, mavlink.MAV_PARAM_TYPE_REAL32))
-        assert gcs.wait("PARAM_ERROR", lambda m: m.param_id == name.decode(), since=since).error == error
+        assert gcs.wait("PARAM_ERROR", lambda m, name=name: m.param_id == name.decode(), since=since).error == error
     assert ep.ep.vehicle.mass == ODIN.mass and ep.ep.disturbance_scale == 1.0 and ep.ep.session_timeout == 5.0
     assert ep.ep.command_timeout == 0.25
     gcs.send(gcs.mav.param_request_read_encode(1, 1, b"", values["SIM_DT"].param_index))

@@ -20,8 +20,16 @@ import numpy as np
 from ...core.jit import mat_vec, njit
 from ...plant.dynamics import _restoring
 from ...plant.kinematics import _attitude, _J_dot_times, _J_inv_times
-from .tracking import (TrackingParams, J_transpose_times, check_gain_vectors, coriolis_times, damping_times,
-                       sample_time, tracking_controller, tracking_errors)
+from .tracking import (
+    J_transpose_times,
+    TrackingParams,
+    check_gain_vectors,
+    coriolis_times,
+    damping_times,
+    sample_time,
+    tracking_controller,
+    tracking_errors,
+)
 
 __all__ = ["BacksteppingGains", "backstepping", "backstepping_law", "default_backstepping_gains"]
 

@@ -18,8 +18,14 @@ import numpy as np
 
 from ...core.jit import njit
 from ...plant.kinematics import _attitude
-from .tracking import (TrackingParams, check_gain_vectors, ned_inverse_dynamics, sample_time, tracking_controller,
-                       tracking_errors)
+from .tracking import (
+    TrackingParams,
+    check_gain_vectors,
+    ned_inverse_dynamics,
+    sample_time,
+    tracking_controller,
+    tracking_errors,
+)
 
 __all__ = ["SMCGains", "smc", "smc_law", "default_smc_gains"]
 

@@ -20,8 +20,14 @@ from ...core.integrators import euler_step
 from ...core.jit import njit
 from ...core.signals import signal_labels
 from ...plant.kinematics import _attitude
-from .tracking import (TrackingParams, check_gain_vectors, ned_inverse_dynamics, sample_time, tracking_controller,
-                       tracking_errors)
+from .tracking import (
+    TrackingParams,
+    check_gain_vectors,
+    ned_inverse_dynamics,
+    sample_time,
+    tracking_controller,
+    tracking_errors,
+)
 
 __all__ = ["ComputedTorqueGains", "computed_torque", "computed_torque_law", "default_computed_torque_gains"]
 

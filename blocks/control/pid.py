@@ -22,8 +22,14 @@ from ...core.jit import mat_vec, njit
 from ...core.signals import signal_labels
 from ...plant.dynamics import _restoring
 from ...plant.kinematics import _attitude, _J_dot_times, _J_inv_times
-from .tracking import (TrackingParams, J_transpose_times, check_gain_vectors, sample_time, tracking_controller,
-                       tracking_errors)
+from .tracking import (
+    J_transpose_times,
+    TrackingParams,
+    check_gain_vectors,
+    sample_time,
+    tracking_controller,
+    tracking_errors,
+)
 
 __all__ = ["PIDGains", "pid", "pid_law", "default_pid_gains"]
 

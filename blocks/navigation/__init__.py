@@ -4,4 +4,5 @@ inertial filter (:mod:`.ins`, its strapdown mechanisation :mod:`.strapdown`, its
 measurement models :mod:`.aiding` and its kernel :mod:`.ins_kernel`), and the Kalman algebra both
 filters' kernels share (:mod:`.kalman`). Imports nothing of :mod:`auvtrack.blocks.control`.
 
-The public names are gathered in :mod:`auvtrack.blocks`."""
+The public names are gathered in :mod:`auvtrack.blocks`.
+"""

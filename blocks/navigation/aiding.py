@@ -22,7 +22,8 @@ __all__ = ["position_fix_model", "depth_model", "attitude_model", "dvl_model"]
 @njit
 def position_fix_model(p, xy, std):
     """A horizontal position fix ``xy`` (2, m, NED) of noise ``std`` (m), against the position ``p``
-    (3, m, NED)."""
+    (3, m, NED).
+    """
     H = np.zeros((2, N_ERROR))
     H[0, ERROR_POSITION.start] = H[1, ERROR_POSITION.start + 1] = 1.0           # dp_x, dp_y
     return xy - p[0:2], H, np.eye(2) * std ** 2
@@ -41,7 +42,8 @@ def attitude_model(q, euler, std):
     """An AHRS attitude ``euler`` (roll, pitch, heading; 3, rad) of noise ``std`` (3, rad), against
     the attitude ``q`` (4, body to NED): the residual is the body-frame rotation from ``q`` to the
     measurement, so angles need no wrapping, and its noise the Euler angles' mapped into the body
-    frame (:func:`~auvtrack.blocks.navigation.strapdown.euler_noise_in_body`)."""
+    frame (:func:`~auvtrack.blocks.navigation.strapdown.euler_noise_in_body`).
+    """
     H = np.zeros((3, N_ERROR))
     H[:, ERROR_ATTITUDE] = np.eye(3)
     measured = np.array(quaternion_from_euler(euler[0], euler[1], euler[2]))
@@ -51,7 +53,8 @@ def attitude_model(q, euler, std):
 @njit
 def dvl_model(v, q, v_b, std):
     """A DVL body velocity ``v_b`` (3, m/s) of noise ``std`` (m/s), against the velocity ``v``
-    (3, m/s, NED) and attitude ``q`` (4, body to NED)."""
+    (3, m/s, NED) and attitude ``q`` (4, body to NED).
+    """
     Rq = quaternion_rotation(q)
     predicted = Rq.T @ v
     H = np.zeros((3, N_ERROR))

@@ -54,7 +54,8 @@ def _predicted(x, tau, p):
 def process_jacobian(x, tau, p):
     """The one-step prediction of ``x`` under the wrench ``tau`` (N, N m) and its forward-difference
     Jacobian ``F[:, i] = (f(x + h_i e_i) - f(x)) / h_i``, ``h_i = 1e-6 max(1, |x_i|)``:
-    ``(x_next, F)``, for the kernel and the block's Python path."""
+    ``(x_next, F)``, for the kernel and the block's Python path.
+    """
     nx = x.size
     fx0 = _predicted(x, tau, p)
     F = np.empty((nx, nx))
@@ -69,7 +70,8 @@ def process_jacobian(x, tau, p):
 @njit
 def _accepted_channels(z, x, P, gate_state, p):
     """The channels this step's update reads, after the gate (``gate_state`` updated in place:
-    ``[streak (G), rejected (G), missing]``)."""
+    ``[streak (G), rejected (G), missing]``).
+    """
     G = p.group_size.size
     idx = np.empty(12, dtype=np.int64)
     m = 0
@@ -104,7 +106,8 @@ def _accepted_channels(z, x, P, gate_state, p):
 @njit(inline="never")
 def ekf_kernel_update(t, xs, u, p):
     """The filter's next state: step ``k``'s measurements update the prior, then the nominal
-    model predicts to ``k + 1`` with step ``k``'s commanded thrust. Inputs ``[eta_m, nu_m, u]``."""
+    model predicts to ``k + 1`` with step ``k``'s commanded thrust. Inputs ``[eta_m, nu_m, u]``.
+    """
     nx = p.nx
     n_filter = nx + nx * nx
     x = xs[:nx].copy()

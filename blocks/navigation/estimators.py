@@ -139,7 +139,8 @@ class _FilterSetup(NamedTuple):
 
 def _filter_setup(vehicle_nominal, dt, suite, Q, P0, gate, gate_reset, bias_std, name):
     """The shared part of :func:`estimator`: the suite's ``R``, ``Q`` and ``P0`` (augmented with the
-    bias when ``bias_std`` is given) and the gates' thresholds."""
+    bias when ``bias_std`` is given) and the gates' thresholds.
+    """
     nb = 0 if bias_std is None else 6
     groups = validate_suite(DEFAULT_SUITE if suite is None else suite, dt)
     R_diag = np.full(12, np.inf)
@@ -160,7 +161,8 @@ def _filter_setup(vehicle_nominal, dt, suite, Q, P0, gate, gate_reset, bias_std,
 def _accepted(setup, z, x, P, gate_state, to_measurement):
     """Indices, values and noise of the channels to use this step, after the gate (None: none);
     updates ``gate_state = [streak (per group), rejected (per group), missing]`` in place.
-    ``to_measurement(ch, zg, x)`` gives a group's ``(indices, values, R)`` in the filter's state."""
+    ``to_measurement(ch, zg, x)`` gives a group's ``(indices, values, R)`` in the filter's state.
+    """
     n_groups = len(setup.groups)
     streak, rejected = gate_state[:n_groups], gate_state[n_groups:2 * n_groups]
     keep_idx, keep_z, keep_R = [], [], []
@@ -201,7 +203,8 @@ def _direct(setup):
 
 def _nominal_model(setup):
     """The filter's process model on the nominal vehicle: ``(thrust_wrench(u), predicted(x, tau),
-    process_model(x, u))``, one Euler step, the bias (when there is one) a random walk."""
+    process_model(x, u))``, one Euler step, the bias (when there is one) a random walk.
+    """
     v = setup.vehicle
     B, lo, hi, nb, dt = v.B, v.u_min, v.u_max, setup.nb, setup.dt
     zero6 = np.zeros(6)
@@ -226,7 +229,8 @@ def _filter_block(setup, kind, filt_step, to_measurement, output, initial_state,
     the gated measurements of :func:`_accepted` (read with ``to_measurement``) or None. The
     filter's memory is the block's state ``[x, P, gate_state]``; ``output(t, xs, u, params)``
     reads the estimate from it and ``initial_state(x0)`` maps the vehicle's ``[eta0, nu0]`` to the
-    filter's first estimate."""
+    filter's first estimate.
+    """
     nx, n_groups, name = setup.nx, len(setup.groups), setup.name
     n_u = setup.vehicle.n_thrusters
     n_filter = nx + nx * nx
@@ -261,7 +265,7 @@ def _model_output(t, xs, u, params):
 
 
 def _ukf_block(setup):
-    """filterpy's ``UnscentedKalmanFilter`` on the nominal model."""
+    """Filterpy's ``UnscentedKalmanFilter`` on the nominal model."""
     nx = setup.nx
     _, _, process_model = _nominal_model(setup)
     points = MerweScaledSigmaPoints(nx, alpha=0.5, beta=2.0, kappa=0.0)
@@ -298,8 +302,9 @@ def _ekf_params(setup):
 
 
 def _ekf_block(setup):
-    """filterpy's ``ExtendedKalmanFilter`` on the nominal model, with the compiled kernel
-    (:mod:`~auvtrack.blocks.navigation.ekf_kernel`) for the compiled loop."""
+    """Filterpy's ``ExtendedKalmanFilter`` on the nominal model, with the compiled kernel
+    (:mod:`~auvtrack.blocks.navigation.ekf_kernel`) for the compiled loop.
+    """
     nx = setup.nx
     thrust_wrench, _, process_model = _nominal_model(setup)
     params = _ekf_params(setup)
@@ -325,8 +330,9 @@ def _ekf_block(setup):
 
 
 def _kf_block(setup):
-    """filterpy's linear ``KalmanFilter`` on ``[eta, eta_dot]``: constant world-frame velocity, the
-    body velocities rotated into world-frame rates."""
+    """Filterpy's linear ``KalmanFilter`` on ``[eta, eta_dot]``: constant world-frame velocity, the
+    body velocities rotated into world-frame rates.
+    """
     dt, R_diag = setup.dt, setup.R_diag
     _, _, process_model = _nominal_model(setup)
     f = KalmanFilter(dim_x=12, dim_z=12)
@@ -410,7 +416,8 @@ class HoldParams(NamedTuple):
 @njit
 def held_measurements(t, x, u, p):
     """Each channel's sample, or its held value when it has none (NaN); angles unwrapped
-    against the held value. The hold's output and its next state."""
+    against the held value. The hold's output and its next state.
+    """
     y = np.empty(x.size)
     for i in range(x.size):
         if not np.isfinite(u[i]):

@@ -36,12 +36,34 @@ from ...plant.quaternion import euler_from_quaternion, quaternion_from_euler, qu
 from .aiding import attitude_model, depth_model, dvl_model, position_fix_model
 from .imu import GRAVITY, TACTICAL_MEMS
 from .ins_kernel import InsParams, ins_kernel_output, ins_kernel_update
-from .ins_layout import (ACCEL_BIAS, AIDINGS, COVARIANCE, ERROR_ACCEL_BIAS, ERROR_ATTITUDE, ERROR_GYRO_BIAS,
-                         ERROR_POSITION, ERROR_VELOCITY, GYRO_BIAS, HEADING, N_ERROR, N_STATES, NIS, POSITION,
-                         QUATERNION, RATE, REFUSED, VELOCITY)
+from .ins_layout import (
+    ACCEL_BIAS,
+    AIDINGS,
+    COVARIANCE,
+    ERROR_ACCEL_BIAS,
+    ERROR_ATTITUDE,
+    ERROR_GYRO_BIAS,
+    ERROR_POSITION,
+    ERROR_VELOCITY,
+    GYRO_BIAS,
+    HEADING,
+    N_ERROR,
+    N_STATES,
+    NIS,
+    POSITION,
+    QUATERNION,
+    RATE,
+    REFUSED,
+    VELOCITY,
+)
 from .sensors import DEFAULT_SUITE, validate_suite
-from .strapdown import (error_dynamics, quaternion_multiply, rotation_vector_between_one,
-                        rotation_vector_quaternion, strapdown_step)
+from .strapdown import (
+    error_dynamics,
+    quaternion_multiply,
+    rotation_vector_between_one,
+    rotation_vector_quaternion,
+    strapdown_step,
+)
 
 __all__ = ["InsState", "mechanise", "error_transition", "InertialFilter", "ins_estimator", "ins_logged_states",
            "AIDING_CHANNELS", "aiding_of", "gate_threshold",
@@ -52,7 +74,8 @@ def rotation_vector_between(q_from, q_to):
     """The rotation vector (rad, in ``q_from``'s body frame) that turns ``q_from`` into ``q_to``:
     ``2 log(q_from^* q_to)``, the shorter way round; the inverse of
     :func:`rotation_vector_quaternion`. Quaternions ``[w, x, y, z]`` of shape (4,), or (N, 4)
-    for N pairs (then the result is (N, 3))."""
+    for N pairs (then the result is (N, 3)).
+    """
     a, b = np.asarray(q_from, float), np.asarray(q_to, float)
     if a.ndim == 1 and b.ndim == 1:
         return rotation_vector_between_one(kernel_array(a), kernel_array(b))
@@ -71,7 +94,8 @@ def _rotation_vectors_between(A, B):
 @dataclass
 class InsState:
     """The nominal navigation state (mutable scratch of one filter step; the block's state is
-    these numbers and ``P``, flattened)."""
+    these numbers and ``P``, flattened).
+    """
 
     p: np.ndarray
     v: np.ndarray
@@ -85,14 +109,16 @@ class InsState:
 
 def mechanise(s, f_m, w_m, dt, g=GRAVITY):
     """One strapdown step over ``dt`` (:func:`~auvtrack.blocks.navigation.strapdown.strapdown_step`) with the
-    IMU's specific force ``f_m`` (m/s^2) and rate ``w_m`` (rad/s). Returns the new :class:`InsState`."""
+    IMU's specific force ``f_m`` (m/s^2) and rate ``w_m`` (rad/s). Returns the new :class:`InsState`.
+    """
     p, v, q = strapdown_step(s.p, s.v, s.q, s.b_a, s.b_g, kernel_array(f_m), kernel_array(w_m), float(dt), float(g))
     return InsState(p, v, q, s.b_a.copy(), s.b_g.copy())
 
 
 def error_transition(s, f_m, w_m, dt, errors):
     """The error state's transition ``Phi`` and process noise ``Q`` over ``dt`` (15 x 15):
-    :func:`~auvtrack.blocks.navigation.strapdown.error_dynamics` with the IMU's ``errors``."""
+    :func:`~auvtrack.blocks.navigation.strapdown.error_dynamics` with the IMU's ``errors``.
+    """
     return error_dynamics(s.q, s.b_a, s.b_g, kernel_array(f_m), kernel_array(w_m), float(dt), errors.accel_noise,
                           errors.gyro_noise, errors.accel_bias_std, errors.gyro_bias_std, errors.bias_time_constant)
 
@@ -149,7 +175,8 @@ class InertialFilter:
 
     def _correct(self, name, residual, H, R_noise):
         """Gate the innovation, then filterpy's (Joseph-form) update on the error state and its
-        injection into the nominal state. Returns whether it was accepted."""
+        injection into the nominal state. Returns whether it was accepted.
+        """
         residual = np.asarray(residual, float).reshape(-1, 1)
         S = H @ self.kf.P @ H.T + R_noise
         nis = float((residual.T @ np.linalg.solve(S, residual))[0, 0])
@@ -187,12 +214,14 @@ class InertialFilter:
 
     def attitude(self, euler, std):
         """Correct with an AHRS attitude (roll, pitch, heading, rad), noise ``std`` (3, rad)
-        (``attitude_model`` of the aiding models)."""
+        (``attitude_model`` of the aiding models).
+        """
         return self._correct("attitude", *attitude_model(self.state.q, kernel_array(euler), kernel_array(std)))
 
     def estimate(self, w_m=None):
         """``(eta_hat, nu_hat)``: pose (m, rad) and body velocity; the angular velocity is the
-        gyro's rate less its estimated bias (zeros without ``w_m``)."""
+        gyro's rate less its estimated bias (zeros without ``w_m``).
+        """
         s = self.state
         R = quaternion_rotation(s.q)
         euler = euler_from_quaternion(*s.q)
@@ -213,7 +242,8 @@ AIDING_CHANNELS = {"fix": (0, 1), "depth": (2,), "attitude": (3, 4, 5), "dvl": (
 
 def aiding_of(channels):
     """The aiding of :data:`AIDING_CHANNELS` whose measurement holds ``channels`` (indices of
-    ``[eta_m, nu_m]``); ``ValueError`` if none does."""
+    ``[eta_m, nu_m]``); ``ValueError`` if none does.
+    """
     aiding = next((a for a, ch in AIDING_CHANNELS.items() if set(channels) <= set(ch)), None)
     if aiding is None:
         raise ValueError(f"channels {list(channels)} are in no single aiding of the inertial filter; "
@@ -223,7 +253,8 @@ def aiding_of(channels):
 
 def gate_threshold(gate, dof):
     """The innovation gate's threshold: the NIS that a share ``gate`` of a ``dof``-dimensional
-    innovation stays below (the chi-square quantile)."""
+    innovation stays below (the chi-square quantile).
+    """
     return float(chi2.ppf(gate, dof))
 
 
@@ -235,7 +266,8 @@ def ins_logged_states(X):
     (253, N)): ``p``, ``v`` (3, N), ``q`` (4, N), ``b_a``, ``b_g`` (3, N), ``P`` (N, 15, 15),
     and per aiding (``fix``, ``depth``, ``attitude``, ``dvl``) ``refused_<aid>`` (N), the count
     of its samples the gate refused so far, and ``nis_<aid>`` (N), the normalised innovation
-    squared of its latest sample (held between samples; 0 before the first)."""
+    squared of its latest sample (held between samples; 0 before the first).
+    """
     X = np.asarray(X)
     out = {"p": X[POSITION], "v": X[VELOCITY], "q": X[QUATERNION], "b_a": X[ACCEL_BIAS], "b_g": X[GYRO_BIAS],
            "P": X[COVARIANCE].T.reshape(-1, N_ERROR, N_ERROR)}

@@ -18,9 +18,26 @@ from ...core.angles import wrapped
 from ...core.jit import mat_mat, njit
 from ...plant.quaternion import euler_from_quaternion, quaternion_rotation
 from .aiding import attitude_model, depth_model, dvl_model, position_fix_model
-from .ins_layout import (ACCEL_BIAS, COVARIANCE, ERROR_ACCEL_BIAS, ERROR_ATTITUDE, ERROR_GYRO_BIAS, ERROR_POSITION,
-                         ERROR_VELOCITY, GYRO_BIAS, HEADING, N_AIDINGS, N_ERROR, NIS, NOMINAL, POSITION, QUATERNION, RATE,
-                         REFUSED, VELOCITY)
+from .ins_layout import (
+    ACCEL_BIAS,
+    COVARIANCE,
+    ERROR_ACCEL_BIAS,
+    ERROR_ATTITUDE,
+    ERROR_GYRO_BIAS,
+    ERROR_POSITION,
+    ERROR_VELOCITY,
+    GYRO_BIAS,
+    HEADING,
+    N_AIDINGS,
+    N_ERROR,
+    NIS,
+    NOMINAL,
+    POSITION,
+    QUATERNION,
+    RATE,
+    REFUSED,
+    VELOCITY,
+)
 from .kalman import joseph_update
 from .strapdown import error_dynamics, quaternion_multiply, rotation_vector_quaternion, strapdown_step
 
@@ -46,7 +63,8 @@ def _correct(residual, H, R, threshold, nominal, P):
     """Gate one aiding's innovation; if accepted (NIS at most ``threshold``), filterpy's
     ``KalmanFilter.update`` from a zero error state (:func:`~auvtrack.blocks.navigation.kalman.joseph_update`) and the error
     injected into the nominal state (:data:`~auvtrack.blocks.navigation.ins_layout.NOMINAL`, in
-    place). Returns ``(nis, P)``."""
+    place). Returns ``(nis, P)``.
+    """
     nis, dx, P_posterior = joseph_update(P, H, R, residual, threshold)
     if nis > threshold:
         return nis, P
@@ -62,7 +80,8 @@ def _correct(residual, H, R, threshold, nominal, P):
 @njit(inline="never")
 def ins_kernel_update(t, x, u, p):
     """The filter's next state: this instant's aiding samples, then the prediction to the next
-    instant with the IMU's sample. Inputs ``[eta_m, nu_m, f_m, w_m]`` (NaN: no sample)."""
+    instant with the IMU's sample. Inputs ``[eta_m, nu_m, f_m, w_m]`` (NaN: no sample).
+    """
     nominal = x[NOMINAL].copy()
     P = x[COVARIANCE].copy().reshape(N_ERROR, N_ERROR)
     refused = x[REFUSED].copy()

@@ -177,7 +177,8 @@ def validate_suite(spec, dt):
 
 def samples_per_measurement(rate_hz, dt, who):
     """Block samples between two measurements at ``rate_hz`` (a whole number), or
-    ``ValueError`` naming ``who`` when the rate does not divide the sample rate ``1 / dt``."""
+    ``ValueError`` naming ``who`` when the rate does not divide the sample rate ``1 / dt``.
+    """
     ratio = 1.0 / (rate_hz * dt)
     div = int(round(ratio))
     if div < 1 or abs(ratio - div) > 1e-9 * max(1.0, ratio):

@@ -43,7 +43,8 @@ def rotation_vector_quaternion(phi):
 @njit
 def rotation_vector_between_one(a, b):
     """The rotation vector (rad, in ``a``'s body frame) that turns quaternion ``a`` into ``b``:
-    ``2 log(a^* b)``, the shorter way round (arrays of 4)."""
+    ``2 log(a^* b)``, the shorter way round (arrays of 4).
+    """
     w = a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]                  # (a^* b)_w
     v = np.empty(3)
     v[0] = a[0] * b[1] - b[0] * a[1] - (a[2] * b[3] - a[3] * b[2])

@@ -64,7 +64,7 @@ def _plain(v):
 def rows_digest(table):
     """SHA-256 (hex) of a ``pyarrow.Table``'s column names, types and values, in order."""
     h = hashlib.sha256()
-    for name, column in zip(table.column_names, table.columns):
+    for name, column in zip(table.column_names, table.columns, strict=True):
         h.update(json.dumps([name, str(column.type), [_plain(v) for v in column.to_pylist()]]).encode())
     return h.hexdigest()
 
@@ -125,9 +125,11 @@ class ResultStore:
 
     @property
     def n_batches(self):
+        """Number of batches the campaign's runs fill (the last one may be partial)."""
         return -(-self.spec.runs // self.spec.batch)
 
     def path(self, batch):
+        """Path of batch ``batch``'s Parquet file in ``runs/``."""
         return self.runs_dir / f"batch_{batch:06d}.parquet"
 
     def _batch_files(self):
@@ -170,7 +172,8 @@ class ResultStore:
     def done(self):
         """Batches written whole and verified (:meth:`verify`). A damaged file is moved to
         ``damaged/`` (kept, never read again) and its batch is to do; each is listed in
-        :attr:`damaged` as ``(batch, why)``."""
+        :attr:`damaged` as ``(batch, why)``.
+        """
         done = set()
         for batch, path in sorted(self._batch_files().items()):
             why = self.verify(batch)
@@ -245,11 +248,13 @@ class ResultStore:
         return df.sort_values("run", kind="stable").reset_index(drop=True)
 
     def series_path(self, run):
+        """Path of run ``run``'s time-series file in ``series/``."""
         return self.series_dir / f"run_{run:06d}.npz"
 
     def write_series(self, run, record):
         """Save one run's time series as ``series/run_NNNNNN.npz`` (t, and each logged signal);
-        return its path and SHA-256 (hex), which :meth:`write_manifest` records."""
+        return its path and SHA-256 (hex), which :meth:`write_manifest` records.
+        """
         path = self.series_path(run)
         tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
         np.savez_compressed(tmp, t=record.t, **record.signals)
@@ -267,7 +272,8 @@ class ResultStore:
 
     def series_kept(self):
         """``{run: SHA-256}`` of the series files recorded in ``campaign.json`` whose contents
-        still match."""
+        still match.
+        """
         recorded = self.manifest().get("series", {})
         kept = {}
         if isinstance(recorded, dict):
@@ -279,7 +285,8 @@ class ResultStore:
 
     def write_manifest(self, version, batches_done, series=None, **extra):
         """``campaign.json``: the package version, the spec's digest, the batches, the series
-        kept (``{run: SHA-256}``) and ``extra``."""
+        kept (``{run: SHA-256}``) and ``extra``.
+        """
         data = {"auvtrack_version": version, "spec_digest": self.digest, "runs": self.spec.runs,
                 "batches": self.n_batches, "batches_done": batches_done,
                 "series": {str(r): d for r, d in sorted((series or {}).items())}, **extra}
