@@ -113,7 +113,8 @@ def _claim_tracking(paper):
             vel_ok = m["vel_rms_ss"] < 0.1
             ok = ok and good
             rows.append(f"  - {s} / {c}: position error inside 5 cm from {_seconds(m['settle_5cm_s'])}, "
-                        f"steady-state max {m['pos_max_ss_m'] * 100:.2f} cm, attitude RMS {m['att_rms_ss_rad']:.4f} rad, "
+                        f"steady-state max {m['pos_max_ss_m'] * 100:.2f} cm, "
+                        f"attitude RMS {m['att_rms_ss_rad']:.4f} rad, "
                         f"velocity-error RMS {m['vel_rms_ss']:.3f}{'' if vel_ok else ' (above 0.1)'}")
     vel_all = all(_find(paper, s, c)["vel_rms_ss"] < 0.1 for s in _SCENARIOS for c in _CONTROLLERS)
     return [f"1. *Both controllers track both trajectories; position and velocity errors settle in small bounds* "
@@ -151,12 +152,14 @@ def _claim_early_saturation(paper):
     """Claim 4: the thrusters saturate only in the first seconds."""
     after = all(m["sat_fraction_after_10s"] == 0 for m in paper)
     ever = [m for m in paper if m["last_saturation_s"] is not None]
-    rows = [f"  - {m['scenario']} / {m['controller']}: largest thrust {m['max_thrust_N']:.1f} N, last sample at a limit "
+    rows = [f"  - {m['scenario']} / {m['controller']}: largest thrust {m['max_thrust_N']:.1f} N, "
+            "last sample at a limit "
             f"{_seconds(m['last_saturation_s'])}, share of samples at a limit after 10 s "
             f"{m['sat_fraction_after_10s']:.3f}" for m in paper]
     note = ("" if ever else " No thruster reaches its +-150 N limit at all with this ODIN reconstruction: the "
             "claim's 'only after' half holds, its 'saturate in the first seconds' half is not reproduced.")
-    return [f"4. *Thrusters saturate only in the first seconds*: {_verdict(None if after and not ever else after)}.{note}",
+    return [f"4. *Thrusters saturate only in the first seconds*: "
+            f"{_verdict(None if after and not ever else after)}.{note}",
             *rows, ""]
 
 
@@ -168,7 +171,8 @@ def _claim_no_chattering(paper, records):
     for m in paper:
         smooth = m["chatter_ratio"] is not None and m["chatter_ratio"] < 3
         oks.append(smooth)
-        rows.append(f"  - {m['scenario']} / {m['controller']}: thrust TV after 10 s {m['thrust_tv_per_s_after_10s']:.1f} N/s, "
+        rows.append(f"  - {m['scenario']} / {m['controller']}: "
+                    f"thrust TV after 10 s {m['thrust_tv_per_s_after_10s']:.1f} N/s, "
                     f"chatter ratio {m['chatter_ratio']:.1f}{'' if smooth else ' (chattering)'}")
     return [f"5. *The boundary layer keeps the thrust from chattering* (chatter ratio below 3): "
             f"{_verdict(_by_majority(oks))}.", *rows, *_chattering_sources(paper, records), ""]
@@ -184,14 +188,17 @@ def _chattering_sources(paper, records):
     if base and cont and fast:
         extra.append(f"  - where it comes from: line / ANITSMC over the first 30 s, thrust TV from 10 s on: 100 Hz "
                      f"{base['thrust_tv_per_s_after_10s']:.1f} N/s, 1 kHz "
-                     f"{fast['thrust_tv_per_s_after_10s']:.1f} N/s, continuous-time loop {cont['thrust_tv_per_s_after_10s']:.1f} N/s "
-                     f"(chatter ratio {base['chatter_ratio']:.0f}, {fast['chatter_ratio']:.0f}, {cont['chatter_ratio']:.0f}). "
+                     f"{fast['thrust_tv_per_s_after_10s']:.1f} N/s, "
+                     f"continuous-time loop {cont['thrust_tv_per_s_after_10s']:.1f} N/s "
+                     f"(chatter ratio {base['chatter_ratio']:.0f}, {fast['chatter_ratio']:.0f}, "
+                     f"{cont['chatter_ratio']:.0f}). "
                      "The chattering shrinks with the sample time but does not vanish: it is driven by "
                      "tau1 = -(q2/q1) M K3^-1 nu~^(1/3) (eq. 40), whose slope is unbounded as nu~ -> 0, "
                      "which APISM (exponent 1) does not have; the boundary layer of tau2 cannot remove it.")
     if all(thin):
         extra.append("  - boundary layer (sigma = 0.01 instead of 1.5), line: " + ", ".join(
-            f"{m['controller']} TV after 10 s {m['thrust_tv_per_s_after_10s']:.1f} N/s, chatter ratio {m['chatter_ratio']:.1f}"
+            f"{m['controller']} TV after 10 s {m['thrust_tv_per_s_after_10s']:.1f} N/s, "
+            f"chatter ratio {m['chatter_ratio']:.1f}"
             for m in thin))
         ap, ap_thin = _find(paper, "line", "apism"), thin[1]
         if ap["chatter_ratio"] < 3 <= ap_thin["chatter_ratio"]:
@@ -223,8 +230,10 @@ def _noisy_row(m):
     """One run's row of the noisy-feedback table."""
     m = dict(m, feedback=m["feedback"] + (f" ({m['estimator']})" if m.get("estimator") else ""))
     est = "" if "est_rms_eta" not in m else (
-        f" | {m['est_rms_eta'][0]:.4f} / {m['meas_rms_eta'][0]:.4f} | {m['est_rms_eta'][1]:.4f} / {m['meas_rms_eta'][1]:.4f}"
-        f" | {m['est_rms_nu'][0]:.4f} / {m['meas_rms_nu'][0]:.4f} | {m['est_rms_nu'][1]:.4f} / {m['meas_rms_nu'][1]:.4f}")
+        f" | {m['est_rms_eta'][0]:.4f} / {m['meas_rms_eta'][0]:.4f}"
+        f" | {m['est_rms_eta'][1]:.4f} / {m['meas_rms_eta'][1]:.4f}"
+        f" | {m['est_rms_nu'][0]:.4f} / {m['meas_rms_nu'][0]:.4f}"
+        f" | {m['est_rms_nu'][1]:.4f} / {m['meas_rms_nu'][1]:.4f}")
     nees = (f" | {m['nees_mean']:.1f} [{m['nees_interval_95'][0]:.1f}, {m['nees_interval_95'][1]:.1f}], "
             f"{m['nees_share_inside_95'] * 100:.0f}%" if "nees_mean" in m else " | -")
     return ("| " + " | ".join(_fmt(k, f, m.get(k)) for k, f in _NOISY_COLUMNS) + (est if est else " | - | - | - | -")
@@ -240,7 +249,8 @@ def _noisy_section(paper, noisy, estimator_kind):
     rows = [_noisy_row(m) for m in sorted(paper + noisy, key=order)]
     cols = _NOISY_COLUMNS
     return ["## Noisy feedback (`--noisy`)", "",
-            "The default sensor suite (`auvtrack.blocks.navigation.sensors.DEFAULT_SUITE`: position fix 5 cm at 1 Hz, depth 1 cm "
+            "The default sensor suite (`auvtrack.blocks.navigation.sensors.DEFAULT_SUITE`: "
+            "position fix 5 cm at 1 Hz, depth 1 cm "
             "at 10 Hz, AHRS 0.0035 / 0.0087 rad at 100 Hz, DVL 1 cm/s at 5 Hz, gyro 0.0017 rad/s at 100 Hz). "
             "`raw`: the controller reads the measurements, each channel holding its last sample; `kf`: it reads "
             f"the estimate of an {estimator_kind.upper()} (filterpy) on the nominal model with an acceleration-bias "
@@ -250,7 +260,8 @@ def _noisy_section(paper, noisy, estimator_kind):
             "velocity. NEES: the inertial filter's normalised estimation error squared after 10 s, its mean "
             "[the 95% interval of a mean of independent chi-square(15) samples], and the share of steps inside "
             "the 95% interval of one sample (95% for a consistent filter).", "",
-            "| " + " | ".join(k for k, _ in cols) + " | position est / meas | attitude est / meas | linear vel est / meas | angular vel est / meas | NEES |",
+            "| " + " | ".join(k for k, _ in cols) + " | position est / meas | attitude est / meas"
+            " | linear vel est / meas | angular vel est / meas | NEES |",
             "|" + "---|" * (len(cols) + 5), *rows, ""]
 
 
@@ -263,7 +274,10 @@ def _reaching_section(paper, records):
             "Under the paper's set-up `s(0) = K3 nu~(0)^(q1/q2) != 0` and the adaptive gains `lam` only grow "
             "(eqs. 43-45 have no leakage). Options, all off in the paper's runs: `zero_s` starts on the manifold "
             "(`z_nu(0) = -K3 nu~(0)^(q1/q2)`); `leakage` 0.1/s adds `-0.1 (lam - lam(0))` to the adaptation; "
-            "`deadzone` stops adaptation while `||s|| < 4` (under the paper's law `||s||` does not go to zero: it grows from about 7 to 17 under ANITSMC and settles near 3 under APISM, because `int(nu~)` integrates the bias that the weak `tau2` leaves in `nu~`; a dead-zone below that level never engages); `thin_layer` is `sigma = 0.01`.", "",
+            "`deadzone` stops adaptation while `||s|| < 4` (under the paper's law `||s||` does not go to zero: "
+            "it grows from about 7 to 17 under ANITSMC and settles near 3 under APISM, because `int(nu~)` "
+            "integrates the bias that the weak `tau2` leaves in `nu~`; a dead-zone below that level never "
+            "engages); `thin_layer` is `sigma = 0.01`.", "",
             metrics_table([_find(paper, "line", c) for c in _CONTROLLERS] + opts), ""]
 
 
@@ -334,9 +348,10 @@ def _navigation_seed_lines(seeds, paper, names):
     for (scenario, controller), runs in sorted(by.items()):
         truth = _find(paper, scenario, controller)
         ratios = [[a / b for a, b in _navigation_targets(m, truth).values()] for m in runs]
-        medians = [median(col) for col in zip(*ratios)]
-        missed += [f"{name} ({scenario}, {controller})" for name, r in zip(names, medians) if not r <= 1]
-        cells = [f"{r:.2f} ({sum(x <= 1 for x in col)}/{len(runs)})" for r, col in zip(medians, zip(*ratios))]
+        medians = [median(col) for col in zip(*ratios, strict=True)]
+        missed += [f"{name} ({scenario}, {controller})" for name, r in zip(names, medians, strict=True) if not r <= 1]
+        columns = zip(medians, zip(*ratios, strict=True), strict=True)
+        cells = [f"{r:.2f} ({sum(x <= 1 for x in col)}/{len(runs)})" for r, col in columns]
         rho = [m["nav_ctl_correlation_ss"] for m in runs]
         lines.append(f"| {scenario} | {controller} | " + " | ".join(cells) +
                      f" | {median(m['nees_mean'] for m in runs):.1f} | "
@@ -389,7 +404,8 @@ def _navigation_fault_section(records):
                 f"| {m['scenario']} | {f['fault']} {f['window_s'][0]:g}-{f['window_s'][1]:g} s | {f['aiding']} | "
                 f"{f['vel_est_rms_before']:.4f} / {f['vel_est_rms_during']:.4f} / {f['vel_est_rms_after']:.4f} | "
                 f"{f['pos_est_rms_before']:.4f} / {f['pos_est_max_during']:.4f} / {f['pos_est_rms_after']:.4f} | "
-                f"{'-' if moved is None else f'{moved:.3g}'} | {f['refused_in_window']:.0f} / {f['refused_elsewhere']:.0f} | "
+                f"{'-' if moved is None else f'{moved:.3g}'} | "
+                f"{f['refused_in_window']:.0f} / {f['refused_elsewhere']:.0f} | "
                 f"{'none' if first is None else f'{first:.2f} s'} | "
                 f"{f['nis_median_before']:.2f} / {f['nis_max_during']:.3g} ({f['nis_gate']:.1f}) | "
                 f"{'met' if test(f) else '**missed**'} |")

@@ -181,7 +181,7 @@ def _sampled_run(true_model, law, gains, reference, tau_d, x0, xc0, dt, T):
         u = np.concatenate((x[:6], x[6:], *reference(t)))
         out["x"][k], out["u"][k] = x, u
         tau, xc_dot = law(true_model, gains, np.ascontiguousarray(xc), u)
-        f = lambda s, y: state_derivative(true_model, y, tau, tau_d(s))  # noqa: E731
+        f = lambda s, y, tau=tau: state_derivative(true_model, y, tau, tau_d(s))  # noqa: E731
         k1 = f(t, x)
         k2 = f(t + dt / 2, x + dt / 2 * k1)
         k3 = f(t + dt / 2, x + dt / 2 * k2)

@@ -72,7 +72,9 @@ def default_pid_gains(vehicle_nominal, bandwidth=1.0):
 
 @njit
 def pid_law(model, gains, x, u):
-    """``tau_c`` and ``z_dot`` of the PID (module docstring) at ``x = z``, ``u = [eta, nu, eta_d, eta_d_dot, eta_d_ddot]``.
+    """``tau_c`` and ``z_dot`` of the PID (module docstring) at ``x = z``.
+
+    ``u = [eta, nu, eta_d, eta_d_dot, eta_d_ddot]``, as every tracking controller's.
 
     Returns
     -------

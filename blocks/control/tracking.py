@@ -164,7 +164,8 @@ def check_gain_vectors(controller, **gains):
         if arr.ndim == 0:
             arr = np.full(6, float(arr))
         if arr.shape != (6,):
-            raise ValueError(f"{controller}: gain {key} must be a scalar or 6 values, one per axis (got shape {arr.shape})")
+            raise ValueError(f"{controller}: gain {key} must be a scalar or 6 values, one per axis "
+                             f"(got shape {arr.shape})")
         if not np.all(np.isfinite(arr)) or np.any(arr <= 0.0):
             raise ValueError(f"{controller}: gain {key} must be finite and positive on every axis (got {arr.tolist()})")
         out[key] = np.ascontiguousarray(arr)

@@ -166,7 +166,7 @@ def _accepted(setup, z, x, P, gate_state, to_measurement):
     n_groups = len(setup.groups)
     streak, rejected = gate_state[:n_groups], gate_state[n_groups:2 * n_groups]
     keep_idx, keep_z, keep_R = [], [], []
-    for gi, ((ch, _, _, _), thr) in enumerate(zip(setup.groups, setup.thresholds)):
+    for gi, ((ch, _, _, _), thr) in enumerate(zip(setup.groups, setup.thresholds, strict=True)):
         zg = z[ch]
         if not np.all(np.isfinite(zg)):
             gate_state[-1] += float(np.any(np.isfinite(zg)))    # partly present: dropped whole

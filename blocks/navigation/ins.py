@@ -104,6 +104,7 @@ class InsState:
     b_g: np.ndarray
 
     def copy(self):
+        """A copy whose arrays are new (the filter's state is changed in place)."""
         return InsState(self.p.copy(), self.v.copy(), self.q.copy(), self.b_a.copy(), self.b_g.copy())
 
 
@@ -271,7 +272,7 @@ def ins_logged_states(X):
     X = np.asarray(X)
     out = {"p": X[POSITION], "v": X[VELOCITY], "q": X[QUATERNION], "b_a": X[ACCEL_BIAS], "b_g": X[GYRO_BIAS],
            "P": X[COVARIANCE].T.reshape(-1, N_ERROR, N_ERROR)}
-    for aid, refused, nis in zip(AIDINGS, X[REFUSED], X[NIS]):
+    for aid, refused, nis in zip(AIDINGS, X[REFUSED], X[NIS], strict=True):
         out[f"refused_{aid}"], out[f"nis_{aid}"] = refused, nis
     return out
 
@@ -281,7 +282,7 @@ def _unpack(filt, x):
     s.p, s.v, s.q = x[POSITION].copy(), x[VELOCITY].copy(), x[QUATERNION].copy()
     s.b_a, s.b_g = x[ACCEL_BIAS].copy(), x[GYRO_BIAS].copy()
     filt.kf.P = x[COVARIANCE].reshape(N_ERROR, N_ERROR).copy()
-    filt.rejected = {k: int(n) for k, n in zip(AIDINGS, x[REFUSED])}
+    filt.rejected = {k: int(n) for k, n in zip(AIDINGS, x[REFUSED], strict=True)}
     filt.nis = {}
 
 

@@ -58,10 +58,12 @@ class InsParams(NamedTuple):
     thresholds: np.ndarray      # (4,) each aiding's gate: the chi-square quantile of its dof
 
 
-@njit(inline="never")          # four call sites: compiled once, called (a call costs nothing beside its 15 x 15 products)
+# four call sites: compiled once, called (a call costs nothing beside its 15 x 15 products)
+@njit(inline="never")
 def _correct(residual, H, R, threshold, nominal, P):
     """Gate one aiding's innovation; if accepted (NIS at most ``threshold``), filterpy's
-    ``KalmanFilter.update`` from a zero error state (:func:`~auvtrack.blocks.navigation.kalman.joseph_update`) and the error
+    ``KalmanFilter.update`` from a zero error state
+    (:func:`~auvtrack.blocks.navigation.kalman.joseph_update`) and the error
     injected into the nominal state (:data:`~auvtrack.blocks.navigation.ins_layout.NOMINAL`, in
     place). Returns ``(nis, P)``.
     """

@@ -287,7 +287,8 @@ def sensors(spec=None, dt=0.01, seed=0, faults=(), name="sensors"):
             offsets[i, list(f.channels)] = f.offset
     params = SensorParams(float(dt), seed, every, std_all, bias_all,
                           np.array([_FAULT_CODES[f.kind] for f in faults], dtype=np.int64),
-                          np.array([f.start - tolerance for f in faults]), np.array([f.end - tolerance for f in faults]),
+                          np.array([f.start - tolerance for f in faults]),
+                          np.array([f.end - tolerance for f in faults]),
                           channels, offsets, holds)
     states = signal_labels("noise", 12) + (signal_labels("held", 12) if holds else [])
     return kernel_block(sensors_output, sensors_update, params, inputs=signal_labels("eta", 6) + signal_labels("nu", 6),
