@@ -19,8 +19,10 @@ __all__ = [
     "rigid_body_mass",
     "coriolis",
     "coriolis_force",
+    "coriolis_times",
     "damping",
     "damping_force",
+    "damping_times",
     "restoring",
     "model_forces",
     "body_acceleration",
@@ -109,10 +111,7 @@ def coriolis(M, nu):
 
 @njit
 def coriolis_force(M, nu, out=None):
-    """``C(nu) nu`` of :func:`coriolis` without forming the matrix.
-
-    With ``a = M11 nu1 + M12 nu2``, ``b = M21 nu1 + M22 nu2`` and ``S(a) v = a x v``,
-    ``C nu = [-S(a) nu2, -S(a) nu1 - S(b) nu2] = [nu2 x a, nu1 x a + nu2 x b]``.
+    """``C(nu) nu`` of :func:`coriolis` without forming the matrix (:func:`coriolis_times` with ``v = nu``).
 
     Parameters
     ----------
@@ -128,6 +127,34 @@ def coriolis_force(M, nu, out=None):
     """
     if out is None:
         out = np.empty(6)
+    return coriolis_times(M, nu, nu, out)
+
+
+@njit
+def coriolis_times(M, nu, v, out=None):
+    """``C(nu) v`` of :func:`coriolis` without forming the matrix.
+
+    With ``a = M11 nu1 + M12 nu2``, ``b = M21 nu1 + M22 nu2`` and ``S(a) w = a x w``,
+    ``C(nu) v = [-S(a) v2, -S(a) v1 - S(b) v2] = [v2 x a, v1 x a + v2 x b]``. A controller's
+    model term ``C(nu) nu_r`` (backstepping) is the case ``v = nu_r``.
+
+    Parameters
+    ----------
+    M : ndarray, shape (6, 6)
+        Symmetric mass matrix.
+    nu : ndarray, shape (6,)
+        The velocity ``C`` is evaluated at (m/s, rad/s).
+    v : ndarray, shape (6,)
+        The velocity it multiplies (m/s, rad/s).
+    out : ndarray, shape (6,), optional
+
+    Returns
+    -------
+    ndarray, shape (6,)
+        (N, N m).
+    """
+    if out is None:
+        out = np.empty(6)
     a0 = a1 = a2 = b0 = b1 = b2 = 0.0   # M nu, in scalars: a small array would cost an allocation
     for j in range(6):
         a0 += M[0, j] * nu[j]
@@ -137,9 +164,9 @@ def coriolis_force(M, nu, out=None):
         b1 += M[4, j] * nu[j]
         b2 += M[5, j] * nu[j]
     a, b = (a0, a1, a2), (b0, b1, b2)
-    nu1, nu2 = (nu[0], nu[1], nu[2]), (nu[3], nu[4], nu[5])
-    f = _cross(nu2, a)
-    m1, m2 = _cross(nu1, a), _cross(nu2, b)
+    v1, v2 = (v[0], v[1], v[2]), (v[3], v[4], v[5])
+    f = _cross(v2, a)
+    m1, m2 = _cross(v1, a), _cross(v2, b)
     for i in range(3):
         out[i] = f[i]
         out[3 + i] = m1[i] + m2[i]
@@ -181,14 +208,48 @@ def _damping(D_lin, D_quad, nu, i):
 
 @njit
 def _damping_force_i(model, nu, i):
-    # the i-th entry of D(nu) nu, D(nu) = D_L + D_Q diag(|nu|); a diagonal vehicle takes the vectors
+    # the i-th entry of D(nu) nu
+    return _damping_times_i(model, nu, nu, i)
+
+
+@njit
+def _damping_times_i(model, nu, v, i):
+    # the i-th entry of D(nu) v, D(nu) = D_L + D_Q diag(|nu|); a diagonal vehicle takes the vectors
     if model.damping_coupled:
         D_L, D_Q = model.D_lin_matrix, model.D_quad_matrix
         f = 0.0
         for j in range(6):
-            f += (D_L[i, j] + D_Q[i, j] * abs(nu[j])) * nu[j]
+            f += (D_L[i, j] + D_Q[i, j] * abs(nu[j])) * v[j]
         return f
-    return _damping(model.D_lin, model.D_quad, nu, i) * nu[i]
+    return _damping(model.D_lin, model.D_quad, nu, i) * v[i]
+
+
+@njit
+def damping_times(model, nu, v, out=None):
+    """``D(nu) v`` with ``D(nu) = D_L + D_Q diag(|nu|)`` (positive magnitudes, as :func:`damping_force`).
+
+    A controller's model term ``D(nu) nu_r`` (backstepping) is the case ``v = nu_r``.
+
+    Parameters
+    ----------
+    model : Model
+        ``vehicle.model``.
+    nu : ndarray, shape (6,)
+        The velocity ``D`` is evaluated at (m/s, rad/s).
+    v : ndarray, shape (6,)
+        The velocity it multiplies (m/s, rad/s).
+    out : ndarray, shape (6,), optional
+
+    Returns
+    -------
+    ndarray, shape (6,)
+        (N, N m).
+    """
+    if out is None:
+        out = np.empty(6)
+    for i in range(6):
+        out[i] = _damping_times_i(model, nu, v, i)
+    return out
 
 
 @njit

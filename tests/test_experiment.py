@@ -81,8 +81,8 @@ def test_the_tracking_error_split_at_the_estimate():
 def test_unknown_names():
     with pytest.raises(ValueError, match="unknown scenario 'circle'.*helix.*line"):
         get_scenario("circle")
-    with pytest.raises(ValueError, match="unknown controller 'pid'"):
-        run("line", "pid")
+    with pytest.raises(ValueError, match="unknown controller 'lqr'.*anitsmc.*pid"):
+        run("line", "lqr")
 
 
 def test_scenarios_are_section_5():

@@ -18,15 +18,11 @@ from typing import NamedTuple
 import numpy as np
 
 from ...core.jit import mat_vec, njit
-from ...plant.dynamics import _restoring
+from ...plant.dynamics import _restoring, coriolis_times, damping_times
 from ...plant.kinematics import _attitude, _J_dot_times, _J_inv_times
 from .tracking import (
     J_transpose_times,
-    TrackingParams,
     check_gain_vectors,
-    coriolis_times,
-    damping_times,
-    sample_time,
     tracking_controller,
     tracking_errors,
 )
@@ -126,9 +122,8 @@ def backstepping(vehicle_nominal, gains=None, dt=0, name="controller"):
         Inputs ``eta, nu, eta_d, eta_d_dot, eta_d_ddot``; no states; output ``tau_c[0..5]``
         (N, N m).
     """
-    gains = default_backstepping_gains(vehicle_nominal) if gains is None else gains
-    if not isinstance(gains, BacksteppingGains):
-        raise ValueError(f"backstepping: gains must be BacksteppingGains (got {type(gains).__name__})")
-    params = TrackingParams(vehicle_nominal.model, gains, sample_time("backstepping", dt))
-    return tracking_controller(name, backstepping_law, (_bs_output, None, None), params, [], np.zeros(0),
-                               {"vehicle": vehicle_nominal, "gains": gains})
+    return tracking_controller("backstepping", vehicle_nominal, gains, dt, name,
+                               gains_type=BacksteppingGains,
+                               default_gains=default_backstepping_gains,
+                               law_terms=backstepping_law,
+                               kernels=(_bs_output, None, None))

@@ -19,10 +19,8 @@ import numpy as np
 from ...core.jit import njit
 from ...plant.kinematics import _attitude
 from .tracking import (
-    TrackingParams,
     check_gain_vectors,
     ned_inverse_dynamics,
-    sample_time,
     tracking_controller,
     tracking_errors,
 )
@@ -106,9 +104,8 @@ def smc(vehicle_nominal, gains=None, dt=0, name="controller"):
         Inputs ``eta, nu, eta_d, eta_d_dot, eta_d_ddot``; no states; output ``tau_c[0..5]``
         (N, N m).
     """
-    gains = default_smc_gains(vehicle_nominal) if gains is None else gains
-    if not isinstance(gains, SMCGains):
-        raise ValueError(f"smc: gains must be SMCGains (got {type(gains).__name__})")
-    params = TrackingParams(vehicle_nominal.model, gains, sample_time("smc", dt))
-    return tracking_controller(name, smc_law, (_smc_output, None, None), params, [], np.zeros(0),
-                               {"vehicle": vehicle_nominal, "gains": gains})
+    return tracking_controller("smc", vehicle_nominal, gains, dt, name,
+                               gains_type=SMCGains,
+                               default_gains=default_smc_gains,
+                               law_terms=smc_law,
+                               kernels=(_smc_output, None, None))

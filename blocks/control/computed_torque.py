@@ -21,10 +21,8 @@ from ...core.jit import njit
 from ...core.signals import signal_labels
 from ...plant.kinematics import _attitude
 from .tracking import (
-    TrackingParams,
     check_gain_vectors,
     ned_inverse_dynamics,
-    sample_time,
     tracking_controller,
     tracking_errors,
 )
@@ -120,9 +118,9 @@ def computed_torque(vehicle_nominal, gains=None, dt=0, name="controller"):
         Inputs ``eta, nu, eta_d, eta_d_dot, eta_d_ddot``; states ``z[0..5]`` (m s, rad s);
         output ``tau_c[0..5]`` (N, N m).
     """
-    gains = default_computed_torque_gains(vehicle_nominal) if gains is None else gains
-    if not isinstance(gains, ComputedTorqueGains):
-        raise ValueError(f"computed_torque: gains must be ComputedTorqueGains (got {type(gains).__name__})")
-    params = TrackingParams(vehicle_nominal.model, gains, sample_time("computed_torque", dt))
-    return tracking_controller(name, computed_torque_law, (_ct_output, _ct_update, _ct_output_update), params,
-                               signal_labels("z", 6), np.zeros(6), {"vehicle": vehicle_nominal, "gains": gains})
+    return tracking_controller("computed_torque", vehicle_nominal, gains, dt, name,
+                               gains_type=ComputedTorqueGains,
+                               default_gains=default_computed_torque_gains,
+                               law_terms=computed_torque_law,
+                               kernels=(_ct_output, _ct_update, _ct_output_update),
+                               states=signal_labels("z", 6))

@@ -24,9 +24,7 @@ from ...plant.dynamics import _restoring
 from ...plant.kinematics import _attitude, _J_dot_times, _J_inv_times
 from .tracking import (
     J_transpose_times,
-    TrackingParams,
     check_gain_vectors,
-    sample_time,
     tracking_controller,
     tracking_errors,
 )
@@ -140,9 +138,9 @@ def pid(vehicle_nominal, gains=None, dt=0, name="controller"):
         Inputs ``eta, nu, eta_d, eta_d_dot, eta_d_ddot``; states ``z[0..5]`` (m s, rad s);
         output ``tau_c[0..5]`` (N, N m).
     """
-    gains = default_pid_gains(vehicle_nominal) if gains is None else gains
-    if not isinstance(gains, PIDGains):
-        raise ValueError(f"pid: gains must be PIDGains (got {type(gains).__name__})")
-    params = TrackingParams(vehicle_nominal.model, gains, sample_time("pid", dt))
-    return tracking_controller(name, pid_law, (_pid_output, _pid_update, _pid_output_update), params,
-                               signal_labels("z", 6), np.zeros(6), {"vehicle": vehicle_nominal, "gains": gains})
+    return tracking_controller("pid", vehicle_nominal, gains, dt, name,
+                               gains_type=PIDGains,
+                               default_gains=default_pid_gains,
+                               law_terms=pid_law,
+                               kernels=(_pid_output, _pid_update, _pid_output_update),
+                               states=signal_labels("z", 6))

@@ -22,10 +22,8 @@ from ...core.jit import njit
 from ...core.signals import signal_labels
 from ...plant.kinematics import _attitude
 from .tracking import (
-    TrackingParams,
     check_gain_vectors,
     ned_inverse_dynamics,
-    sample_time,
     tracking_controller,
     tracking_errors,
 )
@@ -126,9 +124,9 @@ def super_twisting(vehicle_nominal, gains=None, dt=0, name="controller"):
         Inputs ``eta, nu, eta_d, eta_d_dot, eta_d_ddot``; states ``w[0..5]`` (m/s^2, rad/s^2);
         output ``tau_c[0..5]`` (N, N m).
     """
-    gains = default_super_twisting_gains(vehicle_nominal) if gains is None else gains
-    if not isinstance(gains, SuperTwistingGains):
-        raise ValueError(f"super_twisting: gains must be SuperTwistingGains (got {type(gains).__name__})")
-    params = TrackingParams(vehicle_nominal.model, gains, sample_time("super_twisting", dt))
-    return tracking_controller(name, super_twisting_law, (_st_output, _st_update, _st_output_update), params,
-                               signal_labels("w", 6), np.zeros(6), {"vehicle": vehicle_nominal, "gains": gains})
+    return tracking_controller("super_twisting", vehicle_nominal, gains, dt, name,
+                               gains_type=SuperTwistingGains,
+                               default_gains=default_super_twisting_gains,
+                               law_terms=super_twisting_law,
+                               kernels=(_st_output, _st_update, _st_output_update),
+                               states=signal_labels("w", 6))

@@ -21,7 +21,7 @@ from ...core.signals import check_finite, signal_labels
 from ...plant.dynamics import Model, _model_forces
 from ...plant.kinematics import _apply_transposed, _euler_rates, _J_dot_times, _J_inv_times, _J_times, _rotation
 
-__all__ = ["tracking_errors", "ned_inverse_dynamics", "J_transpose_times", "coriolis_times", "damping_times",
+__all__ = ["tracking_errors", "ned_inverse_dynamics", "J_transpose_times",
            "TrackingParams", "tracking_controller", "TRACKING_INPUTS", "check_gain_vectors", "sample_time"]
 
 #: The inputs of every tracking controller, as ANITSMC's.
@@ -61,48 +61,6 @@ def J_transpose_times(att, v, out):
     """``J(eta)^T v`` (eq. 28: ``J = diag(J1, J2)``), written into ``out``."""
     _apply_transposed(_rotation(att), v[:3], out[:3])
     _apply_transposed(_euler_rates(att), v[3:], out[3:])
-    return out
-
-
-@njit
-def coriolis_times(M, nu, v, out):
-    """``C(nu) v`` for the Coriolis-centripetal matrix of a symmetric ``M`` (Fossen 2021, eq. 6.43).
-
-    With ``a = M11 nu1 + M12 nu2`` and ``b = M21 nu1 + M22 nu2``,
-    ``C(nu) = [[0, -S(a)], [-S(a), -S(b)]]``, so ``C(nu) v = [v2 x a, v1 x a + v2 x b]``;
-    ``v = nu`` gives :func:`~auvtrack.plant.dynamics.coriolis_force`.
-    """
-    a0 = a1 = a2 = b0 = b1 = b2 = 0.0
-    for j in range(6):
-        a0 += M[0, j] * nu[j]
-        a1 += M[1, j] * nu[j]
-        a2 += M[2, j] * nu[j]
-        b0 += M[3, j] * nu[j]
-        b1 += M[4, j] * nu[j]
-        b2 += M[5, j] * nu[j]
-    v0, v1, v2, v3, v4, v5 = v[0], v[1], v[2], v[3], v[4], v[5]
-    out[0] = v4 * a2 - v5 * a1
-    out[1] = v5 * a0 - v3 * a2
-    out[2] = v3 * a1 - v4 * a0
-    out[3] = v1 * a2 - v2 * a1 + v4 * b2 - v5 * b1
-    out[4] = v2 * a0 - v0 * a2 + v5 * b0 - v3 * b2
-    out[5] = v0 * a1 - v1 * a0 + v3 * b1 - v4 * b0
-    return out
-
-
-@njit
-def damping_times(model, nu, v, out):
-    """``D(nu) v`` with ``D(nu) = D_L + D_Q diag(|nu|)``, positive magnitudes (as the plant's)."""
-    if model.damping_coupled:
-        D_L, D_Q = model.D_lin_matrix, model.D_quad_matrix
-        for i in range(6):
-            f = 0.0
-            for j in range(6):
-                f += (D_L[i, j] + D_Q[i, j] * abs(nu[j])) * v[j]
-            out[i] = f
-    else:
-        for i in range(6):
-            out[i] = (model.D_lin[i] + model.D_quad[i] * abs(nu[i])) * v[i]
     return out
 
 
@@ -180,33 +138,53 @@ def sample_time(controller, dt):
     return dt
 
 
-def tracking_controller(name, law_terms, kernels, params, states, x0, parameters):
-    """A controller block from its compiled law: continuous with ``params.dt = 0``, sampled otherwise.
+def tracking_controller(controller, vehicle_nominal, gains, dt, name, *, gains_type, default_gains, law_terms, kernels,
+                        states=()):
+    """A controller block from its compiled law: continuous with ``dt = 0``, sampled otherwise.
 
     Parameters
     ----------
+    controller : str
+        The controller's name, for the messages (``"pid"``).
+    vehicle_nominal : Vehicle
+        The controller's model.
+    gains : tuple or None
+        An instance of ``gains_type``; None: ``default_gains(vehicle_nominal)``.
+    dt : float
+        0 (continuous) or the sample time (s).
     name : str
         The block's name.
+    gains_type : type
+        The controller's gains (a named tuple of 6-vectors).
+    default_gains : callable
+        ``default_gains(vehicle_nominal) -> gains_type``.
     law_terms : callable
         The compiled ``law_terms(model, gains, x, u) -> (tau_c, x_dot)``.
     kernels : tuple of callable
         The compiled loop's ``(output, update, output_update)`` for the sampled block; their
-        ``update`` advances ``x`` by one forward-Euler step, as ANITSMC's does.
-    params : TrackingParams
-    states : list of str
-        The state names (may be empty).
-    x0 : ndarray
-        The states at ``t = 0`` (``initial_state``).
-    parameters : dict
-        Shown as ``block.parameters``.
+        ``update`` advances ``x`` by one forward-Euler step, as ANITSMC's does (None for a
+        controller without states).
+    states : sequence of str, optional
+        The state names; they start at zero.
 
     Returns
     -------
     Block
         Inputs ``eta, nu, eta_d, eta_d_dot, eta_d_ddot``; output ``tau_c`` (N, N m);
-        feedthrough.
+        feedthrough. Its ``parameters``: ``vehicle``, ``gains``.
+
+    Raises
+    ------
+    ValueError
+        Gains of another type, or a negative or non-finite ``dt``.
     """
+    gains = default_gains(vehicle_nominal) if gains is None else gains
+    if not isinstance(gains, gains_type):
+        raise ValueError(f"{controller}: gains must be {gains_type.__name__} (got {type(gains).__name__})")
+    params = TrackingParams(vehicle_nominal.model, gains, sample_time(controller, dt))
     dt = params.dt
+    x0 = np.zeros(len(states))
+    parameters = {"vehicle": vehicle_nominal, "gains": gains}
     last = {"key": None, "value": None}
 
     def evaluate(x, u):
