@@ -33,14 +33,14 @@ def _loop(dt):
 
 def _extended_loop(dt):
     # the paper's line in a 0.3 m/s cross current, thruster 3 failing at 30 s, the fault-aware
-    # constrained allocator told the thrusters' health (issue 14's bench row)
+    # constrained allocator told the thrusters' health (a bench row)
     sc = dataclasses.replace(EXTENSIONS["line_fault"], name="line_current_fault", current=(0.3, 135.0))
     built = build_loop(sc, "anitsmc", dt=dt, allocation="fault_aware")
     return built.system, built.x0
 
 
 def _noisy_loop(dt, kind):
-    # the line with the default sensors' feedback through a filter (issue 13's bench rows)
+    # the line with the default sensors' feedback through a filter (the noisy bench rows)
     built = build_loop("line", "anitsmc", dt=dt, feedback="kf", estimator_kind=kind, seed=1)
     return built.system, built.x0
 

@@ -70,7 +70,7 @@ EXTRA_RUNS = (
 )
 
 
-#: Beyond the paper's water (issue 14; :data:`~auvtrack.experiments.EXTENSIONS`), both controllers:
+#: Beyond the paper's water (:data:`~auvtrack.experiments.EXTENSIONS`), both controllers:
 #: a cross current, thruster 3 failing at 30 s with the naive and the fault-aware allocator, and
 #: the BlueROV2 Heavy with the T200's measured limits (the constrained allocator uses them).
 EXTENSION_RUNS = tuple(

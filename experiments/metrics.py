@@ -134,7 +134,7 @@ def _nees_metrics(t, sig, after):
 
 
 def sensor_fault_metrics(r, fault, settle_s=10.0, span_s=20.0, reference=None):
-    """How the inertial filter of run ``r`` met one sensor fault (issue 13).
+    """How the inertial filter of run ``r`` met one sensor fault.
 
     Estimate errors (norms of the linear-velocity and the position error, against truth) over
     three windows: ``span_s`` before the fault, the fault's window, and ``span_s`` from
@@ -204,7 +204,7 @@ def sensor_fault_metrics(r, fault, settle_s=10.0, span_s=20.0, reference=None):
 
 
 def compute_metrics(r, steady_from=50.0, sat_after=10.0):
-    """The metrics of ``metrics.json`` for one run (issue 3, item 4).
+    """The metrics of ``metrics.json`` for one run.
 
     Per sample the Euclidean norms of the position error ``eta~[0:3]``, the attitude error
     ``eta~[3:6]`` and the velocity error ``nu~`` (eq. 36); ``*_rms_ss`` is the RMS of a norm

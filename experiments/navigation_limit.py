@@ -1,5 +1,5 @@
 """The position accuracy a sensor suite allows: the information limit of DVL-aided inertial
-dead reckoning between position fixes (issue 13).
+dead reckoning between position fixes.
 
 Per world axis a linear Kalman filter with the state ``[p, v, b_a]`` (position, velocity, the
 accelerometer's bias along the axis) and the truth's own model: the IMU's white noise and

@@ -35,7 +35,7 @@ class Scenario:
     substeps : int
         RK4 steps of the plant per sample.
     current : tuple, optional
-        ``(speed m/s, direction deg from north)`` of a constant ocean current (issue 14).
+        ``(speed m/s, direction deg from north)`` of a constant ocean current.
     faults : tuple of dict
         Thruster faults (``parse_faults``).
     sensor_faults : tuple of SensorFault
@@ -82,7 +82,7 @@ SCENARIOS = {
 }
 
 
-#: Beyond the paper's water (issue 14), each run with both controllers: the line across a
+#: Beyond the paper's water, each run with both controllers: the line across a
 #: 0.3 m/s current (perpendicular to the line's 45 deg heading), the line with thruster 3
 #: failing at 30 s, and the BlueROV2 Heavy on its example's helix with the T200's measured
 #: limits, dead band and rate limit.
@@ -100,7 +100,7 @@ EXTENSIONS = {
         gains=Gains(K1=(1.0, 1.0, 1.0, 2.0, 2.0, 2.0), K2=(0.1, 0.1, 0.1, 0.5, 0.5, 0.5), K3=(0.5,) * 6,
                     sigma=0.5, chi=(1.0, 1.0, 1.0)),
         thruster_dynamics=True, controller_start=True),
-    # What a navigation filter meets (issue 13), on the line (it descends at 0.2 m/s, so a frozen
+    # What a navigation filter meets, on the line (it descends at 0.2 m/s, so a frozen
     # depth reading is soon wrong): the DVL losing bottom lock for 20 s, one acoustic fix 10 m
     # off, the pressure sensor stuck for 20 s.
     "line_dvl_dropout": Scenario(

@@ -1,6 +1,6 @@
 """Thrusters as a block: saturation, optional first-order lag, and ``tau = B u`` (eq. 79).
 
-Beyond the paper (issue 14): the measured behaviour of a vehicle's thrusters (its file's
+Beyond the paper: the measured behaviour of a vehicle's thrusters (its file's
 ``[thruster_model]``: asymmetric forward and reverse limits, a dead band, a rate limit, a lag),
 and faults, as data, each from a time on (:data:`FAULT_KINDS`). Thrusters are numbered from 1 in
 the vehicle file's order (T1, T2, ...), in faults as in the file. Each sample the command ``u``

@@ -15,7 +15,7 @@ from auvtrack.apps.cli import main
     (["serve", "--eta0", "1,2,3"], "6 comma-separated finite numbers"),
     (["serve", "--eta0", "0,0,0,0,0,nan"], "6 comma-separated finite numbers"),
     (["sitl", "--scenario", "circle"], "invalid choice"),
-    # issue 11, defect 12: every realtime option and every size checked at parse time
+    # every realtime option and every size checked at parse time
     *[(["serve", "--command-timeout", v], "argument --command-timeout: must be a finite number > 0 and <= 60 s")
       for v in ("0", "-1", "nan", "inf")],
     *[(["serve", "--publish-rate", v], "argument --publish-rate: must be a finite number > 0 and <= 1000 Hz")

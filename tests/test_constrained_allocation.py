@@ -1,4 +1,4 @@
-"""Thruster dynamics and faults, and the constrained fault-aware allocator (issue 14): against
+"""Thruster dynamics and faults, and the constrained fault-aware allocator: against
 scipy's lsq_linear, the pseudo-inverse where it is feasible, clipping where it is not."""
 
 import numpy as np

@@ -1,6 +1,5 @@
 """A vehicle that never dies: any in-range command for ever, vehicle files refused with the field
-named, a diverged state reset, 10,000 fuzzed datagrams, and MAVLink conformance on the wire
-(issue 11, defects 9, 10 and 14)."""
+named, a diverged state reset, 10,000 fuzzed datagrams, and MAVLink conformance on the wire."""
 
 import math
 import re

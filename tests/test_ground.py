@@ -1,6 +1,6 @@
 """The vehicle as a ground station sees it, spoken to with raw pymavlink over loopback: streams
 to a listening station, per-peer rates in vehicle time, every command acknowledged, parameters,
-modes, the joystick and its failsafe, maps, PING and TIMESYNC (issue 12)."""
+modes, the joystick and its failsafe, maps, PING and TIMESYNC."""
 
 import math
 import threading

@@ -1,5 +1,5 @@
 """Real ground stations fly the vehicle: MAVProxy and MAVSDK-Python, unmodified, each in a
-process of its own, listening for the endpoint's ``--out`` stream on loopback (issue 12).
+process of its own, listening for the endpoint's ``--out`` stream on loopback.
 
 Each test is bounded in time; a client that cannot be imported is skipped with the reason.
 """

@@ -1,5 +1,5 @@
 """Lockstep and realtime sessions: one commander at a time, any number of watchers, a new session
-after the last one ended (issue 11, defects 1-3)."""
+after the last one ended."""
 
 import threading
 import time

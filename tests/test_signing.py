@@ -1,5 +1,5 @@
 """MAVLink 2 signing as the endpoint and the link use it: forged, tampered and replayed frames
-accepted 0 times, and the keyed client unaffected (issue 11, defects 4-8)."""
+accepted 0 times, and the keyed client unaffected."""
 
 import threading
 import time

@@ -1,7 +1,7 @@
 """Thrust allocation: generalised force to thruster commands, ``u = B^+ tau_c`` (eq. 80).
 
 Beside the paper's pseudo-inverse (clipped, or scaled to keep the wrench's direction), a
-constrained allocation (issue 14), ``saturation="constrained"``:
+constrained allocation, ``saturation="constrained"``:
 
     min_u  ||W_tau (B_h u - tau_c)||^2 + eps ||u||^2     subject to  u_min <= u <= u_max
 
@@ -197,7 +197,7 @@ SATURATIONS = {
     "scale": Saturation(_scale, _allocate_scale, "the whole vector scaled to fit: the wrench keeps its direction"),
     "none": Saturation(_no_saturation, _allocate_none, "no limits"),
     "constrained": Saturation(None, _allocate_constrained,
-                              "bounded least squares: the smallest wrench error within the limits (issue 14)"),
+                              "bounded least squares: the smallest wrench error within the limits"),
 }
 
 

@@ -52,7 +52,7 @@ class SensorGroup:
     source: str = ""
 
 
-#: An ordinary AUV sensor suite (issue 4's figures; typical of the instruments named).
+#: An ordinary AUV sensor suite (typical of the instruments named).
 DEFAULT_SUITE = (
     SensorGroup("acoustic position fix (x, y)", (0, 1), (0.05, 0.05), 1.0,
                 source="USBL/LBL fix at short range: about 5 cm at 1 Hz"),
