@@ -55,7 +55,7 @@ def test_a_spec_round_trips_through_toml():
     ("seed = 1", "runs"),
     ("runs = 0", "runs"),
     ("runs = 2\nwhatever = 3", "whatever"),
-    ("runs = 2\ncontrollers = ['pid']", "controllers"),
+    ("runs = 2\ncontrollers = ['lqr']", "controllers"),
     ("runs = 2\nscenarios = ['ocean']", "scenarios"),
     ("runs = 2\ndt = -0.01", "dt"),
     ("runs = 2\nkeep_by = 'beauty'", "keep_by"),

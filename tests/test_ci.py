@@ -66,4 +66,6 @@ def test_the_script_prints_the_readmes_two_commands_and_checks_their_count(tmp_p
 def test_ci_runs_the_extracted_commands_not_a_copy_of_them():
     run = (ROOT / ".ci" / "run").read_text()
     assert "python3 .ci/readme_commands.py --count 2 README.md" in run
-    assert "pip install" not in run                   # the set-up lines come only from the README
+    for line in readme_commands.readme_commands((ROOT / "README.md").read_text()):
+        assert line not in run                        # the set-up lines come only from the README
+        assert line.split("&&")[1].strip() not in run  # nor their install steps

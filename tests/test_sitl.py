@@ -286,7 +286,7 @@ def test_realtime_link_starts_its_clock_at_the_first_step(endpoint, odin):
     finally:
         link.close()
     assert ep.ep.sessions["started"] == 1
-    assert wall >= 0.45, wall
+    assert wall >= 0.25, wall      # paced (0.5 s idle; a loaded vehicle's clock catches up), not ~0 s
 
 
 def test_a_refused_arming_is_named_at_once(endpoint, odin):

@@ -3,7 +3,8 @@ Swap the controller
 ===================
 
 ``auvtrack.closed_loop`` builds Fig. 2 around whatever controller block it is given. The table
-``auvtrack.CONTROLLERS`` names the paper's two, ANITSMC and its reduced form APISM; swapping one
+``auvtrack.PAPER_CONTROLLERS`` names the paper's two, ANITSMC and its reduced form APISM
+(``auvtrack.CONTROLLERS`` adds the baselines, each with gains of its own type); swapping one
 for the other changes nothing else in the diagram. Here both fly the paper's helix (eq. 82),
 simulated by ``auvtrack.simulate`` (python-control's answer, computed faster).
 
@@ -23,7 +24,7 @@ def main(duration=30.0, Ts=0.01):
     eta0, nu0 = np.array([0.4, 1.3, 0.6, 0.1, 0.0, 0.2]), np.zeros(6)
     t = np.arange(0, duration + Ts / 2, Ts)
     results = {}
-    for name, factory in auvtrack.CONTROLLERS.items():
+    for name, factory in auvtrack.PAPER_CONTROLLERS.items():
         ref = auvtrack.reference.helix(dt=Ts)
         ctrl = factory(odin.scaled(0.8), helix_gains, dt=Ts)
         loop = auvtrack.closed_loop(odin, ctrl, ref, dt=Ts)
