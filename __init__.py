@@ -27,6 +27,8 @@ def __getattr__(name):
     # sits above every layer, so this import hides no cycle
     if name == "campaign":
         return importlib.import_module(".experiments.campaign", __name__)
+    if name == "tune":              # auvtrack.tune, the controller tuner, likewise
+        return importlib.import_module(".experiments.benchmark.tuning", __name__).tune
     raise AttributeError(f"module 'auvtrack' has no attribute {name!r}")
 
 __all__ = [

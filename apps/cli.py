@@ -113,6 +113,19 @@ def _cmd_campaign(args):
                     executor=args.executor)
 
 
+def _cmd_tune(args):
+    from .tune import run_tune       # optuna and the benchmark, imported when the command runs
+
+    return run_tune(args.spec, args.controller, args.trials, args.out, workers=args.workers, example=args.example)
+
+
+def _cmd_benchmark(args):
+    from .benchmark import run_benchmark
+
+    return run_benchmark(args.out, tuned=args.tuned, runs=args.runs, workers=args.workers, duration=args.duration,
+                         scenarios=args.scenario or None, controllers=args.controller or None)
+
+
 def _cmd_serve(args):
     return serve(args.vehicle, mode=args.mode, bind=args.bind, port=args.port, dt=args.dt, eta0=args.eta0,
                  disturbance=args.disturbance, signing_key_file=args.signing_key, publish_hz=args.publish_rate,
@@ -180,6 +193,28 @@ def build_parser():
                    help="dask (default), processes (concurrent.futures) or inprocess")
     p.add_argument("--example", action="store_true", help="print the example spec (TOML) and exit")
     p.set_defaults(func=_cmd_campaign)
+
+    p = sub.add_parser("tune", help="tune a controller's gains on a campaign of training draws (Optuna TPE, "
+                                    "resumable study in OUT/study.db, best gains in OUT/best.toml)")
+    p.add_argument("spec", nargs="?", help="the tuning spec (auvtrack tune --example > tune.toml)")
+    p.add_argument("--controller", choices=sorted(CONTROLLERS), help="the controller to tune")
+    p.add_argument("--trials", type=_whole(1, 100_000), default=30, help="trials of the study in all (default 30)")
+    p.add_argument("--out", help="the study's folder; the same folder again continues the study")
+    p.add_argument("--workers", type=_whole(1, 1024), default=None, help="processes (default one per core)")
+    p.add_argument("--example", action="store_true", help="print the example spec (TOML) and exit")
+    p.set_defaults(func=_cmd_tune)
+
+    p = sub.add_parser("benchmark", help="every controller, default and tuned gains, on the suite over paired draws: "
+                                         "leaderboard.md, results.json/csv, figures")
+    p.add_argument("--tuned", metavar="DIR", help="a folder of best.toml files (auvtrack tune --out DIR/NAME)")
+    p.add_argument("--out", required=True, help="results folder")
+    p.add_argument("--runs", type=_whole(1, 100_000), default=12, help="paired draws per scenario (default 12)")
+    p.add_argument("--duration", type=_duration, default=None, help="simulated seconds (default: each scenario's)")
+    p.add_argument("--scenario", action="append", choices=("line", "helix", "line_current", "line_fault",
+                                                          "helix_bluerov2"), help="only these (repeatable)")
+    p.add_argument("--controller", action="append", choices=sorted(CONTROLLERS), help="only these (repeatable)")
+    p.add_argument("--workers", type=_whole(1, 1024), default=None, help="processes (default one per core)")
+    p.set_defaults(func=_cmd_benchmark)
 
     p = sub.add_parser("serve", help="a simulated vehicle endpoint speaking MAVLink 2 over UDP")
     p.add_argument("--vehicle", default="odin", help="vehicle name or TOML path (default odin)")

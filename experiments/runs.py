@@ -160,7 +160,7 @@ def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gai
             link_block.parameters["link"].close()
             raise
         asked[link_block.name] = x_vehicle
-    if sc.controller_start:
+    if sc.controller_start and controller in PAPER_CONTROLLERS:    # a baseline starts its states at zero
         r0 = sc.trajectory(0.0)
         asked["controller"] = controller_state0(ctrl.parameters["law"], x_vehicle[:6], x_vehicle[6:], r0[0], r0[1])
     x0 = initial_state(loop, x_vehicle, **asked)

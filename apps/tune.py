@@ -1,0 +1,17 @@
+"""``auvtrack tune``: tune one controller's gains on a spec's training draws (Optuna, TPE, the
+study in ``DIR/study.db``) and write ``DIR/best.toml``."""
+
+from ..experiments.benchmark.tuning import EXAMPLE_TUNE_SPEC, holdout_summary, tune
+
+__all__ = ["run_tune"]
+
+
+def run_tune(spec, controller, trials, out, workers=None, example=False):
+    """The command: print the example spec, or tune and print the held-out result; return 0."""
+    if example:
+        print(EXAMPLE_TUNE_SPEC, end="")
+        return 0
+    if spec is None or controller is None or out is None:
+        raise ValueError("give SPEC.toml, --controller and --out (auvtrack tune --example > tune.toml for a spec)")
+    print(holdout_summary(tune(spec, controller, trials, out, workers=workers)))
+    return 0

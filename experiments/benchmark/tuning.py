@@ -1,0 +1,400 @@
+"""Tuning a controller's gains on a campaign of training draws with Optuna, alike for every
+controller: the same trials, the same draws, the same cost.
+
+A spec (TOML) names the training scenarios, the draws and their factors (as a campaign's,
+:mod:`~auvtrack.experiments.campaign.factors`), the held-out seed, and the :class:`Cost`::
+
+    name = "line"
+    scenarios = ["line"]
+    draws = 8               # training draws per trial
+    seed = 1                # the training draws' seed
+    holdout_seed = 2        # the held-out draws' seed (the result is judged on these)
+    holdout_draws = 8
+    duration = 40.0         # s, optional: the scenario's
+    allocation = "naive"
+    sampler_seed = 0        # the TPE sampler's seed
+
+    [cost]
+    after_s = 10.0
+    thrust_variation_weight = 0.01
+    saturation_share = 0.5
+    penalty = 1e4
+
+    [factors]
+    "model.mass" = {dist = "uniform", low = 0.8, high = 1.2}
+
+Trial ``k`` flies every training draw of every scenario at a point the TPE sampler proposes in
+the controller's gain space (:mod:`.gain_space`); its value is the mean cost over them. The first
+trial of a new study is the default point. The study lives in ``DIR/study.db`` (Optuna's RDB
+storage): running again continues it up to the asked number of trials. ``DIR/best.toml`` holds
+the best point, its gains and its cost on the held-out draws against the defaults'.
+"""
+
+import dataclasses
+import math
+import os
+import sys
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ...blocks import CONTROLLERS, Gains
+from ...plant import load_vehicle
+from ..campaign import parse_spec as parse_campaign_spec
+from ..campaign.spec import _toml_value
+from ..runs import ALLOCATIONS
+from ..scenarios import get_scenario
+from .flights import Cost, Pool, split
+from .gain_space import GAIN_SPACES, check_point, default_point, gains_at
+
+__all__ = ["TuneSpec", "parse_tune_spec", "load_tune_spec", "tune", "load_best", "example_tune_spec"]
+
+_CAMPAIGN_KEYS = ("scenarios", "duration", "dt", "allocation", "factors", "success_band", "success_by")
+
+
+@dataclass(frozen=True)
+class TuneSpec:
+    """A tuning campaign (the module docstring's TOML).
+
+    Attributes
+    ----------
+    name : str
+    scenarios : tuple of str
+    draws, holdout_draws : int
+    seed, holdout_seed, sampler_seed : int
+    duration, dt : float or None
+        (s); None: the scenario's.
+    allocation : str
+    success_band, success_by : float
+        (m), (s): a run succeeds when it settles within the band by then.
+    factors : dict
+        The campaign's ``[factors]`` table.
+    cost : Cost
+    """
+
+    name: str = "tune"
+    scenarios: tuple = ("line",)
+    draws: int = 8
+    seed: int = 1
+    holdout_seed: int = 2
+    holdout_draws: int = 8
+    sampler_seed: int = 0
+    duration: float = None
+    dt: float = None
+    allocation: str = "naive"
+    success_band: float = 0.05
+    success_by: float = 20.0
+    factors: dict = field(default_factory=dict)
+    cost: Cost = field(default_factory=Cost)
+
+    def campaign(self, controllers, seed, draws, scenario):
+        """The :class:`~auvtrack.experiments.campaign.CampaignSpec` of one scenario's draws."""
+        data = {"name": self.name, "runs": draws * len(controllers), "seed": seed, "scenarios": [scenario],
+                "controllers": list(controllers), "allocation": self.allocation, "factors": self.factors,
+                "success_band": self.success_band, "success_by": self.success_by}
+        for key in ("duration", "dt"):
+            if getattr(self, key) is not None:
+                data[key] = getattr(self, key)
+        return parse_campaign_spec(data)
+
+
+def parse_tune_spec(data):
+    """A :class:`TuneSpec` from TOML text or its parsed dict.
+
+    Raises
+    ------
+    ValueError
+        Naming the field, for a malformed spec.
+    """
+    if isinstance(data, str):
+        try:
+            data = tomllib.loads(data)
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"tune spec: not valid TOML: {exc}") from None
+    if not isinstance(data, dict):
+        raise ValueError("tune spec: a table of settings")
+    known = {f.name for f in dataclasses.fields(TuneSpec)}
+    unknown = sorted(set(data) - known)
+    if unknown:
+        raise ValueError(f"tune spec: unknown field(s) {unknown}; valid are {sorted(known)}")
+    kw = dict(data)
+    if isinstance(kw.get("scenarios"), str):
+        kw["scenarios"] = (kw["scenarios"],)
+    if isinstance(kw.get("scenarios"), list):
+        kw["scenarios"] = tuple(kw["scenarios"])
+    for key in ("draws", "holdout_draws", "seed", "holdout_seed", "sampler_seed"):
+        v = kw.get(key, 1)
+        if isinstance(v, bool) or not isinstance(v, int) or v < (1 if "draws" in key else 0):
+            raise ValueError(f"tune spec: field '{key}': an integer >= {1 if 'draws' in key else 0} (got {v!r})")
+    if kw.get("allocation", "naive") not in ALLOCATIONS:
+        raise ValueError(f"tune spec: field 'allocation': one of {list(ALLOCATIONS)} (got {kw['allocation']!r})")
+    cost = kw.get("cost", {})
+    if not isinstance(cost, dict):
+        raise ValueError("tune spec: field 'cost': a table of after_s, thrust_variation_weight, saturation_share, penalty")
+    cost_keys = {f.name for f in dataclasses.fields(Cost)}
+    bad = sorted(set(cost) - cost_keys)
+    if bad:
+        raise ValueError(f"tune spec: field 'cost': unknown {bad}; valid are {sorted(cost_keys)}")
+    try:
+        kw["cost"] = Cost(**cost)
+    except ValueError as exc:
+        raise ValueError(f"tune spec: field {exc}") from None
+    if not isinstance(kw.get("factors", {}), dict):
+        raise ValueError("tune spec: field 'factors': a table of name = {dist = ..., ...}")
+    spec = TuneSpec(**kw)
+    try:                                   # the campaign's own checks: scenarios, factors, duration, ...
+        for scenario in spec.scenarios:
+            spec.campaign(("anitsmc",), spec.seed, 1, scenario)
+        if not spec.scenarios:
+            raise ValueError("field 'scenarios': a non-empty list")
+    except ValueError as exc:
+        raise ValueError(f"tune spec: {str(exc).removeprefix('campaign spec: ')}") from None
+    return spec
+
+
+def load_tune_spec(path):
+    """A :class:`TuneSpec` from a TOML file (``ValueError`` naming the file and the field)."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ValueError(f"tune spec {path}: cannot read it ({exc.strerror})") from None
+    try:
+        return parse_tune_spec(text)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+
+
+def example_tune_spec():
+    """The training campaign the README's tuning uses: ODIN on the paper's line and helix, each
+    term of the controller's model off by up to 20%, the paper's disturbance 0.5 to 1.5 times,
+    the start spread by 0.1 m and 5 deg of yaw; 6 draws per scenario, 40 s runs."""
+    return parse_tune_spec(EXAMPLE_TUNE_SPEC)
+
+
+#: The factors of :func:`example_tune_spec` and of the benchmark's draws.
+EXAMPLE_FACTORS = """\
+"model.mass" = { dist = "uniform", low = 0.8, high = 1.2 }
+"model.inertia" = { dist = "uniform", low = 0.8, high = 1.2 }
+"model.added_mass" = { dist = "uniform", low = 0.8, high = 1.2 }
+"model.linear_damping" = { dist = "uniform", low = 0.8, high = 1.2 }
+"model.quadratic_damping" = { dist = "uniform", low = 0.8, high = 1.2 }
+"disturbance.amplitude" = { dist = "uniform", low = 0.5, high = 1.5 }
+"initial.x" = { dist = "normal", mean = 0.0, std = 0.1 }
+"initial.y" = { dist = "normal", mean = 0.0, std = 0.1 }
+"initial.z" = { dist = "normal", mean = 0.0, std = 0.1 }
+"initial.yaw" = { dist = "truncnormal", mean = 0.0, std = 5.0, low = -15.0, high = 15.0 }
+"""
+
+EXAMPLE_TUNE_SPEC = f"""\
+# auvtrack tune THIS.toml --controller NAME --trials N --out DIR
+name = "odin-line-helix"
+scenarios = ["line", "helix"]
+draws = 6
+seed = 1
+holdout_seed = 2
+holdout_draws = 6
+sampler_seed = 0
+duration = 40.0
+allocation = "naive"
+
+[cost]
+after_s = 10.0
+thrust_variation_weight = 0.01
+saturation_share = 0.5
+penalty = 10000.0
+
+[factors]
+{EXAMPLE_FACTORS}"""
+
+
+def _check_controller(controller):
+    if controller not in CONTROLLERS:
+        raise ValueError(f"unknown controller {controller!r}; choose one of {sorted(CONTROLLERS)}")
+
+
+def evaluate(spec, controller, point, seed, draws, pool):
+    """Rows of every scenario's draws ``0..draws-1`` (seed ``seed``) at ``point``, flown on ``pool``."""
+    tasks = []
+    for scenario in spec.scenarios:
+        campaign = spec.campaign((controller,), seed, draws, scenario)
+        tasks += [(campaign, scenario, controller, point, chunk, spec.cost)
+                  for chunk in split(range(draws), pool.workers)]
+    return [row for rows in pool.map(tasks) for row in rows]
+
+
+def _mean_cost(rows):
+    return float(np.mean([r["cost"] for r in rows]))
+
+
+def _say(text):
+    print(text, file=sys.stderr, flush=True)
+
+
+def tune(spec, controller, trials, out, workers=None, progress=True):
+    """Tune a controller's gains on the spec's training draws (module docstring).
+
+    Parameters
+    ----------
+    spec : TuneSpec, dict, TOML text or path to a .toml file
+    controller : str
+        A key of :data:`~auvtrack.CONTROLLERS`.
+    trials : int
+        The study's number of trials in all: a study in ``out`` that has some continues.
+    out : str or Path
+        The folder of ``study.db`` and ``best.toml``.
+    workers : int, optional
+        Processes flying the draws (default one per core; 1: this process).
+    progress : bool or callable
+        Lines of progress (trial, its cost, the best cost, trials/min): to standard error, to
+        ``progress(text)``, or none.
+
+    Returns
+    -------
+    dict
+        What ``best.toml`` holds: ``controller``, ``point``, ``cost`` (training), ``trials``,
+        ``holdout_cost``, ``default_holdout_cost``, ``gains``.
+    """
+    import optuna
+
+    if isinstance(spec, TuneSpec):
+        pass
+    elif isinstance(spec, dict):
+        spec = parse_tune_spec(spec)
+    elif isinstance(spec, Path) or (isinstance(spec, str) and spec.endswith(".toml")):
+        spec = load_tune_spec(spec)
+    else:
+        spec = parse_tune_spec(spec)
+    _check_controller(controller)
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        raise ValueError(f"trials: a whole number >= 1 (got {trials!r})")
+    say = _say if progress is True else (progress or (lambda text: None))
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    workers = (os.cpu_count() or 1) if workers is None else int(workers)
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    storage = f"sqlite:///{(out / 'study.db').resolve()}"
+    name = f"{spec.name}:{controller}"
+    existing = optuna.study.get_all_study_names(storage) if (out / "study.db").exists() else []
+    if existing and name not in existing:
+        raise ValueError(f"{out / 'study.db'} holds the study {existing}, not {name!r}: tune another controller "
+                         f"or spec into another folder")
+    study = optuna.load_study(study_name=name, storage=storage) if existing else None
+    done = 0 if study is None else sum(t.state == optuna.trial.TrialState.COMPLETE for t in study.trials)
+    # a resumed study seeds its sampler past the trials it has, so it does not propose them again
+    sampler = optuna.samplers.TPESampler(seed=spec.sampler_seed + done)
+    study = optuna.create_study(study_name=name, storage=storage, sampler=sampler, direction="minimize",
+                                load_if_exists=True)
+    study.set_user_attr("spec", _spec_toml(spec))
+    if done == 0 and not study.trials:
+        study.enqueue_trial(default_point(controller))          # the stated start: the default gains
+    space = GAIN_SPACES[controller]
+    todo = max(0, trials - done)
+    if done:
+        say(f"tune {controller}: resuming the study in {out / 'study.db'} at trial {done} of {trials}")
+    started = time.perf_counter()
+    with Pool(workers) as pool:
+        for scenario in spec.scenarios:
+            campaign = spec.campaign((controller,), spec.seed, spec.draws, scenario)
+            list(pool.load([(campaign, scenario, controller)]))
+
+        def objective(trial):
+            point = {p.name: trial.suggest_float(p.name, p.low, p.high, log=p.log) for p in space}
+            rows = evaluate(spec, controller, point, spec.seed, spec.draws, pool)
+            trial.set_user_attr("success_rate", float(np.mean([r["success"] for r in rows])))
+            return _mean_cost(rows)
+
+        def report(study, trial):
+            rate = (trial.number + 1 - done) / max((time.perf_counter() - started) / 60, 1e-9)
+            say(f"tune {controller}: trial {trial.number + 1}/{trials}  cost {trial.value:.4g}  best "
+                f"{study.best_value:.4g}  {rate:.1f} trials/min")
+
+        if todo:
+            study.optimize(objective, n_trials=todo, callbacks=[report])
+        best = check_point(controller, study.best_params)
+        held = evaluate(spec, controller, best, spec.holdout_seed, spec.holdout_draws, pool)
+        held_default = evaluate(spec, controller, None, spec.holdout_seed, spec.holdout_draws, pool)
+    sc = get_scenario(spec.scenarios[0])
+    nominal = load_vehicle(sc.vehicle).scaled(sc.model_factor)
+    result = {"controller": controller, "spec": spec.name, "trials": len(study.trials),
+              "cost": float(study.best_value), "holdout_cost": _mean_cost(held),
+              "default_holdout_cost": _mean_cost(held_default), "point": best,
+              "gains_for": spec.scenarios[0],
+              "gains": _gains_table(gains_at(controller, best, nominal, sc.gains))}
+    _write_best(out / "best.toml", result)
+    say(f"tune {controller}: best training cost {result['cost']:.4g}; held-out cost {result['holdout_cost']:.4g} "
+        f"(defaults {result['default_holdout_cost']:.4g}); wrote {out / 'best.toml'}")
+    return result
+
+
+def _spec_toml(spec):
+    return repr(dataclasses.asdict(spec))     # the study's own record of what it was tuned on
+
+
+def _gains_table(gains):
+    if isinstance(gains, Gains):
+        return {f.name: (np.asarray(getattr(gains, f.name)).tolist() if np.ndim(getattr(gains, f.name))
+                         else getattr(gains, f.name)) for f in dataclasses.fields(Gains)}
+    return {k: np.asarray(v).tolist() for k, v in gains._asdict().items()}
+
+
+def _write_best(path, result):
+    lines = ["# auvtrack tune: the best point of the study and its gains; auvtrack benchmark --tuned, "
+             "or run(..., gains=load_best(THIS))"]
+    for key in ("controller", "spec", "trials", "cost", "holdout_cost", "default_holdout_cost", "gains_for"):
+        lines.append(f"{key} = {_toml_value(result[key])}")
+    for table in ("point", "gains"):
+        lines += ["", f"[{table}]"] + [f"{k} = {_toml_value(v)}" for k, v in result[table].items()]
+    tmp = path.with_suffix(".toml.tmp")
+    tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def read_best(path):
+    """``best.toml`` (or the folder holding it) as a dict, checked (``ValueError`` naming the field)."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "best.toml"
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read it ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML: {exc}") from None
+    for key in ("controller", "point"):
+        if key not in data:
+            raise ValueError(f"{path}: field '{key}' is missing (a best.toml of auvtrack tune)")
+    try:
+        _check_controller(data["controller"])
+        data["point"] = check_point(data["controller"], data["point"])
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    return data
+
+
+def load_best(path, scenario=None):
+    """The gains of a ``best.toml`` (or its folder), for :func:`~auvtrack.experiments.run`.
+
+    Parameters
+    ----------
+    path : str or Path
+    scenario : str, optional
+        The gains of the best point for this scenario's nominal model (and, for ANITSMC and
+        APISM, its gains); None: the scenario the file's gains were written for.
+
+    Returns
+    -------
+    Gains or the baseline's gains NamedTuple
+    """
+    data = read_best(path)
+    sc = get_scenario(scenario or data.get("gains_for", "line"))
+    nominal = load_vehicle(sc.vehicle).scaled(sc.model_factor)
+    return gains_at(data["controller"], data["point"], nominal, sc.gains)
+
+
+def holdout_summary(result):
+    """One line: the held-out cost of the tuned gains against the defaults'."""
+    ratio = result["holdout_cost"] / result["default_holdout_cost"] if result["default_holdout_cost"] else math.nan
+    return f"{result['controller']}: held-out cost {result['holdout_cost']:.4g} ({ratio:.2f} x the defaults')"
