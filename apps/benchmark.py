@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 
 from ..experiments.benchmark.flights import METRICS
-from ..experiments.benchmark.suite import DEFAULT_RUNS, benchmark, leaderboard, leaderboard_markdown, winners
+from ..experiments.benchmark.suite import DEFAULT_RUNS, SUITE, benchmark, leaderboard, leaderboard_markdown, winners
 from .figures import new_figure, save_figure
 from .outputs import write_atomic, write_json
 
-__all__ = ["run_benchmark", "benchmark_figures", "write_results"]
+__all__ = ["run_benchmark", "benchmark_figures", "write_results", "DEFAULT_RUNS", "SUITE"]
 
 _ROW_KEYS = ("scenario", "controller", "gains", "draw", "run", "status", "cost", "success") + tuple(METRICS)
 

@@ -12,10 +12,12 @@ from ..hil.serve import serve
 from ..links import LinkError, parse_address
 from ..plant.disturbances import DISTURBANCES
 from .bench import bench
+from .benchmark import DEFAULT_RUNS, SUITE, run_benchmark
 from .campaign import campaign
 from .open_loop import open_loop_demo
 from .reproduce import reproduce
 from .sitl import sitl
+from .tune import run_tune                 # optuna is imported when a tuning starts
 from .warm import WARM_GROUPS, warm
 
 __all__ = ["main", "build_parser"]
@@ -114,14 +116,10 @@ def _cmd_campaign(args):
 
 
 def _cmd_tune(args):
-    from .tune import run_tune       # optuna and the benchmark, imported when the command runs
-
     return run_tune(args.spec, args.controller, args.trials, args.out, workers=args.workers, example=args.example)
 
 
 def _cmd_benchmark(args):
-    from .benchmark import run_benchmark
-
     return run_benchmark(args.out, tuned=args.tuned, runs=args.runs, workers=args.workers, duration=args.duration,
                          scenarios=args.scenario or None, controllers=args.controller or None)
 
@@ -208,10 +206,10 @@ def build_parser():
                                          "leaderboard.md, results.json/csv, figures")
     p.add_argument("--tuned", metavar="DIR", help="a folder of best.toml files (auvtrack tune --out DIR/NAME)")
     p.add_argument("--out", required=True, help="results folder")
-    p.add_argument("--runs", type=_whole(1, 100_000), default=12, help="paired draws per scenario (default 12)")
+    p.add_argument("--runs", type=_whole(1, 100_000), default=DEFAULT_RUNS,
+                   help=f"paired draws per scenario (default {DEFAULT_RUNS})")
     p.add_argument("--duration", type=_duration, default=None, help="simulated seconds (default: each scenario's)")
-    p.add_argument("--scenario", action="append", choices=("line", "helix", "line_current", "line_fault",
-                                                          "helix_bluerov2"), help="only these (repeatable)")
+    p.add_argument("--scenario", action="append", choices=SUITE, help="only these of the suite (repeatable)")
     p.add_argument("--controller", action="append", choices=sorted(CONTROLLERS), help="only these (repeatable)")
     p.add_argument("--workers", type=_whole(1, 1024), default=None, help="processes (default one per core)")
     p.set_defaults(func=_cmd_benchmark)

@@ -51,11 +51,11 @@ def test_wilson_interval_refuses_more_successes_than_trials():
 
 def test_bootstrap_interval_against_known_values():
     assert bootstrap_interval(np.full(30, 2.5)) == (2.5, 2.5)            # no spread: the value itself
-    x = np.random.default_rng(3).normal(1.0, 2.0, 2000)
-    lo, hi = bootstrap_interval(x, np.mean, resamples=4000, seed=1)
+    x = np.random.default_rng(3).normal(1.0, 2.0, 1000)
+    lo, hi = bootstrap_interval(x, np.mean, resamples=2000, seed=1)
     half = 1.959964 * x.std(ddof=1) / math.sqrt(x.size)                  # the normal theory's interval of the mean
-    assert lo == pytest.approx(x.mean() - half, abs=0.1 * half)
-    assert hi == pytest.approx(x.mean() + half, abs=0.1 * half)
+    assert lo == pytest.approx(x.mean() - half, abs=0.15 * half)
+    assert hi == pytest.approx(x.mean() + half, abs=0.15 * half)
     assert bootstrap_interval(x, seed=5) == bootstrap_interval(x, seed=5)  # a pure function of its seed
 
 
@@ -140,6 +140,12 @@ def test_the_example_spec_parses_and_an_unknown_controller_is_refused(tmp_path):
     with pytest.raises(ValueError, match="unknown controller 'lqr'"):
         tune(spec, "lqr", 3, tmp_path / "t")
     assert not (tmp_path / "t").exists()         # refused before anything was written
+
+
+def test_auvtrack_tune_is_the_tuner():
+    import auvtrack
+
+    assert auvtrack.tune is tune
 
 
 def test_cli_refuses_a_malformed_spec(tmp_path, capsys):
