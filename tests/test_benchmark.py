@@ -128,6 +128,7 @@ def test_paper_space_caps_K2_at_the_condition_of_eqs_64_66():
     ('[factors]\n"model.mass" = {dist = "uniform", low = 1.2, high = 0.8}', "model.mass"),
     ('[factors]\n"model.colour" = {dist = "uniform", low = 1, high = 2}', "model.colour"),
     ("draws = [", "TOML"),
+    ("duration = 8.0", "duration"),
 ])
 def test_a_malformed_tune_spec_is_refused_naming_the_field(text, field):
     with pytest.raises(ValueError, match=re.escape(field)):
@@ -140,6 +141,14 @@ def test_the_example_spec_parses_and_an_unknown_controller_is_refused(tmp_path):
     with pytest.raises(ValueError, match="unknown controller 'lqr'"):
         tune(spec, "lqr", 3, tmp_path / "t")
     assert not (tmp_path / "t").exists()         # refused before anything was written
+
+
+def test_a_benchmark_shorter_than_the_cost_window_is_refused():
+    # every run would score the penalty (nothing after 10 s to measure), and the ranking be noise
+    from auvtrack.experiments.benchmark.suite import benchmark
+
+    with pytest.raises(ValueError, match="duration 5 s: the cost counts from 10 s on"):
+        benchmark(runs=1, duration=5.0, scenarios=("line",), controllers=("pid",), workers=1, progress=False)
 
 
 def test_auvtrack_tune_is_the_tuner():

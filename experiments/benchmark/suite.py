@@ -118,6 +118,8 @@ def benchmark(tuned=None, runs=DEFAULT_RUNS, scenarios=SUITE, controllers=None, 
     if unknown:
         raise ValueError(f"tuned gains for {unknown}, which the benchmark does not fly ({list(controllers)})")
     cost = Cost() if cost is None else cost
+    if duration is not None and not duration > cost.after_s:
+        raise ValueError(f"duration {duration:g} s: the cost counts from {cost.after_s:g} s on; give a longer duration")
     say = _say if progress is True else (progress or (lambda text: None))
     workers = (os.cpu_count() or 1) if workers is None else int(workers)
     specs = suite_specs(scenarios, controllers, runs, seed, duration)

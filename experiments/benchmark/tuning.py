@@ -145,6 +145,9 @@ def parse_tune_spec(data):
     if not isinstance(kw.get("factors", {}), dict):
         raise ValueError("tune spec: field 'factors': a table of name = {dist = ..., ...}")
     spec = TuneSpec(**kw)
+    if isinstance(spec.duration, (int, float)) and not spec.duration > spec.cost.after_s:
+        raise ValueError(f"tune spec: field 'duration': {spec.duration:g} s, but the cost counts from "
+                         f"cost.after_s = {spec.cost.after_s:g} s on; give a longer duration")
     try:                                   # the campaign's own checks: scenarios, factors, duration, ...
         for scenario in spec.scenarios:
             spec.campaign(("anitsmc",), spec.seed, 1, scenario)
