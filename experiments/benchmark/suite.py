@@ -33,7 +33,7 @@ ALLOCATION = {"line_fault": "fault_aware"}
 #: 0.5 to 1.5 times the scenario's, the start spread by 0.1 m and 5 deg of yaw).
 BENCHMARK_FACTORS = tomllib.loads(EXAMPLE_FACTORS)
 #: Draws per scenario of the default suite.
-DEFAULT_RUNS = 20
+DEFAULT_RUNS = 50
 #: The benchmark's seed: other draws than any tuning's training seed of the example.
 DEFAULT_SEED = 20261219
 REFERENCE = "anitsmc"
