@@ -26,6 +26,7 @@ _EXPORTS = {
                      "super_twisting", "SuperTwistingGains", "PAPER_CONTROLLERS", "BASELINE_CONTROLLERS"), "blocks"),
     **dict.fromkeys(("Block", "BlockKernel"), "core"),
     **dict.fromkeys(("simulate", "METHODS", "MethodError", "AlgebraicLoopError"), "sim"),
+    "tune": "experiments.benchmark.tuning",         # the controller tuner (Optuna imported when it runs)
 }
 #: The layers, importable as attributes (``auvtrack.plant``); ``auvtrack.campaign`` is
 #: :mod:`auvtrack.experiments.campaign`.

@@ -20,6 +20,10 @@ MODES = ("lockstep", "realtime")
 SCENARIOS = ("helix", "line")
 #: The controllers (blocks.CONTROLLERS).
 CONTROLLERS = ("anitsmc", "apism", "backstepping", "computed_torque", "pid", "smc", "super_twisting")
+#: The controller benchmark's scenarios (experiments.benchmark.SUITE) and its paired draws per
+#: scenario (experiments.benchmark.DEFAULT_RUNS).
+BENCHMARK_SUITE = ("line", "helix", "line_current", "line_fault", "helix_bluerov2")
+BENCHMARK_RUNS = 50
 #: How a campaign runs its cases (experiments.campaign.EXECUTORS).
 EXECUTORS = ("dask", "processes", "inprocess")
 #: The vehicle endpoint's disturbances (plant.disturbances.DISTURBANCES).
@@ -58,6 +62,16 @@ A Monte Carlo campaign: many seeded runs of a scenario with factors drawn from
 distributions (the TOML spec; --example prints one), on Dask workers. Writes each run's
 row (Parquet), summary.md and figures into --out; the same spec and folder again resumes
 a campaign that was stopped.""",
+    "tune": """\
+Tunes one controller's gains with Optuna's seeded TPE sampler: each trial flies the spec's
+training draws (--example prints a spec) and scores the cost the spec states; the study
+lives in OUT/study.db (the same --out again continues it to --trials), the best gains in
+OUT/best.toml, judged on held-out draws against the defaults.""",
+    "benchmark": """\
+Flies every controller, with its default gains and (--tuned) the gains of auvtrack tune, on
+the benchmark's suite of scenarios over paired draws (the same model error, water and start
+for every controller in a draw). Writes leaderboard.md (ranked by median cost, with Wilson
+and bootstrap 95% intervals), results.json, results.csv and figures into --out.""",
     "serve": """\
 A simulated vehicle endpoint speaking MAVLink 2 over UDP, until Ctrl-C: the vehicle that
 "auvtrack sitl" or a ground station (QGroundControl, MAVProxy, MAVSDK) flies. In lockstep
@@ -215,6 +229,19 @@ def _cmd_campaign(args):
                     executor=args.executor)
 
 
+def _cmd_tune(args):
+    from .tune import run_tune  # optuna is imported when a tuning starts
+
+    return run_tune(args.spec, args.controller, args.trials, args.out, workers=args.workers, example=args.example)
+
+
+def _cmd_benchmark(args):
+    from .benchmark import run_benchmark
+
+    return run_benchmark(args.out, tuned=args.tuned, runs=args.runs, workers=args.workers, duration=args.duration,
+                         scenarios=args.scenario or None, controllers=args.controller or None)
+
+
 def _cmd_serve(args):
     from ..hil.serve import serve
 
@@ -301,6 +328,28 @@ def build_parser():
                    help="dask (default), processes (concurrent.futures) or inprocess")
     p.add_argument("--example", action="store_true", help="print the example spec (TOML) and exit")
     p.set_defaults(func=_cmd_campaign)
+
+    p = command("tune", help="tune a controller's gains on a campaign of training draws (Optuna TPE, "
+                             "resumable study in OUT/study.db, best gains in OUT/best.toml)")
+    p.add_argument("spec", nargs="?", help="the tuning spec (auvtrack tune --example > tune.toml)")
+    p.add_argument("--controller", choices=sorted(CONTROLLERS), help="the controller to tune")
+    p.add_argument("--trials", type=_whole(1, 100_000), default=30, help="trials of the study in all")
+    p.add_argument("--out", help="the study's folder; the same folder again continues the study")
+    p.add_argument("--workers", type=_whole(1, 1024), default=None, help="processes (default one per core)")
+    p.add_argument("--example", action="store_true", help="print the example spec (TOML) and exit")
+    p.set_defaults(func=_cmd_tune)
+
+    p = command("benchmark", help="every controller, default and tuned gains, on the suite over paired draws: "
+                                  "leaderboard.md, results.json/csv, figures")
+    p.add_argument("--tuned", metavar="DIR", help="a folder of best.toml files (auvtrack tune --out DIR/NAME)")
+    p.add_argument("--out", required=True, help="results folder")
+    p.add_argument("--runs", type=_whole(1, 100_000), default=BENCHMARK_RUNS,
+                   help="paired draws per scenario")
+    p.add_argument("--duration", type=_duration, default=None, help="simulated seconds (default: each scenario's)")
+    p.add_argument("--scenario", action="append", choices=BENCHMARK_SUITE, help="only these of the suite (repeatable)")
+    p.add_argument("--controller", action="append", choices=sorted(CONTROLLERS), help="only these (repeatable)")
+    p.add_argument("--workers", type=_whole(1, 1024), default=None, help="processes (default one per core)")
+    p.set_defaults(func=_cmd_benchmark)
 
     p = command("serve", help="a simulated vehicle endpoint speaking MAVLink 2 over UDP")
     p.add_argument("--vehicle", type=_vehicle, default="odin",

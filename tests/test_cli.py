@@ -134,7 +134,8 @@ def test_every_option_of_every_command_is_documented_with_its_default():
     from auvtrack.apps.cli import _Formatter
 
     parser, commands = _subparsers()
-    assert sorted(commands) == ["bench", "campaign", "reproduce", "serve", "simulate", "sitl", "warm"]
+    assert sorted(commands) == ["bench", "benchmark", "campaign", "reproduce", "serve", "simulate", "sitl", "tune",
+                                "warm"]
     undocumented = []
     for name, sub in commands.items():
         for action in sub._actions:
@@ -185,6 +186,7 @@ def test_the_command_lines_choices_are_the_librarys():
     from auvtrack.apps.warm import WARM_GROUPS
     from auvtrack.blocks import CONTROLLERS
     from auvtrack.experiments import SCENARIOS
+    from auvtrack.experiments.benchmark.suite import DEFAULT_RUNS, SUITE
     from auvtrack.experiments.campaign import EXECUTORS
     from auvtrack.hil.endpoint import MODES
     from auvtrack.hil.flat_earth import DEFAULT_ORIGIN
@@ -194,6 +196,7 @@ def test_the_command_lines_choices_are_the_librarys():
     assert tuple(cli.EXECUTORS) == tuple(EXECUTORS) and sorted(cli.DISTURBANCES) == sorted(DISTURBANCES)
     assert tuple(cli.WARM_GROUPS) == tuple(WARM_GROUPS) and tuple(cli.MODES) == tuple(MODES)
     assert tuple(cli.DEFAULT_ORIGIN) == tuple(DEFAULT_ORIGIN)
+    assert tuple(cli.BENCHMARK_SUITE) == tuple(SUITE) and cli.BENCHMARK_RUNS == DEFAULT_RUNS
 
 
 # What the console script runs (`auvtrack = auvtrack.apps.cli:main`), then the modules it imported
