@@ -26,7 +26,6 @@ _EXPORTS = {
                      "super_twisting", "SuperTwistingGains", "PAPER_CONTROLLERS", "BASELINE_CONTROLLERS"), "blocks"),
     **dict.fromkeys(("Block", "BlockKernel"), "core"),
     **dict.fromkeys(("simulate", "METHODS", "MethodError", "AlgebraicLoopError"), "sim"),
-    "tune": "experiments.benchmark.tuning",         # the controller tuner (Optuna imported when it runs)
 }
 #: The layers, importable as attributes (``auvtrack.plant``); ``auvtrack.campaign`` is
 #: :mod:`auvtrack.experiments.campaign`.
@@ -63,6 +62,8 @@ def __getattr__(name):
         value = getattr(importlib.import_module("." + _EXPORTS[name], __name__), name)
     elif name in _LAYERS:
         value = importlib.import_module(_LAYERS[name], __name__)
+    elif name == "tune":            # the controller tuner (Optuna is imported when it runs)
+        value = importlib.import_module(".experiments.benchmark.tuning", __name__).tune
     elif name == "__version__":
         value = _version()
     else:

@@ -66,7 +66,7 @@ def benchmark_figures(result, board, out):
         ax1.set_ylabel("cost: ITAE + w TV (m s²)")
         ax1.set_title(f"{scenario}: cost per controller (best first; * tuned)")
         ax1.grid(True, axis="y", alpha=0.3)
-        for label, c in zip(labels, costs):
+        for label, c in zip(labels, costs, strict=True):
             x = np.sort(c)
             ax2.step(x, np.arange(1, x.size + 1) / x.size, where="post", label=label)
         ax2.set_xscale("log")
@@ -78,7 +78,7 @@ def benchmark_figures(result, board, out):
         names.append(save_figure(fig, out / f"{scenario}_cost.png").name)
 
         traces = [(label, result["series"].get((scenario, e["controller"], e["gains"])))
-                  for label, e in zip(labels, entries)]
+                  for label, e in zip(labels, entries, strict=True)]
         traces = [(label, tr) for label, tr in traces if tr is not None]
         if not traces:
             continue

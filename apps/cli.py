@@ -332,22 +332,26 @@ def build_parser():
     p = command("tune", help="tune a controller's gains on a campaign of training draws (Optuna TPE, "
                              "resumable study in OUT/study.db, best gains in OUT/best.toml)")
     p.add_argument("spec", nargs="?", help="the tuning spec (auvtrack tune --example > tune.toml)")
-    p.add_argument("--controller", choices=sorted(CONTROLLERS), help="the controller to tune")
+    p.add_argument("--controller", choices=sorted(CONTROLLERS),
+                   help="the controller to tune (required unless --example; no default)")
     p.add_argument("--trials", type=_whole(1, 100_000), default=30, help="trials of the study in all")
-    p.add_argument("--out", help="the study's folder; the same folder again continues the study")
+    p.add_argument("--out", help="the study's folder; the same folder again continues the study (required unless "
+                                 "--example; no default)")
     p.add_argument("--workers", type=_whole(1, 1024), default=None, help="processes (default one per core)")
     p.add_argument("--example", action="store_true", help="print the example spec (TOML) and exit")
     p.set_defaults(func=_cmd_tune)
 
     p = command("benchmark", help="every controller, default and tuned gains, on the suite over paired draws: "
                                   "leaderboard.md, results.json/csv, figures")
-    p.add_argument("--tuned", metavar="DIR", help="a folder of best.toml files (auvtrack tune --out DIR/NAME)")
-    p.add_argument("--out", required=True, help="results folder")
+    p.add_argument("--tuned", metavar="DIR", help="a folder of best.toml files (auvtrack tune --out DIR/NAME; default: the default gains only)")
+    p.add_argument("--out", required=True, help="results folder (required; no default)")
     p.add_argument("--runs", type=_whole(1, 100_000), default=BENCHMARK_RUNS,
                    help="paired draws per scenario")
     p.add_argument("--duration", type=_duration, default=None, help="simulated seconds (default: each scenario's)")
-    p.add_argument("--scenario", action="append", choices=BENCHMARK_SUITE, help="only these of the suite (repeatable)")
-    p.add_argument("--controller", action="append", choices=sorted(CONTROLLERS), help="only these (repeatable)")
+    p.add_argument("--scenario", action="append", choices=BENCHMARK_SUITE,
+                   help="only these of the suite (repeatable; default: all)")
+    p.add_argument("--controller", action="append", choices=sorted(CONTROLLERS),
+                   help="only these (repeatable; default: all)")
     p.add_argument("--workers", type=_whole(1, 1024), default=None, help="processes (default one per core)")
     p.set_defaults(func=_cmd_benchmark)
 

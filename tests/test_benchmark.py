@@ -81,7 +81,7 @@ def test_every_controller_declares_a_gain_space():
 @pytest.mark.parametrize("controller", sorted(DEFAULTS))
 def test_default_point_is_the_default_gains(controller):
     got, want = gains_at(controller, {}, NOMINAL), DEFAULTS[controller](NOMINAL)
-    for a, b in zip(got, want):
+    for a, b in zip(got, want, strict=False):
         np.testing.assert_array_equal(a, b)
 
 
@@ -217,13 +217,15 @@ def test_a_draw_is_the_same_for_every_controller():
             assert {spec.case_of(r)[2] for r in runs} == {draw}
             values = [draw_factors(spec.factors, spec.seed, spec.case_of(r)[2]) for r in runs]
             assert all(v == values[0] for v in values)
-            scenarios = [case.scenario_for(v) for case, v in zip(cases, values)]
-            nominals = [case.nominal_for(v) for case, v in zip(cases, values)]
-            for sc, nom in zip(scenarios[1:], nominals[1:]):
+            scenarios = [case.scenario_for(v) for case, v in zip(cases, values, strict=False)]
+            nominals = [case.nominal_for(v) for case, v in zip(cases, values, strict=False)]
+            for sc, nom in zip(scenarios[1:], nominals[1:], strict=False):
                 assert sc.eta0 == scenarios[0].eta0 and sc.current == scenarios[0].current
                 np.testing.assert_array_equal(nom.model.M, nominals[0].model.M)
                 np.testing.assert_array_equal(nom.model.D_lin_matrix, nominals[0].model.D_lin_matrix)
-                for a, b in zip(sc.disturbance.parameters["sinusoids"], scenarios[0].disturbance.parameters["sinusoids"]):
+                pairs = zip(sc.disturbance.parameters["sinusoids"], scenarios[0].disturbance.parameters["sinusoids"],
+                            strict=False)
+                for a, b in pairs:
                     np.testing.assert_array_equal(a, b)
         other = [draw_factors(spec.factors, spec.seed, d) for d in range(3)]
         assert other[0] != other[1]                                 # and draws differ from each other
@@ -289,7 +291,7 @@ def test_the_study_resumes_and_best_toml_round_trips_into_run(tmp_path):
     best = read_best(out)
     assert best["point"] == pytest.approx(study.best_params) and best["cost"] == study.best_value
     gains = load_best(out / "best.toml")
-    for a, b in zip(gains, gains_at("pid", study.best_params, NOMINAL)):
+    for a, b in zip(gains, gains_at("pid", study.best_params, NOMINAL), strict=False):
         np.testing.assert_array_equal(a, b)
     r1 = run("line", "pid", gains=gains, duration=3.0)
     r2 = run("line", "pid", gains=gains_at("pid", study.best_params, NOMINAL), duration=3.0)
@@ -335,6 +337,7 @@ def test_a_tiny_benchmark_writes_a_leaderboard_recomputed_from_its_rows(tmp_path
                 diff = [float(r["cost"]) - ref[int(r["draw"])] for r in rs]
                 assert e["diff_median"] == pytest.approx(float(np.median(diff)))
             rank = ranked.index(e["controller"]) + 1
-            assert f"| {rank} | {e['controller']} | default | {e['median_cost']:.3g} | {k}/3 | {_wilson_cell(k, 3)} |" in md
+            row = f"| {rank} | {e['controller']} | default | {e['median_cost']:.3g} | {k}/3 | {_wilson_cell(k, 3)} |"
+            assert row in md
         for name in (f"{scenario}_cost.png", f"{scenario}_tracking.png"):
             assert (tmp_path / name).stat().st_size > 10_000

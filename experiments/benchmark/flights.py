@@ -146,6 +146,7 @@ class TunableCase(Case):
         return gains_at(self.controller, self.point or {}, self.nominal, self.base.gains)
 
     def build(self, scenario, values, draw=0):
+        """The case's loop for one draw, with the gains of the current point."""
         self.gains = self.gains_now()
         return super().build(scenario, values, draw)
 

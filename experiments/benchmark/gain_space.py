@@ -57,7 +57,8 @@ _PAPER_SPACE = (
 GAIN_SPACES = {
     "anitsmc": _PAPER_SPACE,
     "apism": _PAPER_SPACE,
-    "pid": (_BANDWIDTH, _scale("Kd_scale", "multiplies Kd = 3 m w"), _scale("Ki_scale", "multiplies Ki = m w^3", 0.05, 5.0)),
+    "pid": (_BANDWIDTH, _scale("Kd_scale", "multiplies Kd = 3 m w"),
+            _scale("Ki_scale", "multiplies Ki = m w^3", 0.05, 5.0)),
     "computed_torque": (_BANDWIDTH, _scale("Kd_scale", "multiplies Kd = 3 w"),
                         _scale("Ki_scale", "multiplies Ki = w^3", 0.05, 5.0)),
     "backstepping": (_BANDWIDTH, _scale("Kp_scale", "multiplies Kp = m w^2", 0.1, 10.0),

@@ -58,7 +58,8 @@ def find_tuned(folder):
     sub-folders' (``ValueError`` when there is none, or two for one controller).
     """
     folder = Path(folder)
-    files = sorted([folder / "best.toml"] if (folder / "best.toml").exists() else []) + sorted(folder.glob("*/best.toml"))
+    own = [folder / "best.toml"] if (folder / "best.toml").exists() else []
+    files = sorted(own) + sorted(folder.glob("*/best.toml"))
     if not files:
         raise ValueError(f"--tuned {folder}: no best.toml there or in its sub-folders (auvtrack tune ... --out "
                          f"{folder}/NAME writes one)")
@@ -66,7 +67,8 @@ def find_tuned(folder):
     for path in files:
         best = read_best(path)
         if best["controller"] in found:
-            raise ValueError(f"--tuned {folder}: two best.toml for {best['controller']} ({found[best['controller']][1]} "
+            raise ValueError(f"--tuned {folder}: two best.toml for {best['controller']} "
+                             f"({found[best['controller']][1]} "
                              f"and {path})")
         found[best["controller"]] = (best["point"], path)
     return {c: point for c, (point, _) in found.items()}
@@ -133,19 +135,21 @@ def benchmark(tuned=None, runs=DEFAULT_RUNS, scenarios=SUITE, controllers=None, 
         for k, (s, c) in enumerate(pool.load(loads), 1):
             say(f"benchmark: loop {k}/{len(loads)} ready ({s}, {c}), {time.perf_counter() - started:.0f} s")
         tasks = [(specs[s], s, c, tuned.get(c) if g == "tuned" else None, range(runs), cost) for s, c, g in entries]
-        for k, ((s, c, g), task_rows) in enumerate(zip(entries, pool.map(tasks)), 1):
+        for k, ((s, c, g), task_rows) in enumerate(zip(entries, pool.map(tasks), strict=True), 1):
             for r in task_rows:
                 r["gains"] = g
             rows += task_rows
             wall = time.perf_counter() - started
-            say(f"benchmark: {k}/{len(entries)} {s} {c} ({g}): median cost {np.median([r['cost'] for r in task_rows]):.4g}"
+            median_cost = np.median([r['cost'] for r in task_rows])
+            say(f"benchmark: {k}/{len(entries)} {s} {c} ({g}): median cost {median_cost:.4g}"
                 f"  [{len(rows)} runs, {wall:.0f} s]")
         traces = {}
         if series:
             medians = [(s, c, g, _median_draw([r for r in rows if (r["scenario"], r["controller"], r["gains"]) ==
                                                 (s, c, g)])) for s, c, g in entries]
-            tasks = [(specs[s], s, c, tuned.get(c) if g == "tuned" else None, [d], cost, True) for s, c, g, d in medians]
-            for (s, c, g, d), (r,) in zip(medians, pool.map(tasks)):
+            tasks = [(specs[s], s, c, tuned.get(c) if g == "tuned" else None, [d], cost, True)
+                     for s, c, g, d in medians]
+            for (s, c, g, d), (r,) in zip(medians, pool.map(tasks), strict=True):
                 if "t" in r:
                     step = max(1, r["t"].size // 2000)
                     traces[(s, c, g)] = {"draw": d, "t": r["t"][::step], "eta": r["eta"][:, ::step],

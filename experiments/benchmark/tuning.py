@@ -133,7 +133,8 @@ def parse_tune_spec(data):
         raise ValueError(f"tune spec: field 'allocation': one of {list(ALLOCATIONS)} (got {kw['allocation']!r})")
     cost = kw.get("cost", {})
     if not isinstance(cost, dict):
-        raise ValueError("tune spec: field 'cost': a table of after_s, thrust_variation_weight, saturation_share, penalty")
+        raise ValueError("tune spec: field 'cost': a table of after_s, thrust_variation_weight, saturation_share, "
+                         "penalty")
     cost_keys = {f.name for f in dataclasses.fields(Cost)}
     bad = sorted(set(cost) - cost_keys)
     if bad:
