@@ -449,7 +449,7 @@ def state_derivative(model, x, tau, tau_d, out=None, v_c=None):
         Must not be ``x``.
     v_c : ndarray, shape (3,), optional
         Ocean current in NED (m/s), ``current_force_balance``. None or zero: still water,
-        the paper's model, computed as before to the bit.
+        the paper's model exactly (the current's terms are not computed).
 
     Returns
     -------

@@ -9,7 +9,7 @@ is scaled by the share of that sphere below the surface: with ``h`` the submerge
     f = h^2 (3 R - h) / (4 R^3),    h = clip(z + R, 0, 2 R),   R = (3 V / (4 pi))^(1/3)
 
 (the volume of a spherical cap over the sphere's). Buoyancy acts at the centre of buoyancy
-as before, so the restoring moments scale by ``f`` too. Deliberately left out: added mass
+as in deep water, so the restoring moments scale by ``f`` too. Deliberately left out: added mass
 and damping, which also fade in a real emergence, and waves. It is enough that an idle,
 positively buoyant vehicle floats at the surface (ODIN with 1 N to spare floats 1 cm proud)
 instead of flying.

@@ -320,9 +320,8 @@ def ins_estimator(dt, suite=None, errors=TACTICAL_MEMS, gate=0.999, P0_std=None,
         The filter assumes the accelerometer's and the gyro's white noise times these. The
         default raises the gyro's by a quarter, for what the filter's model leaves out (the
         mechanisation holds the rate over a step; the AHRS's noise is mapped into the body
-        frame at the measured attitude): on the paper's line, ANITSMC, seeds 0-10, the median
-        NEES is 17.1 against 15 degrees of freedom with the IMU's own figures, 15.1 with the
-        default, 12.9 with the gyro's doubled.
+        frame at the measured attitude); the navigation guide gives the consistency (NEES)
+        each choice measures.
     name : str
 
     Returns
