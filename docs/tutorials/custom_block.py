@@ -48,7 +48,9 @@ from auvtrack.sim import simulate  # noqa: E402
 # them by name (rule 3); run from ``__main__`` they would work in every Python method, and
 # ``method="compiled"`` would say why it cannot cache them.
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))    # low_pass.py, wherever this runs from
+# low_pass.py sits beside this script, wherever it runs from (the docs' build runs it in its folder)
+here = Path(__file__).resolve().parent if "__file__" in globals() else Path.cwd()
+sys.path.insert(0, str(here))
 from low_pass import low_pass  # noqa: E402
 
 # %%
