@@ -2,13 +2,13 @@
 
 They come in the field's four parts:
 
-- :mod:`.guidance`: the references;
-- :mod:`.control`: gains, the ANITSMC/APISM controllers and the baselines (PID, computed torque,
+- ``guidance``: the references;
+- ``control``: gains, the ANITSMC/APISM controllers and the baselines (PID, computed torque,
   backstepping, sliding mode, super-twisting), the first-order ANITSMC, allocation;
-- :mod:`.navigation`: sensors, the IMU, the model-based estimators, the inertial filter;
-- :mod:`.environment`: disturbances and the ocean current;
+- ``navigation``: sensors, the IMU, the model-based estimators, the inertial filter;
+- ``environment``: disturbances and the ocean current;
 
-and :mod:`.diagram`, which wires them into Fig. 2 (:func:`closed_loop`). Their public names are
+and ``diagram``, which wires them into Fig. 2 (:func:`closed_loop`). Their public names are
 gathered here. Imports :mod:`auvtrack.core` and :mod:`auvtrack.plant` only.
 """
 

@@ -238,7 +238,7 @@ def initial_state_of(block, vehicle_state=None, reference=None):
 
 
 class KernelRuleError(ValueError):
-    """A kernel given to :func:`kernel_block` breaks one of the rules of :mod:`auvtrack.core.block`
+    """A kernel given to :func:`kernel_block` breaks one of the rules of ``auvtrack.core.block``
     (the message names the rule and how to follow it).
     """
 
@@ -295,7 +295,7 @@ def _reads_input(output, nx, nu, params):
 
 def kernel_block(output, update=None, params=None, *, inputs, outputs, states=0, dt, name, direct_feedthrough,
                  finite_input=None, initial_state=None, parameters=None):
-    """A sampled block from its kernel functions: the one recipe (:mod:`auvtrack.core.block`).
+    """A sampled block from its kernel functions: the one recipe (``auvtrack.core.block``).
 
     Parameters
     ----------

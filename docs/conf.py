@@ -230,7 +230,7 @@ def resolve_reexport(app, env, node, contnode):
     if node.get("refdomain") != "py" or not node.get("reftarget", "").lstrip("~.").strip():
         return None
     target = node["reftarget"].lstrip("~.")
-    if not (target.startswith("auvtrack") or node.get("py:module", "").startswith("auvtrack")):
+    if not (target.startswith("auvtrack") or (node.get("py:module") or "").startswith("auvtrack")):
         return None
     documented = _DOCUMENTED
     candidates = [target] if target.startswith("auvtrack.") else []

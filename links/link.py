@@ -26,7 +26,7 @@ What the vehicle says is checked, not only its ODOMETRY:
   EXTERNAL, raises (the vehicle would not apply the link's thrust);
 - ``STATUSTEXT``: severity ERROR or worse raises (the vehicle refuses the link: busy,
   diverged, no session); a WARNING during the run (a failsafe: thrust cut) is kept in
-  :attr:`MavlinkLink.warnings`, so that the run is not taken for a complete one.
+  ``warnings``, so that the run is not taken for a complete one.
 
 The link reads only frames from the endpoint's address and system id, and, with a key, only
 frames signed with it.
@@ -148,7 +148,7 @@ class MavlinkLink:
         that no exchange waited for: its HEARTBEATs, STATUSTEXTs, COMMAND_ACKs, ground-station
         telemetry, the answers to keep-alives and ODOMETRY of another time), ``wall_s``
         (wall time spent waiting in :meth:`step`, s), ``vehicle_time_s`` (the last vehicle time
-        received, s) and ``warnings`` (:attr:`warnings`).
+        received, s) and ``warnings`` (``warnings``).
     warnings : list of (float or None, str)
         The vehicle's ``STATUSTEXT`` warnings from the first step on: its vehicle time (s) and
         text (a failsafe: the vehicle cut the link's thrust).

@@ -111,7 +111,7 @@ def coriolis(M, nu):
 
 @njit
 def coriolis_force(M, nu, out=None):
-    """``C(nu) nu`` of :func:`coriolis` without forming the matrix (:func:`coriolis_times` with ``v = nu``).
+    """``C(nu) nu`` of :func:`coriolis` without forming the matrix (``coriolis_times`` with ``v = nu``).
 
     Parameters
     ----------

@@ -111,7 +111,7 @@ def backstepping(vehicle_nominal, gains=None, dt=0, name="controller"):
     vehicle_nominal : Vehicle
         The controller's model.
     gains : BacksteppingGains, optional
-        None: :func:`default_backstepping_gains`.
+        None: ``default_backstepping_gains``.
     dt : float, optional
         0: continuous; ``Ts``: sampled (the output held over the sample).
     name : str, optional

@@ -93,7 +93,7 @@ def smc(vehicle_nominal, gains=None, dt=0, name="controller"):
     vehicle_nominal : Vehicle
         The controller's model.
     gains : SMCGains, optional
-        None: :func:`default_smc_gains`.
+        None: ``default_smc_gains``.
     dt : float, optional
         0: continuous; ``Ts``: sampled (the output held over the sample).
     name : str, optional

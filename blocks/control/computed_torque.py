@@ -107,7 +107,7 @@ def computed_torque(vehicle_nominal, gains=None, dt=0, name="controller"):
     vehicle_nominal : Vehicle
         The controller's model.
     gains : ComputedTorqueGains, optional
-        None: :func:`default_computed_torque_gains`.
+        None: ``default_computed_torque_gains``.
     dt : float, optional
         0: continuous; ``Ts``: sampled, the integral advanced by forward Euler once a sample.
     name : str, optional

@@ -127,7 +127,7 @@ def pid(vehicle_nominal, gains=None, dt=0, name="controller"):
     vehicle_nominal : Vehicle
         The controller's model.
     gains : PIDGains, optional
-        None: :func:`default_pid_gains`.
+        None: ``default_pid_gains``.
     dt : float, optional
         0: continuous; ``Ts``: sampled, the integral advanced by forward Euler once a sample.
     name : str, optional

@@ -113,7 +113,7 @@ def super_twisting(vehicle_nominal, gains=None, dt=0, name="controller"):
     vehicle_nominal : Vehicle
         The controller's model.
     gains : SuperTwistingGains, optional
-        None: :func:`default_super_twisting_gains`.
+        None: ``default_super_twisting_gains``.
     dt : float, optional
         0: continuous; ``Ts``: sampled, ``w`` advanced by forward Euler once a sample.
     name : str, optional

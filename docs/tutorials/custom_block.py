@@ -7,7 +7,7 @@ diagram, under ``control.input_output_response`` and under ``simulate(method="fu
 run in the compiled loop as well (``simulate(method="compiled")``, the whole diagram as one
 numba function), a block carries a *kernel*: its output and update written as compiled
 functions of plain arrays and a named tuple of constants. The rules are in
-:mod:`auvtrack.core.block`; :func:`auvtrack.core.kernel_block` checks them and builds the
+``auvtrack.core.block``; :func:`auvtrack.core.kernel_block` checks them and builds the
 block, whose Python path calls the same kernels, so every method gives the same numbers.
 
 Here we write a first-order low-pass filter on the controller's command ``tau_c``: a

@@ -122,7 +122,7 @@ def run(spec, out=None, workers=None, scheduler=None, executor="dask", progress=
         Before anything flies: a case that cannot run as the spec asks (e.g. ``method =
         "compiled"`` with a block without a kernel), or an ``out`` that is not this campaign's.
     WorkersLost
-        When pool workers died more than :data:`POOL_RESTARTS` times; what was written is kept.
+        When pool workers died more than ``POOL_RESTARTS`` times; what was written is kept.
     """
     started = time.perf_counter()
     spec = _as_spec(spec)
@@ -280,7 +280,7 @@ class _ProcessPool(_InProcess):
     """Tasks on a ``concurrent.futures.ProcessPoolExecutor`` of forked workers, at most
     :data:`TASKS_PER_WORKER` per worker in flight, yielded as they finish. A worker that dies
     breaks the pool: a new one is started and the tasks in flight are run again, up to
-    :data:`POOL_RESTARTS` times. On an exception (a second Ctrl-C) the workers are killed.
+    ``POOL_RESTARTS`` times. On an exception (a second Ctrl-C) the workers are killed.
     """
 
     def __init__(self, spec, workers, scheduler, say):

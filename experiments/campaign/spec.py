@@ -47,9 +47,9 @@ class CampaignSpec:
     Attributes
     ----------
     runs : int
-        Number of runs (simulations) in all, 1 .. :data:`MAX_RUNS` (ten million).
+        Number of runs (simulations) in all, 1 .. ``MAX_RUNS`` (ten million).
     seed : int
-        Master seed, 0 .. :data:`INT64_MAX` (2**63 - 1): run ``i`` is a pure function of
+        Master seed, 0 .. ``INT64_MAX`` (2**63 - 1): run ``i`` is a pure function of
         ``(seed, i)``.
     name : str
     scenarios : tuple of str
@@ -60,7 +60,7 @@ class CampaignSpec:
         ``{controller: {Gains field: value}}`` replacing the scenario's gains field by field.
     duration, dt : float or None
         Run length and controller sample time (s); None: the scenario's. Each scenario's run
-        has ``duration / dt`` steps, :data:`MIN_STEPS` (10) .. :data:`MAX_STEPS` (a million).
+        has ``duration / dt`` steps, ``MIN_STEPS`` (10) .. ``MAX_STEPS`` (a million).
     feedback : {"truth", "raw", "kf"}
     estimator : {"ukf", "ekf", "kf", "ins"}
         With ``feedback = "kf"``.
@@ -75,11 +75,11 @@ class CampaignSpec:
     factors : tuple of Factor
         Integer quantities (``fault.thruster``, ``sensors.seed``) take ``fixed``, ``choice``,
         ``uniform`` or ``truncnormal`` (bounded: never ``normal``), with values in
-        0 .. :data:`INT64_MAX`; ``fault.thruster`` in 1..n, the thrusters of every scenario's
+        0 .. ``INT64_MAX``; ``fault.thruster`` in 1..n, the thrusters of every scenario's
         vehicle; ``fault.at`` bounded in the same way, within 0 .. the run's duration (s).
     batch : int
         Runs per task (and per results file), such that there are at most
-        :data:`MAX_BATCHES` (100,000) batches.
+        ``MAX_BATCHES`` (100,000) batches.
     keep_worst : int
         Time series kept for the ``keep_worst`` worst runs by ``keep_by`` (per controller),
         0 .. 1000.
