@@ -2,10 +2,10 @@
 A low-pass filter block (the custom-block tutorial's module)
 ============================================================
 
-The block :mod:`custom_block` flies: a first-order low-pass filter on a six-channel command,
+The block ``custom_block`` flies: a first-order low-pass filter on a six-channel command,
 ``x[k+1] = x[k] + a (u[k] - x[k])``, ``y[k] = x[k]``, ``a = 1 - exp(-Ts / T)`` (the exact
 zero-order-hold discretisation of ``T x' = u - x``). Its kernels and their constants live in
-a module of their own, as the rules of :mod:`auvtrack.core.block` ask: the compiled loop is
+a module of their own, as the rules of ``auvtrack.core.block`` ask: the compiled loop is
 cached on disk and imports them by name.
 """
 
