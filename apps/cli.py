@@ -10,7 +10,9 @@ against the library's own tables.
 import argparse
 import math
 import os
+import signal
 import sys
+import threading
 
 __all__ = ["main", "build_parser"]
 
@@ -414,8 +416,23 @@ def build_parser():
 
 
 def main(argv=None):
-    """Run the command line; returns the exit status (never calls ``sys.exit`` itself)."""
+    """Run the command line; returns the exit status (never calls ``sys.exit`` itself).
+
+    A command that was interrupted (Ctrl-C) returns 130; from then on the process is ending, so
+    a further Ctrl-C is ignored rather than raised into its shutdown.
+    """
     args = build_parser().parse_args(argv)
+    try:
+        status = _run(args)
+    except KeyboardInterrupt:
+        print(f"auvtrack {args.command}: interrupted", file=sys.stderr)
+        status = 130
+    if status == 130 and threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return status
+
+
+def _run(args):
     try:
         return args.func(args)
     except (ValueError, OSError, RuntimeError) as exc:
