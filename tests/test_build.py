@@ -5,8 +5,12 @@ import sys
 import zipfile
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 
+
+@pytest.mark.slow
 def test_a_wheel_is_built_without_a_build_folder_in_the_source_tree(tmp_path):
     # a build/lib/auvtrack copy left in the tree is a second, stale package beside the sources
     tracked = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()

@@ -303,8 +303,8 @@ def _live(pids):
     return alive
 
 
-@pytest.mark.parametrize("executor", [
-    "processes", pytest.param("dask", marks=pytest.mark.slow), pytest.param("inprocess", marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("executor", ["processes", "dask", "inprocess"])
 def test_a_second_ctrl_c_ends_the_campaign_within_seconds(tmp_path, executor):
     # batches of 4 ten-second runs: the first Ctrl-C waits for the batches in flight, the second
     # one comes while it waits

@@ -100,6 +100,7 @@ def test_sitl_with_a_signing_key(tmp_path):
     assert record["endpoint"]["rejected"] == 0 and record["endpoint"]["applied"] == 101
 
 
+@pytest.mark.slow
 def test_sitl_in_real_time_follows_the_vehicle_clock(tmp_path):
     # ODOMETRY at 50 Hz, the controller sampling at 100 Hz: paced by the vehicle's clock, 3 s of
     # controller time take 3 s of wall time (paced by the telemetry, they took 6)

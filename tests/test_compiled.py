@@ -144,6 +144,7 @@ def test_a_tiny_diagram_compiles_with_external_inputs_and_output_gains(odin):
     np.testing.assert_array_equal(c.inputs, a.inputs)
 
 
+@pytest.mark.slow
 def test_a_second_process_loads_the_compiled_loop_from_the_cache(tmp_path):
     code = ("import numpy as np; import auvtrack; "
             "r = auvtrack.simulate(auvtrack.reference.helix(dt=0.01), np.arange(0, 0.5, 0.01), method='compiled'); "

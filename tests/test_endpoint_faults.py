@@ -54,6 +54,7 @@ def test_vehicle_files_the_endpoint_cannot_serve_are_refused_by_field(tmp_path, 
     assert len(err) == 1 and re.search(message, err[0]), err
 
 
+@pytest.mark.slow
 def test_a_pitch_over_command_for_60_s_and_a_summary_on_sigterm():
     # the command, which made 'serve' exit 2 at t = 6.2 s on the Euler model
     proc, address = start_endpoint("line")

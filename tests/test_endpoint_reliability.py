@@ -227,6 +227,7 @@ def test_a_command_in_a_mode_other_than_external_is_an_error_the_client_sees(end
 # -- in-range inputs never stop it ------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_an_eta0_the_endpoint_cannot_simulate_is_refused_naming_the_option():
     proc = subprocess.run([sys.executable, "-m", "auvtrack", "serve", "--port", "0", "--eta0", "0,0,3e6,0,0,0"],
                           capture_output=True, text=True, timeout=60)

@@ -75,7 +75,7 @@ def _rms_present(e):
     return np.sqrt(np.nanmean(e**2, axis=1))
 
 
-@pytest.mark.parametrize("kind", ["ukf", "ekf"])
+@pytest.mark.parametrize("kind", [pytest.param("ukf", marks=pytest.mark.slow), "ekf"])
 def test_estimate_beats_the_measurements(odin, kind):
     t, eta, nu, eta_m, nu_m, eta_h, nu_h = _open_loop(odin, kind=kind)
     after = t >= 2.0

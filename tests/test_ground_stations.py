@@ -109,6 +109,7 @@ class MavProxy:
             self.proc.wait()
 
 
+@pytest.mark.slow
 def test_mavproxy_detects_fetches_arms_switches_mode_and_logs_a_track(vehicle, tmp_path):
     _needs("MAVProxy")
     mpx = MavProxy(vehicle, tmp_path)
@@ -137,6 +138,7 @@ def test_mavproxy_detects_fetches_arms_switches_mode_and_logs_a_track(vehicle, t
     assert (tmp_path / "flight.tlog.gpx").read_text().count("<trkpt") == points
 
 
+@pytest.mark.slow
 def test_mavproxy_with_its_default_modules_is_told_nothing_that_is_not_so(vehicle, tmp_path):
     # MAVProxy as a user starts it (its fence and ftp modules loaded): no fence breach for a vehicle
     # without a fence, its parameters without an FTP timeout first (the vehicle NAKs FTP), and no

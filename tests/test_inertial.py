@@ -105,6 +105,7 @@ def test_a_constant_accelerometer_bias_is_estimated_within_10_percent_in_60_s():
         assert filt.rejected.get(name, 0) <= max(3, 0.003 * len(nis)), name
 
 
+@pytest.mark.slow
 def test_the_filter_is_consistent_nees_inside_its_interval():
     runs, steps = 24, 400
     nees = np.zeros((runs, steps))
@@ -345,6 +346,7 @@ def test_the_ahrs_noise_in_the_body_frame_is_the_euler_angles_mapped_by_their_ja
     assert pitched[0, 0] > 4 * std[0] ** 2 and pitched[0, 2] != 0.0          # the heading's noise, as roll
 
 
+@pytest.mark.slow
 def test_the_inertial_filter_s_covariance_settles_at_the_limit():
     # the filter's steady-state position covariance on the level circle, 60-120 s (after each
     # step's aiding), against the limit (before it): within 3%, the filter's attitude coupling

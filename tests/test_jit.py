@@ -192,6 +192,7 @@ print(json.dumps([jit.package_digest(), jit.is_kernel_source(sys.argv[2]), jit.i
 """
 
 
+@pytest.mark.slow
 def test_the_digest_and_the_kernel_check_cover_sub_folders_of_the_kernel_packages(tmp_path):
     package = Path(auvtrack.__file__).resolve().parent
     copy = tmp_path / "pkg"
@@ -264,6 +265,7 @@ print(json.dumps([value, sum(stats.cache_hits.values()), sum(stats.cache_misses.
 
 
 @pytest.mark.skipif(not JIT_ENABLED, reason="numba is not installed or its JIT is off: nothing is cached")
+@pytest.mark.slow
 def test_a_users_kernel_is_compiled_again_when_its_file_or_auvtrack_changes(tmp_path):
     package = Path(auvtrack.__file__).resolve().parent
     site = tmp_path / "site"
@@ -330,6 +332,7 @@ def kernel(x):
 
 
 @pytest.mark.skipif(not JIT_ENABLED, reason="numba is not installed or its JIT is off: nothing is compiled")
+@pytest.mark.slow
 def test_processes_that_start_together_compile_a_kernel_once(tmp_path):
     (tmp_path / "racer_kernel.py").write_text(_RACER_KERNEL)
     go = tmp_path / "go"

@@ -4,6 +4,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 import auvtrack
 
 _CHILD = r"""
@@ -17,6 +19,7 @@ print(json.dumps([before, after_one, anitsmc.__module__]))
 """
 
 
+@pytest.mark.slow
 def test_importing_the_package_imports_no_layer_until_a_name_is_used():
     proc = subprocess.run([sys.executable, "-c", _CHILD], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]

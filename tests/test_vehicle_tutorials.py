@@ -20,6 +20,7 @@ def run(name, tmp_path):
     return proc.stdout
 
 
+@pytest.mark.slow
 def test_vehicle_from_datasheet(tmp_path):
     out = run("vehicle_from_datasheet.py", tmp_path)
     assert re.search(r"refused: .*field 'hydrodynamics\.linear_damping': coefficients are positive magnitudes", out)
