@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from ..experiments import compute_metrics, get_scenario, run
+from ..experiments.gain_space import load_best, read_best
 from ..links import LinkError
 from ..links.messages import load_signing_key
 from .outputs import check_writable, read_records, write_json
@@ -87,7 +88,8 @@ def check_duration(scenario, duration):
     return value
 
 
-def sitl_record(scenario, controller, mode, address, endpoint, r=None, error=None, vehicle_time=None):
+def sitl_record(scenario, controller, mode, address, endpoint, r=None, error=None, vehicle_time=None,
+                gains_file=None):
     """The record of one ``sitl`` run (one JSON object of ``sitl.json``).
 
     Parameters
@@ -102,6 +104,8 @@ def sitl_record(scenario, controller, mode, address, endpoint, r=None, error=Non
         Why it did not (:class:`~auvtrack.links.LinkError`'s message).
     vehicle_time : float, optional
         The last vehicle time the link received (s), if it did not.
+    gains_file : str, optional
+        The ``best.toml`` whose gains the controller flew.
 
     Returns
     -------
@@ -112,6 +116,8 @@ def sitl_record(scenario, controller, mode, address, endpoint, r=None, error=Non
         field                   meaning
         ======================= ===================================================================
         scenario, controller    what ran
+        gains_file              the ``best.toml`` whose gains the controller flew (null: its
+                                default gains)
         variant                 ``"sitl"``
         link_mode               ``"lockstep"`` or ``"realtime"``
         complete                true when the run reached its end and the vehicle applied the
@@ -172,7 +178,8 @@ def sitl_record(scenario, controller, mode, address, endpoint, r=None, error=Non
         sigma, allocation           and the allocation
         =========================== ===============================================================
     """
-    record = {"scenario": scenario, "controller": controller, "variant": "sitl", "link_mode": mode,
+    record = {"scenario": scenario, "controller": controller, "gains_file": gains_file, "variant": "sitl",
+              "link_mode": mode,
               "complete": False, "error": error, "endpoint_address": address, "endpoint": endpoint,
               "vehicle_time_s": vehicle_time, "vehicle_warnings": []}
     if r is None:
@@ -205,7 +212,7 @@ def _endpoint_line(summary, started_here, address):
 
 
 def sitl(scenario="line", controller="anitsmc", address=None, out="results", duration=None, signing_key_file=None,
-         mode="lockstep", json_path=None, stream=None):
+         mode="lockstep", json_path=None, stream=None, gains_file=None):
     """Run one scenario over the link and append its record to ``out/sitl.json``.
 
     Parameters
@@ -228,6 +235,9 @@ def sitl(scenario="line", controller="anitsmc", address=None, out="results", dur
         it exists) before anything runs.
     stream : file, optional
         Progress and the closing line (default ``sys.stderr``).
+    gains_file : path, optional
+        A ``best.toml`` of ``auvtrack tune`` (or its folder): the controller flies its gains,
+        for this scenario's model; it must have been tuned for ``controller``.
 
     Returns
     -------
@@ -238,7 +248,8 @@ def sitl(scenario="line", controller="anitsmc", address=None, out="results", dur
     Raises
     ------
     ValueError
-        For a duration shorter than one step, or an output file that cannot be written.
+        For a duration shorter than one step, an output file that cannot be written, or a
+        gains file that is not a ``best.toml`` of ``controller``.
     LinkError
         When the endpoint cannot serve the run (gone, busy, refusing, in a mode in which it
         does not apply the link's thrust); the record of what was known then is appended first.
@@ -248,6 +259,14 @@ def sitl(scenario="line", controller="anitsmc", address=None, out="results", dur
     path = check_writable(Path(json_path) if json_path is not None else Path(out) / "sitl.json")
     records = read_records(path)                       # a corrupt file is named now, not after the run
     key = load_signing_key(signing_key_file) if signing_key_file else None
+    gains = None
+    if gains_file is not None:
+        gains_file = str(gains_file)
+        tuned_for = read_best(gains_file)["controller"]
+        if tuned_for != controller:
+            raise ValueError(f"{gains_file}: gains tuned for {tuned_for}, not {controller}: pass --controller "
+                             f"{tuned_for}, or the best.toml of a study of {controller}")
+        gains = load_best(gains_file, scenario)
     proc, started_here = None, address is None
     if started_here:
         proc, address = start_endpoint(scenario, mode=mode,
@@ -257,7 +276,7 @@ def sitl(scenario="line", controller="anitsmc", address=None, out="results", dur
     try:
         print(f"auvtrack sitl: {scenario} / {controller} against the vehicle at {address}", file=stream, flush=True)
         try:
-            r = run(scenario, controller, duration=duration, link_address=address, link_options=options,
+            r = run(scenario, controller, duration=duration, gains=gains, link_address=address, link_options=options,
                     progress=lambda k, n: print(f"\r  step {k}/{n}", end="", file=stream, flush=True))
         except LinkError as exc:
             print(file=stream)
@@ -265,14 +284,14 @@ def sitl(scenario="line", controller="anitsmc", address=None, out="results", dur
                 summary, _ = stop_endpoint(proc)
                 proc = None
             records.append(sitl_record(scenario, controller, mode, address, summary, error=str(exc),
-                                       vehicle_time=exc.vehicle_time))
+                                       vehicle_time=exc.vehicle_time, gains_file=gains_file))
             write_json(path, records)
             raise
         print(file=stream)
     finally:
         if proc is not None:
             summary, _ = stop_endpoint(proc)
-    record = sitl_record(scenario, controller, mode, address, summary, r=r)
+    record = sitl_record(scenario, controller, mode, address, summary, r=r, gains_file=gains_file)
     records.append(record)
     write_json(path, records)
     print(f"  {record['link_steps']} steps, {record['link_steps_per_s'] or 0:.0f} steps/s, "

@@ -1,8 +1,10 @@
 """Each controller's tunable gain space: a few scalar parameters, their bounds and scale, and the
 map from a point of the space to the controller's gains.
 
-A point is a ``{parameter: value}`` dict. Every space holds its controller's default gains at
-its ``default`` point, so a tuner that starts there starts from the defaults:
+A point is a ``{parameter: value}`` dict; ``best.toml`` (what ``auvtrack tune`` writes) holds one
+with its controller, and :func:`load_best` turns it into the controller's gains. Every space
+holds its controller's default gains at its ``default`` point, so a tuner that starts there
+starts from the defaults:
 
 - the baselines' parameters are a bandwidth ``w`` (rad/s), which their ``default_*_gains`` turn
   into 6-vectors from the controller's model, and scale factors multiplying one or two of the
@@ -14,18 +16,22 @@ its ``default`` point, so a tuner that starts there starts from the defaults:
 """
 
 import math
+import tomllib
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 
-from ...blocks import Gains
-from ...blocks.control.backstepping import BacksteppingGains, default_backstepping_gains
-from ...blocks.control.boundary_layer_smc import SMCGains, default_smc_gains
-from ...blocks.control.computed_torque import ComputedTorqueGains, default_computed_torque_gains
-from ...blocks.control.pid import PIDGains, default_pid_gains
-from ...blocks.control.super_twisting import SuperTwistingGains, default_super_twisting_gains
+from ..blocks import Gains
+from ..blocks.control.backstepping import BacksteppingGains, default_backstepping_gains
+from ..blocks.control.boundary_layer_smc import SMCGains, default_smc_gains
+from ..blocks.control.computed_torque import ComputedTorqueGains, default_computed_torque_gains
+from ..blocks.control.pid import PIDGains, default_pid_gains
+from ..blocks.control.super_twisting import SuperTwistingGains, default_super_twisting_gains
+from ..plant import load_vehicle
+from .scenarios import get_scenario
 
-__all__ = ["GainParameter", "GAIN_SPACES", "check_point", "default_point", "gains_at"]
+__all__ = ["GainParameter", "GAIN_SPACES", "check_point", "default_point", "gains_at", "read_best", "load_best"]
 
 
 class GainParameter(NamedTuple):
@@ -150,3 +156,45 @@ def gains_at(controller, point, vehicle_nominal, base_gains=None):
         return SuperTwistingGains.of(Lambda=g.Lambda, k1=g.k1 * p["k1_scale"], k2=g.k2)
     raise ValueError(f"{controller}: no gain map")        # a space without a map: caught by the tests
 
+
+def read_best(path):
+    """``best.toml`` (or the folder holding it) as a dict, checked (``ValueError`` naming the field)."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "best.toml"
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read it ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML: {exc}") from None
+    for key in ("controller", "point"):
+        if key not in data:
+            raise ValueError(f"{path}: field '{key}' is missing (a best.toml of auvtrack tune)")
+    if not isinstance(data["point"], dict):
+        raise ValueError(f"{path}: field 'point' must be a table of the controller's gain parameters")
+    try:
+        data["point"] = check_point(data["controller"], data["point"])
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    return data
+
+
+def load_best(path, scenario=None):
+    """The gains of a ``best.toml`` (or its folder), for :func:`~auvtrack.experiments.run`.
+
+    Parameters
+    ----------
+    path : str or Path
+    scenario : str, optional
+        The gains of the best point for this scenario's nominal model (and, for ANITSMC and
+        APISM, its gains); None: the scenario the file's gains were written for.
+
+    Returns
+    -------
+    Gains or the baseline's gains NamedTuple
+    """
+    data = read_best(path)
+    sc = get_scenario(scenario or data.get("gains_for", "line"))
+    nominal = load_vehicle(sc.vehicle).scaled(sc.model_factor)
+    return gains_at(data["controller"], data["point"], nominal, sc.gains)

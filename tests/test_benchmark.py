@@ -26,12 +26,13 @@ from auvtrack.experiments.benchmark import (
     gains_at,
     load_best,
     parse_tune_spec,
+    read_best,
     tune,
     wilson_interval,
 )
 from auvtrack.experiments.benchmark.flights import METRICS, TunableCase, run_metrics
 from auvtrack.experiments.benchmark.suite import leaderboard, leaderboard_markdown, suite_specs
-from auvtrack.experiments.benchmark.tuning import example_tune_spec, read_best
+from auvtrack.experiments.benchmark.tuning import example_tune_spec
 from auvtrack.experiments.campaign import draw_factors
 from auvtrack.experiments.runs import Run, build_loop, run
 from auvtrack.experiments.scenarios import get_scenario

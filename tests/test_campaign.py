@@ -114,6 +114,7 @@ def test_a_run_alone_is_the_campaign_s_run_and_experiments_run_s(tmp_path):
         assert (want is None and pd.isna(got)) or got == want, key
 
 
+@pytest.mark.slow
 def test_in_process_and_a_local_cluster_give_the_same_table(tmp_path):
     alone = run_campaign(SHORT, tmp_path / "alone", workers=1, progress=False)
     dask = run_campaign(SHORT, tmp_path / "dask", workers=2, progress=False, log=lambda s: None)
@@ -126,6 +127,7 @@ def test_in_process_and_a_local_cluster_give_the_same_table(tmp_path):
         np.testing.assert_array_equal(d["eta"], rerun(SHORT, 0)[1].signals["eta"])
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_campaign_loses_no_run(tmp_path):
     spec = dataclasses.replace(SHORT, runs=40, duration=10.0, batch=2, keep_worst=0, keep_runs=())
     reference = run_campaign(spec, tmp_path / "reference", workers=1, progress=False)
@@ -202,6 +204,7 @@ def test_pool_workers_that_do_not_load_are_an_error_and_not_a_hang(tmp_path, mon
     assert left_behind() == []
 
 
+@pytest.mark.slow
 def test_an_interrupted_campaign_resumes_to_the_same_table(tmp_path):
     spec = dataclasses.replace(SHORT, runs=45, duration=10.0, batch=3, keep_worst=0, keep_runs=())
     path = tmp_path / "spec.toml"
@@ -286,6 +289,7 @@ def test_the_summary_s_statistics_against_numpy(rng):
     assert lo + hi == pytest.approx(1.0)
 
 
+@pytest.mark.slow
 def test_the_command_line(tmp_path, capsys):
     assert main(["campaign", "--example"]) == 0
     assert parse_spec(capsys.readouterr().out) == example_spec()
@@ -316,6 +320,7 @@ def test_the_compiled_campaign_equals_the_fused_one(tmp_path):
     pd.testing.assert_frame_equal(_rows(fused), _rows(compiled))
 
 
+@pytest.mark.slow
 def test_a_campaign_sent_to_an_existing_dask_scheduler(tmp_path, monkeypatch):
     # --scheduler / DASK_SCHEDULER_ADDRESS: the same campaign on a cluster this process did not start
     from distributed import LocalCluster
@@ -328,3 +333,63 @@ def test_a_campaign_sent_to_an_existing_dask_scheduler(tmp_path, monkeypatch):
         remote = run_campaign(spec, tmp_path / "remote", progress=False, log=said.append)
     pd.testing.assert_frame_equal(_rows(alone), _rows(remote))
     assert any(cluster.scheduler_address in line for line in said)
+
+
+# -- the baselines in a campaign, at their defaults or at a tuned point ---------------------------
+
+BASELINES = CampaignSpec(runs=4, seed=3, name="baselines", scenarios=("line",), controllers=("pid", "smc"),
+                         duration=12.0, method="fused",
+                         factors=(Factor("model.mass", "uniform", low=0.9, high=1.1),),
+                         tuned={"smc": {"bandwidth": 1.4, "K_scale": 2.0}})
+
+
+def test_a_baseline_flies_in_a_campaign_as_experiments_run_flies_it(tmp_path):
+    from auvtrack.experiments.benchmark import gains_at
+
+    table = run_campaign(BASELINES, tmp_path, workers=1, progress=False, keep_series=False)
+    assert (table["status"] == "ok").all(), table["message"].tolist()
+    for i in range(BASELINES.runs):
+        scenario, controller, draw = BASELINES.case_of(i)
+        case = case_for(BASELINES, scenario, controller)
+        values = draw_factors(BASELINES.factors, BASELINES.seed, draw)
+        gains = None if controller == "pid" else gains_at("smc", BASELINES.tuned["smc"], case.nominal,
+                                                          case.base.gains)
+        ref = compute_metrics(run(case.scenario_for(values), controller, nominal=case.nominal_for(values),
+                                  gains=gains, method="fused"))
+        row = table[table["run"] == i].iloc[0]
+        for key in ("thrust_tv_per_s", "settle_5cm_s", "att_rms_ss_rad"):
+            assert (ref[key] is None and pd.isna(row[key])) or row[key] == ref[key], (i, key)
+
+
+def test_a_tuned_best_toml_is_read_into_the_spec_and_round_trips(tmp_path):
+    best = tmp_path / "best.toml"
+    best.write_text('controller = "pid"\n[point]\nbandwidth = 1.3\nKi_scale = 0.5\n')
+    spec = parse_spec({"runs": 2, "controllers": ["anitsmc", "pid"], "tuned": {"pid": str(best)}})
+    assert spec.tuned == {"pid": {"bandwidth": 1.3, "Kd_scale": 1.0, "Ki_scale": 0.5}}    # completed
+    assert parse_spec(spec.to_toml()) == spec                  # the point, not the path: self-contained
+    from auvtrack.experiments.benchmark import gains_at
+
+    case = case_for(spec, "line", "pid")
+    want = gains_at("pid", {"bandwidth": 1.3, "Ki_scale": 0.5}, case.nominal, case.base.gains)
+    assert all(np.array_equal(a, b) for a, b in zip(case.gains, want, strict=True))
+    assert case_for(parse_spec({"runs": 2, "controllers": ["pid"]}), "line", "pid").gains is None   # its defaults
+
+
+@pytest.mark.parametrize("tuned, gains, match", [
+    (None, {"pid": {"K1": 2.0}}, r"field 'gains.pid': Gains fields are \['anitsmc', 'apism'\]'s; .*\[tuned\] pid"),
+    ({"pid": {"bandwidth": 30.0}}, None, r"field 'tuned.pid': .*bandwidth = 30"),
+    ({"pid": {"gain": 1.0}}, None, r"field 'tuned.pid': .*gain"),
+    ({"smc": {"bandwidth": 1.0}}, None, r"field 'tuned.smc': not one of the campaign's controllers"),
+    ({"pid": "SMC_BEST"}, None, r"field 'tuned.pid': .* holds gains tuned for smc, not pid"),
+    ({"pid": "MISSING"}, None, r"field 'tuned.pid': .*cannot read it"),
+])
+def test_a_bad_tuned_point_is_refused_naming_its_field(tmp_path, tuned, gains, match):
+    (tmp_path / "smc.toml").write_text('controller = "smc"\n[point]\nbandwidth = 1.0\n')
+    paths = {"SMC_BEST": str(tmp_path / "smc.toml"), "MISSING": str(tmp_path / "nothing.toml")}
+    data = {"runs": 2, "controllers": ["anitsmc", "pid"]}
+    if tuned is not None:
+        data["tuned"] = {c: paths.get(v, v) if isinstance(v, str) else v for c, v in tuned.items()}
+    if gains is not None:
+        data["gains"] = gains
+    with pytest.raises(ValueError, match=match):
+        parse_spec(data)

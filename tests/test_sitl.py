@@ -1,6 +1,7 @@
 """Software-in-the-loop over real UDP sockets on loopback (ephemeral ports, closed in teardown)."""
 
 import json
+import os
 import select
 import socket
 import time
@@ -16,6 +17,7 @@ from loopback import odometry as _odometry
 import auvtrack
 from auvtrack.apps.cli import main
 from auvtrack.apps.sitl import check_duration, sitl_record, start_endpoint, stop_endpoint
+from auvtrack.apps.sitl import sitl as run_sitl
 from auvtrack.experiments import run, runs
 from auvtrack.hil.modes import FLIGHT_MODES
 from auvtrack.links import LinkError, MavlinkLink
@@ -63,6 +65,7 @@ def test_lockstep_sitl_anitsmc_amplifies_the_wire_rounding(endpoint):
     assert np.abs(sitl.signals["eta"][:3] - ref.signals["eta"][:3]).max() < 1e-4
 
 
+@pytest.mark.slow
 def test_lockstep_sitl_through_a_lossy_relay(endpoint, in_process):
     ep = endpoint()
     relay = Relay(ep.ep.port, drop=0.1)
@@ -210,6 +213,7 @@ def test_realtime_rates_and_command_timeout(endpoint):
         sock.close()
 
 
+@pytest.mark.slow
 def test_killed_endpoint_raises_within_2_s():
     proc, address = start_endpoint("line")
     link = MavlinkLink(auvtrack.load_vehicle("odin"), address, 0.01, give_up_s=1.5)
@@ -251,6 +255,7 @@ def test_bad_address(address, match):
         MavlinkLink(auvtrack.load_vehicle("odin"), address, 0.01)
 
 
+@pytest.mark.slow
 def test_a_client_that_loads_for_longer_than_the_session_timeout_keeps_its_one_session(endpoint, in_process,
                                                                                        monkeypatch):
     # The client arms, then builds and compiles its loop: held back here 10 s beyond the endpoint's
@@ -396,3 +401,34 @@ def test_a_duration_shorter_than_one_step_is_refused(duration, tmp_path, capsys)
     assert time.monotonic() - start < 1.0 and not (tmp_path / "sitl.json").exists()
     with pytest.raises(ValueError, match="give --duration 0.01 or more"):
         check_duration("line", float("nan"))
+
+
+def _best_toml(path, controller, point):
+    lines = [f'controller = "{controller}"', "[point]"] + [f"{k} = {v!r}" for k, v in point.items()]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_sitl_flies_a_tuned_best_toml_as_the_in_process_run_does(endpoint, tmp_path):
+    from auvtrack.experiments import compute_metrics
+    from auvtrack.experiments.benchmark import load_best
+
+    best = _best_toml(tmp_path / "best.toml", "pid", {"bandwidth": 1.7, "Kd_scale": 0.8})
+    ep = endpoint()
+    record = run_sitl("line", "pid", address=ep.address, out=tmp_path, duration=12.0, gains_file=best,
+                      stream=open(os.devnull, "w"))
+    assert record["complete"] and record["gains_file"] == str(best)
+    tuned = compute_metrics(run("line", "pid", duration=12.0, gains=load_best(best), method="fused"))
+    default = compute_metrics(run("line", "pid", duration=12.0, method="fused"))
+    for key in ("thrust_tv_per_s", "thrust_tv_per_s_after_10s"):
+        assert record[key] == pytest.approx(tuned[key], rel=1e-3), key             # the float32 wire
+    assert abs(tuned["thrust_tv_per_s"] / default["thrust_tv_per_s"] - 1) > 0.05    # the gains changed the flight
+
+
+def test_sitl_refuses_gains_tuned_for_another_controller(tmp_path, capsys):
+    best = _best_toml(tmp_path / "best.toml", "smc", {"bandwidth": 1.2})
+    start = time.monotonic()
+    assert main(["sitl", "--controller", "pid", "--gains", str(best), "--out", str(tmp_path),
+                 "--address", f"udpout:127.0.0.1:{free_udp_port()}"]) == 2
+    assert time.monotonic() - start < 2.0
+    assert "gains tuned for smc, not pid: pass --controller smc" in capsys.readouterr().err

@@ -1,12 +1,14 @@
-"""The controller benchmark: each controller's gain space (:mod:`.gain_space`), tuning on a
-campaign of training draws (:mod:`.tuning`), and the paired leaderboard on held-out draws
-(:mod:`.suite`, with the statistics of :mod:`.stats`).
+"""The controller benchmark: tuning on a campaign of training draws (:mod:`.tuning`) in each
+controller's gain space (:mod:`auvtrack.experiments.gain_space`), and the paired leaderboard on
+held-out draws (:mod:`.suite`, with the statistics of :mod:`.stats`).
 """
 
+from ..gain_space import GAIN_SPACES, GainParameter, check_point, default_point, gains_at, load_best, read_best
 from .flights import METRICS, Cost
-from .gain_space import GAIN_SPACES, check_point, default_point, gains_at
 from .stats import bootstrap_interval, wilson_interval
-from .tuning import load_best, load_tune_spec, parse_tune_spec, tune
+from .suite import SUITE, benchmark, find_tuned, leaderboard, leaderboard_markdown
+from .tuning import TuneSpec, example_tune_spec, load_tune_spec, parse_tune_spec, tune
 
-__all__ = ["GAIN_SPACES", "check_point", "default_point", "gains_at", "Cost", "METRICS", "tune", "load_best",
-           "load_tune_spec", "parse_tune_spec", "wilson_interval", "bootstrap_interval"]
+__all__ = ["GAIN_SPACES", "GainParameter", "check_point", "default_point", "gains_at", "load_best", "read_best",
+           "Cost", "METRICS", "tune", "TuneSpec", "example_tune_spec", "load_tune_spec", "parse_tune_spec", "SUITE",
+           "benchmark", "leaderboard", "leaderboard_markdown", "find_tuned", "wilson_interval", "bootstrap_interval"]

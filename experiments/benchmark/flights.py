@@ -2,7 +2,7 @@
 
 A :class:`TunableCase` is a campaign case (:class:`~auvtrack.experiments.campaign.cases.Case`:
 one scenario and one controller, its compiled loop loaded once per process) whose gains are a
-point of the controller's gain space (:mod:`.gain_space`); changing the point changes the
+point of the controller's gain space (:mod:`auvtrack.experiments.gain_space`); changing the point changes the
 kernel parameters handed to the same compiled loop, never the loop. Draw ``d`` of a case is the
 campaign's draw ``d`` of its factors, the same for every controller of the spec: the
 comparison is paired.
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..campaign.cases import Case
-from .gain_space import check_point, gains_at
+from ..gain_space import check_point, gains_at
 
 __all__ = ["Cost", "TunableCase", "run_metrics", "fly_draws", "Pool", "METRICS"]
 

@@ -17,9 +17,10 @@ import numpy as np
 
 from ...blocks import CONTROLLERS
 from ..campaign import parse_spec as parse_campaign_spec
+from ..gain_space import read_best
 from .flights import METRICS, Cost, Pool
 from .stats import bootstrap_interval, wilson_interval
-from .tuning import EXAMPLE_FACTORS, read_best
+from .tuning import EXAMPLE_FACTORS
 
 __all__ = ["SUITE", "BENCHMARK_FACTORS", "DEFAULT_RUNS", "benchmark", "leaderboard", "leaderboard_markdown",
            "find_tuned", "suite_specs"]

@@ -24,7 +24,8 @@ A spec (TOML) names the training scenarios, the draws and their factors (as a ca
     "model.mass" = {dist = "uniform", low = 0.8, high = 1.2}
 
 Trial ``k`` flies every training draw of every scenario at a point the TPE sampler proposes in
-the controller's gain space (:mod:`.gain_space`); its value is the mean cost over them. The first
+the controller's gain space (:mod:`auvtrack.experiments.gain_space`); its value is the mean cost
+over them. The first
 trial of a new study is the default point. The study lives in ``DIR/study.db`` (Optuna's RDB
 storage): running again continues it up to the asked number of trials. ``DIR/best.toml`` holds
 the best point, its gains and its cost on the held-out draws against the defaults'.
@@ -45,10 +46,10 @@ from ...blocks import CONTROLLERS, Gains
 from ...plant import load_vehicle
 from ..campaign import parse_spec as parse_campaign_spec
 from ..campaign.spec import _toml_value
+from ..gain_space import GAIN_SPACES, check_point, default_point, gains_at, load_best
 from ..runs import ALLOCATIONS
 from ..scenarios import get_scenario
 from .flights import Cost, Pool, split
-from .gain_space import GAIN_SPACES, check_point, default_point, gains_at
 
 __all__ = ["TuneSpec", "parse_tune_spec", "load_tune_spec", "tune", "load_best", "example_tune_spec"]
 
@@ -355,48 +356,6 @@ def _write_best(path, result):
     tmp = path.with_suffix(".toml.tmp")
     tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
     os.replace(tmp, path)
-
-
-def read_best(path):
-    """``best.toml`` (or the folder holding it) as a dict, checked (``ValueError`` naming the field)."""
-    path = Path(path)
-    if path.is_dir():
-        path = path / "best.toml"
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot read it ({exc.strerror})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{path}: not valid TOML: {exc}") from None
-    for key in ("controller", "point"):
-        if key not in data:
-            raise ValueError(f"{path}: field '{key}' is missing (a best.toml of auvtrack tune)")
-    try:
-        _check_controller(data["controller"])
-        data["point"] = check_point(data["controller"], data["point"])
-    except ValueError as exc:
-        raise ValueError(f"{path}: {exc}") from None
-    return data
-
-
-def load_best(path, scenario=None):
-    """The gains of a ``best.toml`` (or its folder), for :func:`~auvtrack.experiments.run`.
-
-    Parameters
-    ----------
-    path : str or Path
-    scenario : str, optional
-        The gains of the best point for this scenario's nominal model (and, for ANITSMC and
-        APISM, its gains); None: the scenario the file's gains were written for.
-
-    Returns
-    -------
-    Gains or the baseline's gains NamedTuple
-    """
-    data = read_best(path)
-    sc = get_scenario(scenario or data.get("gains_for", "line"))
-    nominal = load_vehicle(sc.vehicle).scaled(sc.model_factor)
-    return gains_at(data["controller"], data["point"], nominal, sc.gains)
 
 
 def holdout_summary(result):

@@ -14,12 +14,14 @@ import time
 
 import numpy as np
 
+from ...blocks import PAPER_CONTROLLERS
 from ...blocks.environment.disturbances import sinusoidal_disturbance
 from ...plant import KinematicSingularityError, load_vehicle
 from ...plant.disturbances import no_disturbance, paper_disturbance, paper_sinusoids, tenth_paper_disturbance
 from ...sim import simulate
 from ...sim.compiled import compiled_loop, missing_kernels
 from ...sim.plan import Plan
+from ..gain_space import gains_at
 from ..metrics import compute_metrics, settle_time
 from ..runs import build_loop, record_run
 from ..scenarios import get_scenario
@@ -74,7 +76,7 @@ class Case:
         self.t = np.arange(0.0, self.duration + self.dt / 2, self.dt)
         self.vehicle = load_vehicle(base.vehicle)
         self.nominal = self.vehicle.scaled(base.model_factor)
-        self.gains = dataclasses.replace(base.gains, **spec.gains.get(controller, {}))
+        self.gains = self._gains(spec, base, controller)
         if base.disturbance in _DISTURBANCE_SCALE:
             self.disturbance_scale = _DISTURBANCE_SCALE[base.disturbance]
         elif _uses(spec, "disturbance."):
@@ -95,6 +97,16 @@ class Case:
         self.loop = None
         if compile and (spec.method == "compiled" or (spec.method == "auto" and not why)):
             self.loop = compiled_loop(reference.system, Plan(reference.system, direct=True))
+
+    def _gains(self, spec, base, controller):
+        """The controller's gains: the scenario's with the spec's ``gains`` (the paper's
+        controllers), at the spec's ``tuned`` point, or None (a baseline's defaults).
+        """
+        if controller in spec.tuned:
+            return gains_at(controller, spec.tuned[controller], self.nominal, base.gains)
+        if controller in PAPER_CONTROLLERS:
+            return dataclasses.replace(base.gains, **spec.gains.get(controller, {}))
+        return None
 
     def scenario_for(self, values):
         """The run's :class:`~auvtrack.experiments.Scenario`: the case's with the factor values."""

@@ -12,8 +12,9 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 
-from ...blocks import CONTROLLERS, Gains
+from ...blocks import CONTROLLERS, PAPER_CONTROLLERS, Gains
 from ...plant import load_vehicle
+from ..gain_space import check_point, read_best
 from ..runs import ALLOCATIONS, ESTIMATOR_KINDS, FEEDBACKS
 from ..scenarios import EXTENSIONS, SCENARIOS, get_scenario
 from .factors import Factor
@@ -57,7 +58,13 @@ class CampaignSpec:
     controllers : tuple of str
         Keys of :data:`~auvtrack.CONTROLLERS`.
     gains : dict
-        ``{controller: {Gains field: value}}`` replacing the scenario's gains field by field.
+        ``{controller: {Gains field: value}}`` replacing the scenario's gains field by field
+        (ANITSMC's and APISM's :class:`~auvtrack.Gains`).
+    tuned : dict
+        ``{controller: point}``: the controller flies at this point of its gain space
+        (``auvtrack.experiments.benchmark.GAIN_SPACES``), for each scenario's model. In TOML a
+        point is a table (``pid = {bandwidth = 1.5}``) or the path of a ``best.toml`` of
+        ``auvtrack tune`` for that controller, read when the spec is parsed.
     duration, dt : float or None
         Run length and controller sample time (s); None: the scenario's. Each scenario's run
         has ``duration / dt`` steps, ``MIN_STEPS`` (10) .. ``MAX_STEPS`` (a million).
@@ -99,6 +106,7 @@ class CampaignSpec:
     scenarios: tuple = ("line",)
     controllers: tuple = ("anitsmc", "apism")
     gains: dict = field(default_factory=dict)
+    tuned: dict = field(default_factory=dict)
     duration: float = None
     dt: float = None
     feedback: str = "truth"
@@ -144,6 +152,8 @@ class CampaignSpec:
         if self.gains:
             d["gains"] = {c: {k: (list(v) if isinstance(v, tuple) else v) for k, v in g.items()}
                           for c, g in self.gains.items()}
+        if self.tuned:
+            d["tuned"] = {c: dict(point) for c, point in self.tuned.items()}
         d["factors"] = {f.name: f.as_dict() for f in self.factors}
         return d
 
@@ -187,7 +197,22 @@ def parse_spec(data):
     if not isinstance(factors, dict):
         raise ValueError("campaign spec: field 'factors' must be a table of name = {dist = ..., ...}")
     kw["factors"] = tuple(_factor(name, value) for name, value in _flatten(factors))
+    if isinstance(kw.get("tuned"), dict):
+        kw["tuned"] = {c: _tuned_point(c, v) for c, v in kw["tuned"].items()}
     return CampaignSpec(**kw)
+
+
+def _tuned_point(controller, value):
+    """A ``[tuned]`` entry as a point: a table as it is, a path read from its ``best.toml``."""
+    if not isinstance(value, str):
+        return value
+    try:
+        best = read_best(value)
+    except ValueError as exc:
+        _fail(f"tuned.{controller}", str(exc))
+    if best["controller"] != controller:
+        _fail(f"tuned.{controller}", f"{value} holds gains tuned for {best['controller']}, not {controller}")
+    return best["point"]
 
 
 def load_spec(path):
@@ -289,6 +314,10 @@ def _validate(spec):
     for controller, overrides in spec.gains.items():
         if controller not in spec.controllers:
             _fail(f"gains.{controller}", f"not one of the campaign's controllers {list(spec.controllers)}")
+        if controller not in PAPER_CONTROLLERS:
+            _fail(f"gains.{controller}", f"Gains fields are {sorted(PAPER_CONTROLLERS)}'s; give {controller} a point "
+                                         f"of its gain space instead: [tuned] {controller} = {{bandwidth = 1.5}} or "
+                                         f"the path of its best.toml")
         if not isinstance(overrides, dict):
             _fail(f"gains.{controller}", f"a table of Gains fields {list(_GAIN_FIELDS)}")
         bad = sorted(set(overrides) - set(_GAIN_FIELDS))
@@ -298,6 +327,19 @@ def _validate(spec):
             Gains(**overrides)
         except (TypeError, ValueError) as exc:
             _fail(f"gains.{controller}", str(exc))
+    if not isinstance(spec.tuned, dict):
+        _fail("tuned", "a table {controller = {parameter = value}} or {controller = \"best.toml\"}")
+    for controller, point in spec.tuned.items():
+        if controller not in spec.controllers:
+            _fail(f"tuned.{controller}", f"not one of the campaign's controllers {list(spec.controllers)}")
+        if controller in spec.gains:
+            _fail(f"tuned.{controller}", f"{controller} has [gains] too: give one of the two")
+        if not isinstance(point, dict):
+            _fail(f"tuned.{controller}", f"a table of its gain space's parameters or a best.toml path (got {point!r})")
+        try:
+            check_point(controller, point)
+        except ValueError as exc:
+            _fail(f"tuned.{controller}", str(exc))
 
 
 def _scenario_timing(spec):
