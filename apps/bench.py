@@ -1,4 +1,5 @@
-"""``auvtrack bench``: the paper's straight-line run through every simulation path, side by side.
+"""``auvtrack bench``: the paper's straight-line run through every simulation path, side by side,
+the campaign rows and the controller rows.
 
 A benchmark, not a test: it reports median wall times over repeated runs, the real-time factor
 (simulated seconds per wall second) and each path's ratio to the baseline ``diagram``
@@ -20,6 +21,7 @@ import numpy as np
 from ..experiments import EXTENSIONS, build_loop, get_scenario, run
 from ..sim import missing_kernels, simulate
 from .campaign_bench import campaign_bench
+from .controller_bench import controller_bench
 from .outputs import check_writable, write_json
 from .sitl import start_endpoint, stop_endpoint
 
@@ -65,7 +67,7 @@ def _sitl_once(duration):
 
 
 def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, profile=False, sitl=True,
-          campaign_runs=1000, stream=sys.stdout):
+          campaign_runs=1000, controllers=True, stream=sys.stdout):
     """Run the benchmark and print its table.
 
     Parameters
@@ -86,6 +88,9 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
     campaign_runs : int
         Runs of the campaign rows (:func:`~auvtrack.apps.campaign_bench.campaign_bench`, median
         of three campaigns per configuration); 0 leaves them out.
+    controllers : bool
+        Also time every controller's compiled loop on the line against ANITSMC's, and a tuning
+        trial (:func:`~auvtrack.apps.controller_bench.controller_bench`).
 
     Returns
     -------
@@ -182,6 +187,8 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
     }
     if campaign_runs:
         summary["campaign"] = campaign_bench(campaign_runs, repeats=min(repeats, 3), stream=stream)
+    if controllers:
+        summary["controllers"] = controller_bench(duration, repeats=repeats, stream=stream)
     if json_path:
         write_json(json_path, summary)
     if profile:

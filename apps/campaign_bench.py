@@ -17,7 +17,11 @@ import tempfile
 
 from ..experiments.campaign import example_spec
 
-__all__ = ["campaign_bench"]
+__all__ = ["campaign_bench", "RUNS_PER_S_TARGET"]
+
+#: The paper's runs per second on every core of a 2-core machine, at least (1,000 runs in 10 s):
+#: tuning and the benchmark fly campaigns by the hundred.
+RUNS_PER_S_TARGET = 100.0
 
 _CHILD = """
 import json, resource, sys, time
@@ -84,10 +88,12 @@ def campaign_bench(runs=1000, repeats=3, workers=None, stream=sys.stdout):
     at_100k = light["maxrss_mb"] + per_run_kb * (100_000 - small) / 1024
     single = rows["inprocess_1"]["runs_per_s"]
     parallel = rows[f"dask_{workers}"]["runs_per_s"]
+    best = max(rows.values(), key=lambda r: r["runs_per_s"])
     summary = {
         "runs": runs, "workers": workers, "rows": rows,
         "parallel_efficiency": parallel / (workers * single),
         "dask_over_processes": rows[f"dask_{workers}"]["median_wall_s"] / rows[f"processes_{workers}"]["median_wall_s"],
+        "meets_target": best["runs_per_s"] >= RUNS_PER_S_TARGET,
         "client_maxrss_mb": heavy, "client_per_run_kb": per_run_kb, "client_maxrss_100k_mb_estimate": at_100k,
     }
     print(f"\n| campaign ({runs} runs) | median wall (s) | runs/s | runs/s per worker | client peak RSS (MB) |",
@@ -99,6 +105,9 @@ def campaign_bench(runs=1000, repeats=3, workers=None, stream=sys.stdout):
     print(f"  parallel efficiency, 1 -> {workers} workers (dask against in-process): "
           f"{summary['parallel_efficiency'] * 100:.0f}%; "
           f"dask / process pool wall: {summary['dask_over_processes']:.2f}", file=stream)
+    print(f"  target: {RUNS_PER_S_TARGET:g} runs/s ({runs} runs in {runs / RUNS_PER_S_TARGET:g} s): "
+          f"{'met' if best['runs_per_s'] >= RUNS_PER_S_TARGET else 'missed'}, best {best['runs_per_s']:.1f} runs/s "
+          f"({best['executor']})", file=stream)
     print(f"  client memory: {light['maxrss_mb']:.0f} MB at {small} runs, {heavy:.0f} MB at {runs}: "
           f"{per_run_kb:.2f} kB per run, about {at_100k:.0f} MB for 100,000 runs", file=stream)
     return summary

@@ -57,8 +57,9 @@ into --out. The first run in a fresh environment also compiles numba's kernels i
 cache, which takes minutes of CPU; later runs load them.""",
     "bench": """\
 Times the simulation paths side by side on the paper's line (the python-control diagram,
-the fused Python loop, the compiled loop, solve_ivp, SITL over loopback UDP, campaign rows)
-and prints medians and ratios. A benchmark, not a test: run it on an idle machine.""",
+the fused Python loop, the compiled loop, solve_ivp, SITL over loopback UDP, campaign rows,
+every controller's compiled loop and a tuning trial) and prints medians, ratios and targets.
+A benchmark, not a test: run it on an idle machine.""",
     "campaign": """\
 A Monte Carlo campaign: many seeded runs of a scenario with factors drawn from
 distributions (the TOML spec; --example prints one), on Dask workers. Writes each run's
@@ -132,7 +133,7 @@ def _cmd_bench(args):
 
     bench(duration=args.duration, repeats=args.repeats, continuous_duration=args.continuous_duration,
           json_path=args.json, profile=args.profile, sitl=not args.no_sitl,
-          campaign_runs=args.campaign_runs, stream=sys.stdout)
+          campaign_runs=args.campaign_runs, controllers=not args.no_controllers, stream=sys.stdout)
     if args.json:
         print(f"auvtrack bench: wrote {args.json}")
     return 0
@@ -257,7 +258,8 @@ def _cmd_sitl(args):
     from .sitl import sitl
 
     record = sitl(args.scenario, args.controller, address=args.address, out=args.out, duration=args.duration,
-                  signing_key_file=args.signing_key, mode=args.mode, json_path=args.json, stream=sys.stderr)
+                  signing_key_file=args.signing_key, mode=args.mode, json_path=args.json, stream=sys.stderr,
+                  gains_file=args.gains)
     return 0 if record["complete"] else 1
 
 
@@ -314,6 +316,8 @@ def build_parser():
     p.add_argument("--no-sitl", action="store_true", help="leave out the SITL loop over loopback UDP")
     p.add_argument("--campaign-runs", type=_whole(0, 100_000), default=1000,
                    help="runs of the campaign rows (0 leaves them out)")
+    p.add_argument("--no-controllers", action="store_true",
+                   help="leave out the controller rows (each controller's loop, a tuning trial)")
     p.set_defaults(func=_cmd_bench)
 
     p = command("campaign", help="a Monte Carlo campaign: many seeded runs on Dask, rows as Parquet, "
@@ -395,6 +399,8 @@ def build_parser():
     p = command("sitl", help="a scenario's controller here, the vehicle behind MAVLink (lockstep or real time)")
     p.add_argument("--scenario", choices=sorted(SCENARIOS), default="line", help="the paper's reference trajectory")
     p.add_argument("--controller", choices=sorted(CONTROLLERS), default="anitsmc", help="the control law")
+    p.add_argument("--gains", metavar="FILE", default=None,
+                   help="the best.toml of auvtrack tune for this controller (default: its default gains)")
     p.add_argument("--address", type=_address, help="udpout:HOST:PORT of a running endpoint (default: start one)")
     p.add_argument("--duration", type=_duration, default=None, help="simulated seconds (default: the scenario's)")
     p.add_argument("--signing-key", help="file with the MAVLink 2 signing key (the endpoint must have the same; "
