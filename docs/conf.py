@@ -131,6 +131,8 @@ API_PAGES = [
     ("auvtrack.links", "links", "The MAVLink link block."),
     ("auvtrack.experiments", "experiments", "Scenarios as data, a run and its metrics, campaigns."),
     ("auvtrack.experiments.campaign", "experiments.campaign", "Monte Carlo campaigns."),
+    ("auvtrack.experiments.benchmark", "experiments.benchmark",
+     "The controller benchmark: gain spaces, tuning, the paired leaderboard."),
 ]
 
 

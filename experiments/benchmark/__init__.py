@@ -1,6 +1,6 @@
-"""The controller benchmark: tuning on a campaign of training draws (:mod:`.tuning`) in each
-controller's gain space (:mod:`auvtrack.experiments.gain_space`), and the paired leaderboard on
-held-out draws (:mod:`.suite`, with the statistics of :mod:`.stats`).
+"""The controller benchmark: tuning on a campaign of training draws (``tuning``) in each
+controller's gain space (``auvtrack.experiments.gain_space``), and the paired leaderboard on
+held-out draws (``suite``, with the statistics of ``stats``).
 """
 
 from ..gain_space import GAIN_SPACES, GainParameter, check_point, default_point, gains_at, load_best, read_best

@@ -2,7 +2,7 @@
 
 A :class:`TunableCase` is a campaign case (:class:`~auvtrack.experiments.campaign.cases.Case`:
 one scenario and one controller, its compiled loop loaded once per process) whose gains are a
-point of the controller's gain space (:mod:`auvtrack.experiments.gain_space`); changing the point changes the
+point of the controller's gain space (``auvtrack.experiments.gain_space``); changing the point changes the
 kernel parameters handed to the same compiled loop, never the loop. Draw ``d`` of a case is the
 campaign's draw ``d`` of its factors, the same for every controller of the spec: the
 comparison is paired.
@@ -75,7 +75,7 @@ class Cost:
             raise ValueError(f"cost.saturation_share: a share in [0, 1] (got {v!r})")
 
     def of(self, row):
-        """The cost of a run's row (:func:`run_metrics` and its ``status``)."""
+        """The cost of a run's row (``run_metrics`` and its ``status``)."""
         if row.get("status") != "ok" or not row["sat_share"] <= self.saturation_share:
             return float(self.penalty)
         value = row["itae_m_s2"] + self.thrust_variation_weight * row["thrust_tv_N_per_s"]

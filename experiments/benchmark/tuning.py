@@ -24,7 +24,7 @@ A spec (TOML) names the training scenarios, the draws and their factors (as a ca
     "model.mass" = {dist = "uniform", low = 0.8, high = 1.2}
 
 Trial ``k`` flies every training draw of every scenario at a point the TPE sampler proposes in
-the controller's gain space (:mod:`auvtrack.experiments.gain_space`); its value is the mean cost
+the controller's gain space (``auvtrack.experiments.gain_space``); its value is the mean cost
 over them. The first
 trial of a new study is the default point. The study lives in ``DIR/study.db`` (Optuna's RDB
 storage): running again continues it up to the asked number of trials. ``DIR/best.toml`` holds
