@@ -6,15 +6,18 @@ interrupted halfway (a full disk, Ctrl-C) must not leave half a file where a goo
 :func:`write_atomic` writes a temporary file in the same folder and renames it over the
 target, which POSIX makes atomic. The file gets the permissions an ordinary ``open(path, "w")``
 would give it (``0o666`` less the user's umask), not a temporary file's private ``0o600``.
+:func:`print_table` is the small command that reads such a file back and prints a table of it.
 """
 
+import argparse
 import json
 import os
 import secrets
+import sys
 import tempfile
 from pathlib import Path
 
-__all__ = ["check_writable", "read_records", "write_atomic", "write_json"]
+__all__ = ["check_writable", "read_records", "write_atomic", "write_json", "print_table"]
 
 
 def check_writable(path):
@@ -82,3 +85,41 @@ def write_atomic(path, text):
 def write_json(path, obj):
     """:func:`write_atomic` of ``obj`` as indented JSON."""
     write_atomic(path, json.dumps(obj, indent=2))
+
+
+def print_table(argv, prog, description, default, what, load, render, flags=()):
+    """A command that prints a table formatted from a results file (``python -m ...``).
+
+    Parameters
+    ----------
+    argv : list of str or None
+        The arguments (None: the command line's).
+    prog, description : str
+        The command's name and its one-line description.
+    default, what : str
+        The file's default path and what it is (its help).
+    load : callable
+        ``load(path)``: the file's contents, ``FileNotFoundError`` naming the command that
+        writes it when it is missing.
+    render : callable
+        ``render(contents, args) -> str``.
+    flags : sequence of (str, str)
+        Boolean options (flag, help) that ``render`` reads from ``args``.
+
+    Returns
+    -------
+    int
+        The exit status: 0, or 1 with a message when the file is missing.
+    """
+    parser = argparse.ArgumentParser(prog=prog, description=description)
+    parser.add_argument("path", nargs="?", default=default, help=f"{what} (default: %(default)s)")
+    for flag, text in flags:
+        parser.add_argument(flag, action="store_true", help=text)
+    args = parser.parse_args(argv)
+    try:
+        contents = load(args.path)
+    except FileNotFoundError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    print(render(contents, args))
+    return 0

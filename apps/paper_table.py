@@ -9,10 +9,10 @@ prints the README's table (the paper's four runs); a test flies the four runs an
 the README holds exactly this table.
 """
 
-import argparse
 import json
-import sys
 from pathlib import Path
+
+from .outputs import print_table
 
 __all__ = ["PAPER_COLUMNS", "load_records", "paper_table", "extension_table", "variants_table", "main"]
 
@@ -177,19 +177,11 @@ def main(argv=None):
     int
         The exit status: 0, or 1 with a message when the file is missing.
     """
-    parser = argparse.ArgumentParser(prog="python -m auvtrack.apps.paper_table",
-                                     description="Print the reproduction's summary table from metrics.json.")
-    parser.add_argument("metrics", nargs="?", default="results/metrics.json",
-                        help="the metrics.json auvtrack reproduce wrote (default: %(default)s)")
-    parser.add_argument("--extensions", action="store_true", help="the runs beyond the paper instead")
-    args = parser.parse_args(argv)
-    try:
-        records = load_records(args.metrics)
-    except FileNotFoundError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
-    print(extension_table(records) if args.extensions else paper_table(records))
-    return 0
+    return print_table(argv, "python -m auvtrack.apps.paper_table",
+                       "Print the reproduction's summary table from metrics.json.", "results/metrics.json",
+                       "the metrics.json auvtrack reproduce wrote", load_records,
+                       lambda records, args: extension_table(records) if args.extensions else paper_table(records),
+                       flags=[("--extensions", "the runs beyond the paper instead")])
 
 
 if __name__ == "__main__":
