@@ -55,6 +55,8 @@ def controller_bench(duration=100.0, repeats=5, workers=None, trial_controller="
         Processes flying the tuning trial (default: one per core).
     trial_controller : str
         The controller of the timed tuning trial.
+    stream : file
+        Where the rows are printed.
 
     Returns
     -------
@@ -63,6 +65,9 @@ def controller_bench(duration=100.0, repeats=5, workers=None, trial_controller="
         ``ratio_to_anitsmc``, ``compiled``) and ``trial`` (``median_wall_s``, ``walls_s``,
         ``draws``, ``workers``, ``controller``).
     """
+    if trial_controller not in CONTROLLERS:
+        raise ValueError(f"trial_controller: unknown controller {trial_controller!r}; choose one of "
+                         f"{sorted(CONTROLLERS)}")
     Ts = get_scenario("line").Ts
     t = np.arange(0.0, duration + Ts / 2, Ts)
     print(f"  controllers: each on the line, {duration:g} s at {1 / Ts:g} Hz, compiled, median of {repeats} ...",
@@ -101,8 +106,11 @@ def controller_bench(duration=100.0, repeats=5, workers=None, trial_controller="
           f"(target <= {STEP_RATIO_TARGET:g}) |", file=stream)
     print("|---|---|---|---|", file=stream)
     for name, row in steps.items():
-        mark = "" if row["ratio_to_anitsmc"] <= STEP_RATIO_TARGET else " (missed)"
-        how = "" if row["compiled"] else " (fused: no kernel)"
+        if not (row["compiled"] and steps["anitsmc"]["compiled"]):
+            mark = " (not comparable: one of the two ran fused, without numba or a kernel)"
+        else:
+            mark = "" if row["ratio_to_anitsmc"] <= STEP_RATIO_TARGET else " (missed)"
+        how = "" if row["compiled"] else " (fused)"
         print(f"| {name}{how} | {row['median_wall_s']:.3g} | {row['us_per_step']:.2f} | "
               f"{row['ratio_to_anitsmc']:.2f}{mark} |", file=stream)
     mark = "met" if med <= TRIAL_TARGET_S else "missed"

@@ -100,7 +100,7 @@ def print_table(argv, prog, description, default, what, load, render, flags=()):
         The file's default path and what it is (its help).
     load : callable
         ``load(path)``: the file's contents, ``FileNotFoundError`` naming the command that
-        writes it when it is missing.
+        writes it when it is missing, ``ValueError`` when it cannot be read.
     render : callable
         ``render(contents, args) -> str``.
     flags : sequence of (str, str)
@@ -109,7 +109,7 @@ def print_table(argv, prog, description, default, what, load, render, flags=()):
     Returns
     -------
     int
-        The exit status: 0, or 1 with a message when the file is missing.
+        The exit status: 0, or 1 with a message when the file is missing or unreadable.
     """
     parser = argparse.ArgumentParser(prog=prog, description=description)
     parser.add_argument("path", nargs="?", default=default, help=f"{what} (default: %(default)s)")
@@ -118,7 +118,7 @@ def print_table(argv, prog, description, default, what, load, render, flags=()):
     args = parser.parse_args(argv)
     try:
         contents = load(args.path)
-    except FileNotFoundError as exc:
+    except (FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     print(render(contents, args))

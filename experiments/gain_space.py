@@ -84,12 +84,30 @@ def _space(controller):
 
 
 def default_point(controller):
-    """The point of ``controller``'s space at its default gains: ``{parameter: value}``."""
+    """The point of ``controller``'s space at its default gains: ``{parameter: value}``.
+
+    Parameters
+    ----------
+    controller : str
+        A key of :data:`GAIN_SPACES`.
+    """
     return {p.name: p.default for p in _space(controller)}
 
 
 def check_point(controller, point):
     """``point`` completed with the defaults and checked against the space's bounds.
+
+    Parameters
+    ----------
+    controller : str
+        A key of :data:`GAIN_SPACES`.
+    point : dict
+        ``{parameter: value}``; parameters left out take their default.
+
+    Returns
+    -------
+    dict
+        Every parameter of the space, as floats.
 
     Raises
     ------
@@ -158,7 +176,13 @@ def gains_at(controller, point, vehicle_nominal, base_gains=None):
 
 
 def read_best(path):
-    """``best.toml`` (or the folder holding it) as a dict, checked (``ValueError`` naming the field)."""
+    """``best.toml`` (or the folder holding it) as a dict, checked (``ValueError`` naming the field).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file, or the folder holding it (``auvtrack tune --out``).
+    """
     path = Path(path)
     if path.is_dir():
         path = path / "best.toml"
@@ -171,6 +195,9 @@ def read_best(path):
     for key in ("controller", "point"):
         if key not in data:
             raise ValueError(f"{path}: field '{key}' is missing (a best.toml of auvtrack tune)")
+    if not (isinstance(data["controller"], str) and data["controller"] in GAIN_SPACES):
+        raise ValueError(f"{path}: field 'controller': unknown controller {data['controller']!r}; choose one of "
+                         f"{sorted(GAIN_SPACES)}")
     if not isinstance(data["point"], dict):
         raise ValueError(f"{path}: field 'point' must be a table of the controller's gain parameters")
     try:
@@ -186,6 +213,7 @@ def load_best(path, scenario=None):
     Parameters
     ----------
     path : str or Path
+        The file, or the folder holding it.
     scenario : str, optional
         The gains of the best point for this scenario's nominal model (and, for ANITSMC and
         APISM, its gains); None: the scenario the file's gains were written for.

@@ -18,6 +18,7 @@ from scipy.stats import spearmanr
 
 from auvtrack.apps.cli import main
 from auvtrack.experiments import compute_metrics, run
+from auvtrack.experiments.benchmark import default_point, gains_at
 from auvtrack.experiments.campaign import CampaignSpec, Factor, draw_factors, example_spec, execution, parse_spec, rerun
 from auvtrack.experiments.campaign import run as run_campaign
 from auvtrack.experiments.campaign.cases import case_for
@@ -344,16 +345,13 @@ BASELINES = CampaignSpec(runs=4, seed=3, name="baselines", scenarios=("line",), 
 
 
 def test_a_baseline_flies_in_a_campaign_as_experiments_run_flies_it(tmp_path):
-    from auvtrack.experiments.benchmark import gains_at
-
     table = run_campaign(BASELINES, tmp_path, workers=1, progress=False, keep_series=False)
     assert (table["status"] == "ok").all(), table["message"].tolist()
     for i in range(BASELINES.runs):
         scenario, controller, draw = BASELINES.case_of(i)
         case = case_for(BASELINES, scenario, controller)
         values = draw_factors(BASELINES.factors, BASELINES.seed, draw)
-        gains = None if controller == "pid" else gains_at("smc", BASELINES.tuned["smc"], case.nominal,
-                                                          case.base.gains)
+        gains = gains_at(controller, BASELINES.tuned.get(controller, {}), case.nominal, case.base.gains)
         ref = compute_metrics(run(case.scenario_for(values), controller, nominal=case.nominal_for(values),
                                   gains=gains, method="fused"))
         row = table[table["run"] == i].iloc[0]
@@ -367,25 +365,36 @@ def test_a_tuned_best_toml_is_read_into_the_spec_and_round_trips(tmp_path):
     spec = parse_spec({"runs": 2, "controllers": ["anitsmc", "pid"], "tuned": {"pid": str(best)}})
     assert spec.tuned == {"pid": {"bandwidth": 1.3, "Kd_scale": 1.0, "Ki_scale": 0.5}}    # completed
     assert parse_spec(spec.to_toml()) == spec                  # the point, not the path: self-contained
-    from auvtrack.experiments.benchmark import gains_at
-
     case = case_for(spec, "line", "pid")
     want = gains_at("pid", {"bandwidth": 1.3, "Ki_scale": 0.5}, case.nominal, case.base.gains)
     assert all(np.array_equal(a, b) for a, b in zip(case.gains, want, strict=True))
-    assert case_for(parse_spec({"runs": 2, "controllers": ["pid"]}), "line", "pid").gains is None   # its defaults
+
+    # a baseline without [tuned] flies its default point: the gains designed on the scenario's
+    # nominal model, whatever a draw's model error (the benchmark's default entry flies the same)
+    spec = parse_spec({"runs": 2, "controllers": ["pid"],
+                       "factors": {"model.mass": {"dist": "uniform", "low": 0.8, "high": 1.2}}})
+    plain = case_for(spec, "line", "pid")
+    at_default = gains_at("pid", default_point("pid"), plain.nominal, plain.base.gains)
+    assert all(np.array_equal(a, b) for a, b in zip(plain.gains, at_default, strict=True))
+    assert all(np.array_equal(a, b) for a, b in zip(plain.build(plain.scenario_for({"model.mass": 0.8}),
+                                                                {"model.mass": 0.8}).controller.parameters["gains"],
+                                                     at_default, strict=True))
 
 
 @pytest.mark.parametrize("tuned, gains, match", [
-    (None, {"pid": {"K1": 2.0}}, r"field 'gains.pid': Gains fields are \['anitsmc', 'apism'\]'s; .*\[tuned\] pid"),
+    (None, {"pid": {"K1": 2.0}}, r"field 'gains.pid': Gains fields apply to anitsmc and apism only; .*\[tuned\] pid"),
     ({"pid": {"bandwidth": 30.0}}, None, r"field 'tuned.pid': .*bandwidth = 30"),
     ({"pid": {"gain": 1.0}}, None, r"field 'tuned.pid': .*gain"),
     ({"smc": {"bandwidth": 1.0}}, None, r"field 'tuned.smc': not one of the campaign's controllers"),
     ({"pid": "SMC_BEST"}, None, r"field 'tuned.pid': .* holds gains tuned for smc, not pid"),
     ({"pid": "MISSING"}, None, r"field 'tuned.pid': .*cannot read it"),
+    ({"pid": "LISTED"}, None, r"field 'tuned.pid': .*field 'controller': unknown controller \['pid'\]"),
 ])
 def test_a_bad_tuned_point_is_refused_naming_its_field(tmp_path, tuned, gains, match):
     (tmp_path / "smc.toml").write_text('controller = "smc"\n[point]\nbandwidth = 1.0\n')
-    paths = {"SMC_BEST": str(tmp_path / "smc.toml"), "MISSING": str(tmp_path / "nothing.toml")}
+    (tmp_path / "listed.toml").write_text('controller = ["pid"]\n[point]\nbandwidth = 1.0\n')
+    paths = {"SMC_BEST": str(tmp_path / "smc.toml"), "MISSING": str(tmp_path / "nothing.toml"),
+             "LISTED": str(tmp_path / "listed.toml")}
     data = {"runs": 2, "controllers": ["anitsmc", "pid"]}
     if tuned is not None:
         data["tuned"] = {c: paths.get(v, v) if isinstance(v, str) else v for c, v in tuned.items()}

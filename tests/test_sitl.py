@@ -1,7 +1,7 @@
 """Software-in-the-loop over real UDP sockets on loopback (ephemeral ports, closed in teardown)."""
 
+import io
 import json
-import os
 import select
 import socket
 import time
@@ -18,7 +18,8 @@ import auvtrack
 from auvtrack.apps.cli import main
 from auvtrack.apps.sitl import check_duration, sitl_record, start_endpoint, stop_endpoint
 from auvtrack.apps.sitl import sitl as run_sitl
-from auvtrack.experiments import run, runs
+from auvtrack.experiments import compute_metrics, run, runs
+from auvtrack.experiments.benchmark import load_best
 from auvtrack.hil.modes import FLIGHT_MODES
 from auvtrack.links import LinkError, MavlinkLink
 from auvtrack.links.frames import FrameCheck, enable_signing, pack
@@ -410,13 +411,10 @@ def _best_toml(path, controller, point):
 
 
 def test_sitl_flies_a_tuned_best_toml_as_the_in_process_run_does(endpoint, tmp_path):
-    from auvtrack.experiments import compute_metrics
-    from auvtrack.experiments.benchmark import load_best
-
     best = _best_toml(tmp_path / "best.toml", "pid", {"bandwidth": 1.7, "Kd_scale": 0.8})
     ep = endpoint()
     record = run_sitl("line", "pid", address=ep.address, out=tmp_path, duration=12.0, gains_file=best,
-                      stream=open(os.devnull, "w"))
+                      stream=io.StringIO())
     assert record["complete"] and record["gains_file"] == str(best)
     tuned = compute_metrics(run("line", "pid", duration=12.0, gains=load_best(best), method="fused"))
     default = compute_metrics(run("line", "pid", duration=12.0, method="fused"))

@@ -57,6 +57,11 @@ def suite_specs(scenarios, controllers, runs, seed=DEFAULT_SEED, duration=None, 
 def find_tuned(folder):
     """The tuned points in a folder: ``{controller: point}`` from its ``best.toml`` and its
     sub-folders' (``ValueError`` when there is none, or two for one controller).
+
+    Parameters
+    ----------
+    folder : str or Path
+        ``DIR`` of ``auvtrack tune --out DIR`` or of ``--out DIR/NAME`` for several.
     """
     folder = Path(folder)
     own = [folder / "best.toml"] if (folder / "best.toml").exists() else []
@@ -189,6 +194,15 @@ def leaderboard(rows, reference=REFERENCE, resamples=4000):
     differences of cost) and its bootstrap 95% interval ``diff_ci`` (None for the reference,
     or without it).
 
+    Parameters
+    ----------
+    rows : list of dict
+        :func:`benchmark`'s ``rows``.
+    reference : str
+        The controller the others are compared with.
+    resamples : int
+        Bootstrap resamples of each interval.
+
     Returns
     -------
     dict
@@ -237,7 +251,17 @@ def _num(x):
 
 
 def leaderboard_markdown(board, settings=None, wall_s=None):
-    """``leaderboard.md``: per scenario, the ranking table and the metrics' p50 / p95."""
+    """``leaderboard.md``: per scenario, the ranking table and the metrics' p50 / p95.
+
+    Parameters
+    ----------
+    board : dict
+        :func:`leaderboard`'s.
+    settings : dict, optional
+        The benchmark's settings: with them, the page states the draws and the cost.
+    wall_s : float, optional
+        The benchmark's wall time (s).
+    """
     lines = ["# Controller benchmark", ""]
     if settings is not None:
         c = settings["cost"]

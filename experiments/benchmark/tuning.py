@@ -105,6 +105,11 @@ class TuneSpec:
 def parse_tune_spec(data):
     """A :class:`TuneSpec` from TOML text or its parsed dict.
 
+    Parameters
+    ----------
+    data : str or dict
+        TOML text (the module docstring's), or the dict it parses to.
+
     Raises
     ------
     ValueError
@@ -161,7 +166,13 @@ def parse_tune_spec(data):
 
 
 def load_tune_spec(path):
-    """A :class:`TuneSpec` from a TOML file (``ValueError`` naming the file and the field)."""
+    """A :class:`TuneSpec` from a TOML file (``ValueError`` naming the file and the field).
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+    """
     try:
         text = Path(path).read_text(encoding="utf-8")
     except OSError as exc:

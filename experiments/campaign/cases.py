@@ -99,14 +99,14 @@ class Case:
             self.loop = compiled_loop(reference.system, Plan(reference.system, direct=True))
 
     def _gains(self, spec, base, controller):
-        """The controller's gains: the scenario's with the spec's ``gains`` (the paper's
-        controllers), at the spec's ``tuned`` point, or None (a baseline's defaults).
+        """The controller's gains, designed once on the scenario's nominal model (a draw's model
+        error reaches the controller's model, not its gains): the scenario's with the spec's
+        ``gains`` (the paper's controllers), or the spec's ``tuned`` point of the controller's
+        gain space (a baseline without one: its default point).
         """
-        if controller in spec.tuned:
-            return gains_at(controller, spec.tuned[controller], self.nominal, base.gains)
-        if controller in PAPER_CONTROLLERS:
+        if controller in PAPER_CONTROLLERS and controller not in spec.tuned:
             return dataclasses.replace(base.gains, **spec.gains.get(controller, {}))
-        return None
+        return gains_at(controller, spec.tuned.get(controller, {}), self.nominal, base.gains)
 
     def scenario_for(self, values):
         """The run's :class:`~auvtrack.experiments.Scenario`: the case's with the factor values."""

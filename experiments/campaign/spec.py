@@ -64,7 +64,8 @@ class CampaignSpec:
         ``{controller: point}``: the controller flies at this point of its gain space
         (``auvtrack.experiments.benchmark.GAIN_SPACES``), for each scenario's model. In TOML a
         point is a table (``pid = {bandwidth = 1.5}``) or the path of a ``best.toml`` of
-        ``auvtrack tune`` for that controller, read when the spec is parsed.
+        ``auvtrack tune`` for that controller (relative to the working folder), read when the
+        spec is parsed: the spec then holds the point.
     duration, dt : float or None
         Run length and controller sample time (s); None: the scenario's. Each scenario's run
         has ``duration / dt`` steps, ``MIN_STEPS`` (10) .. ``MAX_STEPS`` (a million).
@@ -315,9 +316,9 @@ def _validate(spec):
         if controller not in spec.controllers:
             _fail(f"gains.{controller}", f"not one of the campaign's controllers {list(spec.controllers)}")
         if controller not in PAPER_CONTROLLERS:
-            _fail(f"gains.{controller}", f"Gains fields are {sorted(PAPER_CONTROLLERS)}'s; give {controller} a point "
-                                         f"of its gain space instead: [tuned] {controller} = {{bandwidth = 1.5}} or "
-                                         f"the path of its best.toml")
+            _fail(f"gains.{controller}", f"Gains fields apply to {' and '.join(sorted(PAPER_CONTROLLERS))} only; give "
+                                         f"{controller} a point of its gain space instead: [tuned] {controller} = "
+                                         f"{{bandwidth = 1.5}}, or the path of its best.toml")
         if not isinstance(overrides, dict):
             _fail(f"gains.{controller}", f"a table of Gains fields {list(_GAIN_FIELDS)}")
         bad = sorted(set(overrides) - set(_GAIN_FIELDS))
@@ -335,7 +336,8 @@ def _validate(spec):
         if controller in spec.gains:
             _fail(f"tuned.{controller}", f"{controller} has [gains] too: give one of the two")
         if not isinstance(point, dict):
-            _fail(f"tuned.{controller}", f"a table of its gain space's parameters or a best.toml path (got {point!r})")
+            _fail(f"tuned.{controller}", f"a table of its gain space's parameters (got {point!r}; a best.toml path "
+                                         "is read by parse_spec and load_spec, and in a TOML spec)")
         try:
             check_point(controller, point)
         except ValueError as exc:
