@@ -25,10 +25,10 @@ A spec (TOML) names the training scenarios, the draws and their factors (as a ca
 
 Trial ``k`` flies every training draw of every scenario at a point the TPE sampler proposes in
 the controller's gain space (``auvtrack.experiments.gain_space``); its value is the mean cost
-over them. The first
-trial of a new study is the default point. The study lives in ``DIR/study.db`` (Optuna's RDB
-storage): running again continues it up to the asked number of trials. ``DIR/best.toml`` holds
-the best point, its gains and its cost on the held-out draws against the defaults'.
+over them. The first trial of a new study is the default point. The study lives in
+``DIR/study.db`` (Optuna's RDB storage): running again continues it up to the asked number of
+trials. ``DIR/best.toml`` holds the best point, its gains and its cost on the held-out draws
+against the defaults'; ``auvtrack.experiments.gain_space.load_best`` reads it back.
 """
 
 import dataclasses
@@ -46,12 +46,12 @@ from ...blocks import CONTROLLERS, Gains
 from ...plant import load_vehicle
 from ..campaign import parse_spec as parse_campaign_spec
 from ..campaign.spec import _toml_value
-from ..gain_space import GAIN_SPACES, check_point, default_point, gains_at, load_best
+from ..gain_space import GAIN_SPACES, check_point, default_point, gains_at
 from ..runs import ALLOCATIONS
 from ..scenarios import get_scenario
 from .flights import Cost, Pool, split
 
-__all__ = ["TuneSpec", "parse_tune_spec", "load_tune_spec", "tune", "load_best", "example_tune_spec"]
+__all__ = ["TuneSpec", "parse_tune_spec", "load_tune_spec", "tune", "example_tune_spec"]
 
 _CAMPAIGN_KEYS = ("scenarios", "duration", "dt", "allocation", "factors", "success_band", "success_by")
 
