@@ -43,10 +43,10 @@ def test_from_function():
         reference.from_function(3)
 
 
-def test_waypoints_are_c2_and_pass_through_the_points():
+def test_spline_is_c2_and_pass_through_the_points():
     times = [0, 10, 25, 40]
     pts = np.array([[0, 0, 1, 0, 0, 0], [2, 1, 2, 0, 0.1, 0.5], [3, 4, 2.5, 0, 0, 1.5], [5, 5, 3, 0, 0, 3.5]], float)
-    ref = reference.waypoints(times, pts)
+    ref = reference.spline(times, pts)
     traj = ref.parameters["trajectory"]
     for tk, p in zip(times, pts, strict=True):
         np.testing.assert_allclose(traj(tk)[0], p, atol=1e-12)
@@ -63,9 +63,9 @@ def test_waypoints_are_c2_and_pass_through_the_points():
     ([0, 1], np.zeros((2, 5)), "shape"),
     ([0, 1], np.full((2, 6), np.nan), "finite"),
 ])
-def test_waypoints_bad_input(times, pts, match):
+def test_spline_bad_input(times, pts, match):
     with pytest.raises(ValueError, match=match):
-        reference.waypoints(times, pts)
+        reference.spline(times, pts)
 
 
 def test_reference_wrong_shape_is_reported():

@@ -1,10 +1,12 @@
 """Reference trajectories as source blocks: ``eta_d``, ``eta_d_dot``, ``eta_d_ddot`` with
 analytic derivatives.
 
-Each factory returns a :class:`~auvtrack.core.Block` with no inputs and outputs
+Each factory but :func:`waypoints` returns a :class:`~auvtrack.core.Block` with no inputs and outputs
 ``eta_d[0..5]``, ``eta_d_dot[0..5]``, ``eta_d_ddot[0..5]``; the trajectory itself, a function
 ``t -> ndarray (3, 6)`` (rows: value, first and second derivative), is
-``block.parameters["trajectory"]``.
+``block.parameters["trajectory"]``. :func:`waypoints` is the waypoint guidance
+(:mod:`auvtrack.blocks.guidance.waypoint_guidance`): a sampled block that reads the vehicle's
+pose and flies the waypoints one after the other within speed and acceleration limits.
 """
 
 from typing import NamedTuple
@@ -15,8 +17,9 @@ from scipy.interpolate import CubicSpline
 from ...core.block import Block, BlockKernel
 from ...core.jit import njit
 from ...core.signals import check_finite, signal_labels
+from .waypoint_guidance import waypoint_guidance as waypoints
 
-__all__ = ["line", "helix", "from_function", "waypoints", "line_trajectory", "helix_trajectory",
+__all__ = ["line", "helix", "from_function", "spline", "waypoints", "line_trajectory", "helix_trajectory",
            "reference_block", "OUTPUTS"]
 
 OUTPUTS = signal_labels("eta_d", 6) + signal_labels("eta_d_dot", 6) + signal_labels("eta_d_ddot", 6)
@@ -191,8 +194,9 @@ def from_function(func, dt=0, name="reference"):
     return reference_block(lambda t: np.vstack(func(t)), dt=dt, name=name)
 
 
-def waypoints(times, points, dt=0, name="reference"):
-    """A C2-smooth reference through waypoints: a clamped cubic spline per coordinate.
+def spline(times, points, dt=0, name="reference"):
+    """A C2-smooth reference through poses at given times: a clamped cubic spline per coordinate
+    (:func:`waypoints` is the guidance that flies waypoints at a speed instead).
 
     The vehicle starts and ends at rest (zero first derivative at both ends); the spline is
     twice continuously differentiable in between, and the reference holds the last waypoint
@@ -210,9 +214,9 @@ def waypoints(times, points, dt=0, name="reference"):
     times = np.asarray(times, dtype=float)
     points = np.asarray(points, dtype=float)
     if times.ndim != 1 or times.size < 2 or np.any(np.diff(times) <= 0) or not np.all(np.isfinite(times)):
-        raise ValueError("waypoints: times must be at least 2 finite, strictly increasing numbers")
+        raise ValueError("spline: times must be at least 2 finite, strictly increasing numbers")
     if points.shape != (times.size, 6) or not np.all(np.isfinite(points)):
-        raise ValueError(f"waypoints: points must be finite with shape ({times.size}, 6) (got {points.shape})")
+        raise ValueError(f"spline: points must be finite with shape ({times.size}, 6) (got {points.shape})")
     spline = CubicSpline(times, points, axis=0, bc_type="clamped")
     d1, d2 = spline.derivative(1), spline.derivative(2)
     t0, t1 = times[0], times[-1]
