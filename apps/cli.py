@@ -251,7 +251,24 @@ def _cmd_serve(args):
     return serve(args.vehicle, mode=args.mode, bind=args.bind, port=args.port, dt=args.dt, eta0=args.eta0,
                  disturbance=args.disturbance, signing_key_file=args.signing_key, publish_hz=args.publish_rate,
                  command_timeout=args.command_timeout, session_timeout=args.session_timeout, outs=args.out,
-                 origin=args.origin, surface=args.surface, out=sys.stdout, err=sys.stderr)
+                 origin=args.origin, surface=args.surface, autopilot=args.autopilot,
+                 gains=_autopilot_gains(args), out=sys.stdout, err=sys.stderr)
+
+
+def _autopilot_gains(args):
+    """The autopilot's gains from --gains (a best.toml of auvtrack tune), on the served vehicle's model."""
+    if args.gains is None:
+        return None
+    if args.autopilot is None:
+        raise ValueError("--gains needs --autopilot CONTROLLER (the gains are the autopilot's)")
+    from ..experiments.gain_space import gains_at, read_best
+    from ..plant import load_vehicle
+
+    best = read_best(args.gains)
+    if best["controller"] != args.autopilot:
+        raise ValueError(f"--gains {args.gains}: tuned for {best['controller']}, not the autopilot's "
+                         f"{args.autopilot}; give --autopilot {best['controller']} or another file")
+    return gains_at(args.autopilot, best["point"], load_vehicle(args.vehicle))
 
 
 def _cmd_sitl(args):
@@ -394,6 +411,11 @@ def build_parser():
                         f"{','.join(f'{v:g}' for v in DEFAULT_ORIGIN)})")
     p.add_argument("--surface", action=argparse.BooleanOptionalAction, default=True,
                    help="buoyancy fades above z = 0 (default); --no-surface: the paper's deep water")
+    p.add_argument("--autopilot", choices=sorted(CONTROLLERS), default=None, metavar="CONTROLLER",
+                   help="fly AUTO (missions), HOLD (station keeping) and RTL onboard with this controller "
+                        f"({', '.join(sorted(CONTROLLERS))}; needs --mode realtime; default: no autopilot)")
+    p.add_argument("--gains", metavar="FILE", default=None,
+                   help="the autopilot's gains: a best.toml of auvtrack tune (default: the controller's own)")
     p.set_defaults(func=_cmd_serve)
 
     p = command("sitl", help="a scenario's controller here, the vehicle behind MAVLink (lockstep or real time)")

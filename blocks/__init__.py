@@ -21,7 +21,7 @@ from .control.gains import Gains
 from .control.pid import PIDGains, pid
 from .control.sliding_mode import ControlLaw, anitsmc, apism, controller_state0, spow
 from .control.super_twisting import SuperTwistingGains, super_twisting
-from .diagram import LOGGED_SIGNALS, closed_loop, initial_state, reading
+from .diagram import LOGGED_SIGNALS, closed_loop, initial_state, onboard, reading
 from .environment.disturbances import disturbance, no_disturbance, paper_disturbance
 from .environment.ocean_current import current
 from .guidance import reference
@@ -34,7 +34,7 @@ __all__ = [
     "allocator", "allocation_matrix", "saturate", "SATURATIONS",
     "disturbance", "paper_disturbance", "no_disturbance", "current",
     "reference", "Gains", "anitsmc", "apism", "ControlLaw", "CONTROLLERS", "controller_state0", "spow",
-    "closed_loop", "initial_state", "reading", "LOGGED_SIGNALS",
+    "closed_loop", "onboard", "initial_state", "reading", "LOGGED_SIGNALS",
     "sensors", "SensorGroup", "SensorFault", "DEFAULT_SUITE", "estimator", "estimator_counters", "measurement_hold",
     "ESTIMATORS",
     "imu", "ins_estimator", "InertialFilter",

@@ -14,11 +14,11 @@ from .environment.disturbances import no_disturbance, paper_disturbance
 from .environment.ocean_current import current as current_block
 from .navigation.estimators import measurement_hold
 
-__all__ = ["closed_loop", "initial_state", "reading", "LOGGED_SIGNALS"]
+__all__ = ["closed_loop", "onboard", "initial_state", "reading", "LOGGED_SIGNALS"]
 
 #: Signals the closed loop exposes as outputs, where a block produces them.
 LOGGED_SIGNALS = ("eta", "nu", "eta_d", "eta_d_dot", "tau_c", "u", "tau", "tau_d", "v_c", "health",
-                  "eta_m", "nu_m", "eta_hat", "nu_hat")
+                  "eta_m", "nu_m", "eta_hat", "nu_hat", "waypoint")
 
 
 def reading(block, renames):
@@ -64,7 +64,9 @@ def closed_loop(vehicle, controller, reference, dt=0, *, disturbance=paper_distu
         Inputs ``eta, nu, eta_d, eta_d_dot, eta_d_ddot``; output ``tau_c`` (e.g.
         :func:`~auvtrack.anitsmc`).
     reference : control.NonlinearIOSystem
-        Outputs ``eta_d, eta_d_dot, eta_d_ddot`` (see :mod:`auvtrack.reference`).
+        Outputs ``eta_d, eta_d_dot, eta_d_ddot`` (see :mod:`auvtrack.reference`); a guidance
+        block that reads ``eta`` (:func:`~auvtrack.reference.waypoints`) reads what the
+        controller reads (``eta_hat`` with an estimator).
     dt : float, optional
         0: continuous diagram; ``Ts``: every block sampled at ``Ts`` (a digital controller
         with zero-order hold, RK4 plant). All given blocks must share this ``dt``.
@@ -124,6 +126,8 @@ def closed_loop(vehicle, controller, reference, dt=0, *, disturbance=paper_distu
     if sensors is not None:
         feedback = estimator if estimator is not None else measurement_hold(dt=dt)
         blocks[1] = reading(controller, {"eta": "eta_hat", "nu": "nu_hat"})
+        if "eta[0]" in reference.input_labels:         # guidance flies on the estimate too
+            blocks[0] = reading(reference, {"eta": "eta_hat"})
         blocks.extend([sensors, feedback])
     blocks.extend(extra)
     for b in blocks:
@@ -142,6 +146,47 @@ def closed_loop(vehicle, controller, reference, dt=0, *, disturbance=paper_distu
     outlist = [s for s in LOGGED_SIGNALS if s in produced]
     outputs = [lab for s in outlist for lab in produced[s]]
     return ct.interconnect(blocks, inplist=[], outlist=outlist, outputs=outputs, name=name)
+
+
+def onboard(vehicle, controller, guidance, dt, *, allocator=None, name="autopilot"):
+    """The autopilot a vehicle carries: Fig. 2 without the vehicle (guidance, controller,
+    allocation), with the vehicle's pose and velocity as its inputs.
+
+    The same blocks as :func:`closed_loop` wires, so a mission flown by this diagram on a vehicle
+    and by :func:`closed_loop` in process gives the same commands to the bit
+    (:mod:`auvtrack.hil.autopilot` flies it onboard).
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle (its allocation matrix and thruster limits).
+    controller : control.NonlinearIOSystem
+        A tracking controller (inputs ``eta, nu, eta_d, eta_d_dot, eta_d_ddot``; output ``tau_c``).
+    guidance : control.NonlinearIOSystem
+        Outputs ``eta_d, eta_d_dot, eta_d_ddot`` (e.g. :func:`~auvtrack.reference.waypoints`).
+    dt : float
+        The sample time (s) every block shares.
+    allocator : control.NonlinearIOSystem, optional
+        Default :func:`~auvtrack.allocator` for ``vehicle``.
+    name : str, optional
+
+    Returns
+    -------
+    control.InterconnectedSystem
+        Inputs ``eta[0..5], nu[0..5]``; outputs ``u`` (one per thruster, N) and the guidance's
+        ``eta_d``.
+    """
+    if allocator is None:
+        allocator = allocator_block(vehicle, dt=dt)
+    blocks = [guidance, controller, allocator]
+    for b in blocks:
+        if b.dt != dt:
+            raise ValueError(f"onboard: block '{b.name}' has dt = {b.dt}, the autopilot's dt = {dt}: build every "
+                             "block with the same dt")
+    inputs = [f"eta[{i}]" for i in range(6)] + [f"nu[{i}]" for i in range(6)]
+    outputs = list(allocator.output_labels) + [f"eta_d[{i}]" for i in range(6)]
+    return ct.interconnect(blocks, inplist=inputs, inputs=inputs, outlist=outputs, outputs=outputs, name=name,
+                           check_unused=False)
 
 
 def initial_state(loop, vehicle_state=None, t0=0.0, **block_states):

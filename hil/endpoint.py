@@ -82,11 +82,13 @@ from ..links.messages import (
 )
 from ..plant.disturbances import DISTURBANCES, paper_disturbance
 from ..plant.propulsion import thrust_wrench
-from ..plant.quaternion import quaternion_state, quaternion_step
+from ..plant.quaternion import euler_state, quaternion_state, quaternion_step
 from ..plant.surface import equivalent_radius
-from . import ground
+from . import ground, mission_service
+from .autopilot import station
 from .flat_earth import DEFAULT_ORIGIN
-from .modes import PilotMap, heartbeat_modes
+from .mission import Mission
+from .modes import AUTOPILOT_MODES, PilotMap, heartbeat_modes
 from .parameters import ParameterTable
 from .peers import PeerTable
 from .servable import check_servable
@@ -163,6 +165,10 @@ class VehicleEndpoint:
         ``(lat_deg, lon_deg, alt_m)`` of the NED origin (:mod:`auvtrack.hil.flat_earth`).
     surface : bool, optional
         Buoyancy fades above ``z = 0`` (:mod:`auvtrack.plant.surface`); False: deep water.
+    autopilot : Autopilot, optional
+        The onboard autopilot (:class:`~auvtrack.hil.autopilot.Autopilot`), which flies AUTO,
+        HOLD and RTL in real time on the vehicle's true state; None: no autopilot (AUTO and RTL
+        are refused, HOLD is zero thrust).
 
     Raises
     ------
@@ -174,7 +180,7 @@ class VehicleEndpoint:
     def __init__(self, vehicle, dt, eta0=(0.0,) * 6, nu0=(0.0,) * 6, mode="lockstep", bind=("127.0.0.1", 0),
                  disturbance=paper_disturbance, substeps=1, signing_key=None, controller_sysid=CONTROLLER_SYSID,
                  publish_hz=None, command_timeout=0.5, session_timeout=5.0, log=None, out=(),
-                 origin=DEFAULT_ORIGIN, surface=True):
+                 origin=DEFAULT_ORIGIN, surface=True, autopilot=None):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES} (got {mode!r})")
         self.dt = _positive_finite("dt", dt)
@@ -197,6 +203,7 @@ class VehicleEndpoint:
                                  "diverged); start the vehicle nearer the origin")
         self.x0 = quaternion_state(x12)          # [p, q, nu]
         self.x = self.x0.copy()
+        self.psi0 = self.psi = float(x12[5])     # the yaw, unwrapped (the quaternion plant block's too)
         self.k = 0
         self.disturbance = disturbance
         self.disturbance_enabled, self.disturbance_scale = True, 1.0
@@ -210,6 +217,15 @@ class VehicleEndpoint:
         self.pilot_u = np.zeros(vehicle.n_thrusters)    # ... and the pilot's (MANUAL), N
         self.flight_mode = "EXTERNAL"
         self.failsafe = None                            # why thrust was cut, while it is
+        if autopilot is not None and (autopilot.vehicle is not vehicle or autopilot.dt != self.dt):
+            raise ValueError("autopilot: build it for the endpoint's vehicle and dt (Autopilot(vehicle, dt, ...))")
+        self.autopilot = autopilot
+        self._retarget = False                          # the autopilot's target changes at the next step
+        self.mission = Mission()                        # the stored mission (hil.mission)
+        self.upload = None                              # the upload in progress
+        self.mission_current = 0                        # the item flown or to fly next
+        self.mission_complete = False
+        self.launch = self.x0[:3].copy()                # where RTL returns: the position at arming (m, NED)
         self.charge_used_as = 0.0                       # the battery display's (A s)
         self.version = _version()
         self.log = log or (lambda text: None)
@@ -259,6 +275,11 @@ class VehicleEndpoint:
         """Whether a session runs (thrust is applied only then)."""
         return self.session is not None
 
+    @property
+    def eta_nu(self):
+        """The vehicle's true ``[eta, nu]`` (12,), its yaw unwrapped as the quaternion plant block's."""
+        return euler_state(self.x, self.psi)
+
     def _step(self, x, u, t):
         v = self.vehicle
         tau = thrust_wrench(v.B, u, v.u_min, v.u_max)                      # the thrusters block's own
@@ -276,12 +297,13 @@ class VehicleEndpoint:
             self._diverged(now)
             return False
         self.x = x
+        self.psi = float(euler_state(x, self.psi)[5])
         self.k += 1
         self.charge_used_as += battery_current(u, self.armed) * self.dt
         return True
 
     def _reset(self):
-        self.x, self.k = self.x0.copy(), 0
+        self.x, self.k, self.psi = self.x0.copy(), 0, self.psi0
         self.u = np.zeros_like(self.u)
         self.command_u = np.zeros_like(self.u)
         self._last_command_wall = None
@@ -301,7 +323,9 @@ class VehicleEndpoint:
         that reads "zero thrust" finds it so.
         """
         failsafe = None
-        if not self.armed or self.flight_mode == "HOLD":
+        if self.armed and self.autopilot is not None and self.flight_mode in AUTOPILOT_MODES:
+            self.u = self._autopilot_thrust()
+        elif not self.armed or self.flight_mode == "HOLD":
             self.u = np.zeros_like(self.u)
         else:
             last, source = ((self._last_command_wall, self.command_u) if self.flight_mode == "EXTERNAL"
@@ -324,6 +348,80 @@ class VehicleEndpoint:
         self.failsafe = text
         self.announce(text or "failsafe cleared", mavlink.MAV_SEVERITY_WARNING if text else mavlink.MAV_SEVERITY_NOTICE)
 
+    # -- the autopilot and the mission ---------------------------------------------------------
+
+    def _autopilot_thrust(self):
+        """The autopilot's thrust for this step (engaging it, or changing its target, first)."""
+        ap, state = self.autopilot, self.eta_nu
+        eta, nu = state[:6], state[6:]
+        if self._retarget or not ap.engaged:
+            ap.engage(self._target(eta), eta, nu, fresh=not ap.engaged)
+            self._retarget = False
+        u, before, after = ap.step(self.t, eta, nu)
+        if after != before and self.flight_mode == "AUTO":
+            self._reached(before, after)
+        return u
+
+    def _target(self, eta):
+        """What the mode flies: the mission from its current item, the launch point, a station."""
+        ap = self.autopilot
+        if self.flight_mode == "AUTO":
+            target = self.mission.waypoints(self.origin, self.launch, self.mission_current, ap.settings["speed"],
+                                            ap.settings["radius"])
+            if target is not None:
+                self.mission_current, self.mission_complete = int(target["item"][0]), False
+                return target
+        if self.flight_mode == "RTL":
+            r = ap.settings["radius"]
+            x, y, z = self.launch
+            return {"points": np.array([[x, y, z], [x, y, 0.0]]), "yaw": np.full(2, np.nan), "radius": np.full(2, r),
+                    "hold": np.zeros(2), "speed": np.full(2, ap.settings["speed"]), "item": np.array([-1, -1])}
+        return station(eta, ap.settings["radius"])
+
+    def _reached(self, before, after):
+        """Waypoints ``before..after-1`` of the mission reached: a MISSION_ITEM_REACHED for each
+        item whose last waypoint was (and for the DO items after it), the next item current."""
+        items = self.autopilot.target["item"]
+        n = len(items)
+        for w in range(before, min(after, n)):
+            if w + 1 < n and items[w + 1] == items[w]:
+                continue                                    # the first of an item's two (RTL)
+            for seq in range(int(items[w]), int(items[w + 1]) if w + 1 < n else len(self.mission)):
+                for peer in self.peers:
+                    self.send(self.mav.mission_item_reached_encode(seq), peer)
+                self.log(f"mission item {seq} reached at t = {self.t:.3f} s")
+        if after >= n:
+            self.mission_complete = True
+            self.announce("mission complete; holding the last waypoint", mavlink.MAV_SEVERITY_INFO)
+        else:
+            self.mission_current = int(items[after])
+
+    def store_mission(self, mission, peer):
+        """Keep an accepted mission (``peer`` uploaded or cleared it); the current item is its first."""
+        self.mission, self.mission_current, self.mission_complete = mission, 0, False
+        self.log(f"mission of {len(mission)} items stored, from {peer[0][0]}:{peer[0][1]}")
+        if self.flight_mode == "AUTO":
+            self._retarget = True
+
+    def set_mission_current(self, seq):
+        """Fly item ``seq`` next."""
+        self.mission_current, self.mission_complete = int(seq), False
+        if self.flight_mode == "AUTO":
+            self._retarget = True
+
+    def mode_refusal(self, mode):
+        """Why ``mode`` cannot be entered now (None: it can)."""
+        if mode in ("AUTO", "RTL"):
+            if self.autopilot is None:
+                return f"{mode} needs the onboard autopilot (auvtrack serve --autopilot CONTROLLER)"
+            if self.mode == "lockstep":
+                return f"{mode} needs a real-time vehicle (--mode realtime)"
+        if mode == "AUTO" and not len(self.mission):
+            return "AUTO needs a mission: upload one first"
+        if mode == "MANUAL" and self.mode == "lockstep":
+            return "MANUAL needs a real-time vehicle (--mode realtime)"
+        return None
+
     def set_flight_mode(self, mode, peer=None):
         """Switch to ``mode`` (a key of :data:`~auvtrack.hil.modes.FLIGHT_MODES`), as ``peer``
         asked (None: the endpoint itself), and say so.
@@ -332,6 +430,9 @@ class VehicleEndpoint:
             self.settings_set_by["MODE"] = peer
         if mode != self.flight_mode:
             self.flight_mode, self._mode_wall = mode, time.monotonic()
+            self._retarget = True
+            if self.autopilot is not None and mode not in AUTOPILOT_MODES:
+                self.autopilot.disengage()
             self.announce(f"mode {mode}", mavlink.MAV_SEVERITY_INFO)
 
     # -- sessions ---------------------------------------------------------------------------
@@ -358,6 +459,9 @@ class VehicleEndpoint:
             self._reset()
         self.start_settings(peer)
         self.session = Session(peer, now, now)
+        self.launch = self.x[:3].copy()
+        if self.autopilot is not None:
+            self.autopilot.disengage()
         self.sessions["started"] += 1
         self.announce(f"session {self.sessions['started']} started, t = {self.t:.3f} s", mavlink.MAV_SEVERITY_INFO,
                       f" by {peer[0][0]}:{peer[0][1]} (system {peer[1]}, component {peer[2]})")
@@ -367,12 +471,15 @@ class VehicleEndpoint:
             return
         self.session = None
         self.u = np.zeros_like(self.u)
+        if self.autopilot is not None:
+            self.autopilot.disengage()
         self._set_failsafe(None)
         self.sessions["ended"][why] = self.sessions["ended"].get(why, 0) + 1
         self.announce(f"session {self.sessions['started']} ended ({why})"[:50], mavlink.MAV_SEVERITY_INFO,
                       f" at t = {self.t:.3f} s")
 
     def _expire(self, now):
+        mission_service.tick(self, now)
         if self.session is not None and now - self.session.last_wall > self.session_timeout:
             self._end_session(f"silent for {self.session_timeout:g} s", now)
         self.peers.expire(now, keep=None if self.session is None else self.session.peer[0])

@@ -25,7 +25,10 @@ command                                     result
 ``MAV_CMD_SET_MESSAGE_INTERVAL`` (511)      a stream's rate for this peer (-1 off, 0 default)
 ``MAV_CMD_REQUEST_MESSAGE`` (512)           the message, once
 ``MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES``  ``AUTOPILOT_VERSION``
-``MAV_CMD_GET_HOME_POSITION`` (410)         ``HOME_POSITION``
+``MAV_CMD_GET_HOME_POSITION`` (410)         ``HOME_POSITION`` (the launch point)
+``MAV_CMD_MISSION_START`` (300)             AUTO from item param1 (as the session peer, or
+                                            anyone's while the vehicle is free)
+``MAV_CMD_DO_SET_MISSION_CURRENT`` (224)    the item flown next (param1)
 anything else                               ``MAV_RESULT_UNSUPPORTED``
 =========================================== ===========================================
 
@@ -34,9 +37,7 @@ field's range where a whole number is meant) gets ``MAV_RESULT_DENIED`` and a ST
 names the parameter. Stream rates are at most
 :data:`~auvtrack.hil.telemetry.MAX_RATE_HZ` (50 Hz), however asked.
 
-No mission protocol: a download (``MISSION_REQUEST_LIST``) gets an empty mission, an upload
-(``MISSION_COUNT``) ``MAV_MISSION_UNSUPPORTED``, so a ground station is told at once. No file
-system: every MAVLink FTP request (``FILE_TRANSFER_PROTOCOL``) gets the protocol's NAK with
+The mission protocol is :mod:`auvtrack.hil.mission_service`'s. No file system: every MAVLink FTP request (``FILE_TRANSFER_PROTOCOL``) gets the protocol's NAK with
 ``ERR_UnknownCommand``, so a ground station falls back at once (MAVProxy to
 ``PARAM_REQUEST_LIST`` for the parameters) instead of retrying until it times out;
 ``AUTOPILOT_VERSION`` does not advertise ``MAV_PROTOCOL_CAPABILITY_FTP``.
@@ -49,6 +50,7 @@ import time
 import numpy as np
 
 from ..links.messages import VEHICLE_SYSID, mavlink
+from . import mission_service
 from .modes import mode_from_request
 from .parameters import Parameter
 from .telemetry import DATA_STREAM_GROUPS, DEFAULT_RATES_HZ, MAX_RATE_HZ, message_name
@@ -132,7 +134,31 @@ def _command(ep, msg, peer, now):
         ep.ack(addr, cmd, _CMD.MAV_RESULT_ACCEPTED)
         ep.send_named(name, addr)
         return "answered"
+    if cmd in (_CMD.MAV_CMD_MISSION_START, _CMD.MAV_CMD_DO_SET_MISSION_CURRENT):
+        return _mission_command(ep, peer, cmd, p, now)
     ep.ack(addr, cmd, _CMD.MAV_RESULT_UNSUPPORTED)
+    return "acked"
+
+
+def _mission_command(ep, peer, cmd, p, now):
+    addr = peer[0]
+    if ep.armed and not ep.is_session_peer(peer):
+        ep.tell(addr, ep.busy_text(), now)
+        ep.ack(addr, cmd, _CMD.MAV_RESULT_DENIED)
+        return ep.reject("not_session_peer")
+    first = 0 if cmd == _CMD.MAV_CMD_MISSION_START and p[0] in (0.0, -1.0) else _whole(p[0], 0, len(ep.mission) - 1)
+    if first is None:
+        return _refuse(ep, addr, cmd, now, f"mission: no item {p[0]:g} (the mission has {len(ep.mission)})")
+    if cmd == _CMD.MAV_CMD_DO_SET_MISSION_CURRENT:
+        ep.set_mission_current(first)
+        ep.ack(addr, cmd, _CMD.MAV_RESULT_ACCEPTED)
+        return "acked"
+    refusal = ep.mode_refusal("AUTO")
+    if refusal is not None:
+        return _refuse(ep, addr, cmd, now, refusal)
+    ep.set_mission_current(first)
+    ep.set_flight_mode("AUTO", peer)
+    ep.ack(addr, cmd, _CMD.MAV_RESULT_ACCEPTED)
     return "acked"
 
 
@@ -146,8 +172,9 @@ def _set_mode(ep, peer, base_mode, custom_mode, sub_mode, now):
     if mode is None:
         ep.tell(addr, f"unknown mode {int(custom_mode)}; see the README's table", now, mavlink.MAV_SEVERITY_WARNING)
         return _CMD.MAV_RESULT_DENIED
-    if mode == "MANUAL" and ep.mode == "lockstep":
-        ep.tell(addr, "MANUAL needs a real-time vehicle (--mode realtime)", now, mavlink.MAV_SEVERITY_WARNING)
+    refusal = ep.mode_refusal(mode)
+    if refusal is not None:
+        ep.tell(addr, refusal, now, mavlink.MAV_SEVERITY_WARNING)
         return _CMD.MAV_RESULT_DENIED
     ep.set_flight_mode(mode, peer)
     return _CMD.MAV_RESULT_ACCEPTED
@@ -250,23 +277,6 @@ def _timesync(ep, msg, peer, now):
     return "answered"
 
 
-def _mission_request_list(ep, msg, peer, now):
-    # no mission protocol: an empty mission, so a ground station's download ends at once
-    if not _for_me(msg):
-        return ep.reject("target")
-    ep.send(ep.mav.mission_count_encode(peer[1], peer[2], 0, getattr(msg, "mission_type", 0)), peer[0])
-    return "answered"
-
-
-def _mission_count(ep, msg, peer, now):
-    # an upload: refused at once, instead of a ground station's retries
-    if not _for_me(msg):
-        return ep.reject("target")
-    ep.send(ep.mav.mission_ack_encode(peer[1], peer[2], mavlink.MAV_MISSION_UNSUPPORTED,
-                                      getattr(msg, "mission_type", 0)), peer[0])
-    return "answered"
-
-
 #: MAVLink FTP (the payload of FILE_TRANSFER_PROTOCOL): its header, and the NAK's opcode and error.
 _FTP_HEADER = struct.Struct("<HBBBBBBI")      # seq, session, opcode, size, req_opcode, burst_complete, padding, offset
 _FTP_NAK, _FTP_ERR_UNKNOWN_COMMAND = 129, 7
@@ -290,8 +300,7 @@ HANDLERS = {"COMMAND_LONG": _command, "COMMAND_INT": _command, "SET_MODE": _set_
             "MANUAL_CONTROL": _manual_control, "RC_CHANNELS_OVERRIDE": _rc_override,
             "REQUEST_DATA_STREAM": _request_data_stream, "PARAM_REQUEST_LIST": _param_request_list,
             "PARAM_REQUEST_READ": _param_request_read, "PARAM_SET": _param_set, "PING": _ping,
-            "TIMESYNC": _timesync, "MISSION_REQUEST_LIST": _mission_request_list, "MISSION_COUNT": _mission_count,
-            "FILE_TRANSFER_PROTOCOL": _file_transfer}
+            "TIMESYNC": _timesync, "FILE_TRANSFER_PROTOCOL": _file_transfer, **mission_service.HANDLERS}
 
 
 def _rate_parameter(ep, name, messages, doc):

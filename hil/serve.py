@@ -8,6 +8,7 @@ import traceback
 from ..links.messages import load_signing_key
 from ..plant import load_vehicle
 from ..plant.disturbances import DISTURBANCES
+from .autopilot import Autopilot
 from .endpoint import VehicleEndpoint
 from .flat_earth import DEFAULT_ORIGIN
 
@@ -16,8 +17,12 @@ __all__ = ["serve"]
 
 def serve(vehicle, mode="lockstep", bind="127.0.0.1", port=0, dt=0.01, eta0=(0.0,) * 6, disturbance="paper",
           signing_key_file=None, publish_hz=None, command_timeout=0.5, session_timeout=5.0, outs=(),
-          origin=DEFAULT_ORIGIN, surface=True, out=sys.stdout, err=sys.stderr):
+          origin=DEFAULT_ORIGIN, surface=True, autopilot=None, gains=None, out=sys.stdout, err=sys.stderr):
     """Run an endpoint in this process.
+
+    ``autopilot`` names the controller of the onboard autopilot (a key of
+    :data:`~auvtrack.CONTROLLERS`; None: none), ``gains`` its gains (None: its defaults for the
+    vehicle).
 
     Prints ``listening on HOST:PORT`` first (``port=0`` picks a free port), session events to
     ``err``, and a JSON summary when stopped by SIGINT/SIGTERM. Returns 0.
@@ -30,15 +35,17 @@ def serve(vehicle, mode="lockstep", bind="127.0.0.1", port=0, dt=0.01, eta0=(0.0
     if disturbance not in DISTURBANCES:
         raise ValueError(f"--disturbance must be one of {sorted(DISTURBANCES)} (got {disturbance!r})")
     key = load_signing_key(signing_key_file) if signing_key_file else None
+    v = load_vehicle(vehicle)
+    pilot = None if autopilot is None else Autopilot(v, dt, autopilot, gains=gains)
 
     def log(text):
         print(f"auvtrack serve: {text}", file=err, flush=True)
 
     try:
-        ep = VehicleEndpoint(load_vehicle(vehicle), dt, eta0=eta0, mode=mode, bind=(bind, port),
+        ep = VehicleEndpoint(v, dt, eta0=eta0, mode=mode, bind=(bind, port),
                              disturbance=DISTURBANCES[disturbance], signing_key=key, publish_hz=publish_hz,
                              command_timeout=command_timeout, session_timeout=session_timeout, log=log, out=outs,
-                             origin=origin, surface=surface)
+                             origin=origin, surface=surface, autopilot=pilot)
     except ValueError as exc:
         if str(exc).startswith("eta0"):
             raise ValueError(f"--{exc}") from None          # the option's name, as the user typed it
@@ -50,6 +57,8 @@ def serve(vehicle, mode="lockstep", bind="127.0.0.1", port=0, dt=0.01, eta0=(0.0
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     streams = "".join(f", streaming to udp:{h}:{p}" for h, p in outs)
+    if pilot is not None:
+        streams += f", autopilot {autopilot}"
     print(f"listening on {bind}:{ep.port} ({mode}, dt = {dt} s, vehicle {vehicle}"
           f"{', signed' if key else ''}{streams})", file=out, flush=True)
     try:
@@ -64,3 +73,4 @@ def serve(vehicle, mode="lockstep", bind="127.0.0.1", port=0, dt=0.01, eta0=(0.0
             signal.signal(s, h)
     print("stopped: " + json.dumps(summary), file=out, flush=True)
     return 0
+

@@ -32,7 +32,7 @@ from .flat_earth import ned_to_geodetic
 
 __all__ = ["build", "message_name", "Streams", "battery_current", "saturate", "DEFAULT_RATES_HZ",
            "CONTROLLER_RATES_HZ", "DATA_STREAM_GROUPS", "SUPPORTED", "SENSORS", "HEALTHY_ABSENT", "BATTERY_CAPACITY_AH",
-           "MAX_RATE_HZ"]
+           "MAX_RATE_HZ", "servo_pwm"]
 
 _NAN_COV = [float("nan")] + [0.0] * 20
 _P_ATM_HPA = 1013.25
@@ -60,13 +60,17 @@ HEALTHY_ABSENT = mavlink.MAV_SYS_STATUS_GEOFENCE
 #: A ground station's streams, as ArduSub's defaults (Hz of vehicle time).
 DEFAULT_RATES_HZ = {"SYS_STATUS": 1.0, "BATTERY_STATUS": 1.0, "ATTITUDE": 10.0, "ATTITUDE_QUATERNION": 10.0,
                     "GLOBAL_POSITION_INT": 5.0, "LOCAL_POSITION_NED": 5.0, "VFR_HUD": 4.0, "SCALED_PRESSURE2": 5.0,
-                    "ODOMETRY": 10.0, "GPS_RAW_INT": 2.0, "HOME_POSITION": 0.5, "GPS_GLOBAL_ORIGIN": 0.5}
+                    "ODOMETRY": 10.0, "GPS_RAW_INT": 2.0, "HOME_POSITION": 0.5, "GPS_GLOBAL_ORIGIN": 0.5,
+                    "MISSION_CURRENT": 1.0, "NAV_CONTROLLER_OUTPUT": 2.0, "POSITION_TARGET_LOCAL_NED": 2.0,
+                    "SERVO_OUTPUT_RAW": 2.0}
 #: The link's: ODOMETRY only (in lockstep it comes as the answer to each command instead).
 CONTROLLER_RATES_HZ = {}
 #: REQUEST_DATA_STREAM's groups (MAV_DATA_STREAM_*), as ArduPilot maps them.
 DATA_STREAM_GROUPS = {
     mavlink.MAV_DATA_STREAM_RAW_SENSORS: ("SCALED_PRESSURE2",),
-    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: ("SYS_STATUS", "BATTERY_STATUS", "GPS_RAW_INT"),
+    mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: ("SYS_STATUS", "BATTERY_STATUS", "GPS_RAW_INT", "MISSION_CURRENT",
+                                              "NAV_CONTROLLER_OUTPUT"),
+    mavlink.MAV_DATA_STREAM_RC_CHANNELS: ("SERVO_OUTPUT_RAW",),
     mavlink.MAV_DATA_STREAM_POSITION: ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"),
     mavlink.MAV_DATA_STREAM_EXTRA1: ("ATTITUDE", "ATTITUDE_QUATERNION"),
     mavlink.MAV_DATA_STREAM_EXTRA2: ("VFR_HUD",),
@@ -193,7 +197,62 @@ def _battery_status(ep, mav):
 
 
 def _home(ep, mav):
-    return mav.home_position_encode(*_geodetic(ep, (0.0, 0.0, 0.0)), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)
+    x, y, z = (float(v) for v in ep.launch)                  # the launch point: where RTL returns
+    return mav.home_position_encode(*_geodetic(ep, (x, y, z)), x, y, z, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)
+
+
+def _mission_current(ep, mav):
+    n = len(ep.mission)
+    state = (mavlink.MISSION_STATE_NO_MISSION if n == 0 else mavlink.MISSION_STATE_COMPLETE if ep.mission_complete
+             else mavlink.MISSION_STATE_ACTIVE if ep.flight_mode == "AUTO" and ep.armed
+             else mavlink.MISSION_STATE_NOT_STARTED)
+    return mav.mission_current_encode(min(ep.mission_current, max(n - 1, 0)), n, state)
+
+
+def _target(ep):
+    """The autopilot's reference: ``(position, velocity, yaw, yaw rate)``, or None when it does not fly."""
+    ap = ep.autopilot
+    if ap is None or not ap.engaged:
+        return None
+    r = ap.reference
+    return r[0:3], r[3:6], float(r[9]), float(r[10])
+
+
+def _nav_controller_output(ep, mav):
+    p, _, _, euler, _ = _state(ep)
+    ap, target = ep.autopilot, _target(ep)
+    if target is None:
+        return mav.nav_controller_output_encode(*(math.degrees(a) for a in euler[:2]), _heading_cdeg(euler[2]) // 100,
+                                                0, 0, 0.0, 0.0, 0.0)
+    goal = ap.target["points"][min(int(ap.reference[13]), len(ap.target["points"]) - 1)]
+    d = np.asarray(goal) - p
+    bearing = int(round(math.degrees(math.atan2(d[1], d[0])))) % 360
+    return mav.nav_controller_output_encode(0.0, 0.0, _heading_cdeg(target[2]) // 100, bearing,
+                                            saturate(float(np.linalg.norm(d)), "uint16", 65535),
+                                            float(p[2] - goal[2]), 0.0, 0.0)
+
+
+def _position_target(ep, mav):
+    target = _target(ep)
+    if target is None:           # nothing targeted: every field ignored
+        return mav.position_target_local_ned_encode(_ms(ep.t), mavlink.MAV_FRAME_LOCAL_NED, 0xFFF, *[0.0] * 11)
+    pos, vel, yaw, rate = target
+    return mav.position_target_local_ned_encode(_ms(ep.t), mavlink.MAV_FRAME_LOCAL_NED, 0b0000_0001_1100_0000,
+                                                *pos, *vel, 0.0, 0.0, 0.0, yaw, rate)
+
+
+def servo_pwm(u, u_min, u_max):
+    """Thrust (N) as ArduSub's motor outputs: 1500 us at rest, 1100..1900 us at the limits."""
+    u = np.asarray(u, float)
+    scale = np.where(u >= 0, np.where(u_max > 0, u / np.where(u_max > 0, u_max, 1.0), 0.0),
+                     np.where(u_min < 0, -u / np.where(u_min < 0, u_min, -1.0), 0.0))
+    return [int(round(1500 + 400 * min(max(float(v), -1.0), 1.0))) for v in scale]
+
+
+def _servo_output(ep, mav):
+    v = ep.vehicle
+    pwm = servo_pwm(ep.u, np.asarray(v.u_min, float), np.asarray(v.u_max, float))[:16]
+    return mav.servo_output_raw_encode(time_usec(ep.t) & 0xFFFFFFFF, 0, *(pwm + [0] * (16 - len(pwm))))
 
 
 def _origin(ep, mav):
@@ -202,7 +261,7 @@ def _origin(ep, mav):
 
 def _autopilot_version(ep, mav):
     caps = (mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
-            | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT)
+            | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT)
     major, minor, patch = _version_numbers(ep.version)
     sw = (major << 24) | (minor << 16) | (patch << 8) | 255                # 255: FIRMWARE_VERSION_TYPE_OFFICIAL
     return mav.autopilot_version_encode(caps, sw, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0)
@@ -218,7 +277,9 @@ _BUILDERS = {"ODOMETRY": _odometry, "ATTITUDE": _attitude, "ATTITUDE_QUATERNION"
              "LOCAL_POSITION_NED": _local_position, "GLOBAL_POSITION_INT": _global_position, "GPS_RAW_INT": _gps_raw,
              "VFR_HUD": _vfr_hud,
              "SCALED_PRESSURE2": _scaled_pressure, "SYS_STATUS": _sys_status, "BATTERY_STATUS": _battery_status,
-             "HOME_POSITION": _home, "GPS_GLOBAL_ORIGIN": _origin, "AUTOPILOT_VERSION": _autopilot_version}
+             "HOME_POSITION": _home, "GPS_GLOBAL_ORIGIN": _origin, "AUTOPILOT_VERSION": _autopilot_version,
+             "MISSION_CURRENT": _mission_current, "NAV_CONTROLLER_OUTPUT": _nav_controller_output,
+             "POSITION_TARGET_LOCAL_NED": _position_target, "SERVO_OUTPUT_RAW": _servo_output}
 #: The messages the vehicle can send on request or as a stream, by name -> message id.
 SUPPORTED = {name: getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in _BUILDERS}
 _BY_ID = {v: k for k, v in SUPPORTED.items()}

@@ -15,7 +15,7 @@ ALLOWED = {
     "blocks": {"core", "plant"},
     "links": {"core", "plant"},
     "sim": {"core"},
-    "hil": {"core", "plant", "links", "sim"},
+    "hil": {"core", "plant", "blocks", "links", "sim"},
     "experiments": {"core", "plant", "blocks", "sim", "links"},
     "apps": {"core", "plant", "blocks", "links", "sim", "hil", "experiments"},
 }

@@ -1,0 +1,149 @@
+"""The vehicle's onboard autopilot: the waypoint guidance, a tracking controller and the thrust
+allocation (:func:`auvtrack.blocks.onboard`), stepped once a physics step on the vehicle's
+navigation.
+
+The diagram is the one :func:`~auvtrack.closed_loop` wires in process around the same blocks,
+stepped the way ``simulate(method="fused")`` steps it (each block's compiled kernel, in the
+diagram's order: outputs, then updates), so a mission flown onboard gives, step for step, the
+thrust the same mission gives in process.
+
+What it flies changes with the flight mode (:mod:`auvtrack.hil.modes`): the mission's waypoints
+(AUTO), the pose where HOLD was entered, the launch point and then the surface (RTL), an
+offboard position setpoint. A new target keeps the reference where it is, moving as it was,
+and the controller's states as they were (:func:`~auvtrack.blocks.guidance.waypoint_guidance.retarget_state`):
+no jump in the commands. Engaged from a mode without the autopilot, it starts afresh at the
+vehicle's pose: the reference there at rest, the controller's states as its block starts them.
+"""
+
+import numpy as np
+
+from ..blocks import CONTROLLERS, onboard
+from ..blocks.guidance.waypoint_guidance import retarget_state, waypoint_guidance, waypoint_index
+from ..core.block import initial_state_of
+from ..sim.plan import Plan
+
+__all__ = ["Autopilot", "station", "GUIDANCE_DEFAULTS", "STATION_HOLD_S"]
+
+#: The guidance's settings unless the autopilot is told otherwise: speed (m/s), acceleration
+#: (m/s^2), acceptance radius (m), the reference model's natural frequency (rad/s), the yaw's
+#: rate (rad/s) and acceleration (rad/s^2) limits.
+GUIDANCE_DEFAULTS = {"speed": 0.5, "accel": 0.1, "radius": 0.5, "omega": 0.5, "yaw_rate": 0.3, "yaw_accel": 0.1}
+#: A station's hold time (s): never over.
+STATION_HOLD_S = 1e12
+
+
+class Autopilot:
+    """Guidance, controller and allocation for one vehicle.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The vehicle flown (its model is the controller's).
+    dt : float
+        The physics step (s), the autopilot's sample time.
+    controller : str, optional
+        A key of :data:`~auvtrack.CONTROLLERS`.
+    gains : optional
+        The controller's gains; None: its defaults for ``vehicle``.
+    guidance : dict, optional
+        Settings of :func:`~auvtrack.reference.waypoints` that replace :data:`GUIDANCE_DEFAULTS`.
+
+    Attributes
+    ----------
+    target : dict or None
+        What it flies: ``points``, ``yaw``, ``radius``, ``hold``, ``speed`` and ``item`` (the
+        mission item of each waypoint, -1 for a station), as :meth:`engage` took it.
+    """
+
+    def __init__(self, vehicle, dt, controller="anitsmc", gains=None, guidance=None):
+        if controller not in CONTROLLERS:
+            raise ValueError(f"autopilot: unknown controller {controller!r}; choose one of {sorted(CONTROLLERS)}")
+        unknown = sorted(set(guidance or {}) - set(GUIDANCE_DEFAULTS))
+        if unknown:
+            raise ValueError(f"autopilot: unknown guidance setting(s) {unknown}; use {sorted(GUIDANCE_DEFAULTS)}")
+        self.vehicle, self.dt, self.name = vehicle, float(dt), controller
+        self.settings = {**GUIDANCE_DEFAULTS, **(guidance or {})}
+        self.controller = CONTROLLERS[controller](vehicle, gains=gains, dt=self.dt)
+        self.target, self.plan, self.x = None, None, None
+        self._guidance_states = None
+        self.guidance_block(np.zeros((1, 3)))          # check the settings now, not at the first mission
+
+    def guidance_block(self, points, yaw=None, radius=None, hold=0.0, speed=None):
+        """The waypoint guidance for these waypoints with the autopilot's settings."""
+        s = self.settings
+        return waypoint_guidance(points, speed=s["speed"] if speed is None else speed, accel=s["accel"],
+                                 radius=s["radius"] if radius is None else radius, hold=hold, yaw=yaw, dt=self.dt,
+                                 omega=s["omega"], yaw_rate=s["yaw_rate"], yaw_accel=s["yaw_accel"])
+
+    @property
+    def engaged(self):
+        """Whether it has a target."""
+        return self.target is not None
+
+    def engage(self, target, eta, nu, fresh):
+        """Fly ``target`` from now on.
+
+        Parameters
+        ----------
+        target : dict
+            ``points`` (k, 3) NED (m), ``yaw`` (k,) rad (NaN: along the path), ``radius`` (k,) m,
+            ``hold`` (k,) s, ``speed`` (k,) m/s, ``item`` (k,) the mission item of each waypoint.
+        eta, nu : array_like, shape (6,)
+            The vehicle's pose and velocity as its navigation has them.
+        fresh : bool
+            Start afresh (the reference at ``eta`` at rest, the controller's states from its
+            block); False: go on from the states it has.
+        """
+        guidance = self.guidance_block(target["points"], target["yaw"], target["radius"], target["hold"],
+                                       target["speed"])
+        system = onboard(self.vehicle, self.controller, guidance, self.dt)
+        plan = Plan(system, direct=True)
+        if fresh or self.x is None:
+            state = np.concatenate((np.asarray(eta, float), np.asarray(nu, float)))
+            x = np.concatenate([initial_state_of(b, state, None) for b in system.syslist])
+        else:
+            x = self.x.copy()
+            g = plan.xs[0]
+            x[g] = retarget_state(x[g], 0)
+        self.target, self.plan, self.x = target, plan, x
+
+    def disengage(self):
+        """Stop flying (a mode without the autopilot)."""
+        self.target, self.plan = None, None
+
+    def step(self, t, eta, nu):
+        """The thrust (N, one per thruster) at vehicle time ``t`` (s), and the step's update.
+
+        Returns
+        -------
+        (ndarray, int, int)
+            The thrust, and the index of the waypoint flown to before and after the update.
+        """
+        plan = self.plan
+        sig = plan.outputs(t, self.x, np.concatenate((eta, nu)))
+        u = plan.system_outputs(sig)[:self.vehicle.n_thrusters]
+        before = waypoint_index(self.x[plan.xs[0]])
+        self.x = plan.advance(t, self.x)
+        return u, before, waypoint_index(self.x[plan.xs[0]])
+
+    @property
+    def reference(self):
+        """The guidance's state (:data:`~auvtrack.blocks.guidance.waypoint_guidance.GUIDANCE_STATES`)."""
+        return None if self.plan is None else self.x[self.plan.xs[0]]
+
+    def current_item(self):
+        """The mission item flown to (-1 at a station, None when disengaged)."""
+        if self.target is None:
+            return None
+        items = self.target["item"]
+        return int(items[min(waypoint_index(self.reference), len(items) - 1)])
+
+    def done(self):
+        """Whether every waypoint of the target is reached."""
+        return self.target is not None and waypoint_index(self.reference) >= len(self.target["item"])
+
+
+def station(eta, radius):
+    """A target that keeps station at ``eta`` (its position and yaw) for ever."""
+    return {"points": np.asarray(eta, float)[None, :3].copy(), "yaw": np.array([float(eta[5])]),
+            "radius": np.array([radius]), "hold": np.array([STATION_HOLD_S]), "speed": None, "item": np.array([-1])}

@@ -1,0 +1,170 @@
+"""The mission microservice's messages, as the vehicle answers them (the rules are
+:mod:`auvtrack.hil.mission`'s).
+
+Each handler is ``handler(endpoint, msg, peer, now) -> outcome`` as :mod:`auvtrack.hil.ground`'s.
+Anyone may download a mission and watch it flown. Uploading, clearing and setting the current
+item are the session peer's alone while a session runs, and anyone's while the vehicle is
+free (as the mode is): a refusal is a ``MISSION_ACK`` ``MAV_MISSION_DENIED`` and a STATUSTEXT
+that says why. One upload runs at a time; another station's ``MISSION_COUNT`` meanwhile is
+refused the same way.
+"""
+
+from ..links.messages import VEHICLE_SYSID, mavlink
+from .mission import MAX_ITEMS, RETRIES, Mission, MissionItem, Upload, check_item
+
+__all__ = ["HANDLERS", "tick"]
+
+_M = mavlink
+_MISSION = _M.MAV_MISSION_TYPE_MISSION
+
+
+def _for_me(msg):
+    return msg.target_system in (0, VEHICLE_SYSID) and msg.target_component in (0, _M.MAV_COMP_ID_AUTOPILOT1)
+
+
+def _ack(ep, peer, result):
+    ep.send(ep.mav.mission_ack_encode(peer[1], peer[2], result, _MISSION), peer[0])
+
+
+def _may_change(ep, peer, now, what):
+    """Whether ``peer`` may change the mission now; tells it why not."""
+    if ep.armed and not ep.is_session_peer(peer):
+        ep.tell(peer[0], f"{what} refused: {ep.busy_text()}", now)
+        return False
+    return True
+
+
+def _count(ep, msg, peer, now):
+    if not _for_me(msg):
+        return ep.reject("target")
+    if getattr(msg, "mission_type", 0) != _MISSION:
+        _ack(ep, peer, _M.MAV_MISSION_UNSUPPORTED)            # no fence, no rally points
+        return "answered"
+    if not _may_change(ep, peer, now, "mission upload"):
+        _ack(ep, peer, _M.MAV_MISSION_DENIED)
+        return ep.reject("not_session_peer")
+    if ep.upload is not None and ep.upload.peer != peer:
+        ep.tell(peer[0], "mission upload refused: another station is uploading", now)
+        _ack(ep, peer, _M.MAV_MISSION_DENIED)
+        return "answered"
+    if msg.count > MAX_ITEMS:
+        ep.tell(peer[0], f"mission refused: {msg.count} items, at most {MAX_ITEMS}", now)
+        _ack(ep, peer, _M.MAV_MISSION_NO_SPACE)
+        return "answered"
+    if msg.count == 0:
+        ep.store_mission(Mission(), peer)
+        _ack(ep, peer, _M.MAV_MISSION_ACCEPTED)
+        return "answered"
+    ep.upload = Upload(peer, msg.count, now)
+    _request(ep, ep.upload)
+    return "answered"
+
+
+def _request(ep, upload):
+    peer = upload.peer
+    ep.send(ep.mav.mission_request_int_encode(peer[1], peer[2], upload.next_seq, _MISSION), peer[0])
+
+
+def _item(ep, msg, peer, now):
+    if not _for_me(msg):
+        return ep.reject("target")
+    upload = ep.upload
+    if upload is None or upload.peer != peer or getattr(msg, "mission_type", 0) != _MISSION:
+        return ep.reject("no_upload")
+    if msg.seq != upload.next_seq:                    # not the item asked for: ignored, asked for again
+        _request(ep, upload)
+        upload.asked(now)
+        return ep.reject("sequence")
+    item = MissionItem.from_message(msg)
+    result, why = check_item(item, ep.origin)
+    if result != _M.MAV_MISSION_ACCEPTED:
+        ep.upload = None
+        ep.tell(peer[0], f"mission refused: {why}"[:50], now, _M.MAV_SEVERITY_WARNING)
+        ep.log(f"mission upload refused: {why}")
+        _ack(ep, peer, result)
+        return "answered"
+    upload.items.append(item)
+    upload.retries = 0
+    if upload.next_seq == upload.count:
+        ep.upload = None
+        ep.store_mission(Mission(tuple(upload.items)), peer)
+        _ack(ep, peer, _M.MAV_MISSION_ACCEPTED)
+        return "answered"
+    _request(ep, upload)
+    upload.asked(now)
+    return "answered"
+
+
+def tick(ep, now):
+    """Ask again for an overdue item, or give the upload up after :data:`RETRIES` times."""
+    upload = ep.upload
+    if upload is None or not upload.due(now):
+        return
+    if upload.retries >= RETRIES:
+        ep.upload = None
+        ep.log(f"mission upload given up: no item {upload.next_seq} after {RETRIES} requests")
+        _ack(ep, upload.peer, _M.MAV_MISSION_OPERATION_CANCELLED)
+        return
+    _request(ep, upload)
+    upload.asked(now, again=True)
+
+
+def _request_list(ep, msg, peer, now):
+    if not _for_me(msg):
+        return ep.reject("target")
+    count = len(ep.mission) if getattr(msg, "mission_type", 0) == _MISSION else 0
+    ep.send(ep.mav.mission_count_encode(peer[1], peer[2], count, getattr(msg, "mission_type", 0)), peer[0])
+    return "answered"
+
+
+def _request_item(ep, msg, peer, now):
+    if not _for_me(msg):
+        return ep.reject("target")
+    if getattr(msg, "mission_type", 0) != _MISSION or not 0 <= msg.seq < len(ep.mission):
+        _ack(ep, peer, _M.MAV_MISSION_INVALID_SEQUENCE)
+        return "answered"
+    item = ep.mission.items[msg.seq]
+    as_int = msg.get_type() == "MISSION_REQUEST_INT"
+    ep.send(item.encode(ep.mav, peer[1], peer[2], int(msg.seq == ep.mission_current), as_int), peer[0])
+    return "answered"
+
+
+def _ack_received(ep, msg, peer, now):
+    # a download's end, or a station's answer to our ack: nothing to do
+    if not _for_me(msg):
+        return ep.reject("target")
+    return "answered"
+
+
+def _clear_all(ep, msg, peer, now):
+    if not _for_me(msg):
+        return ep.reject("target")
+    if getattr(msg, "mission_type", 0) not in (_MISSION, _M.MAV_MISSION_TYPE_ALL):
+        _ack(ep, peer, _M.MAV_MISSION_UNSUPPORTED)
+        return "answered"
+    if not _may_change(ep, peer, now, "mission clear"):
+        _ack(ep, peer, _M.MAV_MISSION_DENIED)
+        return ep.reject("not_session_peer")
+    ep.store_mission(Mission(), peer)
+    _ack(ep, peer, _M.MAV_MISSION_ACCEPTED)
+    return "answered"
+
+
+def _set_current(ep, msg, peer, now):
+    if not (msg.target_system in (0, VEHICLE_SYSID)):
+        return ep.reject("target")
+    if not _may_change(ep, peer, now, "mission set current"):
+        return ep.reject("not_session_peer")
+    if not 0 <= msg.seq < len(ep.mission):
+        ep.tell(peer[0], f"no mission item {msg.seq} (the mission has {len(ep.mission)})", now)
+        return "answered"
+    ep.set_mission_current(msg.seq)
+    ep.send_named("MISSION_CURRENT", peer[0])
+    return "answered"
+
+
+#: Message type -> handler.
+HANDLERS = {"MISSION_COUNT": _count, "MISSION_ITEM_INT": _item, "MISSION_ITEM": _item,
+            "MISSION_REQUEST_LIST": _request_list, "MISSION_REQUEST_INT": _request_item,
+            "MISSION_REQUEST": _request_item, "MISSION_ACK": _ack_received, "MISSION_CLEAR_ALL": _clear_all,
+            "MISSION_SET_CURRENT": _set_current}

@@ -1,0 +1,264 @@
+"""The mission microservice and the onboard autopilot: upload, download, refusals, the protocol's
+retries, who may, and a mission flown onboard against the same waypoints flown in process."""
+
+import math
+
+import numpy as np
+import pytest
+
+import auvtrack
+from auvtrack.hil.autopilot import Autopilot
+from auvtrack.hil.endpoint import VehicleEndpoint
+from auvtrack.hil.flat_earth import ned_to_geodetic
+from auvtrack.hil.mission import ITEM_TIMEOUT_S, RETRIES
+from auvtrack.links.messages import mavlink as M
+
+from stations import Station
+
+DT = 0.05
+ETA0 = (0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
+POINTS = [(2.0, 0.0, 1.0), (2.0, 2.0, 2.0), (0.0, 2.0, 1.5)]
+
+
+@pytest.fixture
+def vehicle():
+    odin = auvtrack.load_vehicle("odin")
+    ep = VehicleEndpoint(odin, DT, eta0=ETA0, mode="realtime", surface=False, autopilot=Autopilot(odin, DT, "anitsmc"))
+    stations = []
+
+    def station(sysid=255):
+        s = Station(ep, sysid)
+        stations.append(s)
+        return s
+    yield ep, station
+    for s in stations:
+        s.close()
+    ep.close()
+
+
+def waypoint(mav, seq, north, east, depth, origin, radius=0.3, hold=0.0, yaw=math.nan,
+             frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, command=M.MAV_CMD_NAV_WAYPOINT):
+    lat, lon, _ = ned_to_geodetic(north, east, 0.0, origin)
+    return mav.mission_item_int_encode(1, 1, seq, frame, command, 0, 1, hold, radius, 0.0, yaw,
+                                       int(round(lat * 1e7)), int(round(lon * 1e7)), -depth)
+
+
+def upload(gs, items, now=0.0):
+    """Upload as a ground station does: COUNT, then each item asked for; the MISSION_ACK's type."""
+    gs.say(gs.mav.mission_count_encode(1, 1, len(items)), now)
+    for _ in items:
+        asked = gs.heard("MISSION_REQUEST_INT")
+        if not asked:
+            break
+        gs.say(items[asked[-1].seq], now)
+    acks = gs.heard("MISSION_ACK")
+    return acks[-1].type if acks else None
+
+
+def download(gs, now=0.0):
+    gs.say(gs.mav.mission_request_list_encode(1, 1), now)
+    (count,) = gs.heard("MISSION_COUNT")
+    out = []
+    for seq in range(count.count):
+        gs.say(gs.mav.mission_request_int_encode(1, 1, seq), now)
+        out.append(gs.heard("MISSION_ITEM_INT")[0])
+    gs.say(gs.mav.mission_ack_encode(1, 1, M.MAV_MISSION_ACCEPTED), now)
+    return out
+
+
+def _fields(msg):
+    return (msg.seq, msg.frame, msg.command, msg.param1, msg.param2, msg.param4, msg.x, msg.y, msg.z)
+
+
+def test_download_returns_what_was_uploaded(vehicle):
+    ep, station = vehicle
+    gs = station()
+    items = [waypoint(gs.mav, i, *p, ep.origin) for i, p in enumerate(POINTS)]
+    assert upload(gs, items) == M.MAV_MISSION_ACCEPTED
+    got = download(gs)
+    assert len(got) == 3
+    for a, b in zip(got, items, strict=True):                     # field by field (the yaw: NaN both)
+        np.testing.assert_array_equal(_fields(a), _fields(b))
+    gs.say(gs.mav.mission_clear_all_encode(1, 1), 0.0)
+    assert gs.heard("MISSION_ACK")[-1].type == M.MAV_MISSION_ACCEPTED and download(gs) == []
+
+
+@pytest.mark.parametrize("bad, result", [
+    ({"depth": -1.0}, M.MAV_MISSION_INVALID_PARAM7),                       # a positive altitude
+    ({"depth": 400.0}, M.MAV_MISSION_INVALID_PARAM7),                      # beyond the rated depth
+    ({"north": 6000.0}, M.MAV_MISSION_INVALID_PARAM5_X),                   # beyond the range
+    ({"frame": M.MAV_FRAME_LOCAL_NED}, M.MAV_MISSION_UNSUPPORTED_FRAME),
+    ({"command": M.MAV_CMD_NAV_LAND}, M.MAV_MISSION_UNSUPPORTED),
+    ({"hold": -2.0}, M.MAV_MISSION_INVALID_PARAM1),
+    ({"radius": -1.0}, M.MAV_MISSION_INVALID_PARAM2),
+    ({"yaw": math.inf}, M.MAV_MISSION_INVALID_PARAM4),
+])
+def test_a_bad_item_is_refused_with_its_result_and_the_mission_is_kept(vehicle, bad, result):
+    ep, station = vehicle
+    gs = station()
+    good = [waypoint(gs.mav, i, *p, ep.origin) for i, p in enumerate(POINTS)]
+    assert upload(gs, good) == M.MAV_MISSION_ACCEPTED
+    kept = ep.mission
+    args = {"north": 1.0, "east": 1.0, "depth": 2.0, **bad}
+    items = [waypoint(gs.mav, 0, *POINTS[0], ep.origin),
+             waypoint(gs.mav, 1, args.pop("north"), args.pop("east"), args.pop("depth"), ep.origin, **args)]
+    assert upload(gs, items) == result
+    assert ep.mission is kept and ep.upload is None
+
+
+def test_too_many_items_and_other_mission_types_are_refused(vehicle):
+    ep, station = vehicle
+    gs = station()
+    gs.say(gs.mav.mission_count_encode(1, 1, 10_000), 0.0)
+    assert gs.heard("MISSION_ACK")[-1].type == M.MAV_MISSION_NO_SPACE
+    gs.say(gs.mav.mission_count_encode(1, 1, 2, M.MAV_MISSION_TYPE_FENCE), 0.0)
+    assert gs.heard("MISSION_ACK")[-1].type == M.MAV_MISSION_UNSUPPORTED
+    assert len(ep.mission) == 0
+
+
+def test_a_lost_item_is_asked_for_again_then_the_upload_is_given_up(vehicle):
+    ep, station = vehicle
+    gs = station()
+    gs.say(gs.mav.mission_count_encode(1, 1, 2), 10.0)
+    assert [m.seq for m in gs.heard("MISSION_REQUEST_INT")] == [0]
+    ep._expire(10.0 + ITEM_TIMEOUT_S / 2)                        # not yet overdue
+    assert gs.heard("MISSION_REQUEST_INT") == []
+    now = 10.0
+    for _ in range(RETRIES):
+        now += ITEM_TIMEOUT_S
+        ep._expire(now)
+        assert [m.seq for m in gs.heard("MISSION_REQUEST_INT")] == [0]
+    ep._expire(now + ITEM_TIMEOUT_S)
+    assert gs.heard("MISSION_ACK")[-1].type == M.MAV_MISSION_OPERATION_CANCELLED
+    assert ep.upload is None and len(ep.mission) == 0
+
+
+def test_an_item_out_of_order_is_ignored_and_the_right_one_asked_for(vehicle):
+    ep, station = vehicle
+    gs = station()
+    items = [waypoint(gs.mav, i, *p, ep.origin) for i, p in enumerate(POINTS)]
+    gs.say(gs.mav.mission_count_encode(1, 1, 3), 0.0)
+    gs.heard("MISSION_REQUEST_INT")
+    assert gs.say(items[2], 0.0) == "rejected:sequence"
+    assert [m.seq for m in gs.heard("MISSION_REQUEST_INT")] == [0]
+    for it in items:
+        gs.say(it, 0.0)
+    assert gs.heard("MISSION_ACK")[-1].type == M.MAV_MISSION_ACCEPTED and len(ep.mission) == 3
+
+
+def test_a_stranger_may_download_but_not_change_the_mission_of_a_session(vehicle):
+    ep, station = vehicle
+    owner, stranger = station(255), station(254)
+    items = [waypoint(owner.mav, i, *p, ep.origin) for i, p in enumerate(POINTS)]
+    assert upload(owner, items) == M.MAV_MISSION_ACCEPTED
+    owner.say(owner.mav.command_long_encode(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0), 0.0)
+    kept = ep.mission
+    assert upload(stranger, items[:1]) == M.MAV_MISSION_DENIED
+    stranger.say(stranger.mav.mission_clear_all_encode(1, 1), 0.0)
+    assert stranger.heard("MISSION_ACK")[-1].type == M.MAV_MISSION_DENIED
+    stranger.say(stranger.mav.command_long_encode(1, 1, M.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0), 0.0)
+    assert stranger.heard("COMMAND_ACK")[-1].result == M.MAV_RESULT_DENIED
+    assert ep.mission is kept and ep.flight_mode != "AUTO"
+    assert len(download(stranger)) == 3
+
+
+def test_auto_is_refused_without_an_autopilot_or_a_mission():
+    odin = auvtrack.load_vehicle("odin")
+    for autopilot in (None, Autopilot(odin, DT)):
+        ep = VehicleEndpoint(odin, DT, eta0=ETA0, mode="realtime", autopilot=autopilot)
+        gs = Station(ep)
+        try:
+            gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0), 0.0)
+            assert gs.heard("COMMAND_ACK")[-1].result == M.MAV_RESULT_DENIED
+            text = " ".join(m.text for m in gs.heard("STATUSTEXT"))
+            assert ("autopilot" in text) if autopilot is None else ("mission" in text)
+            assert ep.flight_mode != "AUTO"
+        finally:
+            gs.close()
+            ep.close()
+
+
+def fly_onboard(ep, gs, items, steps):
+    assert upload(gs, items) == M.MAV_MISSION_ACCEPTED
+    gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0), 0.0)
+    gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0), 0.0)
+    assert ep.flight_mode == "AUTO"
+    states, thrust = [], []
+    for _ in range(steps):
+        ep._physics_step(0.0)
+        states.append(ep.eta_nu)
+        thrust.append(ep.u.copy())
+    return np.array(states).T, np.array(thrust).T
+
+
+def test_a_mission_flown_onboard_is_the_same_waypoints_flown_in_process(vehicle):
+    ep, station = vehicle
+    gs = station()
+    items = [waypoint(gs.mav, i, *p, ep.origin, hold=1.0 if i == 1 else 0.0) for i, p in enumerate(POINTS)]
+    steps = 900
+    onboard, thrust = fly_onboard(ep, gs, items, steps)
+    assert [m.seq for m in gs.heard("MISSION_ITEM_REACHED")] == [0, 1, 2]
+    assert ep.mission_complete
+
+    # in process: the waypoints as the vehicle received them (after the wire's 1e-7 deg)
+    odin, ap = ep.vehicle, ep.autopilot
+    target = ep.mission.waypoints(ep.origin, ep.launch, 0, ap.settings["speed"], ap.settings["radius"])
+    assert np.abs(target["points"] - np.array(POINTS)).max() < 0.02       # 1e-7 deg is 1 cm
+    guidance = ap.guidance_block(target["points"], target["yaw"], target["radius"], target["hold"], target["speed"])
+    loop = auvtrack.closed_loop(odin, auvtrack.anitsmc(odin, dt=DT), guidance, dt=DT,
+                                plant=auvtrack.auv_plant(odin, dt=DT, attitude="quaternion"))
+    x0 = auvtrack.initial_state(loop, np.concatenate((ETA0, np.zeros(6))))
+    res = auvtrack.simulate(loop, np.arange(steps + 1) * DT, initial_state=x0, method="fused")
+    labels = list(loop.output_labels)
+    eta = res.outputs[[labels.index(f"eta[{i}]") for i in range(6)]]
+    u = res.outputs[[labels.index(f"u[{j}]") for j in range(odin.n_thrusters)]]
+    assert np.abs(onboard[:6] - eta[:, 1:]).max() < 1e-9
+    assert np.abs(thrust - u[:, :-1]).max() < 1e-9
+    for p in POINTS:                                                       # and it passed each waypoint
+        assert np.linalg.norm(onboard[:3] - np.array(p)[:, None], axis=0).min() < 0.3
+
+
+def test_hold_keeps_station_and_rtl_returns_then_surfaces(vehicle):
+    ep, station = vehicle
+    gs = station()
+    items = [waypoint(gs.mav, 0, 3.0, 0.0, 2.0, ep.origin)]
+    fly_onboard(ep, gs, items, 300)                         # on the way to the waypoint
+    hold = np.asarray(ep.eta_nu[:3])
+    gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_DO_SET_MODE, 0, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 3,
+                                      0, 0, 0, 0), 0.0)
+    assert ep.flight_mode == "HOLD"
+    for _ in range(600):
+        ep._physics_step(0.0)
+    assert np.linalg.norm(ep.eta_nu[:3] - hold) < 0.2                   # station kept, not drifted
+    gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_DO_SET_MODE, 0, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 5,
+                                      0, 0, 0, 0), 0.0)
+    assert ep.flight_mode == "RTL"
+    track = []
+    for _ in range(1600):
+        ep._physics_step(0.0)
+        track.append(ep.eta_nu[:3])
+    track = np.array(track)
+    assert np.linalg.norm(track[:, :2] - np.array(ETA0[:2]), axis=1).min() < 0.3     # back over the launch point
+    assert track[-1, 2] < 0.3                                                        # and up at the surface
+
+
+def test_telemetry_shows_the_mission(vehicle):
+    ep, station = vehicle
+    gs = station()
+    items = [waypoint(gs.mav, i, *p, ep.origin) for i, p in enumerate(POINTS)]
+    fly_onboard(ep, gs, items, 100)
+    for name in ("MISSION_CURRENT", "NAV_CONTROLLER_OUTPUT", "POSITION_TARGET_LOCAL_NED", "SERVO_OUTPUT_RAW"):
+        ep.send_named(name, gs.sock.getsockname())
+    (current,) = gs.heard("MISSION_CURRENT")
+    assert (current.seq, current.total, current.mission_state) == (0, 3, M.MISSION_STATE_ACTIVE)
+    (nav,) = gs.heard("NAV_CONTROLLER_OUTPUT")
+    goal = ep.autopilot.target["points"][0]
+    assert nav.wp_dist == round(np.linalg.norm(goal - ep.eta_nu[:3]))
+    (target,) = gs.heard("POSITION_TARGET_LOCAL_NED")
+    np.testing.assert_allclose([target.x, target.y, target.z], ep.autopilot.reference[:3], atol=1e-6)
+    (servo,) = gs.heard("SERVO_OUTPUT_RAW")
+    pwm = [getattr(servo, f"servo{j + 1}_raw") for j in range(8)]
+    assert all(1100 <= p <= 1900 for p in pwm) and any(p != 1500 for p in pwm)
+    ep.send_named("AUTOPILOT_VERSION", gs.sock.getsockname())
+    (version,) = gs.heard("AUTOPILOT_VERSION")
+    assert version.capabilities & M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
