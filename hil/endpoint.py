@@ -226,6 +226,8 @@ class VehicleEndpoint:
         self.mission_current = 0                        # the item flown or to fly next
         self.mission_complete = False
         self.launch = self.x0[:3].copy()                # where RTL returns: the position at arming (m, NED)
+        #: (item, vehicle time (s), the true distance to its waypoint (m)) of each waypoint reached
+        self.reached = []
         self.charge_used_as = 0.0                       # the battery display's (A s)
         self.version = _version()
         self.log = log or (lambda text: None)
@@ -380,12 +382,15 @@ class VehicleEndpoint:
 
     def _reached(self, before, after):
         """Waypoints ``before..after-1`` of the mission reached: a MISSION_ITEM_REACHED for each
-        item whose last waypoint was (and for the DO items after it), the next item current."""
+        item whose last waypoint was (and for the DO items after it), the next item current.
+        """
         items = self.autopilot.target["item"]
         n = len(items)
         for w in range(before, min(after, n)):
             if w + 1 < n and items[w + 1] == items[w]:
                 continue                                    # the first of an item's two (RTL)
+            miss = float(np.linalg.norm(self.x[:3] - self.autopilot.target["points"][w]))    # the truth's
+            self.reached.append((int(items[w]), self.t, miss))
             for seq in range(int(items[w]), int(items[w + 1]) if w + 1 < n else len(self.mission)):
                 for peer in self.peers:
                     self.send(self.mav.mission_item_reached_encode(seq), peer)
@@ -773,7 +778,8 @@ class VehicleEndpoint:
                 "sent_by_message": dict(self.sent), "throttled": self.throttled, "errors": dict(self.errors),
                 "peers": len(self.peers),
                 "sessions_started": self.sessions["started"], "sessions_ended": dict(self.sessions["ended"]),
-                "resets": self.sessions["resets"], "session_active": self.armed, "flight_mode": self.flight_mode}
+                "resets": self.sessions["resets"], "session_active": self.armed, "flight_mode": self.flight_mode,
+                "mission_items": len(self.mission), "mission_reached": [list(r) for r in self.reached]}
 
     def close(self):
         """Close the endpoint's UDP socket."""

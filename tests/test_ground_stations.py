@@ -53,6 +53,35 @@ def test_mavsdk_connects_reads_arms_holds_and_disarms(vehicle):
     assert not seen["armed_end"]
 
 
+@pytest.mark.slow
+def test_mavsdk_uploads_a_mission_downloads_it_and_the_autopilot_flies_it():
+    _needs("mavsdk")
+    from auvtrack.hil.flat_earth import DEFAULT_ORIGIN, ned_to_geodetic
+
+    port = free_udp_port()
+    proc, _ = start_endpoint("line", mode="realtime", extra_args=["--out", f"udp:127.0.0.1:{port}",
+                                                                  "--autopilot", "anitsmc"])
+    ned = [(2.0, 1.0, 1.0), (3.0, 3.0, 3.0), (1.0, 4.0, 5.0), (0.0, 2.0, 2.0)]      # depths 1-5 m
+    points = [ned_to_geodetic(n, e, 0.0, DEFAULT_ORIGIN)[:2] + (d,) for n, e, d in ned]
+    try:
+        out = subprocess.run([sys.executable, str(CLIENTS / "mavsdk_mission.py"), f"udpin://127.0.0.1:{port}",
+                              *(",".join(repr(v) for v in p) for p in points)],
+                             capture_output=True, text=True, timeout=240)
+    finally:
+        summary, code = stop_endpoint(proc)
+    seen = json.loads(out.stdout.strip().splitlines()[-1])
+    assert all(seen[k] in ("SUCCESS", "1") or seen[k].endswith(".SUCCESS") for k in ("upload", "arm", "start")), seen
+    assert len(seen["downloaded"]) == 4
+    for up, down in zip(seen["uploaded"], seen["downloaded"], strict=True):
+        assert down == pytest.approx(up, abs=2e-7)                          # the wire's 1e-7 deg
+    assert seen["flight_mode"] == "MISSION"
+    assert seen["progress"] == [4, 4] and seen["finished"]
+    reached = summary["mission_reached"]
+    assert [r[0] for r in reached] == [0, 1, 2, 3]
+    assert all(r[2] <= 0.3 for r in reached)                                # within each acceptance radius (truth)
+    assert code == 0
+
+
 class MavProxy:
     """``mavproxy.py --master=udpin:...`` with its console on a pipe: type a command, wait for a
     line."""
