@@ -37,7 +37,8 @@ field's range where a whole number is meant) gets ``MAV_RESULT_DENIED`` and a ST
 names the parameter. Stream rates are at most
 :data:`~auvtrack.hil.telemetry.MAX_RATE_HZ` (50 Hz), however asked.
 
-The mission protocol is :mod:`auvtrack.hil.mission_service`'s. No file system: every MAVLink FTP request (``FILE_TRANSFER_PROTOCOL``) gets the protocol's NAK with
+The mission protocol is :mod:`auvtrack.hil.mission_service`'s. No file system: every MAVLink
+FTP request (``FILE_TRANSFER_PROTOCOL``) gets the protocol's NAK with
 ``ERR_UnknownCommand``, so a ground station falls back at once (MAVProxy to
 ``PARAM_REQUEST_LIST`` for the parameters) instead of retrying until it times out;
 ``AUTOPILOT_VERSION`` does not advertise ``MAV_PROTOCOL_CAPABILITY_FTP``.

@@ -151,7 +151,7 @@ def _clear_all(ep, msg, peer, now):
 
 
 def _set_current(ep, msg, peer, now):
-    if not (msg.target_system in (0, VEHICLE_SYSID)):
+    if msg.target_system not in (0, VEHICLE_SYSID):
         return ep.reject("target")
     if not _may_change(ep, peer, now, "mission set current"):
         return ep.reject("not_session_peer")

@@ -32,7 +32,7 @@ class Station:
         while True:
             try:
                 data, _ = self.sock.recvfrom(65536)
-            except (TimeoutError, socket.timeout):
+            except TimeoutError:
                 return self.inbox
             msg, _ = self.gate.check(data)
             if msg is not None:

@@ -159,7 +159,7 @@ def test_every_command_is_acknowledged(endpoint, station):
     assert gcs.command(A.MAV_CMD_REQUEST_MESSAGE, A.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == A.MAV_RESULT_ACCEPTED
     caps = gcs.wait("AUTOPILOT_VERSION").capabilities
     assert caps == A.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | A.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT | \
-        A.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+        A.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | A.MAV_PROTOCOL_CAPABILITY_MISSION_INT
     assert gcs.command(A.MAV_CMD_GET_HOME_POSITION, int_form=True) == A.MAV_RESULT_ACCEPTED
     assert gcs.command(A.MAV_CMD_NAV_TAKEOFF) == A.MAV_RESULT_UNSUPPORTED
     assert gcs.command(A.MAV_CMD_DO_SET_MODE, A.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, int_form=True) == \
@@ -201,7 +201,9 @@ def test_global_position_is_the_flat_earth_of_the_local_one(endpoint, station):
     gcs = station(ep)
     g, home = gcs.wait("GLOBAL_POSITION_INT"), gcs.wait("HOME_POSITION")
     lat0, lon0, _ = DEFAULT_ORIGIN
-    assert (home.latitude, home.longitude) == (round(lat0 * 1e7), round(lon0 * 1e7))
+    lat_h, lon_h, _ = ned_to_geodetic(1852.0, 1000.0, 2.0)                 # home: the launch point
+    assert abs(home.latitude - lat_h * 1e7) <= 1 and abs(home.longitude - lon_h * 1e7) <= 1
+    assert (home.x, home.y, home.z) == pytest.approx((1852.0, 1000.0, 2.0))
     assert g.relative_alt == -2000 and g.alt == -2000                   # 2 m deep, surface at 0 m MSL
     # one nautical mile north is one minute of latitude, to the ellipsoid's 0.5%
     assert (g.lat * 1e-7 - lat0) * 60 == pytest.approx(1.0, rel=5e-3)
@@ -279,12 +281,12 @@ def test_an_idle_buoyant_vehicle_floats_at_the_surface():
     assert _idle_depth(ODIN, surface=False) < -2.0                # rising on, 2 m into the air and counting
 
 
-def test_no_mission_protocol_is_said_at_once(endpoint, station):
+def test_no_mission_and_no_fence_are_said_at_once(endpoint, station):
     ep = endpoint()
     gcs = station(ep)
     gcs.send(gcs.mav.mission_request_list_encode(1, 1))
     assert gcs.wait("MISSION_COUNT").count == 0
-    gcs.send(gcs.mav.mission_count_encode(1, 1, 3))
+    gcs.send(gcs.mav.mission_count_encode(1, 1, 3, mavlink.MAV_MISSION_TYPE_FENCE))
     assert gcs.wait("MISSION_ACK").type == mavlink.MAV_MISSION_UNSUPPORTED
 
 

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from stations import Station
 
 import auvtrack
 from auvtrack.hil.autopilot import Autopilot
@@ -12,8 +13,6 @@ from auvtrack.hil.endpoint import VehicleEndpoint
 from auvtrack.hil.flat_earth import ned_to_geodetic
 from auvtrack.hil.mission import ITEM_TIMEOUT_S, RETRIES
 from auvtrack.links.messages import mavlink as M
-
-from stations import Station
 
 DT = 0.05
 ETA0 = (0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
@@ -67,7 +66,9 @@ def download(gs, now=0.0):
 
 
 def _fields(msg):
-    return (msg.seq, msg.frame, msg.command, msg.param1, msg.param2, msg.param4, msg.x, msg.y, msg.z)
+    """The item's fields as the wire carries them (the params and z as float32)."""
+    return ((msg.seq, msg.frame, msg.command, msg.x, msg.y),
+            tuple(np.float32([msg.param1, msg.param2, msg.param3, msg.param4, msg.z])))
 
 
 def test_download_returns_what_was_uploaded(vehicle):
@@ -78,7 +79,8 @@ def test_download_returns_what_was_uploaded(vehicle):
     got = download(gs)
     assert len(got) == 3
     for a, b in zip(got, items, strict=True):                     # field by field (the yaw: NaN both)
-        np.testing.assert_array_equal(_fields(a), _fields(b))
+        assert _fields(a)[0] == _fields(b)[0]
+        np.testing.assert_array_equal(_fields(a)[1], _fields(b)[1])
     gs.say(gs.mav.mission_clear_all_encode(1, 1), 0.0)
     assert gs.heard("MISSION_ACK")[-1].type == M.MAV_MISSION_ACCEPTED and download(gs) == []
 

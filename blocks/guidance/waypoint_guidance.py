@@ -201,7 +201,8 @@ def waypoint_guidance(points, speed=0.5, accel=0.1, radius=0.5, hold=0.0, yaw=No
         raise ValueError(f"waypoints: yaw must be finite (rad) or NaN for along the path (got {yaw!r})")
     if not (isinstance(dt, (int, float)) and not isinstance(dt, bool) and math.isfinite(dt) and dt > 0):
         raise ValueError(f"waypoints: dt must be a sample time > 0 s (got {dt!r}); the guidance is sampled")
-    params = WaypointParams(pts.copy(), yaws, _column("radius", radius, n, True, "m"), _column("hold", hold, n, False, "s"),
+    params = WaypointParams(pts.copy(), yaws, _column("radius", radius, n, True, "m"),
+                            _column("hold", hold, n, False, "s"),
                             _column("speed", speed, n, True, "m/s"), _positive("accel", accel, "m/s^2"),
                             _positive("yaw_rate", yaw_rate, "rad/s"), _positive("yaw_accel", yaw_accel, "rad/s^2"),
                             _positive("omega", omega, "rad/s"), float(dt))
@@ -226,7 +227,8 @@ def waypoint_index(x):
 
 def retarget_state(x, index=0):
     """A guidance state ``x`` that goes on from where it is toward waypoint ``index`` of a new list
-    (the reference keeps its position, velocity and acceleration: no jump)."""
+    (the reference keeps its position, velocity and acceleration: no jump).
+    """
     out = np.array(x, dtype=float)
     out[_WAYPOINT], out[_HELD] = float(index), 0.0
     return out
