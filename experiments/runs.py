@@ -19,8 +19,7 @@ from ..blocks import sensors as make_sensors
 from ..blocks.control.sliding_mode import velocity_error_series
 from ..blocks.guidance.reference import reference_block
 from ..blocks.navigation.estimators import ESTIMATORS
-from ..blocks.navigation.imu import imu
-from ..blocks.navigation.ins import ins_estimator
+from ..blocks.navigation.inertial_navigation import inertial_navigation
 from ..links import mavlink_link
 from ..plant import Vehicle, auv_plant, load_vehicle, thrusters
 from ..plant.propulsion import thrust_limits, thruster_health
@@ -156,8 +155,8 @@ def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gai
         sens = make_sensors(dt=dt, seed=seed, faults=sc.sensor_faults)
     if feedback == "kf" and estimator_kind == "ins":
         # the inertial filter: an IMU on the plant's acceleration drives it, the sensors aid it
-        est = ins_estimator(dt)
-        extra.append(imu(dt, seed=seed))
+        sens, imu_block, est = inertial_navigation(dt, seed=seed, faults=sc.sensor_faults)
+        extra.append(imu_block)
         plant = auv_plant(vehicle, dt, substeps=sc.substeps, current=sc.current is not None, acceleration=True)
     elif feedback == "kf":
         est = make_estimator(nominal, dt=dt, kind=estimator_kind, bias_std=None if estimator_kind == "kf" else 0.5)

@@ -9,7 +9,13 @@ from ..core.integrators import rk4_step
 from ..core.jit import kernel_array, njit
 from ..core.signals import check_finite, signal_labels
 from .dynamics import Model, state_derivative
-from .quaternion import N_QUATERNION_STATES, euler_state, quaternion_state, quaternion_step
+from .quaternion import (
+    N_QUATERNION_STATES,
+    euler_state,
+    quaternion_state,
+    quaternion_state_derivative,
+    quaternion_step,
+)
 
 __all__ = ["auv_plant", "plant_step", "PlantParams", "ATTITUDES"]
 
@@ -119,6 +125,15 @@ def _quaternion_plant_output(t, x, u, p):
 
 
 @njit
+def _quaternion_plant_output_acceleration(t, x, u, p):
+    # [eta, nu, nu_dot]: the outputs, and the body acceleration (29) under the inputs of this instant
+    out = np.empty(18)
+    out[:12] = euler_state(x[:N_QUATERNION_STATES], x[N_QUATERNION_STATES])
+    out[12:] = quaternion_state_derivative(p.model, x[:N_QUATERNION_STATES], u[:6], u[6:])[7:]
+    return out
+
+
+@njit
 def _quaternion_plant_update(t, x, u, p):
     out = np.empty(N_QUATERNION_STATES + 1)
     quaternion_step(p.model, x[:N_QUATERNION_STATES], u[:6], u[6:], p.dt, p.substeps, out[:N_QUATERNION_STATES])
@@ -149,7 +164,7 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant", attitude="euler", current
     acceleration : bool, optional
         Also outputs ``nu_dot[0..5]`` (m/s^2, rad/s^2), the body acceleration of eq. (29) under
         this instant's inputs, for an IMU (:func:`auvtrack.blocks.imu`). The block then has
-        direct feedthrough. Euler attitude only.
+        direct feedthrough.
 
     Returns
     -------
@@ -178,11 +193,9 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant", attitude="euler", current
     if attitude not in ATTITUDES:
         raise ValueError(f"attitude must be one of {ATTITUDES} (got {attitude!r})")
     if attitude == "quaternion":
-        if acceleration:
-            raise ValueError("acceleration=True needs attitude='euler'")
         if current:
             raise ValueError("current=True needs attitude='euler' (the quaternion plant has no current inputs)")
-        return _quaternion_plant(vehicle, float(dt), substeps, name)
+        return _quaternion_plant(vehicle, float(dt), substeps, name, bool(acceleration))
 
     model = vehicle.model
 
@@ -235,13 +248,13 @@ def auv_plant(vehicle, dt=0, substeps=1, name="plant", attitude="euler", current
                  initial_state=initial_state)
 
 
-def _quaternion_plant(vehicle, dt, substeps, name):
+def _quaternion_plant(vehicle, dt, substeps, name, acceleration):
     # auv_plant(attitude="quaternion"): the block around plant.quaternion's step
     if dt == 0:
         raise ValueError("attitude='quaternion' needs a sampled plant (dt > 0): the quaternion is "
                          "renormalised after every RK4 step")
-    kernel = BlockKernel(_quaternion_plant_output, _quaternion_plant_update,
-                         PlantParams(vehicle.model, dt, substeps))
+    output_kernel = _quaternion_plant_output_acceleration if acceleration else _quaternion_plant_output
+    kernel = BlockKernel(output_kernel, _quaternion_plant_update, PlantParams(vehicle.model, dt, substeps))
 
     def update(t, x, u, params):
         check_finite(name, "input [tau, tau_d]", u)
@@ -249,15 +262,18 @@ def _quaternion_plant(vehicle, dt, substeps, name):
         return _quaternion_plant_update(float(t), kernel_array(x), kernel_array(u), kernel.params)
 
     def output(t, x, u, params):
-        return _quaternion_plant_output(float(t), kernel_array(x), kernel_array(u), kernel.params)
+        if acceleration:
+            check_finite(name, "input [tau, tau_d]", u)
+        return output_kernel(float(t), kernel_array(x), kernel_array(u), kernel.params)
 
     def initial_state(vehicle_state, reference):
         x12 = np.zeros(12) if vehicle_state is None else np.asarray(vehicle_state, dtype=float)
         return np.append(quaternion_state(x12), x12[5])
 
-    outputs = signal_labels("eta", 6) + signal_labels("nu", 6)
+    outputs = signal_labels("eta", 6) + signal_labels("nu", 6) + (signal_labels("nu_dot", 6) if acceleration else [])
     states = signal_labels("pos", 3) + signal_labels("quat", 4) + signal_labels("nu", 6) + ["psi"]
     return Block(update, output, inputs=signal_labels("tau", 6) + signal_labels("tau_d", 6), outputs=outputs,
-                 states=states, dt=dt, name=name, direct_feedthrough=False, kernel=kernel,
-                 parameters={"vehicle": vehicle, "substeps": substeps, "attitude": "quaternion"},
+                 states=states, dt=dt, name=name, direct_feedthrough=acceleration, kernel=kernel,
+                 parameters={"vehicle": vehicle, "substeps": substeps, "attitude": "quaternion",
+                             "acceleration": acceleration},
                  initial_state=initial_state)
