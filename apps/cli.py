@@ -252,7 +252,8 @@ def _cmd_serve(args):
                  disturbance=args.disturbance, signing_key_file=args.signing_key, publish_hz=args.publish_rate,
                  command_timeout=args.command_timeout, session_timeout=args.session_timeout, outs=args.out,
                  origin=args.origin, surface=args.surface, autopilot=args.autopilot,
-                 gains=_autopilot_gains(args), out=sys.stdout, err=sys.stderr)
+                 gains=_autopilot_gains(args), navigation=args.navigation, seabed=args.seabed,
+                 out=sys.stdout, err=sys.stderr)
 
 
 def _autopilot_gains(args):
@@ -416,6 +417,12 @@ def build_parser():
                         f"({', '.join(sorted(CONTROLLERS))}; needs --mode realtime; default: no autopilot)")
     p.add_argument("--gains", metavar="FILE", default=None,
                    help="the autopilot's gains: a best.toml of auvtrack tune (default: the controller's own)")
+    p.add_argument("--navigation", choices=("ins", "truth"), default=None,
+                   help="what the autopilot flies on and the vehicle reports: ins, the DVL-aided inertial filter "
+                        "on its simulated sensors (the default with --autopilot); truth, the simulated state "
+                        "(the default without)")
+    p.add_argument("--seabed", type=_number(0, 11000, " m"), default=100.0, metavar="DEPTH",
+                   help="depth of the flat seabed (m), for the downward DISTANCE_SENSOR (default 100)")
     p.set_defaults(func=_cmd_serve)
 
     p = command("sitl", help="a scenario's controller here, the vehicle behind MAVLink (lockstep or real time)")

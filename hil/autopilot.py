@@ -18,11 +18,12 @@ vehicle's pose: the reference there at rest, the controller's states as its bloc
 import numpy as np
 
 from ..blocks import CONTROLLERS, onboard
-from ..blocks.guidance.waypoint_guidance import retarget_state, waypoint_guidance, waypoint_index
+from ..blocks.guidance.waypoint_guidance import follow_state, retarget_state, waypoint_guidance, waypoint_index
 from ..core.block import initial_state_of
+from ..plant.kinematics import J
 from ..sim.plan import Plan
 
-__all__ = ["Autopilot", "station", "GUIDANCE_DEFAULTS", "STATION_HOLD_S"]
+__all__ = ["Autopilot", "station", "GUIDANCE_DEFAULTS", "STATION_HOLD_S", "PILOT_AXES"]
 
 #: The guidance's settings unless the autopilot is told otherwise: speed (m/s), acceleration
 #: (m/s^2), acceptance radius (m), the reference model's natural frequency (rad/s), the yaw's
@@ -30,6 +31,9 @@ __all__ = ["Autopilot", "station", "GUIDANCE_DEFAULTS", "STATION_HOLD_S"]
 GUIDANCE_DEFAULTS = {"speed": 0.5, "accel": 0.1, "radius": 0.5, "omega": 0.5, "yaw_rate": 0.3, "yaw_accel": 0.1}
 #: A station's hold time (s): never over.
 STATION_HOLD_S = 1e12
+#: The body axes the pilot flies in depth hold: surge, sway, and yaw while the yaw stick is off
+#: centre (centred, the heading is held).
+PILOT_AXES = (0, 1, 5)
 
 
 class Autopilot:
@@ -66,7 +70,20 @@ class Autopilot:
         self.controller = CONTROLLERS[controller](vehicle, gains=gains, dt=self.dt)
         self.target, self.plan, self.x = None, None, None
         self._guidance_states = None
+        self._turning = False                           # depth hold: the pilot's yaw stick off centre
         self.guidance_block(np.zeros((1, 3)))          # check the settings now, not at the first mission
+        self._warm()
+
+    def _warm(self):
+        """Compile (or load) every kernel it steps now: a real-time vehicle must not stall for
+        seconds when its first mission starts.
+        """
+        rest = np.zeros(6)
+        self.engage(station(rest, self.settings["radius"]), rest, rest, fresh=True)
+        self.step(0.0, rest, rest)
+        self.step(0.0, rest, rest, pilot=rest)
+        self.disengage()
+        self.x, self._turning = None, False
 
     def guidance_block(self, points, yaw=None, radius=None, hold=0.0, speed=None):
         """The waypoint guidance for these waypoints with the autopilot's settings."""
@@ -111,8 +128,20 @@ class Autopilot:
         """Stop flying (a mode without the autopilot)."""
         self.target, self.plan = None, None
 
-    def step(self, t, eta, nu):
+    def step(self, t, eta, nu, pilot=None):
         """The thrust (N, one per thruster) at vehicle time ``t`` (s), and the step's update.
+
+        Parameters
+        ----------
+        t : float
+        eta, nu : ndarray, shape (6,)
+            The navigation's pose and velocity.
+        pilot : ndarray, shape (6,), optional
+            Depth hold: the pilot's body wrench (N, N m), whose :data:`PILOT_AXES` replace the
+            controller's (the yaw only when the pilot's yaw moment is not zero); the reference's
+            horizontal position (and then its yaw) follow the vehicle
+            (:func:`~auvtrack.blocks.guidance.waypoint_guidance.follow_state`), so the controller
+            holds depth, roll, pitch (and the heading where the yaw stick was centred).
 
         Returns
         -------
@@ -120,8 +149,23 @@ class Autopilot:
             The thrust, and the index of the waypoint flown to before and after the update.
         """
         plan = self.plan
+        if pilot is not None:
+            g = plan.xs[0]
+            turning = pilot[5] != 0.0
+            eta_dot = J(eta) @ nu
+            released = self._turning and not turning
+            if released:
+                eta_dot[5] = 0.0                # the stick centred: hold the heading here, at rest
+            self.x[g] = follow_state(self.x[g], eta, eta_dot, yaw=turning or released)
+            self._turning = turning
         sig = plan.outputs(t, self.x, np.concatenate((eta, nu)))
-        u = plan.system_outputs(sig)[:self.vehicle.n_thrusters]
+        if pilot is None:
+            u = plan.system_outputs(sig)[:self.vehicle.n_thrusters]
+        else:                               # the controller's wrench, the pilot's on its axes, allocated
+            tau = sig[plan.ys[1]].copy()
+            axes = list(PILOT_AXES) if turning else list(PILOT_AXES[:2])
+            tau[axes] = np.asarray(pilot, float)[axes]
+            u = plan.override_input(2, t, self.x, tau)
         before = waypoint_index(self.x[plan.xs[0]])
         self.x = plan.advance(t, self.x)
         return u, before, waypoint_index(self.x[plan.xs[0]])

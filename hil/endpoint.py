@@ -82,16 +82,18 @@ from ..links.messages import (
 )
 from ..plant.disturbances import DISTURBANCES, paper_disturbance
 from ..plant.propulsion import thrust_wrench
-from ..plant.quaternion import euler_state, quaternion_state, quaternion_step
+from ..plant.quaternion import euler_state, quaternion_state, quaternion_state_derivative, quaternion_step
 from ..plant.surface import equivalent_radius
 from . import ground, mission_service
 from .autopilot import station
 from .flat_earth import DEFAULT_ORIGIN
 from .mission import Mission
 from .modes import AUTOPILOT_MODES, PilotMap, heartbeat_modes
+from .navigation import NAVIGATIONS, InertialNavigation
 from .parameters import ParameterTable
 from .peers import PeerTable
 from .servable import check_servable
+from .setpoints import SetpointError, setpoint_target
 from .telemetry import CONTROLLER_RATES_HZ, DEFAULT_RATES_HZ, MAX_RATE_HZ, Streams, battery_current, build
 
 __all__ = ["VehicleEndpoint", "DISTURBANCES", "STATE_LIMIT", "START_LIMIT", "MODES"]
@@ -169,6 +171,15 @@ class VehicleEndpoint:
         The onboard autopilot (:class:`~auvtrack.hil.autopilot.Autopilot`), which flies AUTO,
         HOLD and RTL in real time on the vehicle's true state; None: no autopilot (AUTO and RTL
         are refused, HOLD is zero thrust).
+    navigation : {"truth", "ins"}, optional
+        What the autopilot flies on and the vehicle reports as its pose (ATTITUDE,
+        LOCAL_POSITION_NED, GLOBAL_POSITION_INT, ...): the simulated state, or its inertial
+        navigation on its simulated sensors (:mod:`auvtrack.hil.navigation`). ODOMETRY, the
+        link's plant output, is the truth either way.
+    navigation_seed : int, optional
+        The sensors' and the IMU's noise with ``"ins"``.
+    seabed : float, optional
+        Depth (m) of the flat seabed that the downward altimeter (DISTANCE_SENSOR) sees.
 
     Raises
     ------
@@ -180,7 +191,8 @@ class VehicleEndpoint:
     def __init__(self, vehicle, dt, eta0=(0.0,) * 6, nu0=(0.0,) * 6, mode="lockstep", bind=("127.0.0.1", 0),
                  disturbance=paper_disturbance, substeps=1, signing_key=None, controller_sysid=CONTROLLER_SYSID,
                  publish_hz=None, command_timeout=0.5, session_timeout=5.0, log=None, out=(),
-                 origin=DEFAULT_ORIGIN, surface=True, autopilot=None):
+                 origin=DEFAULT_ORIGIN, surface=True, autopilot=None, navigation="truth", navigation_seed=0,
+                 seabed=100.0):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES} (got {mode!r})")
         self.dt = _positive_finite("dt", dt)
@@ -209,17 +221,29 @@ class VehicleEndpoint:
         self.disturbance_enabled, self.disturbance_scale = True, 1.0
         self.surface_radius = equivalent_radius(vehicle) if surface else 0.0
         self.origin = tuple(float(v) for v in origin)
+        self.seabed = _positive_finite("seabed", seabed)
         self.controller_sysid = controller_sysid
         self.scale = thrust_scale(vehicle)
         self.pilot = PilotMap(vehicle)
         self.u = np.zeros(vehicle.n_thrusters)          # the thrust being applied (N)
         self.command_u = np.zeros(vehicle.n_thrusters)  # the last command (EXTERNAL) ...
-        self.pilot_u = np.zeros(vehicle.n_thrusters)    # ... and the pilot's (MANUAL), N
+        self.pilot_u = np.zeros(vehicle.n_thrusters)    # ... and the pilot's (MANUAL), N ...
+        self.pilot_wrench = np.zeros(6)                 # ... as a body wrench (ALT_HOLD), N and N m
+        self.setpoint = None                            # the session peer's setpoint, as a target
+        self._setpoint_key = None                       # (its fields: a repeat changes nothing)
+        self._last_setpoint_wall = None
+        self._setpoint_lost = False                     # the stream stopped: keeping station
         self.flight_mode = "EXTERNAL"
         self.failsafe = None                            # why thrust was cut, while it is
         if autopilot is not None and (autopilot.vehicle is not vehicle or autopilot.dt != self.dt):
             raise ValueError("autopilot: build it for the endpoint's vehicle and dt (Autopilot(vehicle, dt, ...))")
         self.autopilot = autopilot
+        if navigation not in NAVIGATIONS:
+            raise ValueError(f"navigation must be one of {NAVIGATIONS} (got {navigation!r})")
+        self.navigation = navigation
+        self.nav = InertialNavigation(self.dt, navigation_seed) if navigation == "ins" else None
+        if self.nav is not None:
+            self.nav.start(x12)
         self._retarget = False                          # the autopilot's target changes at the next step
         self.mission = Mission()                        # the stored mission (hil.mission)
         self.upload = None                              # the upload in progress
@@ -251,7 +275,7 @@ class VehicleEndpoint:
         self.session = None
         #: every datagram received, and what became of it (:meth:`handle`'s answers)
         self.stats = dict.fromkeys(("received", "applied", "repeated", "rejected", "hello", "armed", "disarmed",
-                                    "acked", "answered", "piloted"), 0)
+                                    "acked", "answered", "piloted", "setpoint"), 0)
         self.rejected = {}
         self.sessions = {"started": 0, "ended": {}, "resets": 0}
         self.sent = {}                                  # message name -> frames sent
@@ -259,6 +283,7 @@ class VehicleEndpoint:
         self.errors = {}                                # where -> internal errors caught (the vehicle went on)
         self._published = (None, -math.inf)             # (vehicle step, wall time) of the last publish pass
         self._told = {}
+        self._text_id = 0                               # the last long STATUSTEXT's id
         self._last_heartbeat = -math.inf
         self._last_command_wall = None
         self._last_pilot_wall = None
@@ -282,18 +307,37 @@ class VehicleEndpoint:
         """The vehicle's true ``[eta, nu]`` (12,), its yaw unwrapped as the quaternion plant block's."""
         return euler_state(self.x, self.psi)
 
-    def _step(self, x, u, t):
+    @property
+    def navigation_state(self):
+        """``[eta, nu]`` (12,) as the vehicle's navigation has them: the truth, or the INS's estimate."""
+        return self.eta_nu if self.nav is None else self.nav.estimate(self.t)
+
+    @property
+    def reported_x(self):
+        """The pose the vehicle reports, ``[p, q, nu]`` (13,): the truth, or the INS's estimate."""
+        return self.x if self.nav is None else self.nav.pose()
+
+    def _wrenches(self, u, t):
+        """The thrusters' wrench under thrust ``u`` (N) and the disturbance at ``t`` (N, N m)."""
         v = self.vehicle
         tau = thrust_wrench(v.B, u, v.u_min, v.u_max)                      # the thrusters block's own
         if self.disturbance_enabled:
             tau_d = self.disturbance_scale * np.asarray(self.disturbance(t), float)
         else:
             tau_d = np.zeros(6)
-        return quaternion_step(v.model, x, tau, tau_d, self.dt, self.substeps, None, self.surface_radius)
+        return tau, tau_d
+
+    def _step(self, x, u, t, wrenches=None):
+        tau, tau_d = self._wrenches(u, t) if wrenches is None else wrenches
+        return quaternion_step(self.vehicle.model, x, tau, tau_d, self.dt, self.substeps, None, self.surface_radius)
 
     def _advance(self, u, now):
         """One ``dt``; False if the state diverged (then the vehicle is reset)."""
-        x = self._step(self.x, u, self.t)
+        wrenches = self._wrenches(u, self.t)
+        if self.nav is not None:        # its sensors sample this instant: the state, and the acceleration
+            nu_dot = quaternion_state_derivative(self.vehicle.model, self.x, *wrenches, None, self.surface_radius)[7:]
+            self.nav.step(self.t, self.eta_nu, nu_dot)
+        x = self._step(self.x, u, self.t, wrenches)
         self.physics_steps += 1
         if not (math.isfinite(x.sum()) and np.max(np.abs(x)) < STATE_LIMIT):
             self._diverged(now)
@@ -306,6 +350,8 @@ class VehicleEndpoint:
 
     def _reset(self):
         self.x, self.k, self.psi = self.x0.copy(), 0, self.psi0
+        if self.nav is not None:
+            self.nav.start(self.eta_nu)
         self.u = np.zeros_like(self.u)
         self.command_u = np.zeros_like(self.u)
         self._last_command_wall = None
@@ -321,16 +367,30 @@ class VehicleEndpoint:
 
     def _apply_thrust_now(self, now):
         """Real time: apply the thrust the mode gives now; a stale source is a failsafe (zero
-        thrust). The thrust is applied before the failsafe is announced, so that a station
-        that reads "zero thrust" finds it so.
+        thrust, or with the autopilot station keeping). The thrust is applied before the
+        failsafe is announced, so that a station that reads "zero thrust" finds it so.
         """
         failsafe = None
-        if self.armed and self.autopilot is not None and self.flight_mode in AUTOPILOT_MODES:
-            self.u = self._autopilot_thrust()
-        elif not self.armed or self.flight_mode == "HOLD":
+        mode = self.flight_mode
+        if not self.armed:
             self.u = np.zeros_like(self.u)
+        elif self.autopilot is not None and mode in AUTOPILOT_MODES:
+            pilot = None
+            if mode == "ALT_HOLD":       # the pilot's axes: zero once the input is stale (depth still held)
+                pilot = self.pilot_wrench if self._fresh(self._last_pilot_wall, now) else np.zeros(6)
+            self.u = self._autopilot_thrust(pilot)
+        elif mode == "HOLD":
+            self.u = np.zeros_like(self.u)
+        elif mode == "EXTERNAL" and self._setpoints_lead():
+            if not self._fresh(self._last_setpoint_wall, now):
+                failsafe = f"failsafe: no setpoint for {self.command_timeout:g} s; keeping station"
+                if not self._setpoint_lost:
+                    self._setpoint_lost, self._retarget = True, True
+            self.u = self._autopilot_thrust()
         else:
-            last, source = ((self._last_command_wall, self.command_u) if self.flight_mode == "EXTERNAL"
+            if mode == "EXTERNAL" and self.autopilot is not None and self.autopilot.engaged:
+                self.autopilot.disengage()          # the commands took over from the setpoints
+            last, source = ((self._last_command_wall, self.command_u) if mode == "EXTERNAL"
                             else (self._last_pilot_wall, self.pilot_u))
             # the clock starts at the source's first input since arming or the mode change: until
             # then the thrust is zero, and a vehicle armed and waiting is no failsafe
@@ -339,10 +399,22 @@ class VehicleEndpoint:
             elif now - last <= self.command_timeout:
                 self.u = source
             else:
-                what = "command" if self.flight_mode == "EXTERNAL" else "pilot input"
+                what = "command" if mode == "EXTERNAL" else "pilot input"
                 failsafe = f"failsafe: no {what} for {self.command_timeout:g} s; zero thrust"
                 self.u = np.zeros_like(self.u)
         self._set_failsafe(failsafe)
+
+    def _fresh(self, last, now):
+        """Whether an input last received at wall time ``last`` (s) counts now: since arming and
+        the mode change, within the command timeout.
+        """
+        return (last is not None and last >= max(self.session.started_wall, self._mode_wall)
+                and now - last <= self.command_timeout)
+
+    def _setpoints_lead(self):
+        """Whether the session peer's setpoints, not its actuator commands, came last."""
+        s, c = self._last_setpoint_wall, self._last_command_wall
+        return self.autopilot is not None and s is not None and (c is None or s > c)
 
     def _set_failsafe(self, text):
         if text == self.failsafe:
@@ -352,21 +424,27 @@ class VehicleEndpoint:
 
     # -- the autopilot and the mission ---------------------------------------------------------
 
-    def _autopilot_thrust(self):
-        """The autopilot's thrust for this step (engaging it, or changing its target, first)."""
-        ap, state = self.autopilot, self.eta_nu
+    def _autopilot_thrust(self, pilot=None):
+        """The autopilot's thrust for this step (engaging it, or changing its target, first);
+        ``pilot`` the pilot's wrench in depth hold.
+        """
+        ap, state = self.autopilot, self.navigation_state
         eta, nu = state[:6], state[6:]
         if self._retarget or not ap.engaged:
             ap.engage(self._target(eta), eta, nu, fresh=not ap.engaged)
             self._retarget = False
-        u, before, after = ap.step(self.t, eta, nu)
+        u, before, after = ap.step(self.t, eta, nu, pilot)
         if after != before and self.flight_mode == "AUTO":
             self._reached(before, after)
         return u
 
     def _target(self, eta):
-        """What the mode flies: the mission from its current item, the launch point, a station."""
+        """What the mode flies: the mission from its current item, the launch point, the
+        setpoint, a station.
+        """
         ap = self.autopilot
+        if self.flight_mode == "EXTERNAL" and self.setpoint is not None and not self._setpoint_lost:
+            return self.setpoint
         if self.flight_mode == "AUTO":
             target = self.mission.waypoints(self.origin, self.launch, self.mission_current, ap.settings["speed"],
                                             ap.settings["radius"])
@@ -416,7 +494,7 @@ class VehicleEndpoint:
 
     def mode_refusal(self, mode):
         """Why ``mode`` cannot be entered now (None: it can)."""
-        if mode in ("AUTO", "RTL"):
+        if mode in ("AUTO", "RTL", "ALT_HOLD"):
             if self.autopilot is None:
                 return f"{mode} needs the onboard autopilot (auvtrack serve --autopilot CONTROLLER)"
             if self.mode == "lockstep":
@@ -438,6 +516,8 @@ class VehicleEndpoint:
             self._retarget = True
             if self.autopilot is not None and mode not in AUTOPILOT_MODES:
                 self.autopilot.disengage()
+            self.setpoint = self._setpoint_key = self._last_setpoint_wall = None   # setpoints start again
+            self._setpoint_lost = False
             self.announce(f"mode {mode}", mavlink.MAV_SEVERITY_INFO)
 
     # -- sessions ---------------------------------------------------------------------------
@@ -455,8 +535,10 @@ class VehicleEndpoint:
             self.set_flight_mode(_START_MODE)
         self.settings_set_by = {k: v for k, v in self.settings_set_by.items() if v == peer}
         self.pilot_u = np.zeros_like(self.u)
+        self.pilot_wrench = np.zeros(6)
         self.command_u = np.zeros_like(self.u)
         self._last_pilot_wall = self._last_command_wall = None
+        self.setpoint = self._setpoint_key = self._last_setpoint_wall = None
         self._set_failsafe(None)
 
     def _start_session(self, peer, now):
@@ -464,7 +546,7 @@ class VehicleEndpoint:
             self._reset()
         self.start_settings(peer)
         self.session = Session(peer, now, now)
-        self.launch = self.x[:3].copy()
+        self.launch = self.navigation_state[:3].copy()       # home: where the vehicle believes it is
         if self.autopilot is not None:
             self.autopilot.disengage()
         self.sessions["started"] += 1
@@ -534,7 +616,16 @@ class VehicleEndpoint:
             self.log(f"internal error in {where} (the vehicle goes on): {exc!r}")
 
     def _statustext(self, addr, text, severity):
-        self.send(self.mav.statustext_encode(severity, text[:50].encode()), addr)
+        """STATUSTEXT ``text``; longer than one message's 50 characters, in MAVLink 2's chunks (one
+        ``id``, ``chunk_seq`` from 0, the last chunk shorter than 50), which ground stations join.
+        """
+        data = text.encode()
+        if len(data) <= 50:
+            self.send(self.mav.statustext_encode(severity, data), addr)
+            return
+        self._text_id = self._text_id % 65535 + 1
+        for seq, start in enumerate(range(0, len(data) + 1, 50)):      # + 1: a full last chunk needs an empty one
+            self.send(self.mav.statustext_encode(severity, data[start:start + 50], self._text_id, seq), addr)
 
     def announce(self, text, severity, detail=""):
         """STATUSTEXT ``text`` to every peer, and ``text + detail`` to the log."""
@@ -643,20 +734,55 @@ class VehicleEndpoint:
         return None
 
     def pilot_input(self, wrench, peer, now):
-        """Hold the pilot's body wrench (N, N m); counts only from the session peer in MANUAL."""
+        """Hold the pilot's body wrench (N, N m); counts only from the session peer in MANUAL
+        (all six axes) and ALT_HOLD (surge, sway, yaw).
+        """
         if self.session is None:
             self.tell(peer[0], "pilot input ignored: not armed; arm first", now, mavlink.MAV_SEVERITY_WARNING)
             return self.reject("no_session")
         if not self.is_session_peer(peer):
             self.tell(peer[0], self.busy_text(), now)
             return self.reject("not_session_peer")
-        if self.flight_mode != "MANUAL":
-            self.tell(peer[0], f"pilot input ignored: mode {self.flight_mode}, not MANUAL", now,
+        if self.flight_mode not in ("MANUAL", "ALT_HOLD"):
+            self.tell(peer[0], f"pilot input ignored: mode {self.flight_mode}, not MANUAL or ALT_HOLD", now,
                       mavlink.MAV_SEVERITY_WARNING)
             return self.reject("not_manual")
+        self.pilot_wrench = np.asarray(wrench, float)
         self.pilot_u = self.pilot.thrust(wrench)
         self._last_pilot_wall = now
         return "piloted"
+
+    def position_setpoint(self, msg, peer, now):
+        """Take a ``SET_POSITION_TARGET_LOCAL_NED`` (:mod:`auvtrack.hil.setpoints`) from the
+        session peer: its target for EXTERNAL; a repeat only refreshes the stream's clock.
+        """
+        refusal = None
+        if self.autopilot is None:
+            refusal = "setpoints need the onboard autopilot (auvtrack serve --autopilot CONTROLLER)"
+        elif self.mode == "lockstep":
+            refusal = "setpoints need a real-time vehicle (--mode realtime)"
+        elif self.session is None:
+            refusal = "setpoint ignored: not armed; arm first"
+        elif not self.is_session_peer(peer):
+            self.tell(peer[0], self.busy_text(), now)
+            return self.reject("not_session_peer")
+        if refusal is not None:
+            self.tell(peer[0], refusal, now, mavlink.MAV_SEVERITY_WARNING)
+            return self.reject("setpoint")
+        key = tuple(float(getattr(msg, f)) for f in ("coordinate_frame", "type_mask", "x", "y", "z", "vx", "vy", "vz",
+                                                     "yaw"))
+        if key != self._setpoint_key or self._setpoint_lost:
+            try:
+                target = setpoint_target(msg, self.navigation_state[:6], self.setpoint,
+                                         self.autopilot.settings["radius"])
+            except SetpointError as exc:
+                self.tell(peer[0], str(exc), now, mavlink.MAV_SEVERITY_WARNING)
+                return self.reject("setpoint")
+            self.setpoint, self._setpoint_key, self._setpoint_lost = target, key, False
+            if self.flight_mode == "EXTERNAL":
+                self._retarget = True
+        self._last_setpoint_wall = now
+        return "setpoint"
 
     def _make_controller(self, addr):
         # the link: no ground station streams; in real time, ODOMETRY at publish_hz

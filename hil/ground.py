@@ -6,7 +6,8 @@ One handler per MAVLink message a ground station sends (:data:`HANDLERS`), each
 or component are not ours to answer (``rejected:target``).
 
 While a session runs, whatever would change its course (arming, disarming, a mode, a
-parameter, pilot input) is the session peer's alone; everyone may read and ask for streams.
+parameter, pilot input, setpoints (:mod:`auvtrack.hil.setpoints`)) is the session peer's
+alone; everyone may read and ask for streams.
 While the vehicle is free, anyone may set the mode and the parameters that do not change the
 physics (``CMD_TIMEOUT``, ``SESSION_TIMEOUT`` up to its start-up value, ``SR_*``, ``ORIGIN_*``),
 and each session starts from the start-up values of all those its own peer did not set
@@ -194,6 +195,12 @@ def _manual_control(ep, msg, peer, now):
     return ep.pilot_input(ep.pilot.wrench(msg), peer, now)
 
 
+def _position_target(ep, msg, peer, now):
+    if not _for_me(msg):
+        return ep.reject("target")
+    return ep.position_setpoint(msg, peer, now)
+
+
 def _rc_override(ep, msg, peer, now):
     # ArduSub's channel map: 1 pitch, 2 roll, 3 throttle (heave, up), 4 yaw, 5 forward, 6 lateral
     if not _for_me(msg):
@@ -299,6 +306,7 @@ def _file_transfer(ep, msg, peer, now):
 #: Message type -> handler.
 HANDLERS = {"COMMAND_LONG": _command, "COMMAND_INT": _command, "SET_MODE": _set_mode_message,
             "MANUAL_CONTROL": _manual_control, "RC_CHANNELS_OVERRIDE": _rc_override,
+            "SET_POSITION_TARGET_LOCAL_NED": _position_target,
             "REQUEST_DATA_STREAM": _request_data_stream, "PARAM_REQUEST_LIST": _param_request_list,
             "PARAM_REQUEST_READ": _param_request_read, "PARAM_SET": _param_set, "PING": _ping,
             "TIMESYNC": _timesync, "FILE_TRANSFER_PROTOCOL": _file_transfer, **mission_service.HANDLERS}

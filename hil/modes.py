@@ -1,13 +1,19 @@
 """The vehicle's flight modes, as its HEARTBEAT announces them, and the pilot's joystick.
 
-Five modes (the endpoint is ``MAV_AUTOPILOT_GENERIC``: it does not pretend to be ArduSub);
-AUTO, RTL and station keeping in HOLD need the onboard autopilot (``serve --autopilot``):
+Six modes (the endpoint is ``MAV_AUTOPILOT_GENERIC``: it does not pretend to be ArduSub);
+AUTO, RTL, ALT_HOLD, setpoints and station keeping in HOLD need the onboard autopilot
+(``serve --autopilot``):
 
 ======== ============================================================ ===================
 mode     what drives the thrusters (only while armed)                 MAVSDK shows
 ======== ============================================================ ===================
-EXTERNAL ``HIL_ACTUATOR_CONTROLS`` from the session peer (the link)    OFFBOARD
+EXTERNAL ``HIL_ACTUATOR_CONTROLS`` from the session peer (the link),   OFFBOARD
+         or its ``SET_POSITION_TARGET_LOCAL_NED`` setpoints tracked
+         by the autopilot (:mod:`auvtrack.hil.setpoints`): whichever
+         came last
 MANUAL   the pilot's ``MANUAL_CONTROL``: a body wrench, allocated      MANUAL
+ALT_HOLD the pilot's surge, sway and yaw; the autopilot holding the   ALTCTL
+         depth where ALT_HOLD was entered, and level
 HOLD     the autopilot, keeping station where HOLD was entered;       HOLD
          without one, nothing: zero thrust
 AUTO     the autopilot, flying the mission                            MISSION
@@ -17,15 +23,17 @@ RTL      the autopilot, back to the launch point, then up to the      RETURN_TO_
 
 ``custom_mode`` uses the PX4 layout (main mode in bits 16-23, sub mode in bits 24-31), which
 MAVSDK and QGroundControl's generic plugin read for any non-ArduPilot autopilot: EXTERNAL is
-main mode 6 (OFFBOARD), MANUAL main mode 1, HOLD main mode 4 sub mode 3 (AUTO.LOITER), AUTO
-main mode 4 sub mode 4 (AUTO.MISSION), RTL main mode 4 sub mode 5 (AUTO.RTL).
+main mode 6 (OFFBOARD), MANUAL main mode 1, ALT_HOLD main mode 2 (ALTCTL), HOLD main mode 4
+sub mode 3 (AUTO.LOITER), AUTO main mode 4 sub mode 4 (AUTO.MISSION), RTL main mode 4 sub mode 5
+(AUTO.RTL).
 ``base_mode`` carries ``CUSTOM_MODE_ENABLED`` and the flags of the standard modes
-(``MANUAL_INPUT_ENABLED`` in MANUAL, ``GUIDED_ENABLED`` in EXTERNAL, ``AUTO_ENABLED`` in HOLD,
-AUTO and RTL),
+(``MANUAL_INPUT_ENABLED`` in MANUAL, ``MANUAL_INPUT_ENABLED`` and ``STABILIZE_ENABLED`` in
+ALT_HOLD, ``GUIDED_ENABLED`` in EXTERNAL, ``AUTO_ENABLED`` in HOLD, AUTO and RTL),
 ``SAFETY_ARMED`` while armed.
 
 A mode is set by ``COMMAND_LONG``/``COMMAND_INT`` ``MAV_CMD_DO_SET_MODE`` or ``SET_MODE``
-with those numbers, or with ArduSub's (MANUAL 19, GUIDED 4, POSHOLD 16, ALT_HOLD 2, AUTO 3), which is
+with those numbers, or with ArduSub's (MANUAL 19, GUIDED 4 as EXTERNAL, POSHOLD 16 as HOLD,
+ALT_HOLD 2, AUTO 3), which is
 what MAVProxy's ``mode`` command sends to any submarine.
 
 MANUAL_CONTROL: ``x`` (surge), ``y`` (sway), ``z`` (heave, positive up as on a joystick's
@@ -43,16 +51,19 @@ from ..plant.propulsion import clip_thrust
 __all__ = ["FLIGHT_MODES", "AUTOPILOT_MODES", "heartbeat_modes", "mode_from_request", "PilotMap"]
 
 _F = mavlink
-_PX4_MAIN = {"MANUAL": 1, "EXTERNAL": 6, "HOLD": 4, "AUTO": 4, "RTL": 4}
+_PX4_MAIN = {"MANUAL": 1, "ALT_HOLD": 2, "EXTERNAL": 6, "HOLD": 4, "AUTO": 4, "RTL": 4}
 _PX4_SUB = {"HOLD": 3, "AUTO": 4, "RTL": 5}
 #: The endpoint's modes and their ``custom_mode`` numbers.
 FLIGHT_MODES = {name: (_PX4_MAIN[name] << 16) | (_PX4_SUB.get(name, 0) << 24) for name in _PX4_MAIN}
-_BASE_FLAGS = {"MANUAL": _F.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED, "EXTERNAL": _F.MAV_MODE_FLAG_GUIDED_ENABLED,
+_BASE_FLAGS = {"MANUAL": _F.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED,
+               "ALT_HOLD": _F.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | _F.MAV_MODE_FLAG_STABILIZE_ENABLED,
+               "EXTERNAL": _F.MAV_MODE_FLAG_GUIDED_ENABLED,
                "HOLD": _F.MAV_MODE_FLAG_AUTO_ENABLED, "AUTO": _F.MAV_MODE_FLAG_AUTO_ENABLED,
                "RTL": _F.MAV_MODE_FLAG_AUTO_ENABLED}
-_ARDUSUB = {19: "MANUAL", 0: "MANUAL", 4: "EXTERNAL", 16: "HOLD", 2: "HOLD", 3: "AUTO"}
-#: The modes the onboard autopilot flies (HOLD without one is zero thrust; AUTO and RTL are refused).
-AUTOPILOT_MODES = ("HOLD", "AUTO", "RTL")
+_ARDUSUB = {19: "MANUAL", 0: "MANUAL", 4: "EXTERNAL", 16: "HOLD", 2: "ALT_HOLD", 3: "AUTO"}
+#: The modes the onboard autopilot flies (HOLD without one is zero thrust; AUTO, RTL and
+#: ALT_HOLD are refused).
+AUTOPILOT_MODES = ("HOLD", "AUTO", "RTL", "ALT_HOLD")
 
 
 def heartbeat_modes(mode, armed):

@@ -17,12 +17,15 @@ __all__ = ["serve"]
 
 def serve(vehicle, mode="lockstep", bind="127.0.0.1", port=0, dt=0.01, eta0=(0.0,) * 6, disturbance="paper",
           signing_key_file=None, publish_hz=None, command_timeout=0.5, session_timeout=5.0, outs=(),
-          origin=DEFAULT_ORIGIN, surface=True, autopilot=None, gains=None, out=sys.stdout, err=sys.stderr):
+          origin=DEFAULT_ORIGIN, surface=True, autopilot=None, gains=None, navigation=None, seabed=100.0,
+          out=sys.stdout, err=sys.stderr):
     """Run an endpoint in this process.
 
     ``autopilot`` names the controller of the onboard autopilot (a key of
     :data:`~auvtrack.CONTROLLERS`; None: none), ``gains`` its gains (None: its defaults for the
-    vehicle).
+    vehicle); ``navigation`` is ``"ins"`` or ``"truth"`` (None: ``"ins"`` with an autopilot,
+    ``"truth"`` without), ``seabed`` the flat seabed's depth (m). The other arguments are
+    :class:`~auvtrack.hil.endpoint.VehicleEndpoint`'s.
 
     Prints ``listening on HOST:PORT`` first (``port=0`` picks a free port), session events to
     ``err``, and a JSON summary when stopped by SIGINT/SIGTERM. Returns 0.
@@ -37,6 +40,8 @@ def serve(vehicle, mode="lockstep", bind="127.0.0.1", port=0, dt=0.01, eta0=(0.0
     key = load_signing_key(signing_key_file) if signing_key_file else None
     v = load_vehicle(vehicle)
     pilot = None if autopilot is None else Autopilot(v, dt, autopilot, gains=gains)
+    if navigation is None:
+        navigation = "truth" if pilot is None else "ins"
 
     def log(text):
         print(f"auvtrack serve: {text}", file=err, flush=True)
@@ -45,7 +50,8 @@ def serve(vehicle, mode="lockstep", bind="127.0.0.1", port=0, dt=0.01, eta0=(0.0
         ep = VehicleEndpoint(v, dt, eta0=eta0, mode=mode, bind=(bind, port),
                              disturbance=DISTURBANCES[disturbance], signing_key=key, publish_hz=publish_hz,
                              command_timeout=command_timeout, session_timeout=session_timeout, log=log, out=outs,
-                             origin=origin, surface=surface, autopilot=pilot)
+                             origin=origin, surface=surface, autopilot=pilot, navigation=navigation,
+                             seabed=seabed)
     except ValueError as exc:
         if str(exc).startswith("eta0"):
             raise ValueError(f"--{exc}") from None          # the option's name, as the user typed it
@@ -59,6 +65,7 @@ def serve(vehicle, mode="lockstep", bind="127.0.0.1", port=0, dt=0.01, eta0=(0.0
     streams = "".join(f", streaming to udp:{h}:{p}" for h, p in outs)
     if pilot is not None:
         streams += f", autopilot {autopilot}"
+    streams += f", navigation {navigation}"
     print(f"listening on {bind}:{ep.port} ({mode}, dt = {dt} s, vehicle {vehicle}"
           f"{', signed' if key else ''}{streams})", file=out, flush=True)
     try:

@@ -32,7 +32,7 @@ from .flat_earth import ned_to_geodetic
 
 __all__ = ["build", "message_name", "Streams", "battery_current", "saturate", "DEFAULT_RATES_HZ",
            "CONTROLLER_RATES_HZ", "DATA_STREAM_GROUPS", "SUPPORTED", "SENSORS", "HEALTHY_ABSENT", "BATTERY_CAPACITY_AH",
-           "MAX_RATE_HZ", "servo_pwm"]
+           "MAX_RATE_HZ", "servo_pwm", "slant_range", "ALTIMETER_RANGE_CM"]
 
 _NAN_COV = [float("nan")] + [0.0] * 20
 _P_ATM_HPA = 1013.25
@@ -62,12 +62,12 @@ DEFAULT_RATES_HZ = {"SYS_STATUS": 1.0, "BATTERY_STATUS": 1.0, "ATTITUDE": 10.0, 
                     "GLOBAL_POSITION_INT": 5.0, "LOCAL_POSITION_NED": 5.0, "VFR_HUD": 4.0, "SCALED_PRESSURE2": 5.0,
                     "ODOMETRY": 10.0, "GPS_RAW_INT": 2.0, "HOME_POSITION": 0.5, "GPS_GLOBAL_ORIGIN": 0.5,
                     "MISSION_CURRENT": 1.0, "NAV_CONTROLLER_OUTPUT": 2.0, "POSITION_TARGET_LOCAL_NED": 2.0,
-                    "SERVO_OUTPUT_RAW": 2.0}
+                    "SERVO_OUTPUT_RAW": 2.0, "DISTANCE_SENSOR": 5.0}
 #: The link's: ODOMETRY only (in lockstep it comes as the answer to each command instead).
 CONTROLLER_RATES_HZ = {}
 #: REQUEST_DATA_STREAM's groups (MAV_DATA_STREAM_*), as ArduPilot maps them.
 DATA_STREAM_GROUPS = {
-    mavlink.MAV_DATA_STREAM_RAW_SENSORS: ("SCALED_PRESSURE2",),
+    mavlink.MAV_DATA_STREAM_RAW_SENSORS: ("SCALED_PRESSURE2", "DISTANCE_SENSOR"),
     mavlink.MAV_DATA_STREAM_EXTENDED_STATUS: ("SYS_STATUS", "BATTERY_STATUS", "GPS_RAW_INT", "MISSION_CURRENT",
                                               "NAV_CONTROLLER_OUTPUT"),
     mavlink.MAV_DATA_STREAM_RC_CHANNELS: ("SERVO_OUTPUT_RAW",),
@@ -114,7 +114,8 @@ def _geodetic(ep, p):
 
 
 def _state(ep):
-    p, q, nu = ep.x[:3], ep.x[3:7], ep.x[7:]
+    x = ep.reported_x
+    p, q, nu = x[:3], x[3:7], x[7:]
     return p, q, nu, euler_from_quaternion(*q), quaternion_rotation(q) @ nu[:3]
 
 
@@ -169,6 +170,28 @@ def _vfr_hud(ep, mav):
 def _scaled_pressure(ep, mav):
     v = ep.vehicle
     return mav.scaled_pressure2_encode(_ms(ep.t), _P_ATM_HPA + v.rho * v.g * max(ep.x[2], 0.0) / 100.0, 0.0, 1500)
+
+
+#: The downward altimeter's range (cm): DISTANCE_SENSOR's min_distance and max_distance.
+ALTIMETER_RANGE_CM = (10, 5000)
+
+
+def slant_range(depth, seabed, phi, theta):
+    """What a downward altimeter reads (m) at ``depth`` over a flat seabed at ``seabed`` (m), the
+    vehicle rolled ``phi`` and pitched ``theta`` (rad): the altitude along the body's z axis.
+    ``inf`` when the beam does not meet the seabed (tilted 90 deg or more).
+    """
+    tilt = math.cos(phi) * math.cos(theta)
+    return max(seabed - depth, 0.0) / tilt if tilt > 1e-9 else math.inf
+
+
+def _distance_sensor(ep, mav):
+    phi, theta, _ = euler_from_quaternion(*ep.x[3:7])                              # the truth's: a sensor
+    low, high = ALTIMETER_RANGE_CM
+    reading = slant_range(float(ep.x[2]), ep.seabed, phi, theta) * 100
+    current = int(round(reading)) if low <= reading <= high else 65535              # UINT16_MAX: no reading
+    return mav.distance_sensor_encode(_ms(ep.t), low, high, current, mavlink.MAV_DISTANCE_SENSOR_ULTRASOUND, 0,
+                                      mavlink.MAV_SENSOR_ROTATION_PITCH_270, 0)
 
 
 def battery_current(u, armed):
@@ -279,7 +302,8 @@ _BUILDERS = {"ODOMETRY": _odometry, "ATTITUDE": _attitude, "ATTITUDE_QUATERNION"
              "SCALED_PRESSURE2": _scaled_pressure, "SYS_STATUS": _sys_status, "BATTERY_STATUS": _battery_status,
              "HOME_POSITION": _home, "GPS_GLOBAL_ORIGIN": _origin, "AUTOPILOT_VERSION": _autopilot_version,
              "MISSION_CURRENT": _mission_current, "NAV_CONTROLLER_OUTPUT": _nav_controller_output,
-             "POSITION_TARGET_LOCAL_NED": _position_target, "SERVO_OUTPUT_RAW": _servo_output}
+             "POSITION_TARGET_LOCAL_NED": _position_target, "SERVO_OUTPUT_RAW": _servo_output,
+             "DISTANCE_SENSOR": _distance_sensor}
 #: The messages the vehicle can send on request or as a stream, by name -> message id.
 SUPPORTED = {name: getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in _BUILDERS}
 _BY_ID = {v: k for k, v in SUPPORTED.items()}

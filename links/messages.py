@@ -34,7 +34,7 @@ N_CONTROLS = 16
 #: the endpoint calls EXTERNAL.
 EXTERNAL_MODE = 6 << 16
 #: The endpoint's modes by ``custom_mode`` (its HEARTBEAT's), for messages.
-_MODE_NAMES = {EXTERNAL_MODE: "EXTERNAL", 1 << 16: "MANUAL", (4 << 16) | (3 << 24): "HOLD",
+_MODE_NAMES = {EXTERNAL_MODE: "EXTERNAL", 1 << 16: "MANUAL", 2 << 16: "ALT_HOLD", (4 << 16) | (3 << 24): "HOLD",
                (4 << 16) | (4 << 24): "AUTO", (4 << 16) | (5 << 24): "RTL"}
 
 

@@ -233,6 +233,16 @@ class Plan:
             inputs[i] = self._input(i, sig, yout, u_ext)
         return sig
 
+    def override_input(self, i, t, x, u):
+        """Block ``i``'s output at ``t`` with the input ``u`` instead of the one :meth:`outputs`
+        gave it (after :meth:`outputs`; its update in :meth:`advance` reads ``u`` too). Blocks
+        downstream of it are not evaluated again.
+        """
+        self.inputs[i] = u
+        y = self._out_fns[i](t, x[self.xs[i]], u)
+        self.sig[self.ys[i]] = y
+        return y
+
     def system_outputs(self, sig):
         """The system's outputs from ``sig`` (after :meth:`outputs`), as python-control forms them."""
         if self.y_index is not None and not self.reads_inputs:

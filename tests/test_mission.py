@@ -8,6 +8,7 @@ import pytest
 from stations import Station
 
 import auvtrack
+from auvtrack.blocks.navigation.inertial_navigation import inertial_navigation
 from auvtrack.hil.autopilot import Autopilot
 from auvtrack.hil.endpoint import VehicleEndpoint
 from auvtrack.hil.flat_earth import ned_to_geodetic
@@ -20,9 +21,11 @@ POINTS = [(2.0, 0.0, 1.0), (2.0, 2.0, 2.0), (0.0, 2.0, 1.5)]
 
 
 @pytest.fixture
-def vehicle():
+def vehicle(request):
     odin = auvtrack.load_vehicle("odin")
-    ep = VehicleEndpoint(odin, DT, eta0=ETA0, mode="realtime", surface=False, autopilot=Autopilot(odin, DT, "anitsmc"))
+    navigation, dt = getattr(request, "param", ("truth", DT))
+    ep = VehicleEndpoint(odin, dt, eta0=ETA0, mode="realtime", surface=False, autopilot=Autopilot(odin, dt, "anitsmc"),
+                         navigation=navigation, navigation_seed=3)
     stations = []
 
     def station(sysid=255):
@@ -193,11 +196,14 @@ def fly_onboard(ep, gs, items, steps):
     return np.array(states).T, np.array(thrust).T
 
 
+# the INS at the default suite's rates (its AHRS at 100 Hz): a 0.01 s step
+@pytest.mark.parametrize("vehicle", [("truth", DT), ("ins", 0.01)], indirect=True)
 def test_a_mission_flown_onboard_is_the_same_waypoints_flown_in_process(vehicle):
     ep, station = vehicle
     gs = station()
     items = [waypoint(gs.mav, i, *p, ep.origin, hold=1.0 if i == 1 else 0.0) for i, p in enumerate(POINTS)]
-    steps = 900
+    dt = ep.dt
+    steps = round(45.0 / dt)
     onboard, thrust = fly_onboard(ep, gs, items, steps)
     assert [m.seq for m in gs.heard("MISSION_ITEM_REACHED")] == [0, 1, 2]
     assert ep.mission_complete
@@ -207,15 +213,25 @@ def test_a_mission_flown_onboard_is_the_same_waypoints_flown_in_process(vehicle)
     target = ep.mission.waypoints(ep.origin, ep.launch, 0, ap.settings["speed"], ap.settings["radius"])
     assert np.abs(target["points"] - np.array(POINTS)).max() < 0.02       # 1e-7 deg is 1 cm
     guidance = ap.guidance_block(target["points"], target["yaw"], target["radius"], target["hold"], target["speed"])
-    loop = auvtrack.closed_loop(odin, auvtrack.anitsmc(odin, dt=DT), guidance, dt=DT,
-                                plant=auvtrack.auv_plant(odin, dt=DT, attitude="quaternion"))
+    if ep.navigation == "ins":          # the same sensors, IMU and filter, from the same seed
+        sensors, imu, ins = inertial_navigation(dt, seed=3, imu_rate_hz=1 / dt)
+        navigation = {"sensors": sensors, "estimator": ins, "extra": [imu]}
+    else:
+        navigation = {}
+    loop = auvtrack.closed_loop(odin, auvtrack.anitsmc(odin, dt=dt), guidance, dt=dt, **navigation,
+                                plant=auvtrack.auv_plant(odin, dt=dt, attitude="quaternion",
+                                                         acceleration=bool(navigation)))
     x0 = auvtrack.initial_state(loop, np.concatenate((ETA0, np.zeros(6))))
-    res = auvtrack.simulate(loop, np.arange(steps + 1) * DT, initial_state=x0, method="fused")
+    # compiled: the kernels the endpoint steps (the filter's, rather than filterpy's)
+    res = auvtrack.simulate(loop, np.arange(steps + 1) * dt, initial_state=x0, method="compiled")
     labels = list(loop.output_labels)
     eta = res.outputs[[labels.index(f"eta[{i}]") for i in range(6)]]
     u = res.outputs[[labels.index(f"u[{j}]") for j in range(odin.n_thrusters)]]
     assert np.abs(onboard[:6] - eta[:, 1:]).max() < 1e-9
     assert np.abs(thrust - u[:, :-1]).max() < 1e-9
+    if navigation:                      # and it flew on its estimate, which is not the truth
+        eta_hat = res.outputs[[labels.index(f"eta_hat[{i}]") for i in range(6)]]
+        assert 1e-4 < np.abs(eta_hat[:3] - eta[:3]).max() < 0.5
     for p in POINTS:                                                       # and it passed each waypoint
         assert np.linalg.norm(onboard[:3] - np.array(p)[:, None], axis=0).min() < 0.3
 

@@ -35,7 +35,7 @@ from ...core.jit import njit
 from ...core.signals import signal_labels
 
 __all__ = ["WaypointParams", "waypoint_guidance", "GUIDANCE_STATES", "GUIDANCE_OUTPUTS", "waypoint_index",
-           "retarget_state"]
+           "retarget_state", "follow_state"]
 
 #: The block's states: the reference model's position, velocity, acceleration (NED, m and
 #: derivatives), yaw, yaw rate, yaw acceleration, the yaw target (rad), the current waypoint's
@@ -231,4 +231,18 @@ def retarget_state(x, index=0):
     """
     out = np.array(x, dtype=float)
     out[_WAYPOINT], out[_HELD] = float(index), 0.0
+    return out
+
+
+def follow_state(x, eta, eta_dot, yaw=True):
+    """A guidance state ``x`` whose reference is moved onto the vehicle's horizontal position
+    (and, with ``yaw``, its heading), moving as the vehicle does: ``eta`` (m, rad) and ``eta_dot``
+    (m/s, rad/s, NED). The reference then holds only the depth, level (and the heading where
+    it was last followed), as ArduSub's depth hold does while the pilot flies the rest, and the
+    controller sees no error on the axes the pilot flies.
+    """
+    out = np.array(x, dtype=float)
+    out[0:2], out[3:5], out[6:8] = eta[0:2], eta_dot[0:2], 0.0
+    if yaw:
+        out[9], out[10], out[11], out[12] = eta[5], eta_dot[5], 0.0, eta[5]
     return out

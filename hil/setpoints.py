@@ -1,0 +1,110 @@
+"""Offboard setpoints: ``SET_POSITION_TARGET_LOCAL_NED`` from the session peer, tracked by the
+onboard autopilot in EXTERNAL (MAVSDK's OFFBOARD), as PX4 takes them.
+
+``type_mask`` says which fields to ignore (``POSITION_TARGET_TYPEMASK``): bits 0-2 the
+position, 3-5 the velocity, 6-8 the acceleration, 9 "force", 10 the yaw, 11 the yaw rate.
+
+- **A position setpoint** (any of x, y, z given): the autopilot goes to the point with its
+  guidance (speed and acceleration limits) and keeps station there. A component left out is
+  the last setpoint's, or (the first time) where the vehicle is.
+- **A velocity setpoint** (no position, any of vx, vy, vz given; the others 0): the reference
+  moves from where it is along the velocity at its length, for as long as the setpoints come.
+- **The yaw** (rad, NED) when given, otherwise the last setpoint's, or the vehicle's heading.
+- Accelerations and the yaw rate are not tracked (ignored as if their bits were set).
+
+Refused, with a STATUSTEXT that says why, the vehicle's target unchanged: a frame other than
+``MAV_FRAME_LOCAL_NED``, the force bit, a value that is not finite, a point beyond
+:data:`~auvtrack.hil.mission.MAX_RANGE_M` of the origin or deeper than
+:data:`~auvtrack.hil.mission.MAX_DEPTH_M`, a speed beyond
+:data:`~auvtrack.hil.mission.MAX_SPEED_M_S`. The endpoint refuses setpoints from anyone but
+the session peer, without the autopilot, or in lockstep.
+
+A setpoint stream that stops for the command timeout is a failsafe: the vehicle keeps station
+where it is, and says so, until setpoints come again (PX4's offboard loss, then hold).
+"""
+
+import math
+
+import numpy as np
+
+from ..links.messages import mavlink
+from .autopilot import STATION_HOLD_S
+from .mission import MAX_DEPTH_M, MAX_RANGE_M, MAX_SPEED_M_S
+
+__all__ = ["setpoint_target", "SetpointError", "VELOCITY_HORIZON_S", "IGNORE_POSITION", "IGNORE_VELOCITY",
+           "IGNORE_YAW", "FORCE"]
+
+#: ``type_mask`` bits.
+IGNORE_POSITION, IGNORE_VELOCITY, FORCE, IGNORE_YAW = 0b111, 0b111 << 3, 1 << 9, 1 << 10
+#: How far ahead a velocity setpoint's point lies (s of travel): it is never reached while the
+#: setpoints come.
+VELOCITY_HORIZON_S = 3600.0
+
+
+class SetpointError(ValueError):
+    """A setpoint the vehicle refuses (the message says why)."""
+
+
+def setpoint_target(msg, eta, previous, radius):
+    """The autopilot's target for a ``SET_POSITION_TARGET_LOCAL_NED``.
+
+    Parameters
+    ----------
+    msg : MAVLink_set_position_target_local_ned_message
+    eta : ndarray, shape (6,)
+        The vehicle's pose as its navigation has it (m, rad).
+    previous : dict or None
+        The last setpoint's target, for the components this one leaves out.
+    radius : float
+        The station's acceptance radius (m).
+
+    Returns
+    -------
+    dict
+        A target for :meth:`~auvtrack.hil.autopilot.Autopilot.engage` (one waypoint, held for
+        ever), with ``kind`` ``"position"``, ``"velocity"`` or ``"yaw"``.
+
+    Raises
+    ------
+    SetpointError
+    """
+    if msg.coordinate_frame != mavlink.MAV_FRAME_LOCAL_NED:
+        raise SetpointError(f"setpoint refused: frame {msg.coordinate_frame} is not supported; use "
+                            "MAV_FRAME_LOCAL_NED (1)")
+    mask = int(msg.type_mask)
+    if mask & FORCE:
+        raise SetpointError("setpoint refused: force setpoints (type_mask bit 9) are not supported")
+    given_p = [not mask & (1 << i) for i in range(3)]
+    given_v = [not mask & (1 << (3 + i)) for i in range(3)]
+    p = np.array([msg.x, msg.y, msg.z], float)
+    v = np.array([msg.vx, msg.vy, msg.vz], float)
+    if not (np.all(np.isfinite(p[given_p])) and np.all(np.isfinite(v[given_v]))
+            and (mask & IGNORE_YAW or math.isfinite(msg.yaw))):
+        raise SetpointError("setpoint refused: a value given (type_mask bit clear) is not finite")
+    before = previous["points"][0] if previous is not None else np.asarray(eta[:3], float)
+    if previous is not None and not math.isnan(previous["yaw"][0]):
+        yaw = float(previous["yaw"][0])
+    else:
+        yaw = float(eta[5])
+    if not mask & IGNORE_YAW:
+        yaw = float(msg.yaw)
+    speed = None
+    if any(given_p):
+        kind, point = "position", np.where(given_p, p, before)
+    elif any(given_v):
+        kind, vel = "velocity", np.where(given_v, v, 0.0)
+        speed = float(np.linalg.norm(vel))
+        if speed > MAX_SPEED_M_S:
+            raise SetpointError(f"setpoint refused: speed {speed:g} m/s is beyond {MAX_SPEED_M_S:g} m/s")
+        point = np.asarray(eta[:3], float) + vel * VELOCITY_HORIZON_S if speed > 0 else np.asarray(eta[:3], float)
+    else:
+        kind, point = "yaw", before
+    if kind != "velocity":
+        if math.hypot(point[0], point[1]) > MAX_RANGE_M:
+            raise SetpointError(f"setpoint refused: {math.hypot(point[0], point[1]):.0f} m from the origin, "
+                                f"beyond {MAX_RANGE_M:g} m")
+        if point[2] > MAX_DEPTH_M:
+            raise SetpointError(f"setpoint refused: depth {point[2]:g} m is beyond {MAX_DEPTH_M:g} m")
+    return {"points": point[None, :].copy(), "yaw": np.array([yaw]), "radius": np.array([radius]),
+            "hold": np.array([STATION_HOLD_S]), "speed": None if not speed else np.array([speed]),
+            "item": np.array([-1]), "kind": kind}
