@@ -13,6 +13,7 @@ import os
 import signal
 import sys
 import threading
+from pathlib import Path
 
 __all__ = ["main", "build_parser"]
 
@@ -85,6 +86,10 @@ JSON summary when stopped.""",
 A scenario's controller in this process, the vehicle behind MAVLink: against a running
 endpoint (--address), or one started for the run. Writes the run's record (metrics, link
 and endpoint counters) into --out.""",
+    "track": """\
+Draws a mission's track from a ground station's telemetry log (MAVProxy's, QGroundControl's or
+pymavlink's .tlog): the reported position in plan view and depth against time, the mission's
+waypoints and each MISSION_ITEM_REACHED; OUT/track.png and OUT/track.csv.""",
     "warm": """\
 Compiles the kernels into numba's on-disk cache now, one group per process in parallel,
 instead of at the first run of each process. Afterwards every process loads them from the
@@ -281,6 +286,15 @@ def _cmd_sitl(args):
     return 0 if record["complete"] else 1
 
 
+def _cmd_track(args):
+    from .mission_track import write_track
+
+    track = write_track(args.tlog, args.out)
+    print(f"track: {len(track['t'])} positions, {len(track['waypoints'])} waypoints, "
+          f"{len(track['reached'])} reached; {Path(args.out) / 'track.png'}")
+    return 0
+
+
 def _cmd_warm(args):
     from .warm import warm
 
@@ -440,6 +454,11 @@ def build_parser():
     p.add_argument("--json", metavar="FILE", default=None,
                    help="append the run's record to FILE (a JSON list of records; default: OUT/sitl.json)")
     p.set_defaults(func=_cmd_sitl)
+
+    p = command("track", help="a mission's track from a telemetry log (.tlog): figure and CSV")
+    p.add_argument("tlog", metavar="TLOG", help="the log (MAVProxy's --logfile, QGroundControl's telemetry log)")
+    p.add_argument("--out", default="results/track", help="output folder (created)")
+    p.set_defaults(func=_cmd_track)
 
     p = command("warm", help="compile the kernels into numba's cache now, in parallel, rather than at the first "
                              "run of each process")

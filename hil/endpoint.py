@@ -905,7 +905,8 @@ class VehicleEndpoint:
                 "peers": len(self.peers),
                 "sessions_started": self.sessions["started"], "sessions_ended": dict(self.sessions["ended"]),
                 "resets": self.sessions["resets"], "session_active": self.armed, "flight_mode": self.flight_mode,
-                "mission_items": len(self.mission), "mission_reached": [list(r) for r in self.reached]}
+                "mission_items": len(self.mission), "mission_reached": [list(r) for r in self.reached],
+                "navigation": self.navigation, "eta": [float(v) for v in self.eta_nu[:6]]}
 
     def close(self):
         """Close the endpoint's UDP socket."""

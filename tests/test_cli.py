@@ -135,8 +135,8 @@ def test_every_option_of_every_command_is_documented_with_its_default():
     from auvtrack.apps.cli import _Formatter
 
     parser, commands = _subparsers()
-    assert sorted(commands) == ["bench", "benchmark", "campaign", "reproduce", "serve", "simulate", "sitl", "tune",
-                                "warm"]
+    assert sorted(commands) == ["bench", "benchmark", "campaign", "reproduce", "serve", "simulate", "sitl", "track",
+                                "tune", "warm"]
     undocumented = []
     for name, sub in commands.items():
         for action in sub._actions:

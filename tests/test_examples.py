@@ -64,3 +64,15 @@ def test_sitl_tutorial_flies_over_loopback_and_the_station_sees_the_vehicle():
     r, seen, summary = load("sitl_ground_station").main(duration=2.0)
     assert seen["heartbeat"] == "MAV_TYPE_SUBMARINE" and seen["VEH_MASS"] == pytest.approx(125.0)
     assert r.t[-1] == pytest.approx(2.0) and seen["attitude_messages"] > 0
+
+
+@pytest.mark.slow
+def test_mission_tutorial_uploads_flies_and_draws_the_track_from_its_log():
+    tutorial = load("mission_over_mavlink")
+    track, summary, work = tutorial.main()
+    assert [r[0] for r in summary["mission_reached"]] == [0, 1, 2, 3] and summary["navigation"] == "ins"
+    assert all(r[2] <= 0.3 + 0.05 for r in summary["mission_reached"])     # judged on its INS: its few cm
+    assert [seq for seq, _ in track["reached"]] == [0, 1, 2, 3]
+    for seq, p in track["waypoints"].items():                               # downloaded back, as written
+        assert p == pytest.approx(tutorial.SQUARE[seq], abs=0.02)
+    assert (work / "track.png").stat().st_size > 20_000 and (work / "track.csv").exists()

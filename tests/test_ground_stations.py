@@ -6,6 +6,7 @@ Each test is bounded in time; a client that cannot be imported is skipped with t
 
 import importlib.util
 import json
+import math
 import re
 import select
 import subprocess
@@ -13,6 +14,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from loopback import free_udp_port
 
@@ -78,7 +80,29 @@ def test_mavsdk_uploads_a_mission_downloads_it_and_the_autopilot_flies_it():
     assert seen["progress"] == [4, 4] and seen["finished"]
     reached = summary["mission_reached"]
     assert [r[0] for r in reached] == [0, 1, 2, 3]
-    assert all(r[2] <= 0.3 for r in reached)                                # within each acceptance radius (truth)
+    # within each acceptance radius as the vehicle judges it on its INS: in truth, to the INS's few cm
+    assert all(r[2] <= 0.3 + 0.05 for r in reached), reached
+    assert code == 0
+
+
+@pytest.mark.slow
+def test_mavsdk_offboard_moves_the_vehicle_to_a_position_setpoint():
+    _needs("mavsdk")
+    port = free_udp_port()
+    proc, _ = start_endpoint("line", mode="realtime", extra_args=["--out", f"udp:127.0.0.1:{port}",
+                                                                  "--autopilot", "anitsmc"])
+    goal = (2.0, -1.5, 3.0)
+    try:
+        out = subprocess.run([sys.executable, str(CLIENTS / "mavsdk_offboard.py"), f"udpin://127.0.0.1:{port}",
+                              ",".join(repr(v) for v in (*goal, 30.0))], capture_output=True, text=True, timeout=150)
+    finally:
+        summary, code = stop_endpoint(proc)
+    seen = json.loads(out.stdout.strip().splitlines()[-1])
+    assert all(seen[k] in ("SUCCESS", "1") or seen[k].endswith(".SUCCESS") for k in ("arm", "start")), seen
+    assert seen["flight_mode"] == "OFFBOARD"
+    assert seen["settled_after_s"] is not None and seen["worst_while_holding_m"] < 0.2, seen    # as it reports
+    assert summary["navigation"] == "ins" and summary["setpoint"] > 100                          # streamed
+    assert math.dist(summary["eta"][:3], goal) < 0.2                                            # and in truth
     assert code == 0
 
 
@@ -185,3 +209,60 @@ def test_mavproxy_with_its_default_modules_is_told_nothing_that_is_not_so(vehicl
     printed = "\n".join(mpx.lines)
     assert "fence breach" not in printed and "FTP" not in printed, printed
     assert not any("failsafe" in line for line in after), printed
+
+
+def qgc_wpl(path, ned, origin, radius=0.3):
+    """A QGC WPL 110 file (MAVProxy's and QGroundControl's plain-text mission) of waypoints at
+    ``ned`` (m) about ``origin``, depths as negative relative altitudes."""
+    from auvtrack.hil.flat_earth import ned_to_geodetic
+
+    lines = ["QGC WPL 110"]
+    for seq, (n, e, d) in enumerate(ned):
+        lat, lon, _ = ned_to_geodetic(n, e, 0.0, origin)
+        lines.append("\t".join(str(v) for v in (seq, int(seq == 0), 3, 16, 0, radius, 0, "nan", f"{lat:.8f}",
+                                                  f"{lon:.8f}", -d, 1)))
+    path.write_text("\n".join(lines) + "\n")
+
+
+@pytest.mark.slow
+def test_mavproxy_loads_a_waypoint_file_flies_it_in_auto_and_its_tlog_draws_the_track(tmp_path):
+    _needs("MAVProxy")
+    from auvtrack.apps.mission_track import write_track
+    from auvtrack.hil.flat_earth import DEFAULT_ORIGIN
+
+    port = free_udp_port()
+    proc, _ = start_endpoint("line", mode="realtime", extra_args=["--out", f"udp:127.0.0.1:{port}",
+                                                                  "--autopilot", "anitsmc"])
+    ned = [(2.5, 1.0, 1.5), (2.5, 3.5, 2.5), (0.5, 3.5, 2.0), (0.5, 1.0, 1.0)]
+    qgc_wpl(tmp_path / "square.waypoints", ned, DEFAULT_ORIGIN)
+    mpx = MavProxy(port, tmp_path, modules="log,wp,mode,arm,cmdlong,link")
+    try:
+        mpx.expect(r"Detected vehicle 1:1")
+        mpx.type("wp load square.waypoints")
+        mpx.expect(r"Loaded 4 waypoints")
+        mpx.expect(r"Sent all 4 waypoints", timeout=20)
+        mpx.type("arm throttle")
+        mpx.expect(r"ARMED")
+        mpx.type("mode AUTO")                                              # ArduSub's AUTO (3): ours
+        mpx.expect(r"COMMAND_ACK: DO_SET_MODE: ACCEPTED")
+        deadline = time.monotonic() + 150
+        while time.monotonic() < deadline and not any("mission complete" in line for line in mpx.lines):
+            mpx.read_for(1.0)
+        mpx.type("disarm")
+        mpx.expect(r"DISARMED")
+    finally:
+        mpx.close()
+        summary, code = stop_endpoint(proc)
+    assert [r[0] for r in summary["mission_reached"]] == [0, 1, 2, 3], mpx.lines[-30:]
+    # reached as the vehicle judges it, on its INS: in truth within the radius and the INS's few cm
+    assert all(r[2] <= 0.3 + 0.05 for r in summary["mission_reached"]), summary["mission_reached"]
+    track = write_track(mpx.tlog, tmp_path / "track")
+    assert [seq for seq, _ in track["reached"]] == [0, 1, 2, 3]             # a MISSION_ITEM_REACHED for each, logged
+    assert sorted(track["waypoints"]) == [0, 1, 2, 3]
+    for seq, p in track["waypoints"].items():                               # the waypoints as the file gave them
+        assert p == pytest.approx(ned[seq], abs=0.02)
+    for seq, when in track["reached"]:                                      # the logged track passed each one
+        near = np.abs(track["t"] - when) < 1.0
+        assert np.linalg.norm(track["ned"][near] - ned[seq], axis=1).min() < 0.4
+    assert (tmp_path / "track" / "track.png").stat().st_size > 20_000
+    assert code == 0

@@ -2,7 +2,7 @@
 
 ORDER = ["fig2_by_hand.py", "controller_swap.py", "custom_block.py", "vehicle_from_datasheet.py",
          "noisy_feedback.py", "bluerov2_helix.py", "rexrov_helix.py", "first_order_demo.py", "campaign.py",
-         "sitl_ground_station.py"]
+         "sitl_ground_station.py", "mission_over_mavlink.py"]
 
 
 class TutorialOrder:
