@@ -23,6 +23,7 @@ from ..sim import missing_kernels, simulate
 from .campaign_bench import campaign_bench
 from .controller_bench import controller_bench
 from .outputs import check_writable, write_json
+from .onboard_bench import onboard_bench
 from .sitl import start_endpoint, stop_endpoint
 
 __all__ = ["bench"]
@@ -84,7 +85,9 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
     profile : bool
         Also print where the Python fused path spends its time.
     sitl : bool
-        Also run the lockstep SITL loop over loopback UDP (an endpoint process of its own).
+        Also run the lockstep SITL loop over loopback UDP (an endpoint process of its own), and
+        the endpoint's physics step with the onboard autopilot, on the truth and on the INS
+        (:func:`~auvtrack.apps.onboard_bench.onboard_bench`).
     campaign_runs : int
         Runs of the campaign rows (:func:`~auvtrack.apps.campaign_bench.campaign_bench`, median
         of three campaigns per configuration); 0 leaves them out.
@@ -185,6 +188,8 @@ def bench(duration=100.0, repeats=5, continuous_duration=20.0, json_path=None, p
         "compiled_ekf_rt": noisy["compiled_ekf"]["rt"] if compiled else None,
         "runs": rows, "noisy_runs": noisy, "duration_s": duration, "continuous_duration_s": continuous_duration,
     }
+    if sitl:
+        summary["onboard"] = onboard_bench(duration, repeats=repeats, stream=stream)
     if campaign_runs:
         summary["campaign"] = campaign_bench(campaign_runs, repeats=min(repeats, 3), stream=stream)
     if controllers:

@@ -345,7 +345,8 @@ def build_parser():
     p.add_argument("--continuous-duration", type=_duration, default=20.0,
                    help="simulated seconds of the continuous path")
     p.add_argument("--profile", action="store_true", help="print where the fused path spends its time")
-    p.add_argument("--no-sitl", action="store_true", help="leave out the SITL loop over loopback UDP")
+    p.add_argument("--no-sitl", action="store_true",
+                   help="leave out the SITL loop over loopback UDP and the onboard autopilot's rows")
     p.add_argument("--campaign-runs", type=_whole(0, 100_000), default=1000,
                    help="runs of the campaign rows (0 leaves them out)")
     p.add_argument("--no-controllers", action="store_true",

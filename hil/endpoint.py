@@ -880,14 +880,18 @@ class VehicleEndpoint:
             now = time.monotonic()
             if self.mode == "realtime":
                 while now >= next_physics:
-                    self._guarded("a physics step", self._physics_step, now)
+                    self._guarded("a physics step", self.physics_step, now)
                     next_physics += self.dt
                     if now - next_physics > 1.0:             # stalled for a second: do not sprint
                         next_physics = now
             self._guarded("a publish pass", self._publish, now)
         return self.summary()
 
-    def _physics_step(self, now):
+    def physics_step(self, now):
+        """One step of the real-time loop at wall time ``now`` (s): the thrust the mode gives
+        (the autopilot's, the link's, the pilot's), the navigation's sample, ``dt`` of physics.
+        :meth:`serve` calls it on the wall clock; a test or a benchmark may call it as fast as it goes.
+        """
         self._apply_thrust_now(now)
         self._advance(self.u, now)
 

@@ -190,7 +190,7 @@ def fly_onboard(ep, gs, items, steps):
     assert ep.flight_mode == "AUTO"
     states, thrust = [], []
     for _ in range(steps):
-        ep._physics_step(0.0)
+        ep.physics_step(0.0)
         states.append(ep.eta_nu)
         thrust.append(ep.u.copy())
     return np.array(states).T, np.array(thrust).T
@@ -246,14 +246,14 @@ def test_hold_keeps_station_and_rtl_returns_then_surfaces(vehicle):
                                       0, 0, 0, 0), 0.0)
     assert ep.flight_mode == "HOLD"
     for _ in range(600):
-        ep._physics_step(0.0)
+        ep.physics_step(0.0)
     assert np.linalg.norm(ep.eta_nu[:3] - hold) < 0.2                   # station kept, not drifted
     gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_DO_SET_MODE, 0, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 5,
                                       0, 0, 0, 0), 0.0)
     assert ep.flight_mode == "RTL"
     track = []
     for _ in range(1600):
-        ep._physics_step(0.0)
+        ep.physics_step(0.0)
         track.append(ep.eta_nu[:3])
     track = np.array(track)
     assert np.linalg.norm(track[:, :2] - np.array(ETA0[:2]), axis=1).min() < 0.3     # back over the launch point

@@ -56,7 +56,7 @@ def fly(ep, seconds, each=None):
     for _ in range(round(seconds / ep.dt)):
         if each is not None:
             each()
-        ep._physics_step(time.monotonic())
+        ep.physics_step(time.monotonic())
         track.append(ep.eta_nu.copy())
     return np.array(track)
 
