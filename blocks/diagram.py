@@ -154,7 +154,7 @@ def onboard(vehicle, controller, guidance, dt, *, allocator=None, name="autopilo
 
     The same blocks as :func:`closed_loop` wires, so a mission flown by this diagram on a vehicle
     and by :func:`closed_loop` in process gives the same commands to the bit
-    (:mod:`auvtrack.hil.autopilot` flies it onboard).
+    (``auvtrack.hil.autopilot`` flies it onboard).
 
     Parameters
     ----------

@@ -5,7 +5,7 @@ Each factory but :func:`waypoints` returns a :class:`~auvtrack.core.Block` with 
 ``eta_d[0..5]``, ``eta_d_dot[0..5]``, ``eta_d_ddot[0..5]``; the trajectory itself, a function
 ``t -> ndarray (3, 6)`` (rows: value, first and second derivative), is
 ``block.parameters["trajectory"]``. :func:`waypoints` is the waypoint guidance
-(:mod:`auvtrack.blocks.guidance.waypoint_guidance`): a sampled block that reads the vehicle's
+(``auvtrack.blocks.guidance.waypoint_guidance``): a sampled block that reads the vehicle's
 pose and flies the waypoints one after the other within speed and acceleration limits.
 """
 

@@ -182,9 +182,9 @@ def waypoint_guidance(points, speed=0.5, accel=0.1, radius=0.5, hold=0.0, yaw=No
     Block
         Inputs ``eta[0..5]`` (the vehicle's pose, for the acceptance radii and the yaw branch),
         outputs ``eta_d``, ``eta_d_dot``, ``eta_d_ddot`` (6 each) and ``waypoint``;
-        feedthrough; states :data:`GUIDANCE_STATES`, which start at the vehicle's position and
+        feedthrough; states ``GUIDANCE_STATES``, which start at the vehicle's position and
         yaw, at rest, at waypoint 0. Its ``parameters``: ``points``, ``params``
-        (:class:`WaypointParams`).
+        (``WaypointParams``).
 
     Raises
     ------

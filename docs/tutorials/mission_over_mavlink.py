@@ -143,4 +143,5 @@ if __name__ == "__main__":
     fig, ax = plt.subplots(figsize=(11, 4.8))
     ax.imshow(plt.imread(work / "track.png"))
     ax.set_axis_off()
+    fig.subplots_adjust(left=0, right=1, bottom=0, top=1)
     plt.show()
