@@ -22,8 +22,8 @@ from ..experiments import EXTENSIONS, build_loop, get_scenario, run
 from ..sim import missing_kernels, simulate
 from .campaign_bench import campaign_bench
 from .controller_bench import controller_bench
-from .outputs import check_writable, write_json
 from .onboard_bench import onboard_bench
+from .outputs import check_writable, write_json
 from .sitl import start_endpoint, stop_endpoint
 
 __all__ = ["bench"]

@@ -428,8 +428,9 @@ def build_parser():
     p.add_argument("--surface", action=argparse.BooleanOptionalAction, default=True,
                    help="buoyancy fades above z = 0 (default); --no-surface: the paper's deep water")
     p.add_argument("--autopilot", choices=sorted(CONTROLLERS), default=None, metavar="CONTROLLER",
-                   help="fly AUTO (missions), HOLD (station keeping) and RTL onboard with this controller "
-                        f"({', '.join(sorted(CONTROLLERS))}; needs --mode realtime; default: no autopilot)")
+                   help="fly AUTO (missions), HOLD (station keeping), RTL, ALT_HOLD and offboard setpoints "
+                        f"onboard with this controller ({', '.join(sorted(CONTROLLERS))}; needs --mode realtime; "
+                        "default: no autopilot)")
     p.add_argument("--gains", metavar="FILE", default=None,
                    help="the autopilot's gains: a best.toml of auvtrack tune (default: the controller's own)")
     p.add_argument("--navigation", choices=("ins", "truth"), default=None,

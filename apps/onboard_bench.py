@@ -42,7 +42,8 @@ def _armed_in_hold(navigation):
 
 def onboard_bench(duration=100.0, repeats=5, stream=sys.stdout):
     """Time ``duration`` s of vehicle time, ``repeats`` times after a warm-up, per navigation;
-    print the rows and return them (steps/s, median)."""
+    print the rows and return them (steps/s, median).
+    """
     steps = round(duration / _DT)
     rows = {}
     for navigation in ("truth", "ins"):

@@ -151,7 +151,7 @@ def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gai
     extra = []
     if estimator_kind not in ESTIMATOR_KINDS:
         raise ValueError(f"unknown estimator {estimator_kind!r}; choose one of {ESTIMATOR_KINDS}")
-    if feedback != "truth":
+    if feedback != "truth" and not (feedback == "kf" and estimator_kind == "ins"):
         sens = make_sensors(dt=dt, seed=seed, faults=sc.sensor_faults)
     if feedback == "kf" and estimator_kind == "ins":
         # the inertial filter: an IMU on the plant's acceleration drives it, the sensors aid it

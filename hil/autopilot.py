@@ -23,7 +23,8 @@ from ..core.block import initial_state_of
 from ..plant.kinematics import J
 from ..sim.plan import Plan
 
-__all__ = ["Autopilot", "station", "GUIDANCE_DEFAULTS", "STATION_HOLD_S", "PILOT_AXES"]
+__all__ = ["Autopilot", "target", "station", "return_to_launch", "GUIDANCE_DEFAULTS", "STATION_HOLD_S",
+           "PILOT_AXES"]
 
 #: The guidance's settings unless the autopilot is told otherwise: speed (m/s), acceleration
 #: (m/s^2), acceptance radius (m), the reference model's natural frequency (rad/s), the yaw's
@@ -175,19 +176,39 @@ class Autopilot:
         """The guidance's state (:data:`~auvtrack.blocks.guidance.waypoint_guidance.GUIDANCE_STATES`)."""
         return None if self.plan is None else self.x[self.plan.xs[0]]
 
-    def current_item(self):
-        """The mission item flown to (-1 at a station, None when disengaged)."""
-        if self.target is None:
-            return None
-        items = self.target["item"]
-        return int(items[min(waypoint_index(self.reference), len(items) - 1)])
+    def waypoint(self):
+        """The index of the waypoint flown to (``len(target["item"])`` once all are reached), or
+        None when disengaged.
+        """
+        return None if self.plan is None else waypoint_index(self.reference)
 
-    def done(self):
-        """Whether every waypoint of the target is reached."""
-        return self.target is not None and waypoint_index(self.reference) >= len(self.target["item"])
+
+def target(rows, **extra):
+    """A target for :meth:`Autopilot.engage` from its waypoints.
+
+    Parameters
+    ----------
+    rows : sequence of tuple
+        ``(point (3,) NED m, yaw rad or NaN, radius m, hold s, speed m/s or None, item)`` per
+        waypoint; a speed of None is the autopilot's.
+    **extra
+        Further keys (what the target is, for whoever reads it).
+    """
+    points, yaw, radius, hold, speed, item = zip(*rows, strict=True)
+    speeds = None if all(v is None for v in speed) else np.array([np.nan if v is None else v for v in speed])
+    if speeds is not None and np.isnan(speeds).any():
+        raise ValueError("target: give every waypoint's speed or none")
+    return {"points": np.array(points, float).reshape(-1, 3), "yaw": np.array(yaw, float),
+            "radius": np.array(radius, float), "hold": np.array(hold, float), "speed": speeds,
+            "item": np.array(item, int), **extra}
 
 
 def station(eta, radius):
     """A target that keeps station at ``eta`` (its position and yaw) for ever."""
-    return {"points": np.asarray(eta, float)[None, :3].copy(), "yaw": np.array([float(eta[5])]),
-            "radius": np.array([radius]), "hold": np.array([STATION_HOLD_S]), "speed": None, "item": np.array([-1])}
+    return target([(np.asarray(eta, float)[:3], float(eta[5]), radius, STATION_HOLD_S, None, -1)])
+
+
+def return_to_launch(launch, radius, speed, item=-1):
+    """The two waypoints of a return: the launch point (NED, m) at its depth, then the surface above it."""
+    x, y, z = (float(v) for v in launch)
+    return [((x, y, z), np.nan, radius, 0.0, speed, item), ((x, y, 0.0), np.nan, radius, 0.0, speed, item)]

@@ -42,9 +42,12 @@ Real time: the plant runs on the wall clock, publishing ODOMETRY to the session 
 (mode EXTERNAL) or the pilot's input (MANUAL), and drops to zero thrust (a failsafe) when none
 has come for ``command_timeout`` s; the clock starts at the first input after arming or a mode
 change (until then the thrust is zero, and no failsafe is declared), and the next command (or
-input) clears a failsafe. Thrust is applied only while armed, and never in HOLD. A thruster
-command from the session peer in a mode other than EXTERNAL is refused (``mode``) with a
-STATUSTEXT of severity ERROR, which the link raises.
+input) clears a failsafe. Thrust is applied only while armed; in HOLD only by the onboard
+autopilot. With the autopilot (real time only), AUTO, HOLD, RTL, ALT_HOLD and EXTERNAL's
+setpoints are its (:mod:`auvtrack.hil.autopilot`): in ALT_HOLD a silent pilot leaves the depth
+held, and a setpoint stream that stops keeps station (a failsafe) rather than cutting thrust. A
+thruster command from the session peer in a mode other than EXTERNAL is refused (``mode``) with
+a STATUSTEXT of severity ERROR, which the link raises.
 
 Ground stations (:mod:`auvtrack.hil.ground`): flight modes (:mod:`auvtrack.hil.modes`),
 commands with COMMAND_ACK, parameters, per-peer telemetry streams
@@ -85,7 +88,7 @@ from ..plant.propulsion import thrust_wrench
 from ..plant.quaternion import euler_state, quaternion_state, quaternion_state_derivative, quaternion_step
 from ..plant.surface import equivalent_radius
 from . import ground, mission_service
-from .autopilot import station
+from .autopilot import return_to_launch, station, target
 from .flat_earth import DEFAULT_ORIGIN
 from .mission import Mission
 from .modes import AUTOPILOT_MODES, PilotMap, heartbeat_modes
@@ -110,6 +113,7 @@ _NAN_COV = [float("nan")] + [0.0] * 20
 _TELL_INTERVAL = 1.0                 # s between two refusals told to one address
 _PUBLISH_TICK = 0.5 / MAX_RATE_HZ    # s between two publish passes while the vehicle's time stands still
 _START_MODE = "EXTERNAL"             # the mode every session starts in (unless its peer set another)
+_NEEDS_AUTOPILOT = "{what} the onboard autopilot (auvtrack serve --mode realtime --autopilot CONTROLLER)"
 
 
 @dataclass
@@ -155,8 +159,9 @@ class VehicleEndpoint:
     publish_hz : float, optional
         Real time: the session peer's ODOMETRY rate (Hz); default the physics rate ``1/dt``.
     command_timeout : float
-        Real time: zero thrust (failsafe) after this long without a valid command or, in
-        MANUAL, pilot input (s).
+        Real time: a failsafe after this long without a valid command, setpoint or, in MANUAL,
+        pilot input (s): zero thrust, or with setpoints station keeping; in ALT_HOLD the pilot's
+        axes go to zero and the depth stays held.
     session_timeout : float
         End a session whose peer has been silent this long (s).
     log : callable, optional
@@ -169,8 +174,9 @@ class VehicleEndpoint:
         Buoyancy fades above ``z = 0`` (:mod:`auvtrack.plant.surface`); False: deep water.
     autopilot : Autopilot, optional
         The onboard autopilot (:class:`~auvtrack.hil.autopilot.Autopilot`), which flies AUTO,
-        HOLD and RTL in real time on the vehicle's true state; None: no autopilot (AUTO and RTL
-        are refused, HOLD is zero thrust).
+        HOLD, RTL, ALT_HOLD and setpoints on the vehicle's navigation (``mode="realtime"``
+        only); None: no autopilot (AUTO, RTL, ALT_HOLD and setpoints are refused, HOLD is zero
+        thrust).
     navigation : {"truth", "ins"}, optional
         What the autopilot flies on and the vehicle reports as its pose (ATTITUDE,
         LOCAL_POSITION_NED, GLOBAL_POSITION_INT, ...): the simulated state, or its inertial
@@ -237,6 +243,9 @@ class VehicleEndpoint:
         self.failsafe = None                            # why thrust was cut, while it is
         if autopilot is not None and (autopilot.vehicle is not vehicle or autopilot.dt != self.dt):
             raise ValueError("autopilot: build it for the endpoint's vehicle and dt (Autopilot(vehicle, dt, ...))")
+        if autopilot is not None and mode != "realtime":
+            raise ValueError("the onboard autopilot flies on the vehicle's own clock: serve it with --mode realtime "
+                             "(lockstep steps only on a link's commands)")
         self.autopilot = autopilot
         if navigation not in NAVIGATIONS:
             raise ValueError(f"navigation must be one of {NAVIGATIONS} (got {navigation!r})")
@@ -247,8 +256,10 @@ class VehicleEndpoint:
         self._retarget = False                          # the autopilot's target changes at the next step
         self.mission = Mission()                        # the stored mission (hil.mission)
         self.upload = None                              # the upload in progress
+        self.uploaded = None                            # (peer, last seq) of the last accepted upload
         self.mission_current = 0                        # the item flown or to fly next
         self.mission_complete = False
+        self.mission_started = False                    # flown in AUTO this session (left: paused)
         self.launch = self.x0[:3].copy()                # where RTL returns: the position at arming (m, NED)
         #: (item, vehicle time (s), the true distance to its waypoint (m)) of each waypoint reached
         self.reached = []
@@ -382,7 +393,7 @@ class VehicleEndpoint:
         elif mode == "HOLD":
             self.u = np.zeros_like(self.u)
         elif mode == "EXTERNAL" and self._setpoints_lead():
-            if not self._fresh(self._last_setpoint_wall, now):
+            if not self._fresh(self._last_setpoint_wall, now, since_mode=False):
                 failsafe = f"failsafe: no setpoint for {self.command_timeout:g} s; keeping station"
                 if not self._setpoint_lost:
                     self._setpoint_lost, self._retarget = True, True
@@ -404,12 +415,12 @@ class VehicleEndpoint:
                 self.u = np.zeros_like(self.u)
         self._set_failsafe(failsafe)
 
-    def _fresh(self, last, now):
-        """Whether an input last received at wall time ``last`` (s) counts now: since arming and
-        the mode change, within the command timeout.
+    def _fresh(self, last, now, since_mode=True):
+        """Whether an input last received at wall time ``last`` (s) counts now: since arming (and
+        ``since_mode``, the mode change), within the command timeout.
         """
-        return (last is not None and last >= max(self.session.started_wall, self._mode_wall)
-                and now - last <= self.command_timeout)
+        start = max(self.session.started_wall, self._mode_wall) if since_mode else self.session.started_wall
+        return last is not None and last >= start and now - last <= self.command_timeout
 
     def _setpoints_lead(self):
         """Whether the session peer's setpoints, not its actuator commands, came last."""
@@ -446,16 +457,14 @@ class VehicleEndpoint:
         if self.flight_mode == "EXTERNAL" and self.setpoint is not None and not self._setpoint_lost:
             return self.setpoint
         if self.flight_mode == "AUTO":
-            target = self.mission.waypoints(self.origin, self.launch, self.mission_current, ap.settings["speed"],
-                                            ap.settings["radius"])
-            if target is not None:
-                self.mission_current, self.mission_complete = int(target["item"][0]), False
-                return target
+            flown = self.mission.waypoints(self.origin, self.launch, self.mission_current, ap.settings["speed"],
+                                           ap.settings["radius"])
+            if flown is not None:
+                self.mission_current, self.mission_complete = int(flown["item"][0]), False
+                self.mission_started = True
+                return flown
         if self.flight_mode == "RTL":
-            r = ap.settings["radius"]
-            x, y, z = self.launch
-            return {"points": np.array([[x, y, z], [x, y, 0.0]]), "yaw": np.full(2, np.nan), "radius": np.full(2, r),
-                    "hold": np.zeros(2), "speed": np.full(2, ap.settings["speed"]), "item": np.array([-1, -1])}
+            return target(return_to_launch(self.launch, ap.settings["radius"], ap.settings["speed"]))
         return station(eta, ap.settings["radius"])
 
     def _reached(self, before, after):
@@ -482,6 +491,7 @@ class VehicleEndpoint:
     def store_mission(self, mission, peer):
         """Keep an accepted mission (``peer`` uploaded or cleared it); the current item is its first."""
         self.mission, self.mission_current, self.mission_complete = mission, 0, False
+        self.mission_started = False
         self.log(f"mission of {len(mission)} items stored, from {peer[0][0]}:{peer[0][1]}")
         if self.flight_mode == "AUTO":
             self._retarget = True
@@ -494,11 +504,8 @@ class VehicleEndpoint:
 
     def mode_refusal(self, mode):
         """Why ``mode`` cannot be entered now (None: it can)."""
-        if mode in ("AUTO", "RTL", "ALT_HOLD"):
-            if self.autopilot is None:
-                return f"{mode} needs the onboard autopilot (auvtrack serve --autopilot CONTROLLER)"
-            if self.mode == "lockstep":
-                return f"{mode} needs a real-time vehicle (--mode realtime)"
+        if mode in ("AUTO", "RTL", "ALT_HOLD") and self.autopilot is None:
+            return _NEEDS_AUTOPILOT.format(what=f"{mode} needs")
         if mode == "AUTO" and not len(self.mission):
             return "AUTO needs a mission: upload one first"
         if mode == "MANUAL" and self.mode == "lockstep":
@@ -516,8 +523,9 @@ class VehicleEndpoint:
             self._retarget = True
             if self.autopilot is not None and mode not in AUTOPILOT_MODES:
                 self.autopilot.disengage()
-            self.setpoint = self._setpoint_key = self._last_setpoint_wall = None   # setpoints start again
-            self._setpoint_lost = False
+            if mode != "EXTERNAL":          # a setpoint streamed before the switch to EXTERNAL counts there
+                self.setpoint = self._setpoint_key = self._last_setpoint_wall = None
+                self._setpoint_lost = False
             self.announce(f"mode {mode}", mavlink.MAV_SEVERITY_INFO)
 
     # -- sessions ---------------------------------------------------------------------------
@@ -539,12 +547,15 @@ class VehicleEndpoint:
         self.command_u = np.zeros_like(self.u)
         self._last_pilot_wall = self._last_command_wall = None
         self.setpoint = self._setpoint_key = self._last_setpoint_wall = None
+        self._setpoint_lost = False
         self._set_failsafe(None)
 
     def _start_session(self, peer, now):
         if self.mode == "lockstep" and self.k != 0:
             self._reset()
         self.start_settings(peer)
+        if self.upload is not None and self.upload.peer != peer:
+            mission_service.cancel_upload(self, "another station armed the vehicle", mavlink.MAV_MISSION_DENIED)
         self.session = Session(peer, now, now)
         self.launch = self.navigation_state[:3].copy()       # home: where the vehicle believes it is
         if self.autopilot is not None:
@@ -557,12 +568,13 @@ class VehicleEndpoint:
         if self.session is None:
             return
         self.session = None
+        self.mission_started = False
         self.u = np.zeros_like(self.u)
         if self.autopilot is not None:
             self.autopilot.disengage()
         self._set_failsafe(None)
         self.sessions["ended"][why] = self.sessions["ended"].get(why, 0) + 1
-        self.announce(f"session {self.sessions['started']} ended ({why})"[:50], mavlink.MAV_SEVERITY_INFO,
+        self.announce(f"session {self.sessions['started']} ended ({why})", mavlink.MAV_SEVERITY_INFO,
                       f" at t = {self.t:.3f} s")
 
     def _expire(self, now):
@@ -757,10 +769,8 @@ class VehicleEndpoint:
         session peer: its target for EXTERNAL; a repeat only refreshes the stream's clock.
         """
         refusal = None
-        if self.autopilot is None:
-            refusal = "setpoints need the onboard autopilot (auvtrack serve --autopilot CONTROLLER)"
-        elif self.mode == "lockstep":
-            refusal = "setpoints need a real-time vehicle (--mode realtime)"
+        if self.autopilot is None:                    # (an endpoint with one runs in real time)
+            refusal = _NEEDS_AUTOPILOT.format(what="setpoints need")
         elif self.session is None:
             refusal = "setpoint ignored: not armed; arm first"
         elif not self.is_session_peer(peer):
@@ -769,8 +779,8 @@ class VehicleEndpoint:
         if refusal is not None:
             self.tell(peer[0], refusal, now, mavlink.MAV_SEVERITY_WARNING)
             return self.reject("setpoint")
-        key = tuple(float(getattr(msg, f)) for f in ("coordinate_frame", "type_mask", "x", "y", "z", "vx", "vy", "vz",
-                                                     "yaw"))
+        key = tuple(None if math.isnan(v) else v for v in (float(getattr(msg, f)) for f in (
+            "coordinate_frame", "type_mask", "x", "y", "z", "vx", "vy", "vz", "yaw")))      # NaN: a field left out
         if key != self._setpoint_key or self._setpoint_lost:
             try:
                 target = setpoint_target(msg, self.navigation_state[:6], self.setpoint,

@@ -51,26 +51,18 @@ import time
 
 import numpy as np
 
-from ..links.messages import VEHICLE_SYSID, mavlink
+from ..links.messages import mavlink
 from . import mission_service
+from .addressing import for_vehicle
 from .modes import mode_from_request
 from .parameters import Parameter
 from .telemetry import DATA_STREAM_GROUPS, DEFAULT_RATES_HZ, MAX_RATE_HZ, message_name
 
 __all__ = ["HANDLERS", "parameters", "RC_NEUTRAL"]
 
-_ME = (0, VEHICLE_SYSID)
-_MY_COMPONENT = (0, mavlink.MAV_COMP_ID_AUTOPILOT1)
 _CMD = mavlink
 #: RC_CHANNELS_OVERRIDE's neutral pulse (us); 1100..1900 is full range, ArduSub's channel map.
 RC_NEUTRAL = 1500
-
-
-def _for_me(msg, component=True):
-    target = getattr(msg, "target_system", getattr(msg, "target", 0))
-    if target not in _ME:
-        return False
-    return not component or getattr(msg, "target_component", 0) in _MY_COMPONENT
 
 
 def _whole(value, low, high):
@@ -85,7 +77,7 @@ def _refuse(ep, addr, cmd, now, text):
 
 
 def _command(ep, msg, peer, now):
-    if not _for_me(msg):
+    if not for_vehicle(msg):
         return ep.reject("target")
     addr, cmd = peer[0], msg.command
     p = (msg.param1, msg.param2, msg.param3, msg.param4)
@@ -183,27 +175,27 @@ def _set_mode(ep, peer, base_mode, custom_mode, sub_mode, now):
 
 
 def _set_mode_message(ep, msg, peer, now):
-    if not _for_me(msg, component=False):
+    if not for_vehicle(msg, component=False):
         return ep.reject("target")
     ep.ack(peer[0], mavlink.MAVLINK_MSG_ID_SET_MODE, _set_mode(ep, peer, msg.base_mode, msg.custom_mode, 0, now))
     return "acked"
 
 
 def _manual_control(ep, msg, peer, now):
-    if not _for_me(msg, component=False):
+    if not for_vehicle(msg, component=False):
         return ep.reject("target")
     return ep.pilot_input(ep.pilot.wrench(msg), peer, now)
 
 
 def _position_target(ep, msg, peer, now):
-    if not _for_me(msg):
+    if not for_vehicle(msg):
         return ep.reject("target")
     return ep.position_setpoint(msg, peer, now)
 
 
 def _rc_override(ep, msg, peer, now):
     # ArduSub's channel map: 1 pitch, 2 roll, 3 throttle (heave, up), 4 yaw, 5 forward, 6 lateral
-    if not _for_me(msg):
+    if not for_vehicle(msg):
         return ep.reject("target")
     raw = [msg.chan1_raw, msg.chan2_raw, msg.chan3_raw, msg.chan4_raw, msg.chan5_raw, msg.chan6_raw]
     stick = [0.0 if c in (0, 65535) else (c - RC_NEUTRAL) / 400.0 for c in raw]
@@ -212,7 +204,7 @@ def _rc_override(ep, msg, peer, now):
 
 
 def _request_data_stream(ep, msg, peer, now):
-    if not _for_me(msg):
+    if not for_vehicle(msg):
         return ep.reject("target")
     names = DATA_STREAM_GROUPS.get(msg.req_stream_id)
     if names is None:
@@ -223,7 +215,7 @@ def _request_data_stream(ep, msg, peer, now):
 
 
 def _param_request_list(ep, msg, peer, now):
-    if not _for_me(msg):
+    if not for_vehicle(msg):
         return ep.reject("target")
     for i in range(len(ep.params)):
         ep.send(ep.params.value_message(ep.mav, i), peer[0])
@@ -236,7 +228,7 @@ def _param_id(msg):
 
 
 def _param_request_read(ep, msg, peer, now):
-    if not _for_me(msg):
+    if not for_vehicle(msg):
         return ep.reject("target")
     i = ep.params.lookup(msg.param_id, msg.param_index)
     if i is None:
@@ -248,7 +240,7 @@ def _param_request_read(ep, msg, peer, now):
 
 
 def _param_set(ep, msg, peer, now):
-    if not _for_me(msg):
+    if not for_vehicle(msg):
         return ep.reject("target")
     i = ep.params.lookup(msg.param_id)
     p = None if i is None else ep.params.parameters[i]
@@ -292,7 +284,7 @@ _FTP_NAK, _FTP_ERR_UNKNOWN_COMMAND = 129, 7
 
 def _file_transfer(ep, msg, peer, now):
     # no file system: NAK every request at once (a reply, opcode >= 128, is not a request)
-    if not _for_me(msg):
+    if not for_vehicle(msg):
         return ep.reject("target")
     seq, session, opcode = _FTP_HEADER.unpack_from(bytes(msg.payload))[:3]
     if opcode >= 128:
@@ -341,7 +333,7 @@ def parameters(ep):
 
     table = [
         Parameter("CMD_TIMEOUT", lambda: ep.command_timeout, setter("command_timeout"), 0.01, 60.0,
-                  "real time: zero thrust after this long without a command or pilot input (s)"),
+                  "real time: a failsafe after this long without a command, setpoint or pilot input (s)"),
         Parameter("SESSION_TIMEOUT", lambda: ep.session_timeout, setter("session_timeout"),
                   min(0.1, ep.session_timeout), ep.session_timeout,
                   "end a silent session after this long (s); at most its start-up value"),

@@ -16,11 +16,12 @@ a positional item in another frame than          ``MAV_MISSION_UNSUPPORTED_FRAME
 ``GLOBAL_RELATIVE_ALT(_INT)`` or ``GLOBAL(_INT)``
 a hold time (param1) < 0 or not finite           ``MAV_MISSION_INVALID_PARAM1``
 an acceptance radius (param2) < 0, a speed       ``MAV_MISSION_INVALID_PARAM2``
-(DO_CHANGE_SPEED param2) not in (0, 5] m/s
+(DO_CHANGE_SPEED param2) not in (0, 5] m/s, -1
+or -2
 a yaw (param4) infinite                          ``MAV_MISSION_INVALID_PARAM4``
 a point beyond :data:`MAX_RANGE_M` of the origin ``MAV_MISSION_INVALID_PARAM5_X``
-an altitude above the surface, or a depth beyond ``MAV_MISSION_INVALID_PARAM7``
-:data:`MAX_DEPTH_M`
+an altitude above the surface, not finite, or a  ``MAV_MISSION_INVALID_PARAM7``
+depth beyond :data:`MAX_DEPTH_M`
 more than :data:`MAX_ITEMS` items                ``MAV_MISSION_NO_SPACE``
 a mission type other than the mission            ``MAV_MISSION_UNSUPPORTED``
 ================================================ =====================================
@@ -37,19 +38,19 @@ absolute altitude is taken about the origin's):
   default), param4 yaw (deg; NaN: along the path), x latitude, y longitude (degE7), z altitude.
 - ``MAV_CMD_NAV_LOITER_TIME`` (19): a waypoint held param1 s.
 - ``MAV_CMD_NAV_RETURN_TO_LAUNCH`` (20): to the launch point at its depth, then up to the surface.
-- ``MAV_CMD_DO_CHANGE_SPEED`` (178): param2 the speed (m/s) of the waypoints after it.
+- ``MAV_CMD_DO_CHANGE_SPEED`` (178): param2 the speed (m/s) of the waypoints after it (-1: no
+  change, -2: the autopilot's default).
 """
 
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 from ..links.messages import mavlink
+from .autopilot import return_to_launch, target
 from .flat_earth import geodetic_to_ned
 
-__all__ = ["MissionItem", "Mission", "check_item", "Upload", "ITEM_TIMEOUT_S", "RETRIES", "MAX_ITEMS", "MAX_RANGE_M",
-           "MAX_DEPTH_M", "MAX_SPEED_M_S", "SUPPORTED_COMMANDS"]
+__all__ = ["MissionItem", "Mission", "check_item", "check_point", "Upload", "SPEED_KEEP", "ITEM_TIMEOUT_S",
+           "RETRIES", "MAX_ITEMS", "MAX_RANGE_M", "MAX_DEPTH_M", "MAX_SPEED_M_S", "SUPPORTED_COMMANDS"]
 
 _M = mavlink
 #: Seconds the vehicle waits for an item it asked for before it asks again (the protocol's default).
@@ -64,6 +65,8 @@ MAX_RANGE_M = 5000.0
 MAX_DEPTH_M = 300.0
 #: The fastest DO_CHANGE_SPEED accepted (m/s).
 MAX_SPEED_M_S = 5.0
+#: DO_CHANGE_SPEED's param2 that name no speed: -1 no change, -2 the default.
+SPEED_KEEP = (-1.0, -2.0)
 SUPPORTED_COMMANDS = (_M.MAV_CMD_NAV_WAYPOINT, _M.MAV_CMD_NAV_LOITER_TIME, _M.MAV_CMD_NAV_RETURN_TO_LAUNCH,
                       _M.MAV_CMD_DO_CHANGE_SPEED)
 _POSITIONAL = (_M.MAV_CMD_NAV_WAYPOINT, _M.MAV_CMD_NAV_LOITER_TIME)
@@ -136,9 +139,9 @@ def check_item(item, origin):
         return _M.MAV_MISSION_UNSUPPORTED, (f"item {item.seq}: command {c} is not supported; use NAV_WAYPOINT, "
                                             "NAV_LOITER_TIME, NAV_RETURN_TO_LAUNCH or DO_CHANGE_SPEED")
     if c == _M.MAV_CMD_DO_CHANGE_SPEED:
-        if not (math.isfinite(item.param2) and 0 < item.param2 <= MAX_SPEED_M_S):
+        if not (item.param2 in SPEED_KEEP or (math.isfinite(item.param2) and 0 < item.param2 <= MAX_SPEED_M_S)):
             return _M.MAV_MISSION_INVALID_PARAM2, (f"item {item.seq}: speed {item.param2:g} m/s is not in "
-                                                   f"(0, {MAX_SPEED_M_S:g}]")
+                                                   f"(0, {MAX_SPEED_M_S:g}], -1 (no change) or -2 (the default)")
         return _M.MAV_MISSION_ACCEPTED, ""
     if c not in _POSITIONAL:
         return _M.MAV_MISSION_ACCEPTED, ""
@@ -151,17 +154,27 @@ def check_item(item, origin):
         return _M.MAV_MISSION_INVALID_PARAM2, f"item {item.seq}: acceptance radius {item.param2:g} m must be >= 0"
     if math.isinf(item.param4):
         return _M.MAV_MISSION_INVALID_PARAM4, f"item {item.seq}: yaw must be finite (deg) or NaN (along the path)"
-    if not (abs(item.x) <= 90e7 and abs(item.y) <= 180e7 and math.isfinite(item.z)):
+    if not (abs(item.x) <= 90e7 and abs(item.y) <= 180e7):
         return _M.MAV_MISSION_INVALID_PARAM5_X, f"item {item.seq}: latitude or longitude out of range"
-    north, east, depth = item.ned(origin)
+    if not math.isfinite(item.z):
+        return _M.MAV_MISSION_INVALID_PARAM7, f"item {item.seq}: the altitude must be finite (m)"
+    result, why = check_point(*item.ned(origin))
+    return result, f"item {item.seq}: {why}" if why else ""
+
+
+def check_point(north, east, depth):
+    """Whether the vehicle may be sent to ``(north, east, depth)`` (m, NED about the origin):
+    ``(MAV_MISSION_RESULT, what is wrong)``, within :data:`MAX_RANGE_M` of the origin and between
+    the surface and :data:`MAX_DEPTH_M` (a mission item's and a setpoint's limits alike).
+    """
     if math.hypot(north, east) > MAX_RANGE_M:
-        return _M.MAV_MISSION_INVALID_PARAM5_X, (f"item {item.seq}: {math.hypot(north, east):.0f} m from the "
-                                                 f"origin, beyond {MAX_RANGE_M:g} m")
+        return _M.MAV_MISSION_INVALID_PARAM5_X, (f"{math.hypot(north, east):.0f} m from the origin, beyond "
+                                                 f"{MAX_RANGE_M:g} m")
     if depth < 0:
-        return _M.MAV_MISSION_INVALID_PARAM7, (f"item {item.seq}: altitude {item.z:g} m is above the surface; "
-                                               "give depth as a negative altitude")
+        return _M.MAV_MISSION_INVALID_PARAM7, (f"{-depth:g} m above the surface; give depth as a negative "
+                                               "altitude")
     if depth > MAX_DEPTH_M:
-        return _M.MAV_MISSION_INVALID_PARAM7, f"item {item.seq}: depth {depth:g} m is beyond {MAX_DEPTH_M:g} m"
+        return _M.MAV_MISSION_INVALID_PARAM7, f"depth {depth:g} m is beyond {MAX_DEPTH_M:g} m"
     return _M.MAV_MISSION_ACCEPTED, ""
 
 
@@ -186,7 +199,8 @@ class Mission:
         start : int
             The first item flown.
         speed : float
-            The speed (m/s) until a DO_CHANGE_SPEED says otherwise (one before ``start`` counts).
+            The speed (m/s) until a DO_CHANGE_SPEED says otherwise (one before ``start`` counts;
+            its -1 keeps the speed, -2 returns to this one).
         radius : float
             The acceptance radius (m) of a waypoint whose item says 0.
 
@@ -196,27 +210,20 @@ class Mission:
             ``points`` (k, 3), ``yaw`` (k,) rad (NaN: along the path), ``radius``, ``hold``,
             ``speed`` (k,), and ``item`` (k,): the item each waypoint belongs to (RTL gives two).
         """
-        rows = []
+        rows, default_speed = [], speed
         for item in self.items:
             if item.command == _M.MAV_CMD_DO_CHANGE_SPEED:
-                speed = item.param2
+                speed = {-1.0: speed, -2.0: default_speed}.get(item.param2, item.param2)
                 continue
             if item.seq < start:
                 continue
             if item.command == _M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-                x, y, z = (float(v) for v in launch)
-                rows += [((x, y, z), math.nan, radius, 0.0, speed, item.seq),
-                         ((x, y, 0.0), math.nan, radius, 0.0, speed, item.seq)]
+                rows += return_to_launch(launch, radius, speed, item.seq)
                 continue
             yaw = math.radians(item.param4) if math.isfinite(item.param4) else math.nan
             r = item.param2 if item.command == _M.MAV_CMD_NAV_WAYPOINT and item.param2 > 0 else radius
             rows.append((item.ned(origin), yaw, r, item.param1, speed, item.seq))
-        if not rows:
-            return None
-        cols = list(zip(*rows, strict=True))
-        return {"points": np.array(cols[0], float), "yaw": np.array(cols[1], float),
-                "radius": np.array(cols[2], float), "hold": np.array(cols[3], float),
-                "speed": np.array(cols[4], float), "item": np.array(cols[5], int)}
+        return target(rows) if rows else None
 
 
 class Upload:

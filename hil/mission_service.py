@@ -10,16 +10,13 @@ refused the same way.
 """
 
 from ..links.messages import VEHICLE_SYSID, mavlink
+from .addressing import for_vehicle
 from .mission import MAX_ITEMS, RETRIES, Mission, MissionItem, Upload, check_item
 
-__all__ = ["HANDLERS", "tick"]
+__all__ = ["HANDLERS", "tick", "cancel_upload"]
 
 _M = mavlink
 _MISSION = _M.MAV_MISSION_TYPE_MISSION
-
-
-def _for_me(msg):
-    return msg.target_system in (0, VEHICLE_SYSID) and msg.target_component in (0, _M.MAV_COMP_ID_AUTOPILOT1)
 
 
 def _ack(ep, peer, result):
@@ -35,7 +32,7 @@ def _may_change(ep, peer, now, what):
 
 
 def _count(ep, msg, peer, now):
-    if not _for_me(msg):
+    if not for_vehicle(msg):
         return ep.reject("target")
     if getattr(msg, "mission_type", 0) != _MISSION:
         _ack(ep, peer, _M.MAV_MISSION_UNSUPPORTED)            # no fence, no rally points
@@ -66,20 +63,29 @@ def _request(ep, upload):
 
 
 def _item(ep, msg, peer, now):
-    if not _for_me(msg):
+    if not for_vehicle(msg):
         return ep.reject("target")
     upload = ep.upload
     if upload is None or upload.peer != peer or getattr(msg, "mission_type", 0) != _MISSION:
+        if ep.uploaded == (peer, msg.seq):            # the last item again: our ACCEPTED was lost
+            _ack(ep, peer, _M.MAV_MISSION_ACCEPTED)
+            return "answered"
         return ep.reject("no_upload")
+    if not _may_change(ep, peer, now, "mission upload"):  # a session began since the COUNT
+        cancel_upload(ep, "a session began", _M.MAV_MISSION_DENIED)
+        return ep.reject("not_session_peer")
     if msg.seq != upload.next_seq:                    # not the item asked for: ignored, asked for again
-        _request(ep, upload)
-        upload.asked(now)
+        if upload.retries >= RETRIES:
+            cancel_upload(ep, f"item {upload.next_seq} never came after {RETRIES} requests")
+        else:
+            _request(ep, upload)
+            upload.asked(now, again=True)
         return ep.reject("sequence")
     item = MissionItem.from_message(msg)
     result, why = check_item(item, ep.origin)
     if result != _M.MAV_MISSION_ACCEPTED:
         ep.upload = None
-        ep.tell(peer[0], f"mission refused: {why}"[:50], now, _M.MAV_SEVERITY_WARNING)
+        ep.tell(peer[0], f"mission refused: {why}", now, _M.MAV_SEVERITY_WARNING)
         ep.log(f"mission upload refused: {why}")
         _ack(ep, peer, result)
         return "answered"
@@ -88,6 +94,7 @@ def _item(ep, msg, peer, now):
     if upload.next_seq == upload.count:
         ep.upload = None
         ep.store_mission(Mission(tuple(upload.items)), peer)
+        ep.uploaded = (peer, msg.seq)
         _ack(ep, peer, _M.MAV_MISSION_ACCEPTED)
         return "answered"
     _request(ep, upload)
@@ -101,16 +108,23 @@ def tick(ep, now):
     if upload is None or not upload.due(now):
         return
     if upload.retries >= RETRIES:
-        ep.upload = None
-        ep.log(f"mission upload given up: no item {upload.next_seq} after {RETRIES} requests")
-        _ack(ep, upload.peer, _M.MAV_MISSION_OPERATION_CANCELLED)
+        cancel_upload(ep, f"no item {upload.next_seq} after {RETRIES} requests")
         return
     _request(ep, upload)
     upload.asked(now, again=True)
 
 
+def cancel_upload(ep, why, result=_M.MAV_MISSION_OPERATION_CANCELLED):
+    """Give the upload in progress up (the stored mission stays): a MISSION_ACK ``result`` to its peer."""
+    upload, ep.upload = ep.upload, None
+    if upload is None:
+        return
+    ep.log(f"mission upload given up: {why}")
+    _ack(ep, upload.peer, result)
+
+
 def _request_list(ep, msg, peer, now):
-    if not _for_me(msg):
+    if not for_vehicle(msg):
         return ep.reject("target")
     count = len(ep.mission) if getattr(msg, "mission_type", 0) == _MISSION else 0
     ep.send(ep.mav.mission_count_encode(peer[1], peer[2], count, getattr(msg, "mission_type", 0)), peer[0])
@@ -118,7 +132,7 @@ def _request_list(ep, msg, peer, now):
 
 
 def _request_item(ep, msg, peer, now):
-    if not _for_me(msg):
+    if not for_vehicle(msg):
         return ep.reject("target")
     if getattr(msg, "mission_type", 0) != _MISSION or not 0 <= msg.seq < len(ep.mission):
         _ack(ep, peer, _M.MAV_MISSION_INVALID_SEQUENCE)
@@ -131,13 +145,13 @@ def _request_item(ep, msg, peer, now):
 
 def _ack_received(ep, msg, peer, now):
     # a download's end, or a station's answer to our ack: nothing to do
-    if not _for_me(msg):
+    if not for_vehicle(msg):
         return ep.reject("target")
     return "answered"
 
 
 def _clear_all(ep, msg, peer, now):
-    if not _for_me(msg):
+    if not for_vehicle(msg):
         return ep.reject("target")
     if getattr(msg, "mission_type", 0) not in (_MISSION, _M.MAV_MISSION_TYPE_ALL):
         _ack(ep, peer, _M.MAV_MISSION_UNSUPPORTED)

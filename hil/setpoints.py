@@ -8,14 +8,18 @@ position, 3-5 the velocity, 6-8 the acceleration, 9 "force", 10 the yaw, 11 the 
   guidance (speed and acceleration limits) and keeps station there. A component left out is
   the last setpoint's, or (the first time) where the vehicle is.
 - **A velocity setpoint** (no position, any of vx, vy, vz given; the others 0): the reference
-  moves from where it is along the velocity at its length, for as long as the setpoints come.
+  moves from where it is along the velocity at its length, for as long as the setpoints come,
+  and stops where the path would leave the water it may go to (the surface,
+  :data:`~auvtrack.hil.mission.MAX_DEPTH_M`, :data:`~auvtrack.hil.mission.MAX_RANGE_M` from the
+  origin).
 - **The yaw** (rad, NED) when given, otherwise the last setpoint's, or the vehicle's heading.
 - Accelerations and the yaw rate are not tracked (ignored as if their bits were set).
 
 Refused, with a STATUSTEXT that says why, the vehicle's target unchanged: a frame other than
 ``MAV_FRAME_LOCAL_NED``, the force bit, a value that is not finite, a point beyond
-:data:`~auvtrack.hil.mission.MAX_RANGE_M` of the origin or deeper than
-:data:`~auvtrack.hil.mission.MAX_DEPTH_M`, a speed beyond
+:data:`~auvtrack.hil.mission.MAX_RANGE_M` of the origin, above the surface or deeper than
+:data:`~auvtrack.hil.mission.MAX_DEPTH_M` (:func:`~auvtrack.hil.mission.check_point`, a mission
+item's limits), a speed beyond
 :data:`~auvtrack.hil.mission.MAX_SPEED_M_S`. The endpoint refuses setpoints from anyone but
 the session peer, without the autopilot, or in lockstep.
 
@@ -28,8 +32,8 @@ import math
 import numpy as np
 
 from ..links.messages import mavlink
-from .autopilot import STATION_HOLD_S
-from .mission import MAX_DEPTH_M, MAX_RANGE_M, MAX_SPEED_M_S
+from .autopilot import STATION_HOLD_S, target
+from .mission import MAX_DEPTH_M, MAX_RANGE_M, MAX_SPEED_M_S, check_point
 
 __all__ = ["setpoint_target", "SetpointError", "VELOCITY_HORIZON_S", "IGNORE_POSITION", "IGNORE_VELOCITY",
            "IGNORE_YAW", "FORCE"]
@@ -43,6 +47,23 @@ VELOCITY_HORIZON_S = 3600.0
 
 class SetpointError(ValueError):
     """A setpoint the vehicle refuses (the message says why)."""
+
+
+def _travel(p, v):
+    """How long (s, at most :data:`VELOCITY_HORIZON_S`) ``p + v t`` stays in the allowed water:
+    below the surface, above :data:`~auvtrack.hil.mission.MAX_DEPTH_M`, within
+    :data:`~auvtrack.hil.mission.MAX_RANGE_M` of the origin.
+    """
+    t = VELOCITY_HORIZON_S
+    if v[2] > 0:
+        t = min(t, (MAX_DEPTH_M - p[2]) / v[2])
+    elif v[2] < 0:
+        t = min(t, -p[2] / v[2])
+    a, b = v[0] ** 2 + v[1] ** 2, p[0] * v[0] + p[1] * v[1]
+    if a > 0:                       # |p + v t| = R, horizontally: the later root
+        c = p[0] ** 2 + p[1] ** 2 - MAX_RANGE_M ** 2
+        t = min(t, (-b + math.sqrt(max(b * b - a * c, 0.0))) / a)
+    return max(t, 0.0)
 
 
 def setpoint_target(msg, eta, previous, radius):
@@ -96,15 +117,12 @@ def setpoint_target(msg, eta, previous, radius):
         speed = float(np.linalg.norm(vel))
         if speed > MAX_SPEED_M_S:
             raise SetpointError(f"setpoint refused: speed {speed:g} m/s is beyond {MAX_SPEED_M_S:g} m/s")
-        point = np.asarray(eta[:3], float) + vel * VELOCITY_HORIZON_S if speed > 0 else np.asarray(eta[:3], float)
+        here = np.asarray(eta[:3], float)
+        point = here + vel * _travel(here, vel) if speed > 0 else here
     else:
         kind, point = "yaw", before
     if kind != "velocity":
-        if math.hypot(point[0], point[1]) > MAX_RANGE_M:
-            raise SetpointError(f"setpoint refused: {math.hypot(point[0], point[1]):.0f} m from the origin, "
-                                f"beyond {MAX_RANGE_M:g} m")
-        if point[2] > MAX_DEPTH_M:
-            raise SetpointError(f"setpoint refused: depth {point[2]:g} m is beyond {MAX_DEPTH_M:g} m")
-    return {"points": point[None, :].copy(), "yaw": np.array([yaw]), "radius": np.array([radius]),
-            "hold": np.array([STATION_HOLD_S]), "speed": None if not speed else np.array([speed]),
-            "item": np.array([-1]), "kind": kind}
+        _, why = check_point(*point)
+        if why:
+            raise SetpointError(f"setpoint refused: {why}")
+    return target([(point, yaw, radius, STATION_HOLD_S, speed or None, -1)], kind=kind)

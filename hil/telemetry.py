@@ -26,6 +26,7 @@ import math
 
 import numpy as np
 
+from ..blocks.guidance.waypoint_guidance import GUIDANCE_STATES
 from ..links.messages import mavlink, time_usec
 from ..plant.quaternion import euler_from_quaternion, quaternion_rotation
 from .flat_earth import ned_to_geodetic
@@ -191,7 +192,7 @@ def _distance_sensor(ep, mav):
     reading = slant_range(float(ep.x[2]), ep.seabed, phi, theta) * 100
     current = int(round(reading)) if low <= reading <= high else 65535              # UINT16_MAX: no reading
     return mav.distance_sensor_encode(_ms(ep.t), low, high, current, mavlink.MAV_DISTANCE_SENSOR_ULTRASOUND, 0,
-                                      mavlink.MAV_SENSOR_ROTATION_PITCH_270, 0)
+                                      mavlink.MAV_SENSOR_ROTATION_PITCH_270, 255)       # covariance: unknown
 
 
 def battery_current(u, armed):
@@ -228,8 +229,13 @@ def _mission_current(ep, mav):
     n = len(ep.mission)
     state = (mavlink.MISSION_STATE_NO_MISSION if n == 0 else mavlink.MISSION_STATE_COMPLETE if ep.mission_complete
              else mavlink.MISSION_STATE_ACTIVE if ep.flight_mode == "AUTO" and ep.armed
+             else mavlink.MISSION_STATE_PAUSED if ep.mission_started
              else mavlink.MISSION_STATE_NOT_STARTED)
     return mav.mission_current_encode(min(ep.mission_current, max(n - 1, 0)), n, state)
+
+
+_P_D, _V_D = slice(0, 3), slice(3, 6)                 # the guidance's reference position, velocity ...
+_PSI_D, _R_D = GUIDANCE_STATES.index("psi_d"), GUIDANCE_STATES.index("r_d")      # ... yaw and yaw rate
 
 
 def _target(ep):
@@ -238,7 +244,7 @@ def _target(ep):
     if ap is None or not ap.engaged:
         return None
     r = ap.reference
-    return r[0:3], r[3:6], float(r[9]), float(r[10])
+    return r[_P_D], r[_V_D], float(r[_PSI_D]), float(r[_R_D])
 
 
 def _nav_controller_output(ep, mav):
@@ -247,7 +253,7 @@ def _nav_controller_output(ep, mav):
     if target is None:
         return mav.nav_controller_output_encode(*(math.degrees(a) for a in euler[:2]), _heading_cdeg(euler[2]) // 100,
                                                 0, 0, 0.0, 0.0, 0.0)
-    goal = ap.target["points"][min(int(ap.reference[13]), len(ap.target["points"]) - 1)]
+    goal = ap.target["points"][min(ap.waypoint(), len(ap.target["points"]) - 1)]
     d = np.asarray(goal) - p
     bearing = int(round(math.degrees(math.atan2(d[1], d[0])))) % 360
     return mav.nav_controller_output_encode(0.0, 0.0, _heading_cdeg(target[2]) // 100, bearing,

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from loopback import free_udp_port
+from test_examples import load
 
 from auvtrack.apps.sitl import start_endpoint, stop_endpoint
 
@@ -211,19 +212,6 @@ def test_mavproxy_with_its_default_modules_is_told_nothing_that_is_not_so(vehicl
     assert not any("failsafe" in line for line in after), printed
 
 
-def qgc_wpl(path, ned, origin, radius=0.3):
-    """A QGC WPL 110 file (MAVProxy's and QGroundControl's plain-text mission) of waypoints at
-    ``ned`` (m) about ``origin``, depths as negative relative altitudes."""
-    from auvtrack.hil.flat_earth import ned_to_geodetic
-
-    lines = ["QGC WPL 110"]
-    for seq, (n, e, d) in enumerate(ned):
-        lat, lon, _ = ned_to_geodetic(n, e, 0.0, origin)
-        lines.append("\t".join(str(v) for v in (seq, int(seq == 0), 3, 16, 0, radius, 0, "nan", f"{lat:.8f}",
-                                                  f"{lon:.8f}", -d, 1)))
-    path.write_text("\n".join(lines) + "\n")
-
-
 @pytest.mark.slow
 def test_mavproxy_loads_a_waypoint_file_flies_it_in_auto_and_its_tlog_draws_the_track(tmp_path):
     _needs("MAVProxy")
@@ -234,7 +222,7 @@ def test_mavproxy_loads_a_waypoint_file_flies_it_in_auto_and_its_tlog_draws_the_
     proc, _ = start_endpoint("line", mode="realtime", extra_args=["--out", f"udp:127.0.0.1:{port}",
                                                                   "--autopilot", "anitsmc"])
     ned = [(2.5, 1.0, 1.5), (2.5, 3.5, 2.5), (0.5, 3.5, 2.0), (0.5, 1.0, 1.0)]
-    qgc_wpl(tmp_path / "square.waypoints", ned, DEFAULT_ORIGIN)
+    load("mission_over_mavlink").write_waypoint_file(tmp_path / "square.waypoints", ned, DEFAULT_ORIGIN)  # QGC WPL
     mpx = MavProxy(port, tmp_path, modules="log,wp,mode,arm,cmdlong,link")
     try:
         mpx.expect(r"Detected vehicle 1:1")

@@ -280,3 +280,97 @@ def test_telemetry_shows_the_mission(vehicle):
     ep.send_named("AUTOPILOT_VERSION", gs.sock.getsockname())
     (version,) = gs.heard("AUTOPILOT_VERSION")
     assert version.capabilities & M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+
+
+def item(mav, seq, command, param1=0.0, param2=0.0, frame=M.MAV_FRAME_MISSION):
+    """A DO or RTL item (no position)."""
+    return mav.mission_item_int_encode(1, 1, seq, frame, command, 0, 1, param1, param2, 0.0, 0.0, 0, 0, 0.0)
+
+
+def arm(gs):
+    gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0), 0.0)
+
+
+def test_an_open_upload_is_given_up_when_another_station_arms(vehicle):
+    ep, station = vehicle
+    owner, stranger = station(255), station(254)
+    items = [waypoint(stranger.mav, i, *p, ep.origin) for i, p in enumerate(POINTS)]
+    stranger.say(stranger.mav.mission_count_encode(1, 1, 3), 0.0)       # the vehicle free: anyone may
+    assert [m.seq for m in stranger.heard("MISSION_REQUEST_INT")] == [0]
+    arm(owner)
+    assert stranger.heard("MISSION_ACK")[-1].type == M.MAV_MISSION_DENIED
+    assert all(stranger.say(it, 0.0).startswith("rejected") for it in items)
+    assert len(ep.mission) == 0 and ep.upload is None
+    mine = [waypoint(owner.mav, i, *p, ep.origin) for i, p in enumerate(POINTS)]
+    assert upload(owner, mine) == M.MAV_MISSION_ACCEPTED                   # and the session peer at once
+
+
+def test_a_lost_final_ack_is_sent_again_and_nothing_else_is_taken(vehicle):
+    ep, station = vehicle
+    gs = station()
+    items = [waypoint(gs.mav, i, *p, ep.origin) for i, p in enumerate(POINTS)]
+    assert upload(gs, items) == M.MAV_MISSION_ACCEPTED
+    kept = ep.mission
+    assert gs.say(items[-1], 0.0) == "answered"                            # as if our ACK were lost
+    assert gs.heard("MISSION_ACK")[-1].type == M.MAV_MISSION_ACCEPTED and ep.mission is kept
+    assert gs.say(items[0], 0.0) == "rejected:no_upload"
+
+
+def test_items_sent_out_of_order_again_and_again_end_the_upload(vehicle):
+    ep, station = vehicle
+    gs = station()
+    items = [waypoint(gs.mav, i, *p, ep.origin) for i, p in enumerate(POINTS)]
+    gs.say(gs.mav.mission_count_encode(1, 1, 3), 0.0)
+    for _ in range(RETRIES + 1):                                           # never the item asked for
+        assert gs.say(items[2], 0.0) == "rejected:sequence"
+    assert gs.heard("MISSION_ACK")[-1].type == M.MAV_MISSION_OPERATION_CANCELLED
+    assert ep.upload is None and len(ep.mission) == 0
+
+
+def test_speed_loiter_and_return_items_become_what_the_guidance_flies(vehicle):
+    ep, station = vehicle
+    gs = station()
+    loiter = waypoint(gs.mav, 2, *POINTS[1], ep.origin, hold=5.0, command=M.MAV_CMD_NAV_LOITER_TIME)
+    items = [waypoint(gs.mav, 0, *POINTS[0], ep.origin), item(gs.mav, 1, M.MAV_CMD_DO_CHANGE_SPEED, 0, 1.0), loiter,
+             item(gs.mav, 3, M.MAV_CMD_DO_CHANGE_SPEED, 0, -1.0), waypoint(gs.mav, 4, *POINTS[2], ep.origin),
+             item(gs.mav, 5, M.MAV_CMD_DO_CHANGE_SPEED, 0, -2.0), item(gs.mav, 6, M.MAV_CMD_NAV_RETURN_TO_LAUNCH)]
+    assert upload(gs, items) == M.MAV_MISSION_ACCEPTED
+    t = ep.mission.waypoints(ep.origin, (0.5, 0.5, 3.0), 0, speed=0.4, radius=0.6)
+    assert t["item"].tolist() == [0, 2, 4, 6, 6]
+    assert t["speed"].tolist() == [0.4, 1.0, 1.0, 0.4, 0.4]                # set, kept (-1), the default again (-2)
+    assert t["hold"].tolist() == [0.0, 5.0, 0.0, 0.0, 0.0]
+    np.testing.assert_allclose(t["radius"], [0.3, 0.6, 0.3, 0.6, 0.6], rtol=1e-6)   # a loiter's: the default
+    np.testing.assert_allclose(t["points"][-2:], [(0.5, 0.5, 3.0), (0.5, 0.5, 0.0)])   # back, then up
+    np.testing.assert_allclose(t["points"][:3], [POINTS[0], POINTS[1], POINTS[2]], atol=0.02)
+    bad = items[:1] + [item(gs.mav, 1, M.MAV_CMD_DO_CHANGE_SPEED, 0, -3.0)]
+    assert upload(gs, bad) == M.MAV_MISSION_INVALID_PARAM2
+
+
+def test_the_current_item_is_set_started_from_and_paused(vehicle):
+    ep, station = vehicle
+    gs = station()
+    assert upload(gs, [waypoint(gs.mav, i, *p, ep.origin) for i, p in enumerate(POINTS)]) == M.MAV_MISSION_ACCEPTED
+    gs.say(gs.mav.mission_set_current_encode(1, 1, 2), 0.0)
+    assert ep.mission_current == 2
+    arm(gs)
+    gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_MISSION_START, 0, 1, 0, 0, 0, 0, 0, 0), 0.0)
+    ep.physics_step(0.0)
+    assert ep.flight_mode == "AUTO" and ep.autopilot.target["item"][0] == 1     # from item 1
+    gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_DO_SET_MISSION_CURRENT, 0, 2, 0, 0, 0, 0, 0, 0), 0.0)
+    ep.physics_step(0.0)
+    assert ep.autopilot.target["item"].tolist() == [2]
+    gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_DO_SET_MISSION_CURRENT, 0, 7, 0, 0, 0, 0, 0, 0), 0.0)
+    assert gs.heard("COMMAND_ACK")[-1].result == M.MAV_RESULT_DENIED and ep.mission_current == 2
+    ep.send_named("MISSION_CURRENT", gs.sock.getsockname())
+    assert gs.heard("MISSION_CURRENT")[-1].mission_state == M.MISSION_STATE_ACTIVE
+    gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_DO_SET_MODE, 0, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 3,
+                                      0, 0, 0, 0), 0.0)                     # HOLD: the mission paused
+    ep.send_named("MISSION_CURRENT", gs.sock.getsockname())
+    current = gs.heard("MISSION_CURRENT")[-1]
+    assert (current.seq, current.mission_state) == (2, M.MISSION_STATE_PAUSED)
+
+
+def test_the_autopilot_is_refused_on_a_lockstep_vehicle():
+    odin = auvtrack.load_vehicle("odin")
+    with pytest.raises(ValueError, match="--mode realtime"):
+        VehicleEndpoint(odin, DT, mode="lockstep", autopilot=Autopilot(odin, DT))

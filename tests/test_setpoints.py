@@ -126,6 +126,7 @@ def test_a_lost_setpoint_stream_is_a_failsafe_that_keeps_station(vehicle):
     (dict(mask=POSITION_ONLY, p=(math.nan, 0.0, 1.0)), "not finite"),
     (dict(mask=POSITION_ONLY, p=(9000.0, 0.0, 1.0)), "beyond"),
     (dict(mask=POSITION_ONLY, p=(0.0, 0.0, 400.0)), "depth"),
+    (dict(mask=POSITION_ONLY, p=(0.0, 0.0, -3.0)), "above the surface"),
     (dict(mask=VELOCITY_ONLY, v=(9.0, 0.0, 0.0)), "speed"),
 ])
 def test_a_bad_setpoint_is_refused_and_the_target_kept(vehicle, bad, why):
@@ -138,7 +139,7 @@ def test_a_bad_setpoint_is_refused_and_the_target_kept(vehicle, bad, why):
     gs.heard("STATUSTEXT")
     assert gs.say(setpoint(gs.mav, **bad), time.monotonic()) == "rejected:setpoint"
     assert ep.setpoint is kept
-    assert any(why in m.text for m in gs.heard("STATUSTEXT"))
+    assert why in "".join(m.text for m in gs.heard("STATUSTEXT"))          # (its chunks joined)
 
 
 def test_only_the_session_peer_streams_setpoints(vehicle):
@@ -221,3 +222,61 @@ def test_the_altimeter_reads_the_slant_range_to_the_seabed(vehicle):
     ep.seabed = 100.0                                                        # beyond its 50 m: no reading
     ep.send_named("DISTANCE_SENSOR", gs.sock.getsockname())
     assert gs.heard("DISTANCE_SENSOR")[0].current_distance == 65535
+
+
+def test_a_velocity_setpoint_stops_at_the_surface(vehicle):
+    ep, station = vehicle
+    gs = station()
+    arm(gs)
+    up = setpoint(gs.mav, VELOCITY_ONLY | IGNORE_YAW, v=(0.1, 0.0, -0.2))
+    gs.say(up, time.monotonic())
+    np.testing.assert_allclose(ep.setpoint["points"][0], [ETA0[2] / 0.2 * 0.1, 0.0, 0.0], atol=1e-9)  # where z = 0
+    track = fly(ep, 40.0, lambda: gs.say(up, time.monotonic()))
+    assert track[:, 2].min() > -0.05 and abs(track[-1, 2]) < 0.05                # up to the surface, not beyond
+
+
+def test_a_repeated_setpoint_with_fields_left_out_changes_nothing(vehicle):
+    ep, station = vehicle
+    gs = station()
+    arm(gs)
+    sp = setpoint(gs.mav, POSITION_ONLY | IGNORE_YAW, (1.0, 0.0, 2.0), yaw=math.nan)   # NaN where ignored
+    gs.say(sp, time.monotonic())
+    ep.physics_step(time.monotonic())
+    target = ep.autopilot.target
+    for _ in range(5):
+        gs.say(sp, time.monotonic())
+        assert not ep._retarget
+        ep.physics_step(time.monotonic())
+    assert ep.autopilot.target is target                                     # not built again
+
+
+def test_a_setpoint_streamed_before_the_switch_to_offboard_counts_there(vehicle):
+    ep, station = vehicle
+    gs = station()
+    arm(gs)
+    gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_DO_SET_MODE, 0, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 3,
+                                      0, 0, 0, 0), time.monotonic())        # HOLD
+    sp = setpoint(gs.mav, POSITION_ONLY, (1.0, 0.5, 2.5))
+    gs.say(sp, time.monotonic())
+    gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_DO_SET_MODE, 0, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0,
+                                      0, 0, 0, 0), time.monotonic())        # OFFBOARD, as MAVSDK's start()
+    ep.physics_step(time.monotonic())
+    assert ep.flight_mode == "EXTERNAL" and ep.failsafe is None
+    np.testing.assert_array_equal(ep.autopilot.target["points"][0], [1.0, 0.5, 2.5])
+
+
+@pytest.mark.parametrize("length, chunks", [(30, 1), (120, 3), (100, 3)])
+def test_a_long_statustext_goes_in_chunks_that_join_to_it(vehicle, length, chunks):
+    ep, station = vehicle
+    gs = station()
+    arm(gs)
+    gs.heard("STATUSTEXT")
+    text = "".join(chr(ord("a") + i % 26) for i in range(length))
+    ep.announce(text, M.MAV_SEVERITY_INFO)
+    got = gs.heard("STATUSTEXT")
+    assert len(got) == chunks and "".join(m.text for m in got) == text
+    if chunks == 1:
+        assert got[0].id == 0                                                # one message: no id
+    else:
+        assert len({m.id for m in got}) == 1 and got[0].id != 0
+        assert [m.chunk_seq for m in got] == list(range(chunks)) and len(got[-1].text) < 50   # the last: short
