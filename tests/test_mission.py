@@ -11,7 +11,7 @@ import auvtrack
 from auvtrack.blocks.navigation.inertial_navigation import inertial_navigation
 from auvtrack.hil.autopilot import Autopilot
 from auvtrack.hil.endpoint import VehicleEndpoint
-from auvtrack.hil.flat_earth import ned_to_geodetic
+from auvtrack.hil.flat_earth import geodetic_to_ned, ned_to_geodetic
 from auvtrack.hil.mission import ITEM_TIMEOUT_S, RETRIES
 from auvtrack.links.messages import mavlink as M
 
@@ -208,11 +208,16 @@ def test_a_mission_flown_onboard_is_the_same_waypoints_flown_in_process(vehicle)
     assert [m.seq for m in gs.heard("MISSION_ITEM_REACHED")] == [0, 1, 2]
     assert ep.mission_complete
 
-    # in process: the waypoints as the vehicle received them (after the wire's 1e-7 deg)
+    # in process: the waypoints as the wire carried them (its 1e-7 deg, decoded here, not by the
+    # vehicle's mission code), each item's radius and hold, the autopilot's speed, yaw along the path
     odin, ap = ep.vehicle, ep.autopilot
-    target = ep.mission.waypoints(ep.origin, ep.launch, 0, ap.settings["speed"], ap.settings["radius"])
-    assert np.abs(target["points"] - np.array(POINTS)).max() < 0.02       # 1e-7 deg is 1 cm
-    guidance = ap.guidance_block(target["points"], target["yaw"], target["radius"], target["hold"], target["speed"])
+    received = np.array([geodetic_to_ned(m.x * 1e-7, m.y * 1e-7, 0.0, ep.origin)[:2] + (-float(np.float32(m.z)),)
+                         for m in items])
+    assert np.abs(received - np.array(POINTS)).max() < 0.02                # 1e-7 deg is 1 cm
+    guidance = auvtrack.reference.waypoints(received, speed=ap.settings["speed"], accel=ap.settings["accel"],
+                                            radius=[float(np.float32(m.param2)) for m in items],
+                                            hold=[m.param1 for m in items], dt=dt, omega=ap.settings["omega"],
+                                            yaw_rate=ap.settings["yaw_rate"], yaw_accel=ap.settings["yaw_accel"])
     if ep.navigation == "ins":          # the same sensors, IMU and filter, from the same seed
         sensors, imu, ins = inertial_navigation(dt, seed=3, imu_rate_hz=1 / dt)
         navigation = {"sensors": sensors, "estimator": ins, "extra": [imu]}
@@ -270,8 +275,11 @@ def test_telemetry_shows_the_mission(vehicle):
     (current,) = gs.heard("MISSION_CURRENT")
     assert (current.seq, current.total, current.mission_state) == (0, 3, M.MISSION_STATE_ACTIVE)
     (nav,) = gs.heard("NAV_CONTROLLER_OUTPUT")
-    goal = ep.autopilot.target["points"][0]
-    assert nav.wp_dist == round(np.linalg.norm(goal - ep.eta_nu[:3]))
+    to_goal = np.array(POINTS[0]) - ep.eta_nu[:3]                          # to the first waypoint, as sent
+    assert abs(nav.wp_dist - np.linalg.norm(to_goal)) <= 0.5 + 0.02         # whole metres on the wire
+    bearing = math.degrees(math.atan2(to_goal[1], to_goal[0]))
+    assert abs((nav.target_bearing - bearing + 180) % 360 - 180) <= 0.5 + 0.5     # whole degrees
+    assert nav.alt_error == pytest.approx(-to_goal[2], abs=0.02)            # depth now minus the waypoint's
     (target,) = gs.heard("POSITION_TARGET_LOCAL_NED")
     np.testing.assert_allclose([target.x, target.y, target.z], ep.autopilot.reference[:3], atol=1e-6)
     (servo,) = gs.heard("SERVO_OUTPUT_RAW")
