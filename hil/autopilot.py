@@ -70,7 +70,6 @@ class Autopilot:
         self.settings = {**GUIDANCE_DEFAULTS, **(guidance or {})}
         self.controller = CONTROLLERS[controller](vehicle, gains=gains, dt=self.dt)
         self.target, self.plan, self.x = None, None, None
-        self._guidance_states = None
         self._turning = False                           # depth hold: the pilot's yaw stick off centre
         self.guidance_block(np.zeros((1, 3)))          # check the settings now, not at the first mission
         self._warm()
