@@ -388,12 +388,14 @@ class VehicleEndpoint:
         elif self.autopilot is not None and mode in AUTOPILOT_MODES:
             pilot = None
             if mode == "ALT_HOLD":       # the pilot's axes: zero once the input is stale (depth still held)
-                pilot = self.pilot_wrench if self._fresh(self._last_pilot_wall, now) else np.zeros(6)
+                age = self._input_age(self._last_pilot_wall, now)
+                pilot = self.pilot_wrench if age is not None and age <= self.command_timeout else np.zeros(6)
             self.u = self._autopilot_thrust(pilot)
         elif mode == "HOLD":
             self.u = np.zeros_like(self.u)
         elif mode == "EXTERNAL" and self._setpoints_lead():
-            if not self._fresh(self._last_setpoint_wall, now, since_mode=False):
+            age = self._input_age(self._last_setpoint_wall, now, since_mode=False)
+            if age is None or age > self.command_timeout:
                 failsafe = f"failsafe: no setpoint for {self.command_timeout:g} s; keeping station"
                 if not self._setpoint_lost:
                     self._setpoint_lost, self._retarget = True, True
@@ -405,9 +407,10 @@ class VehicleEndpoint:
                             else (self._last_pilot_wall, self.pilot_u))
             # the clock starts at the source's first input since arming or the mode change: until
             # then the thrust is zero, and a vehicle armed and waiting is no failsafe
-            if last is None or last < max(self.session.started_wall, self._mode_wall):
+            age = self._input_age(last, now)
+            if age is None:
                 self.u = np.zeros_like(self.u)
-            elif now - last <= self.command_timeout:
+            elif age <= self.command_timeout:
                 self.u = source
             else:
                 what = "command" if mode == "EXTERNAL" else "pilot input"
@@ -415,12 +418,17 @@ class VehicleEndpoint:
                 self.u = np.zeros_like(self.u)
         self._set_failsafe(failsafe)
 
-    def _fresh(self, last, now, since_mode=True):
-        """Whether an input last received at wall time ``last`` (s) counts now: since arming (and
-        ``since_mode``, the mode change), within the command timeout.
+    def _input_age(self, last, now, since_mode=True):
+        """How long ago (s) an input last received at wall time ``last`` came, or None if none came
+        since arming (and, with ``since_mode``, since the mode change).
         """
         start = max(self.session.started_wall, self._mode_wall) if since_mode else self.session.started_wall
-        return last is not None and last >= start and now - last <= self.command_timeout
+        return None if last is None or last < start else now - last
+
+    def _forget_setpoint(self):
+        """No setpoint: the next one starts a stream afresh."""
+        self.setpoint = self._setpoint_key = self._last_setpoint_wall = None
+        self._setpoint_lost = False
 
     def _setpoints_lead(self):
         """Whether the session peer's setpoints, not its actuator commands, came last."""
@@ -524,8 +532,7 @@ class VehicleEndpoint:
             if self.autopilot is not None and mode not in AUTOPILOT_MODES:
                 self.autopilot.disengage()
             if mode != "EXTERNAL":          # a setpoint streamed before the switch to EXTERNAL counts there
-                self.setpoint = self._setpoint_key = self._last_setpoint_wall = None
-                self._setpoint_lost = False
+                self._forget_setpoint()
             self.announce(f"mode {mode}", mavlink.MAV_SEVERITY_INFO)
 
     # -- sessions ---------------------------------------------------------------------------
@@ -546,8 +553,7 @@ class VehicleEndpoint:
         self.pilot_wrench = np.zeros(6)
         self.command_u = np.zeros_like(self.u)
         self._last_pilot_wall = self._last_command_wall = None
-        self.setpoint = self._setpoint_key = self._last_setpoint_wall = None
-        self._setpoint_lost = False
+        self._forget_setpoint()
         self._set_failsafe(None)
 
     def _start_session(self, peer, now):

@@ -18,6 +18,7 @@ __all__ = ["NAVIGATIONS", "InertialNavigation"]
 
 #: The navigation an endpoint can fly on.
 NAVIGATIONS = ("ins", "truth")
+_NO_INPUT = np.zeros(18)       # the filter's input when only its output is asked for
 
 
 class InertialNavigation:
@@ -54,7 +55,7 @@ class InertialNavigation:
     def estimate(self, t):
         """The filter's ``[eta_hat, nu_hat]`` (12,) at vehicle time ``t`` (s), before this step's aiding."""
         k = self._kernels[2]
-        return k.output(t, self.states[2], np.zeros(18), k.params)
+        return k.output(t, self.states[2], _NO_INPUT, k.params)        # (no feedthrough: it reads none)
 
     def pose(self):
         """The estimate as the endpoint's state is kept: ``[p, q, nu]`` (13,), ``q`` body to NED."""
