@@ -4,7 +4,7 @@ endpoint stepped by the test (its clock is the test's, so timeouts are exact).""
 import socket
 
 from auvtrack.links.frames import FrameCheck, pack
-from auvtrack.links.messages import new_mavlink
+from auvtrack.links.messages import mavlink, new_mavlink
 
 
 class Station:
@@ -27,6 +27,13 @@ class Station:
         data, addr = self.ep.sock.recvfrom(65536)
         return self.ep.handle(data, addr, now)
 
+    def set_mode(self, main, sub, now):
+        """``MAV_CMD_DO_SET_MODE`` with a custom mode (PX4's main and sub mode, or ArduSub's number
+        and 0); returns the endpoint's outcome."""
+        return self.say(self.mav.command_long_encode(1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0,
+                                                     mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub,
+                                                     0, 0, 0, 0), now)
+
     def drain(self):
         self.sock.settimeout(0.05)
         while True:
@@ -47,3 +54,20 @@ class Station:
 
     def close(self):
         self.sock.close()
+
+
+class Stations:
+    """The stations of one test, all talking to ``ep``: ``stations(sysid)`` makes one;
+    :meth:`close` closes them all."""
+
+    def __init__(self, ep):
+        self.ep, self.made = ep, []
+
+    def __call__(self, sysid=255):
+        s = Station(self.ep, sysid)
+        self.made.append(s)
+        return s
+
+    def close(self):
+        for s in self.made:
+            s.close()

@@ -4,6 +4,7 @@ process of its own, listening for the endpoint's ``--out`` stream on loopback.
 Each test is bounded in time; a client that cannot be imported is skipped with the reason.
 """
 
+import contextlib
 import importlib.util
 import json
 import math
@@ -29,6 +30,32 @@ def _needs(module):
         pytest.skip(f"{module} is not installed (pip install '.[test]' installs it)")
 
 
+@contextlib.contextmanager
+def autopilot_vehicle():
+    """A real-time ``auvtrack serve --autopilot anitsmc`` streaming to a free port: yields the
+    port and a dict that holds the endpoint's ``summary`` and exit ``code`` once it has stopped."""
+    port = free_udp_port()
+    proc, _ = start_endpoint("line", mode="realtime", extra_args=["--out", f"udp:127.0.0.1:{port}",
+                                                                  "--autopilot", "anitsmc"])
+    stopped = {}
+    try:
+        yield port, stopped
+    finally:
+        stopped["summary"], stopped["code"] = stop_endpoint(proc)
+
+
+def run_client(script, port, *args, timeout):
+    """Run ``tests/clients/SCRIPT`` against the vehicle streaming to ``port``; what it saw (its last line)."""
+    out = subprocess.run([sys.executable, str(CLIENTS / script), f"udpin://127.0.0.1:{port}", *args],
+                         capture_output=True, text=True, timeout=timeout)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def succeeded(seen, keys):
+    """Whether MAVSDK answered SUCCESS to each of ``keys`` (its enums print as a name or a number)."""
+    return all(seen[k] in ("SUCCESS", "1") or seen[k].endswith(".SUCCESS") for k in keys)
+
+
 @pytest.fixture
 def vehicle():
     """A real-time ``auvtrack serve`` streaming to a free port, and that port."""
@@ -41,9 +68,7 @@ def vehicle():
 
 def test_mavsdk_connects_reads_arms_holds_and_disarms(vehicle):
     _needs("mavsdk")
-    out = subprocess.run([sys.executable, str(CLIENTS / "mavsdk_client.py"), f"udpin://127.0.0.1:{vehicle}"],
-                         capture_output=True, text=True, timeout=60)
-    seen = json.loads(out.stdout.strip().splitlines()[-1])
+    seen = run_client("mavsdk_client.py", vehicle, timeout=60)
     assert seen["connected"] and not seen["armed_before"]
     assert seen["flight_mode"] == "OFFBOARD"                                # EXTERNAL, by name
     assert seen["odometry_time_usec"] > 0 and all(map(lambda v: abs(v) < 10, seen["attitude"][:2]))
@@ -61,19 +86,12 @@ def test_mavsdk_uploads_a_mission_downloads_it_and_the_autopilot_flies_it():
     _needs("mavsdk")
     from auvtrack.hil.flat_earth import DEFAULT_ORIGIN, ned_to_geodetic
 
-    port = free_udp_port()
-    proc, _ = start_endpoint("line", mode="realtime", extra_args=["--out", f"udp:127.0.0.1:{port}",
-                                                                  "--autopilot", "anitsmc"])
     ned = [(2.0, 1.0, 1.0), (3.0, 3.0, 3.0), (1.0, 4.0, 5.0), (0.0, 2.0, 2.0)]      # depths 1-5 m
     points = [ned_to_geodetic(n, e, 0.0, DEFAULT_ORIGIN)[:2] + (d,) for n, e, d in ned]
-    try:
-        out = subprocess.run([sys.executable, str(CLIENTS / "mavsdk_mission.py"), f"udpin://127.0.0.1:{port}",
-                              *(",".join(repr(v) for v in p) for p in points)],
-                             capture_output=True, text=True, timeout=240)
-    finally:
-        summary, code = stop_endpoint(proc)
-    seen = json.loads(out.stdout.strip().splitlines()[-1])
-    assert all(seen[k] in ("SUCCESS", "1") or seen[k].endswith(".SUCCESS") for k in ("upload", "arm", "start")), seen
+    with autopilot_vehicle() as (port, stopped):
+        seen = run_client("mavsdk_mission.py", port, *(",".join(repr(v) for v in p) for p in points), timeout=240)
+    summary, code = stopped["summary"], stopped["code"]
+    assert succeeded(seen, ("upload", "arm", "start")), seen
     assert len(seen["downloaded"]) == 4
     for up, down in zip(seen["uploaded"], seen["downloaded"], strict=True):
         assert down == pytest.approx(up, abs=2e-7)                          # the wire's 1e-7 deg
@@ -89,17 +107,11 @@ def test_mavsdk_uploads_a_mission_downloads_it_and_the_autopilot_flies_it():
 @pytest.mark.slow
 def test_mavsdk_offboard_moves_the_vehicle_to_a_position_setpoint():
     _needs("mavsdk")
-    port = free_udp_port()
-    proc, _ = start_endpoint("line", mode="realtime", extra_args=["--out", f"udp:127.0.0.1:{port}",
-                                                                  "--autopilot", "anitsmc"])
     goal = (2.0, -1.5, 3.0)
-    try:
-        out = subprocess.run([sys.executable, str(CLIENTS / "mavsdk_offboard.py"), f"udpin://127.0.0.1:{port}",
-                              ",".join(repr(v) for v in (*goal, 30.0))], capture_output=True, text=True, timeout=150)
-    finally:
-        summary, code = stop_endpoint(proc)
-    seen = json.loads(out.stdout.strip().splitlines()[-1])
-    assert all(seen[k] in ("SUCCESS", "1") or seen[k].endswith(".SUCCESS") for k in ("arm", "start")), seen
+    with autopilot_vehicle() as (port, stopped):
+        seen = run_client("mavsdk_offboard.py", port, ",".join(repr(v) for v in (*goal, 30.0)), timeout=150)
+    summary, code = stopped["summary"], stopped["code"]
+    assert succeeded(seen, ("arm", "start")), seen
     assert seen["flight_mode"] == "OFFBOARD"
     assert seen["settled_after_s"] is not None and seen["worst_while_holding_m"] < 0.2, seen    # as it reports
     assert summary["navigation"] == "ins" and summary["setpoint"] > 100                          # streamed
@@ -218,29 +230,27 @@ def test_mavproxy_loads_a_waypoint_file_flies_it_in_auto_and_its_tlog_draws_the_
     from auvtrack.apps.mission_track import write_track
     from auvtrack.hil.flat_earth import DEFAULT_ORIGIN
 
-    port = free_udp_port()
-    proc, _ = start_endpoint("line", mode="realtime", extra_args=["--out", f"udp:127.0.0.1:{port}",
-                                                                  "--autopilot", "anitsmc"])
     ned = [(2.5, 1.0, 1.5), (2.5, 3.5, 2.5), (0.5, 3.5, 2.0), (0.5, 1.0, 1.0)]
     load("mission_over_mavlink").write_waypoint_file(tmp_path / "square.waypoints", ned, DEFAULT_ORIGIN)  # QGC WPL
-    mpx = MavProxy(port, tmp_path, modules="log,wp,mode,arm,cmdlong,link")
-    try:
-        mpx.expect(r"Detected vehicle 1:1")
-        mpx.type("wp load square.waypoints")
-        mpx.expect(r"Loaded 4 waypoints")
-        mpx.expect(r"Sent all 4 waypoints", timeout=20)
-        mpx.type("arm throttle")
-        mpx.expect(r"ARMED")
-        mpx.type("mode AUTO")                                              # ArduSub's AUTO (3): ours
-        mpx.expect(r"COMMAND_ACK: DO_SET_MODE: ACCEPTED")
-        deadline = time.monotonic() + 150
-        while time.monotonic() < deadline and not any("mission complete" in line for line in mpx.lines):
-            mpx.read_for(1.0)
-        mpx.type("disarm")
-        mpx.expect(r"DISARMED")
-    finally:
-        mpx.close()
-        summary, code = stop_endpoint(proc)
+    with autopilot_vehicle() as (port, stopped):
+        mpx = MavProxy(port, tmp_path, modules="log,wp,mode,arm,cmdlong,link")
+        try:
+            mpx.expect(r"Detected vehicle 1:1")
+            mpx.type("wp load square.waypoints")
+            mpx.expect(r"Loaded 4 waypoints")
+            mpx.expect(r"Sent all 4 waypoints", timeout=20)
+            mpx.type("arm throttle")
+            mpx.expect(r"ARMED")
+            mpx.type("mode AUTO")                                          # ArduSub's AUTO (3): ours
+            mpx.expect(r"COMMAND_ACK: DO_SET_MODE: ACCEPTED")
+            deadline = time.monotonic() + 150
+            while time.monotonic() < deadline and not any("mission complete" in line for line in mpx.lines):
+                mpx.read_for(1.0)
+            mpx.type("disarm")
+            mpx.expect(r"DISARMED")
+        finally:
+            mpx.close()
+    summary, code = stopped["summary"], stopped["code"]
     assert [r[0] for r in summary["mission_reached"]] == [0, 1, 2, 3], mpx.lines[-30:]
     # reached as the vehicle judges it, on its INS: in truth within the radius and the INS's few cm
     assert all(r[2] <= 0.3 + 0.05 for r in summary["mission_reached"]), summary["mission_reached"]

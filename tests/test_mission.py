@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from stations import Station
+from stations import Station, Stations
 
 import auvtrack
 from auvtrack.blocks.navigation.inertial_navigation import inertial_navigation
@@ -26,15 +26,9 @@ def vehicle(request):
     navigation, dt = getattr(request, "param", ("truth", DT))
     ep = VehicleEndpoint(odin, dt, eta0=ETA0, mode="realtime", surface=False, autopilot=Autopilot(odin, dt, "anitsmc"),
                          navigation=navigation, navigation_seed=3)
-    stations = []
-
-    def station(sysid=255):
-        s = Station(ep, sysid)
-        stations.append(s)
-        return s
-    yield ep, station
-    for s in stations:
-        s.close()
+    stations = Stations(ep)
+    yield ep, stations
+    stations.close()
     ep.close()
 
 
@@ -247,14 +241,12 @@ def test_hold_keeps_station_and_rtl_returns_then_surfaces(vehicle):
     items = [waypoint(gs.mav, 0, 3.0, 0.0, 2.0, ep.origin)]
     fly_onboard(ep, gs, items, 300)                         # on the way to the waypoint
     hold = np.asarray(ep.eta_nu[:3])
-    gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_DO_SET_MODE, 0, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 3,
-                                      0, 0, 0, 0), 0.0)
+    gs.set_mode(4, 3, 0.0)
     assert ep.flight_mode == "HOLD"
     for _ in range(600):
         ep.physics_step(0.0)
     assert np.linalg.norm(ep.eta_nu[:3] - hold) < 0.2                   # station kept, not drifted
-    gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_DO_SET_MODE, 0, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 5,
-                                      0, 0, 0, 0), 0.0)
+    gs.set_mode(4, 5, 0.0)
     assert ep.flight_mode == "RTL"
     track = []
     for _ in range(1600):
@@ -371,8 +363,7 @@ def test_the_current_item_is_set_started_from_and_paused(vehicle):
     assert gs.heard("COMMAND_ACK")[-1].result == M.MAV_RESULT_DENIED and ep.mission_current == 2
     ep.send_named("MISSION_CURRENT", gs.sock.getsockname())
     assert gs.heard("MISSION_CURRENT")[-1].mission_state == M.MISSION_STATE_ACTIVE
-    gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_DO_SET_MODE, 0, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 3,
-                                      0, 0, 0, 0), 0.0)                     # HOLD: the mission paused
+    gs.set_mode(4, 3, 0.0)                     # HOLD: the mission paused
     ep.send_named("MISSION_CURRENT", gs.sock.getsockname())
     current = gs.heard("MISSION_CURRENT")[-1]
     assert (current.seq, current.mission_state) == (2, M.MISSION_STATE_PAUSED)

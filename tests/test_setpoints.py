@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 import pytest
-from stations import Station
+from stations import Station, Stations
 
 import auvtrack
 from auvtrack.hil.autopilot import Autopilot
@@ -29,15 +29,9 @@ def vehicle():
     # calm water: the paper's disturbance would tilt the vehicle by 0.1-0.2 rad, hiding what is tested
     ep = VehicleEndpoint(odin, DT, eta0=ETA0, mode="realtime", surface=False, autopilot=Autopilot(odin, DT, "anitsmc"),
                          seabed=30.0, disturbance=DISTURBANCES["none"])
-    stations = []
-
-    def station(sysid=255):
-        s = Station(ep, sysid)
-        stations.append(s)
-        return s
-    yield ep, station
-    for s in stations:
-        s.close()
+    stations = Stations(ep)
+    yield ep, stations
+    stations.close()
     ep.close()
 
 
@@ -153,17 +147,21 @@ def test_only_the_session_peer_streams_setpoints(vehicle):
     assert gs.say(setpoint(gs.mav, POSITION_ONLY, (1.0, 0.0, 2.0)), time.monotonic()) == "setpoint"
 
 
-def test_setpoints_need_the_autopilot():
-    odin = auvtrack.load_vehicle("odin")
-    ep = VehicleEndpoint(odin, DT, eta0=ETA0, mode="realtime", surface=False)
+@pytest.fixture
+def without_autopilot():
+    """A real-time vehicle with no onboard autopilot, and a station that talks to it."""
+    ep = VehicleEndpoint(auvtrack.load_vehicle("odin"), DT, eta0=ETA0, mode="realtime", surface=False)
     gs = Station(ep)
-    try:
-        arm(gs)
-        assert gs.say(setpoint(gs.mav, POSITION_ONLY, (1.0, 0.0, 2.0)), time.monotonic()) == "rejected:setpoint"
-        assert any("autopilot" in m.text for m in gs.heard("STATUSTEXT"))
-    finally:
-        gs.close()
-        ep.close()
+    yield ep, gs
+    gs.close()
+    ep.close()
+
+
+def test_setpoints_need_the_autopilot(without_autopilot):
+    ep, gs = without_autopilot
+    arm(gs)
+    assert gs.say(setpoint(gs.mav, POSITION_ONLY, (1.0, 0.0, 2.0)), time.monotonic()) == "rejected:setpoint"
+    assert any("autopilot" in m.text for m in gs.heard("STATUSTEXT"))
 
 
 def test_alt_hold_holds_depth_and_level_while_the_pilot_drives(vehicle):
@@ -171,8 +169,7 @@ def test_alt_hold_holds_depth_and_level_while_the_pilot_drives(vehicle):
     gs = station()
     arm(gs)
     # ArduSub's ALT_HOLD (2), as MAVProxy's "mode alt_hold" sends it
-    gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_DO_SET_MODE, 0, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 2, 0,
-                                      0, 0, 0, 0), time.monotonic())
+    gs.set_mode(2, 0, time.monotonic())
     assert ep.flight_mode == "ALT_HOLD"
     straight = gs.mav.manual_control_encode(1, 300, 0, 500, 0, 0)           # surge, no heave asked, no yaw
     track = fly(ep, 20.0, lambda: gs.say(straight, time.monotonic()))
@@ -196,17 +193,10 @@ def test_alt_hold_holds_depth_and_level_while_the_pilot_drives(vehicle):
     assert ep.failsafe is None and np.abs(track[:, 2] - ETA0[2]).max() < 0.05
 
 
-def test_alt_hold_needs_the_autopilot():
-    odin = auvtrack.load_vehicle("odin")
-    ep = VehicleEndpoint(odin, DT, eta0=ETA0, mode="realtime", surface=False)
-    gs = Station(ep)
-    try:
-        gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_DO_SET_MODE, 0, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 2, 0,
-                                          0, 0, 0, 0), time.monotonic())
-        assert gs.heard("COMMAND_ACK")[-1].result == M.MAV_RESULT_DENIED and ep.flight_mode != "ALT_HOLD"
-    finally:
-        gs.close()
-        ep.close()
+def test_alt_hold_needs_the_autopilot(without_autopilot):
+    ep, gs = without_autopilot
+    gs.set_mode(2, 0, time.monotonic())
+    assert gs.heard("COMMAND_ACK")[-1].result == M.MAV_RESULT_DENIED and ep.flight_mode != "ALT_HOLD"
 
 
 def test_the_altimeter_reads_the_slant_range_to_the_seabed(vehicle):
@@ -254,12 +244,10 @@ def test_a_setpoint_streamed_before_the_switch_to_offboard_counts_there(vehicle)
     ep, station = vehicle
     gs = station()
     arm(gs)
-    gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_DO_SET_MODE, 0, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 4, 3,
-                                      0, 0, 0, 0), time.monotonic())        # HOLD
+    gs.set_mode(4, 3, time.monotonic())        # HOLD
     sp = setpoint(gs.mav, POSITION_ONLY, (1.0, 0.5, 2.5))
     gs.say(sp, time.monotonic())
-    gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_DO_SET_MODE, 0, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0,
-                                      0, 0, 0, 0), time.monotonic())        # OFFBOARD, as MAVSDK's start()
+    gs.set_mode(6, 0, time.monotonic())        # OFFBOARD, as MAVSDK's start()
     ep.physics_step(time.monotonic())
     assert ep.flight_mode == "EXTERNAL" and ep.failsafe is None
     np.testing.assert_array_equal(ep.autopilot.target["points"][0], [1.0, 0.5, 2.5])

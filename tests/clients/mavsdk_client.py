@@ -6,20 +6,16 @@ import json
 import sys
 import time
 
-from mavsdk import ComponentType, Configuration, Mavsdk
 from mavsdk.plugins.action import Action
 from mavsdk.plugins.param import Param
 from mavsdk.plugins.telemetry import Telemetry
+from mavsdk_connect import first_autopilot
 
 
 def main(url):
     seen = {}
-    mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    seen["connection"] = str(mavsdk.add_any_connection(url))
-    system = mavsdk.first_autopilot(10.0)
-    seen["connected"] = system is not None
+    mavsdk, system = first_autopilot(url, seen)
     if system is None:
-        print(json.dumps(seen))
         return
     telemetry, action, param = Telemetry(system), Action(system), Param(system)
     time.sleep(2.0)                                 # a second of streams, a heartbeat or two

@@ -10,10 +10,10 @@ import math
 import sys
 import time
 
-from mavsdk import ComponentType, Configuration, Mavsdk
 from mavsdk.plugins.action import Action
 from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
 from mavsdk.plugins.telemetry import Telemetry
+from mavsdk_connect import first_autopilot
 
 
 def item(lat, lon, depth):
@@ -31,12 +31,8 @@ def _row(i):
 
 def main(url, points, limit_s=150.0):
     seen = {}
-    mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    mavsdk.add_any_connection(url)
-    system = mavsdk.first_autopilot(10.0)
-    seen["connected"] = system is not None
+    mavsdk, system = first_autopilot(url, seen)
     if system is None:
-        print(json.dumps(seen))
         return
     mission, action, telemetry = Mission(system), Action(system), Telemetry(system)
     time.sleep(1.5)

@@ -11,20 +11,16 @@ import math
 import sys
 import time
 
-from mavsdk import ComponentType, Configuration, Mavsdk
 from mavsdk.plugins.action import Action
 from mavsdk.plugins.offboard import Offboard, PositionNedYaw
 from mavsdk.plugins.telemetry import Telemetry
+from mavsdk_connect import first_autopilot
 
 
 def main(url, north, east, down, yaw_deg, limit_s=90.0, hold_s=5.0):
     seen = {}
-    mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    mavsdk.add_any_connection(url)
-    system = mavsdk.first_autopilot(10.0)
-    seen["connected"] = system is not None
+    mavsdk, system = first_autopilot(url, seen)
     if system is None:
-        print(json.dumps(seen))
         return
     offboard, action, telemetry = Offboard(system), Action(system), Telemetry(system)
     time.sleep(1.5)
