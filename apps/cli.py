@@ -27,6 +27,10 @@ CONTROLLERS = ("anitsmc", "apism", "backstepping", "computed_torque", "pid", "sm
 #: scenario (experiments.benchmark.DEFAULT_RUNS).
 BENCHMARK_SUITE = ("line", "helix", "line_current", "line_fault", "helix_bluerov2")
 BENCHMARK_RUNS = 50
+#: The vehicles with a tuning spec for their default gains (experiments.benchmark.TUNE_SPECS).
+TUNE_VEHICLES = ("bluerov2_heavy", "odin")
+#: Trials per study of tune-defaults (apps.tune_defaults.TRIALS).
+TUNE_DEFAULTS_TRIALS = 80
 #: How a campaign runs its cases (experiments.campaign.EXECUTORS).
 EXECUTORS = ("dask", "processes", "inprocess")
 #: The vehicle endpoint's disturbances (plant.disturbances.DISTURBANCES).
@@ -71,6 +75,11 @@ Tunes one controller's gains with Optuna's seeded TPE sampler: each trial flies 
 training draws (--example prints a spec) and scores the cost the spec states; the study
 lives in OUT/study.db (the same --out again continues it to --trials), the best gains in
 OUT/best.toml, judged on held-out draws against the defaults.""",
+    "tune-defaults": """\
+Chooses the baselines' default gains: for each vehicle with a tuning spec (auvtrack tune
+--example VEHICLE prints it) and each baseline, runs auvtrack tune from the controller's
+stated rule into OUT/VEHICLE/CONTROLLER, and prints the best points as the vehicle file's
+[controller_gains] tables (--write puts them into the shipped vehicle files).""",
     "benchmark": """\
 Flies every controller, with its default gains and (--tuned) the gains of auvtrack tune, on
 the benchmark's suite of scenarios over paired draws (the same model error, water and start
@@ -243,6 +252,14 @@ def _cmd_tune(args):
     return run_tune(args.spec, args.controller, args.trials, args.out, workers=args.workers, example=args.example)
 
 
+def _cmd_tune_defaults(args):
+    from .tune_defaults import tune_defaults  # optuna is imported when a tuning starts
+
+    tune_defaults(args.out, trials=args.trials, vehicles=args.vehicle, controllers=args.controller,
+                  workers=args.workers, write=args.write)
+    return 0
+
+
 def _cmd_benchmark(args):
     from .benchmark import run_benchmark
 
@@ -377,8 +394,25 @@ def build_parser():
     p.add_argument("--out", help="the study's folder; the same folder again continues the study (required unless "
                                  "--example; no default)")
     p.add_argument("--workers", type=_whole(1, 1024), default=None, help="processes (default one per core)")
-    p.add_argument("--example", action="store_true", help="print the example spec (TOML) and exit")
+    p.add_argument("--example", nargs="?", const="odin", default=None, metavar="VEHICLE",
+                   choices=sorted(TUNE_VEHICLES),
+                   help="print the tuning spec that chose VEHICLE's default gains (default odin) and exit")
     p.set_defaults(func=_cmd_tune)
+
+    p = command("tune-defaults", help="choose the baselines' default gains per vehicle: auvtrack tune on each "
+                                      "vehicle's spec, every baseline alike")
+    p.add_argument("--out", required=True,
+                   help="the studies' folder, OUT/VEHICLE/CONTROLLER (resumable; required, no default)")
+    p.add_argument("--trials", type=_whole(1, 100_000), default=TUNE_DEFAULTS_TRIALS,
+                   help=f"trials per study (default {TUNE_DEFAULTS_TRIALS})")
+    p.add_argument("--vehicle", action="append", choices=sorted(TUNE_VEHICLES),
+                   help="a vehicle to tune for (repeat; default every one)")
+    p.add_argument("--controller", action="append", choices=sorted(set(CONTROLLERS) - {"anitsmc", "apism"}),
+                   help="a baseline to tune (repeat; default every one)")
+    p.add_argument("--workers", type=_whole(1, 1024), default=None, help="processes (default one per core)")
+    p.add_argument("--write", action="store_true",
+                   help="write the points into the shipped vehicle files' [controller_gains]")
+    p.set_defaults(func=_cmd_tune_defaults)
 
     p = command("benchmark", help="every controller, default and tuned gains, on the suite over paired draws: "
                                   "leaderboard.md, results.json/csv, figures")

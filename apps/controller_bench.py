@@ -19,7 +19,7 @@ from ..blocks import CONTROLLERS
 from ..experiments import build_loop, get_scenario
 from ..experiments.benchmark.flights import Pool
 from ..experiments.benchmark.tuning import evaluate, example_tune_spec
-from ..experiments.gain_space import default_point
+from ..experiments.gain_space import start_point
 from ..sim import missing_kernels, simulate
 
 __all__ = ["controller_bench", "STEP_RATIO_TARGET", "TRIAL_TARGET_S", "TRIAL_DRAWS"]
@@ -92,7 +92,7 @@ def controller_bench(duration=100.0, repeats=5, workers=None, trial_controller="
     print(f"  tuning trial: {trial_controller}, {draws} draws of {', '.join(spec.scenarios)} "
           f"({spec.duration:g} s each) on {workers} worker{'s' if workers > 1 else ''}, median of {repeats} ...",
           file=stream, flush=True)
-    point = default_point(trial_controller)
+    point = start_point(trial_controller)
     with Pool(workers) as pool:
         for scenario in spec.scenarios:
             list(pool.load([(spec.campaign((trial_controller,), spec.seed, per_scenario, scenario), scenario,

@@ -2,15 +2,17 @@
 study in ``DIR/study.db``) and write ``DIR/best.toml``.
 """
 
-from ..experiments.benchmark.tuning import EXAMPLE_TUNE_SPEC, holdout_summary, tune
+from ..experiments.benchmark.tuning import TUNE_SPECS, holdout_summary, tune
 
 __all__ = ["run_tune"]
 
 
 def run_tune(spec, controller, trials, out, workers=None, example=False):
-    """The command: print the example spec, or tune and print the held-out result; return 0."""
+    """The command: print a vehicle's tuning spec (``example``), or tune and print the held-out result; return 0."""
     if example:
-        print(EXAMPLE_TUNE_SPEC, end="")
+        if example not in TUNE_SPECS:
+            raise ValueError(f"--example {example}: no tuning spec for it; there are {sorted(TUNE_SPECS)}")
+        print(TUNE_SPECS[example], end="")
         return 0
     if spec is None or controller is None or out is None:
         raise ValueError("give SPEC.toml, --controller and --out (auvtrack tune --example > tune.toml for a spec)")

@@ -2,79 +2,48 @@
 map from a point of the space to the controller's gains.
 
 A point is a ``{parameter: value}`` dict; ``best.toml`` (what ``auvtrack tune`` writes) holds one
-with its controller, and :func:`load_best` turns it into the controller's gains. Every space
-holds its controller's default gains at its ``default`` point, so a tuner that starts there
-starts from the defaults:
+with its controller, and :func:`load_best` turns it into the controller's gains. Every space has
+a **start**, where ``auvtrack tune`` begins, and each controller a **default point** per vehicle,
+what its ``gains=None`` flies:
 
-- the baselines' parameters are a bandwidth ``w`` (rad/s), which their ``default_*_gains`` turn
-  into 6-vectors from the controller's model, and scale factors multiplying one or two of the
-  resulting vectors (``w = 1`` with every scale at 1 are the defaults);
+- the baselines declare their spaces beside their laws
+  (:data:`~auvtrack.blocks.control.controllers.BASELINE_GAIN_SPACES`): a bandwidth ``w``
+  (rad/s), which their ``default_*_gains`` turn into 6-vectors from the controller's model, and
+  scale factors multiplying one or two of the resulting vectors; the start is ``w = 1`` with
+  every scale at 1, and the default point is the vehicle file's ``[controller_gains]`` (chosen
+  by ``auvtrack tune-defaults``), or the start for a vehicle without one;
 - ANITSMC's and APISM's parameters scale the scenario's :class:`~auvtrack.Gains` field by field
-  (``K1``, ``K2``, ``K3``, ``sigma``, ``chi``; every scale at 1 is the scenario's gains). ``K2``
-  is capped at ``K1**2 / 4`` per axis, the condition of the paper's eqs. (64)-(66), so that
-  every point of the space is a valid :class:`~auvtrack.Gains`.
+  (``K1``, ``K2``, ``K3``, ``sigma``, ``chi``); start and default are every scale at 1, the
+  scenario's gains (the paper's Table 1 on its runs). ``K2`` is capped at ``K1**2 / 4`` per
+  axis, the condition of the paper's eqs. (64)-(66), so that every point of the space is a valid
+  :class:`~auvtrack.Gains`.
 """
 
-import math
 import tomllib
 from pathlib import Path
-from typing import NamedTuple
 
 import numpy as np
 
 from ..blocks import Gains
-from ..blocks.control.backstepping import BacksteppingGains, default_backstepping_gains
-from ..blocks.control.boundary_layer_smc import SMCGains, default_smc_gains
-from ..blocks.control.computed_torque import ComputedTorqueGains, default_computed_torque_gains
-from ..blocks.control.pid import PIDGains, default_pid_gains
-from ..blocks.control.super_twisting import SuperTwistingGains, default_super_twisting_gains
+from ..blocks.control import gain_space as _spaces
+from ..blocks.control.controllers import BASELINE_GAIN_SPACES, BASELINE_GAINS_AT
+from ..blocks.control.gain_space import GainParameter, scale_parameter
 from ..plant import load_vehicle
 from .scenarios import get_scenario
 
-__all__ = ["GainParameter", "GAIN_SPACES", "check_point", "default_point", "gains_at", "read_best", "load_best"]
+__all__ = ["GainParameter", "GAIN_SPACES", "check_point", "start_point", "default_point", "gains_at", "read_best",
+           "load_best"]
 
-
-class GainParameter(NamedTuple):
-    """One tunable scalar of a controller's gain space."""
-
-    name: str
-    low: float
-    high: float
-    log: bool          #: searched on a log scale (a scale factor or a bandwidth)
-    default: float     #: the value at the controller's default gains
-    unit: str
-    meaning: str
-
-
-def _scale(name, meaning, low=0.2, high=5.0):
-    return GainParameter(name, low, high, True, 1.0, "x", meaning)
-
-
-_BANDWIDTH = GainParameter("bandwidth", 0.2, 3.0, True, 1.0, "rad/s", "w of default_*_gains")
 _PAPER_SPACE = (
-    _scale("K1_scale", "multiplies K1 (35)", 0.3, 3.0),
-    _scale("K2_scale", "multiplies K2 (35), capped at K1^2/4", 0.1, 10.0),
-    _scale("K3_scale", "multiplies K3 (37)", 0.2, 5.0),
-    _scale("sigma_scale", "multiplies the boundary layer sigma of tau2", 0.1, 10.0),
-    _scale("chi_scale", "multiplies the adaptation rates chi (43)-(45)", 0.05, 20.0),
+    scale_parameter("K1_scale", "multiplies K1 (35)", 0.3, 3.0),
+    scale_parameter("K2_scale", "multiplies K2 (35), capped at K1^2/4", 0.1, 10.0),
+    scale_parameter("K3_scale", "multiplies K3 (37)", 0.2, 5.0),
+    scale_parameter("sigma_scale", "multiplies the boundary layer sigma of tau2", 0.1, 10.0),
+    scale_parameter("chi_scale", "multiplies the adaptation rates chi (43)-(45)", 0.05, 20.0),
 )
 
 #: The gain space of every controller of :data:`~auvtrack.CONTROLLERS`.
-GAIN_SPACES = {
-    "anitsmc": _PAPER_SPACE,
-    "apism": _PAPER_SPACE,
-    "pid": (_BANDWIDTH, _scale("Kd_scale", "multiplies Kd = 3 m w"),
-            _scale("Ki_scale", "multiplies Ki = m w^3", 0.05, 5.0)),
-    "computed_torque": (_BANDWIDTH, _scale("Kd_scale", "multiplies Kd = 3 w"),
-                        _scale("Ki_scale", "multiplies Ki = w^3", 0.05, 5.0)),
-    "backstepping": (_BANDWIDTH, _scale("Kp_scale", "multiplies Kp = m w^2", 0.1, 10.0),
-                     _scale("Kd_scale", "multiplies Kd = 2 m w", 0.1, 10.0)),
-    "smc": (_BANDWIDTH, _scale("K_scale", "multiplies K = 1 m/s^2 (rad/s^2)", 0.1, 10.0),
-            _scale("phi_scale", "multiplies phi = 0.2 m/s (rad/s)", 0.1, 10.0)),
-    "super_twisting": (_BANDWIDTH, GainParameter("perturbation", 0.02, 5.0, True, 0.5, "m/s^3",
-                                                 "L: k1 = 1.5 L^(1/2), k2 = 1.1 L"),
-                       _scale("k1_scale", "multiplies k1", 0.2, 5.0)),
-}
+GAIN_SPACES = {"anitsmc": _PAPER_SPACE, "apism": _PAPER_SPACE, **BASELINE_GAIN_SPACES}
 
 
 def _space(controller):
@@ -83,26 +52,42 @@ def _space(controller):
     return GAIN_SPACES[controller]
 
 
-def default_point(controller):
-    """The point of ``controller``'s space at its default gains: ``{parameter: value}``.
+def start_point(controller):
+    """The point of ``controller``'s space where ``auvtrack tune`` starts: ``{parameter: value}``.
 
     Parameters
     ----------
     controller : str
         A key of :data:`GAIN_SPACES`.
     """
-    return {p.name: p.default for p in _space(controller)}
+    return _spaces.start_point(_space(controller))
+
+
+def default_point(controller, vehicle_nominal):
+    """The point ``controller``'s ``gains=None`` flies on ``vehicle_nominal``.
+
+    Parameters
+    ----------
+    controller : str
+        A key of :data:`GAIN_SPACES`.
+    vehicle_nominal : Vehicle
+        The controller's model; a baseline's default point is its vehicle file's
+        ``[controller_gains]``, or the start.
+    """
+    if controller in BASELINE_GAIN_SPACES:
+        return _spaces.default_point(controller, BASELINE_GAIN_SPACES[controller], vehicle_nominal)
+    return start_point(controller)
 
 
 def check_point(controller, point):
-    """``point`` completed with the defaults and checked against the space's bounds.
+    """``point`` completed with the start and checked against the space's bounds.
 
     Parameters
     ----------
     controller : str
         A key of :data:`GAIN_SPACES`.
     point : dict
-        ``{parameter: value}``; parameters left out take their default.
+        ``{parameter: value}``; parameters left out take their start value.
 
     Returns
     -------
@@ -115,20 +100,7 @@ def check_point(controller, point):
         Naming the controller and the parameter, for a parameter the space does not have, a value
         that is not a finite number, or one outside its bounds.
     """
-    space = {p.name: p for p in _space(controller)}
-    unknown = sorted(set(point) - set(space))
-    if unknown:
-        raise ValueError(f"{controller}: unknown gain parameter(s) {unknown}; its space has {list(space)}")
-    out = default_point(controller)
-    for name, value in point.items():
-        p = space[name]
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise ValueError(f"{controller}: gain parameter {name} must be a finite number (got {value!r})")
-        if not p.low <= value <= p.high:
-            raise ValueError(f"{controller}: gain parameter {name} = {value:g} is outside its bounds "
-                             f"[{p.low:g}, {p.high:g}] {p.unit}")
-        out[name] = float(value)
-    return out
+    return _spaces.check_point(controller, _space(controller), point)
 
 
 def gains_at(controller, point, vehicle_nominal, base_gains=None):
@@ -138,41 +110,28 @@ def gains_at(controller, point, vehicle_nominal, base_gains=None):
     ----------
     controller : str
         A key of :data:`GAIN_SPACES`.
-    point : dict
-        ``{parameter: value}``; parameters left out take their default.
+    point : dict or None
+        ``{parameter: value}``, parameters left out taking their start value; None: the
+        controller's default point for ``vehicle_nominal`` (:func:`default_point`).
     vehicle_nominal : Vehicle
         The controller's model (the baselines' gains in force units scale with its inertia).
     base_gains : Gains, optional
-        ANITSMC's and APISM's gains at the default point (the scenario's); default Table 1.
+        ANITSMC's and APISM's gains at the start (the scenario's); default Table 1.
 
     Returns
     -------
     Gains or the baseline's gains NamedTuple
     """
+    if point is None:
+        point = default_point(controller, vehicle_nominal)
     p = check_point(controller, point)
-    if controller in ("anitsmc", "apism"):
-        g = Gains() if base_gains is None else base_gains
-        K1 = np.asarray(g.K1) * p["K1_scale"]
-        K2 = np.minimum(np.asarray(g.K2) * p["K2_scale"], K1**2 / 4.0)
-        return g.replace(K1=K1, K2=K2, K3=np.asarray(g.K3) * p["K3_scale"], sigma=float(g.sigma) * p["sigma_scale"],
-                         chi=np.asarray(g.chi) * p["chi_scale"])
-    w = p.get("bandwidth", 1.0)
-    if controller == "pid":
-        g = default_pid_gains(vehicle_nominal, bandwidth=w)
-        return PIDGains.of(Kp=g.Kp, Ki=g.Ki * p["Ki_scale"], Kd=g.Kd * p["Kd_scale"], z_max=g.z_max)
-    if controller == "computed_torque":
-        g = default_computed_torque_gains(vehicle_nominal, bandwidth=w)
-        return ComputedTorqueGains.of(Kp=g.Kp, Ki=g.Ki * p["Ki_scale"], Kd=g.Kd * p["Kd_scale"])
-    if controller == "backstepping":
-        g = default_backstepping_gains(vehicle_nominal, bandwidth=w)
-        return BacksteppingGains.of(Lambda=g.Lambda, Kp=g.Kp * p["Kp_scale"], Kd=g.Kd * p["Kd_scale"])
-    if controller == "smc":
-        g = default_smc_gains(vehicle_nominal, bandwidth=w)
-        return SMCGains.of(Lambda=g.Lambda, K=g.K * p["K_scale"], phi=g.phi * p["phi_scale"])
-    if controller == "super_twisting":
-        g = default_super_twisting_gains(vehicle_nominal, bandwidth=w, perturbation=p["perturbation"])
-        return SuperTwistingGains.of(Lambda=g.Lambda, k1=g.k1 * p["k1_scale"], k2=g.k2)
-    raise ValueError(f"{controller}: no gain map")        # a space without a map: caught by the tests
+    if controller in BASELINE_GAINS_AT:
+        return BASELINE_GAINS_AT[controller](vehicle_nominal, p)
+    g = Gains() if base_gains is None else base_gains
+    K1 = np.asarray(g.K1) * p["K1_scale"]
+    K2 = np.minimum(np.asarray(g.K2) * p["K2_scale"], K1**2 / 4.0)
+    return g.replace(K1=K1, K2=K2, K3=np.asarray(g.K3) * p["K3_scale"], sigma=float(g.sigma) * p["sigma_scale"],
+                     chi=np.asarray(g.chi) * p["chi_scale"])
 
 
 def read_best(path):

@@ -35,7 +35,7 @@ import numpy as np
 from .dynamics import Model, rigid_body_mass
 
 __all__ = ["Vehicle", "load_vehicle", "vehicle_names", "VEHICLE_DIR", "SYMMETRY_TOLERANCE", "MAX_MAGNITUDE",
-           "thrust_direction_from_rpy"]
+           "thrust_direction_from_rpy", "CONTROLLER_GAIN_TABLES"]
 
 #: Folder of the vehicle files shipped with the package.
 VEHICLE_DIR = Path(__file__).resolve().parent / "vehicles"
@@ -76,7 +76,10 @@ THRUSTER_MODEL_FIELDS = {
     "dead_band": "commands below this magnitude give no thrust (N, >= 0)",
     "time_constant": "first-order lag of the delivered thrust (s, > 0)",
 }
-_TOP_LEVEL = {"name", "title", *_SCHEMA, "thrusters", "thruster_model"}
+_TOP_LEVEL = {"name", "title", *_SCHEMA, "thrusters", "thruster_model", "controller_gains"}
+#: The controllers a ``[controller_gains.NAME]`` table may name: the baselines, which read their
+#: default point from it (``auvtrack.blocks.control.controllers.BASELINE_CONTROLLERS``).
+CONTROLLER_GAIN_TABLES = ("pid", "computed_torque", "backstepping", "smc", "super_twisting")
 
 
 def thrust_direction_from_rpy(roll, pitch, yaw):
@@ -146,8 +149,14 @@ class Vehicle:
     thruster_model : dict
         The optional ``[thruster_model]`` table (``THRUSTER_MODEL_FIELDS``), by field;
         empty when the file has none (ODIN: nothing sourced, so none).
+    controller_gains : dict
+        The optional ``[controller_gains.NAME]`` tables: each baseline controller's default point
+        of its gain space for this vehicle, ``{controller: {parameter: value}}``, by
+        ``auvtrack tune-defaults`` (checked against the space by the controller that reads it);
+        empty when the file has none, and the controllers start from their stated rule.
     sources : dict
-        ``"table.field" -> source text`` for every number of the file.
+        ``"table.field" -> source text`` for every number of the file (and
+        ``"controller_gains.NAME"`` for how a default point was chosen).
     path : str
         The file it was read from.
 
@@ -175,6 +184,7 @@ class Vehicle:
     u_max: np.ndarray
     thruster_names: tuple = ()
     thruster_model: dict = field(default_factory=dict)
+    controller_gains: dict = field(default_factory=dict, repr=False)
     sources: dict = field(default_factory=dict, repr=False)
     path: str = ""
 
@@ -598,6 +608,7 @@ def load_vehicle(name_or_path):
                 _fail(where, f"thruster_model.{fname}",
                       f"must be a finite {THRUSTER_MODEL_FIELDS[fname]} (got {value:g})")
 
+    points = _controller_gains(doc.get("controller_gains", {}), sources, where)
     return Vehicle(
         name=doc["name"], rho=float(values["rho"]), g=float(values["g"]),
         mass=float(values["mass"]), buoyancy=float(values["buoyancy"]),
@@ -605,5 +616,32 @@ def load_vehicle(name_or_path):
         added_mass=values["added_mass"], D_lin=values["linear_damping"],
         D_quad=values["quadratic_damping"], thruster_positions=np.array(pos),
         thruster_directions=np.array(dirs), u_min=np.array(lo), u_max=np.array(hi),
-        thruster_names=tuple(names), thruster_model=model, sources=sources, path=where,
+        thruster_names=tuple(names), thruster_model=model, controller_gains=points, sources=sources,
+        path=where,
     )
+
+
+def _controller_gains(tables, sources, where):
+    """The ``[controller_gains.NAME]`` tables as ``{NAME: {parameter: value}}``; each table's
+    ``source`` (how the point was chosen) goes to ``sources``.
+    """
+    if not isinstance(tables, dict):
+        _fail(where, "controller_gains", "must be a table of [controller_gains.NAME] tables")
+    points = {}
+    for controller, table in tables.items():
+        key = f"controller_gains.{controller}"
+        if controller not in CONTROLLER_GAIN_TABLES:
+            _fail(where, key, f"unknown controller; a default point is for one of {list(CONTROLLER_GAIN_TABLES)}")
+        if not isinstance(table, dict):
+            _fail(where, key, "must be a table of the controller's gain parameters and a source")
+        if not isinstance(table.get("source"), str):
+            _fail(where, f"{key}.source", "is missing or not a string; say how the point was chosen")
+        point = {}
+        for name, value in table.items():
+            if name == "source":
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+                _fail(where, f"{key}.{name}", f"must be a finite number (got {value!r})")
+            point[name] = float(value)
+        points[controller], sources[key] = point, table["source"]
+    return points

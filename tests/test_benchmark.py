@@ -27,6 +27,7 @@ from auvtrack.experiments.benchmark import (
     load_best,
     parse_tune_spec,
     read_best,
+    start_point,
     tune,
     wilson_interval,
 )
@@ -76,20 +77,34 @@ def test_every_controller_declares_a_gain_space():
     assert set(GAIN_SPACES) == set(CONTROLLERS)
     for controller, space in GAIN_SPACES.items():
         for p in space:
-            assert 0 < p.low <= p.default <= p.high and p.log, (controller, p)
+            assert 0 < p.low <= p.start <= p.high and p.log, (controller, p)
 
 
 @pytest.mark.parametrize("controller", sorted(DEFAULTS))
-def test_default_point_is_the_default_gains(controller):
-    got, want = gains_at(controller, {}, NOMINAL), DEFAULTS[controller](NOMINAL)
-    for a, b in zip(got, want, strict=False):
-        np.testing.assert_array_equal(a, b)
+def test_the_start_is_the_stated_rule(controller):
+    for point in ({}, start_point(controller)):
+        got, want = gains_at(controller, point, NOMINAL), DEFAULTS[controller](NOMINAL)
+        for a, b in zip(got, want, strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("controller", sorted(DEFAULTS))
+@pytest.mark.parametrize("vehicle", ["odin", "bluerov2_heavy", "rexrov"])
+def test_gains_none_fly_the_vehicle_files_point_or_the_rule(controller, vehicle):
+    nominal = load_vehicle(vehicle).scaled(0.8)
+    point = nominal.controller_gains.get(controller)
+    assert default_point(controller, nominal) == (start_point(controller) if point is None
+                                                  else check_point(controller, point))
+    want = gains_at(controller, default_point(controller, nominal), nominal)
+    for got in (CONTROLLERS[controller](nominal, dt=0.01).parameters["gains"], gains_at(controller, None, nominal)):
+        for a, b in zip(got, want, strict=True):
+            np.testing.assert_array_equal(a, b)
 
 
 @pytest.mark.parametrize("scenario", ["line", "helix", "helix_bluerov2"])
 def test_paper_default_point_is_the_scenario_gains(scenario):
     base = get_scenario(scenario).gains
-    got = gains_at("anitsmc", default_point("anitsmc"), NOMINAL, base)
+    got = gains_at("anitsmc", start_point("anitsmc"), NOMINAL, base)
     for f in ("K1", "K2", "K3", "chi", "lam0"):
         np.testing.assert_array_equal(getattr(got, f), getattr(base, f))
     assert (got.sigma, got.q1, got.q2) == (base.sigma, base.q1, base.q2)
@@ -287,7 +302,7 @@ def test_the_study_resumes_and_best_toml_round_trips_into_run(tmp_path):
     second = tune(TINY_SPEC, "pid", 4, out, workers=1, progress=False)
     study = optuna.load_study(study_name="tiny:pid", storage=f"sqlite:///{out / 'study.db'}")
     assert [t.number for t in study.trials] == [0, 1, 2, 3] and second["trials"] == 4
-    assert study.trials[0].params == default_point("pid")             # the stated start
+    assert study.trials[0].params == start_point("pid")               # the stated start
     assert tune(TINY_SPEC, "pid", 4, out, workers=1, progress=False)["trials"] == 4   # nothing left to do
     best = read_best(out)
     assert best["point"] == pytest.approx(study.best_params) and best["cost"] == study.best_value
@@ -298,7 +313,7 @@ def test_the_study_resumes_and_best_toml_round_trips_into_run(tmp_path):
     r2 = run("line", "pid", gains=gains_at("pid", study.best_params, NOMINAL), duration=3.0)
     np.testing.assert_array_equal(r1.signals["eta"], r2.signals["eta"])
     assert not np.array_equal(r1.signals["eta"], run("line", "pid", duration=3.0).signals["eta"]) or \
-        best["point"] == default_point("pid")
+        best["point"] == default_point("pid", NOMINAL)
 
 
 def _wilson_cell(k, n):

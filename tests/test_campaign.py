@@ -351,7 +351,7 @@ def test_a_baseline_flies_in_a_campaign_as_experiments_run_flies_it(tmp_path):
         scenario, controller, draw = BASELINES.case_of(i)
         case = case_for(BASELINES, scenario, controller)
         values = draw_factors(BASELINES.factors, BASELINES.seed, draw)
-        gains = gains_at(controller, BASELINES.tuned.get(controller, {}), case.nominal, case.base.gains)
+        gains = gains_at(controller, BASELINES.tuned.get(controller), case.nominal, case.base.gains)
         ref = compute_metrics(run(case.scenario_for(values), controller, nominal=case.nominal_for(values),
                                   gains=gains, method="fused"))
         row = table[table["run"] == i].iloc[0]
@@ -374,7 +374,7 @@ def test_a_tuned_best_toml_is_read_into_the_spec_and_round_trips(tmp_path):
     spec = parse_spec({"runs": 2, "controllers": ["pid"],
                        "factors": {"model.mass": {"dist": "uniform", "low": 0.8, "high": 1.2}}})
     plain = case_for(spec, "line", "pid")
-    at_default = gains_at("pid", default_point("pid"), plain.nominal, plain.base.gains)
+    at_default = gains_at("pid", default_point("pid", plain.nominal), plain.nominal, plain.base.gains)
     assert all(np.array_equal(a, b) for a, b in zip(plain.gains, at_default, strict=True))
     assert all(np.array_equal(a, b) for a, b in zip(plain.build(plain.scenario_for({"model.mass": 0.8}),
                                                                 {"model.mass": 0.8}).controller.parameters["gains"],

@@ -136,7 +136,7 @@ def test_every_option_of_every_command_is_documented_with_its_default():
 
     parser, commands = _subparsers()
     assert sorted(commands) == ["bench", "benchmark", "campaign", "reproduce", "serve", "simulate", "sitl", "track",
-                                "tune", "warm"]
+                                "tune", "tune-defaults", "warm"]
     undocumented = []
     for name, sub in commands.items():
         for action in sub._actions:
@@ -184,10 +184,12 @@ def test_the_top_level_help_and_the_version(capsys):
 
 def test_the_command_lines_choices_are_the_librarys():
     from auvtrack.apps import cli
+    from auvtrack.apps.tune_defaults import TRIALS
     from auvtrack.apps.warm import WARM_GROUPS
     from auvtrack.blocks import CONTROLLERS
     from auvtrack.experiments import SCENARIOS
     from auvtrack.experiments.benchmark.suite import DEFAULT_RUNS, SUITE
+    from auvtrack.experiments.benchmark.tuning import TUNE_SPECS
     from auvtrack.experiments.campaign import EXECUTORS
     from auvtrack.hil.endpoint import MODES
     from auvtrack.hil.flat_earth import DEFAULT_ORIGIN
@@ -198,6 +200,7 @@ def test_the_command_lines_choices_are_the_librarys():
     assert tuple(cli.WARM_GROUPS) == tuple(WARM_GROUPS) and tuple(cli.MODES) == tuple(MODES)
     assert tuple(cli.DEFAULT_ORIGIN) == tuple(DEFAULT_ORIGIN)
     assert tuple(cli.BENCHMARK_SUITE) == tuple(SUITE) and cli.BENCHMARK_RUNS == DEFAULT_RUNS
+    assert sorted(cli.TUNE_VEHICLES) == sorted(TUNE_SPECS) and cli.TUNE_DEFAULTS_TRIALS == TRIALS
 
 
 # What the console script runs (`auvtrack = auvtrack.apps.cli:main`), then the modules it imported

@@ -20,6 +20,7 @@ import numpy as np
 from ...core.jit import mat_vec, njit
 from ...plant.dynamics import _restoring, coriolis_times, damping_times
 from ...plant.kinematics import _attitude, _J_dot_times, _J_inv_times
+from .gain_space import BANDWIDTH, check_point, scale_parameter
 from .tracking import (
     J_transpose_times,
     check_gain_vectors,
@@ -27,7 +28,10 @@ from .tracking import (
     tracking_errors,
 )
 
-__all__ = ["BacksteppingGains", "backstepping", "backstepping_law", "default_backstepping_gains"]
+__all__ = [
+    "BacksteppingGains", "backstepping", "backstepping_law",
+    "default_backstepping_gains", "BACKSTEPPING_GAIN_SPACE", "backstepping_gains_at",
+]
 
 
 class BacksteppingGains(NamedTuple):
@@ -59,6 +63,39 @@ def default_backstepping_gains(vehicle_nominal, bandwidth=1.0):
     """
     m, w = np.diag(vehicle_nominal.model.M), float(bandwidth)
     return BacksteppingGains.of(Lambda=w, Kp=m * w**2, Kd=2.0 * m * w)
+
+
+#: The gains ``auvtrack tune`` searches: the rule's bandwidth and scales of its gain vectors.
+BACKSTEPPING_GAIN_SPACE = (
+    BANDWIDTH,
+    scale_parameter("Kp_scale", "multiplies Kp = m w^2", 0.1, 10.0),
+    scale_parameter("Kd_scale", "multiplies Kd = 2 m w", 0.1, 10.0),
+)
+
+
+def backstepping_gains_at(vehicle_nominal, point):
+    """The gains at a point of :data:`BACKSTEPPING_GAIN_SPACE`:
+    ``default_backstepping_gains`` at its ``bandwidth``, with ``Kp`` and ``Kd`` times their scales.
+
+    Parameters
+    ----------
+    vehicle_nominal : Vehicle
+        The controller's model.
+    point : dict
+        ``{parameter: value}``; parameters left out take their start value.
+
+    Returns
+    -------
+    BacksteppingGains
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter, for a point outside the space.
+    """
+    p = check_point("backstepping", BACKSTEPPING_GAIN_SPACE, point)
+    g = default_backstepping_gains(vehicle_nominal, bandwidth=p["bandwidth"])
+    return BacksteppingGains.of(Lambda=g.Lambda, Kp=g.Kp * p["Kp_scale"], Kd=g.Kd * p["Kd_scale"])
 
 
 @njit
@@ -111,7 +148,8 @@ def backstepping(vehicle_nominal, gains=None, dt=0, name="controller"):
     vehicle_nominal : Vehicle
         The controller's model.
     gains : BacksteppingGains, optional
-        None: ``default_backstepping_gains``.
+        None: its default point for the vehicle (the vehicle file's
+        ``[controller_gains]``, else the stated rule at ``bandwidth = 1``).
     dt : float, optional
         0: continuous; ``Ts``: sampled (the output held over the sample).
     name : str, optional
@@ -124,6 +162,6 @@ def backstepping(vehicle_nominal, gains=None, dt=0, name="controller"):
     """
     return tracking_controller("backstepping", vehicle_nominal, gains, dt, name,
                                gains_type=BacksteppingGains,
-                               default_gains=default_backstepping_gains,
+                               gain_space=BACKSTEPPING_GAIN_SPACE, gains_at=backstepping_gains_at,
                                law_terms=backstepping_law,
                                kernels=(_bs_output, None, None))

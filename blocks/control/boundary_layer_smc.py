@@ -18,6 +18,7 @@ import numpy as np
 
 from ...core.jit import njit
 from ...plant.kinematics import _attitude
+from .gain_space import BANDWIDTH, check_point, scale_parameter
 from .tracking import (
     check_gain_vectors,
     ned_inverse_dynamics,
@@ -25,7 +26,7 @@ from .tracking import (
     tracking_errors,
 )
 
-__all__ = ["SMCGains", "smc", "smc_law", "default_smc_gains"]
+__all__ = ["SMCGains", "smc", "smc_law", "default_smc_gains", "SMC_GAIN_SPACE", "smc_gains_at"]
 
 
 class SMCGains(NamedTuple):
@@ -56,6 +57,39 @@ def default_smc_gains(vehicle_nominal, bandwidth=1.0):
     SMCGains
     """
     return SMCGains.of(Lambda=float(bandwidth), K=1.0, phi=0.2)
+
+
+#: The gains ``auvtrack tune`` searches: the rule's bandwidth and scales of its gain vectors.
+SMC_GAIN_SPACE = (
+    BANDWIDTH,
+    scale_parameter("K_scale", "multiplies K = 1 m/s^2 (rad/s^2)", 0.1, 10.0),
+    scale_parameter("phi_scale", "multiplies phi = 0.2 m/s (rad/s)", 0.1, 10.0),
+)
+
+
+def smc_gains_at(vehicle_nominal, point):
+    """The gains at a point of :data:`SMC_GAIN_SPACE`:
+    ``default_smc_gains`` at its ``bandwidth``, with ``K`` and ``phi`` times their scales.
+
+    Parameters
+    ----------
+    vehicle_nominal : Vehicle
+        The controller's model.
+    point : dict
+        ``{parameter: value}``; parameters left out take their start value.
+
+    Returns
+    -------
+    SMCGains
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter, for a point outside the space.
+    """
+    p = check_point("smc", SMC_GAIN_SPACE, point)
+    g = default_smc_gains(vehicle_nominal, bandwidth=p["bandwidth"])
+    return SMCGains.of(Lambda=g.Lambda, K=g.K * p["K_scale"], phi=g.phi * p["phi_scale"])
 
 
 @njit
@@ -93,7 +127,8 @@ def smc(vehicle_nominal, gains=None, dt=0, name="controller"):
     vehicle_nominal : Vehicle
         The controller's model.
     gains : SMCGains, optional
-        None: ``default_smc_gains``.
+        None: its default point for the vehicle (the vehicle file's
+        ``[controller_gains]``, else the stated rule at ``bandwidth = 1``).
     dt : float, optional
         0: continuous; ``Ts``: sampled (the output held over the sample).
     name : str, optional
@@ -106,6 +141,6 @@ def smc(vehicle_nominal, gains=None, dt=0, name="controller"):
     """
     return tracking_controller("smc", vehicle_nominal, gains, dt, name,
                                gains_type=SMCGains,
-                               default_gains=default_smc_gains,
+                               gain_space=SMC_GAIN_SPACE, gains_at=smc_gains_at,
                                law_terms=smc_law,
                                kernels=(_smc_output, None, None))

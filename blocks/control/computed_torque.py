@@ -20,6 +20,7 @@ from ...core.integrators import euler_step
 from ...core.jit import njit
 from ...core.signals import signal_labels
 from ...plant.kinematics import _attitude
+from .gain_space import BANDWIDTH, check_point, scale_parameter
 from .tracking import (
     check_gain_vectors,
     ned_inverse_dynamics,
@@ -27,7 +28,10 @@ from .tracking import (
     tracking_errors,
 )
 
-__all__ = ["ComputedTorqueGains", "computed_torque", "computed_torque_law", "default_computed_torque_gains"]
+__all__ = [
+    "ComputedTorqueGains", "computed_torque", "computed_torque_law",
+    "default_computed_torque_gains", "COMPUTED_TORQUE_GAIN_SPACE", "computed_torque_gains_at",
+]
 
 
 class ComputedTorqueGains(NamedTuple):
@@ -59,6 +63,39 @@ def default_computed_torque_gains(vehicle_nominal, bandwidth=1.0):
     """
     w = float(bandwidth)
     return ComputedTorqueGains.of(Kp=3.0 * w**2, Ki=w**3, Kd=3.0 * w)
+
+
+#: The gains ``auvtrack tune`` searches: the rule's bandwidth and scales of its gain vectors.
+COMPUTED_TORQUE_GAIN_SPACE = (
+    BANDWIDTH,
+    scale_parameter("Kd_scale", "multiplies Kd = 3 w"),
+    scale_parameter("Ki_scale", "multiplies Ki = w^3", 0.05, 5.0),
+)
+
+
+def computed_torque_gains_at(vehicle_nominal, point):
+    """The gains at a point of :data:`COMPUTED_TORQUE_GAIN_SPACE`:
+    ``default_computed_torque_gains`` at its ``bandwidth``, with ``Kd`` and ``Ki`` times their scales.
+
+    Parameters
+    ----------
+    vehicle_nominal : Vehicle
+        The controller's model.
+    point : dict
+        ``{parameter: value}``; parameters left out take their start value.
+
+    Returns
+    -------
+    ComputedTorqueGains
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter, for a point outside the space.
+    """
+    p = check_point("computed_torque", COMPUTED_TORQUE_GAIN_SPACE, point)
+    g = default_computed_torque_gains(vehicle_nominal, bandwidth=p["bandwidth"])
+    return ComputedTorqueGains.of(Kp=g.Kp, Ki=g.Ki * p["Ki_scale"], Kd=g.Kd * p["Kd_scale"])
 
 
 @njit
@@ -107,7 +144,8 @@ def computed_torque(vehicle_nominal, gains=None, dt=0, name="controller"):
     vehicle_nominal : Vehicle
         The controller's model.
     gains : ComputedTorqueGains, optional
-        None: ``default_computed_torque_gains``.
+        None: its default point for the vehicle (the vehicle file's
+        ``[controller_gains]``, else the stated rule at ``bandwidth = 1``).
     dt : float, optional
         0: continuous; ``Ts``: sampled, the integral advanced by forward Euler once a sample.
     name : str, optional
@@ -120,7 +158,7 @@ def computed_torque(vehicle_nominal, gains=None, dt=0, name="controller"):
     """
     return tracking_controller("computed_torque", vehicle_nominal, gains, dt, name,
                                gains_type=ComputedTorqueGains,
-                               default_gains=default_computed_torque_gains,
+                               gain_space=COMPUTED_TORQUE_GAIN_SPACE, gains_at=computed_torque_gains_at,
                                law_terms=computed_torque_law,
                                kernels=(_ct_output, _ct_update, _ct_output_update),
                                states=signal_labels("z", 6))

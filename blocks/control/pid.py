@@ -22,6 +22,7 @@ from ...core.jit import mat_vec, njit
 from ...core.signals import signal_labels
 from ...plant.dynamics import _restoring
 from ...plant.kinematics import _attitude, _J_dot_times, _J_inv_times
+from .gain_space import BANDWIDTH, check_point, scale_parameter
 from .tracking import (
     J_transpose_times,
     check_gain_vectors,
@@ -29,7 +30,7 @@ from .tracking import (
     tracking_errors,
 )
 
-__all__ = ["PIDGains", "pid", "pid_law", "default_pid_gains"]
+__all__ = ["PIDGains", "pid", "pid_law", "default_pid_gains", "PID_GAIN_SPACE", "pid_gains_at"]
 
 
 class PIDGains(NamedTuple):
@@ -66,6 +67,39 @@ def default_pid_gains(vehicle_nominal, bandwidth=1.0):
     """
     m, w = np.diag(vehicle_nominal.model.M), float(bandwidth)
     return PIDGains.of(Kp=3.0 * m * w**2, Ki=m * w**3, Kd=3.0 * m * w, z_max=5.0)
+
+
+#: The gains ``auvtrack tune`` searches: the rule's bandwidth and scales of its gain vectors.
+PID_GAIN_SPACE = (
+    BANDWIDTH,
+    scale_parameter("Kd_scale", "multiplies Kd = 3 m w"),
+    scale_parameter("Ki_scale", "multiplies Ki = m w^3", 0.05, 5.0),
+)
+
+
+def pid_gains_at(vehicle_nominal, point):
+    """The gains at a point of :data:`PID_GAIN_SPACE`:
+    ``default_pid_gains`` at its ``bandwidth``, with ``Kd`` and ``Ki`` times their scales.
+
+    Parameters
+    ----------
+    vehicle_nominal : Vehicle
+        The controller's model.
+    point : dict
+        ``{parameter: value}``; parameters left out take their start value.
+
+    Returns
+    -------
+    PIDGains
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter, for a point outside the space.
+    """
+    p = check_point("pid", PID_GAIN_SPACE, point)
+    g = default_pid_gains(vehicle_nominal, bandwidth=p["bandwidth"])
+    return PIDGains.of(Kp=g.Kp, Ki=g.Ki * p["Ki_scale"], Kd=g.Kd * p["Kd_scale"], z_max=g.z_max)
 
 
 @njit
@@ -127,7 +161,8 @@ def pid(vehicle_nominal, gains=None, dt=0, name="controller"):
     vehicle_nominal : Vehicle
         The controller's model.
     gains : PIDGains, optional
-        None: ``default_pid_gains``.
+        None: its default point for the vehicle (the vehicle file's
+        ``[controller_gains]``, else the stated rule at ``bandwidth = 1``).
     dt : float, optional
         0: continuous; ``Ts``: sampled, the integral advanced by forward Euler once a sample.
     name : str, optional
@@ -140,7 +175,7 @@ def pid(vehicle_nominal, gains=None, dt=0, name="controller"):
     """
     return tracking_controller("pid", vehicle_nominal, gains, dt, name,
                                gains_type=PIDGains,
-                               default_gains=default_pid_gains,
+                               gain_space=PID_GAIN_SPACE, gains_at=pid_gains_at,
                                law_terms=pid_law,
                                kernels=(_pid_output, _pid_update, _pid_output_update),
                                states=signal_labels("z", 6))

@@ -21,6 +21,7 @@ from ...core.integrators import euler_step
 from ...core.jit import njit
 from ...core.signals import signal_labels
 from ...plant.kinematics import _attitude
+from .gain_space import BANDWIDTH, GainParameter, check_point, scale_parameter
 from .tracking import (
     check_gain_vectors,
     ned_inverse_dynamics,
@@ -28,7 +29,10 @@ from .tracking import (
     tracking_errors,
 )
 
-__all__ = ["SuperTwistingGains", "super_twisting", "super_twisting_law", "default_super_twisting_gains"]
+__all__ = [
+    "SuperTwistingGains", "super_twisting", "super_twisting_law",
+    "default_super_twisting_gains", "SUPER_TWISTING_GAIN_SPACE", "super_twisting_gains_at",
+]
 
 
 class SuperTwistingGains(NamedTuple):
@@ -62,6 +66,39 @@ def default_super_twisting_gains(vehicle_nominal, bandwidth=1.0, perturbation=0.
     """
     L = float(perturbation)
     return SuperTwistingGains.of(Lambda=float(bandwidth), k1=1.5 * np.sqrt(L), k2=1.1 * L)
+
+
+#: The gains ``auvtrack tune`` searches: the rule's bandwidth and scales of its gain vectors.
+SUPER_TWISTING_GAIN_SPACE = (
+    BANDWIDTH,
+    GainParameter("perturbation", 0.02, 5.0, True, 0.5, "m/s^3", "L: k1 = 1.5 L^(1/2), k2 = 1.1 L"),
+    scale_parameter("k1_scale", "multiplies k1", 0.2, 5.0),
+)
+
+
+def super_twisting_gains_at(vehicle_nominal, point):
+    """The gains at a point of :data:`SUPER_TWISTING_GAIN_SPACE`:
+    ``default_super_twisting_gains`` at its ``bandwidth`` and ``perturbation``, with ``k1`` times its scale.
+
+    Parameters
+    ----------
+    vehicle_nominal : Vehicle
+        The controller's model.
+    point : dict
+        ``{parameter: value}``; parameters left out take their start value.
+
+    Returns
+    -------
+    SuperTwistingGains
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter, for a point outside the space.
+    """
+    p = check_point("super_twisting", SUPER_TWISTING_GAIN_SPACE, point)
+    g = default_super_twisting_gains(vehicle_nominal, bandwidth=p["bandwidth"], perturbation=p["perturbation"])
+    return SuperTwistingGains.of(Lambda=g.Lambda, k1=g.k1 * p["k1_scale"], k2=g.k2)
 
 
 @njit
@@ -113,7 +150,8 @@ def super_twisting(vehicle_nominal, gains=None, dt=0, name="controller"):
     vehicle_nominal : Vehicle
         The controller's model.
     gains : SuperTwistingGains, optional
-        None: ``default_super_twisting_gains``.
+        None: its default point for the vehicle (the vehicle file's
+        ``[controller_gains]``, else the stated rule at ``bandwidth = 1``).
     dt : float, optional
         0: continuous; ``Ts``: sampled, ``w`` advanced by forward Euler once a sample.
     name : str, optional
@@ -126,7 +164,7 @@ def super_twisting(vehicle_nominal, gains=None, dt=0, name="controller"):
     """
     return tracking_controller("super_twisting", vehicle_nominal, gains, dt, name,
                                gains_type=SuperTwistingGains,
-                               default_gains=default_super_twisting_gains,
+                               gain_space=SUPER_TWISTING_GAIN_SPACE, gains_at=super_twisting_gains_at,
                                law_terms=super_twisting_law,
                                kernels=(_st_output, _st_update, _st_output_update),
                                states=signal_labels("w", 6))

@@ -20,6 +20,7 @@ from ...core.jit import kernel_array, mat_vec, njit
 from ...core.signals import check_finite, signal_labels
 from ...plant.dynamics import Model, _model_forces
 from ...plant.kinematics import _apply_transposed, _euler_rates, _J_dot_times, _J_inv_times, _J_times, _rotation
+from .gain_space import default_point
 
 __all__ = ["tracking_errors", "ned_inverse_dynamics", "J_transpose_times",
            "TrackingParams", "tracking_controller", "TRACKING_INPUTS", "check_gain_vectors", "sample_time"]
@@ -138,8 +139,8 @@ def sample_time(controller, dt):
     return dt
 
 
-def tracking_controller(controller, vehicle_nominal, gains, dt, name, *, gains_type, default_gains, law_terms, kernels,
-                        states=()):
+def tracking_controller(controller, vehicle_nominal, gains, dt, name, *, gains_type, gain_space, gains_at, law_terms,
+                        kernels, states=()):
     """A controller block from its compiled law: continuous with ``dt = 0``, sampled otherwise.
 
     Parameters
@@ -149,15 +150,18 @@ def tracking_controller(controller, vehicle_nominal, gains, dt, name, *, gains_t
     vehicle_nominal : Vehicle
         The controller's model.
     gains : tuple or None
-        An instance of ``gains_type``; None: ``default_gains(vehicle_nominal)``.
+        An instance of ``gains_type``; None: ``gains_at`` the controller's default point for
+        the vehicle (:func:`~auvtrack.blocks.control.gain_space.default_point`).
     dt : float
         0 (continuous) or the sample time (s).
     name : str
         The block's name.
     gains_type : type
         The controller's gains (a named tuple of 6-vectors).
-    default_gains : callable
-        ``default_gains(vehicle_nominal) -> gains_type``.
+    gain_space : sequence of GainParameter
+        The controller's tunable space.
+    gains_at : callable
+        ``gains_at(vehicle_nominal, point) -> gains_type``, the map from a point of the space.
     law_terms : callable
         The compiled ``law_terms(model, gains, x, u) -> (tau_c, x_dot)``.
     kernels : tuple of callable
@@ -178,7 +182,8 @@ def tracking_controller(controller, vehicle_nominal, gains, dt, name, *, gains_t
     ValueError
         Gains of another type, or a negative or non-finite ``dt``.
     """
-    gains = default_gains(vehicle_nominal) if gains is None else gains
+    if gains is None:
+        gains = gains_at(vehicle_nominal, default_point(controller, gain_space, vehicle_nominal))
     if not isinstance(gains, gains_type):
         raise ValueError(f"{controller}: gains must be {gains_type.__name__} (got {type(gains).__name__})")
     params = TrackingParams(vehicle_nominal.model, gains, sample_time(controller, dt))

@@ -3,12 +3,22 @@ controller's gain space (``auvtrack.experiments.gain_space``), and the paired le
 held-out draws (``suite``, with the statistics of ``stats``).
 """
 
-from ..gain_space import GAIN_SPACES, GainParameter, check_point, default_point, gains_at, load_best, read_best
+from ..gain_space import (
+    GAIN_SPACES,
+    GainParameter,
+    check_point,
+    default_point,
+    gains_at,
+    load_best,
+    read_best,
+    start_point,
+)
 from .flights import METRICS, Cost
 from .stats import bootstrap_interval, wilson_interval
 from .suite import SUITE, benchmark, find_tuned, leaderboard, leaderboard_markdown
 from .tuning import TuneSpec, example_tune_spec, load_tune_spec, parse_tune_spec, tune
 
-__all__ = ["GAIN_SPACES", "GainParameter", "check_point", "default_point", "gains_at", "load_best", "read_best",
-           "Cost", "METRICS", "tune", "TuneSpec", "example_tune_spec", "load_tune_spec", "parse_tune_spec", "SUITE",
-           "benchmark", "leaderboard", "leaderboard_markdown", "find_tuned", "wilson_interval", "bootstrap_interval"]
+__all__ = ["GAIN_SPACES", "GainParameter", "check_point", "start_point", "default_point", "gains_at", "load_best",
+           "read_best", "Cost", "METRICS", "tune", "TuneSpec", "example_tune_spec", "load_tune_spec",
+           "parse_tune_spec", "SUITE", "benchmark", "leaderboard", "leaderboard_markdown", "find_tuned",
+           "wilson_interval", "bootstrap_interval"]

@@ -143,7 +143,7 @@ class TunableCase(Case):
 
     def gains_now(self):
         """The controller's gains at the current point, for the case's nominal model."""
-        return gains_at(self.controller, self.point or {}, self.nominal, self.base.gains)
+        return gains_at(self.controller, self.point, self.nominal, self.base.gains)
 
     def build(self, scenario, values, draw=0):
         """The case's loop for one draw, with the gains of the current point."""

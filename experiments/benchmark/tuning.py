@@ -46,12 +46,12 @@ from ...blocks import CONTROLLERS, Gains
 from ...plant import load_vehicle
 from ..campaign import parse_spec as parse_campaign_spec
 from ..campaign.spec import _toml_value
-from ..gain_space import GAIN_SPACES, check_point, default_point, gains_at
+from ..gain_space import GAIN_SPACES, check_point, gains_at, start_point
 from ..runs import ALLOCATIONS
 from ..scenarios import get_scenario
 from .flights import Cost, Pool, split
 
-__all__ = ["TuneSpec", "parse_tune_spec", "load_tune_spec", "tune", "example_tune_spec"]
+__all__ = ["TuneSpec", "parse_tune_spec", "load_tune_spec", "tune", "example_tune_spec", "TUNE_SPECS"]
 
 _CAMPAIGN_KEYS = ("scenarios", "duration", "dt", "allocation", "factors", "success_band", "success_by")
 
@@ -183,12 +183,22 @@ def load_tune_spec(path):
         raise ValueError(f"{path}: {exc}") from None
 
 
-def example_tune_spec():
-    """The training campaign the README's tuning uses: ODIN on the paper's line and helix, each
-    term of the controller's model off by up to 20%, the paper's disturbance 0.5 to 1.5 times,
-    the start spread by 0.1 m and 5 deg of yaw; 6 draws per scenario, 40 s runs.
+def example_tune_spec(vehicle="odin"):
+    """The training campaign that chose ``vehicle``'s default gains (``auvtrack tune-defaults``).
+
+    ODIN: the paper's line and helix, 6 draws each; the BlueROV2 Heavy: its helix with the
+    T200 model, 12 draws. In both, each term of the controller's model is off by up to 20%, the
+    scenario's disturbance 0.5 to 1.5 times, the start spread by 0.1 m and 5 deg of yaw; 40 s
+    runs, the held-out draws from another seed.
+
+    Parameters
+    ----------
+    vehicle : str
+        A key of :data:`TUNE_SPECS`.
     """
-    return parse_tune_spec(EXAMPLE_TUNE_SPEC)
+    if vehicle not in TUNE_SPECS:
+        raise ValueError(f"no tuning spec for vehicle {vehicle!r}; there are {sorted(TUNE_SPECS)}")
+    return parse_tune_spec(TUNE_SPECS[vehicle])
 
 
 #: The factors of :func:`example_tune_spec` and of the benchmark's draws.
@@ -225,6 +235,31 @@ penalty = 10000.0
 
 [factors]
 {EXAMPLE_FACTORS}"""
+
+
+BLUEROV2_TUNE_SPEC = f"""\
+# auvtrack tune THIS.toml --controller NAME --trials N --out DIR
+name = "bluerov2-helix"
+scenarios = ["helix_bluerov2"]
+draws = 12
+seed = 1
+holdout_seed = 2
+holdout_draws = 12
+sampler_seed = 0
+duration = 40.0
+allocation = "naive"
+
+[cost]
+after_s = 10.0
+thrust_variation_weight = 0.01
+saturation_share = 0.5
+penalty = 10000.0
+
+[factors]
+{EXAMPLE_FACTORS}"""
+
+#: The training campaign of each vehicle's default gains, by vehicle (TOML text).
+TUNE_SPECS = {"odin": EXAMPLE_TUNE_SPEC, "bluerov2_heavy": BLUEROV2_TUNE_SPEC}
 
 
 def _check_controller(controller):
@@ -272,7 +307,8 @@ def tune(spec, controller, trials, out, workers=None, progress=True):
     -------
     dict
         What ``best.toml`` holds: ``controller``, ``point``, ``cost`` (training), ``trials``,
-        ``holdout_cost``, ``default_holdout_cost``, ``gains``.
+        ``holdout_cost``, ``default_holdout_cost`` (the controller's ``gains=None``),
+        ``start_holdout_cost`` (the start of the study, the controller's rule), ``gains``.
     """
     import optuna
 
@@ -306,7 +342,7 @@ def tune(spec, controller, trials, out, workers=None, progress=True):
                                 load_if_exists=True)
     study.set_user_attr("spec", _spec_toml(spec))
     if done == 0 and not study.trials:
-        study.enqueue_trial(default_point(controller))          # the stated start: the default gains
+        study.enqueue_trial(start_point(controller))            # the stated start: the controller's rule
     space = GAIN_SPACES[controller]
     todo = max(0, trials - done)
     if done:
@@ -333,11 +369,13 @@ def tune(spec, controller, trials, out, workers=None, progress=True):
         best = check_point(controller, study.best_params)
         held = evaluate(spec, controller, best, spec.holdout_seed, spec.holdout_draws, pool)
         held_default = evaluate(spec, controller, None, spec.holdout_seed, spec.holdout_draws, pool)
+        held_start = evaluate(spec, controller, start_point(controller), spec.holdout_seed, spec.holdout_draws, pool)
     sc = get_scenario(spec.scenarios[0])
     nominal = load_vehicle(sc.vehicle).scaled(sc.model_factor)
     result = {"controller": controller, "spec": spec.name, "trials": len(study.trials),
               "cost": float(study.best_value), "holdout_cost": _mean_cost(held),
-              "default_holdout_cost": _mean_cost(held_default), "point": best,
+              "default_holdout_cost": _mean_cost(held_default), "start_holdout_cost": _mean_cost(held_start),
+              "point": best,
               "gains_for": spec.scenarios[0],
               "gains": _gains_table(gains_at(controller, best, nominal, sc.gains))}
     _write_best(out / "best.toml", result)
@@ -360,7 +398,8 @@ def _gains_table(gains):
 def _write_best(path, result):
     lines = ["# auvtrack tune: the best point of the study and its gains; auvtrack benchmark --tuned, "
              "or run(..., gains=load_best(THIS))"]
-    for key in ("controller", "spec", "trials", "cost", "holdout_cost", "default_holdout_cost", "gains_for"):
+    for key in ("controller", "spec", "trials", "cost", "holdout_cost", "default_holdout_cost", "start_holdout_cost",
+                "gains_for"):
         lines.append(f"{key} = {_toml_value(result[key])}")
     for table in ("point", "gains"):
         lines += ["", f"[{table}]"] + [f"{k} = {_toml_value(v)}" for k, v in result[table].items()]

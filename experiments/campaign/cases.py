@@ -102,11 +102,11 @@ class Case:
         """The controller's gains, designed once on the scenario's nominal model (a draw's model
         error reaches the controller's model, not its gains): the scenario's with the spec's
         ``gains`` (the paper's controllers), or the spec's ``tuned`` point of the controller's
-        gain space (a baseline without one: its default point).
+        gain space (a controller without one: its default point for the vehicle).
         """
         if controller in PAPER_CONTROLLERS and controller not in spec.tuned:
             return dataclasses.replace(base.gains, **spec.gains.get(controller, {}))
-        return gains_at(controller, spec.tuned.get(controller, {}), self.nominal, base.gains)
+        return gains_at(controller, spec.tuned.get(controller), self.nominal, base.gains)
 
     def scenario_for(self, values):
         """The run's :class:`~auvtrack.experiments.Scenario`: the case's with the factor values."""

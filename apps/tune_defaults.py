@@ -1,0 +1,113 @@
+"""``auvtrack tune-defaults``: choose the baselines' default gains for each vehicle with the tuner.
+
+For each vehicle of :data:`~auvtrack.experiments.benchmark.tuning.TUNE_SPECS` and each baseline,
+``auvtrack tune`` runs the vehicle's tuning spec (``auvtrack tune --example VEHICLE``) from the
+controller's stated rule, into ``OUT/VEHICLE/CONTROLLER`` (resumable, as any study). The best
+points become the vehicle file's ``[controller_gains.CONTROLLER]`` tables: printed, and with
+``write=True`` written into the shipped vehicle file between two marker lines, replacing the
+block the last run wrote.
+"""
+
+import sys
+from pathlib import Path
+
+from ..blocks.control.controllers import BASELINE_CONTROLLERS
+from ..experiments.benchmark.tuning import TUNE_SPECS, example_tune_spec, tune
+from ..experiments.campaign.spec import _toml_value
+from ..plant import VEHICLE_DIR
+
+__all__ = ["tune_defaults", "controller_gains_toml", "write_controller_gains", "TRIALS", "BEGIN", "END"]
+
+#: Trials per study of ``auvtrack tune-defaults`` (each controller on each vehicle gets as many).
+TRIALS = 80
+#: The marker lines around the block in a vehicle file.
+BEGIN = "# --- [controller_gains]: written by `auvtrack tune-defaults --write`; edit by running it again ---"
+END = "# --- end of [controller_gains] ---"
+
+
+def controller_gains_toml(vehicle, results):
+    """The ``[controller_gains.*]`` tables of ``results`` (what :func:`tune` returned, by controller).
+
+    Parameters
+    ----------
+    vehicle : str
+        The vehicle the results were tuned for (a key of ``TUNE_SPECS``).
+    results : dict
+        ``{controller: tune(...) result}``.
+
+    Returns
+    -------
+    str
+        The TOML block, marker lines included.
+    """
+    lines = [BEGIN]
+    for controller, r in results.items():
+        source = (f"auvtrack tune-defaults: the best of {r['trials']} trials of auvtrack tune --example {vehicle} "
+                  f"(spec {r['spec']}, training seed 1) from the rule at bandwidth 1; held-out cost "
+                  f"{r['holdout_cost']:.4g} against {r['start_holdout_cost']:.4g} at the rule")
+        lines += ["", f"[controller_gains.{controller}]"]
+        lines += [f"{name} = {_toml_value(round(value, 6))}" for name, value in r["point"].items()]
+        lines.append(f"source = {_toml_value(source)}")
+    return "\n".join([*lines, END]) + "\n"
+
+
+def write_controller_gains(path, block):
+    """Put ``block`` (from :func:`controller_gains_toml`) into the vehicle file at ``path``.
+
+    The block between the marker lines is replaced; a file without one gets it at its end.
+
+    Raises
+    ------
+    ValueError
+        A file with one marker line and not the other (edited by hand): naming the file.
+    """
+    path = Path(path)
+    text = path.read_text(encoding="utf-8")
+    has_begin, has_end = BEGIN in text, END in text
+    if has_begin != has_end:
+        raise ValueError(f"{path}: has one of the [controller_gains] marker lines and not the other; restore "
+                         f"both or delete the block")
+    if has_begin:
+        head, rest = text.split(BEGIN, 1)
+        tail = rest.split(END, 1)[1].lstrip("\n")
+        text = head + block + tail
+    else:
+        text = text.rstrip("\n") + "\n\n" + block
+    path.write_text(text, encoding="utf-8")
+
+
+def tune_defaults(out, trials=TRIALS, vehicles=None, controllers=None, workers=None, write=False):
+    """Tune every baseline on every vehicle's spec (module docstring); return ``{vehicle: block}``.
+
+    Parameters
+    ----------
+    out : str or Path
+        The folder of the studies, ``OUT/VEHICLE/CONTROLLER``.
+    trials : int
+        Trials per study.
+    vehicles, controllers : sequence of str, optional
+        Default every vehicle of ``TUNE_SPECS`` and every baseline.
+    workers : int, optional
+        Processes flying the draws (default one per core).
+    write : bool
+        Write the blocks into the shipped vehicle files.
+    """
+    vehicles = sorted(TUNE_SPECS) if vehicles is None else list(vehicles)
+    controllers = list(BASELINE_CONTROLLERS) if controllers is None else list(controllers)
+    for c in controllers:
+        if c not in BASELINE_CONTROLLERS:
+            raise ValueError(f"--controller {c}: not a baseline; choose among {list(BASELINE_CONTROLLERS)} (the "
+                             f"paper's controllers keep the scenario's gains)")
+    if write and sorted(controllers) != sorted(BASELINE_CONTROLLERS):
+        raise ValueError("--write replaces the vehicle file's whole [controller_gains] block: tune every baseline "
+                         "(leave out --controller)")
+    blocks = {}
+    for vehicle in vehicles:
+        spec = example_tune_spec(vehicle)
+        results = {c: tune(spec, c, trials, Path(out) / vehicle / c, workers=workers) for c in controllers}
+        blocks[vehicle] = controller_gains_toml(vehicle, results)
+        print(f"# {VEHICLE_DIR / f'{vehicle}.toml'}\n{blocks[vehicle]}", flush=True)
+        if write:
+            write_controller_gains(VEHICLE_DIR / f"{vehicle}.toml", blocks[vehicle])
+            print(f"wrote the [controller_gains] of {vehicle}", file=sys.stderr, flush=True)
+    return blocks

@@ -1,0 +1,104 @@
+"""A vehicle file's [controller_gains]: the baselines' default points, read, flown and written."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from auvtrack.apps.tune_defaults import BEGIN, END, controller_gains_toml, write_controller_gains
+from auvtrack.blocks import CONTROLLERS
+from auvtrack.blocks.control.controllers import BASELINE_CONTROLLERS, BASELINE_GAIN_SPACES, BASELINE_GAINS_AT
+from auvtrack.blocks.control.gain_space import start_point
+from auvtrack.plant import VEHICLE_DIR, load_vehicle
+from auvtrack.plant.vehicle import CONTROLLER_GAIN_TABLES
+
+ODIN_TEXT = (VEHICLE_DIR / "odin.toml").read_text()
+
+
+def _without_block(text):
+    if BEGIN not in text:
+        return text
+    head, rest = text.split(BEGIN, 1)
+    return head + rest.split(END, 1)[1]
+
+
+def _vehicle_with(tmp_path, tables):
+    path = tmp_path / "odin_tuned.toml"
+    text = _without_block(ODIN_TEXT)
+    # a bare key goes before the first table, where TOML keeps it at the top level
+    path.write_text(text + "\n" + tables if tables.startswith("[") else tables + text)
+    return path
+
+
+def _same(a, b):
+    return all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+
+
+def test_the_tables_a_vehicle_file_may_hold_are_the_baselines():
+    assert sorted(CONTROLLER_GAIN_TABLES) == sorted(BASELINE_CONTROLLERS)
+
+
+def test_a_default_point_is_read_kept_by_the_model_error_and_flown(tmp_path):
+    path = _vehicle_with(tmp_path, '[controller_gains.pid]\nbandwidth = 0.7\nKi_scale = 0.3\nsource = "by hand"\n')
+    vehicle = load_vehicle(path)
+    assert vehicle.controller_gains == {"pid": {"bandwidth": 0.7, "Ki_scale": 0.3}}
+    assert vehicle.sources["controller_gains.pid"] == "by hand"
+    for model in (vehicle.scaled(0.8), vehicle.with_model_error(mass=1.1)):
+        want = BASELINE_GAINS_AT["pid"](model, {"bandwidth": 0.7, "Ki_scale": 0.3})
+        assert _same(CONTROLLERS["pid"](model, dt=0.01).parameters["gains"], want)
+        # the rule at the start is not the point: the table changed the gains
+        assert not _same(want, BASELINE_GAINS_AT["pid"](model, start_point(BASELINE_GAIN_SPACES["pid"])))
+    # a controller without a table starts from its rule
+    smc = CONTROLLERS["smc"](vehicle, dt=0.01).parameters["gains"]
+    assert _same(smc, BASELINE_GAINS_AT["smc"](vehicle, {}))
+
+
+@pytest.mark.parametrize("tables, match", [
+    ('controller_gains = 3\n', r"'controller_gains'.*table"),
+    ('[controller_gains]\npid = 1.0\n', r"'controller_gains\.pid'.*table"),
+    ('[controller_gains.lqr]\nbandwidth = 1.0\nsource = "x"\n', r"'controller_gains\.lqr'.*unknown controller"),
+    ('[controller_gains.pid]\nbandwidth = 1.0\n', r"'controller_gains\.pid\.source'.*missing"),
+    ('[controller_gains.pid]\nbandwidth = "fast"\nsource = "x"\n', r"'controller_gains\.pid\.bandwidth'.*finite"),
+    ('[controller_gains.pid]\nbandwidth = nan\nsource = "x"\n', r"'controller_gains\.pid\.bandwidth'.*finite"),
+])
+def test_a_malformed_table_is_refused_naming_its_field(tmp_path, tables, match):
+    with pytest.raises(ValueError, match=r"odin_tuned\.toml.*" + match):
+        load_vehicle(_vehicle_with(tmp_path, tables))
+
+
+@pytest.mark.parametrize("table, match", [
+    ("bandwidth = 30.0", r"gain parameter bandwidth = 30 is outside its bounds"),
+    ("Kq = 1.0", r"unknown gain parameter.*'Kq'"),
+])
+def test_a_point_outside_the_space_is_refused_when_the_controller_reads_it(tmp_path, table, match):
+    vehicle = load_vehicle(_vehicle_with(tmp_path, f'[controller_gains.pid]\n{table}\nsource = "x"\n'))
+    with pytest.raises(ValueError, match=r"odin_tuned\.toml: field 'controller_gains\.pid': pid: " + match):
+        CONTROLLERS["pid"](vehicle.scaled(0.8))
+
+
+def _results():
+    return {c: {"trials": 3, "spec": "odin-line-helix", "holdout_cost": 1.5, "start_holdout_cost": 2.5,
+                "point": {p.name: p.low for p in BASELINE_GAIN_SPACES[c]}} for c in BASELINE_CONTROLLERS}
+
+
+def test_the_written_block_replaces_the_last_and_loads_back(tmp_path):
+    path = tmp_path / "odin_tuned.toml"
+    path.write_text(_without_block(ODIN_TEXT))
+    write_controller_gains(path, controller_gains_toml("odin", _results()))
+    first = load_vehicle(path)
+    assert first.controller_gains == {c: r["point"] for c, r in _results().items()}
+    assert "held-out cost 1.5 against 2.5 at the rule" in first.sources["controller_gains.pid"]
+    highs = {c: dict(r, point={p.name: p.high for p in BASELINE_GAIN_SPACES[c]}) for c, r in _results().items()}
+    write_controller_gains(path, controller_gains_toml("odin", highs))
+    text = path.read_text()
+    assert text.count(BEGIN) == 1 and text.count(END) == 1
+    second = load_vehicle(path)
+    assert second.controller_gains == {c: r["point"] for c, r in highs.items()}
+    assert dataclasses.replace(second, controller_gains={}).model.M.tolist() == first.model.M.tolist()
+
+
+def test_a_block_with_one_marker_is_refused(tmp_path):
+    path = tmp_path / "odin_tuned.toml"
+    path.write_text(_without_block(ODIN_TEXT) + "\n" + BEGIN + "\n")
+    with pytest.raises(ValueError, match="one of the \\[controller_gains\\] marker lines"):
+        write_controller_gains(path, controller_gains_toml("odin", _results()))
