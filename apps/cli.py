@@ -249,7 +249,8 @@ def _cmd_campaign(args):
 def _cmd_tune(args):
     from .tune import run_tune  # optuna is imported when a tuning starts
 
-    return run_tune(args.spec, args.controller, args.trials, args.out, workers=args.workers, example=args.example)
+    return run_tune(args.spec, args.controller, args.trials, args.out, workers=args.workers, example=args.example,
+                    candidates=args.candidates)
 
 
 def _cmd_tune_defaults(args):
@@ -394,6 +395,8 @@ def build_parser():
     p.add_argument("--out", help="the study's folder; the same folder again continues the study (required unless "
                                  "--example; no default)")
     p.add_argument("--workers", type=_whole(1, 1024), default=None, help="processes (default one per core)")
+    p.add_argument("--candidates", type=_whole(1, 1000), default=1,
+                   help="judge this many of the best trials on the held-out draws and keep the lowest (default 1)")
     p.add_argument("--example", nargs="?", const="odin", default=None, metavar="VEHICLE",
                    choices=sorted(TUNE_VEHICLES),
                    help="print the tuning spec that chose VEHICLE's default gains (default odin) and exit")

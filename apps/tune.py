@@ -7,7 +7,7 @@ from ..experiments.benchmark.tuning import TUNE_SPECS, holdout_summary, tune
 __all__ = ["run_tune"]
 
 
-def run_tune(spec, controller, trials, out, workers=None, example=False):
+def run_tune(spec, controller, trials, out, workers=None, example=False, candidates=1):
     """The command: print a vehicle's tuning spec (``example``), or tune and print the held-out result; return 0."""
     if example:
         if example not in TUNE_SPECS:
@@ -16,5 +16,5 @@ def run_tune(spec, controller, trials, out, workers=None, example=False):
         return 0
     if spec is None or controller is None or out is None:
         raise ValueError("give SPEC.toml, --controller and --out (auvtrack tune --example > tune.toml for a spec)")
-    print(holdout_summary(tune(spec, controller, trials, out, workers=workers)))
+    print(holdout_summary(tune(spec, controller, trials, out, workers=workers, candidates=candidates)))
     return 0

@@ -316,6 +316,28 @@ def test_the_study_resumes_and_best_toml_round_trips_into_run(tmp_path):
         best["point"] == default_point("pid", NOMINAL)
 
 
+@pytest.mark.slow
+def test_candidates_are_judged_on_the_held_out_draws_and_the_lowest_is_kept(tmp_path):
+    import optuna
+
+    from auvtrack.experiments.benchmark.flights import Pool
+    from auvtrack.experiments.benchmark.tuning import evaluate
+
+    spec = parse_tune_spec(TINY_SPEC)
+    result = tune(spec, "smc", 4, tmp_path, workers=1, progress=False, candidates=3)
+    study = optuna.load_study(study_name="tiny:smc", storage=f"sqlite:///{tmp_path / 'study.db'}")
+    best3 = sorted(study.trials, key=lambda t: (t.value, t.number))[:3]
+    with Pool(1) as pool:
+        held = {t.number: float(np.mean([r["cost"] for r in evaluate(spec, "smc", t.params, spec.holdout_seed,
+                                                                      spec.holdout_draws, pool)])) for t in best3}
+    chosen = min(held, key=lambda n: (held[n], n))
+    assert result["trial"] == chosen and result["holdout_cost"] == held[chosen] and result["candidates"] == 3
+    assert result["point"] == pytest.approx(study.trials[chosen].params)
+    assert read_best(tmp_path)["trial"] == chosen
+    with pytest.raises(ValueError, match="candidates: a whole number >= 1"):
+        tune(spec, "smc", 4, tmp_path, workers=1, progress=False, candidates=0)
+
+
 def _wilson_cell(k, n):
     lo, hi = wilson_interval(k, n)
     return f"[{lo:.2f}, {hi:.2f}]"

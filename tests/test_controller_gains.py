@@ -77,7 +77,8 @@ def test_a_point_outside_the_space_is_refused_when_the_controller_reads_it(tmp_p
 
 
 def _results():
-    return {c: {"trials": 3, "spec": "odin-line-helix", "holdout_cost": 1.5, "start_holdout_cost": 2.5,
+    return {c: {"trials": 3, "trial": 2, "candidates": 2, "spec": "odin-line-helix", "holdout_cost": 1.5,
+                "start_holdout_cost": 2.5,
                 "point": {p.name: p.low for p in BASELINE_GAIN_SPACES[c]}} for c in BASELINE_CONTROLLERS}
 
 

@@ -285,7 +285,7 @@ def _say(text):
     print(text, file=sys.stderr, flush=True)
 
 
-def tune(spec, controller, trials, out, workers=None, progress=True):
+def tune(spec, controller, trials, out, workers=None, progress=True, candidates=1):
     """Tune a controller's gains on the spec's training draws (module docstring).
 
     Parameters
@@ -302,11 +302,18 @@ def tune(spec, controller, trials, out, workers=None, progress=True):
     progress : bool or callable
         Lines of progress (trial, its cost, the best cost, trials/min): to standard error, to
         ``progress(text)``, or none.
+    candidates : int
+        How many of the best trials (by training cost, distinct points) are judged on the
+        held-out draws; ``best.toml`` holds the one of lowest held-out cost. 1: the best trial,
+        and its held-out cost is an unbiased estimate. More: the held-out draws choose too
+        (they guard against a point that only the training draws found stable), so only a third
+        set of draws, such as the benchmark's, judges the choice.
 
     Returns
     -------
     dict
-        What ``best.toml`` holds: ``controller``, ``point``, ``cost`` (training), ``trials``,
+        What ``best.toml`` holds: ``controller``, ``point``, ``cost`` (training), ``trial`` (its
+        number in the study), ``candidates``, ``trials``,
         ``holdout_cost``, ``default_holdout_cost`` (the controller's ``gains=None``),
         ``start_holdout_cost`` (the start of the study, the controller's rule), ``gains``.
     """
@@ -323,6 +330,8 @@ def tune(spec, controller, trials, out, workers=None, progress=True):
     _check_controller(controller)
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise ValueError(f"trials: a whole number >= 1 (got {trials!r})")
+    if isinstance(candidates, bool) or not isinstance(candidates, int) or candidates < 1:
+        raise ValueError(f"candidates: a whole number >= 1 (got {candidates!r})")
     say = _say if progress is True else (progress or (lambda text: None))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -366,22 +375,42 @@ def tune(spec, controller, trials, out, workers=None, progress=True):
 
         if todo:
             study.optimize(objective, n_trials=todo, callbacks=[report])
-        best = check_point(controller, study.best_params)
-        held = evaluate(spec, controller, best, spec.holdout_seed, spec.holdout_draws, pool)
+        judged = []
+        for trial in _best_trials(study, candidates):
+            point = check_point(controller, trial.params)
+            held = evaluate(spec, controller, point, spec.holdout_seed, spec.holdout_draws, pool)
+            judged.append((_mean_cost(held), trial.number, trial, point))
+        holdout_cost, _, chosen, best = min(judged, key=lambda j: j[:2])
         held_default = evaluate(spec, controller, None, spec.holdout_seed, spec.holdout_draws, pool)
         held_start = evaluate(spec, controller, start_point(controller), spec.holdout_seed, spec.holdout_draws, pool)
     sc = get_scenario(spec.scenarios[0])
     nominal = load_vehicle(sc.vehicle).scaled(sc.model_factor)
     result = {"controller": controller, "spec": spec.name, "trials": len(study.trials),
-              "cost": float(study.best_value), "holdout_cost": _mean_cost(held),
-              "default_holdout_cost": _mean_cost(held_default), "start_holdout_cost": _mean_cost(held_start),
-              "point": best,
-              "gains_for": spec.scenarios[0],
+              "cost": float(chosen.value), "trial": chosen.number, "candidates": candidates,
+              "holdout_cost": holdout_cost, "default_holdout_cost": _mean_cost(held_default),
+              "start_holdout_cost": _mean_cost(held_start), "point": best, "gains_for": spec.scenarios[0],
               "gains": _gains_table(gains_at(controller, best, nominal, sc.gains))}
     _write_best(out / "best.toml", result)
-    say(f"tune {controller}: best training cost {result['cost']:.4g}; held-out cost {result['holdout_cost']:.4g} "
-        f"(defaults {result['default_holdout_cost']:.4g}); wrote {out / 'best.toml'}")
+    which = "best trial" if candidates == 1 else f"trial {chosen.number}, of the {len(judged)} best by training cost"
+    say(f"tune {controller}: {which}: training cost {result['cost']:.4g}; held-out cost "
+        f"{result['holdout_cost']:.4g} (defaults {result['default_holdout_cost']:.4g}, start "
+        f"{result['start_holdout_cost']:.4g}); wrote {out / 'best.toml'}")
     return result
+
+
+def _best_trials(study, n):
+    """The ``n`` complete trials of lowest cost, one per point, best first."""
+    import optuna
+
+    done = sorted((t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE),
+                  key=lambda t: (t.value, t.number))
+    picked, seen = [], set()
+    for t in done:
+        key = tuple(sorted(t.params.items()))
+        if key not in seen:
+            seen.add(key)
+            picked.append(t)
+    return picked[:n]
 
 
 def _spec_toml(spec):
@@ -398,8 +427,8 @@ def _gains_table(gains):
 def _write_best(path, result):
     lines = ["# auvtrack tune: the best point of the study and its gains; auvtrack benchmark --tuned, "
              "or run(..., gains=load_best(THIS))"]
-    for key in ("controller", "spec", "trials", "cost", "holdout_cost", "default_holdout_cost", "start_holdout_cost",
-                "gains_for"):
+    for key in ("controller", "spec", "trials", "trial", "candidates", "cost", "holdout_cost", "default_holdout_cost",
+                "start_holdout_cost", "gains_for"):
         lines.append(f"{key} = {_toml_value(result[key])}")
     for table in ("point", "gains"):
         lines += ["", f"[{table}]"] + [f"{k} = {_toml_value(v)}" for k, v in result[table].items()]
