@@ -47,7 +47,7 @@ def controller_gains_toml(vehicle, results):
     """
     lines = [BEGIN]
     for controller, r in results.items():
-        source = (f"auvtrack tune-defaults: trial {r['trial']} of {r['trials']} of auvtrack tune --example {vehicle} "
+        source = (f"tuned: auvtrack tune-defaults, trial {r['trial']} of {r['trials']} of auvtrack tune --example {vehicle} "
                   f"(spec {r['spec']}) from the rule at bandwidth 1, the lowest held-out cost of the "
                   f"{r['candidates']} best by training cost: held-out cost {r['holdout_cost']:.4g} against "
                   f"{r['start_holdout_cost']:.4g} at the rule")

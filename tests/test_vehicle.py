@@ -67,8 +67,9 @@ def test_bluerov_numbers_match_the_publication(bluerov):
 
 
 def test_every_odin_number_is_labelled(odin):
-    labels = {"paper", "standard", "assumed", "derived", "reconstruction"}
-    assert len(odin.sources) == 2 + 6 + 3 + 8 * 4  # environment, rigid body, hydrodynamics, thrusters
+    labels = {"paper", "standard", "assumed", "derived", "reconstruction", "tuned"}
+    # environment, rigid body, hydrodynamics, thrusters, and the baselines' default points
+    assert len(odin.sources) == 2 + 6 + 3 + 8 * 4 + len(odin.controller_gains)
     for key, src in odin.sources.items():
         assert src.split(":")[0] in labels, (key, src)
 
