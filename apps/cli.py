@@ -76,10 +76,11 @@ training draws (--example prints a spec) and scores the cost the spec states; th
 lives in OUT/study.db (the same --out again continues it to --trials), the best gains in
 OUT/best.toml, judged on held-out draws against the defaults.""",
     "tune-defaults": """\
-Chooses the baselines' default gains: for each vehicle with a tuning spec (auvtrack tune
---example VEHICLE prints it) and each baseline, runs auvtrack tune from the controller's
-stated rule into OUT/VEHICLE/CONTROLLER, and prints the best points as the vehicle file's
-[controller_gains] tables (--write puts them into the shipped vehicle files).""",
+Chooses the tuner's gains per vehicle: for each vehicle with a tuning spec (auvtrack tune
+--example VEHICLE prints it) and each controller, runs auvtrack tune from the controller's
+start into OUT/VEHICLE/CONTROLLER, and prints the chosen points as the vehicle file's
+[controller_gains] tables (--write puts them into the shipped vehicle files). They are the
+baselines' default gains, and the benchmark's tuned entries of ANITSMC and APISM.""",
     "benchmark": """\
 Flies every controller, with its default gains and (--tuned) the gains of auvtrack tune, on
 the benchmark's suite of scenarios over paired draws (the same model error, water and start
@@ -402,16 +403,16 @@ def build_parser():
                    help="print the tuning spec that chose VEHICLE's default gains (default odin) and exit")
     p.set_defaults(func=_cmd_tune)
 
-    p = command("tune-defaults", help="choose the baselines' default gains per vehicle: auvtrack tune on each "
-                                      "vehicle's spec, every baseline alike")
+    p = command("tune-defaults", help="the tuner's gains per vehicle (the baselines' defaults): auvtrack tune on "
+                                      "each vehicle's spec, every controller alike")
     p.add_argument("--out", required=True,
                    help="the studies' folder, OUT/VEHICLE/CONTROLLER (resumable; required, no default)")
     p.add_argument("--trials", type=_whole(1, 100_000), default=TUNE_DEFAULTS_TRIALS,
                    help=f"trials per study (default {TUNE_DEFAULTS_TRIALS})")
     p.add_argument("--vehicle", action="append", choices=sorted(TUNE_VEHICLES),
                    help="a vehicle to tune for (repeat; default every one)")
-    p.add_argument("--controller", action="append", choices=sorted(set(CONTROLLERS) - {"anitsmc", "apism"}),
-                   help="a baseline to tune (repeat; default every one)")
+    p.add_argument("--controller", action="append", choices=sorted(CONTROLLERS),
+                   help="a controller to tune (repeat; default every one)")
     p.add_argument("--workers", type=_whole(1, 1024), default=None, help="processes (default one per core)")
     p.add_argument("--write", action="store_true",
                    help="write the points into the shipped vehicle files' [controller_gains]")

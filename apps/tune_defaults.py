@@ -1,6 +1,8 @@
 """``auvtrack tune-defaults``: choose the baselines' default gains for each vehicle with the tuner.
 
-For each vehicle of :data:`~auvtrack.experiments.benchmark.tuning.TUNE_SPECS` and each baseline,
+For each vehicle of :data:`~auvtrack.experiments.benchmark.tuning.TUNE_SPECS` and each controller
+(the baselines, whose defaults these are, and the paper's two, whose tuned entry of the benchmark
+they are),
 ``auvtrack tune`` runs the vehicle's tuning spec (``auvtrack tune --example VEHICLE``) from the
 controller's stated rule, into ``OUT/VEHICLE/CONTROLLER`` (resumable, as any study). Of the
 :data:`CANDIDATES` best trials by training cost, the one of lowest held-out cost is chosen (a
@@ -14,7 +16,7 @@ block the last run wrote.
 import sys
 from pathlib import Path
 
-from ..blocks.control.controllers import BASELINE_CONTROLLERS
+from ..blocks import CONTROLLERS
 from ..experiments.benchmark.tuning import TUNE_SPECS, example_tune_spec, tune
 from ..experiments.campaign.spec import _toml_value
 from ..plant import VEHICLE_DIR
@@ -47,8 +49,8 @@ def controller_gains_toml(vehicle, results):
     """
     lines = [BEGIN]
     for controller, r in results.items():
-        source = (f"tuned: auvtrack tune-defaults, trial {r['trial']} of {r['trials']} of auvtrack tune --example {vehicle} "
-                  f"(spec {r['spec']}) from the rule at bandwidth 1, the lowest held-out cost of the "
+        source = (f"tuned: auvtrack tune-defaults, trial {r['trial']} of {r['trials']} of auvtrack tune --example "
+                  f"{vehicle} (spec {r['spec']}) from the rule at bandwidth 1, the lowest held-out cost of the "
                   f"{r['candidates']} best by training cost: held-out cost {r['holdout_cost']:.4g} against "
                   f"{r['start_holdout_cost']:.4g} at the rule")
         lines += ["", f"[controller_gains.{controller}]"]
@@ -83,7 +85,7 @@ def write_controller_gains(path, block):
 
 
 def tune_defaults(out, trials=TRIALS, vehicles=None, controllers=None, workers=None, write=False):
-    """Tune every baseline on every vehicle's spec (module docstring); return ``{vehicle: block}``.
+    """Tune every controller on every vehicle's spec (module docstring); return ``{vehicle: block}``.
 
     Parameters
     ----------
@@ -92,20 +94,19 @@ def tune_defaults(out, trials=TRIALS, vehicles=None, controllers=None, workers=N
     trials : int
         Trials per study.
     vehicles, controllers : sequence of str, optional
-        Default every vehicle of ``TUNE_SPECS`` and every baseline.
+        Default every vehicle of ``TUNE_SPECS`` and every controller of ``CONTROLLERS``.
     workers : int, optional
         Processes flying the draws (default one per core).
     write : bool
         Write the blocks into the shipped vehicle files.
     """
     vehicles = sorted(TUNE_SPECS) if vehicles is None else list(vehicles)
-    controllers = list(BASELINE_CONTROLLERS) if controllers is None else list(controllers)
+    controllers = list(CONTROLLERS) if controllers is None else list(controllers)
     for c in controllers:
-        if c not in BASELINE_CONTROLLERS:
-            raise ValueError(f"--controller {c}: not a baseline; choose among {list(BASELINE_CONTROLLERS)} (the "
-                             f"paper's controllers keep the scenario's gains)")
-    if write and sorted(controllers) != sorted(BASELINE_CONTROLLERS):
-        raise ValueError("--write replaces the vehicle file's whole [controller_gains] block: tune every baseline "
+        if c not in CONTROLLERS:
+            raise ValueError(f"--controller {c}: unknown; choose among {list(CONTROLLERS)}")
+    if write and sorted(controllers) != sorted(CONTROLLERS):
+        raise ValueError("--write replaces the vehicle file's whole [controller_gains] block: tune every controller "
                          "(leave out --controller)")
     blocks = {}
     for vehicle in vehicles:

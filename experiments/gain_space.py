@@ -16,7 +16,8 @@ what its ``gains=None`` flies:
   (``K1``, ``K2``, ``K3``, ``sigma``, ``chi``); start and default are every scale at 1, the
   scenario's gains (the paper's Table 1 on its runs). ``K2`` is capped at ``K1**2 / 4`` per
   axis, the condition of the paper's eqs. (64)-(66), so that every point of the space is a valid
-  :class:`~auvtrack.Gains`.
+  :class:`~auvtrack.Gains`. A vehicle file's ``[controller_gains.anitsmc]`` is the tuner's point
+  (:func:`tuned_point`), which the benchmark flies beside the published gains.
 """
 
 import tomllib
@@ -31,8 +32,8 @@ from ..blocks.control.gain_space import GainParameter, scale_parameter
 from ..plant import load_vehicle
 from .scenarios import get_scenario
 
-__all__ = ["GainParameter", "GAIN_SPACES", "check_point", "start_point", "default_point", "gains_at", "read_best",
-           "load_best"]
+__all__ = ["GainParameter", "GAIN_SPACES", "check_point", "start_point", "default_point", "tuned_point", "gains_at",
+           "read_best", "load_best"]
 
 _PAPER_SPACE = (
     scale_parameter("K1_scale", "multiplies K1 (35)", 0.3, 3.0),
@@ -77,6 +78,26 @@ def default_point(controller, vehicle_nominal):
     if controller in BASELINE_GAIN_SPACES:
         return _spaces.default_point(controller, BASELINE_GAIN_SPACES[controller], vehicle_nominal)
     return start_point(controller)
+
+
+def tuned_point(controller, vehicle):
+    """The point the tuner chose for ``controller`` on ``vehicle`` (its file's
+    ``[controller_gains]``), or None when the file has none.
+
+    Parameters
+    ----------
+    controller : str
+        A key of :data:`GAIN_SPACES`.
+    vehicle : Vehicle
+
+    Raises
+    ------
+    ValueError
+        Naming the vehicle file and the field, for a point outside the space.
+    """
+    if controller not in vehicle.controller_gains:
+        return None
+    return _spaces.default_point(controller, _space(controller), vehicle)
 
 
 def check_point(controller, point):

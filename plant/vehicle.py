@@ -77,9 +77,10 @@ THRUSTER_MODEL_FIELDS = {
     "time_constant": "first-order lag of the delivered thrust (s, > 0)",
 }
 _TOP_LEVEL = {"name", "title", *_SCHEMA, "thrusters", "thruster_model", "controller_gains"}
-#: The controllers a ``[controller_gains.NAME]`` table may name: the baselines, which read their
-#: default point from it (``auvtrack.blocks.control.controllers.BASELINE_CONTROLLERS``).
-CONTROLLER_GAIN_TABLES = ("pid", "computed_torque", "backstepping", "smc", "super_twisting")
+#: The controllers a ``[controller_gains.NAME]`` table may name (``auvtrack.CONTROLLERS``): the
+#: baselines read their default point from it; the paper's keep their published gains, and the
+#: benchmark flies the table's point beside them as their tuned entry.
+CONTROLLER_GAIN_TABLES = ("anitsmc", "apism", "pid", "computed_torque", "backstepping", "smc", "super_twisting")
 
 
 def thrust_direction_from_rpy(roll, pitch, yaw):
@@ -150,10 +151,11 @@ class Vehicle:
         The optional ``[thruster_model]`` table (``THRUSTER_MODEL_FIELDS``), by field;
         empty when the file has none (ODIN: nothing sourced, so none).
     controller_gains : dict
-        The optional ``[controller_gains.NAME]`` tables: each baseline controller's default point
-        of its gain space for this vehicle, ``{controller: {parameter: value}}``, by
-        ``auvtrack tune-defaults`` (checked against the space by the controller that reads it);
-        empty when the file has none, and the controllers start from their stated rule.
+        The optional ``[controller_gains.NAME]`` tables: the point of each controller's gain space
+        the tuner chose for this vehicle, ``{controller: {parameter: value}}``, by
+        ``auvtrack tune-defaults`` (checked against the space by the code that reads it). A
+        baseline's default point; the paper's controllers keep their published gains, and the
+        benchmark flies the point as their tuned entry. Empty when the file has none.
     sources : dict
         ``"table.field" -> source text`` for every number of the file (and
         ``"controller_gains.NAME"`` for how a default point was chosen).

@@ -1,4 +1,4 @@
-"""A vehicle file's [controller_gains]: the baselines' default points, read, flown and written."""
+"""A vehicle file's [controller_gains]: the tuner's points, read, flown and written."""
 
 import dataclasses
 
@@ -7,8 +7,9 @@ import pytest
 
 from auvtrack.apps.tune_defaults import BEGIN, END, controller_gains_toml, write_controller_gains
 from auvtrack.blocks import CONTROLLERS
-from auvtrack.blocks.control.controllers import BASELINE_CONTROLLERS, BASELINE_GAIN_SPACES, BASELINE_GAINS_AT
+from auvtrack.blocks.control.controllers import BASELINE_GAIN_SPACES, BASELINE_GAINS_AT
 from auvtrack.blocks.control.gain_space import start_point
+from auvtrack.experiments.gain_space import GAIN_SPACES, tuned_point
 from auvtrack.plant import VEHICLE_DIR, load_vehicle
 from auvtrack.plant.vehicle import CONTROLLER_GAIN_TABLES
 
@@ -34,8 +35,8 @@ def _same(a, b):
     return all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
 
 
-def test_the_tables_a_vehicle_file_may_hold_are_the_baselines():
-    assert sorted(CONTROLLER_GAIN_TABLES) == sorted(BASELINE_CONTROLLERS)
+def test_the_tables_a_vehicle_file_may_hold_are_the_controllers():
+    assert sorted(CONTROLLER_GAIN_TABLES) == sorted(CONTROLLERS)
 
 
 def test_a_default_point_is_read_kept_by_the_model_error_and_flown(tmp_path):
@@ -79,7 +80,7 @@ def test_a_point_outside_the_space_is_refused_when_the_controller_reads_it(tmp_p
 def _results():
     return {c: {"trials": 3, "trial": 2, "candidates": 2, "spec": "odin-line-helix", "holdout_cost": 1.5,
                 "start_holdout_cost": 2.5,
-                "point": {p.name: p.low for p in BASELINE_GAIN_SPACES[c]}} for c in BASELINE_CONTROLLERS}
+                "point": {p.name: p.low for p in GAIN_SPACES[c]}} for c in CONTROLLERS}
 
 
 def test_the_written_block_replaces_the_last_and_loads_back(tmp_path):
@@ -89,7 +90,7 @@ def test_the_written_block_replaces_the_last_and_loads_back(tmp_path):
     first = load_vehicle(path)
     assert first.controller_gains == {c: r["point"] for c, r in _results().items()}
     assert "held-out cost 1.5 against 2.5 at the rule" in first.sources["controller_gains.pid"]
-    highs = {c: dict(r, point={p.name: p.high for p in BASELINE_GAIN_SPACES[c]}) for c, r in _results().items()}
+    highs = {c: dict(r, point={p.name: p.high for p in GAIN_SPACES[c]}) for c, r in _results().items()}
     write_controller_gains(path, controller_gains_toml("odin", highs))
     text = path.read_text()
     assert text.count(BEGIN) == 1 and text.count(END) == 1
@@ -103,3 +104,18 @@ def test_a_block_with_one_marker_is_refused(tmp_path):
     path.write_text(_without_block(ODIN_TEXT) + "\n" + BEGIN + "\n")
     with pytest.raises(ValueError, match="one of the \\[controller_gains\\] marker lines"):
         write_controller_gains(path, controller_gains_toml("odin", _results()))
+
+
+def test_the_benchmark_flies_the_paper_controllers_tuned_from_each_scenarios_vehicle_file():
+    from auvtrack.experiments.benchmark.suite import _tuned_points
+
+    scenarios, controllers = ("line", "helix_bluerov2"), ("anitsmc", "apism", "pid")
+    points = _tuned_points({}, scenarios, controllers)
+    for s, vehicle in zip(scenarios, ("odin", "bluerov2_heavy"), strict=True):
+        v = load_vehicle(vehicle)
+        for c in ("anitsmc", "apism"):
+            assert points.get((s, c)) == tuned_point(c, v) and tuned_point(c, v) is not None, (s, c)
+        assert (s, "pid") not in points             # a baseline's tuned point is its default entry
+    given = {"anitsmc": {"K1_scale": 2.0}}
+    assert _tuned_points(given, scenarios, controllers)[("helix_bluerov2", "anitsmc")] == {"K1_scale": 2.0}
+    assert tuned_point("anitsmc", load_vehicle("rexrov")) is None

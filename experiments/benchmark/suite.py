@@ -1,6 +1,11 @@
 """The benchmark: every controller, with its default and (when given) its tuned gains, on a suite of
 scenarios over paired draws, and the leaderboard of their costs.
 
+The baselines' default gains are the tuner's (the vehicle file's ``[controller_gains]``); ANITSMC
+and APISM fly the scenario's published gains as their default entry and, where the scenario's
+vehicle file holds the tuner's point for them, that point as their tuned entry, so that every
+controller is compared tuned alike.
+
 Draw ``d`` of a scenario is the campaign draw ``d`` of :data:`BENCHMARK_FACTORS` under the
 benchmark's seed (not a tuning's training seed): every controller meets the same model error,
 water and start in it, so each controller's cost is compared with ANITSMC's draw by draw.
@@ -15,9 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ...blocks import CONTROLLERS
+from ...blocks import CONTROLLERS, PAPER_CONTROLLERS
+from ...plant import load_vehicle
 from ..campaign import parse_spec as parse_campaign_spec
-from ..gain_space import read_best
+from ..gain_space import read_best, tuned_point
+from ..scenarios import get_scenario
 from .flights import METRICS, Cost, Pool
 from .stats import bootstrap_interval, wilson_interval
 from .tuning import EXAMPLE_FACTORS
@@ -92,7 +99,9 @@ def benchmark(tuned=None, runs=DEFAULT_RUNS, scenarios=SUITE, controllers=None, 
     Parameters
     ----------
     tuned : dict or str or Path, optional
-        ``{controller: point}``, or a folder of ``best.toml`` files (:func:`find_tuned`).
+        ``{controller: point}``, or a folder of ``best.toml`` files (:func:`find_tuned`), flown
+        as the controller's tuned entry on every scenario. Without one, ANITSMC and APISM fly the
+        point of the scenario's vehicle file's ``[controller_gains]``.
     runs : int
         Draws per scenario.
     scenarios, controllers : sequence of str, optional
@@ -132,15 +141,16 @@ def benchmark(tuned=None, runs=DEFAULT_RUNS, scenarios=SUITE, controllers=None, 
     say = _say if progress is True else (progress or (lambda text: None))
     workers = (os.cpu_count() or 1) if workers is None else int(workers)
     specs = suite_specs(scenarios, controllers, runs, seed, duration)
+    points = _tuned_points(tuned, scenarios, controllers)
     entries = [(s, c, g) for s in scenarios for c in controllers
-               for g in (("default", "tuned") if c in tuned else ("default",))]
+               for g in (("default", "tuned") if (s, c) in points else ("default",))]
     started = time.perf_counter()
     rows = []
     with Pool(workers) as pool:
         loads = [(specs[s], s, c) for s in scenarios for c in controllers]
         for k, (s, c) in enumerate(pool.load(loads), 1):
             say(f"benchmark: loop {k}/{len(loads)} ready ({s}, {c}), {time.perf_counter() - started:.0f} s")
-        tasks = [(specs[s], s, c, tuned.get(c) if g == "tuned" else None, range(runs), cost) for s, c, g in entries]
+        tasks = [(specs[s], s, c, points[(s, c)] if g == "tuned" else None, range(runs), cost) for s, c, g in entries]
         for k, ((s, c, g), task_rows) in enumerate(zip(entries, pool.map(tasks), strict=True), 1):
             for r in task_rows:
                 r["gains"] = g
@@ -153,7 +163,7 @@ def benchmark(tuned=None, runs=DEFAULT_RUNS, scenarios=SUITE, controllers=None, 
         if series:
             medians = [(s, c, g, _median_draw([r for r in rows if (r["scenario"], r["controller"], r["gains"]) ==
                                                 (s, c, g)])) for s, c, g in entries]
-            tasks = [(specs[s], s, c, tuned.get(c) if g == "tuned" else None, [d], cost, True)
+            tasks = [(specs[s], s, c, points[(s, c)] if g == "tuned" else None, [d], cost, True)
                      for s, c, g, d in medians]
             for (s, c, g, d), (r,) in zip(medians, pool.map(tasks), strict=True):
                 if "t" in r:
@@ -162,12 +172,28 @@ def benchmark(tuned=None, runs=DEFAULT_RUNS, scenarios=SUITE, controllers=None, 
                                          "eta_d": r["eta_d"][:, ::step]}
     wall = time.perf_counter() - started
     settings = {"runs": runs, "seed": seed, "scenarios": list(scenarios), "controllers": list(controllers),
-                "duration": duration, "tuned": {c: dict(p) for c, p in tuned.items()},
+                "duration": duration,
+                "tuned": {s: {c: dict(p) for (s2, c), p in points.items() if s2 == s} for s in scenarios},
                 "cost": {"after_s": cost.after_s, "thrust_variation_weight": cost.thrust_variation_weight,
                          "saturation_share": cost.saturation_share, "penalty": cost.penalty},
                 "factors": BENCHMARK_FACTORS, "workers": workers}
     say(f"benchmark: {len(rows)} runs in {wall:.0f} s")
     return {"rows": rows, "series": traces, "wall_s": wall, "settings": settings}
+
+
+def _tuned_points(tuned, scenarios, controllers):
+    """``{(scenario, controller): point}`` of the tuned entries: ``tuned``'s on every scenario, and
+    for ANITSMC and APISM without one the tuner's point for the scenario's vehicle, when its file
+    holds one.
+    """
+    points = {}
+    for s in scenarios:
+        vehicle = load_vehicle(get_scenario(s).vehicle)
+        for c in controllers:
+            point = tuned[c] if c in tuned else (tuned_point(c, vehicle) if c in PAPER_CONTROLLERS else None)
+            if point is not None:
+                points[(s, c)] = point
+    return points
 
 
 def _median_draw(rows):
