@@ -83,7 +83,10 @@ def _generate(plan, y_index):
 
     Every buffer is allocated once, before the loop: a small array costs a heap allocation,
     more than most kernels' arithmetic. A block input gathered from consecutive signals is a
-    slice of the signal vector (a view); any other is copied into a buffer of its own.
+    slice of the signal vector (a view); any other is copied into a buffer of its own. The
+    states and outputs of step ``k`` are written to row ``k`` of ``X`` and ``Y`` (shape
+    ``(N, n)``): one contiguous row a step, where a column of an ``(n, N)`` array would touch a
+    cache line (and a page) per value.
     """
     blocks = plan.blocks
     n_sig = plan.n_out + plan.n_ext
@@ -109,7 +112,7 @@ def _generate(plan, y_index):
     lines += ["    for k in range(k0, k1):",
               "        done[0] = k",
               "        t = T[k]",
-              "        X[:, k] = x",
+              "        X[k, :] = x",
               "        for j in range(N_EXT):",
               "            sig[N_OUT + j] = U[j, k]"]
 
@@ -151,7 +154,7 @@ def _generate(plan, y_index):
         lines.append(f"        x_next[{xs.start}:{xs.stop}] = U{i}(t, x[{xs.start}:{xs.stop}], {inputs[i]}, "
                      f"P[{p_index[i]}])")
     lines += ["        for j in range(Y_INDEX.size):",
-              "            Y[j, k] = sig[Y_INDEX[j]]",
+              "            Y[k, j] = sig[Y_INDEX[j]]",
               "        for v in x_next:",
               "            if not np.isfinite(v):",        # stop: Python replays the step and reports
               "                return k, x",
@@ -285,7 +288,8 @@ def compiled_loop(sys, plan):
     -------
     run : callable
         ``run(T, x0, U, progress=None, params=None) -> (X, Y)``: states and outputs at every
-        ``T[k]``, external inputs ``U[:, k]``. ``run.replayed_from`` is the step from which a
+        ``T[k]``, external inputs ``U[:, k]``. ``X`` and ``Y`` are the transposes of arrays of
+        one row per step (Fortran-ordered views). ``run.replayed_from`` is the step from which a
         run went on in Python (an error or a non-finite state), else None.
 
         ``params`` (a dict ``{block name: kernel params}``) runs the same compiled loop with
@@ -326,7 +330,7 @@ def compiled_loop(sys, plan):
         # compile (or load from the cache) now, with a run of no steps, so that the time it
         # takes is not counted as the simulation's
         with inlining_into_loops():             # the whole models inlined into the loop
-            run_steps(np.zeros(1), 0, 0, np.zeros(nx), np.empty((nx, 1)), np.empty((n_y, 1)), kernel_params,
+            run_steps(np.zeros(1), 0, 0, np.zeros(nx), np.empty((1, nx)), np.empty((1, n_y)), kernel_params,
                       np.zeros(1, dtype=np.int64), np.zeros((n_ext, 1)))
 
     def run(T, x0, U, progress=None, params=None):
@@ -339,17 +343,21 @@ def compiled_loop(sys, plan):
                                  f"choose among {list(param_names)}")
             P = tuple(params.get(name, p) for name, p in zip(param_names, kernel_params, strict=True))
         N = T.size
-        X, Y = np.empty((x0.size, N)), np.empty((n_y, N))
+        # step k's states and outputs are row k of XT and YT (the layout the loop writes fastest);
+        # X and Y, shape (n, N), are their transposes: views, not copies
+        XT, YT = np.empty((N, x0.size)), np.empty((N, n_y))
+        X, Y = XT.T, YT.T
         U = np.ascontiguousarray(U, dtype=float).reshape(n_ext, N)
         done = np.zeros(1, dtype=np.int64)
-        chunk = max(1, N // 100)
+        # without progress to report, the whole run is one call (each call checks its arguments)
+        chunk = max(1, N // 100) if progress is not None else N
         k, x = 0, np.array(x0, dtype=float)
         while k < N:
             stop = min(N, k + chunk)
             X[:, k], done[0] = x, k                 # where a replay starts if the call fails at once
             try:
                 with inlining_into_loops():          # were other constants' types to compile it again
-                    k, x = run_steps(T, k, stop, x, X, Y, P, done, U)
+                    k, x = run_steps(T, k, stop, x, XT, YT, P, done, U)
             except Exception:  # noqa: BLE001 - replayed in Python below, which raises the block's own error
                 k = int(done[0])
                 x = X[:, k].copy()
