@@ -14,7 +14,7 @@ from .environment.disturbances import no_disturbance, paper_disturbance
 from .environment.ocean_current import current as current_block
 from .navigation.estimators import measurement_hold
 
-__all__ = ["closed_loop", "onboard", "initial_state", "reading", "LOGGED_SIGNALS"]
+__all__ = ["closed_loop", "loop_blocks", "onboard", "initial_state", "reading", "LOGGED_SIGNALS"]
 
 #: Signals the closed loop exposes as outputs, where a block produces them.
 LOGGED_SIGNALS = ("eta", "nu", "eta_d", "eta_d_dot", "tau_c", "u", "tau", "tau_d", "v_c", "health",
@@ -44,6 +44,56 @@ def reading(block, renames):
     copy = block.copy(name=block.name)
     copy.update_names(inputs=[rename(lab) for lab in block.input_labels])
     return copy
+
+
+def loop_blocks(vehicle, controller, reference, dt=0, *, disturbance=paper_disturbance, allocator=None,
+                thrusters=None, plant=None, substeps=1, sensors=None, estimator=None, current=None, extra=()):
+    """The blocks :func:`closed_loop` wires, in the diagram's order, not wired (the parameters as
+    :func:`closed_loop`'s): a campaign hands their kernel parameters to a compiled loop of the
+    same diagram.
+
+    Returns
+    -------
+    list of control.NonlinearIOSystem
+    """
+    if allocator is None:
+        allocator = allocator_block(vehicle, dt=dt)
+    if thrusters is None:
+        thrusters = thruster_block(vehicle, dt=dt)
+    if plant is None:
+        plant = auv_plant(vehicle, dt=dt, substeps=substeps, current=current is not None)
+    if current is None and "v_c[0]" in plant.input_labels:
+        current = current_block(dt=dt)
+    elif current is not None and "v_c[0]" not in plant.input_labels:
+        raise ValueError(f"closed_loop: a current is given but the plant '{plant.name}' has no v_c inputs; build it "
+                         "with auv_plant(..., current=True), or leave the plant to closed_loop")
+    if disturbance is None:
+        disturbance = no_disturbance
+    if callable(disturbance) and not isinstance(disturbance, ct.InputOutputSystem):
+        disturbance = disturbance_block(disturbance, dt=dt)
+
+    blocks = [reference, controller, allocator]
+    if thrusters is not False:
+        blocks.append(thrusters)
+    blocks.append(plant)
+    if "tau_d[0]" in plant.input_labels:
+        blocks.append(disturbance)
+    if current is not None:
+        blocks.append(current)
+    if estimator is not None and sensors is None:
+        raise ValueError("closed_loop: an estimator needs sensors (give sensors=auvtrack.sensors(dt=...))")
+    if sensors is not None:
+        feedback = estimator if estimator is not None else measurement_hold(dt=dt)
+        blocks[1] = reading(controller, {"eta": "eta_hat", "nu": "nu_hat"})
+        if "eta[0]" in reference.input_labels:         # guidance flies on the estimate too
+            blocks[0] = reading(reference, {"eta": "eta_hat"})
+        blocks.extend([sensors, feedback])
+    blocks.extend(extra)
+    for b in blocks:
+        if b.dt != dt and not (dt == 0 and b.dt == 0):
+            raise ValueError(f"block '{b.name}' has dt = {b.dt}, the diagram dt = {dt}: build every "
+                             "block with the same dt (python-control cannot mix continuous and sampled blocks)")
+    return blocks
 
 
 def closed_loop(vehicle, controller, reference, dt=0, *, disturbance=paper_disturbance,
@@ -97,44 +147,9 @@ def closed_loop(vehicle, controller, reference, dt=0, *, disturbance=paper_distu
         No external inputs; outputs are the signals of :data:`~auvtrack.blocks.LOGGED_SIGNALS` that the
         blocks produce, named as the signals (``eta[0]``, ..., ``u[7]``, ...).
     """
-    if allocator is None:
-        allocator = allocator_block(vehicle, dt=dt)
-    if thrusters is None:
-        thrusters = thruster_block(vehicle, dt=dt)
-    if plant is None:
-        plant = auv_plant(vehicle, dt=dt, substeps=substeps, current=current is not None)
-    if current is None and "v_c[0]" in plant.input_labels:
-        current = current_block(dt=dt)
-    elif current is not None and "v_c[0]" not in plant.input_labels:
-        raise ValueError(f"closed_loop: a current is given but the plant '{plant.name}' has no v_c inputs; build it "
-                         "with auv_plant(..., current=True), or leave the plant to closed_loop")
-    if disturbance is None:
-        disturbance = no_disturbance
-    if callable(disturbance) and not isinstance(disturbance, ct.InputOutputSystem):
-        disturbance = disturbance_block(disturbance, dt=dt)
-
-    blocks = [reference, controller, allocator]
-    if thrusters is not False:
-        blocks.append(thrusters)
-    blocks.append(plant)
-    if "tau_d[0]" in plant.input_labels:
-        blocks.append(disturbance)
-    if current is not None:
-        blocks.append(current)
-    if estimator is not None and sensors is None:
-        raise ValueError("closed_loop: an estimator needs sensors (give sensors=auvtrack.sensors(dt=...))")
-    if sensors is not None:
-        feedback = estimator if estimator is not None else measurement_hold(dt=dt)
-        blocks[1] = reading(controller, {"eta": "eta_hat", "nu": "nu_hat"})
-        if "eta[0]" in reference.input_labels:         # guidance flies on the estimate too
-            blocks[0] = reading(reference, {"eta": "eta_hat"})
-        blocks.extend([sensors, feedback])
-    blocks.extend(extra)
-    for b in blocks:
-        if b.dt != dt and not (dt == 0 and b.dt == 0):
-            raise ValueError(f"block '{b.name}' has dt = {b.dt}, the diagram dt = {dt}: build every "
-                             "block with the same dt (python-control cannot mix continuous and sampled blocks)")
-
+    blocks = loop_blocks(vehicle, controller, reference, dt, disturbance=disturbance, allocator=allocator,
+                         thrusters=thrusters, plant=plant, substeps=substeps, sensors=sensors, estimator=estimator,
+                         current=current, extra=extra)
     produced = {lab.split("[")[0]: [] for b in blocks for lab in b.output_labels}
     for b in blocks:
         for lab in b.output_labels:
@@ -198,7 +213,8 @@ def initial_state(loop, vehicle_state=None, t0=0.0, **block_states):
 
     Parameters
     ----------
-    loop : control.InterconnectedSystem
+    loop : control.InterconnectedSystem or sequence of blocks
+        The diagram, or its blocks in its order (:func:`loop_blocks`).
     vehicle_state : array_like, shape (12,), optional
         ``[eta0, nu0]``.
     t0 : float, optional
@@ -210,18 +226,19 @@ def initial_state(loop, vehicle_state=None, t0=0.0, **block_states):
     -------
     x0 : ndarray, shape (loop.nstates,)
     """
-    names = {b.name for b in loop.syslist}
+    syslist = loop.syslist if isinstance(loop, ct.InterconnectedSystem) else list(loop)
+    names = {b.name for b in syslist}
     unknown = set(block_states) - names
     if unknown:
         raise ValueError(f"initial_state: no block named {sorted(unknown)} in the diagram (blocks: {sorted(names)})")
     reference = None
-    ref_block = next((b for b in loop.syslist if b.name == "reference" and b.ninputs == 0), None)
+    ref_block = next((b for b in syslist if b.name == "reference" and b.ninputs == 0), None)
     if ref_block is not None:
         r = np.asarray(ref_block._out(t0, np.zeros(ref_block.nstates), np.zeros(0))).reshape(-1)
         if r.size == 18:
             reference = (r[:6], r[6:12], r[12:18])
     parts = []
-    for b in loop.syslist:
+    for b in syslist:
         if b.name in block_states:
             x = np.asarray(block_states[b.name], float).ravel()
         else:

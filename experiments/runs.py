@@ -1,6 +1,7 @@
 """Run one closed-loop experiment of a scenario: build its diagram, simulate it, log its signals."""
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -17,6 +18,7 @@ from ..blocks import (
 from ..blocks import estimator as make_estimator
 from ..blocks import sensors as make_sensors
 from ..blocks.control.sliding_mode import velocity_error_series
+from ..blocks.diagram import loop_blocks
 from ..blocks.guidance.reference import reference_block
 from ..blocks.navigation.estimators import ESTIMATORS
 from ..blocks.navigation.inertial_navigation import inertial_navigation
@@ -67,14 +69,38 @@ class Run:
     method: str = ""
 
 
-def _signal(resp, labels, name):
-    idx = [i for i, lab in enumerate(labels) if lab.split("[")[0] == name]
-    return np.asarray(resp)[idx]
+def _rows_key(idx):
+    """``idx`` as a slice when its rows are consecutive, else as an index array."""
+    if len(idx) and list(idx) == list(range(idx[0], idx[0] + len(idx))):
+        return slice(idx[0], idx[0] + len(idx))
+    return np.array(idx, dtype=np.intp)
+
+
+@functools.lru_cache(maxsize=32)
+def _rows_by_signal(labels):
+    """The rows of each signal ``name`` among ``labels`` (``name[i]``), worked out once per diagram."""
+    rows = {}
+    for i, lab in enumerate(labels):
+        rows.setdefault(lab.split("[")[0], []).append(i)
+    return {name: _rows_key(idx) for name, idx in rows.items()}
+
+
+@functools.lru_cache(maxsize=32)
+def _rows_of_block(labels, name):
+    return _rows_key([i for i, lab in enumerate(labels) if lab.startswith(name + "_") or lab.startswith(name + ".")])
+
+
+def _take_rows(a, rows):
+    """``a[rows]`` as a new C-ordered array, whatever ``a``'s layout (the compiled loop's series
+    are transposes of one row per step: read them along their rows).
+    """
+    if a.flags.f_contiguous and not a.flags.c_contiguous:
+        return np.ascontiguousarray(a.T[:, rows].T)
+    return a[rows].copy() if isinstance(rows, slice) else a[rows]
 
 
 def _block_states(loop, xs, name):
-    return xs[[i for i, lab in enumerate(loop.state_labels)
-               if lab.startswith(name + "_") or lab.startswith(name + ".")]]
+    return _take_rows(xs, _rows_of_block(tuple(loop.state_labels), name))
 
 
 FEEDBACKS = ("truth", "raw", "kf")
@@ -90,8 +116,8 @@ class Loop:
 
     Attributes
     ----------
-    system : control.InterconnectedSystem
-        The diagram.
+    system : control.InterconnectedSystem or None
+        The diagram; None when the blocks were not wired (``build_loop(..., wire=False)``).
     x0 : ndarray
         Its initial state.
     controller : Block
@@ -100,6 +126,8 @@ class Loop:
         The vehicle the plant simulates.
     link : Block or None
         The MAVLink link standing for thrusters and plant, if the loop flies over one.
+    blocks : list
+        The diagram's blocks, in its order.
     """
 
     system: object
@@ -107,6 +135,7 @@ class Loop:
     controller: object
     vehicle: object
     link: object = None
+    blocks: list = dataclasses.field(default_factory=list)
 
 
 #: How the allocator meets the thrusters' limits and faults: the paper's pseudo-inverse clipped,
@@ -116,7 +145,7 @@ ALLOCATIONS = ("naive", "fault_aware")
 
 def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gains=None, feedback="truth",
                estimator_kind="ukf", seed=0, link_address=None, link_options=None, allocation="naive",
-               nominal=None):
+               nominal=None, wire=True):
     """The closed loop of a scenario and its initial state (the parameters as :func:`run`).
 
     Parameters
@@ -125,6 +154,9 @@ def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gai
         As :func:`run`.
     nominal : Vehicle, optional
         The controller's model; None: the scenario's vehicle scaled by its model factor.
+    wire : bool, optional
+        False: the blocks and the initial state only, not the diagram (``system`` None): what a
+        campaign's run hands to its case's compiled loop.
 
     Returns
     -------
@@ -177,10 +209,11 @@ def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gai
             extra.append(thruster_health(vehicle, dt, sc.faults))       # the allocator is told
     if sc.current is not None:
         water = current(dt=dt, speed=sc.current[0], direction_deg=sc.current[1])
-    loop = closed_loop(vehicle, ctrl, ref, dt=dt, disturbance=sc.disturbance, substeps=sc.substeps,
-                       sensors=sens, estimator=est, plant=link_block if link_block is not None else plant,
-                       current=water, allocator=alloc,
-                       thrusters=False if link_block is not None else thr, extra=extra)
+    parts = dict(disturbance=sc.disturbance, substeps=sc.substeps, sensors=sens, estimator=est,
+                 plant=link_block if link_block is not None else plant, current=water, allocator=alloc,
+                 thrusters=False if link_block is not None else thr, extra=extra)
+    loop = closed_loop(vehicle, ctrl, ref, dt=dt, **parts) if wire else None
+    blocks = list(loop.syslist) if wire else loop_blocks(vehicle, ctrl, ref, dt=dt, **parts)
     x_vehicle = np.concatenate((np.array(sc.eta0, float), np.array(sc.nu0, float)))
     asked = {}
     if link_block is not None:
@@ -193,20 +226,22 @@ def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gai
     if sc.controller_start and controller in PAPER_CONTROLLERS:    # a baseline starts its states at zero
         r0 = sc.trajectory(0.0)
         asked["controller"] = controller_state0(ctrl.parameters["law"], x_vehicle[:6], x_vehicle[6:], r0[0], r0[1])
-    x0 = initial_state(loop, x_vehicle, **asked)
+    x0 = initial_state(blocks, x_vehicle, **asked)
 
-    return Loop(loop, x0, ctrl, vehicle, link_block)
+    return Loop(loop, x0, ctrl, vehicle, link_block, blocks)
 
 
-def add_sliding_signals(sig, law):
+def add_sliding_signals(sig, law, surface=True):
     """Add ``nu_tilde`` (36) and ``s`` (37) to a run's logged signals, from ``eta``, ``nu``,
-    ``eta_d``, ``eta_d_dot``, ``z_eta`` and ``z_nu`` and the run's :class:`ControlLaw`.
+    ``eta_d``, ``eta_d_dot``, ``z_eta`` and ``z_nu`` and the run's :class:`ControlLaw`;
+    ``surface=False``: ``nu_tilde`` only (what the metrics read).
     """
     samples = [np.ascontiguousarray(np.asarray(sig[k], dtype=float).T) for k in ("eta", "nu", "eta_d", "eta_d_dot",
                                                                                  "z_eta")]
     nt = velocity_error_series(law.arrays, *samples).T
     sig["nu_tilde"] = nt
-    sig["s"] = sig["z_nu"] + law.K3[:, None] * spow(nt, law.gains.q1, law.gains.q2)
+    if surface:
+        sig["s"] = sig["z_nu"] + law.K3[:, None] * spow(nt, law.gains.q1, law.gains.q2)
 
 
 def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=False, gains=None,
@@ -281,13 +316,14 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
 
 
 def record_run(built, sc, controller, feedback, dt, t, outputs, states, wall_s, compile_s=0.0, method="",
-               allocation="naive", zero_s=False):
+               allocation="naive", zero_s=False, full=True):
     """The :class:`Run` of a simulated loop: its logged signals, (36)-(37) and its limits.
 
     Parameters
     ----------
     built : Loop
-        What :func:`build_loop` gave.
+        What :func:`build_loop` gave; its ``system`` names the outputs and states (a diagram of
+        the same shape as the blocks', for blocks that were not wired).
     sc : Scenario
     controller, feedback : str
     dt : float
@@ -297,6 +333,9 @@ def record_run(built, sc, controller, feedback, dt, t, outputs, states, wall_s, 
     wall_s, compile_s : float
     method, allocation : str
     zero_s : bool
+    full : bool, optional
+        False: only the signals :func:`~auvtrack.experiments.compute_metrics` reads (not ``s``
+        of (37), ``tau_c``, ``tau``, ``tau_d``, ``v_c``, ``health``).
 
     Returns
     -------
@@ -305,10 +344,13 @@ def record_run(built, sc, controller, feedback, dt, t, outputs, states, wall_s, 
     loop, vehicle, link_block = built.system, built.vehicle, built.link
     labels = loop.output_labels
     names = ["eta", "nu", "eta_d", "eta_d_dot", "tau_c", "u", "tau", "tau_d", "v_c", "health"]
+    if not full:
+        names = ["eta", "nu", "eta_d", "eta_d_dot", "u"]
     if feedback != "truth":
         names += ["eta_m", "nu_m", "eta_hat", "nu_hat"]
-    present = {lab.split("[")[0] for lab in labels}
-    sig = {name: _signal(outputs, labels, name) for name in names if name in present}
+    rows = _rows_by_signal(tuple(labels))
+    outputs = np.asarray(outputs)
+    sig = {name: _take_rows(outputs, rows[name]) for name in names if name in rows}
     xs = np.asarray(states)
     xc = _block_states(loop, xs, "controller")
     paper = controller in PAPER_CONTROLLERS
@@ -316,14 +358,14 @@ def record_run(built, sc, controller, feedback, dt, t, outputs, states, wall_s, 
         sig["z_eta"], sig["z_nu"], sig["lam"] = xc[:6], xc[6:12], xc[12:15]
     else:
         sig["controller_states"] = xc
-    est = next((b for b in loop.syslist if b.name == "estimator"), None)
+    est = next((b for b in built.blocks or loop.syslist if b.name == "estimator"), None)
     if est is not None and est.parameters.get("kind") == "ins":
         # the inertial filter's state and covariance, and the IMU's true biases: its NEES
         sig["ins_state"] = _block_states(loop, xs, "estimator")
         sig["imu_bias"] = _block_states(loop, xs, "imu")
     if paper:
         law = built.controller.parameters["law"]
-        add_sliding_signals(sig, law)
+        add_sliding_signals(sig, law, surface=full)
         gains = law.gains
         sliding = {"zero_s": zero_s, "leakage": gains.leakage, "deadzone": gains.deadzone, "sigma": gains.sigma}
     else:

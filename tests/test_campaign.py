@@ -402,3 +402,63 @@ def test_a_bad_tuned_point_is_refused_naming_its_field(tmp_path, tuned, gains, m
         data["gains"] = gains
     with pytest.raises(ValueError, match=match):
         parse_spec(data)
+
+
+# -- a run handed to its case's compiled loop: its blocks, not a diagram ----------------------------
+
+#: Every kind of factor a run's blocks can take: the controller's model, the disturbance, the
+#: start, the current and a thruster fault.
+EVERY_KIND = CampaignSpec(
+    runs=6, seed=11, name="every-kind", duration=5.0, method="fused",
+    factors=(Factor("model.mass", "uniform", low=0.7, high=1.3), Factor("model.cg_x", "uniform", low=-0.01, high=0.01),
+             Factor("disturbance.amplitude", "uniform", low=0.5, high=2.0),
+             Factor("disturbance.frequency", "uniform", low=0.5, high=2.0),
+             Factor("disturbance.phase_deg", "uniform", low=0.0, high=90.0),
+             Factor("initial.x", "normal", mean=0.0, std=0.2), Factor("initial.pitch", "normal", mean=0.0, std=3.0),
+             Factor("initial.r", "normal", mean=0.0, std=2.0), Factor("current.speed", "uniform", low=0.0, high=0.3),
+             Factor("current.direction_deg", "fixed", value=40.0), Factor("fault.at", "uniform", low=1.0, high=4.0),
+             Factor("fault.kind", "choice", values=["failed", "weakened"])))
+
+
+def _same_params(a, b):
+    # kernel parameters: named tuples of numbers, arrays and named tuples, equal to the bit
+    if isinstance(a, tuple):
+        return type(a) is type(b) and len(a) == len(b) and all(_same_params(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, np.ndarray):
+        return isinstance(b, np.ndarray) and a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+    return type(a) is type(b) and (a == b or (a != a and b != b))
+
+
+@pytest.mark.parametrize("controller", ["anitsmc", "pid"])
+def test_a_run_s_unwired_blocks_are_its_diagram_s_blocks(controller):
+    # what a run hands the compiled loop (its blocks' kernel parameters and its initial state)
+    # is what the wired diagram of the same run holds, to the bit, for every kind of factor
+    spec = dataclasses.replace(EVERY_KIND, controllers=(controller,))
+    case = case_for(spec, "line", controller)
+    for draw in range(3):
+        values = draw_factors(spec.factors, spec.seed, draw)
+        sc = case.scenario_for(values)
+        wired, blocks = case.build(sc, values, draw), case.build(sc, values, draw, wire=False)
+        assert blocks.system is None and wired.system is not None
+        assert [b.name for b in blocks.blocks] == [b.name for b in wired.system.syslist]
+        assert blocks.x0.tobytes() == wired.x0.tobytes()
+        for a, b in zip(blocks.blocks, wired.system.syslist, strict=True):
+            assert (a.kernel is None) == (b.kernel is None), a.name
+            if a.kernel is not None:
+                assert a.kernel[:2] == b.kernel[:2] and _same_params(a.kernel.params, b.kernel.params), a.name
+        assert not _same_params(blocks.blocks[1].kernel.params,                    # a draw's own model error
+                                case.build(sc, draw_factors(spec.factors, spec.seed, draw + 5)).blocks[1].kernel.params)
+
+
+def test_a_row_s_record_of_fewer_signals_has_the_same_metrics():
+    # the campaign's rows read a record of the signals the metrics read (no s of (37), no
+    # wrenches); every metric is the full record's, to the bit
+    spec = dataclasses.replace(SHORT, duration=5.0)
+    case = case_for(spec, "line", "anitsmc")
+    full, row_only = case.fly(2)[1], case.fly(2, full=False)[1]
+    assert {"s", "tau", "tau_d"} <= set(full.signals) and {"eta", "eta_d", "u", "nu_tilde"} <= set(row_only.signals)
+    assert set(row_only.signals) < set(full.signals) and "s" not in row_only.signals
+    for name, value in row_only.signals.items():
+        assert value.tobytes() == full.signals[name].tobytes(), name
+    a, b = compute_metrics(full), compute_metrics(row_only)
+    assert a.keys() == b.keys() and all(a[k] == b[k] for k in a if k != "wall_s")

@@ -145,10 +145,10 @@ class TunableCase(Case):
         """The controller's gains at the current point, for the case's nominal model."""
         return gains_at(self.controller, self.point or {}, self.nominal, self.base.gains)
 
-    def build(self, scenario, values, draw=0):
+    def build(self, scenario, values, draw=0, wire=True):
         """The case's loop for one draw, with the gains of the current point."""
         self.gains = self.gains_now()
-        return super().build(scenario, values, draw)
+        return super().build(scenario, values, draw, wire)
 
     def run_number(self, draw):
         """The spec's run number of this case's draw ``draw``."""
@@ -192,7 +192,7 @@ def fly_draws(spec, scenario, controller, point, draws, cost, series=False):
     case.set_point(point)
     rows = []
     for draw in draws:
-        row, record = case.fly(case.run_number(draw))
+        row, record = case.fly(case.run_number(draw), full=False)
         out = {"scenario": scenario, "controller": controller, "draw": int(draw), "run": int(row["run"]),
                "status": row["status"], "message": row.get("message", ""),
                **{f.name: row[f.name] for f in spec.factors}}

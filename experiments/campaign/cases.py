@@ -1,11 +1,12 @@
 """Flying a campaign's runs: one case (a scenario and a controller) compiled once per process,
-then each run's diagram built with its factor values and flown through that compiled loop.
+then each run's blocks built with its factor values and flown through that compiled loop.
 
-A run's diagram is what :func:`~auvtrack.experiments.build_loop` gives for the run's scenario
-(its start, water and faults) and the controller's model with the run's error; its blocks'
-kernel parameters are handed to the case's compiled loop, which the diagram's shape fixes, so
-a run costs a diagram build (milliseconds) and the loop, not a compilation. The numbers are
-those of :func:`~auvtrack.experiments.run` on the same scenario, bit for bit.
+A run's blocks are those :func:`~auvtrack.experiments.build_loop` gives for the run's scenario
+(its start, water and faults) and the controller's model with the run's error, not wired into a
+diagram: their kernel parameters and the initial state are handed to the case's compiled loop,
+which the diagram's shape fixes, so a run costs its blocks (a fraction of a millisecond) and
+the loop, not a diagram or a compilation. The numbers are those of
+:func:`~auvtrack.experiments.run` on the same scenario, bit for bit.
 """
 
 import dataclasses
@@ -43,11 +44,11 @@ def _uses(spec, prefix):
     return any(f.name.startswith(prefix) for f in spec.factors)
 
 
-def _structure(system):
+def _structure(blocks):
     """What fixes a diagram's compiled loop: each block's name, shape and kernel functions."""
     return tuple((b.name, b.nstates, b.ninputs, b.noutputs,
                   None if b.kernel is None else (b.kernel.output, b.kernel.update, b.kernel.output_update))
-                 for b in system.syslist)
+                 for b in blocks)
 
 
 class Case:
@@ -89,7 +90,8 @@ class Case:
         if len(base.faults) > 1 and _uses(spec, "fault."):
             raise ValueError(f"scenario {scenario!r} has {len(base.faults)} faults; fault factors vary one")
         reference = self.build(self.scenario_for({}), {})
-        self.signature = _structure(reference.system)
+        self.diagram = reference.system
+        self.signature = _structure(reference.blocks)
         why = missing_kernels(reference.system)
         if spec.method == "compiled" and why:
             raise ValueError(f"campaign spec: field 'method': the {scenario} loop with {controller} cannot be "
@@ -149,17 +151,25 @@ class Case:
             return int(values["sensors.seed"])
         return int(np.random.default_rng([self.spec.seed, draw, _stream_tag("sensors.seed")]).integers(2**31))
 
-    def build(self, scenario, values, draw=0):
+    def build(self, scenario, values, draw=0, wire=True):
         """The run's diagram and initial state (:class:`~auvtrack.experiments.Loop`), for its
-        scenario (:meth:`scenario_for`) and factor values.
+        scenario (:meth:`scenario_for`) and factor values; ``wire=False``: its blocks and initial
+        state, not wired (what the case's compiled loop is handed).
         """
         return build_loop(scenario, self.controller, dt=self.dt, gains=self.gains,
                           feedback=self.spec.feedback, estimator_kind=self.spec.estimator,
                           seed=self.sensor_seed(draw, values), allocation=self.spec.allocation,
-                          nominal=self.nominal_for(values))
+                          nominal=self.nominal_for(values), wire=wire)
 
-    def fly(self, run):
+    def fly(self, run, full=True):
         """Run ``run`` of the campaign.
+
+        Parameters
+        ----------
+        run : int
+        full : bool, optional
+            False: the record holds only the signals the metrics read
+            (:func:`~auvtrack.experiments.record_run`).
 
         Returns
         -------
@@ -176,7 +186,7 @@ class Case:
         values = draw_factors(spec.factors, spec.seed, draw)
         row = {"run": run, "draw": draw, "scenario": scenario, "controller": controller, **values}
         try:
-            return self._fly(dict(row), values, draw, start)
+            return self._fly(dict(row), values, draw, start, full)
         except Exception as exc:  # noqa: BLE001 - a run that fails is a row, never the campaign's end
             if isinstance(exc.__context__, KeyboardInterrupt) or isinstance(exc.__cause__, KeyboardInterrupt):
                 raise KeyboardInterrupt from exc          # Ctrl-C inside a compiled call: not the run's failure
@@ -185,12 +195,14 @@ class Case:
                        wall_s=time.perf_counter() - start)
             return row, None
 
-    def _fly(self, row, values, draw, start):
+    def _fly(self, row, values, draw, start, full):
         # fly(): the run and its row, which gets the metrics (an exception leaves fly's row clean)
         spec, controller = self.spec, self.controller
         sc = self.scenario_for(values)
-        built = self.build(sc, values, draw)
+        built = self.build(sc, values, draw, wire=self.loop is None)
         X, Y, stopped = self._simulate(built)
+        if built.system is None:            # the run's blocks have the case's diagram's shape: its labels
+            built = dataclasses.replace(built, system=self.diagram)
         if stopped is not None:
             x = X[:, stopped]
             pitch = math.degrees(x[4]) if math.isfinite(x[4]) else float("nan")
@@ -202,10 +214,10 @@ class Case:
             if stopped > 1:                                   # the series up to the step before
                 k = stopped
                 record = record_run(built, sc, controller, spec.feedback, self.dt, self.t[:k], Y[:, :k], X[:, :k],
-                                    row["wall_s"], allocation=spec.allocation)
+                                    row["wall_s"], allocation=spec.allocation, full=full)
             return row, record
         record = record_run(built, sc, controller, spec.feedback, self.dt, self.t, Y, X,
-                            time.perf_counter() - start, allocation=spec.allocation)
+                            time.perf_counter() - start, allocation=spec.allocation, full=full)
         for key, value in compute_metrics(record).items():
             if key in _OPTION_KEYS:
                 continue
@@ -225,10 +237,10 @@ class Case:
         if self.loop is None:                       # method "fused", or a block without a kernel
             resp = simulate(built.system, self.t, 0, built.x0, method="fused")
             return np.asarray(resp.states), np.asarray(resp.outputs), None
-        if _structure(built.system) != self.signature:
+        if _structure(built.blocks) != self.signature:
             raise ValueError("the run's diagram has another shape than its case's (a factor changed which "
                              "blocks it has); this is a bug in the campaign's factors")
-        params = {b.name: b.kernel.params for b in built.system.syslist
+        params = {b.name: b.kernel.params for b in built.blocks
                   if b.kernel is not None and b.kernel.params is not None}
         X, Y = self.loop(self.t, built.x0, np.zeros((0, self.t.size)), params=params)
         return X, Y, self.loop.stopped_at
@@ -282,5 +294,5 @@ def fly_runs(spec, runs):
             rows.append({"run": run, "draw": spec.case_of(run)[2], "scenario": scenario, "controller": controller,
                          "status": "error", "message": f"{type(exc).__name__}: {exc}", "wall_s": 0.0})
             continue
-        rows.append(case.fly(run)[0])
+        rows.append(case.fly(run, full=False)[0])
     return rows
