@@ -96,12 +96,13 @@ def campaign_bench(runs=1000, repeats=3, workers=None, stream=sys.stdout):
         "meets_target": best["runs_per_s"] >= RUNS_PER_S_TARGET,
         "client_maxrss_mb": heavy, "client_per_run_kb": per_run_kb, "client_maxrss_100k_mb_estimate": at_100k,
     }
-    print(f"\n| campaign ({runs} runs) | median wall (s) | runs/s | runs/s per worker | client peak RSS (MB) |",
-          file=stream)
-    print("|---|---|---|---|---|", file=stream)
+    print(f"\n| campaign ({runs} runs) | median wall (s) | runs/s | runs/s per worker | ms per run per worker | "
+          "client peak RSS (MB) |", file=stream)
+    print("|---|---|---|---|---|---|", file=stream)
     for _name, r in rows.items():
         print(f"| {r['executor']}, {r['workers']} worker{'s' if r['workers'] > 1 else ''} | {r['median_wall_s']:.1f} | "
-              f"{r['runs_per_s']:.1f} | {r['runs_per_s_per_worker']:.1f} | {r['maxrss_mb']:.0f} |", file=stream)
+              f"{r['runs_per_s']:.1f} | {r['runs_per_s_per_worker']:.1f} | {1e3 / r['runs_per_s_per_worker']:.1f} | "
+              f"{r['maxrss_mb']:.0f} |", file=stream)
     print(f"  parallel efficiency, 1 -> {workers} workers (dask against in-process): "
           f"{summary['parallel_efficiency'] * 100:.0f}%; "
           f"dask / process pool wall: {summary['dask_over_processes']:.2f}", file=stream)

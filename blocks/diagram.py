@@ -48,9 +48,15 @@ def reading(block, renames):
 
 def loop_blocks(vehicle, controller, reference, dt=0, *, disturbance=paper_disturbance, allocator=None,
                 thrusters=None, plant=None, substeps=1, sensors=None, estimator=None, current=None, extra=()):
-    """The blocks :func:`closed_loop` wires, in the diagram's order, not wired (the parameters as
-    :func:`closed_loop`'s): a campaign hands their kernel parameters to a compiled loop of the
-    same diagram.
+    """The blocks :func:`closed_loop` wires, in the diagram's order, not wired: a campaign's run
+    hands their kernel parameters to the compiled loop of a diagram of the same shape.
+
+    Parameters
+    ----------
+    vehicle, controller, reference, dt, disturbance, allocator, thrusters, plant, substeps
+        As :func:`closed_loop`.
+    sensors, estimator, current, extra
+        As :func:`closed_loop`.
 
     Returns
     -------
