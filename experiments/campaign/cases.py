@@ -4,8 +4,8 @@ then each run's blocks built with its factor values and flown through that compi
 A run's blocks are those :func:`~auvtrack.experiments.build_loop` gives for the run's scenario
 (its start, water and faults) and the controller's model with the run's error, not wired into a
 diagram: their kernel parameters and the initial state are handed to the case's compiled loop,
-which the diagram's shape fixes, so a run costs its blocks (a fraction of a millisecond) and
-the loop, not a diagram or a compilation. The numbers are those of
+which the diagram's shape fixes, so a run costs its blocks and the loop, not a diagram or a
+compilation. The numbers are those of
 :func:`~auvtrack.experiments.run` on the same scenario, bit for bit.
 """
 
