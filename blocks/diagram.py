@@ -220,7 +220,7 @@ def initial_state(loop, vehicle_state=None, t0=0.0, **block_states):
     Parameters
     ----------
     loop : control.InterconnectedSystem or sequence of blocks
-        The diagram, or its blocks in its order (:func:`loop_blocks`).
+        The diagram, or its blocks in its order (``loop_blocks``).
     vehicle_state : array_like, shape (12,), optional
         ``[eta0, nu0]``.
     t0 : float, optional

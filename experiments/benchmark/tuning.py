@@ -194,7 +194,7 @@ def example_tune_spec(vehicle="odin"):
     Parameters
     ----------
     vehicle : str
-        A key of :data:`TUNE_SPECS`.
+        A key of ``TUNE_SPECS``.
     """
     if vehicle not in TUNE_SPECS:
         raise ValueError(f"no tuning spec for vehicle {vehicle!r}; there are {sorted(TUNE_SPECS)}")
