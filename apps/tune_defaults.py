@@ -16,7 +16,7 @@ block the last run wrote.
 import sys
 from pathlib import Path
 
-from ..blocks import CONTROLLERS
+from ..blocks import CONTROLLERS, PAPER_CONTROLLERS
 from ..experiments.benchmark.tuning import TUNE_SPECS, example_tune_spec, tune
 from ..experiments.campaign.spec import _toml_value
 from ..plant import VEHICLE_DIR
@@ -49,10 +49,11 @@ def controller_gains_toml(vehicle, results):
     """
     lines = [BEGIN]
     for controller, r in results.items():
+        start = "the scenario's gains" if controller in PAPER_CONTROLLERS else "the rule at bandwidth 1"
         source = (f"tuned: auvtrack tune-defaults, trial {r['trial']} of {r['trials']} of auvtrack tune --example "
-                  f"{vehicle} (spec {r['spec']}) from the rule at bandwidth 1, the lowest held-out cost of the "
+                  f"{vehicle} (spec {r['spec']}) from the start ({start}), the lowest held-out cost of the "
                   f"{r['candidates']} best by training cost: held-out cost {r['holdout_cost']:.4g} against "
-                  f"{r['start_holdout_cost']:.4g} at the rule")
+                  f"{r['start_holdout_cost']:.4g} at the start")
         lines += ["", f"[controller_gains.{controller}]"]
         lines += [f"{name} = {_toml_value(round(value, 6))}" for name, value in r["point"].items()]
         lines.append(f"source = {_toml_value(source)}")

@@ -89,7 +89,9 @@ def test_the_written_block_replaces_the_last_and_loads_back(tmp_path):
     write_controller_gains(path, controller_gains_toml("odin", _results()))
     first = load_vehicle(path)
     assert first.controller_gains == {c: r["point"] for c, r in _results().items()}
-    assert "held-out cost 1.5 against 2.5 at the rule" in first.sources["controller_gains.pid"]
+    assert "held-out cost 1.5 against 2.5 at the start" in first.sources["controller_gains.pid"]
+    assert "(the rule at bandwidth 1)" in first.sources["controller_gains.pid"]
+    assert "(the scenario's gains)" in first.sources["controller_gains.anitsmc"]
     highs = {c: dict(r, point={p.name: p.high for p in GAIN_SPACES[c]}) for c, r in _results().items()}
     write_controller_gains(path, controller_gains_toml("odin", highs))
     text = path.read_text()
