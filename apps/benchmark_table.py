@@ -98,8 +98,8 @@ def readme_leaderboard(board, settings):
 
 def findings(board, reference=REFERENCE):
     """What the leaderboard shows, one line each: the winner of each scenario, then every
-    controller whose paired cost difference from ``reference`` (with the same gains set) has a
-    bootstrap 95% interval that excludes zero (better or worse than it, draw by draw).
+    entry whose paired cost difference from ``reference`` (its tuned entry where the scenario has
+    one) has a bootstrap 95% interval that excludes zero (better or worse than it, draw by draw).
 
     Parameters
     ----------
@@ -114,24 +114,27 @@ def findings(board, reference=REFERENCE):
     """
     lines = []
     for s, entries in board.items():
-        ranks = [k for k, e in enumerate(entries, 1) if e["controller"] == reference and e["gains"] == "default"]
-        where = f"; {reference} ranks {ranks[0]} of {len(entries)}" if ranks else ""
+        ranks = [f"{_label(e)} ranks {k}" for k, e in enumerate(entries, 1) if e["controller"] == reference]
+        where = f"; {', '.join(ranks)} of {len(entries)}" if ranks else ""
         lines.append(f"- {s}: {_label(entries[0])} wins (median cost {_cost(entries[0]['median_cost'])}){where}.")
     better, worse = [], []
+    paired = {e.get("vs") for entries in board.values() for e in entries if e["diff_ci"] is not None}
+    tuned = paired == {"tuned"}                 # every difference is from the reference's tuned entry
     for s, entries in board.items():
         for e in entries:
             if e["diff_ci"] is None:
                 continue
             lo, hi = e["diff_ci"]
-            against = "" if e["gains"] == "default" else f" against {reference} (tuned)"
+            against = f" against {reference} (tuned)" if e.get("vs") == "tuned" and not tuned else ""
             text = f"{_label(e)} on {s}{against} ({_cost(e['diff_median'])} [{_cost(lo)}, {_cost(hi)}])"
             if hi < 0:
                 better.append(text)
             elif lo > 0:
                 worse.append(text)
-    lines.append(f"- Lower cost than {reference}, draw by draw (median paired difference [95%]): "
+    ref = f"{reference} (tuned)" if tuned else reference
+    lines.append(f"- Lower cost than {ref}, draw by draw (median paired difference [95%]): "
                  + ("; ".join(better) if better else "none") + ".")
-    lines.append(f"- Higher cost than {reference}: " + ("; ".join(worse) if worse else "none") + ".")
+    lines.append(f"- Higher cost than {ref}: " + ("; ".join(worse) if worse else "none") + ".")
     return lines
 
 

@@ -421,7 +421,8 @@ def build_parser():
     p = command("benchmark", help="every controller, default and tuned gains, on the suite over paired draws: "
                                   "leaderboard.md, results.json/csv, figures")
     p.add_argument("--tuned", metavar="DIR",
-                   help="a folder of best.toml files (auvtrack tune --out DIR/NAME; default: the default gains only)")
+                   help="a folder of best.toml files (auvtrack tune --out DIR/NAME), flown as the tuned entries "
+                        "(default: ANITSMC's and APISM's from the vehicle files)")
     p.add_argument("--out", required=True, help="results folder (required; no default)")
     p.add_argument("--runs", type=_whole(1, 100_000), default=BENCHMARK_RUNS,
                    help="paired draws per scenario")

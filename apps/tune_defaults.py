@@ -13,13 +13,15 @@ points become the vehicle file's ``[controller_gains.CONTROLLER]`` tables: print
 block the last run wrote.
 """
 
+import os
 import sys
 from pathlib import Path
 
 from ..blocks import CONTROLLERS, PAPER_CONTROLLERS
 from ..experiments.benchmark.tuning import TUNE_SPECS, example_tune_spec, tune
 from ..experiments.campaign.spec import _toml_value
-from ..plant import VEHICLE_DIR
+from ..experiments.scenarios import get_scenario
+from ..plant import VEHICLE_DIR, load_vehicle
 
 __all__ = ["tune_defaults", "controller_gains_toml", "write_controller_gains", "TRIALS", "CANDIDATES", "BEGIN", "END"]
 
@@ -63,26 +65,35 @@ def controller_gains_toml(vehicle, results):
 def write_controller_gains(path, block):
     """Put ``block`` (from :func:`controller_gains_toml`) into the vehicle file at ``path``.
 
-    The block between the marker lines is replaced; a file without one gets it at its end.
+    The block between the marker lines is replaced; a file without one gets it at its end. The
+    new file is read back as a vehicle before it replaces the old one, atomically.
 
     Raises
     ------
     ValueError
-        A file with one marker line and not the other (edited by hand): naming the file.
+        Naming the file: for one marker line without the other, or in the wrong order, a
+        ``[controller_gains`` table outside the markers (edited by hand), or a result that would
+        not load.
     """
     path = Path(path)
     text = path.read_text(encoding="utf-8")
     has_begin, has_end = BEGIN in text, END in text
-    if has_begin != has_end:
-        raise ValueError(f"{path}: has one of the [controller_gains] marker lines and not the other; restore "
-                         f"both or delete the block")
-    if has_begin:
-        head, rest = text.split(BEGIN, 1)
-        tail = rest.split(END, 1)[1].lstrip("\n")
-        text = head + block + tail
-    else:
-        text = text.rstrip("\n") + "\n\n" + block
-    path.write_text(text, encoding="utf-8")
+    if has_begin != has_end or (has_begin and text.index(BEGIN) > text.index(END)):
+        raise ValueError(f"{path}: its [controller_gains] marker lines are not one BEGIN before one END; restore "
+                         f"them or delete the block")
+    head, tail = (text.split(BEGIN, 1)[0], text.split(END, 1)[1].lstrip("\n")) if has_begin else (text, "")
+    if "[controller_gains" in head + tail:
+        raise ValueError(f"{path}: holds a [controller_gains] table outside the block that auvtrack tune-defaults "
+                         f"writes; move it between the marker lines or delete it")
+    text = head + block + tail if has_begin else text.rstrip("\n") + "\n\n" + block
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    try:
+        load_vehicle(tmp)
+    except ValueError as exc:
+        tmp.unlink()
+        raise ValueError(f"{path}: the new [controller_gains] would not load, nothing written: {exc}") from None
+    os.replace(tmp, path)
 
 
 def tune_defaults(out, trials=TRIALS, vehicles=None, controllers=None, workers=None, write=False):
@@ -112,6 +123,9 @@ def tune_defaults(out, trials=TRIALS, vehicles=None, controllers=None, workers=N
     blocks = {}
     for vehicle in vehicles:
         spec = example_tune_spec(vehicle)
+        flown = {load_vehicle(get_scenario(s).vehicle).name for s in spec.scenarios}
+        if flown != {load_vehicle(vehicle).name}:             # a spec that tunes on another vehicle
+            raise ValueError(f"tuning spec of {vehicle} flies {sorted(flown)}: fix TUNE_SPECS")
         results = {c: tune(spec, c, trials, Path(out) / vehicle / c, workers=workers, candidates=CANDIDATES)
                    for c in controllers}
         blocks[vehicle] = controller_gains_toml(vehicle, results)

@@ -353,29 +353,35 @@ def test_a_tiny_benchmark_writes_a_leaderboard_recomputed_from_its_rows(tmp_path
         rows = list(csv.DictReader(fh))
     board = json.loads((tmp_path / "results.json").read_text())["leaderboard"]
     md = (tmp_path / "leaderboard.md").read_text()
-    assert len(rows) == 2 * 2 * 3
+    # ANITSMC flies twice, with the scenario's gains and tuned from ODIN's vehicle file
+    entries = (("anitsmc", "default"), ("anitsmc", "tuned"), ("pid", "default"))
+    assert len(rows) == len(entries) * 2 * 3
     for scenario in ("line", "helix"):
-        mine = {c: [r for r in rows if r["scenario"] == scenario and r["controller"] == c] for c in ("anitsmc", "pid")}
-        for d in range(3):                       # paired: the same factors in a draw for both controllers
-            a, p = ([r for r in mine[c] if int(r["draw"]) == d][0] for c in ("anitsmc", "pid"))
-            assert all(a[k] == p[k] for k in a if "." in k)
-        medians = {c: float(np.median([float(r["cost"]) for r in rs])) for c, rs in mine.items()}
-        ranked = sorted(medians, key=medians.get)
-        assert [e["controller"] for e in board[scenario]] == ranked
+        mine = {(c, g): [r for r in rows if (r["scenario"], r["controller"], r["gains"]) == (scenario, c, g)]
+                for c, g in entries}
+        for d in range(3):                       # paired: the same factors in a draw for every entry
+            first, *others = ([r for r in mine[e] if int(r["draw"]) == d][0] for e in entries)
+            assert all(first[k] == o[k] for o in others for k in first if "." in k)
+        medians = {e: float(np.median([float(r["cost"]) for r in rs])) for e, rs in mine.items()}
+        ranked = sorted(medians, key=lambda e: (medians[e], e))
+        assert [(e["controller"], e["gains"]) for e in board[scenario]] == ranked
         for e in board[scenario]:
-            rs = mine[e["controller"]]
+            key = (e["controller"], e["gains"])
+            rs = mine[key]
             k = sum(r["success"] == "True" for r in rs)
-            assert e["median_cost"] == pytest.approx(medians[e["controller"]], rel=1e-12)
+            assert e["median_cost"] == pytest.approx(medians[key], rel=1e-12)
             assert e["successes"] == k and e["success_ci"] == pytest.approx(list(wilson_interval(k, 3)))
             for m in METRICS:
                 vals = [float(r[m]) for r in rs if r["status"] == "ok"]
                 assert e["metrics"][m][0] == pytest.approx(float(np.quantile(vals, 0.5, method="inverted_cdf")))
-            if e["controller"] == "pid":
-                ref = {int(r["draw"]): float(r["cost"]) for r in mine["anitsmc"]}
+            if key != ("anitsmc", "tuned"):      # each other entry against ANITSMC's tuned entry
+                assert e["vs"] == "tuned"
+                ref = {int(r["draw"]): float(r["cost"]) for r in mine[("anitsmc", "tuned")]}
                 diff = [float(r["cost"]) - ref[int(r["draw"])] for r in rs]
                 assert e["diff_median"] == pytest.approx(float(np.median(diff)))
-            rank = ranked.index(e["controller"]) + 1
-            row = f"| {rank} | {e['controller']} | default | {e['median_cost']:.3g} | {k}/3 | {_wilson_cell(k, 3)} |"
+            rank = ranked.index(key) + 1
+            row = (f"| {rank} | {e['controller']} | {e['gains']} | {e['median_cost']:.3g} | {k}/3 "
+                   f"| {_wilson_cell(k, 3)} |")
             assert row in md
         for name in (f"{scenario}_cost.png", f"{scenario}_tracking.png"):
             assert (tmp_path / name).stat().st_size > 10_000

@@ -23,9 +23,9 @@ def readme_section():
     return m.group("body").strip()
 
 
-def _entry(controller, cost, successes, diff=None, ci=None, gains="default"):
+def _entry(controller, cost, successes, diff=None, ci=None, gains="default", vs="default"):
     return {"controller": controller, "gains": gains, "n": 4, "median_cost": cost, "successes": successes,
-            "diff_median": diff, "diff_ci": ci}
+            "vs": vs if diff is not None else None, "diff_median": diff, "diff_ci": ci}
 
 
 BOARD = {
@@ -51,6 +51,17 @@ def test_findings_name_the_winners_and_only_the_differences_whose_interval_exclu
     assert lines[1] == "- helix: anitsmc wins (median cost 0.5); anitsmc ranks 1 of 3."
     assert lines[2].endswith("pid on line (-0.5 [-0.8, -0.2]).")          # smc on line: [-0.1, 0.9] holds 0
     assert lines[3] == "- Higher cost than anitsmc: smc on helix (0.2 [0.1, 0.3]); pid on helix (2 [1, 3])."
+
+
+def test_findings_compare_with_the_reference_s_tuned_entry_where_it_has_one():
+    board = {"line": [_entry("pid", 1.0, 4, -0.5, [-0.8, -0.2], vs="tuned"),
+                      _entry("anitsmc", 1.2, 4, gains="tuned"),
+                      _entry("anitsmc", 1.5, 4, 0.3, [0.1, 0.5], vs="tuned")]}
+    lines = findings(board)
+    assert lines[0] == "- line: pid wins (median cost 1); anitsmc (tuned) ranks 2, anitsmc ranks 3 of 3."
+    assert lines[1].startswith("- Lower cost than anitsmc (tuned), draw by draw") and lines[1].endswith(
+        ": pid on line (-0.5 [-0.8, -0.2]).")
+    assert lines[2] == "- Higher cost than anitsmc (tuned): anitsmc on line (0.3 [0.1, 0.5])."
 
 
 def test_a_missing_or_foreign_results_file_names_the_command_that_writes_it(tmp_path):

@@ -39,6 +39,19 @@ def test_the_tables_a_vehicle_file_may_hold_are_the_controllers():
     assert sorted(CONTROLLER_GAIN_TABLES) == sorted(CONTROLLERS)
 
 
+@pytest.mark.parametrize("vehicle", ["odin", "bluerov2_heavy"])
+def test_the_shipped_vehicles_hold_a_complete_tuned_point_for_every_controller(vehicle):
+    v = load_vehicle(vehicle)
+    assert sorted(v.controller_gains) == sorted(CONTROLLERS)
+    for c, point in v.controller_gains.items():
+        assert sorted(point) == sorted(p.name for p in GAIN_SPACES[c]), c        # every parameter, none filled in
+        assert v.sources[f"controller_gains.{c}"].startswith("tuned: auvtrack tune-defaults")
+    for c in BASELINE_GAIN_SPACES:                                                  # the defaults are not the rule
+        nominal = v.scaled(0.8)
+        rule = BASELINE_GAINS_AT[c](nominal, start_point(BASELINE_GAIN_SPACES[c]))
+        assert not _same(CONTROLLERS[c](nominal, dt=0.01).parameters["gains"], rule), c
+
+
 def test_a_default_point_is_read_kept_by_the_model_error_and_flown(tmp_path):
     path = _vehicle_with(tmp_path, '[controller_gains.pid]\nbandwidth = 0.7\nKi_scale = 0.3\nsource = "by hand"\n')
     vehicle = load_vehicle(path)
@@ -101,11 +114,29 @@ def test_the_written_block_replaces_the_last_and_loads_back(tmp_path):
     assert dataclasses.replace(second, controller_gains={}).model.M.tolist() == first.model.M.tolist()
 
 
-def test_a_block_with_one_marker_is_refused(tmp_path):
+@pytest.mark.parametrize("tail, match", [
+    (f"\n{BEGIN}\n", "marker lines are not one BEGIN before one END"),
+    (f"\n{END}\n{BEGIN}\n", "marker lines are not one BEGIN before one END"),
+    ('\n[controller_gains.pid]\nbandwidth = 1.0\nsource = "by hand"\n', "outside the block"),
+])
+def test_a_file_the_block_cannot_go_into_is_refused_and_kept(tmp_path, tail, match):
     path = tmp_path / "odin_tuned.toml"
-    path.write_text(_without_block(ODIN_TEXT) + "\n" + BEGIN + "\n")
-    with pytest.raises(ValueError, match="one of the \\[controller_gains\\] marker lines"):
+    path.write_text(_without_block(ODIN_TEXT) + tail)
+    before = path.read_text()
+    with pytest.raises(ValueError, match=match):
         write_controller_gains(path, controller_gains_toml("odin", _results()))
+    assert path.read_text() == before and list(tmp_path.iterdir()) == [path]
+
+
+def test_a_block_that_would_not_load_is_not_written(tmp_path):
+    path = tmp_path / "odin_tuned.toml"
+    path.write_text(_without_block(ODIN_TEXT))
+    before = path.read_text()
+    results = _results()
+    results["pid"] = dict(results["pid"], point={"bandwidth": float("nan")})
+    with pytest.raises(ValueError, match=r"would not load, nothing written.*controller_gains\.pid\.bandwidth"):
+        write_controller_gains(path, controller_gains_toml("odin", results))
+    assert path.read_text() == before and list(tmp_path.iterdir()) == [path]
 
 
 def test_the_benchmark_flies_the_paper_controllers_tuned_from_each_scenarios_vehicle_file():

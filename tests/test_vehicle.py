@@ -68,8 +68,8 @@ def test_bluerov_numbers_match_the_publication(bluerov):
 
 def test_every_odin_number_is_labelled(odin):
     labels = {"paper", "standard", "assumed", "derived", "reconstruction", "tuned"}
-    # environment, rigid body, hydrodynamics, thrusters, and the baselines' default points
-    assert len(odin.sources) == 2 + 6 + 3 + 8 * 4 + len(odin.controller_gains)
+    # environment, rigid body, hydrodynamics, thrusters, and the tuner's point of each of 7 controllers
+    assert len(odin.sources) == 2 + 6 + 3 + 8 * 4 + 7
     for key, src in odin.sources.items():
         assert src.split(":")[0] in labels, (key, src)
 

@@ -215,8 +215,9 @@ def leaderboard(rows, reference=REFERENCE, resamples=4000):
 
     Each entry: ``controller``, ``gains``, ``n``, ``median_cost``, ``successes``, ``success_rate``
     and its Wilson 95% interval ``success_ci``; ``{metric: (p50, p95)}`` of :data:`METRICS` over
-    the runs that finished (order statistics, the inverted CDF); and against ``reference`` with
-    the same gains set, over the draws both flew, ``diff_median`` (the median of the paired
+    the runs that finished (order statistics, the inverted CDF); and against ``reference``'s
+    tuned entry where the scenario has one (else its default entry), over the draws both flew,
+    ``vs`` (that entry's gains, "tuned" or "default"), ``diff_median`` (the median of the paired
     differences of cost) and its bootstrap 95% interval ``diff_ci`` (None for the reference,
     or without it).
 
@@ -249,9 +250,11 @@ def leaderboard(rows, reference=REFERENCE, resamples=4000):
                  "successes": k, "success_rate": k / n, "success_ci": list(wilson_interval(k, n)),
                  "diverged": sum(r["status"] != "ok" for r in mine),
                  "metrics": {m: list(_quantiles([r[m] for r in ok])) for m in METRICS},
-                 "diff_median": None, "diff_ci": None}
-        ref = costs.get((s, reference, g))
-        if c != reference and ref is not None:
+                 "vs": None, "diff_median": None, "diff_ci": None}
+        ref_key = (s, reference, "tuned") if (s, reference, "tuned") in costs else (s, reference, "default")
+        ref = costs.get(ref_key)
+        if (s, c, g) != ref_key and ref is not None:
+            entry["vs"] = ref_key[2]
             draws = sorted(set(ref) & set(costs[(s, c, g)]))
             d = np.array([costs[(s, c, g)][i] - ref[i] for i in draws])
             if d.size:
@@ -296,8 +299,9 @@ def leaderboard_markdown(board, settings=None, wall_s=None):
                   f"{c['after_s']:g} s plus {c['thrust_variation_weight']:g} x the thrust variation (N/s) after it; "
                   f"{c['penalty']:g} for a run that diverged or sat at a thrust limit more than "
                   f"{100 * c['saturation_share']:.0f}% of the time. Success: settled within 5 cm by 20 s and "
-                  "stayed. Δ vs ANITSMC: the median of the paired differences of cost (negative: better than "
-                  "ANITSMC), with its bootstrap 95% interval.", ""]
+                  "stayed. Δ vs ANITSMC: the median of the paired differences of cost from ANITSMC's tuned "
+                  "entry where it has one, else its default (negative: better than it), with its bootstrap 95% "
+                  "interval.", ""]
         if wall_s is not None:
             lines += [f"{sum(len(v) for v in board.values())} entries, flown in {wall_s:.0f} s.", ""]
     for scenario, entries in board.items():

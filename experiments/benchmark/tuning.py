@@ -25,10 +25,11 @@ A spec (TOML) names the training scenarios, the draws and their factors (as a ca
 
 Trial ``k`` flies every training draw of every scenario at a point the TPE sampler proposes in
 the controller's gain space (``auvtrack.experiments.gain_space``); its value is the mean cost
-over them. The first trial of a new study is the default point. The study lives in
+over them. The first trial of a new study is the space's start. The study lives in
 ``DIR/study.db`` (Optuna's RDB storage): running again continues it up to the asked number of
-trials. ``DIR/best.toml`` holds the best point, its gains and its cost on the held-out draws
-against the defaults'; ``auvtrack.experiments.gain_space.load_best`` reads it back.
+trials. ``DIR/best.toml`` holds the chosen point (the best trial, or with ``candidates`` the
+lowest held-out cost of the best few), its gains and its cost on the held-out draws against the
+defaults' and the start's; ``auvtrack.experiments.gain_space.load_best`` reads it back.
 """
 
 import dataclasses
@@ -315,7 +316,8 @@ def tune(spec, controller, trials, out, workers=None, progress=True, candidates=
         What ``best.toml`` holds: ``controller``, ``point``, ``cost`` (training), ``trial`` (its
         number in the study), ``candidates``, ``trials``,
         ``holdout_cost``, ``default_holdout_cost`` (the controller's ``gains=None``),
-        ``start_holdout_cost`` (the start of the study, the controller's rule), ``gains``.
+        ``start_holdout_cost`` (the start of the study: a baseline's rule, the paper's
+        controllers' scenario gains), ``gains``.
     """
     import optuna
 
