@@ -52,7 +52,7 @@ def controller_gains_toml(vehicle, results):
     lines = [BEGIN]
     for controller, r in results.items():
         start = "the scenario's gains" if controller in PAPER_CONTROLLERS else "the rule at bandwidth 1"
-        source = (f"tuned: auvtrack tune-defaults, trial {r['trial']} of {r['trials']} of auvtrack tune --example "
+        source = (f"tuned: auvtrack tune-defaults, trial {r['trial'] + 1} of {r['trials']} of auvtrack tune --example "
                   f"{vehicle} (spec {r['spec']}) from the start ({start}), the lowest held-out cost of the "
                   f"{r['candidates']} best by training cost: held-out cost {r['holdout_cost']:.4g} against "
                   f"{r['start_holdout_cost']:.4g} at the start")

@@ -106,4 +106,5 @@ def default_point(controller, space, vehicle):
         return check_point(controller, space, point)
     except ValueError as exc:
         where = vehicle.path or f"vehicle '{vehicle.name}'"
-        raise ValueError(f"{where}: field 'controller_gains.{controller}': {exc}") from None
+        raise ValueError(f"{where}: field 'controller_gains.{controller}': {exc}; edit the point into its bounds, or "
+                         f"write it again with auvtrack tune-defaults --write") from None

@@ -23,7 +23,7 @@ import numpy as np
 from ...blocks import CONTROLLERS, PAPER_CONTROLLERS
 from ...plant import load_vehicle
 from ..campaign import parse_spec as parse_campaign_spec
-from ..gain_space import read_best, tuned_point
+from ..gain_space import default_point, read_best, tuned_point
 from ..scenarios import get_scenario
 from .flights import METRICS, Cost, Pool
 from .stats import bootstrap_interval, wilson_interval
@@ -190,6 +190,7 @@ def _tuned_points(tuned, scenarios, controllers):
     for s in scenarios:
         vehicle = load_vehicle(get_scenario(s).vehicle)
         for c in controllers:
+            default_point(c, vehicle)          # a bad point of a vehicle file is refused here, before any compile
             point = tuned[c] if c in tuned else (tuned_point(c, vehicle) if c in PAPER_CONTROLLERS else None)
             if point is not None:
                 points[(s, c)] = point
