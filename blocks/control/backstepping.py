@@ -20,7 +20,7 @@ import numpy as np
 from ...core.jit import mat_vec, njit
 from ...plant.dynamics import _restoring, coriolis_times, damping_times
 from ...plant.kinematics import _attitude, _J_dot_times, _J_inv_times
-from .gain_space import BANDWIDTH, check_point, scale_parameter
+from .gain_space import BANDWIDTH, rule_gains_at, scale_parameter
 from .tracking import (
     J_transpose_times,
     check_gain_vectors,
@@ -93,9 +93,8 @@ def backstepping_gains_at(vehicle_nominal, point):
     ValueError
         Naming the parameter, for a point outside the space.
     """
-    p = check_point("backstepping", BACKSTEPPING_GAIN_SPACE, point)
-    g = default_backstepping_gains(vehicle_nominal, bandwidth=p["bandwidth"])
-    return BacksteppingGains.of(Lambda=g.Lambda, Kp=g.Kp * p["Kp_scale"], Kd=g.Kd * p["Kd_scale"])
+    return rule_gains_at("backstepping", BACKSTEPPING_GAIN_SPACE, default_backstepping_gains,
+                         {"Kp_scale": "Kp", "Kd_scale": "Kd"}, vehicle_nominal, point)
 
 
 @njit

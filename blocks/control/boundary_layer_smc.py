@@ -18,7 +18,7 @@ import numpy as np
 
 from ...core.jit import njit
 from ...plant.kinematics import _attitude
-from .gain_space import BANDWIDTH, check_point, scale_parameter
+from .gain_space import BANDWIDTH, rule_gains_at, scale_parameter
 from .tracking import (
     check_gain_vectors,
     ned_inverse_dynamics,
@@ -87,9 +87,8 @@ def smc_gains_at(vehicle_nominal, point):
     ValueError
         Naming the parameter, for a point outside the space.
     """
-    p = check_point("smc", SMC_GAIN_SPACE, point)
-    g = default_smc_gains(vehicle_nominal, bandwidth=p["bandwidth"])
-    return SMCGains.of(Lambda=g.Lambda, K=g.K * p["K_scale"], phi=g.phi * p["phi_scale"])
+    return rule_gains_at("smc", SMC_GAIN_SPACE, default_smc_gains, {"K_scale": "K", "phi_scale": "phi"},
+                         vehicle_nominal, point)
 
 
 @njit

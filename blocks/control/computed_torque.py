@@ -20,7 +20,7 @@ from ...core.integrators import euler_step
 from ...core.jit import njit
 from ...core.signals import signal_labels
 from ...plant.kinematics import _attitude
-from .gain_space import BANDWIDTH, check_point, scale_parameter
+from .gain_space import BANDWIDTH, rule_gains_at, scale_parameter
 from .tracking import (
     check_gain_vectors,
     ned_inverse_dynamics,
@@ -93,9 +93,8 @@ def computed_torque_gains_at(vehicle_nominal, point):
     ValueError
         Naming the parameter, for a point outside the space.
     """
-    p = check_point("computed_torque", COMPUTED_TORQUE_GAIN_SPACE, point)
-    g = default_computed_torque_gains(vehicle_nominal, bandwidth=p["bandwidth"])
-    return ComputedTorqueGains.of(Kp=g.Kp, Ki=g.Ki * p["Ki_scale"], Kd=g.Kd * p["Kd_scale"])
+    return rule_gains_at("computed_torque", COMPUTED_TORQUE_GAIN_SPACE, default_computed_torque_gains,
+                         {"Kd_scale": "Kd", "Ki_scale": "Ki"}, vehicle_nominal, point)
 
 
 @njit

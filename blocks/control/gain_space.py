@@ -15,7 +15,8 @@ gains at the default point, designed on the model it is given.
 import math
 from typing import NamedTuple
 
-__all__ = ["GainParameter", "BANDWIDTH", "scale_parameter", "start_point", "check_point", "default_point"]
+__all__ = ["GainParameter", "BANDWIDTH", "scale_parameter", "start_point", "check_point", "default_point",
+           "rule_gains_at"]
 
 
 class GainParameter(NamedTuple):
@@ -80,6 +81,42 @@ def check_point(controller, space, point):
                              f"[{p.low:g}, {p.high:g}] {p.unit}")
         out[name] = float(value)
     return out
+
+
+def rule_gains_at(controller, space, rule, scales, vehicle_nominal, point):
+    """A baseline's gains at a point of its space: its rule, then some gain vectors scaled.
+
+    Parameters
+    ----------
+    controller : str
+        The controller's name, for the messages.
+    space : sequence of GainParameter
+    rule : callable
+        ``rule(vehicle_nominal, **arguments)``, the controller's ``default_*_gains``; the
+        arguments are the point's parameters that are not scales (``bandwidth``, ...).
+    scales : dict
+        ``{scale parameter: gain field}``: each field is multiplied by its scale.
+    vehicle_nominal : Vehicle
+        The controller's model.
+    point : dict
+        ``{parameter: value}``; parameters left out take their start value.
+
+    Returns
+    -------
+    NamedTuple
+        The rule's gains type, checked by its ``of``.
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter, for a point outside the space.
+    """
+    p = check_point(controller, space, point)
+    gains = rule(vehicle_nominal, **{name: value for name, value in p.items() if name not in scales})
+    fields = gains._asdict()
+    for name, field in scales.items():
+        fields[field] = fields[field] * p[name]
+    return type(gains).of(**fields)
 
 
 def default_point(controller, space, vehicle):

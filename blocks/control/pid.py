@@ -22,7 +22,7 @@ from ...core.jit import mat_vec, njit
 from ...core.signals import signal_labels
 from ...plant.dynamics import _restoring
 from ...plant.kinematics import _attitude, _J_dot_times, _J_inv_times
-from .gain_space import BANDWIDTH, check_point, scale_parameter
+from .gain_space import BANDWIDTH, rule_gains_at, scale_parameter
 from .tracking import (
     J_transpose_times,
     check_gain_vectors,
@@ -97,9 +97,8 @@ def pid_gains_at(vehicle_nominal, point):
     ValueError
         Naming the parameter, for a point outside the space.
     """
-    p = check_point("pid", PID_GAIN_SPACE, point)
-    g = default_pid_gains(vehicle_nominal, bandwidth=p["bandwidth"])
-    return PIDGains.of(Kp=g.Kp, Ki=g.Ki * p["Ki_scale"], Kd=g.Kd * p["Kd_scale"], z_max=g.z_max)
+    return rule_gains_at("pid", PID_GAIN_SPACE, default_pid_gains, {"Kd_scale": "Kd", "Ki_scale": "Ki"},
+                         vehicle_nominal, point)
 
 
 @njit

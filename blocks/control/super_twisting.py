@@ -21,7 +21,7 @@ from ...core.integrators import euler_step
 from ...core.jit import njit
 from ...core.signals import signal_labels
 from ...plant.kinematics import _attitude
-from .gain_space import BANDWIDTH, GainParameter, check_point, scale_parameter
+from .gain_space import BANDWIDTH, GainParameter, rule_gains_at, scale_parameter
 from .tracking import (
     check_gain_vectors,
     ned_inverse_dynamics,
@@ -96,9 +96,8 @@ def super_twisting_gains_at(vehicle_nominal, point):
     ValueError
         Naming the parameter, for a point outside the space.
     """
-    p = check_point("super_twisting", SUPER_TWISTING_GAIN_SPACE, point)
-    g = default_super_twisting_gains(vehicle_nominal, bandwidth=p["bandwidth"], perturbation=p["perturbation"])
-    return SuperTwistingGains.of(Lambda=g.Lambda, k1=g.k1 * p["k1_scale"], k2=g.k2)
+    return rule_gains_at("super_twisting", SUPER_TWISTING_GAIN_SPACE, default_super_twisting_gains, {"k1_scale": "k1"},
+                         vehicle_nominal, point)
 
 
 @njit
