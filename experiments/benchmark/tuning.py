@@ -216,14 +216,16 @@ EXAMPLE_FACTORS = """\
 "initial.yaw" = { dist = "truncnormal", mean = 0.0, std = 5.0, low = -15.0, high = 15.0 }
 """
 
-EXAMPLE_TUNE_SPEC = f"""\
+def _tune_spec_text(name, scenarios, draws):
+    """A vehicle's tuning spec as TOML: its scenarios and draws, the shared seeds, cost and factors."""
+    return f"""\
 # auvtrack tune THIS.toml --controller NAME --trials N --out DIR
-name = "odin-line-helix"
-scenarios = ["line", "helix"]
-draws = 6
+name = "{name}"
+scenarios = {_toml_value(list(scenarios))}
+draws = {draws}
 seed = 1
 holdout_seed = 2
-holdout_draws = 6
+holdout_draws = {draws}
 sampler_seed = 0
 duration = 40.0
 allocation = "naive"
@@ -238,26 +240,8 @@ penalty = 10000.0
 {EXAMPLE_FACTORS}"""
 
 
-BLUEROV2_TUNE_SPEC = f"""\
-# auvtrack tune THIS.toml --controller NAME --trials N --out DIR
-name = "bluerov2-helix"
-scenarios = ["helix_bluerov2"]
-draws = 12
-seed = 1
-holdout_seed = 2
-holdout_draws = 12
-sampler_seed = 0
-duration = 40.0
-allocation = "naive"
-
-[cost]
-after_s = 10.0
-thrust_variation_weight = 0.01
-saturation_share = 0.5
-penalty = 10000.0
-
-[factors]
-{EXAMPLE_FACTORS}"""
+EXAMPLE_TUNE_SPEC = _tune_spec_text("odin-line-helix", ("line", "helix"), 6)
+BLUEROV2_TUNE_SPEC = _tune_spec_text("bluerov2-helix", ("helix_bluerov2",), 12)
 
 #: The training campaign of each vehicle's default gains, by vehicle (TOML text).
 TUNE_SPECS = {"odin": EXAMPLE_TUNE_SPEC, "bluerov2_heavy": BLUEROV2_TUNE_SPEC}
