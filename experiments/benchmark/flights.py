@@ -13,7 +13,6 @@ loading a case's compiled loop once (from numba's disk cache after its first com
 
 import math
 import multiprocessing
-import signal
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
@@ -21,6 +20,7 @@ import numpy as np
 
 from ..campaign.cases import Case
 from ..gain_space import check_point, gains_at
+from ..workers import start_worker
 
 __all__ = ["Cost", "TunableCase", "run_metrics", "fly_draws", "Pool", "METRICS"]
 
@@ -213,10 +213,6 @@ def _load(spec, scenario, controller):
     return scenario, controller
 
 
-def _ignore_sigint():
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 class Pool:
     """Tasks of :func:`fly_draws` on ``workers`` forked processes (1: in this process).
 
@@ -231,7 +227,7 @@ class Pool:
     def __enter__(self):
         if self.workers > 1:
             self.pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("fork"),
-                                            initializer=_ignore_sigint)
+                                            initializer=start_worker)
         return self
 
     def __exit__(self, *exc):

@@ -23,6 +23,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
+from ..workers import retain_freed_memory_plugin, start_worker
 from .cases import case_for, check_cases, fly_runs
 from .spec import CampaignSpec, load_spec, parse_spec
 from .store import ResultStore, batch_runs
@@ -265,11 +266,6 @@ class _InProcess:
             yield item, fn(self.spec, item)
 
 
-def _ignore_sigint():
-    # a worker of the pool: Ctrl-C is the client's to handle (it stops between batches)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 class WorkersLost(RuntimeError):  # noqa: N818 (the public name campaigns catch)
     """Pool worker processes died (killed, or out of memory) more often than the campaign
     replaces them; the batches written are kept, and the same call resumes.
@@ -309,7 +305,7 @@ class _ProcessPool(_InProcess):
             process.join(timeout=5)
 
     def _start(self):
-        self.pool = ProcessPoolExecutor(max_workers=self.workers, initializer=_ignore_sigint,
+        self.pool = ProcessPoolExecutor(max_workers=self.workers, initializer=start_worker,
                                         mp_context=multiprocessing.get_context("fork"))
         warms = [self.pool.submit(_warm, self.spec) for _ in range(self.workers)]
         try:
@@ -382,6 +378,7 @@ class _DaskPool(_InProcess):
             _load_cases(self.spec)
             self.cluster = self._start_cluster(dask, LocalCluster)
             self.client = Client(self.cluster)
+            self.client.register_plugin(retain_freed_memory_plugin())   # our own workers only
             where = f"a LocalCluster of {self.workers} single-threaded workers"
         else:
             try:
