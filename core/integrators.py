@@ -46,8 +46,8 @@ def rk4_step(f, t, x, h, substeps, args, out):
     n = x.size
     out[:] = x
     dt = h / substeps
-    k = np.empty((4, n))                   # k1..k4, allocated once
-    stage = np.empty(n)
+    work = np.empty((5, n))                # k1..k4 and the stage: one allocation
+    k, stage = work[:4], work[4]
     for s in range(substeps):
         ts = t + s * dt
         stage[:] = out
@@ -87,7 +87,7 @@ def rk4(f, t, x, h, substeps=1, args=()):
 
 
 @njit
-def euler_step(x, x_dot, h):
+def euler_step(x, x_dot, h, out=None):
     """``x + h x_dot``: one forward-Euler step (a digital controller's states over a sample).
 
     Parameters
@@ -95,9 +95,16 @@ def euler_step(x, x_dot, h):
     x, x_dot : ndarray, shape (n,)
     h : float
         Step (s).
+    out : ndarray, shape (n,), optional
+        Where to write the result; may be ``x`` or ``x_dot`` itself (each entry is read
+        before it is written).
 
     Returns
     -------
     ndarray, shape (n,)
     """
-    return x + h * x_dot
+    if out is None:
+        return x + h * x_dot
+    for i in range(x.size):
+        out[i] = x[i] + h * x_dot[i]
+    return out

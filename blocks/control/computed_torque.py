@@ -116,13 +116,13 @@ def computed_torque_law(model, gains, x, u):
     for i in range(6):
         a[i] = eta_d_ddot[i] - gains.Kd[i] * e_dot[i] - gains.Kp[i] * e[i] - gains.Ki[i] * x[i]
     ned_inverse_dynamics(model, att, nu, a, tau_c)
-    return tau_c, e.copy()
+    return tau_c, e
 
 
 @njit
 def _ct_output_update(t, x, u, p):
     tau_c, z_dot = computed_torque_law(p.model, p.gains, x, u)
-    return tau_c, euler_step(x, z_dot, p.dt)
+    return tau_c, euler_step(x, z_dot, p.dt, z_dot)           # over z_dot, which is this call's own
 
 
 @njit

@@ -139,7 +139,7 @@ def pid_law(model, gains, x, u):
 @njit
 def _pid_output_update(t, x, u, p):
     tau_c, z_dot = pid_law(p.model, p.gains, x, u)
-    return tau_c, euler_step(x, z_dot, p.dt)
+    return tau_c, euler_step(x, z_dot, p.dt, z_dot)           # over z_dot, which is this call's own
 
 
 @njit

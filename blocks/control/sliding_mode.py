@@ -83,13 +83,13 @@ def virtual_velocity(gains, eta, nu, eta_d, eta_d_dot, eta_d_ddot, z_eta):
     eta_tilde, nu_c, nu_c_dot : ndarray, shape (6,)
     """
     return _virtual_velocity(gains, _attitude(eta[3], eta[4], eta[5]), eta, nu, eta_d, eta_d_dot, eta_d_ddot,
-                             z_eta)
+                             z_eta, np.empty((5, 6)))
 
 
 @njit
-def _virtual_velocity(gains, att, eta, nu, eta_d, eta_d_dot, eta_d_ddot, z_eta):
-    # virtual_velocity, with the attitude's cosines and sines (_attitude) given by the caller
-    rows = np.empty((5, 6))                # one allocation: the results and two work rows
+def _virtual_velocity(gains, att, eta, nu, eta_d, eta_d_dot, eta_d_ddot, z_eta, rows):
+    # virtual_velocity, with the attitude's cosines and sines (_attitude) given by the caller, in
+    # the caller's rows (5, 6): the results and two work rows
     e, nu_c, nu_c_dot, w, w_dot = rows[0], rows[1], rows[2], rows[3], rows[4]
     K1, K2 = gains.K1, gains.K2
     for i in range(6):
@@ -133,6 +133,10 @@ def velocity_error_series(gains, eta, nu, eta_d, eta_d_dot, z_eta):
     return out
 
 
+#: The law's work array: 14 rows of 6 (the terms, and _virtual_velocity's), A (6 x 6), xc_dot (15).
+_LAW_WORK = 14 * 6 + 36 + 15
+
+
 @njit(inline="loops")
 def control_law(model, gains, xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
     """The control law of eqs. (35)-(45): control force and controller-state derivative.
@@ -161,17 +165,18 @@ def control_law(model, gains, xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
 
     Notes
     -----
-    The vectors returned are rows of the few arrays the call allocates (allocations cost more
-    than this arithmetic when compiled); each call returns new ones.
+    The vectors returned are views of the one array the call allocates (an allocation costs
+    more than this arithmetic when compiled); each call returns new ones.
     """
     q1, q2, K3 = gains.q1, gains.q2, gains.K3
     z_nu, lam = xc[6:12], xc[12:15]
     att = _attitude(eta[3], eta[4], eta[5])       # shared by every term that depends on the pose
-    e, nu_c, nu_c_dot = _virtual_velocity(gains, att, eta, nu, eta_d, eta_d_dot, eta_d_ddot, xc[:6])  # (35)
-    rows = np.empty((9, 6))                # one allocation for every vector: each costs more than its arithmetic
-    nt, s, Psi, tau0, tau1, tau2, tau_c = rows[0], rows[1], rows[2], rows[3], rows[4], rows[5], rows[6]
-    nt_power, forces = rows[7], rows[8]    # nu~^(2 - q1/q2) / K3 (40), C nu + D nu + g (39)
-    A = np.empty((6, 6))
+    work = np.empty(_LAW_WORK)             # every vector and matrix of the law: one allocation
+    rows, A, xc_dot = work[:84].reshape((14, 6)), work[84:120].reshape((6, 6)), work[120:]
+    e, nu_c, nu_c_dot = _virtual_velocity(gains, att, eta, nu, eta_d, eta_d_dot, eta_d_ddot, xc[:6],
+                                          rows[:5])                                       # (35)
+    nt, s, Psi, tau0, tau1, tau2, tau_c = rows[5], rows[6], rows[7], rows[8], rows[9], rows[10], rows[11]
+    nt_power, forces = rows[12], rows[13]  # nu~^(2 - q1/q2) / K3 (40), C nu + D nu + g (39)
     moving = False
     M_inv = model.M_inv
     for i in range(6):
@@ -212,7 +217,6 @@ def control_law(model, gains, xc, eta, nu, eta_d, eta_d_dot, eta_d_ddot):
         tau2[i] = -Psi[i] * gain
         tau_c[i] = tau0[i] + tau1[i] + tau2[i]                               # (38)
 
-    xc_dot = np.empty(15)
     xc_dot[:6] = e
     xc_dot[6:12] = nt
     for m in range(3):                                                       # (43)-(45)
@@ -263,7 +267,7 @@ class ControllerParams(NamedTuple):
 def _controller_output_update(t, x, u, p):
     # the one sampled step: tau_c now, and the states over the sample by forward Euler
     tau_c, xc_dot = _control_rates(p.model, p.gains, x, u)
-    return tau_c, euler_step(x, xc_dot, p.dt)
+    return tau_c, euler_step(x, xc_dot, p.dt, xc_dot)       # over xc_dot, which is this call's own
 
 
 @njit

@@ -128,7 +128,7 @@ def super_twisting_law(model, gains, x, u):
 @njit
 def _st_output_update(t, x, u, p):
     tau_c, w_dot = super_twisting_law(p.model, p.gains, x, u)
-    return tau_c, euler_step(x, w_dot, p.dt)
+    return tau_c, euler_step(x, w_dot, p.dt, w_dot)           # over w_dot, which is this call's own
 
 
 @njit
