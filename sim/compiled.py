@@ -22,7 +22,7 @@ from sys import modules as _loaded_modules
 
 import numpy as np
 
-from ..core.jit import JIT_ENABLED, inlining_into_loops, package_digest
+from ..core.jit import JIT_ENABLED, inlining_into_loops, package_digest, unowned
 from .plan import MethodError
 
 __all__ = ["compiled_loop", "missing_kernels"]
@@ -87,16 +87,17 @@ def _generate(plan, y_index):
     states and outputs of step ``k`` are written to row ``k`` of ``X`` and ``Y`` (shape
     ``(N, n)``): one contiguous row a step, where a column of an ``(n, N)`` array would touch a
     cache line (and a page) per value.
+
+    The loop's arrays (its buffers, the arguments, its blocks' parameters) are used
+    :func:`~auvtrack.core.jit.unowned` inside the loop: the call holds them throughout (the
+    buffers are views of ``own``, which the returns read), and numba's atomic reference counts
+    at every view and tuple of them took a third of the paper's loop.
     """
     blocks = plan.blocks
     n_sig = plan.n_out + plan.n_ext
     g = {"np": np, "N_OUT": plan.n_out, "N_EXT": plan.n_ext, "N_SIG": n_sig, "NX": plan.nstates,
-         "Y_INDEX": y_index}
-    lines = ["def run_steps(T, k0, k1, x, X, Y, P, done, U):",
-             "    sig = np.zeros(N_SIG)",
-             "    x = x.copy()",
-             "    x_next = np.empty(NX)"]
-    gathers, inputs = [], {}
+         "Y_INDEX": y_index, "UNOWNED": unowned}
+    gathers, inputs, buffers = [], {}, [("sig", n_sig), ("x", plan.nstates), ("x_next", plan.nstates)]
     for i in plan.order:
         src = plan.sources[i]
         span = _contiguous(src)
@@ -104,11 +105,22 @@ def _generate(plan, y_index):
             inputs[i] = f"sig[{span[0]}:{span[1]}]"
         elif src.size:
             g[f"S{i}"] = src
-            lines.append(f"    u{i} = np.empty({src.size})")
+            buffers.append((f"u{i}", int(src.size)))
             gathers.append(i)
             inputs[i] = f"u{i}"
         else:
             inputs[i] = "sig[0:0]"
+    lines = ["def run_steps(T, k0, k1, x_start, X, Y, P, done, U):",
+             f"    own = np.zeros({sum(n for _, n in buffers)})    # every buffer of the loop, held by this call",
+             "    work = UNOWNED(own)",
+             "    T, X, Y, P_, done, U = UNOWNED(T), UNOWNED(X), UNOWNED(Y), P, UNOWNED(done), UNOWNED(U)"]
+    start = 0
+    for name, n in buffers:
+        lines.append(f"    {name} = work[{start}:{start + n}]")
+        start += n
+    x_own = f"own[{n_sig}:{n_sig + plan.nstates}]"
+    lines.append("    x[:] = x_start")
+    params_at = len(lines)               # the parameters, unowned, go here (below, once they are known)
     lines += ["    for k in range(k0, k1):",
               "        done[0] = k",
               "        t = T[k]",
@@ -134,7 +146,7 @@ def _generate(plan, y_index):
         p_index[i] = len(params)
         params.append(kern.params)
         p_names.append(b.name)
-        call_args = f"t, x[{xs.start}:{xs.stop}], {inputs[i]}, P[{p_index[i]}]"
+        call_args = f"t, x[{xs.start}:{xs.stop}], {inputs[i]}, P{p_index[i]}"
         if kern.output_update is not None and b.nstates and plan.feedthrough[i]:
             g[f"B{i}"] = kern.output_update
             lines.append(f"        y, xn = B{i}({call_args})")
@@ -152,16 +164,38 @@ def _generate(plan, y_index):
         if i in gathers and not plan.feedthrough[i]:   # its inputs as they are after every output
             lines += gather(i)
         lines.append(f"        x_next[{xs.start}:{xs.stop}] = U{i}(t, x[{xs.start}:{xs.stop}], {inputs[i]}, "
-                     f"P[{p_index[i]}])")
+                     f"P{p_index[i]})")
     lines += ["        for j in range(Y_INDEX.size):",
               "            Y[k, j] = sig[Y_INDEX[j]]",
               "        for v in x_next:",
               "            if not np.isfinite(v):",        # stop: Python replays the step and reports
-              "                return k, x",
+              f"                return k, {x_own}.copy()",
               "        x[:] = x_next",
               "    done[0] = k1",
-              "    return k1, x"]
+              f"    return k1, {x_own}.copy()"]
+    classes = {}                         # the parameters' named-tuple classes, by the names the source gives them
+    lines[params_at:params_at] = [f"    P{j} = {_unowned_expr(value, f'P_[{j}]', classes)}"
+                                  for j, value in enumerate(params)]
+    g.update({name: cls for cls, name in classes.items()})
     return "\n".join(lines) + "\n", g, tuple(params), tuple(p_names)
+
+
+def _unowned_expr(value, expr, classes):
+    """The source of ``value`` (``expr``: a block's kernel parameters) with every array in it
+    :func:`~auvtrack.core.jit.unowned`: named tuples rebuilt by their classes (named in
+    ``classes``, a dict class -> name), tuples by their items, other values as they are.
+    """
+    if isinstance(value, np.ndarray):
+        return f"UNOWNED({expr})"
+    if isinstance(value, tuple) and hasattr(type(value), "_fields"):
+        if _importable(type(value)) is None:     # a class the loop's module cannot import: as it is
+            return expr
+        name = classes.setdefault(type(value), f"K{len(classes)}")
+        fields = ", ".join(_unowned_expr(getattr(value, f), f"{expr}.{f}", classes) for f in value._fields)
+        return f"{name}({fields})"
+    if isinstance(value, tuple):
+        return "(" + "".join(_unowned_expr(v, f"{expr}[{k}]", classes) + ", " for k, v in enumerate(value)) + ")"
+    return expr
 
 
 def _importable(fn):
