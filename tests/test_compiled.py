@@ -193,3 +193,56 @@ def test_one_compiled_loop_runs_other_constants_as_their_own_diagram(odin, bluer
     assert not np.array_equal(Y, Y0)
     with pytest.raises(ValueError, match="no block"):
         run(T, np.zeros(0), U, params={"plant": None})
+
+
+def test_unowned_is_the_same_array_without_its_reference():
+    from auvtrack.core.jit import unowned
+
+    @numba.njit
+    def write_through(a):
+        v = unowned(a)
+        v[1, 2] = 7.0
+        return v.shape[0], v.shape[1], v.sum()
+
+    a = np.arange(12.0).reshape(3, 4)
+    refs = sys.getrefcount(a)
+    assert write_through(a) == (3, 4, a.sum())     # the same memory and shape: the write is a's
+    assert a[1, 2] == 7.0
+    assert sys.getrefcount(a) == refs               # nothing held or leaked
+
+
+def test_the_loop_rebuilds_its_parameters_with_every_array_unowned():
+    from typing import NamedTuple
+
+    from auvtrack.blocks.control.gains import Gains
+    from auvtrack.blocks.control.sliding_mode import ControllerParams
+    from auvtrack.sim.compiled import _unowned_expr
+
+    class Local(NamedTuple):        # a class the loop's module cannot import: handed over as it is
+        a: np.ndarray
+
+    odin = auvtrack.load_vehicle("odin")
+    params = (ControllerParams(odin.model, Gains().arrays, 0.01), (np.ones(3), 2.5, np.arange(3)), Local(np.ones(2)))
+    classes = {}
+    expr = _unowned_expr(params, "P", classes)
+    arrays = sum(isinstance(v, np.ndarray) for v in odin.model) + sum(isinstance(v, np.ndarray) for v in Gains().arrays)
+    assert expr.count("UNOWNED(") == arrays + 2          # every array but the local class's
+    assert expr.endswith("P[2], )") and Local not in classes
+    namespace = {"UNOWNED": auvtrack.core.jit.unowned, **{name: cls for cls, name in classes.items()}}
+    terms = list(_leaves(params, "Q"))
+    # each leaf weighted by its place, so that a field handed to another's place changes the sum
+    body = " + ".join(f"{k + 1} * ({path}).sum()" if isinstance(v, np.ndarray) else f"{k + 1} * ({path})"
+                      for k, (path, v) in enumerate(terms))
+    exec(f"def rebuilt(P):\n    Q = {expr}\n    return {body}\n", namespace)  # noqa: S102
+    expected = sum((k + 1) * float(np.sum(v)) for k, (_, v) in enumerate(terms))
+    assert numba.njit(namespace["rebuilt"])(params) == pytest.approx(expected, rel=1e-13)   # read through Q
+
+
+def _leaves(value, path):
+    # (path, value) of every array and number in nested (named) tuples
+    if isinstance(value, tuple):
+        fields = getattr(type(value), "_fields", None)
+        for k, v in enumerate(value):
+            yield from _leaves(v, f"{path}.{fields[k]}" if fields else f"{path}[{k}]")
+    else:
+        yield path, value
