@@ -43,6 +43,8 @@ kernel, written to these rules:
    whatever the block remembers is in ``x`` and advanced by ``update`` (the loop calls the
    outputs of every block, then every update, once a step). No global state, no Python
    objects, no I/O: a kernel raises only exceptions with fixed messages (a numba restriction).
+   What it returns is new or a view of its arguments, copied by the loop at once; it keeps no
+   view of ``x``, ``u`` or ``params`` (the compiled loop holds those arrays for one call).
 5. **Constants in a named tuple.** ``params`` is a ``typing.NamedTuple`` whose fields are
    numbers (float, int, bool), numeric NumPy arrays, or named tuples of these;
    it is an argument of the loop, so another block built with other numbers of the same types

@@ -36,7 +36,7 @@ import numpy as np
 
 __all__ = ["njit", "inlining_into_loops", "kernel_array", "JIT_ENABLED", "mat_vec", "mat_mat", "spd_inverse",
            "vector_norm", "spectral_norm", "package_digest", "KERNEL_PACKAGES", "cache_root", "kernel_cache_dir",
-           "is_kernel_source", "user_kernel_stamp", "unowned"]
+           "is_kernel_source", "user_kernel_stamp"]
 
 try:
     import numba as _numba
@@ -413,22 +413,35 @@ def _compile_lock(path):
             os.close(fd)                         # closing the descriptor releases its lock
 
 
-# unowned(a): the array ``a`` itself (the same memory, shape and type) without its reference
-# count, for compiled code that uses ``a`` only while something else holds it. numba counts the
-# references to an array with an atomic instruction at each view, argument and tuple that holds
-# it, and cannot prove most of them away in a generated loop, where they cost more than the
-# arithmetic (docs/guide/speed.md); on an unowned array each is a test of a null pointer. The
-# compiled loop (auvtrack.sim.compiled) runs its buffers and its blocks' parameters unowned for
-# the length of one call, which holds them; nothing unowned may outlive what holds it (be
-# returned or stored). In Python, ``a`` itself.
 if JIT_ENABLED:
     from numba.core import cgutils as _cgutils
     from numba.core import types as _types
     from numba.extending import intrinsic as _intrinsic
 
     @_intrinsic
-    def unowned(typingctx, a):
-        """``a`` without its reference count (the comment above)."""
+    def _unowned(typingctx, a):
+        """The array ``a`` itself, without its reference count (compiled code only).
+
+        The same memory, shape, strides and type, with no owner: numba's reference counting,
+        an atomic instruction at each view, argument and tuple that holds an array, becomes a
+        test of a null pointer on it. For the compiled loop of :mod:`auvtrack.sim.compiled`,
+        which holds every array it makes unowned for the whole call.
+
+        Parameters
+        ----------
+        a : array
+            Any numba array.
+
+        Returns
+        -------
+        array
+            ``a``'s view, of ``a``'s type.
+
+        Warnings
+        --------
+        Nothing keeps the memory alive: an unowned array must not outlive what holds ``a``
+        (be returned, stored, or used after ``a``'s last use). Calling it from Python raises.
+        """
         if not isinstance(a, _types.Array):
             return None
 
@@ -439,10 +452,6 @@ if JIT_ENABLED:
             return view._getvalue()
 
         return a(a), codegen
-else:
-    def unowned(a):
-        """``a`` itself: in Python nothing counts references to it."""
-        return a
 
 
 def kernel_array(a):

@@ -1,10 +1,10 @@
 """How a worker process that flies runs (of a campaign, a tuning trial, the benchmark) starts.
 
-A run allocates about 12 MB of arrays and frees them: the compiled loop's record of every
-step and the signals its metrics read. glibc's allocator hands each array of more than
-128 KiB to the kernel as fresh pages (``mmap``) and gives them back when it is freed, so every
-run paid some 3,000 page faults, a fifth of its time. A worker keeps what it frees instead
-(:func:`retain_freed_memory`): the next run's arrays reuse the same pages.
+A run allocates several megabytes of arrays (the compiled loop's record of every step, the
+signals its metrics read) and frees them. glibc's allocator gives large freed blocks back to the
+kernel (it trims the heap, or unmaps a block it mapped on its own), so the next run's arrays
+come on fresh pages, each a page fault. A worker keeps what it frees instead
+(:func:`retain_freed_memory`): the next run's arrays reuse the same pages (docs/guide/speed.md).
 
 Only processes auvtrack starts for flying runs do this (its process pools and its own Dask
 ``LocalCluster``), never the caller's process or the workers of someone else's cluster.
@@ -13,7 +13,7 @@ Only processes auvtrack starts for flying runs do this (its process pools and it
 import ctypes
 import signal
 
-__all__ = ["retain_freed_memory", "start_worker", "retain_freed_memory_plugin", "MMAP_THRESHOLD_BYTES",
+__all__ = ["retain_freed_memory", "worker_initializer", "retain_freed_memory_plugin", "MMAP_THRESHOLD_BYTES",
            "TRIM_THRESHOLD_BYTES"]
 
 #: Arrays up to this size come from the process's heap, not fresh pages (glibc's largest
@@ -41,12 +41,13 @@ def retain_freed_memory():
     except (OSError, AttributeError, TypeError):
         return False
     mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
-    return bool(mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES)) and bool(mallopt(_M_TRIM_THRESHOLD,
-                                                                                  TRIM_THRESHOLD_BYTES))
+    mapped = bool(mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES))
+    trimmed = bool(mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD_BYTES))    # each on its own, whatever the other did
+    return mapped and trimmed
 
 
-def start_worker():
-    """A process pool's initializer: the worker ignores Ctrl-C (the client stops the work
+def worker_initializer():
+    """A process pool's ``initializer``: the worker ignores Ctrl-C (the client stops the work
     between tasks) and keeps freed memory (:func:`retain_freed_memory`).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -22,7 +22,7 @@ from sys import modules as _loaded_modules
 
 import numpy as np
 
-from ..core.jit import JIT_ENABLED, inlining_into_loops, package_digest, unowned
+from ..core.jit import JIT_ENABLED, inlining_into_loops, package_digest
 from .plan import MethodError
 
 __all__ = ["compiled_loop", "missing_kernels"]
@@ -88,15 +88,17 @@ def _generate(plan, y_index):
     ``(N, n)``): one contiguous row a step, where a column of an ``(n, N)`` array would touch a
     cache line (and a page) per value.
 
-    The loop's arrays (its buffers, the arguments, its blocks' parameters) are used
-    :func:`~auvtrack.core.jit.unowned` inside the loop: the call holds them throughout (the
-    buffers are views of ``own``, which the returns read), and numba's atomic reference counts
-    at every view and tuple of them took a third of the paper's loop.
+    Inside the loop its arrays (its buffers, the arguments, its blocks' parameters) are used
+    unowned (``auvtrack.core.jit._unowned``), free of numba's atomic reference counts at every
+    view and tuple of them: the call holds them throughout. The buffers are views of ``own``,
+    which every return reads, so that ``own`` lives until the call ends.
     """
+    from ..core.jit import _unowned  # defined where numba is: the loop's only case
+
     blocks = plan.blocks
     n_sig = plan.n_out + plan.n_ext
     g = {"np": np, "N_OUT": plan.n_out, "N_EXT": plan.n_ext, "N_SIG": n_sig, "NX": plan.nstates,
-         "Y_INDEX": y_index, "UNOWNED": unowned}
+         "Y_INDEX": y_index, "UNOWNED": _unowned}
     gathers, inputs, buffers = [], {}, [("sig", n_sig), ("x", plan.nstates), ("x_next", plan.nstates)]
     for i in plan.order:
         src = plan.sources[i]
@@ -114,11 +116,12 @@ def _generate(plan, y_index):
              f"    own = np.zeros({sum(n for _, n in buffers)})    # every buffer of the loop, held by this call",
              "    work = UNOWNED(own)",
              "    T, X, Y, P_, done, U = UNOWNED(T), UNOWNED(X), UNOWNED(Y), P, UNOWNED(done), UNOWNED(U)"]
-    start = 0
+    start, spans = 0, {}
     for name, n in buffers:
         lines.append(f"    {name} = work[{start}:{start + n}]")
+        spans[name] = (start, start + n)
         start += n
-    x_own = f"own[{n_sig}:{n_sig + plan.nstates}]"
+    x_own = "own[{}:{}]".format(*spans["x"])    # the state, read from own: the returns keep own alive
     lines.append("    x[:] = x_start")
     params_at = len(lines)               # the parameters, unowned, go here (below, once they are known)
     lines += ["    for k in range(k0, k1):",
@@ -180,15 +183,26 @@ def _generate(plan, y_index):
     return "\n".join(lines) + "\n", g, tuple(params), tuple(p_names)
 
 
+def _layout(value):
+    """Where a block's kernel parameters hold arrays: the loop rebuilds them by this layout
+    (:func:`_unowned_expr`), so another block's must have the same to run in it.
+    """
+    if isinstance(value, np.ndarray):
+        return "array"
+    if isinstance(value, tuple):
+        return (type(value), tuple(_layout(v) for v in value))
+    return None
+
+
 def _unowned_expr(value, expr, classes):
     """The source of ``value`` (``expr``: a block's kernel parameters) with every array in it
-    :func:`~auvtrack.core.jit.unowned`: named tuples rebuilt by their classes (named in
+    unowned (``auvtrack.core.jit._unowned``): named tuples rebuilt by their classes (named in
     ``classes``, a dict class -> name), tuples by their items, other values as they are.
     """
     if isinstance(value, np.ndarray):
         return f"UNOWNED({expr})"
     if isinstance(value, tuple) and hasattr(type(value), "_fields"):
-        if _importable(type(value)) is None:     # a class the loop's module cannot import: as it is
+        if not _importable_class(type(value)):  # a class the loop's module cannot import: as it is
             return expr
         name = classes.setdefault(type(value), f"K{len(classes)}")
         fields = ", ".join(_unowned_expr(getattr(value, f), f"{expr}.{f}", classes) for f in value._fields)
@@ -196,6 +210,19 @@ def _unowned_expr(value, expr, classes):
     if isinstance(value, tuple):
         return "(" + "".join(_unowned_expr(v, f"{expr}[{k}]", classes) + ", " for k, v in enumerate(value)) + ")"
     return expr
+
+
+def _importable_class(cls):
+    """Whether ``from cls.__module__ import cls.__qualname__`` gives ``cls`` (a named tuple made
+    by ``namedtuple("Name", ...)`` under another name, or inside a function, does not).
+    """
+    where = _importable(cls)
+    if where is None:
+        return False
+    try:
+        return getattr(importlib.import_module(where[0]), where[1], None) is cls
+    except ImportError:
+        return False
 
 
 def _importable(fn):
@@ -333,6 +360,8 @@ def compiled_loop(sys, plan):
         only the diagram's own blocks, so such a run is not replayed: it stops where the
         compiled loop stopped, ``run.stopped_at`` is that step (else None) and the states and
         outputs from there on are NaN. ``run.param_names`` lists the blocks with parameters.
+        ``run`` raises ``ValueError`` for a block not in the diagram, or parameters laid out
+        otherwise than its block's (another class, a number where it has an array).
 
     Raises
     ------
@@ -376,6 +405,11 @@ def compiled_loop(sys, plan):
                 raise ValueError(f"compiled loop of '{sys.name}': no block {unknown} with parameters; "
                                  f"choose among {list(param_names)}")
             P = tuple(params.get(name, p) for name, p in zip(param_names, kernel_params, strict=True))
+            for name, p, diagram_p in zip(param_names, P, kernel_params, strict=True):
+                if _layout(p) != _layout(diagram_p):
+                    raise ValueError(f"compiled loop of '{sys.name}': the parameters given for block '{name}' "
+                                     f"({type(p).__name__}) are not laid out as its own ({type(diagram_p).__name__}): "
+                                     "build the block as the diagram's (the same kind, other numbers)")
         N = T.size
         # step k's states and outputs are row k of XT and YT (the layout the loop writes fastest);
         # X and Y, shape (n, N), are their transposes: views, not copies

@@ -196,11 +196,11 @@ def test_one_compiled_loop_runs_other_constants_as_their_own_diagram(odin, bluer
 
 
 def test_unowned_is_the_same_array_without_its_reference():
-    from auvtrack.core.jit import unowned
+    from auvtrack.core.jit import _unowned
 
     @numba.njit
     def write_through(a):
-        v = unowned(a)
+        v = _unowned(a)
         v[1, 2] = 7.0
         return v.shape[0], v.shape[1], v.sum()
 
@@ -227,8 +227,8 @@ def test_the_loop_rebuilds_its_parameters_with_every_array_unowned():
     expr = _unowned_expr(params, "P", classes)
     arrays = sum(isinstance(v, np.ndarray) for v in odin.model) + sum(isinstance(v, np.ndarray) for v in Gains().arrays)
     assert expr.count("UNOWNED(") == arrays + 2          # every array but the local class's
-    assert expr.endswith("P[2], )") and Local not in classes
-    namespace = {"UNOWNED": auvtrack.core.jit.unowned, **{name: cls for cls, name in classes.items()}}
+    assert Local not in classes
+    namespace = {"UNOWNED": auvtrack.core.jit._unowned, **{name: cls for cls, name in classes.items()}}
     terms = list(_leaves(params, "Q"))
     # each leaf weighted by its place, so that a field handed to another's place changes the sum
     body = " + ".join(f"{k + 1} * ({path}).sum()" if isinstance(v, np.ndarray) else f"{k + 1} * ({path})"
@@ -246,3 +246,44 @@ def _leaves(value, path):
             yield from _leaves(v, f"{path}.{fields[k]}" if fields else f"{path}[{k}]")
     else:
         yield path, value
+
+
+MisnamedParams = __import__("collections").namedtuple("Gusts", ["gain"])   # importable only as MisnamedParams
+
+
+@auvtrack.core.jit.njit
+def _scaled_output(t, x, u, p):
+    return p.gain * u
+
+
+def test_a_parameter_class_the_loop_cannot_import_runs_as_it_is():
+    # a named tuple whose name is not where its module holds it: the loop hands it over as it is
+    from auvtrack.core.block import kernel_block
+
+    block = kernel_block(_scaled_output, params=MisnamedParams(np.array([2.0, -1.0])), inputs=2, outputs=2, dt=Ts,
+                         name="gusts", direct_feedthrough=True)
+    T = np.arange(0, 0.05, Ts)
+    U = np.vstack([np.sin(T), np.cos(T)])
+    compiled = simulate(block, T, U, method="compiled").outputs
+    np.testing.assert_array_equal(compiled, simulate(block, T, U, method="fused").outputs)
+    np.testing.assert_array_equal(compiled, [[2.0], [-1.0]] * U)
+
+
+def test_the_loop_refuses_parameters_laid_out_otherwise(odin):
+    # other numbers run in the loop (the campaign's use); another layout is refused by name,
+    # where the loop would have failed inside and given a run of NaN
+    from auvtrack.plant.disturbances import paper_sinusoids
+    from auvtrack.sim.compiled import _generate, _output_map, compiled_loop
+    from auvtrack.sim.plan import Plan
+
+    dist = auvtrack.blocks.environment.disturbances.sinusoidal_disturbance(paper_sinusoids(1.0, 1.5, 0.2), dt=Ts)
+    loop = ct.interconnect([dist, auvtrack.thrusters(odin, dt=Ts)], inplist=["thrusters.u"],
+                           outlist=["disturbance.tau_d", "thrusters.tau"])
+    plan = Plan(loop, direct=True)
+    run = compiled_loop(loop, plan)
+    T = np.arange(0, 0.1, Ts)
+    with pytest.raises(ValueError, match="'disturbance'.*not laid out as its own"):
+        run(T, np.zeros(0), np.zeros((8, T.size)), params={"disturbance": (1.0, 2.0)})
+    source = _generate(plan, _output_map(plan)[0])[0]
+    returns = [line for line in source.splitlines() if line.strip().startswith("return")]
+    assert returns and all("own[" in line for line in returns)    # what keeps the buffers alive

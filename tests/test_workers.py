@@ -6,8 +6,6 @@ import sys
 
 import pytest
 
-from auvtrack.experiments.workers import retain_freed_memory
-
 # Allocates and fills a run's worth of arrays (six of 2 MB, alive together, as a run's record and
 # its signals are), frees them, twenty times, and counts the page faults.
 _CHILD = """
@@ -38,7 +36,3 @@ def test_a_worker_reuses_freed_pages():
     pages = 20 * 6 * (2 << 20) // 4096                # every array on fresh pages: 61,440 faults
     assert plain["faults"] > pages // 2, plain        # glibc's default: fresh pages for each array
     assert kept["faults"] < pages // 100, kept        # kept: the same pages again
-
-
-def test_retain_freed_memory_says_whether_it_took():
-    assert isinstance(retain_freed_memory(), bool)

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..campaign.cases import Case
 from ..gain_space import check_point, gains_at
-from ..workers import start_worker
+from ..workers import worker_initializer
 
 __all__ = ["Cost", "TunableCase", "run_metrics", "fly_draws", "Pool", "METRICS"]
 
@@ -227,7 +227,7 @@ class Pool:
     def __enter__(self):
         if self.workers > 1:
             self.pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=multiprocessing.get_context("fork"),
-                                            initializer=start_worker)
+                                            initializer=worker_initializer)
         return self
 
     def __exit__(self, *exc):

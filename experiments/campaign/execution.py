@@ -23,7 +23,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
-from ..workers import retain_freed_memory_plugin, start_worker
+from ..workers import retain_freed_memory_plugin, worker_initializer
 from .cases import case_for, check_cases, fly_runs
 from .spec import CampaignSpec, load_spec, parse_spec
 from .store import ResultStore, batch_runs
@@ -305,7 +305,7 @@ class _ProcessPool(_InProcess):
             process.join(timeout=5)
 
     def _start(self):
-        self.pool = ProcessPoolExecutor(max_workers=self.workers, initializer=start_worker,
+        self.pool = ProcessPoolExecutor(max_workers=self.workers, initializer=worker_initializer,
                                         mp_context=multiprocessing.get_context("fork"))
         warms = [self.pool.submit(_warm, self.spec) for _ in range(self.workers)]
         try:
