@@ -452,6 +452,10 @@ if JIT_ENABLED:
             return view._getvalue()
 
         return a(a), codegen
+else:
+    def _unowned(a):
+        """``a`` itself: without numba, nothing counts references to it."""
+        return a
 
 
 def kernel_array(a):

@@ -22,7 +22,7 @@ from sys import modules as _loaded_modules
 
 import numpy as np
 
-from ..core.jit import JIT_ENABLED, inlining_into_loops, package_digest
+from ..core.jit import JIT_ENABLED, _unowned, inlining_into_loops, package_digest
 from .plan import MethodError
 
 __all__ = ["compiled_loop", "missing_kernels"]
@@ -93,8 +93,6 @@ def _generate(plan, y_index):
     view and tuple of them: the call holds them throughout. The buffers are views of ``own``,
     which every return reads, so that ``own`` lives until the call ends.
     """
-    from ..core.jit import _unowned  # defined where numba is: the loop's only case
-
     blocks = plan.blocks
     n_sig = plan.n_out + plan.n_ext
     g = {"np": np, "N_OUT": plan.n_out, "N_EXT": plan.n_ext, "N_SIG": n_sig, "NX": plan.nstates,
