@@ -387,6 +387,7 @@ def compiled_loop(sys, plan):
         _CACHE[key] = _compile(source, g, sys.name)
     run_steps = _CACHE[key]
     n_y, nx, n_ext = y_index.size, plan.nstates, plan.n_ext
+    layouts = tuple(_layout(p) for p in kernel_params)   # what other constants must match, once
     if not run_steps.signatures:
         # compile (or load from the cache) now, with a run of no steps, so that the time it
         # takes is not counted as the simulation's
@@ -403,8 +404,8 @@ def compiled_loop(sys, plan):
                 raise ValueError(f"compiled loop of '{sys.name}': no block {unknown} with parameters; "
                                  f"choose among {list(param_names)}")
             P = tuple(params.get(name, p) for name, p in zip(param_names, kernel_params, strict=True))
-            for name, p, diagram_p in zip(param_names, P, kernel_params, strict=True):
-                if _layout(p) != _layout(diagram_p):
+            for name, p, diagram_p, layout in zip(param_names, P, kernel_params, layouts, strict=True):
+                if _layout(p) != layout:
                     raise ValueError(f"compiled loop of '{sys.name}': the parameters given for block '{name}' "
                                      f"({type(p).__name__}) are not laid out as its own ({type(diagram_p).__name__}): "
                                      "build the block as the diagram's (the same kind, other numbers)")
