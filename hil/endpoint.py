@@ -97,7 +97,7 @@ from .parameters import ParameterTable
 from .peers import PeerTable
 from .servable import check_servable
 from .setpoints import SetpointError, setpoint_target
-from .telemetry import CONTROLLER_RATES_HZ, DEFAULT_RATES_HZ, MAX_RATE_HZ, Streams, battery_current, build
+from .telemetry import CONTROLLER_RATES_HZ, DEFAULT_RATES_HZ, MAX_RATE_HZ, SUPPORTED, Streams, battery_current, build
 
 __all__ = ["VehicleEndpoint", "DISTURBANCES", "STATE_LIMIT", "START_LIMIT", "MODES"]
 
@@ -266,9 +266,6 @@ class VehicleEndpoint:
         self.charge_used_as = 0.0                       # the battery display's (A s)
         self.version = _version()
         self.log = log or (lambda text: None)
-        # compile (or load) the physics now, not at the first command: a real-time vehicle
-        # must not stall for seconds once a controller starts talking to it
-        self._step(self.x, self.u, 0.0)
         self.mav = new_mavlink(VEHICLE_SYSID, mavlink.MAV_COMP_ID_AUTOPILOT1)
         if signing_key is not None:
             enable_signing(self.mav, signing_key)
@@ -300,6 +297,21 @@ class VehicleEndpoint:
         self._last_pilot_wall = None
         self._mode_wall = -math.inf
         self.physics_steps = 0
+        self._warm()
+
+    def _warm(self):
+        """Compile (or load) what a physics step and a publish pass run, before the endpoint
+        listens: a lockstep link gives up on a first reply that waits seconds for numba, and a
+        real-time vehicle must not stall at its first step. Everything stepped is put back.
+        """
+        kept = (self.x.copy(), self.k, self.psi, self.charge_used_as, self.physics_steps,
+                None if self.nav is None else [s.copy() for s in self.nav.states])
+        self._advance(self.u, -math.inf)
+        for name in SUPPORTED:
+            build(name, self, self.mav)
+        self.x, self.k, self.psi, self.charge_used_as, self.physics_steps, nav_states = kept
+        if self.nav is not None:
+            self.nav.states = nav_states
 
     # -- state ------------------------------------------------------------------------------
 

@@ -405,3 +405,55 @@ def test_a_realtime_command_without_arming_neither_starts_a_session_nor_moves_it
     assert not ep.ep.armed and ep.ep.stats["applied"] == 0 and ep.ep.rejected == {"no_session": 20}
     assert np.all(ep.ep.u == 0) and ep.ep.sessions["started"] == 0
     assert any("arm first" in m.text for m in stranger.of("STATUSTEXT"))
+
+
+# -- ready when it listens ----------------------------------------------------------------------
+
+
+_FIRST_FLIGHT = r"""
+import gc, json, threading, time
+import numpy as np
+from numba.core.dispatcher import Dispatcher
+import auvtrack
+from auvtrack.core.signals import check_finite
+from auvtrack.hil.endpoint import VehicleEndpoint
+from auvtrack.links import MavlinkLink
+from auvtrack.links.frames import pack
+from auvtrack.links.messages import new_mavlink
+
+def overloads():
+    return {f"{d.py_func.__module__}.{d.py_func.__qualname__}": len(d.overloads)
+            for d in gc.get_objects() if isinstance(d, Dispatcher)}
+
+odin, key = auvtrack.load_vehicle("odin"), bytes(range(32))
+lockstep = VehicleEndpoint(odin, 0.01, signing_key=key)
+realtime = VehicleEndpoint(odin, 0.01, mode="realtime", navigation="ins")
+check_finite("link", "u", np.zeros(8))          # the link's own check of its thrust: not the endpoint's
+before = overloads()
+stop = threading.Event()
+thread = threading.Thread(target=lockstep.serve, args=(stop.is_set,), daemon=True)
+thread.start()
+with MavlinkLink(odin, f"udpout:127.0.0.1:{lockstep.port}", 0.01, signing_key=key) as link:
+    state = link.connect()
+    for k in range(3):
+        state = link.step(0.01 * k, np.full(8, 5.0), previous_psi=state[5])
+stop.set()
+thread.join(5)
+station = new_mavlink(250, 190)
+realtime.handle(pack(station, station.heartbeat_encode(6, 8, 0, 0, 4)), ("127.0.0.1", 9))
+for k in range(3):
+    realtime.physics_step(time.monotonic())
+    realtime._publish(time.monotonic() + k)
+after = overloads()
+print(json.dumps(sorted(name for name in after if after[name] != before.get(name, 0))))
+"""
+
+
+@pytest.mark.skipif(not auvtrack.core.jit.JIT_ENABLED, reason="numba's JIT is off: nothing compiles")
+def test_an_endpoint_compiles_nothing_after_it_is_made():
+    # What the first command, physics step and publish pass run is compiled (or loaded) before
+    # the endpoint listens: on a cold cache under load the first step's compile took longer
+    # than a lockstep link waits for its reply (give_up_s, 1.5 s) and the link was lost
+    child = subprocess.run([sys.executable, "-c", _FIRST_FLIGHT], capture_output=True, text=True, timeout=300)
+    assert child.returncode == 0, child.stderr[-2000:]
+    assert child.stdout.splitlines()[-1] == "[]"
