@@ -301,8 +301,9 @@ class VehicleEndpoint:
 
     def _warm(self):
         """Compile (or load) what a physics step and a publish pass run, before the endpoint
-        listens: a lockstep link gives up on a first reply that waits seconds for numba, and a
-        real-time vehicle must not stall at its first step. Everything stepped is put back.
+        serves: a lockstep link gives up on a first reply that waits seconds for numba, and a
+        real-time vehicle must not stall at its first step. The state, the counters and the
+        navigation's states are put back as they were.
         """
         kept = (self.x.copy(), self.k, self.psi, self.charge_used_as, self.physics_steps,
                 None if self.nav is None else [s.copy() for s in self.nav.states])
