@@ -113,7 +113,7 @@ def _generate(plan, y_index):
     lines = ["def run_steps(T, k0, k1, x_start, X, Y, P, done, U):",
              f"    own = np.zeros({sum(n for _, n in buffers)})    # every buffer of the loop, held by this call",
              "    work = UNOWNED(own)",
-             "    T, X, Y, P_, done, U = UNOWNED(T), UNOWNED(X), UNOWNED(Y), P, UNOWNED(done), UNOWNED(U)"]
+             "    T, X, Y, done, U = UNOWNED(T), UNOWNED(X), UNOWNED(Y), UNOWNED(done), UNOWNED(U)"]
     start, spans = 0, {}
     for name, n in buffers:
         lines.append(f"    {name} = work[{start}:{start + n}]")
@@ -175,7 +175,7 @@ def _generate(plan, y_index):
               "    done[0] = k1",
               f"    return k1, {x_own}.copy()"]
     classes = {}                         # the parameters' named-tuple classes, by the names the source gives them
-    lines[params_at:params_at] = [f"    P{j} = {_unowned_expr(value, f'P_[{j}]', classes)}"
+    lines[params_at:params_at] = [f"    P{j} = {_unowned_expr(value, f'P[{j}]', classes)}"
                                   for j, value in enumerate(params)]
     g.update({name: cls for cls, name in classes.items()})
     return "\n".join(lines) + "\n", g, tuple(params), tuple(p_names)
