@@ -15,6 +15,7 @@ from ..experiments.campaign import run as run_campaign
 from ..experiments.campaign.execution import WorkersLost
 from ..experiments.campaign.factors import _TEXT, QUANTITIES
 from ..experiments.campaign.summary import SENSITIVITY_METRICS, SUMMARY_METRICS, sensitivity_metrics, summary_markdown
+from ..experiments.campaign.uptodate import Finished
 from ..experiments.folders import OutputFolder, as_folder
 from .figures import new_figure, save_figure
 from .outputs import write_atomic
@@ -210,7 +211,9 @@ def campaign(spec_path=None, out=None, workers=None, scheduler=None, example=Fal
     previous = signal.signal(signal.SIGINT, on_sigint) if threading.current_thread() is threading.main_thread() \
         else None
     try:
-        table = run_campaign(spec, out, workers=workers, scheduler=scheduler, executor=executor, stop=stop)
+        # the spec's file itself, whose digest campaign.json records: the same command again then
+        # finds the campaign finished from the folder alone (experiments.campaign.uptodate)
+        table = run_campaign(spec_path, out, workers=workers, scheduler=scheduler, executor=executor, stop=stop)
     except KeyboardInterrupt:
         print(f"auvtrack campaign: interrupted; the finished batches are in {out / 'runs'}: run the same "
               "command again to go on from there", file=sys.stderr)
@@ -225,8 +228,7 @@ def campaign(spec_path=None, out=None, workers=None, scheduler=None, example=Fal
     ok = int((table["status"] == "ok").sum())
     flown = table.attrs["runs_flown"]
     if not flown and not table.attrs["series_flown"] and (out / "summary.md").is_file():
-        print(f"auvtrack campaign: {len(table)} runs ({ok} ok), every one there already (checked in {wall:.1f} s): "
-              f"{out / 'summary.md'} and its figures are up to date; remove summary.md to draw them again")
+        print(Finished(out, len(table), ok, wall).report())
         return 0
     folder = OutputFolder(out, "campaign", what="a campaign's results folder")    # run() claimed it
     figures = campaign_figures(spec, table, folder)

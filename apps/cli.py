@@ -290,6 +290,14 @@ _OWN_CONTROLLER = ("or your own: package.module:factory, or the name of an auvtr
 
 
 def _cmd_campaign(args):
+    # as make: a finished campaign whose report is drawn is known from its folder's record alone,
+    # before anything that flies one (python-control, numba, Dask) is imported
+    from ..experiments.campaign.uptodate import finished
+
+    done = finished(args.spec, args.out) if args.spec and args.out and not args.example else None
+    if done is not None and (done.out / "summary.md").is_file():
+        print(done.report())
+        return 0
     from .campaign import campaign
 
     return campaign(args.spec, args.out, workers=args.workers, scheduler=args.scheduler, example=args.example,

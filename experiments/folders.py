@@ -19,7 +19,7 @@ import secrets
 import tempfile
 from pathlib import Path
 
-__all__ = ["OutputFolder", "MANIFEST", "as_folder", "replacing", "write_atomic"]
+__all__ = ["OutputFolder", "MANIFEST", "as_folder", "foreign_entries", "recorded_entries", "replacing", "write_atomic"]
 
 #: The manifest's file name in each output folder (hidden: it is not one of the results).
 MANIFEST = ".auvtrack-output.json"
@@ -75,12 +75,7 @@ class OutputFolder:
             raise ValueError(f"--out {self.root}: cannot write there ({exc.strerror or exc})") from None
 
     def _read_manifest(self):
-        try:
-            data = json.loads((self.root / MANIFEST).read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, ValueError):
-            return {}                       # none, or unreadable: nothing in the folder is known as ours
-        entries = data.get("entries") if isinstance(data, dict) else None
-        return {str(k): str(v) for k, v in entries.items()} if isinstance(entries, dict) else {}
+        return recorded_entries(self.root)
 
     def _save(self):
         write_atomic(self.root / MANIFEST, json.dumps(
@@ -95,10 +90,7 @@ class OutputFolder:
         -------
         list of str
         """
-        if not self.root.is_dir():
-            return []
-        return sorted(p.name for p in self.root.iterdir() if not p.name.startswith(".")
-                      and p.name not in self.entries and not (p.is_dir() and (p / MANIFEST).is_file()))
+        return foreign_entries(self.root, self.entries)
 
     def __truediv__(self, name):
         name = str(name)
@@ -110,6 +102,51 @@ class OutputFolder:
 
     def __repr__(self):
         return f"OutputFolder({str(self.root)!r}, {self.command!r})"
+
+
+def recorded_entries(path):
+    """The entries a folder's manifest records as auvtrack's, ``{name: command}``, read only
+    (none if it has no manifest, or one that does not read).
+
+    Parameters
+    ----------
+    path : str or Path
+        The folder.
+
+    Returns
+    -------
+    dict
+    """
+    try:
+        data = json.loads((Path(path) / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return {}                       # none, or unreadable: nothing in the folder is known as ours
+    entries = data.get("entries") if isinstance(data, dict) else None
+    return {str(k): str(v) for k, v in entries.items()} if isinstance(entries, dict) else {}
+
+
+def foreign_entries(path, entries=None):
+    """The visible entries of a folder that no auvtrack command wrote, sorted: neither recorded
+    in ``entries`` (default: what its manifest records, :func:`recorded_entries`) nor folders
+    with a manifest of their own. Nothing is written.
+
+    Parameters
+    ----------
+    path : str or Path
+        The folder.
+    entries : dict, optional
+        The entries known as auvtrack's.
+
+    Returns
+    -------
+    list of str
+    """
+    root = Path(path)
+    entries = recorded_entries(root) if entries is None else entries
+    if not root.is_dir():
+        return []
+    return sorted(p.name for p in root.iterdir() if not p.name.startswith(".")
+                  and p.name not in entries and not (p.is_dir() and (p / MANIFEST).is_file()))
 
 
 def as_folder(out):

@@ -11,7 +11,6 @@ exception) kills the pool's workers rather than wait for their tasks.
 """
 
 import contextlib
-import importlib.metadata
 import logging
 import multiprocessing
 import os
@@ -27,6 +26,7 @@ from ..workers import retain_freed_memory_plugin, worker_initializer
 from .cases import case_for, check_cases, fly_runs
 from .spec import CampaignSpec, load_spec, parse_spec
 from .store import ResultStore, batch_runs
+from .uptodate import package_version, recorded_finished, source_digest
 
 __all__ = ["run", "EXECUTORS", "rerun", "WorkersLost"]
 
@@ -53,15 +53,28 @@ DASK_CLOSE_TIMEOUT_S = 10
 
 
 def _as_spec(spec):
-    if isinstance(spec, CampaignSpec):
-        return spec
-    if isinstance(spec, dict):
-        return parse_spec(spec)
+    return _as_spec_and_sources(spec)[0]
+
+
+def _as_spec_and_sources(spec):
+    """The spec, and the digests of the sources it was read from (:func:`source_digest`): its
+    canonical text's and, if it was given as TOML text or a file, that text's.
+    """
+    text = None
     if isinstance(spec, (str, Path)) and Path(spec).suffix == ".toml":
-        return load_spec(spec)
-    if isinstance(spec, str):
-        return parse_spec(spec)
-    raise ValueError(f"spec: a CampaignSpec, a dict, TOML text or a .toml path (got {type(spec).__name__})")
+        parsed = load_spec(spec)
+        with contextlib.suppress(OSError, UnicodeDecodeError):
+            text = Path(spec).read_text(encoding="utf-8")
+    elif isinstance(spec, str):
+        parsed, text = parse_spec(spec), spec
+    elif isinstance(spec, dict):
+        parsed = parse_spec(spec)
+    elif isinstance(spec, CampaignSpec):
+        parsed = spec
+    else:
+        raise ValueError(f"spec: a CampaignSpec, a dict, TOML text or a .toml path (got {type(spec).__name__})")
+    sources = {source_digest(parsed.to_toml())} | ({source_digest(text)} if text is not None else set())
+    return parsed, sorted(sources - {None})
 
 
 def _load_cases(spec):
@@ -118,7 +131,10 @@ def run(spec, out=None, workers=None, scheduler=None, executor="dask", progress=
         ``series_flown`` (the time series flown again by this call) and ``series`` (``{run:
         path}`` of the time series kept). A call that finds every batch and series there
         already (a finished campaign run again) flies nothing, starts no pool, builds no case
-        and leaves ``campaign.json`` as it was, as ``make`` leaves a target that is up to date.
+        and leaves ``campaign.json`` as it was, as ``make`` leaves a target that is up to date;
+        only a record that :func:`~auvtrack.experiments.campaign.finished` cannot read
+        as finished (written by another version, before its files' digests, or for another text
+        of the spec) is brought up to date, keeping how the runs were flown.
 
     Raises
     ------
@@ -129,7 +145,7 @@ def run(spec, out=None, workers=None, scheduler=None, executor="dask", progress=
         When pool workers died more than ``POOL_RESTARTS`` times; what was written is kept.
     """
     started = time.perf_counter()
-    spec = _as_spec(spec)
+    spec, sources = _as_spec_and_sources(spec)
     if executor not in EXECUTORS:
         raise ValueError(f"executor: one of {EXECUTORS} (got {executor!r})")
     workers = (os.cpu_count() or 1) if workers is None else int(workers)
@@ -182,20 +198,23 @@ def run(spec, out=None, workers=None, scheduler=None, executor="dask", progress=
                     series[r] = store.write_series(r, record)[1]
     wall = round(time.perf_counter() - started, 3)
     series_flown = sum(r not in previous for r in series)
-    if runs_flown or series_flown or series != previous or not store.manifest():
-        store.write_manifest(_version(), len(done), series=series, wall_s=wall, runs_flown=runs_flown,
-                             executor=executor if todo else None, workers=workers if todo else None,
-                             scheduler=scheduler if todo else None)
+    record = store.manifest()
+    flown = bool(runs_flown or series_flown or series != previous or not record)
+    if flown or not all(recorded_finished(out, source) for source in sources):
+        # what flew now; or, with nothing flown, the record made current (another version, a spec
+        # source not yet recorded) so that the next call finds it finished from the record alone
+        how = dict(wall_s=wall, runs_flown=runs_flown, executor=executor if todo else None,
+                   workers=workers if todo else None, scheduler=scheduler if todo else None) if flown \
+            else {k: record.get(k) for k in ("wall_s", "runs_flown", "executor", "workers", "scheduler")}
+        version = package_version()
+        if record.get("auvtrack_version") == version and isinstance(record.get("spec_sources"), list):
+            sources = sorted(set(sources) | set(record["spec_sources"]))    # (another version may read them otherwise)
+        store.write_manifest(version, len(done), series=series, spec_sources=sources,
+                             series_wanted=sorted(keep) if keep_series else None,
+                             runs_ok=int((table["status"] == "ok").sum()), **how)
     table.attrs.update(wall_s=wall, runs_flown=runs_flown, series_flown=series_flown,
                        series={r: store.series_path(r) for r in series})
     return table
-
-
-def _version():
-    try:
-        return importlib.metadata.version("auvtrack")
-    except importlib.metadata.PackageNotFoundError:
-        return "unknown (not installed)"
 
 
 def _fly_batch(spec, batch):

@@ -35,6 +35,7 @@ from ..folders import OutputFolder, write_atomic
 from .cases import ROW_KEYS
 from .factors import _INTEGER, _TEXT
 from .spec import METRIC_COLUMNS, parse_spec
+from .uptodate import file_digest, spec_digest
 
 __all__ = ["ResultStore", "batch_runs", "rows_digest"]
 
@@ -46,10 +47,6 @@ _BOOL_COLUMNS = {"success"}
 def batch_runs(spec, batch):
     """The runs of batch ``batch``: ``range(batch * spec.batch, ...)``, the last one shorter."""
     return range(batch * spec.batch, min(spec.runs, (batch + 1) * spec.batch))
-
-
-def _digest(spec):
-    return hashlib.sha256(spec.to_toml().encode()).hexdigest()[:16]
 
 
 #: The Parquet metadata keys of a batch file.
@@ -68,14 +65,6 @@ def rows_digest(table):
     h = hashlib.sha256()
     for name, column in zip(table.column_names, table.columns, strict=True):
         h.update(json.dumps([name, str(column.type), [_plain(v) for v in column.to_pylist()]]).encode())
-    return h.hexdigest()
-
-
-def _file_digest(path):
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
     return h.hexdigest()
 
 
@@ -98,8 +87,10 @@ class ResultStore:
         self.out, self.spec = Path(out), spec
         if self.out.exists() and not self.out.is_dir():
             raise ValueError(f"--out {self.out}: exists and is not a folder")
-        self.digest = _digest(spec)
+        self.digest = spec_digest(spec.to_toml())
         self.damaged = []                  # (batch, why) of the files found damaged by done()
+        #: ``{batch: SHA-256}`` of the batch files verified whole (:meth:`done`) or written here.
+        self.batch_files = {}
         held = self.out / "spec.toml"
         if held.exists():
             try:
@@ -142,13 +133,17 @@ class ResultStore:
         """Why batch ``batch``'s file is not this campaign's whole batch (None: it is).
 
         The whole file is read; its spec digest, batch number, runs and the SHA-256 of its rows
-        must match. Raises ``ValueError`` if the file is a batch of another campaign.
+        must match. Raises ``ValueError`` if the file is a batch of another campaign. The
+        SHA-256 of the bytes verified is kept in :attr:`batch_files`.
         """
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
         path = self.path(batch)
+        self.batch_files.pop(batch, None)
         try:
-            table = pq.read_table(path)
+            data = path.read_bytes()
+            table = pq.read_table(pa.BufferReader(data))
         except Exception as exc:  # noqa: BLE001 - any unreadable file is damaged
             return f"unreadable ({type(exc).__name__}: {exc})"
         meta = table.schema.metadata or {}
@@ -164,6 +159,7 @@ class ResultStore:
         if "run" not in table.column_names or sorted(table.column("run").to_pylist()) != \
                 list(batch_runs(self.spec, batch)):
             return "it does not hold the batch's runs"
+        self.batch_files[batch] = hashlib.sha256(data).hexdigest()
         return None
 
     def done(self):
@@ -221,6 +217,7 @@ class ResultStore:
         pq.write_table(table, tmp)
         with open(tmp, "rb+") as f:                 # on disk before the rename makes it count
             os.fsync(f.fileno())
+        self.batch_files[batch] = file_digest(tmp)
         os.replace(tmp, path)
 
     def table(self, batches=None):
@@ -255,7 +252,7 @@ class ResultStore:
         path = self.series_path(run)
         tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
         np.savez_compressed(tmp, t=record.t, **record.signals)
-        digest = _file_digest(tmp)
+        digest = file_digest(tmp)
         os.replace(tmp, path)
         return path, digest
 
@@ -276,15 +273,19 @@ class ResultStore:
         if isinstance(recorded, dict):
             for run, digest in recorded.items():
                 path = self.series_path(int(run)) if str(run).isdigit() else None
-                if path is not None and path.is_file() and _file_digest(path) == digest:
+                if path is not None and path.is_file() and file_digest(path) == digest:
                     kept[int(run)] = digest
         return kept
 
     def write_manifest(self, version, batches_done, series=None, **extra):
-        """``campaign.json``: the package version, the spec's digest, the batches, the series
-        kept (``{run: SHA-256}``) and ``extra``.
+        """``campaign.json``: the package version, the spec's digest, the batches, the SHA-256
+        of each batch file verified or written (:attr:`batch_files`), the series kept (``{run:
+        SHA-256}``) and ``extra`` (what
+        :func:`~auvtrack.experiments.campaign.finished` reads besides: the spec's
+        sources, the series wanted, the runs ``ok``; how the runs were flown).
         """
         data = {"auvtrack_version": version, "spec_digest": self.digest, "runs": self.spec.runs,
                 "batches": self.n_batches, "batches_done": batches_done,
+                "batch_sha256": {str(b): d for b, d in sorted(self.batch_files.items())},
                 "series": {str(r): d for r, d in sorted((series or {}).items())}, **extra}
         write_atomic(self.folder / "campaign.json", json.dumps(data, indent=2) + "\n")
