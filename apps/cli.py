@@ -327,9 +327,7 @@ def _cmd_benchmark(args):
 
 
 def _cmd_serve(args):
-    from ..hil.servable import check_servable
-    from ..hil.serve import serve
-    from ..plant import check_integrable, load_vehicle
+    from ..hil.serve import serve  # it loads the vehicle and refuses what it cannot serve, before it listens
 
     if args.protocol == "ardupilot-json":
         return _serve_ardupilot_json(args)
@@ -339,9 +337,6 @@ def _cmd_serve(args):
         raise ValueError(f"{', '.join(json_only)}: options of --protocol ardupilot-json only; the MAVLink endpoint "
                          "flies still water with no thruster fault (`auvtrack campaign` flies currents and "
                          "faults)")
-    vehicle = load_vehicle(args.vehicle)       # what the endpoint refuses, as it says it; then the whole damping's
-    check_servable(vehicle, args.dt)           # stiffness, which it does not check (its linear diagonal only)
-    check_integrable(vehicle, args.dt)
     return serve(args.vehicle, mode=args.mode, bind=args.bind, port=14560 if args.port is None else args.port,
                  dt=args.dt, eta0=args.eta0, disturbance=args.disturbance,
                  signing_key_file=args.signing_key, publish_hz=args.publish_rate,

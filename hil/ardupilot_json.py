@@ -51,7 +51,6 @@ from ..plant.ardupilot import require_ardupilot
 from ..plant.disturbances import no_disturbance
 from ..plant.propulsion import thrust_wrench
 from ..plant.quaternion import euler_state, quaternion_state, quaternion_state_derivative, quaternion_step
-from ..plant.stiffness import check_integrable
 from ..plant.surface import equivalent_radius
 from .ardupilot_wire import PacketError, parse_servo_packet, sensor_line
 from .servable import MAX_ACCELERATION, check_servable
@@ -143,8 +142,7 @@ class JsonPhysics:
         if frame is not None and frame != self.frame.frame:
             raise ValueError(f"--frame {frame}: vehicle {vehicle.name!r} is set up for ArduSub's "
                              f"{self.frame.frame} frame ([ardupilot] frame in its file)")
-        check_servable(vehicle, MAX_STEP)
-        check_integrable(vehicle, MAX_STEP)          # the whole damping's stiffness at the largest substep
+        check_servable(vehicle, MAX_STEP)            # the whole damping's stiffness too, at the largest substep
         worst = max(abs(v) for v in self.frame.curve.limits)
         if worst / vehicle.M[0, 0] > MAX_ACCELERATION:
             raise ValueError(f"vehicle {vehicle.name!r}: ardupilot.thrust_curve.thrust reaches {worst:g} N, which "

@@ -2,12 +2,15 @@
 
 ``load_vehicle`` checks that a file describes a vehicle; an endpoint also has to carry it on
 the wire and integrate it with explicit RK4 at its ``dt``, for ever, whatever in-range command
-comes. Each check names the field to change.
+comes. Each check names the field to change. :func:`check_servable` is the one definition of
+what an endpoint serves: the MAVLink endpoint, ``auvtrack serve`` and the ArduPilot JSON physics
+all ask it.
 """
 
 import numpy as np
 
 from ..links.messages import N_CONTROLS
+from ..plant.stiffness import check_integrable
 
 __all__ = ["check_servable", "RK4_STABILITY", "MAX_ACCELERATION"]
 
@@ -34,7 +37,9 @@ def check_servable(vehicle, dt, substeps=1):
     ValueError
         More thrusters than ``HIL_ACTUATOR_CONTROLS`` carries; a thrust limit or a net
         buoyancy that would accelerate the vehicle beyond :data:`MAX_ACCELERATION`; a damping
-        time constant that RK4 at ``dt / substeps`` cannot integrate.
+        time constant that RK4 at ``dt / substeps`` cannot integrate; a whole damping (a 6x6
+        linear one's skew part, the quadratic terms at the envelope's speeds) too stiff for RK4
+        at ``dt / substeps`` (:func:`~auvtrack.plant.check_integrable`).
     """
     where = f"vehicle {vehicle.name!r}"
     if vehicle.n_thrusters > N_CONTROLS:
@@ -59,3 +64,4 @@ def check_servable(vehicle, dt, substeps=1):
         raise ValueError(f"{where}: hydrodynamics.linear_damping[{worst}] = {d_lin[worst]:g} gives a "
                          f"damping time constant of {1 / rates[worst]:.3g} s, too short for RK4 steps of {h:g} s "
                          f"(stable up to {RK4_STABILITY / rates[worst]:.3g} s); lower --dt or check the damping")
+    check_integrable(vehicle, h)                        # the whole damping, across the envelope, at the RK4 step

@@ -11,6 +11,7 @@ from ..plant.disturbances import DISTURBANCES
 from .autopilot import Autopilot
 from .endpoint import VehicleEndpoint
 from .flat_earth import DEFAULT_ORIGIN
+from .servable import check_servable
 
 __all__ = ["serve"]
 
@@ -44,6 +45,7 @@ def serve(vehicle, mode="lockstep", bind="127.0.0.1", port=0, dt=0.01, eta0=(0.0
         raise ValueError(f"--disturbance must be one of {sorted(DISTURBANCES)} (got {disturbance!r})")
     key = load_signing_key(signing_key_file) if signing_key_file else None
     v = load_vehicle(vehicle)
+    check_servable(v, dt)            # refused at once, before an autopilot compiles its loop for it
     if model_scale != 1.0 and autopilot is None:
         raise ValueError("--model-scale needs --autopilot CONTROLLER (it is the autopilot's model of the vehicle)")
     pilot = None if autopilot is None else Autopilot(v, dt, autopilot, gains=gains,

@@ -1,7 +1,7 @@
 """Vehicle files that pass are flyable: the whole-matrix physics at load_vehicle, and the stiffness
 RK4 can take at the served step (plant.stiffness.check_integrable), checked against RK4's own
-stability function and against the plant's real RK4 step, and refused by ``auvtrack serve``
-before it listens, naming the field."""
+stability function and against the plant's real RK4 step, and refused by every endpoint at its
+RK4 step (``auvtrack serve`` before it listens), naming the field."""
 
 import dataclasses
 import subprocess
@@ -10,6 +10,8 @@ import sys
 import numpy as np
 import pytest
 
+from auvtrack.hil.endpoint import VehicleEndpoint
+from auvtrack.hil.servable import check_servable
 from auvtrack.plant import check_integrable, load_vehicle, plant_step, vehicle_names
 from auvtrack.plant.stiffness import (
     envelope_speeds,
@@ -129,3 +131,17 @@ def test_serve_refuses_a_vehicle_rk4_cannot_integrate_at_its_dt(tmp_path):
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert "field 'hydrodynamics.quadratic_damping': too stiff for RK4 steps of 0.01 s" in proc.stderr
     assert "Traceback" not in proc.stderr and "listening" not in proc.stdout
+
+
+def test_every_endpoint_refuses_what_its_rk4_step_cannot_integrate(odin):
+    # check_servable is the one definition: a VehicleEndpoint built from Python refuses the
+    # skewed file at the step its RK4 takes, dt / substeps, and serves it in substeps below it
+    v = _skewed(odin)
+    dt = 1.5 * largest_stable_step(np.linalg.eigvals(v.M_inv @ v.D_L))
+    check_integrable(v, dt / 2)
+    with pytest.raises(ValueError, match=rf"field 'hydrodynamics\.linear_damping': too stiff for RK4 steps of "
+                                         rf"{dt:g} s at rest"):
+        VehicleEndpoint(v, dt)
+    with pytest.raises(ValueError, match=r"'hydrodynamics\.quadratic_damping': too stiff for RK4 steps of 0\.01 s"):
+        check_servable(_stiff_quadratic(odin), 0.01)
+    VehicleEndpoint(v, dt, substeps=2).close()
