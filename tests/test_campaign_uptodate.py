@@ -191,3 +191,11 @@ def test_a_campaign_run_from_python_is_known_by_its_own_spec_toml(tmp_path):
     bare = tmp_path / "bare"
     run_campaign(TINY, bare, workers=1, progress=False, keep_series=False, log=lambda s: None)
     assert finished(bare / "spec.toml", bare) is None
+
+
+def test_a_resume_without_series_leaves_the_record_as_it_was(tmp_path):
+    out = tmp_path / "out"
+    run_campaign(TINY, out, workers=1, progress=False, keep_series=False, log=lambda s: None)
+    before = _files(out)
+    again = run_campaign(TINY, out, workers=1, progress=False, keep_series=False, log=lambda s: None)
+    assert again.attrs["runs_flown"] == 0 and _files(out) == before

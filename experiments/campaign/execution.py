@@ -200,9 +200,10 @@ def run(spec, out=None, workers=None, scheduler=None, executor="dask", progress=
     series_flown = sum(r not in previous for r in series)
     record = store.manifest()
     flown = bool(runs_flown or series_flown or series != previous or not record)
-    if flown or not all(recorded_finished(out, source) for source in sources):
+    if flown or (keep_series and not all(recorded_finished(out, source) for source in sources)):
         # what flew now; or, with nothing flown, the record made current (another version, a spec
         # source not yet recorded) so that the next call finds it finished from the record alone
+        # (without its series kept, a campaign is not finished for the command, which keeps them)
         how = dict(wall_s=wall, runs_flown=runs_flown, executor=executor if todo else None,
                    workers=workers if todo else None, scheduler=scheduler if todo else None) if flown \
             else {k: record.get(k) for k in ("wall_s", "runs_flown", "executor", "workers", "scheduler")}
