@@ -88,12 +88,28 @@ def _layer(module):
 LAZY_IMPORTERS = {"auvtrack.apps.cli", "auvtrack.testing.plugin"}
 
 
+#: The tables of a package that imports its names when first used (PEP 562): ``{name: module}``,
+#: each module relative to the package (``"runs"``, ``".plant"``).
+LAZY_TABLES = ("_EXPORTS", "_LAYERS")
+
+
+def _lazy_targets(name, tree):
+    """The modules a package's lazy tables name (:data:`LAZY_TABLES`): its imports, made when
+    first used, counted as the imports they are."""
+    found = set()
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id in LAZY_TABLES for t in node.targets):
+            table = eval(compile(ast.Expression(node.value), "<table>", "eval"), {"dict": dict})  # noqa: S307 (our source)
+            found.update(f"{name}.{module.lstrip('.')}" for module in table.values())
+    return found
+
+
 def _imports():
     mods = _modules()
     edges, nested = {}, []
     for name, (path, tree) in mods.items():
         is_package = path.name == "__init__.py"
-        targets = set()
+        targets = {t for t in _lazy_targets(name, tree) if t in mods} if is_package else set()
         for node in ast.walk(tree):
             if isinstance(node, (ast.Import, ast.ImportFrom)):
                 found = [t for t in _resolve(name, node, is_package) if t in mods]
@@ -102,6 +118,14 @@ def _imports():
                     nested.append(f"{path.relative_to(ROOT)}:{node.lineno}")
         edges[name] = targets - {name}
     return mods, edges, nested
+
+
+def test_the_lazy_packages_tables_are_read_as_imports():
+    _, edges, _ = _imports()
+    assert {"auvtrack.experiments.runs", "auvtrack.experiments.folders"} <= edges["auvtrack.experiments"]
+    assert {"auvtrack.experiments.campaign.execution", "auvtrack.experiments.campaign.uptodate"} \
+        <= edges["auvtrack.experiments.campaign"]
+    assert {"auvtrack.plant", "auvtrack.hil", "auvtrack.experiments.campaign"} <= edges["auvtrack"]
 
 
 def test_no_import_goes_up_a_layer():
