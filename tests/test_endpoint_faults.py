@@ -74,9 +74,11 @@ def test_a_pitch_over_command_for_60_s_and_a_summary_on_sigterm():
     assert summary["resets"] == 0 and summary["rejected"] == 0
 
 
-def test_a_diverging_vehicle_is_reset_and_the_endpoint_lives_on(tmp_path, endpoint):
-    # quadratic damping of 1e9 passes the start-up checks (they cannot bound a velocity-dependent
-    # term) and blows up explicit RK4 as soon as the vehicle moves
+def test_a_diverging_vehicle_is_reset_and_the_endpoint_lives_on(tmp_path, endpoint, monkeypatch):
+    # quadratic damping of 1e9 blows up explicit RK4 as soon as the vehicle moves. Every endpoint
+    # refuses such a file at start-up (check_servable's stiffness check, tests/test_vehicle_flyable.py);
+    # that check is switched off here, so that the net under it, the reset, is what is tested
+    monkeypatch.setattr("auvtrack.hil.servable.check_integrable", lambda vehicle, dt: None)
     path = _variant(tmp_path, "stiff", lambda t: re.sub(r"quadratic_damping = \{ value = \[93\.0",
                                                          "quadratic_damping = { value = [1e9", t))
     ep = endpoint(vehicle=path)
