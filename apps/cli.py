@@ -340,7 +340,8 @@ def _cmd_serve(args):
                  command_timeout=args.command_timeout, session_timeout=args.session_timeout, outs=args.out,
                  origin=args.origin, surface=args.surface, autopilot=args.autopilot,
                  gains=_autopilot_gains(args), navigation=args.navigation, seabed=args.seabed,
-                 model_scale=args.model_scale, mode_numbers=args.mode_numbers, out=sys.stdout, err=sys.stderr)
+                 model_scale=args.model_scale, mode_numbers=args.mode_numbers, firmware=args.firmware,
+                 out=sys.stdout, err=sys.stderr)
 
 
 def _serve_ardupilot_json(args):
@@ -353,7 +354,7 @@ def _serve_ardupilot_json(args):
                     "--gains": args.gains is not None, "--navigation": args.navigation is not None,
                     "--signing-key": args.signing_key is not None, "--out": bool(args.out),
                     "--publish-rate": args.publish_rate is not None, "--model-scale": args.model_scale != 1.0,
-                    "--mode-numbers": args.mode_numbers != "px4"}
+                    "--mode-numbers": args.mode_numbers != "px4", "--firmware": args.firmware != "px4"}
     given = [name for name, set_ in mavlink_only.items() if set_]
     if given:
         raise ValueError(f"{', '.join(given)}: MAVLink endpoint options; with --protocol ardupilot-json ArduSub is "
@@ -597,6 +598,10 @@ def build_parser():
                    help="how DO_SET_MODE 3 and 4 without a sub mode are read: px4, its POSCTL and AUTO "
                         "(refused, said why; MAVSDK, QGroundControl); ardusub, its AUTO and GUIDED (MAVProxy's "
                         "mode command)")
+    p.add_argument("--firmware", choices=("px4", "ardusub"), default="px4",
+                   help="what the vehicle presents itself as: px4, auvtrack's endpoint (PX4's mode layout, "
+                        "HIL_ACTUATOR_CONTROLS); ardusub, ArduSub (its HEARTBEAT, modes, parameters, "
+                        "RC_CHANNELS_OVERRIDE mixed by the vehicle's [ardupilot] frame; only ArduSub's messages)")
     p.set_defaults(func=_cmd_serve)
 
     p = command("sitl", help="a scenario's controller here, the vehicle behind MAVLink (lockstep or real time)")

@@ -70,6 +70,12 @@ class Commander:
         A failsafe after this long without the mode's input (s).
     origin : callable
         ``origin()`` -> the NED origin ``(lat, lon, alt)`` now.
+    rc : RcInput, optional
+        ArduSub's RC input (:mod:`auvtrack.hil.rc_input`): MANUAL's thrust is its channels
+        mixed as ArduSub mixes them (in lockstep too, one step per override frame), each held
+        until ``RC_OVERRIDE_TIME``; None: the pilot's ``MANUAL_CONTROL`` wrench.
+    start_mode : str
+        The mode every session starts in.
 
     Attributes
     ----------
@@ -83,10 +89,12 @@ class Commander:
         The thrust being applied (N).
     """
 
-    def __init__(self, body, autopilot, missions, outbox, n_thrusters, realtime, command_timeout, origin):
+    def __init__(self, body, autopilot, missions, outbox, n_thrusters, realtime, command_timeout, origin, rc=None,
+                 start_mode=START_MODE):
         self.body, self.autopilot, self.missions, self.outbox = body, autopilot, missions, outbox
         self.realtime, self.command_timeout, self._origin = realtime, command_timeout, origin
-        self.mode, self.failsafe, self.setpoint = START_MODE, None, None
+        self.rc, self.start_mode = rc, start_mode
+        self.mode, self.failsafe, self.setpoint = start_mode, None, None
         self.u = np.zeros(n_thrusters)
         self._armed_wall = self._mode_wall = -math.inf
         self._retarget = False                          # the autopilot's target changes at the next step
@@ -100,7 +108,7 @@ class Commander:
             return NEEDS_AUTOPILOT.format(what=f"{mode} needs")
         if mode == "AUTO" and not len(self.missions):
             return "AUTO needs a mission: upload one first"
-        if mode == "MANUAL" and not self.realtime:
+        if mode == "MANUAL" and not self.realtime and self.rc is None:
             return "MANUAL needs a real-time vehicle (--mode realtime)"
         return None
 
@@ -139,6 +147,8 @@ class Commander:
         self.command_u, self.pilot_u = np.zeros_like(self.u), np.zeros_like(self.u)
         self.pilot_wrench = np.zeros(6)
         self._last_command_wall = self._last_pilot_wall = None
+        if self.rc is not None:
+            self.rc.release()
         self._forget_setpoint()
         self._set_failsafe(None)
 
@@ -215,7 +225,11 @@ class Commander:
         return self._held_input(self._last_command_wall, self.command_u, "command", now)
 
     def _manual_thrust(self, now):
-        """MANUAL: the pilot's wrench, allocated. Returns ``(u, failsafe)``."""
+        """MANUAL: the pilot's wrench, allocated (or ArduSub's RC input mixed, held until its
+        timeout: no failsafe). Returns ``(u, failsafe)``.
+        """
+        if self.rc is not None:
+            return self.rc.thrust(now, True), None
         return self._held_input(self._last_pilot_wall, self.pilot_u, "pilot input", now)
 
     def _autopilot_mode_thrust(self, now):

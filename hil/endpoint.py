@@ -52,7 +52,6 @@ import math
 import select
 import socket
 import time
-from importlib import metadata
 
 import numpy as np
 
@@ -66,16 +65,17 @@ from ..links.messages import (
     thrust_scale,
 )
 from ..plant.disturbances import DISTURBANCES, paper_disturbance
-from . import ground, lockstep, mission_service
+from . import ardusub, ground, lockstep, mission_service
 from .commander import Commander
+from .firmware import NOT_ARDUSUB, Firmware
 from .flat_earth import DEFAULT_ORIGIN
 from .mission_store import MissionStore
-from .modes import AUTOPILOT_MODES, MODE_NUMBERINGS, PilotMap, heartbeat_modes
+from .modes import AUTOPILOT_MODES, MODE_NUMBERINGS, PilotMap
 from .navigation import NAVIGATIONS
 from .outbox import Outbox
 from .parameters import ParameterTable
 from .peers import PeerTable
-from .servable import check_servable
+from .servable import check_servable, package_version, positive_finite
 from .sessions import GCS_FAILSAFE_DISARM, GCS_FAILSAFE_HOLD, GCS_FAILSAFE_WARN, SessionKeeper
 from .simulated_vehicle import START_LIMIT, STATE_LIMIT, SimulatedVehicle
 from .telemetry import DEFAULT_RATES_HZ, MAX_RATE_HZ, SUPPORTED, Streams, build
@@ -87,13 +87,6 @@ __all__ = ["VehicleEndpoint", "DISTURBANCES", "STATE_LIMIT", "START_LIMIT", "MOD
 MODES = ("lockstep", "realtime")
 _NAN_COV = [float("nan")] + [0.0] * 20
 _PUBLISH_TICK = 0.5 / MAX_RATE_HZ    # s between two publish passes while the vehicle's time stands still
-
-
-def _positive_finite(name, value):
-    value = float(value)
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a finite number > 0 (got {value!r})")
-    return value
 
 
 class VehicleEndpoint:
@@ -152,6 +145,9 @@ class VehicleEndpoint:
         How a DO_SET_MODE main mode that PX4 and ArduSub read differently (3, 4 without a sub
         mode) is read (:data:`~auvtrack.hil.modes.MODE_NUMBERINGS`): as PX4's (refused, said
         why) or as ArduSub's (AUTO, EXTERNAL), for MAVProxy.
+    firmware : {"px4", "ardusub"}, optional
+        What the vehicle presents itself as (:mod:`auvtrack.hil.firmware`): today's endpoint,
+        or ArduSub (its HEARTBEAT, modes, parameters, RC pilot input; only its messages).
 
     Raises
     ------
@@ -164,17 +160,18 @@ class VehicleEndpoint:
                  disturbance=paper_disturbance, substeps=1, signing_key=None, controller_sysid=CONTROLLER_SYSID,
                  publish_hz=None, command_timeout=0.5, session_timeout=5.0, log=None, out=(),
                  origin=DEFAULT_ORIGIN, surface=True, autopilot=None, navigation="truth", navigation_seed=0,
-                 seabed=100.0, mode_numbers="px4"):
+                 seabed=100.0, mode_numbers="px4", firmware="px4"):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES} (got {mode!r})")
-        self.dt = _positive_finite("dt", dt)
-        self.publish_hz = _positive_finite("publish_hz", 1.0 / self.dt if publish_hz is None else publish_hz)
-        command_timeout = _positive_finite("command_timeout", command_timeout)
-        session_timeout = _positive_finite("session_timeout", session_timeout)
+        self.dt = positive_finite("dt", dt)
+        self.publish_hz = positive_finite("publish_hz", 1.0 / self.dt if publish_hz is None else publish_hz)
+        command_timeout = positive_finite("command_timeout", command_timeout)
+        session_timeout = positive_finite("session_timeout", session_timeout)
         self.substeps = int(substeps)
         if self.substeps < 1:
             raise ValueError(f"substeps must be >= 1 (got {substeps!r})")
         check_servable(vehicle, self.dt, self.substeps)
+        self.firmware = Firmware(firmware, vehicle, self.dt, mode)
         self.vehicle, self.mode = vehicle, mode
         if navigation not in NAVIGATIONS:
             raise ValueError(f"navigation must be one of {NAVIGATIONS} (got {navigation!r})")
@@ -182,7 +179,7 @@ class VehicleEndpoint:
         self.body = SimulatedVehicle(vehicle, self.dt, x12, self.substeps, disturbance, surface, navigation,
                                      navigation_seed)
         self.origin = tuple(float(v) for v in origin)
-        self.seabed = _positive_finite("seabed", seabed)
+        self.seabed = positive_finite("seabed", seabed)
         if mode_numbers not in MODE_NUMBERINGS:
             raise ValueError(f"mode_numbers must be one of {MODE_NUMBERINGS} (got {mode_numbers!r})")
         self.mode_numbers = mode_numbers
@@ -198,7 +195,7 @@ class VehicleEndpoint:
         self.navigation = navigation
         self.missions = MissionStore(self.body.x0[:3], lambda: self.commander.mission_changed(),
                                      lambda text: self.log(text))
-        self.version = _version()
+        self.version = package_version()
         self.log = log or (lambda text: None)
         self.mav = new_mavlink(VEHICLE_SYSID, mavlink.MAV_COMP_ID_AUTOPILOT1)
         if signing_key is not None:
@@ -207,18 +204,20 @@ class VehicleEndpoint:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(bind)
         self.port = self.sock.getsockname()[1]
-        self.default_rates_hz = dict(DEFAULT_RATES_HZ)
+        self.default_rates_hz = {k: v for k, v in {**DEFAULT_RATES_HZ, **self.firmware.rates_hz}.items() if v > 0}
         self.peers = PeerTable(lambda addr: Streams(self.default_rates_hz), timeout=max(10.0, 2 * session_timeout),
                                pinned=[(h, int(p)) for h, p in out])
         self.outbox = Outbox(self.mav, self.sock, self.peers, lambda name: build(name, self, self.mav), self.log)
         self.errors = self.outbox.errors                # where -> internal errors caught (the vehicle went on)
         self.commander = Commander(self.body, autopilot, self.missions, self.outbox, vehicle.n_thrusters,
-                                   mode == "realtime", command_timeout, lambda: self.origin)
+                                   mode == "realtime", command_timeout, lambda: self.origin, self.firmware.rc,
+                                   self.firmware.start_mode)
         self.keeper = SessionKeeper(self.commander, self.missions, self.outbox, self.body, session_timeout,
                                     lambda: autopilot is not None and self.commander.mode in AUTOPILOT_MODES,
                                     self._session_starts)
         self.sessions = self.keeper.counts              # sessions started, ended (by why), resets
-        self.params = ParameterTable(ground.parameters(self))
+        self.keeper.gcs_failsafe = self.firmware.gcs_failsafe or self.keeper.gcs_failsafe
+        self.params = ParameterTable(ground.parameters(self) + self.firmware.parameters())
         self.keeper.keep_start_values(self.params)
         #: every datagram received, and what became of it (:meth:`handle`'s answers)
         self.stats = dict.fromkeys(("received", "applied", "repeated", "rejected", "hello", "armed", "disarmed",
@@ -325,10 +324,9 @@ class VehicleEndpoint:
         if now - self._last_heartbeat < 1.0:
             return
         self._last_heartbeat = now
-        base, custom = heartbeat_modes(self.flight_mode, self.armed)
         status = (mavlink.MAV_STATE_CRITICAL if self.failsafe or self.keeper.gcs_lost
                   else mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY)
-        hb = self.mav.heartbeat_encode(mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_AUTOPILOT_GENERIC, base, custom, status)
+        hb = self.mav.heartbeat_encode(*self.firmware.heartbeat(self.flight_mode, self.armed), status)
         for p in self.peers:
             self.outbox.send(hb, p)
 
@@ -378,12 +376,15 @@ class VehicleEndpoint:
         peer = (addr, msg.get_srcSystem(), msg.get_srcComponent())
         self.keeper.heard(peer, now)
         kind = msg.get_type()
+        if not self.firmware.accepts(kind):
+            return self.reject(NOT_ARDUSUB)       # (an ArduSub vehicle takes none of auvtrack's own)
         if kind == "HEARTBEAT":
-            self.odometry(addr)           # a hello: here is the current state
+            if self.firmware.hello:
+                self.outbox.send_named(self.firmware.hello, addr)      # a hello: here is the current state
             return "hello"
         if kind == "HIL_ACTUATOR_CONTROLS":
             return lockstep.actuator_controls(self, msg, peer, now)
-        handler = ground.HANDLERS.get(kind)
+        handler = (ardusub.HANDLERS if self.firmware.rc else {}).get(kind) or ground.HANDLERS.get(kind)
         if handler is None:
             return self.reject("type")
         return handler(self, msg, peer, now)
@@ -469,9 +470,3 @@ class VehicleEndpoint:
         """Close the endpoint's UDP socket."""
         self.sock.close()
 
-
-def _version():
-    try:
-        return metadata.version("auvtrack")
-    except metadata.PackageNotFoundError:
-        return "0.0.0"

@@ -57,11 +57,11 @@ from ..links.messages import mavlink
 from . import mission_service
 from .addressing import for_vehicle
 from .commander import NEEDS_AUTOPILOT
-from .modes import ModeRequestError, mode_from_request
+from .modes import ModeRequestError
 from .parameters import Parameter
 from .telemetry import DATA_STREAM_GROUPS, DEFAULT_RATES_HZ, MAX_RATE_HZ, message_name
 
-__all__ = ["HANDLERS", "parameters", "RC_NEUTRAL"]
+__all__ = ["HANDLERS", "parameters", "input_state", "RC_NEUTRAL"]
 
 _CMD = mavlink
 #: RC_CHANNELS_OVERRIDE's neutral pulse (us); 1100..1900 is full range, ArduSub's channel map.
@@ -94,7 +94,8 @@ def _command(ep, msg, peer, now):
             return ep.reject("not_session_peer")
         ep.outbox.ack(addr, cmd, _CMD.MAV_RESULT_ACCEPTED)
         if p[0] == 1.0:
-            ep.outbox.send_named("ODOMETRY", addr)            # the session's first state, for the link
+            if ep.firmware.hello:
+                ep.outbox.send_named(ep.firmware.hello, addr)    # the session's first state, for the link
             return "armed"
         return "disarmed"
     if cmd == _CMD.MAV_CMD_DO_SET_MODE:
@@ -169,7 +170,7 @@ def _set_mode(ep, peer, base_mode, custom_mode, sub_mode, now):
         ep.outbox.tell(addr, ep.keeper.busy_text(), now)
         return _CMD.MAV_RESULT_DENIED
     try:
-        mode = mode_from_request(base_mode, custom_mode, sub_mode, ep.mode_numbers)
+        mode = ep.firmware.mode_from_request(base_mode, custom_mode, sub_mode, ep.mode_numbers)
     except ModeRequestError as exc:
         ep.outbox.tell(addr, str(exc), now, mavlink.MAV_SEVERITY_WARNING)
         return _CMD.MAV_RESULT_DENIED
@@ -192,7 +193,7 @@ def _set_mode_message(ep, msg, peer, now):
     return "acked"
 
 
-def _input_state(ep):
+def input_state(ep):
     """The state a warning about ignored input is told once in: the session, armed, the mode."""
     return ep.sessions["started"], ep.armed, ep.flight_mode
 
@@ -202,14 +203,14 @@ def _pilot_input(ep, wrench, peer, now):
     (all six axes) and ALT_HOLD (surge, sway, yaw).
     """
     if not ep.keeper.armed:
-        ep.outbox.tell_once(peer[0], "pilot input ignored: not armed; arm first", _input_state(ep))
+        ep.outbox.tell_once(peer[0], "pilot input ignored: not armed; arm first", input_state(ep))
         return ep.reject("no_session")
     if not ep.keeper.is_peer(peer):
         ep.outbox.tell(peer[0], ep.keeper.busy_text(), now)
         return ep.reject("not_session_peer")
     if ep.flight_mode not in ("MANUAL", "ALT_HOLD"):
         ep.outbox.tell_once(peer[0], f"pilot input ignored: mode {ep.flight_mode}, not MANUAL or ALT_HOLD",
-                            _input_state(ep))
+                            input_state(ep))
         return ep.reject("not_manual")
     ep.commander.pilot(wrench, ep.pilot.thrust(wrench), now)
     return "piloted"

@@ -3,7 +3,8 @@
 ``PARAM_REQUEST_LIST`` is answered with one ``PARAM_VALUE`` per parameter (with the count and
 its index), ``PARAM_REQUEST_READ`` (by name or index) with one, ``PARAM_SET`` of a writable
 parameter with the new value; a set of a read-only parameter, of an unknown name or of a value
-out of range draws ``PARAM_ERROR`` and changes nothing. Who may set which parameter when is the
+out of range (or not one of the values it takes, ``valid``) draws ``PARAM_ERROR`` and changes
+nothing. Who may set which parameter when is the
 endpoint's to say (:mod:`auvtrack.hil.ground`); a parameter marked ``session_only`` (one that
 changes the physics) is set by the session's peer alone. Every value travels as a float
 (``MAV_PARAM_TYPE_REAL32``; the vehicle announces ``MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT``).
@@ -21,7 +22,8 @@ __all__ = ["Parameter", "ParameterTable"]
 @dataclass(frozen=True)
 class Parameter:
     """One parameter: its name (at most 16 characters), how to read it and, if writable, how
-    to set it, within what range, and whether only the session's peer may.
+    to set it, within what range (and, with ``valid``, which values in it it takes), and
+    whether only the session's peer may.
     """
 
     name: str
@@ -31,6 +33,7 @@ class Parameter:
     high: float = math.inf
     doc: str = ""
     session_only: bool = False
+    valid: Callable[[float], bool] | None = None
 
 
 class ParameterTable:
@@ -78,7 +81,7 @@ class ParameterTable:
         p = self.parameters[i]
         if p.set is None:
             return i, mavlink.MAV_PARAM_ERROR_READ_ONLY
-        if not (math.isfinite(value) and p.low <= value <= p.high):
+        if not (math.isfinite(value) and p.low <= value <= p.high) or p.valid is not None and not p.valid(value):
             return i, mavlink.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
         p.set(float(value))
         return i, None

@@ -5,11 +5,14 @@ the wire and integrate it with explicit RK4 at its ``dt``, for ever, whatever in
 comes. Each check names the field to change.
 """
 
+import math
+from importlib import metadata
+
 import numpy as np
 
 from ..links.messages import N_CONTROLS
 
-__all__ = ["check_servable", "RK4_STABILITY", "MAX_ACCELERATION"]
+__all__ = ["check_servable", "positive_finite", "package_version", "RK4_STABILITY", "MAX_ACCELERATION"]
 
 #: Classic RK4 is stable for real negative ``lambda h`` down to about -2.785.
 RK4_STABILITY = 2.785
@@ -59,3 +62,19 @@ def check_servable(vehicle, dt, substeps=1):
         raise ValueError(f"{where}: hydrodynamics.linear_damping[{worst}] = {d_lin[worst]:g} gives a "
                          f"damping time constant of {1 / rates[worst]:.3g} s, too short for RK4 steps of {h:g} s "
                          f"(stable up to {RK4_STABILITY / rates[worst]:.3g} s); lower --dt or check the damping")
+
+
+def positive_finite(name, value):
+    """``value`` as a float, or a ``ValueError`` naming ``name`` unless it is finite and > 0."""
+    value = float(value)
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a finite number > 0 (got {value!r})")
+    return value
+
+
+def package_version():
+    """The installed version of auvtrack ("0.0.0" when it runs from a tree not installed)."""
+    try:
+        return metadata.version("auvtrack")
+    except metadata.PackageNotFoundError:
+        return "0.0.0"

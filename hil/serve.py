@@ -18,7 +18,7 @@ __all__ = ["serve"]
 def serve(vehicle, mode="lockstep", bind="127.0.0.1", port=0, dt=0.01, eta0=(0.0,) * 6, disturbance="none",
           signing_key_file=None, publish_hz=None, command_timeout=0.5, session_timeout=5.0, outs=(),
           origin=DEFAULT_ORIGIN, surface=True, autopilot=None, gains=None, navigation=None, seabed=100.0,
-          model_scale=1.0, mode_numbers="px4", out=sys.stdout, err=sys.stderr):
+          model_scale=1.0, mode_numbers="px4", firmware="px4", out=sys.stdout, err=sys.stderr):
     """Run an endpoint in this process.
 
     ``autopilot`` names the controller of the onboard autopilot (a key of
@@ -29,7 +29,8 @@ def serve(vehicle, mode="lockstep", bind="127.0.0.1", port=0, dt=0.01, eta0=(0.0
     ``"truth"`` without), ``seabed`` the flat seabed's depth (m), ``model_scale`` the factor of the
     autopilot's model of the vehicle (:meth:`~auvtrack.plant.Vehicle.scaled`; the scenarios'
     ``model_factor``, 0.8 for the paper's; 1: the exact model), ``mode_numbers`` how ambiguous
-    mode numbers are read (:data:`~auvtrack.hil.modes.MODE_NUMBERINGS`). The other arguments are
+    mode numbers are read (:data:`~auvtrack.hil.modes.MODE_NUMBERINGS`), ``firmware`` what the vehicle
+    presents itself as (:mod:`auvtrack.hil.firmware`). The other arguments are
     :class:`~auvtrack.hil.endpoint.VehicleEndpoint`'s.
 
     Prints ``listening on HOST:PORT`` first (``port=0`` picks a free port), session events to
@@ -59,7 +60,7 @@ def serve(vehicle, mode="lockstep", bind="127.0.0.1", port=0, dt=0.01, eta0=(0.0
                              disturbance=DISTURBANCES[disturbance], signing_key=key, publish_hz=publish_hz,
                              command_timeout=command_timeout, session_timeout=session_timeout, log=log, out=outs,
                              origin=origin, surface=surface, autopilot=pilot, navigation=navigation,
-                             seabed=seabed, mode_numbers=mode_numbers)
+                             seabed=seabed, mode_numbers=mode_numbers, firmware=firmware)
     except ValueError as exc:
         if str(exc).startswith("eta0"):
             raise ValueError(f"--{exc}") from None          # the option's name, as the user typed it
@@ -73,7 +74,7 @@ def serve(vehicle, mode="lockstep", bind="127.0.0.1", port=0, dt=0.01, eta0=(0.0
     streams = "".join(f", streaming to udp:{h}:{p}" for h, p in outs)
     if pilot is not None:
         streams += f", autopilot {autopilot}" + (f" on a model x{model_scale:g}" if model_scale != 1.0 else "")
-    streams += f", navigation {navigation}"
+    streams += f", navigation {navigation}" + (f", firmware {firmware}" if firmware != "px4" else "")
     print(f"listening on {bind}:{ep.port} ({mode}, dt = {dt} s, vehicle {vehicle}"
           f"{', signed' if key else ''}{streams})", file=out, flush=True)
     try:

@@ -47,7 +47,6 @@ next frame clears it.
 from dataclasses import dataclass
 
 from ..links.messages import mavlink
-from .commander import START_MODE
 from .planning import PlanHold, mission_summary
 
 __all__ = ["Session", "SessionKeeper", "GCS_FAILSAFE_WARN", "GCS_FAILSAFE_DISARM", "GCS_FAILSAFE_HOLD"]
@@ -178,7 +177,8 @@ class SessionKeeper:
         return None
 
     def start_settings(self, peer):
-        """Put the vehicle in the state a session of ``peer`` starts from: mode EXTERNAL and the
+        """Put the vehicle in the state a session of ``peer`` starts from: the start mode
+        (EXTERNAL; MANUAL under ``--firmware ardusub``) and the
         start-up value of every writable parameter, except those ``peer`` itself set; no pilot
         input, no held command, no failsafe.
         """
@@ -187,7 +187,7 @@ class SessionKeeper:
                 p.set(self._start_values[p.name])
                 self.outbox.log(f"parameter {p.name} = {self._start_values[p.name]:g} (its start-up value)")
         if self._set_by.get("MODE") != peer:
-            self.commander.set_mode(START_MODE)
+            self.commander.set_mode(self.commander.start_mode)
         self._set_by = {k: v for k, v in self._set_by.items() if v == peer}
         self.commander.forget_inputs()
 

@@ -102,7 +102,7 @@ def saturate(value, kind, unknown=0):
 
 
 def _ms(t):
-    return int(t * 1e3) & 0xFFFFFFFF
+    return (int(round(t * 1e6)) // 1000) & 0xFFFFFFFF        # (whole us first: k dt is k dt ms, not 1 us short)
 
 
 def _geodetic(ep, p):
@@ -279,9 +279,18 @@ def servo_pwm(u, u_min, u_max):
 
 
 def _servo_output(ep, mav):
-    v = ep.vehicle
-    pwm = servo_pwm(ep.commander.u, np.asarray(v.u_min, float), np.asarray(v.u_max, float))[:16]
+    v, rc = ep.vehicle, ep.firmware.rc
+    if rc is not None:                      # ArduSub: the outputs its mixer (or passthrough) wrote
+        pwm = [int(p) for p in rc.servo]
+    else:
+        pwm = servo_pwm(ep.commander.u, np.asarray(v.u_min, float), np.asarray(v.u_max, float))[:16]
     return mav.servo_output_raw_encode(time_usec(ep.t) & 0xFFFFFFFF, 0, *(pwm + [0] * (16 - len(pwm))))
+
+
+def _rc_channels(ep, mav):
+    rc = ep.firmware.rc                     # ArduSub's RC input; none under px4
+    ch = [65535] * 18 if rc is None else [int(c) for c in rc.radio_in] + [65535, 65535]
+    return mav.rc_channels_encode(_ms(ep.t), 0 if rc is None else 16, *ch, 255)
 
 
 def _origin(ep, mav):
@@ -293,6 +302,7 @@ def _autopilot_version(ep, mav):
             | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT)
     major, minor, patch = _version_numbers(ep.version)
     sw = (major << 24) | (minor << 16) | (patch << 8) | 255                # 255: FIRMWARE_VERSION_TYPE_OFFICIAL
+    caps, sw = ep.firmware.autopilot_version() or (caps, sw)             # ArduSub's, under --firmware ardusub
     return mav.autopilot_version_encode(caps, sw, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0)
 
 
@@ -309,6 +319,7 @@ _BUILDERS = {"ODOMETRY": _odometry, "ATTITUDE": _attitude, "ATTITUDE_QUATERNION"
              "HOME_POSITION": _home, "GPS_GLOBAL_ORIGIN": _origin, "AUTOPILOT_VERSION": _autopilot_version,
              "MISSION_CURRENT": _mission_current, "NAV_CONTROLLER_OUTPUT": _nav_controller_output,
              "POSITION_TARGET_LOCAL_NED": _position_target, "SERVO_OUTPUT_RAW": _servo_output,
+             "RC_CHANNELS": _rc_channels,
              "DISTANCE_SENSOR": _distance_sensor}
 #: The messages the vehicle can send on request or as a stream, by name -> message id.
 SUPPORTED = {name: getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in _BUILDERS}

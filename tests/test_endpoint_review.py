@@ -274,12 +274,12 @@ def test_no_class_in_hil_is_over_25_methods_and_no_module_over_480_lines():
 HIL_LAYERS = (
     {"serve"},                                                          # the command's entry
     {"endpoint", "ardupilot_json"},                                     # the servers (MAVLink; ArduPilot JSON)
-    {"ground", "lockstep", "mission_service"},                          # the handlers
+    {"ground", "lockstep", "mission_service", "ardusub"},               # the handlers
     {"sessions"},                                                       # who may: calls the commander
     {"commander", "outbox", "mission_store", "simulated_vehicle", "telemetry", "parameters", "peers", "planning",
-     "water"},
+     "water", "firmware", "rc_input"},
     {"autopilot", "setpoints", "mission", "modes", "navigation", "flat_earth", "addressing", "servable",
-     "ardupilot_wire"},
+     "ardupilot_wire", "ardusub_identity"},
 )
 
 

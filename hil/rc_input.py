@@ -1,0 +1,180 @@
+"""ArduSub's RC input under ``--firmware ardusub``: the overrides held, their timeout, the outputs.
+
+``RC_CHANNELS_OVERRIDE`` is taken as ``GCS_MAVLINK::handle_rc_channels_override``
+(``libraries/GCS_MAVLink/GCS_Common.cpp``) takes it: channels 1-8 are set to any value but
+``UINT16_MAX`` (which leaves the channel alone; 0 releases it), channels 9-16 to any value but
+0 and ``UINT16_MAX`` (``UINT16_MAX - 1`` releases); 17 and 18 are beyond ArduPilot's 16 RC
+channels. An override counts while ``RC_OVERRIDE_TIME`` has not passed since it was set
+(``RC_Channel::has_override``, ``libraries/RC_Channel/RC_Channel.cpp``: -1 never times out, 0
+disables overrides); a channel without one reads neutral: 1500 us on channels 1-6 (the pilot's
+axes, which ArduSub starts at 1500, ``ArduSub/radio.cpp``), no pulse (0) on the others.
+
+The clock is the endpoint's: the wall clock in real time, the vehicle's in lockstep (as
+ArduSub's own in SITL lockstep). What the outputs carry and the thrust they give are
+:mod:`auvtrack.plant.ardusub_pilot`'s (one mixer, one curve: the JSON physics').
+
+Its parameters (:meth:`RcInput.parameters`), under ArduSub's names: ``SYSID_MYGCS`` (the only
+system whose overrides count, default 255), ``RC_OVERRIDE_TIME`` (default 3 s), ``RCn_MIN``,
+``RCn_TRIM``, ``RCn_MAX`` (800..2200 us), ``RCn_DZ`` (0..200 us; ArduSub's MANUAL does not use
+it) and ``RCn_REVERSED`` for n = 1..16, and ``SERVOn_FUNCTION`` for n = 1..16: 33 + k - 1
+motor k of the frame, 51..66 RC input 1..16 passed through, 0 disabled (not for an output that
+drives a thruster); any other value is refused by the parameter protocol.
+"""
+
+import math
+
+import numpy as np
+
+from ..plant.ardupilot import servo_thrust
+from ..plant.ardusub_pilot import (
+    DEAD_ZONES,
+    MOTOR_FUNCTIONS,
+    RC_CHANNELS,
+    RC_MAX,
+    RC_MIN,
+    RC_OVERRIDE_TIME,
+    RC_TRIM,
+    RCIN_FUNCTIONS,
+    default_functions,
+    manual_motor_outputs,
+    servo_outputs,
+)
+from .parameters import Parameter
+
+__all__ = ["RcInput", "GCS_SYSID", "NEUTRAL"]
+
+#: ``SYSID_MYGCS`` default (``ArduSub/Parameters.cpp``).
+GCS_SYSID = 255
+#: What each RC channel reads without an override (us).
+NEUTRAL = np.array([1500.0] * 6 + [0.0] * (RC_CHANNELS - 6))
+_UINT16_MAX = 65535
+
+
+class RcInput:
+    """The RC channels as ArduSub holds them, and the thrust its MANUAL gives them.
+
+    Parameters
+    ----------
+    frame : ArduPilotFrame
+        The vehicle's ``[ardupilot]`` table.
+
+    Attributes
+    ----------
+    gcs_sysid : int
+        ``SYSID_MYGCS``.
+    timeout : float
+        ``RC_OVERRIDE_TIME`` (s).
+    functions : ndarray of int, shape (16,)
+        ``SERVOn_FUNCTION``.
+    radio_in : ndarray, shape (16,)
+        The channels (us) as last read (RC_CHANNELS reports them).
+    servo : ndarray, shape (16,)
+        The servo outputs (us) last written (SERVO_OUTPUT_RAW reports them).
+    """
+
+    def __init__(self, frame):
+        self.frame = frame
+        self.gcs_sysid, self.timeout = GCS_SYSID, RC_OVERRIDE_TIME
+        self.rc_min, self.rc_trim = np.full(RC_CHANNELS, float(RC_MIN)), np.full(RC_CHANNELS, float(RC_TRIM))
+        self.rc_max = np.full(RC_CHANNELS, float(RC_MAX))
+        self.dead_zone = np.array(list(DEAD_ZONES) + [0] * (RC_CHANNELS - len(DEAD_ZONES)), float)
+        self.reversed = np.zeros(RC_CHANNELS)
+        self.functions = default_functions(RC_CHANNELS)
+        self.radio_in, self.servo = NEUTRAL.copy(), np.full(RC_CHANNELS, 1500.0)
+        self.release()
+
+    def release(self):
+        """No channel overridden (a session's start)."""
+        self._value = np.zeros(RC_CHANNELS)
+        self._set_at = np.full(RC_CHANNELS, -math.inf)
+
+    def take(self, channels, t):
+        """Take an ``RC_CHANNELS_OVERRIDE``'s ``chan1_raw .. chan18_raw`` at time ``t`` (s).
+
+        Parameters
+        ----------
+        channels : sequence of int
+            The message's channels (us), 1 first.
+        t : float
+            The endpoint's clock (s).
+        """
+        for i, v in enumerate(list(channels)[:RC_CHANNELS]):
+            v = int(v)
+            if v == _UINT16_MAX or i >= 8 and v == 0:
+                continue
+            self._value[i] = 0.0 if i >= 8 and v == _UINT16_MAX - 1 else float(v)
+            self._set_at[i] = t
+        self.read(t)
+
+    def read(self, t):
+        """The channels (us) at time ``t`` (s): each override while it counts, neutral otherwise."""
+        live = self._value > 0
+        if self.timeout >= 0:
+            live &= (t - self._set_at) < self.timeout
+        self.radio_in = np.where(live, self._value, NEUTRAL)
+        return self.radio_in
+
+    def thrust(self, t, armed):
+        """Each thruster's thrust (N) at time ``t`` (s): the channels mixed as ArduSub's MANUAL
+        mixes them, or passed through, on the outputs ``SERVOn_FUNCTION`` says; none disarmed.
+
+        Parameters
+        ----------
+        t : float
+            The endpoint's clock (s).
+        armed : bool
+
+        Returns
+        -------
+        ndarray, shape (n,)
+        """
+        ch = self.read(t)
+        outputs = manual_motor_outputs(self.frame.factors, ch, self.rc_min, self.rc_trim, self.rc_max,
+                                       self.reversed != 0)
+        self.servo = servo_outputs(outputs, ch, self.functions, armed)
+        return servo_thrust(self.frame, self.servo)
+
+    def _function_ok(self, output, value):
+        motors = len(self.frame.factors)
+        if value == 0:
+            return output + 1 not in set(self.frame.motors.tolist())       # a thruster's output is never disabled
+        return (MOTOR_FUNCTIONS[0] <= value < MOTOR_FUNCTIONS[0] + motors
+                or RCIN_FUNCTIONS[0] <= value <= RCIN_FUNCTIONS[-1])
+
+    def parameters(self):
+        """ArduSub's parameters of the RC input and the outputs (the module docstring).
+
+        Returns
+        -------
+        list of Parameter
+        """
+        def array_parameter(name, array, i, low, high, doc, valid=None):
+            def set_(value):
+                array[i] = value
+            return Parameter(name, lambda: float(array[i]), set_, low, high, doc, valid=valid)
+
+        def whole(value):
+            return value == int(value)
+
+        def set_sysid(value):
+            self.gcs_sysid = int(value)
+
+        def set_timeout(value):
+            self.timeout = value
+
+        table = [Parameter("SYSID_MYGCS", lambda: float(self.gcs_sysid), set_sysid, 1, 255,
+                           "the ground station's system id: only its RC overrides count", valid=whole),
+                 Parameter("RC_OVERRIDE_TIME", lambda: self.timeout, set_timeout, -1.0, 120.0,
+                           "an RC override counts this long after it was set (s); -1 for ever, 0 never")]
+        for i in range(RC_CHANNELS):
+            n = i + 1
+            table += [array_parameter(f"RC{n}_MIN", self.rc_min, i, 800, 2200, "RC minimum (us)", whole),
+                      array_parameter(f"RC{n}_TRIM", self.rc_trim, i, 800, 2200, "RC trim (us)", whole),
+                      array_parameter(f"RC{n}_MAX", self.rc_max, i, 800, 2200, "RC maximum (us)", whole),
+                      array_parameter(f"RC{n}_REVERSED", self.reversed, i, 0, 1, "1: RC input reversed", whole),
+                      array_parameter(f"RC{n}_DZ", self.dead_zone, i, 0, 200, "RC dead zone (us)", whole)]
+        for i in range(RC_CHANNELS):
+            table.append(array_parameter(f"SERVO{i + 1}_FUNCTION", self.functions, i, 0, 66,
+                                         "33..40: motor 1..8; 51..66: RC input 1..16 passed through; 0: off",
+                                         lambda v, i=i: whole(v) and self._function_ok(i, int(v))))
+        return table

@@ -1,0 +1,412 @@
+"""``auvtrack serve --firmware ardusub``: the vehicle answers as ArduSub does.
+
+Real pymavlink frames over real loopback sockets to an endpoint the test steps (its clock is the
+test's, so timeouts are exact; :mod:`stations`). ArduPilot's numbers are written down here from
+its source, not taken from auvtrack's code:
+
+- ``ArduSub/mode.h``: MANUAL 19, STABILIZE 0, ALT_HOLD 2, AUTO 3, GUIDED 4, SURFACE 9, POSHOLD 16.
+- ``ArduSub/GCS_Mavlink.cpp`` (``base_mode``): STABILIZE_ENABLED | MANUAL_INPUT_ENABLED |
+  CUSTOM_MODE_ENABLED, GUIDED_ENABLED in AUTO/GUIDED/POSHOLD, SAFETY_ARMED when armed.
+- ``libraries/AP_Motors/AP_Motors6DOF.cpp``: the SUB_FRAME_VECTORED_6DOF rows; ``1500 + 400 out``.
+- ``ArduSub/radio.cpp``: channel 1 pitch, 2 roll, 3 throttle, 4 yaw, 5 forward, 6 lateral.
+- ``libraries/RC_Channel/RC_Channel.cpp``: ``norm_input = (pwm - 1500) / 400`` at the defaults.
+- ``libraries/RC_Channel/RC_Channels.cpp``: ``RC_OVERRIDE_TIME`` 3 s.
+- ``libraries/SRV_Channel/SRV_Channel.h``: motors 33..40, RCIN1..16 51..66.
+- ``libraries/GCS_MAVLink/GCS_Common.cpp``: overrides from ``SYSID_MYGCS`` (255) only; on
+  channels 1-8 ``UINT16_MAX`` leaves a channel alone and 0 releases it.
+"""
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+from stations import Stations
+
+from auvtrack.hil.endpoint import DISTURBANCES, VehicleEndpoint
+from auvtrack.links.frames import FrameCheck, pack
+from auvtrack.links.messages import LOCKSTEP_FLAG, mavlink, time_usec
+from auvtrack.plant import load_vehicle
+
+M = mavlink
+HEAVY = load_vehicle("bluerov2_heavy")
+DT = 0.01
+ETA0 = (0.0, 0.0, 5.0, 0.0, 0.0, 0.0)
+# AP_Motors6DOF.cpp, SUB_FRAME_VECTORED_6DOF: roll, pitch, yaw, throttle, forward, lateral per motor
+ROWS = np.array([[0, 0, 1, 0, -1, 1], [0, 0, -1, 0, -1, -1], [0, 0, -1, 0, 1, 1], [0, 0, 1, 0, 1, -1],
+                 [1, -1, 0, -1, 0, 0], [-1, -1, 0, -1, 0, 0], [1, 1, 0, -1, 0, 0], [-1, 1, 0, -1, 0, 0]], float)
+# ArduSub's channel -> the factor column it drives (radio.cpp, mode_manual.cpp)
+COLUMN = {1: 1, 2: 0, 3: 3, 4: 2, 5: 4, 6: 5}
+# the BlueROV2 Heavy's T200 table (bluerov2_heavy.toml): thrust (N) at 1800 us and 1200 us
+T1800, T1200 = 27.69, -21.46
+NEUTRAL = [1500] * 6 + [65535] * 12
+
+
+@pytest.fixture
+def vehicle():
+    def make(mode="realtime", **kw):
+        ep = VehicleEndpoint(HEAVY, kw.pop("dt", DT), eta0=ETA0, mode=mode, surface=False,
+                             disturbance=DISTURBANCES["none"], firmware="ardusub", **kw)
+        made.append(ep)
+        stations = Stations(ep)
+        made.append(stations)
+        return ep, stations
+    made = []
+    yield make
+    for part in made:
+        part.close()
+
+
+def arm(gs, now=0.0):
+    assert gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0),
+                  now) == "armed"
+
+
+def override(gs, channels, now, target=1):
+    ch = list(channels) + [65535] * (18 - len(channels))
+    return gs.say(gs.mav.rc_channels_override_encode(target, 1, *ch), now)
+
+
+def said(gs):
+    return "".join(m.text for m in gs.heard("STATUSTEXT"))
+
+
+def heartbeat(ep, gs, now):
+    ep._last_heartbeat = -np.inf
+    ep._heartbeat(now)
+    return gs.heard("HEARTBEAT")[-1]
+
+
+def channel(k, pwm):
+    ch = [1500] * 6
+    ch[k - 1] = pwm
+    return ch
+
+
+# -- who it says it is --------------------------------------------------------------------------
+
+def test_the_heartbeat_is_ardusubs_and_pymavlink_names_its_mode(vehicle):
+    ep, stations = vehicle()
+    gs = stations()
+    gs.say(gs.mav.heartbeat_encode(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0), 0.0)
+    hb = heartbeat(ep, gs, 0.0)
+    assert (hb.type, hb.autopilot) == (M.MAV_TYPE_SUBMARINE, M.MAV_AUTOPILOT_ARDUPILOTMEGA)
+    assert hb.custom_mode == 19 and mavutil.mode_mapping_sub[hb.custom_mode] == "MANUAL"     # it starts in MANUAL
+    assert mavutil.mode_string_v10(hb) == "MANUAL"
+    flags = (M.MAV_MODE_FLAG_STABILIZE_ENABLED | M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+             | M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
+    assert hb.base_mode == flags
+    arm(gs)
+    for number, name, guided in [(4, "GUIDED", True), (16, "POSHOLD", True), (19, "MANUAL", False)]:
+        gs.say(gs.mav.set_mode_encode(1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, number), 0.0)
+        assert gs.heard("COMMAND_ACK")[-1].result == M.MAV_RESULT_ACCEPTED
+        hb = heartbeat(ep, gs, 0.0)
+        assert hb.custom_mode == number and mavutil.mode_string_v10(hb) == name
+        assert hb.base_mode == flags | M.MAV_MODE_FLAG_SAFETY_ARMED | (M.MAV_MODE_FLAG_GUIDED_ENABLED if guided else 0)
+
+
+@pytest.mark.parametrize("number, name", [(0, "STABILIZE"), (9, "SURFACE"), (1, "ACRO")])
+def test_an_ardusub_mode_it_does_not_fly_is_refused_by_name(vehicle, number, name):
+    ep, stations = vehicle()
+    gs = stations()
+    gs.set_mode(number, 0, 0.0)
+    assert gs.heard("COMMAND_ACK")[-1].result == M.MAV_RESULT_DENIED
+    assert name in said(gs) and ep.flight_mode == "MANUAL"
+
+
+def test_px4_mode_numbers_are_not_read(vehicle):
+    ep, stations = vehicle()
+    gs = stations()
+    gs.say(gs.mav.set_mode_encode(1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6 << 16), 0.0)      # PX4's OFFBOARD
+    assert gs.heard("COMMAND_ACK")[-1].result == M.MAV_RESULT_DENIED and ep.flight_mode == "MANUAL"
+
+
+def test_autopilot_version_is_ardupilots(vehicle):
+    ep, stations = vehicle()
+    gs = stations()
+    gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 0, 1, 0, 0, 0, 0, 0, 0), 0.0)
+    v = gs.heard("AUTOPILOT_VERSION")[-1]
+    assert v.flight_sw_version >> 8 == (4 << 16) | (1 << 8) | 2                  # 4.1.2
+    assert v.flight_sw_version & 0xFF == M.FIRMWARE_VERSION_TYPE_OFFICIAL
+    assert v.capabilities & M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    assert v.capabilities & M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    assert not v.capabilities & M.MAV_PROTOCOL_CAPABILITY_FTP                    # it NAKs FTP
+
+
+def read_param(gs, name):
+    gs.say(gs.mav.param_request_read_encode(1, 1, name.encode(), -1), 0.0)
+    return gs.heard("PARAM_VALUE")[-1].param_value
+
+
+def test_ardusubs_parameter_names_and_defaults(vehicle):
+    ep, stations = vehicle()
+    gs = stations()
+    assert read_param(gs, "SYSID_MYGCS") == 255 and read_param(gs, "RC_OVERRIDE_TIME") == 3.0
+    assert [read_param(gs, f"SERVO{n}_FUNCTION") for n in range(1, 10)] == [33, 34, 35, 36, 37, 38, 39, 40, 0]
+    assert [read_param(gs, f"RC{n}_DZ") for n in range(1, 7)] == [30, 30, 30, 40, 30, 30]
+    assert (read_param(gs, "RC3_MIN"), read_param(gs, "RC3_TRIM"), read_param(gs, "RC3_MAX")) == (1100, 1500, 1900)
+    assert read_param(gs, "FS_GCS_ENABLE") == 2                     # FS_GCS_DISARM, ArduSub's default
+
+
+@pytest.mark.parametrize("value", [7, 1, 41, 67, 33.5, 0])
+def test_a_servo_function_ardusub_does_not_offer_a_thruster_is_refused_as_the_protocol_refuses(vehicle, value):
+    ep, stations = vehicle()
+    gs = stations()
+    gs.say(gs.mav.param_set_encode(1, 1, b"SERVO3_FUNCTION", value, M.MAV_PARAM_TYPE_REAL32), 0.0)
+    assert gs.heard("PARAM_ERROR")[-1].error == M.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
+    assert gs.heard("PARAM_VALUE")[-1].param_value == 35                            # the old value
+    np.testing.assert_array_equal(ep.firmware.rc.functions[:8], range(33, 41))
+
+
+# -- pilot input: each channel, each thruster ---------------------------------------------------
+
+def fly(ep, gs, channels, seconds=1.0, now=0.0):
+    """Arm, send ``channels`` once, step ``seconds`` of real-time physics on the test's clock."""
+    arm(gs, now)
+    assert override(gs, channels, now) == "piloted"
+    for k in range(round(seconds / DT)):
+        ep.physics_step(now + k * DT)
+    return ep.eta_nu
+
+
+@pytest.mark.parametrize("k, axis, sign", [(5, 0, 1), (6, 1, 1), (3, 2, -1), (4, 5, 1), (2, 3, 1), (1, 4, 1)])
+def test_each_rc_channel_alone_drives_the_vehicle_its_way_with_the_mixers_thrust(vehicle, k, axis, sign):
+    # 5 forward (+u), 6 lateral (+v), 3 throttle (up: -w), 4 yaw (+r), 2 roll (+p), 1 pitch (+q)
+    ep, stations = vehicle()
+    gs = stations()
+    x = fly(ep, gs, channel(k, 1800), seconds=0.5)
+    nu = x[6:]
+    assert sign * nu[axis] > 0.02, nu
+    # 3/4 stick: each motor 1500 + 300 factor us, its T200 thrust, pushing against its column
+    pwm = 1500 + 300 * ROWS[:, COLUMN[k]]
+    expected = -np.select([pwm == 1800, pwm == 1200], [T1800, T1200], 0.0)
+    np.testing.assert_allclose(ep.commander.u, expected)
+    ep.outbox.send_named("SERVO_OUTPUT_RAW", gs.sock.getsockname())
+    raw = gs.heard("SERVO_OUTPUT_RAW")[-1]
+    assert [getattr(raw, f"servo{i}_raw") for i in range(1, 9)] == pwm.astype(int).tolist()
+
+
+def test_rc_channels_reports_the_override(vehicle):
+    ep, stations = vehicle()
+    gs = stations()
+    fly(ep, gs, [1400, 1550, 1500, 1600, 1700, 1450, 1234], seconds=0.05)
+    ep.outbox.send_named("RC_CHANNELS", gs.sock.getsockname())
+    rc = gs.heard("RC_CHANNELS")[-1]
+    assert rc.chancount == 16
+    assert [getattr(rc, f"chan{i}_raw") for i in range(1, 8)] == [1400, 1550, 1500, 1600, 1700, 1450, 1234]
+
+
+@pytest.mark.parametrize("thruster", range(1, 9))
+def test_each_passthrough_output_drives_its_thruster_by_the_curve(vehicle, thruster):
+    ep, stations = vehicle()
+    gs = stations()
+    rc_in = 8 + thruster                                    # RCIN9..16: channels ArduSub's mixer does not read
+    gs.say(gs.mav.param_set_encode(1, 1, f"SERVO{thruster}_FUNCTION".encode(), 50 + rc_in,
+                                   M.MAV_PARAM_TYPE_REAL32), 0.0)
+    assert gs.heard("PARAM_VALUE")[-1].param_value == 50 + rc_in
+    for pwm, thrust in [(1800, T1800), (1200, T1200), (1725, 11.21 + (18.53 - 11.21) / 2)]:
+        ch = [1500] * 6 + [65535] * 2 + [1500] * 8
+        ch[rc_in - 1] = pwm
+        arm(gs)
+        override(gs, ch, 0.0)
+        ep.physics_step(0.0)
+        expected = np.zeros(8)
+        expected[thruster - 1] = -thrust                   # pushing against its column for a positive thrust
+        np.testing.assert_allclose(ep.commander.u, expected)
+
+
+def test_an_override_not_refreshed_for_rc_override_time_drops_to_neutral(vehicle):
+    ep, stations = vehicle()
+    gs = stations()
+    arm(gs, 10.0)
+    override(gs, channel(5, 1800), 10.0)
+    ep.physics_step(10.0 + 2.99)
+    assert np.all(ep.commander.u[:4] != 0)                  # 3 s: ArduPilot's RC_OVERRIDE_TIME
+    ep.physics_step(10.0 + 3.0)
+    np.testing.assert_array_equal(ep.commander.u, 0)
+    gs.say(gs.mav.param_set_encode(1, 1, b"RC_OVERRIDE_TIME", 0.5, M.MAV_PARAM_TYPE_REAL32), 14.0)
+    override(gs, channel(5, 1800), 14.0)
+    ep.physics_step(14.49)
+    assert np.all(ep.commander.u[:4] != 0)
+    ep.physics_step(14.5)
+    np.testing.assert_array_equal(ep.commander.u, 0)
+
+
+def test_uint16_max_leaves_a_channel_alone_and_0_releases_it(vehicle):
+    ep, stations = vehicle()
+    gs = stations()
+    arm(gs)
+    override(gs, channel(5, 1800), 0.0)
+    override(gs, [65535] * 6, 1.0)                            # no channel touched: the forward stick stays ...
+    ep.physics_step(2.5)
+    assert np.all(ep.commander.u[:4] != 0)
+    ep.physics_step(3.0)                                      # ... and times out from its own setting, at 3 s
+    np.testing.assert_array_equal(ep.commander.u, 0)
+    override(gs, channel(5, 1800), 4.0)
+    override(gs, [65535] * 4 + [0], 4.1)                      # channel 5 released
+    ep.physics_step(4.2)
+    np.testing.assert_array_equal(ep.commander.u, 0)
+
+
+def test_a_strangers_override_is_ignored(vehicle):
+    ep, stations = vehicle()
+    gs, other_sysid, other_peer = stations(), stations(sysid=200), stations()
+    arm(gs)
+    assert override(other_sysid, channel(5, 1900), 0.0) == "rejected:sysid"
+    assert "SYSID_MYGCS" in said(other_sysid)
+    assert override(other_peer, channel(5, 1900), 0.0) == "rejected:not_session_peer"
+    assert "busy" in said(other_peer)
+    ep.physics_step(0.0)
+    np.testing.assert_array_equal(ep.commander.u, 0)
+    assert ep.rejected == {"sysid": 1, "not_session_peer": 1}
+    # and the session peer's own override is taken
+    assert override(gs, channel(5, 1900), 0.1) == "piloted"
+    ep.physics_step(0.1)
+    assert np.all(ep.commander.u[:4] != 0)
+
+
+def test_sysid_mygcs_names_who_may_pilot(vehicle):
+    ep, stations = vehicle()
+    gs = stations(sysid=42)
+    gs.say(gs.mav.param_set_encode(1, 1, b"SYSID_MYGCS", 42, M.MAV_PARAM_TYPE_REAL32), 0.0)
+    arm(gs)
+    assert override(gs, channel(5, 1900), 0.0) == "piloted"
+
+
+def test_auvtracks_own_messages_are_refused_as_not_ardusub(vehicle):
+    ep, stations = vehicle(mode="lockstep")
+    gs = stations()
+    arm(gs)
+    controls = [0.5] * 8 + [0.0] * 8
+    assert gs.say(gs.mav.hil_actuator_controls_encode(time_usec(0.0), controls, 0, LOCKSTEP_FLAG), 0.0) \
+        == "rejected:not_ardusub"
+    assert ep.t == 0.0 and ep.summary()["rejected_by_reason"] == {"not_ardusub": 1}
+    assert gs.say(gs.mav.manual_control_encode(1, 500, 0, 500, 0, 0), 0.0) == "rejected:unsupported"
+
+
+def test_a_hello_gets_no_odometry(vehicle):
+    ep, stations = vehicle()
+    gs = stations()
+    gs.say(gs.mav.heartbeat_encode(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0), 0.0)
+    arm(gs)
+    assert gs.heard("ODOMETRY") == []
+
+
+# -- lockstep (auvtrack's extension) ------------------------------------------------------------
+
+def lockstep_reply(gs):
+    got = [m for m in gs.drain() if m.get_type() in ("ATTITUDE", "LOCAL_POSITION_NED", "SCALED_PRESSURE2")]
+    gs.inbox = []
+    return got
+
+
+def test_each_lockstep_frame_steps_one_dt_and_is_answered_at_the_new_time(vehicle):
+    ep, stations = vehicle(mode="lockstep", dt=0.02)
+    gs = stations()
+    arm(gs)
+    gs.drain()
+    gs.inbox = []
+    for k in range(1, 6):
+        assert override(gs, channel(5, 1800), 0.0) == "applied"
+        assert ep.body.k == k
+        reply = lockstep_reply(gs)
+        assert [m.get_type() for m in reply][:3] == ["ATTITUDE", "LOCAL_POSITION_NED", "SCALED_PRESSURE2"]
+        assert {m.time_boot_ms for m in reply} == {20 * k}
+    assert ep.eta_nu[6] > 0                                  # forward
+    lp = reply[1]
+    assert (lp.x, lp.y, lp.z) == pytest.approx(tuple(ep.eta_nu[:3]), abs=1e-6)      # float32 on the wire
+
+
+def test_a_repeated_lockstep_frame_is_answered_again_and_not_stepped(vehicle):
+    ep, stations = vehicle(mode="lockstep")
+    gs = stations()
+    arm(gs)
+    frame = pack(gs.mav, gs.mav.rc_channels_override_encode(1, 1, *channel(5, 1800), *[65535] * 12))
+    for outcome, k in [("applied", 1), ("repeated", 1), ("repeated", 1)]:
+        gs.sock.sendto(frame, ("127.0.0.1", ep.port))
+        data, addr = ep.sock.recvfrom(65536)
+        assert ep.handle(data, addr, 0.0) == outcome and ep.body.k == k
+        assert {m.time_boot_ms for m in lockstep_reply(gs)} == {10}
+    # the same sticks in a new frame (another header seq) are a new step
+    assert override(gs, channel(5, 1800), 0.0) == "applied" and ep.body.k == 2
+
+
+def test_without_a_frame_lockstep_time_stands_still(vehicle):
+    ep, stations = vehicle(mode="lockstep")
+    gs = stations()
+    arm(gs)
+    for now in (0.0, 1.0, 5.0):
+        ep._publish(now)
+        gs.say(gs.mav.param_request_read_encode(1, 1, b"SYSID_MYGCS", -1), now)
+    assert ep.body.k == 0
+
+
+def test_a_lockstep_override_in_another_mode_is_refused(vehicle):
+    ep, stations = vehicle(mode="lockstep")
+    gs = stations()
+    arm(gs)
+    gs.set_mode(16, 0, 0.0)                                  # POSHOLD
+    assert override(gs, channel(5, 1800), 0.0) == "rejected:not_manual" and ep.body.k == 0
+
+
+@pytest.mark.parametrize("dt", [0.0125, 0.0005])
+def test_a_lockstep_dt_that_is_not_whole_milliseconds_is_refused_by_name(dt):
+    with pytest.raises(ValueError, match="whole number of ms"):
+        VehicleEndpoint(HEAVY, dt, mode="lockstep", firmware="ardusub")
+
+
+def test_a_vehicle_without_the_ardupilot_table_is_refused():
+    with pytest.raises(ValueError, match=r"\[ardupilot\]"):
+        VehicleEndpoint(load_vehicle("odin"), DT, firmware="ardusub")
+
+
+def test_frames_are_plain_mavlink_2_a_pymavlink_reader_takes():
+    ep = VehicleEndpoint(HEAVY, DT, mode="lockstep", firmware="ardusub")
+    try:
+        msg = ep.mav.heartbeat_encode(*ep.firmware.heartbeat("MANUAL", False), 0)
+        assert FrameCheck(None, not_before=0).check(pack(ep.mav, msg))[0].custom_mode == 19
+    finally:
+        ep.close()
+
+
+# -- the guide's tables are what the vehicle does -----------------------------------------------
+
+GUIDE = Path(__file__).parents[1] / "docs" / "guide" / "mavlink.md"
+
+
+def _section():
+    text = GUIDE.read_text()
+    return text[text.index("## The vehicle as ArduSub"):]
+
+
+def test_the_guides_mode_table_is_the_vehicles(vehicle):
+    ep, stations = vehicle()
+    gs = stations()
+    rows = [[c.strip() for c in line.strip("|").split("|")] for line in _section().splitlines()
+            if re.match(r"\| [A-Z_]+ \| \d+ \| [A-Z_]+:", line)]
+    assert len(rows) == 5
+    arm(gs)
+    for name, number, meaning in rows:
+        assert mavutil.mode_mapping_sub[int(number)] == name                  # pymavlink's ArduSub table
+        gs.set_mode(int(number), 0, 0.0)
+        if gs.heard("COMMAND_ACK")[-1].result == M.MAV_RESULT_DENIED:         # needs --autopilot (and AUTO a
+            assert "autopilot" in meaning and ep.commander.refusal(meaning.split(":")[0])          # mission)
+            continue
+        assert ep.flight_mode == meaning.split(":")[0] and heartbeat(ep, gs, 0.0).custom_mode == int(number)
+
+
+def test_the_guides_parameter_table_is_the_vehicles(vehicle):
+    ep, stations = vehicle()
+    gs = stations()
+    rows = {line.split("|")[1].strip(): line.split("|")[2].strip() for line in _section().splitlines()
+            if line.startswith("| `")}
+    assert float(rows["`SYSID_MYGCS`"]) == read_param(gs, "SYSID_MYGCS")
+    assert float(rows["`RC_OVERRIDE_TIME`"]) == read_param(gs, "RC_OVERRIDE_TIME")
+    assert float(rows["`FS_GCS_ENABLE`"]) == read_param(gs, "FS_GCS_ENABLE")
+    assert rows["`RCn_MIN`, `RCn_TRIM`, `RCn_MAX` (n = 1..16)"] == ", ".join(
+        f"{read_param(gs, f'RC16_{p}'):g}" for p in ("MIN", "TRIM", "MAX"))
+    dz = ", ".join(f"{read_param(gs, f'RC{n}_DZ'):g}" for n in range(1, 7))
+    assert rows["`RCn_DZ`"] == f"{dz} (n = 1..6), {read_param(gs, 'RC7_DZ'):g}"
+    first = [int(read_param(gs, f"SERVO{n}_FUNCTION")) for n in (1, 8, 9)]
+    assert rows["`SERVOn_FUNCTION` (n = 1..16)"] == f"{first[0]}..{first[1]} (n = 1..8), {first[2]}"
