@@ -21,6 +21,7 @@ from .ardusub_identity import ACCEPTED, ardusub_heartbeat, ardusub_mode_from_req
 from .commander import START_MODE
 from .modes import heartbeat_modes, mode_from_request
 from .rc_input import RcInput
+from .telemetry import DATA_STREAM_GROUPS
 
 __all__ = ["Firmware", "FIRMWARES", "NOT_ARDUSUB"]
 
@@ -54,6 +55,9 @@ class Firmware:
         state; ArduSub sends nothing of the kind).
     rates_hz : dict
         The default streams' rates changed from the endpoint's (Hz; 0 removes a stream).
+    stream_groups : dict
+        ``REQUEST_DATA_STREAM``'s groups (``MAV_DATA_STREAM_*`` -> message names); ArduSub's
+        RC group carries RC_CHANNELS too, and no group ODOMETRY.
     gcs_failsafe : int or None
         The ``FS_GCS_ENABLE`` a session starts with, if not the endpoint's (ArduSub's default,
         2: disarm, ``ArduSub/Parameters.cpp``).
@@ -69,7 +73,7 @@ class Firmware:
         if name not in FIRMWARES:
             raise ValueError(f"firmware must be one of {FIRMWARES} (got {name!r})")
         self.name, self.rc, self.start_mode, self.hello, self.rates_hz = name, None, START_MODE, "ODOMETRY", {}
-        self.gcs_failsafe = None
+        self.gcs_failsafe, self.stream_groups = None, DATA_STREAM_GROUPS
         if name == "px4":
             return
         ms = dt * 1e3
@@ -80,6 +84,10 @@ class Firmware:
         self.rc = RcInput(require_ardupilot(vehicle))
         self.start_mode, self.hello, self.gcs_failsafe = "MANUAL", None, 2       # FS_GCS_DISARM
         self.rates_hz = {"RC_CHANNELS": 2.0, "ODOMETRY": 0.0}   # ArduSub's RC group; no ODOMETRY stream
+        groups = {k: tuple(n for n in names if n != "ODOMETRY") for k, names in DATA_STREAM_GROUPS.items()}
+        for group in (mavlink.MAV_DATA_STREAM_RC_CHANNELS, mavlink.MAV_DATA_STREAM_ALL):
+            groups[group] += ("RC_CHANNELS",)
+        self.stream_groups = groups
 
     def accepts(self, kind):
         """Whether a message of type ``kind`` is one this firmware takes."""

@@ -59,7 +59,7 @@ from .addressing import for_vehicle
 from .commander import NEEDS_AUTOPILOT
 from .modes import ModeRequestError
 from .parameters import Parameter
-from .telemetry import DATA_STREAM_GROUPS, DEFAULT_RATES_HZ, MAX_RATE_HZ, message_name
+from .telemetry import DEFAULT_RATES_HZ, MAX_RATE_HZ, message_name
 
 __all__ = ["HANDLERS", "parameters", "input_state", "RC_NEUTRAL"]
 
@@ -263,7 +263,7 @@ def _rc_override(ep, msg, peer, now):
 def _request_data_stream(ep, msg, peer, now):
     if not for_vehicle(msg):
         return ep.reject("target")
-    names = DATA_STREAM_GROUPS.get(msg.req_stream_id)
+    names = ep.firmware.stream_groups.get(msg.req_stream_id)
     if names is None:
         return ep.reject("stream")
     for name in names:

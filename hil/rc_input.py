@@ -18,7 +18,8 @@ system whose overrides count, default 255), ``RC_OVERRIDE_TIME`` (default 3 s), 
 ``RCn_TRIM``, ``RCn_MAX`` (800..2200 us), ``RCn_DZ`` (0..200 us; ArduSub's MANUAL does not use
 it) and ``RCn_REVERSED`` for n = 1..16, and ``SERVOn_FUNCTION`` for n = 1..16: 33 + k - 1
 motor k of the frame, 51..66 RC input 1..16 passed through, 0 disabled (not for an output that
-drives a thruster); any other value is refused by the parameter protocol.
+drives a thruster); any other value is refused by the parameter protocol. ``FRAME_CONFIG``
+(read-only) is the vehicle file's frame in ArduSub's numbers.
 """
 
 import math
@@ -41,13 +42,15 @@ from ..plant.ardusub_pilot import (
 )
 from .parameters import Parameter
 
-__all__ = ["RcInput", "GCS_SYSID", "NEUTRAL"]
+__all__ = ["RcInput", "GCS_SYSID", "NEUTRAL", "FRAME_CONFIG"]
 
 #: ``SYSID_MYGCS`` default (``ArduSub/Parameters.cpp``).
 GCS_SYSID = 255
 #: What each RC channel reads without an override (us).
 NEUTRAL = np.array([1500.0] * 6 + [0.0] * (RC_CHANNELS - 6))
 _UINT16_MAX = 65535
+#: ArduSub's ``FRAME_CONFIG`` (``sub_frame_t``, ``libraries/AP_Motors/AP_Motors6DOF.h``) of each frame.
+FRAME_CONFIG = {"vectored_6dof": 2}
 
 
 class RcInput:
@@ -165,7 +168,9 @@ class RcInput:
         table = [Parameter("SYSID_MYGCS", lambda: float(self.gcs_sysid), set_sysid, 1, 255,
                            "the ground station's system id: only its RC overrides count", valid=whole),
                  Parameter("RC_OVERRIDE_TIME", lambda: self.timeout, set_timeout, -1.0, 120.0,
-                           "an RC override counts this long after it was set (s); -1 for ever, 0 never")]
+                           "an RC override counts this long after it was set (s); -1 for ever, 0 never"),
+                 Parameter("FRAME_CONFIG", lambda: float(FRAME_CONFIG[self.frame.frame]),
+                           doc="the frame whose mixer rows drive the thrusters (the vehicle file's)")]
         for i in range(RC_CHANNELS):
             n = i + 1
             table += [array_parameter(f"RC{n}_MIN", self.rc_min, i, 800, 2200, "RC minimum (us)", whole),

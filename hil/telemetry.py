@@ -28,6 +28,7 @@ import numpy as np
 
 from ..blocks.guidance.waypoint_guidance import GUIDANCE_STATES
 from ..links.messages import mavlink, time_usec
+from ..plant.ardupilot import servo_pwm_for
 from ..plant.quaternion import euler_from_quaternion, quaternion_rotation
 from .flat_earth import ned_to_geodetic
 
@@ -280,8 +281,10 @@ def servo_pwm(u, u_min, u_max):
 
 def _servo_output(ep, mav):
     v, rc = ep.vehicle, ep.firmware.rc
-    if rc is not None:                      # ArduSub: the outputs its mixer (or passthrough) wrote
+    if rc is not None and ep.flight_mode == "MANUAL" and ep.armed:     # ArduSub: what its mixer or passthrough wrote
         pwm = [int(p) for p in rc.servo]
+    elif rc is not None:                                                 # another mode: the PWM of the thrust
+        pwm = [int(round(p)) for p in servo_pwm_for(v.ardupilot, ep.commander.u)]
     else:
         pwm = servo_pwm(ep.commander.u, np.asarray(v.u_min, float), np.asarray(v.u_max, float))[:16]
     return mav.servo_output_raw_encode(time_usec(ep.t) & 0xFFFFFFFF, 0, *(pwm + [0] * (16 - len(pwm))))

@@ -16,18 +16,26 @@ its source, not taken from auvtrack's code:
   channels 1-8 ``UINT16_MAX`` leaves a channel alone and 0 releases it.
 """
 
+import importlib.util
 import re
+import socket
+import threading
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 from pymavlink import mavutil
 from stations import Stations
+from test_ground_stations import MavProxy
 
+from auvtrack.apps import cli
+from auvtrack.apps.sitl import start_endpoint, stop_endpoint
 from auvtrack.hil.endpoint import DISTURBANCES, VehicleEndpoint
 from auvtrack.links.frames import FrameCheck, pack
-from auvtrack.links.messages import LOCKSTEP_FLAG, mavlink, time_usec
+from auvtrack.links.messages import LOCKSTEP_FLAG, mavlink, new_mavlink, time_usec
 from auvtrack.plant import load_vehicle
+from auvtrack.testing import free_udp_port
 
 M = mavlink
 HEAVY = load_vehicle("bluerov2_heavy")
@@ -410,3 +418,131 @@ def test_the_guides_parameter_table_is_the_vehicles(vehicle):
     assert rows["`RCn_DZ`"] == f"{dz} (n = 1..6), {read_param(gs, 'RC7_DZ'):g}"
     first = [int(read_param(gs, f"SERVO{n}_FUNCTION")) for n in (1, 8, 9)]
     assert rows["`SERVOn_FUNCTION` (n = 1..16)"] == f"{first[0]}..{first[1]} (n = 1..8), {first[2]}"
+
+
+def test_frame_config_is_the_vehicle_files_frame(vehicle):
+    ep, stations = vehicle()
+    gs = stations()
+    assert read_param(gs, "FRAME_CONFIG") == 2                              # SUB_FRAME_VECTORED_6DOF
+    row = next(line for line in _section().splitlines() if line.startswith("| `FRAME_CONFIG`"))
+    assert row.split("|")[2].strip() == "2 for `vectored_6dof`" and HEAVY.ardupilot.frame == "vectored_6dof"
+
+
+def test_streams_are_asked_for_as_ardupilots_ground_stations_ask(vehicle):
+    ep, stations = vehicle()
+    gs = stations()
+    gs.say(gs.mav.heartbeat_encode(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0), 0.0)
+    streams = ep.peers.data[gs.sock.getsockname()]
+    assert "ODOMETRY" not in streams.interval and streams.interval["RC_CHANNELS"] == pytest.approx(0.5)
+    gs.say(gs.mav.request_data_stream_encode(1, 1, M.MAV_DATA_STREAM_RC_CHANNELS, 10, 1), 0.0)
+    assert streams.interval["RC_CHANNELS"] == pytest.approx(0.1) == streams.interval["SERVO_OUTPUT_RAW"]
+    gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, M.MAVLINK_MSG_ID_SCALED_PRESSURE2,
+                                      40_000, 0, 0, 0, 0, 0), 0.0)
+    assert gs.heard("COMMAND_ACK")[-1].result == M.MAV_RESULT_ACCEPTED
+    assert streams.interval["SCALED_PRESSURE2"] == pytest.approx(0.04)
+
+
+# -- through the endpoint's own loop, on the wall clock ------------------------------------------
+
+class Served:
+    """An ArduSub endpoint serving in a thread (its own loop and clock), and a raw pymavlink client."""
+
+    def __init__(self, mode, dt=DT):
+        self.ep = VehicleEndpoint(HEAVY, dt, eta0=ETA0, mode=mode, surface=False, disturbance=DISTURBANCES["none"],
+                                  firmware="ardusub")
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self.ep.serve, args=(self.stop.is_set,), daemon=True)
+        self.thread.start()
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.5)
+        self.mav, self.gate = new_mavlink(255, 190), FrameCheck(None, not_before=0)
+
+    def send(self, msg):
+        self.sock.sendto(pack(self.mav, msg), ("127.0.0.1", self.ep.port))
+
+    def wait(self, kind, condition=lambda m: True, timeout=5.0):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            try:
+                data, _ = self.sock.recvfrom(65536)
+            except TimeoutError:
+                continue
+            msg, _ = self.gate.check(data)
+            if msg is not None and msg.get_type() == kind and condition(msg):
+                return msg
+        raise AssertionError(f"no {kind} within {timeout} s")
+
+    def close(self):
+        self.stop.set()
+        self.thread.join(timeout=5)
+        self.sock.close()
+        self.ep.close()
+
+
+@pytest.fixture
+def served():
+    made = []
+
+    def make(mode, **kw):
+        made.append(Served(mode, **kw))
+        return made[-1]
+    yield make
+    for s in made:
+        s.close()
+
+
+def test_real_time_the_held_override_drives_the_vehicle_until_its_timeout(served):
+    s = served("realtime")
+    s.send(s.mav.param_set_encode(1, 1, b"RC_OVERRIDE_TIME", 0.5, M.MAV_PARAM_TYPE_REAL32))
+    assert s.wait("PARAM_VALUE", lambda m: m.param_id == "RC_OVERRIDE_TIME").param_value == 0.5
+    s.send(s.mav.command_long_encode(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0))
+    s.wait("HEARTBEAT", lambda m: m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED and m.custom_mode == 19)
+    s.send(s.mav.rc_channels_override_encode(1, 1, *channel(5, 1800), *[65535] * 12))   # once: held ...
+    held = s.wait("SERVO_OUTPUT_RAW", lambda m: m.servo3_raw == 1800)
+    assert (held.servo1_raw, held.servo2_raw, held.servo4_raw) == (1200, 1200, 1800)
+    s.wait("SERVO_OUTPUT_RAW", lambda m: m.servo3_raw == 1500, timeout=3.0)            # ... until 0.5 s passed
+    assert s.ep.eta_nu[0] > 0.0 and s.ep.stats["piloted"] == 1
+
+
+def test_lockstep_through_the_loop_one_reply_per_frame_at_each_new_time(served):
+    s = served("lockstep", dt=0.02)
+    s.send(s.mav.command_long_encode(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0))
+    s.wait("COMMAND_ACK", lambda m: m.result == M.MAV_RESULT_ACCEPTED)
+    for k in range(1, 21):
+        s.send(s.mav.rc_channels_override_encode(1, 1, *channel(5, 1900), *[65535] * 12))
+        for kind in ("ATTITUDE", "LOCAL_POSITION_NED", "SCALED_PRESSURE2"):
+            s.wait(kind, lambda m, k=k: m.time_boot_ms == 20 * k)
+    time.sleep(0.2)
+    assert s.ep.body.k == 20 and s.ep.stats["applied"] == 20 and s.ep.rejected == {}
+
+
+# -- the command, and the ground stations that read it --------------------------------------------
+
+@pytest.mark.parametrize("argv, said", [
+    (["--mode", "lockstep", "--dt", "0.0125"], "whole milliseconds"),
+    (["--vehicle", "odin"], "[ardupilot] table"),
+    (["--protocol", "ardupilot-json"], "--firmware: MAVLink endpoint options"),
+])
+def test_serve_refuses_what_the_ardusub_profile_cannot_serve_by_name(argv, said, capsys):
+    args = ["serve", "--vehicle", "bluerov2_heavy", "--port", "0", "--firmware", "ardusub"]
+    assert cli.main(args + argv) == 2
+    assert said in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_mavproxy_reads_it_as_ardusub(tmp_path):
+    if importlib.util.find_spec("MAVProxy") is None:
+        pytest.skip("MAVProxy is not installed (pip install '.[test]' installs it)")
+    port = free_udp_port()
+    proc, _ = start_endpoint("helix_bluerov2", mode="realtime",
+                             extra_args=["--firmware", "ardusub", "--out", f"udp:127.0.0.1:{port}"])
+    mpx = MavProxy(port, tmp_path)
+    try:
+        mpx.expect(r"MANUAL>", timeout=30)                                  # ArduSub's mode, by ArduSub's name
+        mpx.type("mode POSHOLD")                                            # MAVProxy's mode table for a sub
+        mpx.expect(r"POSHOLD>")
+    finally:
+        mpx.close()
+        summary, code = stop_endpoint(proc)
+    assert code == 0 and summary["rejected_by_reason"].get("not_ardusub", 0) == 0
