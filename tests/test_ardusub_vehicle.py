@@ -32,6 +32,7 @@ from test_ground_stations import MavProxy
 from auvtrack.apps import cli
 from auvtrack.apps.sitl import start_endpoint, stop_endpoint
 from auvtrack.hil.endpoint import DISTURBANCES, VehicleEndpoint
+from auvtrack.hil.simulated_vehicle import SimulatedVehicle
 from auvtrack.links.frames import FrameCheck, pack
 from auvtrack.links.messages import LOCKSTEP_FLAG, mavlink, new_mavlink, time_usec
 from auvtrack.plant import load_vehicle
@@ -324,6 +325,34 @@ def test_each_lockstep_frame_steps_one_dt_and_is_answered_at_the_new_time(vehicl
     assert ep.eta_nu[6] > 0                                  # forward
     lp = reply[1]
     assert (lp.x, lp.y, lp.z) == pytest.approx(tuple(ep.eta_nu[:3]), abs=1e-6)      # float32 on the wire
+
+
+def ardusub_thrust(channels):
+    """Each thruster's thrust (N) for RC channels 1-6 in MANUAL, written from ArduPilot's source:
+    norm_input, ModeManual::run's axes, output_armed_stabilizing_vectored_6dof, calc_thrust_to_pwm,
+    then the vehicle file's T200 table (motor k drives thruster k, pushing against its column)."""
+    x = (np.asarray(channels, float) - 1500) / 400
+    roll, pitch, throttle, yaw, forward, lateral = x[1], x[0], x[2], x[3], x[4], x[5]
+    rpt = roll * ROWS[:, 0] + pitch * ROWS[:, 1] + throttle * ROWS[:, 3]
+    yfl = yaw * ROWS[:, 2] + forward * ROWS[:, 4] + lateral * ROWS[:, 5]
+    out = np.clip(rpt / max(1, np.abs(rpt).max()) + yfl / max(1, np.abs(yfl).max()), -1, 1)
+    pwm = np.clip(np.trunc(1500 + 400 * out), 1100, 1900)
+    return -np.interp(pwm, HEAVY.ardupilot.curve.pwm, HEAVY.ardupilot.curve.thrust)
+
+
+def test_lockstep_frames_fly_the_vehicle_as_the_plant_under_ardusubs_thrust(vehicle):
+    ep, stations = vehicle(mode="lockstep")
+    gs = stations()
+    arm(gs)
+    reference = SimulatedVehicle(HEAVY, DT, np.r_[ETA0, np.zeros(6)], 1, DISTURBANCES["none"], False, "truth", 0)
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        ch = rng.integers(1100, 1901, 6)
+        assert override(gs, ch.tolist(), 0.0) == "applied"
+        np.testing.assert_allclose(ep.commander.u, ardusub_thrust(ch), rtol=1e-12, atol=1e-12)
+        reference.advance(ardusub_thrust(ch), True)
+    np.testing.assert_allclose(ep.body.x, reference.x, rtol=1e-12, atol=1e-12)
+    assert np.linalg.norm(ep.body.x[7:]) > 0.01                            # it moved
 
 
 def test_a_repeated_lockstep_frame_is_answered_again_and_not_stepped(vehicle):
