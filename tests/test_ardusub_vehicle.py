@@ -32,6 +32,7 @@ from test_ground_stations import MavProxy
 from auvtrack.apps import cli
 from auvtrack.apps.sitl import start_endpoint, stop_endpoint
 from auvtrack.hil.endpoint import DISTURBANCES, VehicleEndpoint
+from auvtrack.hil.rc_input import RcInput
 from auvtrack.hil.simulated_vehicle import SimulatedVehicle
 from auvtrack.links.frames import FrameCheck, pack
 from auvtrack.links.messages import LOCKSTEP_FLAG, mavlink, new_mavlink, time_usec
@@ -575,3 +576,16 @@ def test_mavproxy_reads_it_as_ardusub(tmp_path):
         mpx.close()
         summary, code = stop_endpoint(proc)
     assert code == 0 and summary["rejected_by_reason"].get("not_ardusub", 0) == 0
+
+
+def test_channels_9_to_16_follow_ardupilots_rules():
+    # GCS_Common.cpp: on channels 9-18, 0 and UINT16_MAX leave a channel alone, UINT16_MAX - 1 releases it
+    rc = RcInput(HEAVY.ardupilot)
+    rc.take([65535] * 8 + [1700, 1800], 0.0)
+    rc.take([65535] * 8 + [0, 65535], 0.1)
+    np.testing.assert_array_equal(rc.read(0.2)[8:10], [1700, 1800])
+    rc.take([65535] * 8 + [65534, 0], 0.3)
+    np.testing.assert_array_equal(rc.read(0.4)[8:10], [0, 1800])           # released: no pulse; kept
+    rc.take([0] * 6, 0.5)                                                 # channels 1-8: 0 releases
+    np.testing.assert_array_equal(rc.read(0.6)[:6], 1500)
+    np.testing.assert_array_equal(rc.read(0.3 + 3.0)[9], 0)               # RC_OVERRIDE_TIME from its last set
