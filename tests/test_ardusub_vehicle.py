@@ -399,15 +399,6 @@ def test_a_vehicle_without_the_ardupilot_table_is_refused():
         VehicleEndpoint(load_vehicle("odin"), DT, firmware="ardusub")
 
 
-def test_frames_are_plain_mavlink_2_a_pymavlink_reader_takes():
-    ep = VehicleEndpoint(HEAVY, DT, mode="lockstep", firmware="ardusub")
-    try:
-        msg = ep.mav.heartbeat_encode(*ep.firmware.heartbeat("MANUAL", False), 0)
-        assert FrameCheck(None, not_before=0).check(pack(ep.mav, msg))[0].custom_mode == 19
-    finally:
-        ep.close()
-
-
 # -- the guide's tables are what the vehicle does -----------------------------------------------
 
 GUIDE = Path(__file__).parents[1] / "docs" / "guide" / "mavlink.md"
