@@ -31,6 +31,7 @@ from test_ground_stations import MavProxy
 
 from auvtrack.apps import cli
 from auvtrack.apps.sitl import start_endpoint, stop_endpoint
+from auvtrack.hil.autopilot import Autopilot
 from auvtrack.hil.endpoint import DISTURBANCES, VehicleEndpoint
 from auvtrack.hil.rc_input import RcInput
 from auvtrack.hil.simulated_vehicle import SimulatedVehicle
@@ -580,3 +581,22 @@ def test_channels_9_to_16_follow_ardupilots_rules():
     rc.take([0] * 6, 0.5)                                                 # channels 1-8: 0 releases
     np.testing.assert_array_equal(rc.read(0.6)[:6], 1500)
     np.testing.assert_array_equal(rc.read(0.3 + 3.0)[9], 0)               # RC_OVERRIDE_TIME from its last set
+
+
+def test_in_alt_hold_the_channels_are_the_autopilots_pilot_axes():
+    # ArduSub's ALT_HOLD (2) is the endpoint's: its autopilot holds the depth, the sticks steer
+    ep = VehicleEndpoint(HEAVY, DT, eta0=ETA0, mode="realtime", surface=False, disturbance=DISTURBANCES["none"],
+                         autopilot=Autopilot(HEAVY, DT, "pid"), firmware="ardusub")
+    stations = Stations(ep)
+    try:
+        gs = stations()
+        arm(gs)
+        gs.set_mode(2, 0, 0.0)
+        assert gs.heard("COMMAND_ACK")[-1].result == M.MAV_RESULT_ACCEPTED and ep.flight_mode == "ALT_HOLD"
+        assert heartbeat(ep, gs, 0.0).custom_mode == 2
+        assert override(gs, channel(5, 1900), 0.0) == "piloted"
+        wrench = ep.commander.pilot_wrench
+        assert wrench[0] == pytest.approx(ep.pilot.max_wrench[0]) and np.all(wrench[1:] == 0)   # full surge
+    finally:
+        stations.close()
+        ep.close()
