@@ -1,6 +1,7 @@
 """The vehicle's flight modes, as its HEARTBEAT announces them, and the pilot's joystick.
 
-Six modes (the endpoint is ``MAV_AUTOPILOT_GENERIC``: it does not pretend to be ArduSub);
+Six modes (the endpoint is ``MAV_AUTOPILOT_GENERIC``: it does not pretend to be ArduSub, unless
+served with ``--firmware ardusub``, whose numbers are :mod:`auvtrack.hil.ardusub_identity`'s);
 AUTO, RTL, ALT_HOLD, setpoints and station keeping in HOLD need the onboard autopilot
 (``serve --autopilot``):
 
