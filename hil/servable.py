@@ -7,12 +7,15 @@ what an endpoint serves: the MAVLink endpoint, ``auvtrack serve`` and the ArduPi
 all ask it.
 """
 
+import math
+from importlib import metadata
+
 import numpy as np
 
 from ..links.messages import N_CONTROLS
 from ..plant.stiffness import check_integrable
 
-__all__ = ["check_servable", "RK4_STABILITY", "MAX_ACCELERATION"]
+__all__ = ["check_servable", "positive_finite", "package_version", "RK4_STABILITY", "MAX_ACCELERATION"]
 
 #: Classic RK4 is stable for real negative ``lambda h`` down to about -2.785.
 RK4_STABILITY = 2.785
@@ -65,3 +68,19 @@ def check_servable(vehicle, dt, substeps=1):
                          f"damping time constant of {1 / rates[worst]:.3g} s, too short for RK4 steps of {h:g} s "
                          f"(stable up to {RK4_STABILITY / rates[worst]:.3g} s); lower --dt or check the damping")
     check_integrable(vehicle, h)                        # the whole damping, across the envelope, at the RK4 step
+
+
+def positive_finite(name, value):
+    """``value`` as a float, or a ``ValueError`` naming ``name`` unless it is finite and > 0."""
+    value = float(value)
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a finite number > 0 (got {value!r})")
+    return value
+
+
+def package_version():
+    """The installed version of auvtrack ("0.0.0" when it runs from a tree not installed)."""
+    try:
+        return metadata.version("auvtrack")
+    except metadata.PackageNotFoundError:
+        return "0.0.0"
