@@ -22,6 +22,10 @@ __all__ = ["main", "build_parser"]
 MODES = ("lockstep", "realtime")
 #: The paper's scenarios (experiments.SCENARIOS).
 SCENARIOS = ("helix", "line")
+#: The link's protocols (experiments.runs.LINK_PROTOCOLS) and the ArduSub profile's commands
+#: (links.ardusub.COMMANDS).
+LINK_PROTOCOLS = ("auvtrack", "ardusub")
+LINK_COMMANDS = ("wrench", "thrusters")
 #: The shipped controllers (blocks.control.registry.SHIPPED); a user's own is a
 #: package.module:factory or an entry point's name, resolved by the registry.
 CONTROLLERS = ("anitsmc", "apism", "backstepping", "computed_torque", "pid", "smc", "super_twisting")
@@ -390,7 +394,8 @@ def _cmd_sitl(args):
 
     record = sitl(args.scenario, args.controller, address=args.address, out=args.out, duration=args.duration,
                   signing_key_file=args.signing_key, mode=args.mode, json_path=args.json, stream=sys.stderr,
-                  gains_file=args.gains)
+                  gains_file=args.gains, vehicle=args.vehicle, protocol=args.vehicle_protocol,
+                  command=args.command)
     return 0 if record["complete"] else 1
 
 
@@ -614,6 +619,15 @@ def build_parser():
     p.add_argument("--out", default="results", help="output folder of sitl.json (default results/)")
     p.add_argument("--json", metavar="FILE", default=None,
                    help="append the run's record to FILE (a JSON list of records; default: OUT/sitl.json)")
+    p.add_argument("--vehicle", type=_vehicle, default=None,
+                   help="the vehicle flown (a shipped name or a file; default: the scenario's, ODIN for the "
+                        "paper's); its own version of the scenario if it has one (bluerov2_heavy: helix_bluerov2)")
+    p.add_argument("--vehicle-protocol", choices=LINK_PROTOCOLS, default="auvtrack",
+                   help="the link's messages: auvtrack's own, or ArduSub's (RC_CHANNELS_OVERRIDE in MANUAL; "
+                        "the endpoint started here then runs --firmware ardusub)")
+    p.add_argument("--command", choices=LINK_COMMANDS, default="wrench",
+                   help="--vehicle-protocol ardusub: the controller's wrench as ArduSub's pilot axes, or the "
+                        "allocator's thrust as passthrough PWM per thruster")
     p.set_defaults(func=_cmd_sitl)
 
     p = command("track", help="a mission's track from a telemetry log (.tlog): figure and CSV")

@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from ..experiments import compute_metrics, get_scenario, run
+from ..experiments import compute_metrics, get_scenario, run, scenario_for
 from ..experiments.best_gains import load_best, read_best
 from ..links import LinkError
 from ..links.messages import load_signing_key
@@ -95,7 +95,7 @@ def check_duration(scenario, duration):
 
 
 def sitl_record(scenario, controller, mode, address, endpoint, r=None, error=None, vehicle_time=None,
-                gains_file=None):
+                gains_file=None, vehicle=None, protocol="auvtrack", command=None):
     """The record of one ``sitl`` run (one JSON object of ``sitl.json``).
 
     Parameters
@@ -112,6 +112,12 @@ def sitl_record(scenario, controller, mode, address, endpoint, r=None, error=Non
         The last vehicle time the link received (s), if it did not.
     gains_file : str, optional
         The ``best.toml`` whose gains the controller flew.
+    vehicle : str, optional
+        The vehicle flown.
+    protocol : {"auvtrack", "ardusub"}
+        The link's protocol.
+    command : {"wrench", "thrusters"}, optional
+        What the ArduSub profile sent (None for the auvtrack protocol).
 
     Returns
     -------
@@ -124,6 +130,11 @@ def sitl_record(scenario, controller, mode, address, endpoint, r=None, error=Non
         scenario, controller    what ran
         gains_file              the ``best.toml`` whose gains the controller flew (null: its
                                 default gains)
+        vehicle                 the vehicle flown
+        link_protocol           ``"auvtrack"`` (HIL_ACTUATOR_CONTROLS and ODOMETRY) or
+                                ``"ardusub"`` (ArduSub's messages: :func:`~auvtrack.links.ardusub_link`)
+        link_command            the ArduSub profile's command, ``"wrench"`` (pilot axes) or
+                                ``"thrusters"`` (RC passthrough); null for the auvtrack protocol
         variant                 ``"sitl"``
         link_mode               ``"lockstep"`` or ``"realtime"``
         complete                true when the run reached its end and the vehicle applied the
@@ -185,7 +196,7 @@ def sitl_record(scenario, controller, mode, address, endpoint, r=None, error=Non
         =========================== ===============================================================
     """
     record = {"scenario": scenario, "controller": controller, "gains_file": gains_file, "variant": "sitl",
-              "link_mode": mode,
+              "vehicle": vehicle, "link_protocol": protocol, "link_command": command, "link_mode": mode,
               "complete": False, "error": error, "endpoint_address": address, "endpoint": endpoint,
               "vehicle_time_s": vehicle_time, "vehicle_warnings": []}
     if r is None:
@@ -218,7 +229,8 @@ def _endpoint_line(summary, started_here, address):
 
 
 def sitl(scenario="line", controller="anitsmc", address=None, out="results", duration=None, signing_key_file=None,
-         mode="lockstep", json_path=None, stream=None, gains_file=None):
+         mode="lockstep", json_path=None, stream=None, gains_file=None, vehicle=None, protocol="auvtrack",
+         command="wrench"):
     """Run one scenario over the link and append its record to ``out/sitl.json``.
 
     Parameters
@@ -244,6 +256,16 @@ def sitl(scenario="line", controller="anitsmc", address=None, out="results", dur
     gains_file : path, optional
         A ``best.toml`` of ``auvtrack tune`` (or its folder): the controller flies its gains,
         for this scenario's model; it must have been tuned for ``controller``.
+    vehicle : str, optional
+        A vehicle's name or file: it flies the scenario (its own version of it, if it has one:
+        :func:`~auvtrack.experiments.scenario_for`); None: the scenario's vehicle.
+    protocol : {"auvtrack", "ardusub"}
+        The link's protocol: auvtrack's own, or ArduSub's messages (the endpoint started here
+        then runs ``--firmware ardusub``).
+    command : {"wrench", "thrusters"}
+        ``protocol="ardusub"``: the controller's wrench as pilot axes, or the allocator's thrust
+        as passthrough PWM (an endpoint started here has its ``SERVOn_FUNCTION`` set to RC
+        passthrough by the link; a vehicle at ``address`` must have them set already).
 
     Returns
     -------
@@ -261,7 +283,9 @@ def sitl(scenario="line", controller="anitsmc", address=None, out="results", dur
         does not apply the link's thrust); the record of what was known then is appended first.
     """
     stream = sys.stderr if stream is None else stream
-    duration = check_duration(scenario, duration)
+    sc = scenario_for(scenario, vehicle)
+    scenario = sc.name
+    duration = check_duration(sc, duration)
     path = check_writable(Path(json_path) if json_path is not None else Path(out) / "sitl.json")
     records = read_records(path)                       # a corrupt file is named now, not after the run
     key = load_signing_key(signing_key_file) if signing_key_file else None
@@ -275,14 +299,20 @@ def sitl(scenario="line", controller="anitsmc", address=None, out="results", dur
         gains = load_best(gains_file, scenario)
     proc, started_here = None, address is None
     if started_here:
-        proc, address = start_endpoint(scenario, mode=mode,
-                                       extra_args=["--signing-key", str(signing_key_file)] if key else ())
-    options = {"mode": mode, **({"signing_key": key} if key else {})}
+        extra = (["--signing-key", str(signing_key_file)] if key else []) + (
+            ["--firmware", "ardusub"] if protocol == "ardusub" else [])
+        proc, address = start_endpoint(sc, mode=mode, extra_args=extra)
+    options = {"mode": mode, "protocol": protocol, **({"signing_key": key} if key else {})}
+    if protocol == "ardusub":
+        options.update(command=command, set_passthrough=started_here)
+    else:
+        command = None
+    about = {"vehicle": sc.vehicle, "protocol": protocol, "command": command}
     summary = {}
     try:
         print(f"auvtrack sitl: {scenario} / {controller} against the vehicle at {address}", file=stream, flush=True)
         try:
-            r = run(scenario, controller, duration=duration, gains=gains, link_address=address, link_options=options,
+            r = run(sc, controller, duration=duration, gains=gains, link_address=address, link_options=options,
                     progress=lambda k, n: print(f"\r  step {k}/{n}", end="", file=stream, flush=True))
         except LinkError as exc:
             print(file=stream)
@@ -290,14 +320,14 @@ def sitl(scenario="line", controller="anitsmc", address=None, out="results", dur
                 summary, _ = stop_endpoint(proc)
                 proc = None
             records.append(sitl_record(scenario, controller, mode, address, summary, error=str(exc),
-                                       vehicle_time=exc.vehicle_time, gains_file=gains_file))
+                                       vehicle_time=exc.vehicle_time, gains_file=gains_file, **about))
             write_json(path, records)
             raise
         print(file=stream)
     finally:
         if proc is not None:
             summary, _ = stop_endpoint(proc)
-    record = sitl_record(scenario, controller, mode, address, summary, r=r, gains_file=gains_file)
+    record = sitl_record(scenario, controller, mode, address, summary, r=r, gains_file=gains_file, **about)
     records.append(record)
     write_json(path, records)
     print(f"  {record['link_steps']} steps, {record['link_steps_per_s'] or 0:.0f} steps/s, "

@@ -6,7 +6,7 @@ output folders every command writes (:class:`OutputFolder`). Imports
 from .folders import OutputFolder
 from .metrics import compute_metrics, settle_time
 from .runs import ALLOCATIONS, FEEDBACKS, Loop, Run, build_loop, run
-from .scenarios import EXTENSIONS, SCENARIOS, Scenario, get_scenario
+from .scenarios import EXTENSIONS, SCENARIOS, Scenario, get_scenario, scenario_for
 
 __all__ = ["Run", "Loop", "build_loop", "run", "FEEDBACKS", "compute_metrics", "settle_time", "Scenario",
-           "SCENARIOS", "EXTENSIONS", "get_scenario", "ALLOCATIONS", "OutputFolder"]
+           "SCENARIOS", "EXTENSIONS", "get_scenario", "scenario_for", "ALLOCATIONS", "OutputFolder"]

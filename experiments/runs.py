@@ -19,13 +19,14 @@ from ..blocks.diagram import loop_blocks
 from ..blocks.guidance.reference import reference_block
 from ..blocks.navigation.estimators import ESTIMATORS
 from ..blocks.navigation.inertial_navigation import inertial_navigation
-from ..links import mavlink_link
+from ..links import ardusub_link, mavlink_link
 from ..plant import Vehicle, auv_plant, load_vehicle, thrusters
 from ..plant.propulsion import thrust_limits, thruster_health
 from ..sim import simulate
 from .scenarios import get_scenario
 
-__all__ = ["Run", "Loop", "build_loop", "run", "record_run", "add_sliding_signals", "FEEDBACKS", "ESTIMATOR_KINDS"]
+__all__ = ["Run", "Loop", "build_loop", "run", "record_run", "add_sliding_signals", "FEEDBACKS", "ESTIMATOR_KINDS",
+           "LINK_PROTOCOLS"]
 
 
 @dataclasses.dataclass
@@ -138,6 +139,9 @@ class Loop:
 #: How the allocator meets the thrusters' limits and faults: the paper's pseudo-inverse clipped,
 #: blind to faults ("naive"), or the constrained allocation told each thruster's health.
 ALLOCATIONS = ("naive", "fault_aware")
+#: The link's protocols (``link_options["protocol"]``): auvtrack's own (:func:`~auvtrack.links.mavlink_link`)
+#: or ArduSub's (:func:`~auvtrack.links.ardusub_link`).
+LINK_PROTOCOLS = ("auvtrack", "ardusub")
 
 
 def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gains=None, feedback="truth",
@@ -190,7 +194,11 @@ def build_loop(scenario="line", controller="anitsmc", dt=None, zero_s=False, gai
         est = make_estimator(nominal, dt=dt, kind=estimator_kind, bias_std=None if estimator_kind == "kf" else 0.5)
     link_block = None
     if link_address is not None:
-        link_block = mavlink_link(vehicle, link_address, dt, **(link_options or {}))
+        options = dict(link_options or {})
+        protocol = options.pop("protocol", "auvtrack")
+        if protocol not in LINK_PROTOCOLS:
+            raise ValueError(f"unknown link protocol {protocol!r}; choose one of {LINK_PROTOCOLS}")
+        link_block = (ardusub_link if protocol == "ardusub" else mavlink_link)(vehicle, link_address, dt, **options)
     if allocation not in ALLOCATIONS:
         raise ValueError(f"unknown allocation {allocation!r}; choose one of {ALLOCATIONS}")
     thr = alloc = water = None
@@ -264,7 +272,9 @@ def run(scenario="line", controller="anitsmc", dt=None, duration=None, zero_s=Fa
         the scenario's initial state and ``dt``): the MAVLink link stands for
         ``thrusters + plant`` and the run's ``feedback`` is ``"sitl"``.
     link_options : dict, optional
-        Passed to :func:`~auvtrack.links.mavlink_link`.
+        Passed to :func:`~auvtrack.links.mavlink_link`, or, with ``"protocol": "ardusub"``, to
+        :func:`~auvtrack.links.ardusub_link` (e.g. ``{"protocol": "ardusub", "command":
+        "thrusters"}``).
     method : str, optional
         The :func:`~auvtrack.sim.simulate` method; "auto" (default) runs the compiled loop where
         every block has a kernel. All sampled methods give the same numbers.

@@ -1,13 +1,13 @@
 """The paper's Section 5 experiments as data (docs/paper.md, "Section 5's set-up")."""
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from ..blocks import Gains, paper_disturbance
 from ..blocks.guidance.reference import helix_trajectory, line_trajectory
 from ..blocks.navigation.sensors import SensorFault
 from ..plant.disturbances import tenth_paper_disturbance
 
-__all__ = ["Scenario", "SCENARIOS", "EXTENSIONS", "get_scenario"]
+__all__ = ["Scenario", "SCENARIOS", "EXTENSIONS", "VEHICLE_SCENARIOS", "get_scenario", "scenario_for"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -127,3 +127,26 @@ def get_scenario(name):
         return SCENARIOS[name] if name in SCENARIOS else EXTENSIONS[name]
     except KeyError:
         raise ValueError(f"unknown scenario {name!r}; choose one of {sorted(SCENARIOS) + sorted(EXTENSIONS)}") from None
+
+
+#: A vehicle's own version of a paper scenario, sized for it: the BlueROV2 Heavy's helix is the
+#: benchmark's (``helix_bluerov2``), not ODIN's metres-wide one.
+VEHICLE_SCENARIOS = {("helix", "bluerov2_heavy"): "helix_bluerov2"}
+
+
+def scenario_for(name, vehicle=None):
+    """The scenario ``name`` flown by ``vehicle``: its own version (:data:`VEHICLE_SCENARIOS`) if it
+    has one, else the scenario with its vehicle replaced.
+
+    Parameters
+    ----------
+    name : str
+        A scenario's name (:func:`get_scenario`).
+    vehicle : str, optional
+        A vehicle's name or file; None: the scenario's own.
+    """
+    sc = get_scenario(name)
+    if vehicle is None or vehicle == sc.vehicle:
+        return sc
+    own = VEHICLE_SCENARIOS.get((name, vehicle))
+    return get_scenario(own) if own is not None else replace(sc, vehicle=vehicle)

@@ -1,7 +1,8 @@
-"""Blocks that carry signals to another process (the MAVLink link). pymavlink is imported only
-here, never on ``import auvtrack``.
+"""Blocks that carry signals to another process (the MAVLink link, and its ArduSub profile).
+pymavlink is imported only here, never on ``import auvtrack``.
 """
 
-from .link import LinkError, MavlinkLink, mavlink_link, parse_address
+from .ardusub import ArduSubLink, ardusub_link
+from .link import LinkError, MavlinkLink, link_block, mavlink_link, parse_address
 
-__all__ = ["mavlink_link", "MavlinkLink", "LinkError", "parse_address"]
+__all__ = ["mavlink_link", "ardusub_link", "link_block", "MavlinkLink", "ArduSubLink", "LinkError", "parse_address"]

@@ -57,7 +57,7 @@ from .messages import (
     time_usec,
 )
 
-__all__ = ["mavlink_link", "MavlinkLink", "LinkError", "parse_address"]
+__all__ = ["mavlink_link", "link_block", "MavlinkLink", "LinkError", "parse_address"]
 
 
 class LinkError(RuntimeError):
@@ -114,6 +114,11 @@ _COMMAND_RETRY_S = 0.25   # the arming and the mode are sent again after this lo
 class MavlinkLink:
     """One UDP socket to a vehicle endpoint, and the lockstep exchange over it.
 
+    The wire is auvtrack's own: ``HIL_ACTUATOR_CONTROLS`` out, ``ODOMETRY`` back. A subclass
+    speaks another protocol over the same session machinery (:class:`~auvtrack.links.ArduSubLink`)
+    by overriding the hooks :meth:`_sample` (the state messages it reads), :meth:`_state`,
+    :meth:`_actuators`, :meth:`_check_mode`, :meth:`_hello` and :meth:`_resend`.
+
     Parameters
     ----------
     vehicle : Vehicle
@@ -136,6 +141,8 @@ class MavlinkLink:
     hold_s : float
         Keep the session alive for at most this long without a step (s); then the endpoint's
         session timeout ends it (a caller that armed and went away does not hold the vehicle).
+    sysid, component : int
+        This side's MAVLink system and component ids (default 255, an onboard computer's 191).
 
     Attributes
     ----------
@@ -154,10 +161,16 @@ class MavlinkLink:
         text (a failsafe: the vehicle cut the link's thrust).
     heard : collections.deque of str
         The vehicle's last ``STATUSTEXT`` texts (any severity).
+    refusal : int or None
+        The ``MAV_RESULT`` of the last command the vehicle refused.
     """
 
+    #: The messages :meth:`_sample` reads, and how errors name them.
+    STATE_MESSAGES, STATE_NAME = ("ODOMETRY",), "ODOMETRY"
+
     def __init__(self, vehicle, address, dt, mode="lockstep", retry_s=0.02, give_up_s=1.5, signing_key=None,
-                 keepalive_s=0.25, hold_s=600.0):
+                 keepalive_s=0.25, hold_s=600.0, sysid=CONTROLLER_SYSID,
+                 component=mavlink.MAV_COMP_ID_ONBOARD_COMPUTER):
         if mode not in ("lockstep", "realtime"):
             raise ValueError(f"mode must be 'lockstep' or 'realtime' (got {mode!r})")
         self.vehicle, self.dt, self.mode = vehicle, float(dt), mode
@@ -172,7 +185,7 @@ class MavlinkLink:
         if not (math.isfinite(self.keepalive_s) and self.keepalive_s > 0 and self.hold_s >= 0):
             raise ValueError(f"keepalive_s must be a finite number > 0 and hold_s >= 0 (got {keepalive_s!r}, "
                              f"{hold_s!r})")
-        self.mav = new_mavlink(CONTROLLER_SYSID, mavlink.MAV_COMP_ID_ONBOARD_COMPUTER)
+        self.mav = new_mavlink(sysid, component)
         if signing_key is not None:
             enable_signing(self.mav, signing_key)
         self.gate = FrameCheck(signing_key)
@@ -186,6 +199,7 @@ class MavlinkLink:
         self.heard = collections.deque(maxlen=8)
         self.vehicle_time = None
         self.armed = False
+        self.refusal = None          # the MAV_RESULT of the last refused command
         self._awaiting = None        # (command id, what it asks) whose COMMAND_ACK is checked ...
         self._accepted = False       # ... and whether it came, accepted
         self._checking = False       # HEARTBEATs are checked: armed, in EXTERNAL since its COMMAND_ACK
@@ -215,6 +229,33 @@ class MavlinkLink:
 
     def _send(self, msg):
         self.sock.sendto(pack(self.mav, msg), self.address)
+
+    def _resend(self, msg):
+        """Send a command again whose answer has not come (a new frame: the endpoint matches
+        ``HIL_ACTUATOR_CONTROLS`` by its ``time_usec``).
+        """
+        self._send(msg)
+
+    def _sample(self, msg):
+        """A state message of :data:`STATE_MESSAGES` -> a sample (with ``time_usec``), or None
+        while it is incomplete. Here: the ODOMETRY itself.
+        """
+        return msg
+
+    def _state(self, sample, previous_psi=None):
+        """``[eta, nu]`` of a sample; ``psi`` continued from ``previous_psi``."""
+        return odometry_state(sample, previous_psi)
+
+    def _actuators(self, t, u):
+        """The command of controller time ``t`` (s) for the block input ``u``."""
+        flags = LOCKSTEP_FLAG if self.mode == "lockstep" else 0
+        return self.mav.hil_actuator_controls_encode(time_usec(t), controls_from_thrust(u, self.scale).tolist(), 0,
+                                                     flags)
+
+    def _hello(self):
+        """The HEARTBEAT that keeps the session alive before the first step."""
+        return self.mav.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                         mavlink.MAV_STATE_ACTIVE)
 
     def _arm_command(self, arm):
         return self.mav.command_long_encode(VEHICLE_SYSID, mavlink.MAV_COMP_ID_AUTOPILOT1, _ARM_DISARM, 0,
@@ -254,13 +295,13 @@ class MavlinkLink:
             return msg
 
     def _take(self, msg):
-        """Act on a frame from the vehicle; returns it if it is an ODOMETRY, else None.
+        """Act on a frame from the vehicle; returns a complete state sample, else None.
 
         Raises :class:`LinkError` when the vehicle says it cannot serve this link.
         """
         kind = msg.get_type()
-        if kind == "ODOMETRY":
-            return msg
+        if kind in self.STATE_MESSAGES:
+            return self._sample(msg)
         self.stats["unawaited"] += 1
         if kind == "STATUSTEXT":
             text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
@@ -273,6 +314,7 @@ class MavlinkLink:
             if msg.result == mavlink.MAV_RESULT_ACCEPTED:
                 self._accepted = True
             elif msg.result != mavlink.MAV_RESULT_IN_PROGRESS:
+                self.refusal = int(msg.result)
                 raise self._error(f"the vehicle refused {self._awaiting[1]}: COMMAND_ACK "
                                   f"{enum_name('MAV_RESULT', msg.result)}" + self._last_said())
         elif kind == "HEARTBEAT" and self._checking:
@@ -290,7 +332,7 @@ class MavlinkLink:
                               "armed; something switched it since)" + self._last_said())
 
     def _receive(self, want_usec, deadline):
-        """The first ODOMETRY at ``want_usec`` (None: any) before ``deadline``, or None; every
+        """The first state sample at ``want_usec`` (None: any) before ``deadline``, or None; every
         other frame of the vehicle's is acted on (:meth:`_take`).
         """
         while True:
@@ -315,11 +357,12 @@ class MavlinkLink:
                 return reply
             if time.monotonic() - start >= self.give_up_s:
                 waiting = "any time" if want_usec is None else f"t = {want_usec * 1e-6:.3f} s"
-                raise self._error(f"no ODOMETRY from the vehicle for {self.give_up_s:g} s (waiting for {waiting}): "
+                raise self._error(f"no {self.STATE_NAME} from the vehicle for {self.give_up_s:g} s (waiting for "
+                                  f"{waiting}): "
                                   "the endpoint is gone or not listening; check that 'auvtrack serve' runs there "
                                   "with the same --dt and, if it signs, the same --signing-key" + self._last_said())
             self.stats["retransmissions"] += 1
-            self._send(message)
+            self._resend(message)
 
     def _command(self, message, command, what):
         """Send a ``COMMAND_LONG`` until its ``COMMAND_ACK`` accepts it (sent again every
@@ -359,7 +402,7 @@ class MavlinkLink:
         while self._latest is None or self._latest.time_usec < time_usec(until) - 1:
             got = self._receive(None, deadline)
             if got is None:
-                raise self._error(f"no ODOMETRY from the vehicle for {self.give_up_s:g} s" + self._last_said())
+                raise self._error(f"no {self.STATE_NAME} from the vehicle for {self.give_up_s:g} s" + self._last_said())
             self._latest = got
         self._drain()
         return self._latest
@@ -380,8 +423,7 @@ class MavlinkLink:
         vehicle only sends its 1 Hz HEARTBEAT, and a link is lost after several are missed.
         """
         quiet_s = max(self.give_up_s, _SILENT_BEFORE_STEP_S)
-        hello = self.mav.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
-                                          mavlink.MAV_STATE_ACTIVE)
+        hello = self._hello()
         beat = time.monotonic() + self.keepalive_s
         while not done():
             now = time.monotonic()
@@ -455,12 +497,16 @@ class MavlinkLink:
         self._command(self.mav.command_long_encode(VEHICLE_SYSID, mavlink.MAV_COMP_ID_AUTOPILOT1, _SET_MODE, 0,
                                                    mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, EXTERNAL_MODE, 0, 0,
                                                    0, 0, 0), _SET_MODE, "mode EXTERNAL")
+        self._start_keeping()
+        return self._state(reply if self.mode == "lockstep" else self._latest)
+
+    def _start_keeping(self):
+        """Check the vehicle's HEARTBEATs from now on, and keep the session alive until the first step."""
         self._checking = True
         self._keeper_stop = threading.Event()
         self._keeper = threading.Thread(target=self._keep_alive, args=(self._keeper_stop,), daemon=True,
                                         name=f"auvtrack link keep-alive {self.where}")
         self._keeper.start()
-        return odometry_state(reply if self.mode == "lockstep" else self._latest)
 
     def step(self, t, u, previous_psi=None):
         """Send the command of time ``t`` and return the state at ``t + dt``.
@@ -491,17 +537,15 @@ class MavlinkLink:
             if not self.armed:
                 raise self._error("not connected: call connect() before step()")
             self._start_stepping()
-        flags = LOCKSTEP_FLAG if self.mode == "lockstep" else 0
-        msg = self.mav.hil_actuator_controls_encode(time_usec(t), controls_from_thrust(u, self.scale).tolist(), 0,
-                                                    flags)
+        msg = self._actuators(t, u)
         start = time.perf_counter()
         if self.mode == "lockstep":
-            reply = self._exchange(msg, time_usec(t + self.dt))
+            reply = self._exchange(msg, time_usec(self._clock0 + t + self.dt))
         else:
             reply = self._paced(msg, self._clock0 + t + self.dt)
         self.stats["wall_s"] += time.perf_counter() - start
         self.stats["steps"] += 1
-        return odometry_state(reply, previous_psi)
+        return self._state(reply, previous_psi)
 
 
 def mavlink_link(vehicle, address, dt, mode="lockstep", name="plant", **options):
@@ -528,9 +572,29 @@ def mavlink_link(vehicle, address, dt, mode="lockstep", name="plant", **options)
         ``initial_state()`` arms the vehicle and asks it for its state (lockstep: at its time 0);
         the session is kept alive until the first step.
     """
-    link = MavlinkLink(vehicle, address, dt, mode=mode, **options)
+    return link_block(MavlinkLink(vehicle, address, dt, mode=mode, **options), signal_labels("u", vehicle.n_thrusters),
+                      name)
+
+
+def link_block(link, inputs, name="plant"):
+    """A link as a block: each sample's update sends the input and returns the vehicle's next state.
+
+    Parameters
+    ----------
+    link : MavlinkLink
+        Any link of this package (its ``step``, ``connect``, ``dt`` and ``vehicle``).
+    inputs : list of str
+        The block's input labels.
+    name : str
+
+    Returns
+    -------
+    Block
+        States and outputs ``eta[0..5]``, ``nu[0..5]``; no feedthrough; ``parameters["link"]``
+        is the link; ``initial_state()`` connects it.
+    """
     states = signal_labels("eta", 6) + signal_labels("nu", 6)
     return Block(lambda t, x, u, p: link.step(t, u, previous_psi=x[5]), lambda t, x, u, p: x,
-                 inputs=signal_labels("u", vehicle.n_thrusters), outputs=states, states=states, dt=dt, name=name,
-                 direct_feedthrough=False, parameters={"link": link, "vehicle": vehicle},
+                 inputs=inputs, outputs=states, states=states, dt=link.dt, name=name,
+                 direct_feedthrough=False, parameters={"link": link, "vehicle": link.vehicle},
                  initial_state=lambda vehicle_state, reference: link.connect())

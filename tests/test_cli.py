@@ -201,6 +201,9 @@ def test_the_command_lines_choices_are_the_librarys():
     assert tuple(cli.DEFAULT_ORIGIN) == tuple(DEFAULT_ORIGIN)
     assert tuple(cli.BENCHMARK_SUITE) == tuple(SUITE) and cli.BENCHMARK_RUNS == DEFAULT_RUNS
     assert sorted(cli.TUNE_VEHICLES) == sorted(TUNE_SPECS) and cli.TUNE_DEFAULTS_TRIALS == TRIALS
+    from auvtrack.experiments.runs import LINK_PROTOCOLS
+    from auvtrack.links.ardusub import COMMANDS
+    assert tuple(cli.LINK_PROTOCOLS) == LINK_PROTOCOLS and tuple(cli.LINK_COMMANDS) == COMMANDS
 
 
 # What the console script runs (`auvtrack = auvtrack.apps.cli:main`), then the modules it imported
