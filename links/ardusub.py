@@ -132,7 +132,8 @@ class ArduSubLink(MavlinkLink):
     source : str or None
         The state it reads: "odometry", "local_position" or "depth" (None before :meth:`connect`).
     sent : collections.Counter
-        Frames sent, by message type.
+        Frames sent, by message type (also ``stats["sent"]``, beside :class:`~auvtrack.links.MavlinkLink`'s
+        counts, and ``stats["source"]``).
     channels : ndarray of int, shape (18,)
         The last override's channels (us; 65535 and 0: left alone).
     thruster_channels : ndarray of int or None
@@ -159,6 +160,7 @@ class ArduSubLink(MavlinkLink):
         self.surface_pressure = float(surface_pressure)
         self.source = None
         self.sent = collections.Counter()
+        self.stats.update(sent=self.sent, source=None)
         self.channels = np.array(_IGNORE, np.int64)
         self.thruster_channels = None
         self.params = {}
@@ -345,6 +347,7 @@ class ArduSubLink(MavlinkLink):
             if (got := self._receive(None, start + self.give_up_s)) is not None:
                 self._latest = got
         self._clock0 = self._latest.time_usec * 1e-6
+        self.stats["source"] = self.source
         self._start_keeping()
         return self._state(self._latest)
 

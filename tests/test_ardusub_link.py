@@ -3,13 +3,24 @@ real UDP sockets on loopback against ``auvtrack serve --firmware ardusub`` (ephe
 closed in teardown), compared with the same loop in process.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
+from loopback import Running
 
 import auvtrack
+from auvtrack.blocks import closed_loop
+from auvtrack.core.block import Block
+from auvtrack.core.signals import signal_labels
+from auvtrack.experiments import get_scenario, run
+from auvtrack.experiments.runs import build_loop
+from auvtrack.links.ardusub import ARDUSUB_ACCEPTS
 from auvtrack.links.ardusub_axes import WrenchAxes
 from auvtrack.plant.ardupilot import AXES, mix_vectored_6dof, motor_pwm
 from auvtrack.plant.ardusub_pilot import RC_MAX, RC_MIN, channels_for_axes
+from auvtrack.plant.disturbances import tenth_paper_disturbance
+from auvtrack.sim import simulate
 
 
 @pytest.fixture(scope="module")
@@ -110,3 +121,156 @@ def test_the_wrench_inverse_saturates_as_ardusub_does(inverse):
 def test_the_wrench_inverse_refuses_a_wrench_that_is_not_finite(inverse):
     with pytest.raises(ValueError, match="finite"):
         inverse.channels([np.nan, 0, 0, 0, 0, 0])
+
+
+# -- flights: in process, over the auvtrack protocol, over the ArduSub profile ---------------------
+
+#: The BlueROV2 Heavy's helix as the benchmark flies it, without the thrusters' lag (the vehicle
+#: endpoint applies a thruster's command at once, as ArduSub's outputs do).
+HELIX = dataclasses.replace(get_scenario("helix_bluerov2"), thruster_dynamics=False)
+
+
+def _endpoint(firmware, mode="lockstep"):
+    return Running(vehicle="bluerov2_heavy", firmware=firmware, dt=HELIX.Ts, eta0=HELIX.eta0, mode=mode,
+                   disturbance=tenth_paper_disturbance, substeps=HELIX.substeps)
+
+
+def _position_rms(a, b):
+    """RMS over the run of the position difference's norm (m)."""
+    d = a[:3] - b[:3]
+    return float(np.sqrt(np.mean(np.sum(d ** 2, axis=0))))
+
+
+def _perturbed_thrusters(vehicle, dt, delta_us, seed):
+    """The thrusters as the link's passthrough drives them, each PWM rounded to whole us and then
+    moved by ``delta_us`` (us) with a sign drawn per thruster and sample (``seed``; or, for a
+    sign +-1 instead of a seed, the same sign throughout): the in-process loop's sensitivity to
+    the wire's quantisation.
+    """
+    frame = vehicle.ardupilot
+    signs = (np.random.default_rng(seed).choice((-1.0, 1.0), size=(100_000, vehicle.n_thrusters))
+             if seed is not None else None)
+
+    def output(t, x, u, _):
+        k = int(round(t / dt))
+        sign = signs[k] if signs is not None else 1.0
+        pwm = np.rint(frame.curve.pwm_for(frame.directions * u)) + delta_us * sign
+        return vehicle.B @ (frame.directions * frame.curve.thrust_at(pwm))
+    return Block(None, output, inputs=signal_labels("u", vehicle.n_thrusters), outputs=signal_labels("tau", 6),
+                 dt=dt, name="thrusters", direct_feedthrough=True)
+
+
+def _in_process(duration, thrusters=None, allocator=None):
+    """The helix in process: ``eta`` (6, N); with ``thrusters`` or ``allocator``, those blocks
+    instead of the ideal thrusters and the pseudo-inverse allocation.
+    """
+    if thrusters is None and allocator is None:
+        return run(HELIX, "pid", duration=duration).signals["eta"]
+    built = build_loop(HELIX, "pid")
+    loop = closed_loop(built.vehicle, built.controller, built.blocks[0], dt=HELIX.Ts, allocator=allocator,
+                       disturbance=HELIX.disturbance, substeps=HELIX.substeps, thrusters=thrusters)
+    t = np.arange(0.0, duration + HELIX.Ts / 2, HELIX.Ts)
+    resp = simulate(loop, t, 0, built.x0)
+    rows = [loop.output_labels.index(f"eta[{i}]") for i in range(6)]
+    return resp.outputs[rows]
+
+
+@pytest.fixture(scope="module")
+def sensitivity(heavy):
+    """What the wire's whole microseconds explain, measured in process on the run the flights
+    fly: ``sensitivity(command, duration) -> (reference eta, bound m)``.
+
+    The reference is the in-process loop of the command: the ideal thrusters ("thrusters"), or
+    ArduSub's mix of the wrench in place of the allocator, unrounded ("wrench"; the served
+    vehicle, like the thrusters block, then holds each thrust within the file's limits). The bound is the
+    largest position RMS difference from it of the same loop with every thruster's PWM moved
+    by the most the wire's rounding can move it: 0.5 us for passthrough (a channel rounded to the
+    nearest us); ``0.5 sum_k |R_jk| + 1`` = 2.5 us for the wrench (three channels rounded, and
+    ArduSub's ``calc_thrust_to_pwm`` truncating), with a random sign per thruster and sample,
+    and with one sign throughout, each way (a bias, which the loop rejects most slowly).
+    """
+    cache = {}
+
+    def measure(command, duration):
+        if (command, duration) not in cache:
+            dt = HELIX.Ts
+            if command == "thrusters":
+                def flown(delta, seed):
+                    return _in_process(duration, thrusters=_perturbed_thrusters(heavy, dt, delta, seed))
+                reference, delta = _in_process(duration), 0.5
+            else:
+                def flown(delta, seed):
+                    return _in_process(duration, allocator=_ardusub_mixer(heavy, dt, delta, seed))
+                reference, delta = flown(0.0, None), 2.5
+            bound = max(_position_rms(flown(d, seed), reference) for d, seed in ((delta, 1), (delta, None),
+                                                                                  (-delta, None)))
+            cache[(command, duration)] = reference, bound
+        return cache[(command, duration)]
+    return measure
+
+
+def _fly(ep, mode, protocol, command=None, duration=20.0):
+    options = {"protocol": protocol, "mode": mode}
+    if protocol == "ardusub":
+        options.update(command=command, set_passthrough=command == "thrusters")
+    return run(HELIX, "pid", duration=duration, link_address=ep.address, link_options=options)
+
+
+def _only_ardusub_messages(ep, link):
+    """The flight used nothing ArduSub does not take (``link`` its counts), the vehicle refused
+    nothing, and the link read the state ArduSub publishes.
+    """
+    assert ep.ep.rejected.get("not_ardusub", 0) == 0 and ep.ep.stats["rejected"] == 0, ep.ep.rejected
+    assert set(link["sent"]) <= ARDUSUB_ACCEPTS, set(link["sent"]) - ARDUSUB_ACCEPTS
+    assert link["sent"]["RC_CHANNELS_OVERRIDE"] >= link["steps"] and link["source"] == "local_position"
+
+
+def _ardusub_mixer(vehicle, dt, delta_us=0.0, seed=None):
+    """ArduSub's MANUAL mix of the controller's wrench in process, as an allocator block: the
+    link's demand and saturation (:class:`WrenchAxes`), each motor's PWM unrounded (the wire's
+    whole microseconds left out), moved by ``delta_us`` (us) with a sign per thruster and sample
+    (``seed``; None: the same sign throughout); output the thrust per thruster (N).
+    """
+    inverse = WrenchAxes(vehicle)
+    frame = inverse.frame
+    signs = (np.random.default_rng(seed).choice((-1.0, 1.0), size=(100_000, vehicle.n_thrusters))
+             if seed is not None else None)
+
+    def output(t, x, tau_c, _):
+        sign = signs[int(round(t / dt))] if signs is not None else 1.0
+        axes = inverse.saturate(inverse.demand(tau_c), frame.factors)
+        pwm = 1500.0 + 400.0 * (inverse.rows @ axes) + delta_us * sign
+        return frame.directions * frame.curve.thrust_at(pwm)
+    return Block(None, output, inputs=signal_labels("tau_c", 6), outputs=signal_labels("u", vehicle.n_thrusters),
+                 dt=dt, name="allocator", direct_feedthrough=True)
+
+
+LOCKSTEP_S = 20.0
+
+
+def test_lockstep_over_the_auvtrack_protocol_is_the_in_process_run(sensitivity):
+    reference, _ = sensitivity("thrusters", LOCKSTEP_S)
+    ep = _endpoint("px4")
+    try:
+        r = _fly(ep, "lockstep", "auvtrack", duration=LOCKSTEP_S)
+    finally:
+        ep.close()
+    assert _position_rms(r.signals["eta"], reference) < 1e-6            # the wire's float32, nothing more
+
+
+@pytest.mark.parametrize("command", ["thrusters", "wrench"])
+def test_lockstep_over_ardusub_differs_from_in_process_by_the_quantisation(sensitivity, heavy, command):
+    reference, bound = sensitivity(command, LOCKSTEP_S)
+    ep = _endpoint("ardusub")
+    try:
+        r = _fly(ep, "lockstep", "ardusub", command, duration=LOCKSTEP_S)
+        link = r.options["link"]
+    finally:
+        ep.close()
+    assert link["steps"] == int(round(LOCKSTEP_S / HELIX.Ts)) + 1
+    _only_ardusub_messages(ep, link)
+    difference = _position_rms(r.signals["eta"], reference)
+    assert 0.0 < difference <= bound, (difference, bound)
+    if command == "thrusters":          # the same loop with the wire's rounding in process: the same run
+        rounded = _in_process(LOCKSTEP_S, thrusters=_perturbed_thrusters(heavy, HELIX.Ts, 0.0, None))
+        assert _position_rms(r.signals["eta"], rounded) < 1e-5
