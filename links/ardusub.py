@@ -410,13 +410,13 @@ class ArduSubLink(MavlinkLink):
         return super().step(t, u, previous_psi)
 
     def close(self):
-        """Release the RC channels, set back the parameters it set, disarm and close the socket
-        (best-effort datagrams: a vehicle that is gone is not waited for).
+        """Release the RC channels (real time), set back the parameters it set, disarm and close
+        the socket (best-effort datagrams: a vehicle that is gone is not waited for).
         """
         self._stop_keeping()
         if self.sock.fileno() >= 0:
             try:
-                if self.armed:
+                if self.armed and self.mode == "realtime":     # (in lockstep a frame is a step: the disarming ends it)
                     self._send(self._override(_RELEASE))
                 for name, value in self._restore.items():
                     self._send(self.mav.param_set_encode(VEHICLE_SYSID, mavlink.MAV_COMP_ID_AUTOPILOT1,

@@ -4,17 +4,21 @@ closed in teardown), compared with the same loop in process.
 """
 
 import dataclasses
+import json
+import time
 
 import numpy as np
 import pytest
-from loopback import Running
+from loopback import Relay, Running, settled
 
 import auvtrack
+from auvtrack.apps.cli import main
 from auvtrack.blocks import closed_loop
 from auvtrack.core.block import Block
 from auvtrack.core.signals import signal_labels
 from auvtrack.experiments import get_scenario, run
 from auvtrack.experiments.runs import build_loop
+from auvtrack.links import ArduSubLink, LinkError
 from auvtrack.links.ardusub import ARDUSUB_ACCEPTS
 from auvtrack.links.ardusub_axes import WrenchAxes
 from auvtrack.plant.ardupilot import AXES, mix_vectored_6dof, motor_pwm
@@ -274,3 +278,120 @@ def test_lockstep_over_ardusub_differs_from_in_process_by_the_quantisation(sensi
     if command == "thrusters":          # the same loop with the wire's rounding in process: the same run
         rounded = _in_process(LOCKSTEP_S, thrusters=_perturbed_thrusters(heavy, HELIX.Ts, 0.0, None))
         assert _position_rms(r.signals["eta"], rounded) < 1e-5
+
+
+# -- the session: lost answers, a vehicle that leaves MANUAL or goes, a thruster not passed through
+
+def _steps(link, x, k0, k1, u):
+    for k in range(k0, k1):
+        x = link.step(k * HELIX.Ts, u, previous_psi=x[5])
+    return x
+
+
+def test_lost_answers_are_asked_again_with_the_identical_frame_and_not_stepped_twice(heavy):
+    # A relay that drops a fifth of the datagrams each way: the link sends the same frame again
+    # (the same header seq), which the vehicle answers without stepping; the run is the run
+    # without losses.
+    u = np.array([2.0, 0.0, -3.0, 0.5, 0.0, 0.2])
+    runs = []
+    for drop in (0.0, 0.2):
+        ep = _endpoint("ardusub")
+        relay = Relay(ep.ep.port, drop=drop, seed=4)
+        link = ArduSubLink(heavy, relay.address, HELIX.Ts, command="wrench", retry_s=0.01, give_up_s=3.0)
+        try:
+            x = _steps(link, link.connect(), 0, 300, u)
+        finally:
+            link.close()
+            relay.close()
+            ep.close()
+        runs.append((x, link.stats["retransmissions"], ep.ep.stats))
+    (clean, _, clean_stats), (lossy, resent, lossy_stats) = runs
+    np.testing.assert_array_equal(lossy, clean)
+    assert resent > 0 and lossy_stats["repeated"] > 0
+    assert lossy_stats["applied"] == clean_stats["applied"] == 300
+
+
+def test_the_link_stops_when_the_vehicle_leaves_manual_and_disarms_it(heavy):
+    ep = _endpoint("ardusub")
+    link = ArduSubLink(heavy, ep.address, HELIX.Ts, command="wrench")
+    try:
+        x = _steps(link, link.connect(), 0, 10, np.zeros(6))
+        assert ep.ep.armed and ep.ep.flight_mode == "MANUAL"
+        ep.ep.set_flight_mode("ALT_HOLD")               # the vehicle switches (a pilot's button, a failsafe)
+        with pytest.raises(LinkError, match="left MANUAL for ALT_HOLD"):
+            _steps(link, x, 10, 10_000, np.zeros(6))    # its 1 Hz HEARTBEAT says so
+    finally:
+        link.close()
+    try:
+        assert settled(lambda: not ep.ep.armed)         # closing disarmed it
+    finally:
+        ep.close()
+
+
+def test_a_vehicle_that_stops_answering_is_named_within_give_up_s(heavy):
+    ep = _endpoint("ardusub")
+    link = ArduSubLink(heavy, ep.address, HELIX.Ts, command="wrench", give_up_s=0.5)
+    try:
+        x = _steps(link, link.connect(), 0, 5, np.zeros(6))
+        ep.close()
+        start = time.monotonic()
+        with pytest.raises(LinkError, match="no state"):
+            _steps(link, x, 5, 10, np.zeros(6))
+        assert time.monotonic() - start < 1.5
+    finally:
+        link.close()
+        ep.close()
+
+
+def test_thrusters_not_passed_through_are_refused_by_name(heavy):
+    ep = _endpoint("ardusub")              # ArduSub's defaults: SERVOn_FUNCTION = motor n
+    link = ArduSubLink(heavy, ep.address, HELIX.Ts, command="thrusters")
+    try:
+        with pytest.raises(LinkError, match="SERVO1_FUNCTION is 33, not an RC passthrough"):
+            link.connect()
+        assert not ep.ep.armed             # it stopped before arming
+    finally:
+        link.close()
+        ep.close()
+
+
+def test_the_profile_refuses_a_lockstep_dt_of_no_whole_ms_and_an_unknown_command(heavy):
+    with pytest.raises(ValueError, match="whole number of ms"):
+        ArduSubLink(heavy, "udpout:127.0.0.1:9", 0.0125)
+    with pytest.raises(ValueError, match="command must be one of"):
+        ArduSubLink(heavy, "udpout:127.0.0.1:9", 0.01, command="torque")
+
+
+#: Real time: the controller samples the vehicle's newest state on its own tick, so now and then a
+#: sample is one physics step early or late, and the override waits in the vehicle until its next
+#: step; the closed loop meets delays of one dt that the lockstep run never has. Measured here
+#: (a 20 s helix on this 2-core machine): 2 to 3 mm; the bound leaves 4x for a loaded machine.
+REALTIME_BOUND_M = 0.01
+REALTIME_S = 20.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command", ["thrusters", "wrench"])
+def test_realtime_over_ardusub_follows_the_in_process_run(sensitivity, command):
+    reference, _ = sensitivity(command, REALTIME_S)
+    ep = _endpoint("ardusub", mode="realtime")
+    try:
+        r = _fly(ep, "realtime", "ardusub", command, duration=REALTIME_S)
+        link = r.options["link"]
+    finally:
+        ep.close()
+    _only_ardusub_messages(ep, link)
+    assert link["steps"] == int(round(REALTIME_S / HELIX.Ts)) + 1 and not link["warnings"]
+    assert _position_rms(r.signals["eta"], reference) <= REALTIME_BOUND_M
+
+
+def test_sitl_flies_the_bluerov2_heavy_helix_over_ardusub_and_records_it(tmp_path, capsys):
+    code = main(["sitl", "--vehicle", "bluerov2_heavy", "--scenario", "helix", "--controller", "pid",
+                 "--vehicle-protocol", "ardusub", "--command", "thrusters", "--duration", "2", "--out", str(tmp_path)])
+    records = json.loads((tmp_path / "sitl.json").read_text())
+    assert code == 0 and len(records) == 1, capsys.readouterr().err
+    record = records[0]
+    assert record["complete"] and record["scenario"] == "helix_bluerov2" and record["vehicle"] == "bluerov2_heavy"
+    assert record["link_protocol"] == "ardusub" and record["link_command"] == "thrusters"
+    assert record["link_steps"] == 201 and record["endpoint"]["rejected"] == 0
+    assert record["endpoint"]["rejected_by_reason"] == {}
