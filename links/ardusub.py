@@ -29,6 +29,7 @@ advances the vehicle one ``dt`` (a whole number of ms) and is answered with the 
 """
 
 import collections
+import socket
 import time
 
 import numpy as np
@@ -104,7 +105,9 @@ class ArduSubLink(MavlinkLink):
         With an ``[ardupilot]`` table (frame, motor map, thrust curve).
     address : str or tuple
         ``udpout:HOST:PORT`` of the vehicle (ArduSub SITL, a MAVLink router's UDP server, or
-        ``auvtrack serve --firmware ardusub``).
+        ``auvtrack serve --firmware ardusub``), or ``udpin:HOST:PORT``, a port to listen on that
+        the vehicle sends to (BlueOS's MAVLink router sends to ``udpin:0.0.0.0:14550``, QGroundControl's
+        port): the link answers whoever sends system 1's frames there first.
     dt : float
         Sample time (s); in lockstep a whole number of ms, the vehicle's.
     mode : {"lockstep", "realtime"}
@@ -154,8 +157,20 @@ class ArduSubLink(MavlinkLink):
                              f"got dt = {dt!r} s")
         self.frame = require_ardupilot(vehicle)
         self.axes = WrenchAxes(vehicle) if command == "wrench" else None
-        super().__init__(vehicle, address, dt, mode=mode, sysid=sysid, component=mavlink.MAV_COMP_ID_MISSIONPLANNER,
-                         **options)
+        listen = isinstance(address, str) and address.startswith("udpin:")
+        super().__init__(vehicle, "udpout:" + address[len("udpin:"):] if listen else address, dt, mode=mode,
+                         sysid=sysid, component=mavlink.MAV_COMP_ID_MISSIONPLANNER, **options)
+        if listen:                  # a port the vehicle (BlueOS's MAVLink router) sends to: bind it, answer its sender
+            here = self.address
+            self.sock.close()
+            self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            try:
+                self.sock.bind(here)
+            except OSError as exc:
+                self.sock.close()
+                raise ValueError(f"address {address!r}: cannot listen there ({exc})") from None
+            self.sock.setblocking(False)
+            self.address, self.where = None, address
         self.command, self.state, self.set_passthrough = command, state, bool(set_passthrough)
         self.surface_pressure = float(surface_pressure)
         self.source = None
@@ -326,6 +341,8 @@ class ArduSubLink(MavlinkLink):
         LinkError
             If the vehicle does not answer, refuses a command or a parameter, or sends no state.
         """
+        if self.address is None:
+            self._hear_first()
         self._send(self._hello())
         for name, msg_id in _STREAMS.items():
             self._command(self._long(_SET_MESSAGE_INTERVAL, msg_id, self.dt * 1e6), _SET_MESSAGE_INTERVAL,
@@ -350,6 +367,22 @@ class ArduSubLink(MavlinkLink):
         self.stats["source"] = self.source
         self._start_keeping()
         return self._state(self._latest)
+
+    def _hear_first(self):
+        """Listening (``udpin:``): wait for the vehicle's first frame (its 1 Hz HEARTBEAT), whose
+        sender the link then talks to.
+
+        Raises
+        ------
+        LinkError
+            If nothing comes from system 1 within five HEARTBEAT periods.
+        """
+        quiet_s = max(self.give_up_s, 5.0)
+        got = self._next(time.monotonic() + quiet_s)
+        if got is None:
+            raise self._error(f"nothing from the vehicle (system {VEHICLE_SYSID}) on {self.where} for {quiet_s:g} s: "
+                              "check that it (or its MAVLink router, e.g. BlueOS's) sends to this port")
+        self._take(got)
 
     def _request(self, name):
         """Ask for one message now (``MAV_CMD_REQUEST_MESSAGE``): a lockstep vehicle's time stands
@@ -435,7 +468,8 @@ def ardusub_link(vehicle, address, dt, mode="lockstep", command="wrench", name="
     vehicle : Vehicle
         With an ``[ardupilot]`` table.
     address : str
-        ``udpout:HOST:PORT`` of the vehicle.
+        ``udpout:HOST:PORT`` of the vehicle, or ``udpin:HOST:PORT`` to listen for it
+        (:class:`ArduSubLink`).
     dt : float
         Sample time (s).
     mode : {"lockstep", "realtime"}

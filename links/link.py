@@ -286,11 +286,13 @@ class MavlinkLink:
             except (BlockingIOError, ConnectionRefusedError):
                 continue
             msg = None
-            if sender == self.address:
+            if sender == self.address or self.address is None:
                 msg, _ = self.gate.check(data)
             if msg is None or msg.get_srcSystem() != VEHICLE_SYSID:
                 self.stats["ignored"] += 1           # a stranger, a forgery or garbage
                 continue
+            if self.address is None:                 # listening (udpin): the vehicle is who spoke first
+                self.address = sender
             self._heard_wall = time.monotonic()
             return msg
 

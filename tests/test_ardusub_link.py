@@ -25,6 +25,7 @@ from auvtrack.plant.ardupilot import AXES, mix_vectored_6dof, motor_pwm
 from auvtrack.plant.ardusub_pilot import RC_MAX, RC_MIN, channels_for_axes
 from auvtrack.plant.disturbances import tenth_paper_disturbance
 from auvtrack.sim import simulate
+from auvtrack.testing import free_udp_port
 
 
 @pytest.fixture(scope="module")
@@ -395,3 +396,20 @@ def test_sitl_flies_the_bluerov2_heavy_helix_over_ardusub_and_records_it(tmp_pat
     assert record["link_protocol"] == "ardusub" and record["link_command"] == "thrusters"
     assert record["link_steps"] == 201 and record["endpoint"]["rejected"] == 0
     assert record["endpoint"]["rejected_by_reason"] == {}
+
+
+def test_the_link_listens_for_a_vehicle_that_sends_to_it_as_blueos_does(heavy):
+    # BlueOS's MAVLink router sends the vehicle's telemetry to the topside's port 14550: the link
+    # listens there (here an ephemeral port), and answers the sender of system 1's first frame.
+    port = free_udp_port()
+    link = ArduSubLink(heavy, f"udpin:127.0.0.1:{port}", HELIX.Ts, mode="realtime", command="wrench")
+    ep = Running(vehicle="bluerov2_heavy", firmware="ardusub", dt=HELIX.Ts, eta0=HELIX.eta0, mode="realtime",
+                 out=[("127.0.0.1", port)])
+    try:
+        x = link.connect()
+        np.testing.assert_allclose(x[:3], HELIX.eta0[:3], atol=0.05)
+        _steps(link, x, 0, 20, np.zeros(6))
+        assert ep.ep.armed and ep.ep.flight_mode == "MANUAL" and link.address[1] == ep.ep.port
+    finally:
+        link.close()
+        ep.close()
