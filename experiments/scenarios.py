@@ -135,7 +135,7 @@ VEHICLE_SCENARIOS = {("helix", "bluerov2_heavy"): "helix_bluerov2"}
 
 
 def scenario_for(name, vehicle=None):
-    """The scenario ``name`` flown by ``vehicle``: its own version (:data:`VEHICLE_SCENARIOS`) if it
+    """The scenario ``name`` flown by ``vehicle``: its own version (``VEHICLE_SCENARIOS``) if it
     has one, else the scenario with its vehicle replaced.
 
     Parameters

@@ -10,7 +10,7 @@ auvtrack-specific goes on the wire. The link
   ``SCALED_PRESSURE2``; :attr:`ArduSubLink.source` says which;
 - commands with ``RC_CHANNELS_OVERRIDE``, as ArduSub's joystick does: ``command="wrench"``
   sends the controller's body wrench as the six pilot axes whose mix gives it
-  (:class:`~auvtrack.links.ardusub_axes.WrenchAxes`: ArduSub's MANUAL mixer inverted, saturated as
+  (:class:`~auvtrack.links.WrenchAxes`: ArduSub's MANUAL mixer inverted, saturated as
   ArduSub saturates) on channels 1..6; ``command="thrusters"`` sends each thruster's thrust as
   the PWM its curve needs on the RC channel that the thruster's servo output passes through
   (``SERVOn_FUNCTION`` = 51..66, ``RCIN1..16``, read with ``PARAM_REQUEST_READ``); whole

@@ -76,7 +76,7 @@ class WrenchAxes:
 
     def thrust(self, channels):
         """Each thruster's thrust (N, along its direction) for RC channels 1..6 (us), as ArduSub's
-        MANUAL mode mixes them (:func:`~auvtrack.plant.ardusub_pilot.pilot_thrust`, motor ``n`` on
+        MANUAL mode mixes them (``auvtrack.plant.ardusub_pilot.pilot_thrust``, motor ``n`` on
         servo output ``n``).
 
         Parameters
@@ -227,7 +227,7 @@ class WrenchAxes:
     def channels(self, tau):
         """RC channels 1..6 (whole us) whose ArduSub mix gives ``tau``, saturated as ArduSub
         saturates: :meth:`demand`, :meth:`saturate`, then each channel's pulse
-        (:func:`~auvtrack.plant.ardusub_pilot.channels_for_axes`) rounded to the nearest us.
+        (``auvtrack.plant.ardusub_pilot.channels_for_axes``) rounded to the nearest us.
 
         Parameters
         ----------

@@ -116,8 +116,8 @@ class MavlinkLink:
 
     The wire is auvtrack's own: ``HIL_ACTUATOR_CONTROLS`` out, ``ODOMETRY`` back. A subclass
     speaks another protocol over the same session machinery (:class:`~auvtrack.links.ArduSubLink`)
-    by overriding the hooks :meth:`_sample` (the state messages it reads), :meth:`_state`,
-    :meth:`_actuators`, :meth:`_check_mode`, :meth:`_hello` and :meth:`_resend`.
+    by overriding the hooks ``_sample`` (the state messages it reads), ``_state``,
+    ``_actuators``, ``_check_mode``, ``_hello`` and ``_resend``.
 
     Parameters
     ----------
