@@ -396,7 +396,7 @@ def _cmd_sitl(args):
     record = sitl(args.scenario, args.controller, address=args.address, out=args.out, duration=args.duration,
                   signing_key_file=args.signing_key, mode=args.mode, json_path=args.json, stream=sys.stderr,
                   gains_file=args.gains, vehicle=args.vehicle, protocol=args.vehicle_protocol,
-                  command=args.command)
+                  command=args.link_command)
     return 0 if record["complete"] else 1
 
 
@@ -630,7 +630,7 @@ def build_parser():
     p.add_argument("--vehicle-protocol", choices=LINK_PROTOCOLS, default="auvtrack",
                    help="the link's messages: auvtrack's own, or ArduSub's (RC_CHANNELS_OVERRIDE in MANUAL; "
                         "the endpoint started here then runs --firmware ardusub)")
-    p.add_argument("--command", choices=LINK_COMMANDS, default="wrench",
+    p.add_argument("--command", dest="link_command", choices=LINK_COMMANDS, default="wrench",
                    help="--vehicle-protocol ardusub: the controller's wrench as ArduSub's pilot axes, or the "
                         "allocator's thrust as passthrough PWM per thruster")
     p.set_defaults(func=_cmd_sitl)

@@ -16,7 +16,7 @@ from auvtrack.apps.cli import main
 from auvtrack.blocks import closed_loop
 from auvtrack.core.block import Block
 from auvtrack.core.signals import signal_labels
-from auvtrack.experiments import get_scenario, run
+from auvtrack.experiments import get_scenario, run, scenario_for
 from auvtrack.experiments.runs import build_loop
 from auvtrack.links import ArduSubLink, LinkError
 from auvtrack.links.ardusub import ARDUSUB_ACCEPTS
@@ -413,3 +413,12 @@ def test_the_link_listens_for_a_vehicle_that_sends_to_it_as_blueos_does(heavy):
     finally:
         link.close()
         ep.close()
+
+
+def test_a_vehicle_flies_its_own_version_of_a_scenario_or_the_scenario_itself():
+    assert scenario_for("helix", "bluerov2_heavy") is get_scenario("helix_bluerov2")
+    assert scenario_for("line") is get_scenario("line") and scenario_for("line", "odin") is get_scenario("line")
+    swapped = scenario_for("line", "rexrov")
+    assert swapped.vehicle == "rexrov" and swapped.trajectory is get_scenario("line").trajectory
+    with pytest.raises(ValueError, match="unknown scenario"):
+        scenario_for("spiral", "odin")
