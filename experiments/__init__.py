@@ -16,11 +16,11 @@ _EXPORTS = {
     "OutputFolder": "folders",
     **dict.fromkeys(("compute_metrics", "settle_time"), "metrics"),
     **dict.fromkeys(("ALLOCATIONS", "FEEDBACKS", "Loop", "Run", "build_loop", "run"), "runs"),
-    **dict.fromkeys(("EXTENSIONS", "SCENARIOS", "Scenario", "get_scenario"), "scenarios"),
+    **dict.fromkeys(("EXTENSIONS", "SCENARIOS", "Scenario", "get_scenario", "scenario_for"), "scenarios"),
 }
 
 __all__ = ["Run", "Loop", "build_loop", "run", "FEEDBACKS", "compute_metrics", "settle_time", "Scenario",
-           "SCENARIOS", "EXTENSIONS", "get_scenario", "ALLOCATIONS", "OutputFolder"]
+           "SCENARIOS", "EXTENSIONS", "get_scenario", "scenario_for", "ALLOCATIONS", "OutputFolder"]
 
 
 def _import_lazily(package, exports, name):
