@@ -22,15 +22,12 @@
   refused with the reason ``not_ardusub``.
 """
 
-from ..links.messages import mavlink
+from ..links.messages import ARDUSUB_MODE_NAMES, mavlink
 from .modes import ModeRequestError
 
 __all__ = ["ARDUSUB_MODES", "ARDUSUB_MODE_NAMES", "ACCEPTED", "FLIGHT_SW_VERSION", "ardusub_heartbeat",
            "ardusub_mode_from_request", "autopilot_version_fields"]
 
-#: ArduSub's ``Mode::Number`` names (``ArduSub/mode.h``; 21 SURFTRAK in newer releases).
-ARDUSUB_MODE_NAMES = {0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 7: "CIRCLE", 9: "SURFACE",
-                      16: "POSHOLD", 19: "MANUAL", 20: "MOTOR_DETECT", 21: "SURFTRAK"}
 #: The endpoint's mode -> ArduSub's number for it.
 ARDUSUB_MODES = {"MANUAL": 19, "ALT_HOLD": 2, "AUTO": 3, "EXTERNAL": 4, "HOLD": 16}
 _BY_NUMBER = {n: mode for mode, n in ARDUSUB_MODES.items()}

@@ -41,13 +41,10 @@ from ..plant.ardusub_pilot import RCIN_FUNCTIONS
 from ..plant.kinematics import J1
 from .ardusub_axes import WrenchAxes
 from .link import _ARM_DISARM, _COMMAND_RETRY_S, _SAFETY_ARMED, LinkError, MavlinkLink, link_block
-from .messages import VEHICLE_SYSID, mavlink, odometry_state
+from .messages import ARDUSUB_MODE_NAMES, VEHICLE_SYSID, mavlink, odometry_state
 
-__all__ = ["ardusub_link", "ArduSubLink", "ARDUSUB_MODES", "ARDUSUB_ACCEPTS", "MANUAL_MODE", "ardusub_mode_name"]
+__all__ = ["ardusub_link", "ArduSubLink", "ARDUSUB_ACCEPTS", "MANUAL_MODE", "ardusub_mode_name"]
 
-#: ArduSub's flight modes by custom mode number (``ArduSub/mode.h``, ``Mode::Number``).
-ARDUSUB_MODES = {0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 7: "CIRCLE", 9: "SURFACE",
-                 16: "POSHOLD", 19: "MANUAL", 20: "MOTOR_DETECT", 21: "SURFTRAK"}
 MANUAL_MODE = 19
 #: The messages ArduSub takes from a ground station: its own ``GCS_MAVLINK_Sub::handle_message``
 #: (``ArduSub/GCS_MAVLink_Sub.cpp``: MANUAL_CONTROL, RC_CHANNELS_OVERRIDE, SET_ATTITUDE_TARGET,
@@ -84,7 +81,7 @@ def ardusub_mode_name(custom_mode):
     ----------
     custom_mode : int
     """
-    return ARDUSUB_MODES.get(int(custom_mode), f"custom_mode {int(custom_mode)}")
+    return ARDUSUB_MODE_NAMES.get(int(custom_mode), f"custom_mode {int(custom_mode)}")
 
 
 class _Sample:

@@ -16,7 +16,7 @@ from ..core.angles import unwrap_angle
 from ..plant.quaternion import euler_from_quaternion
 
 __all__ = ["mavlink", "new_mavlink", "time_usec", "odometry_state", "load_signing_key", "CONTROLLER_SYSID",
-           "VEHICLE_SYSID",
+           "VEHICLE_SYSID", "ARDUSUB_MODE_NAMES",
            "thrust_scale", "controls_from_thrust", "thrust_from_controls", "N_CONTROLS",
            "LOCKSTEP_FLAG", "MSG_HIL_ACTUATOR_CONTROLS", "MSG_ODOMETRY", "MSG_HEARTBEAT", "EXTERNAL_MODE",
            "mode_name", "enum_name"]
@@ -36,6 +36,11 @@ EXTERNAL_MODE = 6 << 16
 #: The endpoint's modes by ``custom_mode`` (its HEARTBEAT's), for messages.
 _MODE_NAMES = {EXTERNAL_MODE: "EXTERNAL", 1 << 16: "MANUAL", 2 << 16: "ALT_HOLD", (4 << 16) | (3 << 24): "HOLD",
                (4 << 16) | (4 << 24): "AUTO", (4 << 16) | (5 << 24): "RTL"}
+#: ArduSub's flight modes by custom mode number (``ArduSub/mode.h``, ``Mode::Number``; 21
+#: SURFTRAK in newer releases): the one table the link's ArduSub profile and the endpoint's
+#: ArduSub firmware read.
+ARDUSUB_MODE_NAMES = {0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 7: "CIRCLE", 9: "SURFACE",
+                      16: "POSHOLD", 19: "MANUAL", 20: "MOTOR_DETECT", 21: "SURFTRAK"}
 
 
 def thrust_scale(vehicle):
