@@ -18,7 +18,8 @@ auvtrack-specific goes on the wire. The link
 - arms (``MAV_CMD_COMPONENT_ARM_DISARM``), sets MANUAL (``MAV_CMD_DO_SET_MODE``, custom mode 19),
   releases the channels and disarms on :meth:`~auvtrack.links.MavlinkLink.close` (the block's
   run closes it also when it raises), and raises :class:`~auvtrack.links.LinkError` when the
-  vehicle leaves MANUAL, disarms, or stops answering.
+  vehicle leaves MANUAL, disarms, or stops answering; it reads the autopilot alone (component 1:
+  the other components of system 1 that a router forwards, a camera's HEARTBEAT, are not it).
 
 Modes: ``"realtime"`` paces the controller on the vehicle's clock (ArduSub's own way: it holds an
 override until the next one, or ``RC_OVERRIDE_TIME``); ``"lockstep"`` is an auvtrack extension
@@ -210,6 +211,11 @@ class ArduSubLink(MavlinkLink):
     # -- what the vehicle says ------------------------------------------------------------------
 
     def _take(self, msg):
+        if msg.get_srcComponent() != mavlink.MAV_COMP_ID_AUTOPILOT1:
+            # another component of the vehicle's system (BlueOS's camera manager, a gimbal, a DVL
+            # driver, forwarded by the same router): its HEARTBEAT is not the autopilot's
+            self.stats["ignored"] += 1
+            return None
         if msg.get_type() == "PARAM_VALUE":
             name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")
             self.params[name.rstrip("\x00")] = float(msg.param_value)

@@ -21,6 +21,8 @@ from auvtrack.experiments.runs import build_loop
 from auvtrack.links import ArduSubLink, LinkError
 from auvtrack.links.ardusub import ARDUSUB_ACCEPTS
 from auvtrack.links.ardusub_axes import WrenchAxes
+from auvtrack.links.frames import pack
+from auvtrack.links.messages import mavlink, new_mavlink
 from auvtrack.plant.ardupilot import AXES, mix_vectored_6dof, motor_pwm
 from auvtrack.plant.ardusub_pilot import RC_MAX, RC_MIN, channels_for_axes
 from auvtrack.plant.disturbances import tenth_paper_disturbance
@@ -353,6 +355,29 @@ def test_thrusters_not_passed_through_are_refused_by_name(heavy):
         assert not ep.ep.armed             # it stopped before arming
     finally:
         link.close()
+        ep.close()
+
+
+def test_another_component_of_the_vehicles_system_does_not_speak_for_its_autopilot(heavy):
+    # Behind BlueOS the MAVLink router forwards every component of system 1 on the same port,
+    # and its camera manager (component 100) sends a HEARTBEAT of its own: MAV_TYPE_CAMERA,
+    # base_mode 0, no SAFETY_ARMED bit. ArduSub's armed state and mode are its autopilot's
+    # (component 1) HEARTBEAT; the link must not stop for the camera's.
+    ep = _endpoint("ardusub")
+    relay = Relay(ep.ep.port)                   # the router: one address for all of system 1
+    link = ArduSubLink(heavy, relay.address, HELIX.Ts, command="wrench")
+    camera = new_mavlink(1, mavlink.MAV_COMP_ID_CAMERA)
+    try:
+        x = _steps(link, link.connect(), 0, 5, np.zeros(6))
+        beat = camera.heartbeat_encode(mavlink.MAV_TYPE_CAMERA, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                       mavlink.MAV_STATE_ACTIVE)
+        for k in range(5, 55, 10):
+            relay.sock_client.sendto(pack(camera, beat), relay.client)
+            x = _steps(link, x, k, k + 10, np.zeros(6))
+        assert ep.ep.armed and ep.ep.flight_mode == "MANUAL" and link.stats["steps"] == 55
+    finally:
+        link.close()
+        relay.close()
         ep.close()
 
 
