@@ -446,12 +446,21 @@ class ArduSubLink(MavlinkLink):
         return super().step(t, u, previous_psi)
 
     def close(self):
-        """Release the RC channels (real time), set back the parameters it set, disarm and close
-        the socket (best-effort datagrams: a vehicle that is gone is not waited for).
+        """Stop the passthrough thrusters and release the RC channels (real time), set back the
+        parameters it set, disarm and close the socket (best-effort datagrams: a vehicle that is
+        gone is not waited for).
+
+        ArduPilot passes an ``RCINn`` output through whether armed or not
+        (``SRV_Channel::output_ch``), and a released channel keeps its last pulse on a vehicle that
+        has no RC receiver (``RC_Channel::update``): neither the disarm nor ArduSub's failsafes
+        stop a passthrough thruster, so ``command="thrusters"`` first sends each thruster's
+        zero-thrust pulse.
         """
         self._stop_keeping()
         if self.sock.fileno() >= 0:
             try:
+                if self.mode == "realtime" and self.thruster_channels is not None and self.sent["RC_CHANNELS_OVERRIDE"]:
+                    self._send(self._actuators(None, np.zeros(self.vehicle.n_thrusters)))
                 if self.armed and self.mode == "realtime":     # (in lockstep a frame is a step: the disarming ends it)
                     self._send(self._override(_RELEASE))
                 for name, value in self._restore.items():

@@ -21,7 +21,7 @@ from auvtrack.experiments.runs import build_loop
 from auvtrack.links import ArduSubLink, LinkError
 from auvtrack.links.ardusub import ARDUSUB_ACCEPTS
 from auvtrack.links.ardusub_axes import WrenchAxes
-from auvtrack.links.frames import pack
+from auvtrack.links.frames import FrameCheck, pack
 from auvtrack.links.messages import mavlink, new_mavlink
 from auvtrack.plant.ardupilot import AXES, mix_vectored_6dof, motor_pwm
 from auvtrack.plant.ardusub_pilot import RC_MAX, RC_MIN, channels_for_axes
@@ -377,6 +377,45 @@ def test_another_component_of_the_vehicles_system_does_not_speak_for_its_autopil
         assert ep.ep.armed and ep.ep.flight_mode == "MANUAL" and link.stats["steps"] == 55
     finally:
         link.close()
+        relay.close()
+        ep.close()
+
+
+def _overrides(datagrams):
+    """The RC_CHANNELS_OVERRIDE frames among ``datagrams``, as lists of their 18 channels (us)."""
+    gate, found = FrameCheck(None, not_before=0), []
+    for data in datagrams:
+        msg, _ = gate.check(data)
+        if msg is not None and msg.get_type() == "RC_CHANNELS_OVERRIDE":
+            found.append([getattr(msg, f"chan{i}_raw") for i in range(1, 19)])
+    return found
+
+
+def test_closing_stops_the_passthrough_thrusters_before_it_releases_their_channels(heavy):
+    # ArduPilot passes an RCINn output through whatever the vehicle's arming
+    # (SRV_Channel::output_ch, libraries/SRV_Channel/SRV_Channel_aux.cpp), and a channel whose
+    # override is released or timed out keeps its last radio_in when no RC receiver was ever seen
+    # (RC_Channel::update, libraries/RC_Channel/RC_Channel.cpp) -- a BlueROV2's case. Neither the
+    # disarm nor ArduSub's failsafes (set_neutral_controls: channels 1-6 only) stop such a
+    # thruster: the link's last overrides must, with each thruster's zero-thrust pulse.
+    ep = _endpoint("ardusub", mode="realtime")
+    relay = Relay(ep.ep.port)
+    link = ArduSubLink(heavy, relay.address, HELIX.Ts, mode="realtime", command="thrusters", set_passthrough=True)
+    try:
+        x = link.connect()
+        _steps(link, x, 0, 20, np.full(heavy.n_thrusters, 5.0))
+    finally:
+        link.close()
+    try:
+        assert settled(lambda: not ep.ep.armed)
+        sent = _overrides(relay.up)
+        first = sent.index(next(c for c in sent if c[8] not in (0, 1500)))        # the first thrust sent
+        stopped = [k for k, c in enumerate(sent) if k > first and c[8:16] == [1500] * 8]
+        released = [k for k, c in enumerate(sent) if c[8:] == [0xFFFE] * 10]
+        assert stopped and released and stopped[0] < released[0] == len(sent) - 1
+        zero = np.rint(heavy.ardupilot.curve.pwm_for(np.zeros(heavy.n_thrusters)))
+        np.testing.assert_array_equal(zero, 1500)          # (the T200's zero thrust)
+    finally:
         relay.close()
         ep.close()
 
