@@ -16,7 +16,7 @@ import numpy as np
 
 from ..experiments.benchmark.flights import Cost
 from ..experiments.benchmark.suite import BENCHMARK_FACTORS
-from ..experiments.scenarios import get_scenario
+from ..experiments.scenarios import STATION_DRAWS, get_scenario
 from ..plant.disturbances import paper_disturbance, tenth_paper_disturbance
 from .kernels import REFERENCE_KINDS, ReferenceParams, reference_at
 
@@ -65,16 +65,12 @@ class RewardWeights:
                 raise ValueError(f"reward.{key}: a finite number >= 0 (got {v!r})")
 
 
-#: Station keeping's draws: the benchmark's, a start spread by 0.5 m and 15 deg of yaw, and a
-#: current of 0 to 0.3 m/s towards any direction.
+#: Station keeping's draws: the benchmark's model error and disturbance, and the station's own
+#: (``auvtrack.experiments.scenarios.STATION_DRAWS``: a start spread by 0.5 m and 15 deg of yaw, a
+#: current of 0 to 0.3 m/s towards any direction).
 STATION_FACTORS = {
     **{k: v for k, v in BENCHMARK_FACTORS.items() if k.startswith(("model.", "disturbance."))},
-    "initial.x": {"dist": "normal", "mean": 0.0, "std": 0.5},
-    "initial.y": {"dist": "normal", "mean": 0.0, "std": 0.5},
-    "initial.z": {"dist": "normal", "mean": 0.0, "std": 0.3},
-    "initial.yaw": {"dist": "truncnormal", "mean": 0.0, "std": 15.0, "low": -45.0, "high": 45.0},
-    "current.speed": {"dist": "uniform", "low": 0.0, "high": 0.3},
-    "current.direction_deg": {"dist": "uniform", "low": 0.0, "high": 360.0},
+    **STATION_DRAWS,
 }
 
 

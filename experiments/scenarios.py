@@ -7,7 +7,7 @@ from ..blocks.guidance.reference import helix_trajectory, line_trajectory
 from ..blocks.navigation.sensors import SensorFault
 from ..plant.disturbances import tenth_paper_disturbance
 
-__all__ = ["Scenario", "SCENARIOS", "EXTENSIONS", "get_scenario"]
+__all__ = ["Scenario", "SCENARIOS", "EXTENSIONS", "STATION_DRAWS", "get_scenario"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,6 +112,32 @@ EXTENSIONS = {
     "line_depth_stuck": Scenario(
         name="line_depth_stuck", trajectory=line_trajectory(), eta0=(0.5, 1.1, 1.0, 0.2, 0.0, 0.5),
         sensor_faults=(SensorFault("stuck", (2,), 40.0, 60.0),)),
+    # The BlueROV2 Heavy holding a pose 2 m deep in a current: the learning environments' task
+    # (auvtrack/BlueROV2Heavy-StationKeeping-v0: its 20 s, T200 model, two RK4 substeps, a tenth of
+    # the paper's disturbance), so that a policy learned there flies it as one more controller. Its
+    # current is a default: drawn with STATION_DRAWS, it is the task's, 0 to 0.3 m/s towards anywhere.
+    "station_bluerov2_current": Scenario(
+        name="station_bluerov2_current", vehicle="bluerov2_heavy",
+        trajectory=line_trajectory(start=(0.0, 0.0, 2.0), velocity=(0.0, 0.0, 0.0), attitude=(0.0, 0.0, 0.0)),
+        eta0=(0.0, 0.0, 2.0, 0.0, 0.0, 0.0), duration=20.0, substeps=2, disturbance=tenth_paper_disturbance,
+        current=(0.2, 90.0),
+        gains=Gains(K1=(1.0, 1.0, 1.0, 2.0, 2.0, 2.0), K2=(0.1, 0.1, 0.1, 0.5, 0.5, 0.5), K3=(0.5,) * 6,
+                    sigma=0.5, chi=(1.0, 1.0, 1.0)),
+        thruster_dynamics=True, controller_start=True),
+}
+
+#: Station keeping's own draws (campaign factors), beside the benchmark's model error and
+#: disturbance: the start spread by 0.5 m (0.3 m in depth) and 15 deg of yaw, and a current of 0
+#: to 0.3 m/s towards any direction. The learning environments' station-keeping tasks draw them
+#: (``auvtrack.envs.STATION_FACTORS``); ``station_bluerov2_current`` flown with them meets the
+#: water and starts the learned policy was trained on.
+STATION_DRAWS = {
+    "initial.x": {"dist": "normal", "mean": 0.0, "std": 0.5},
+    "initial.y": {"dist": "normal", "mean": 0.0, "std": 0.5},
+    "initial.z": {"dist": "normal", "mean": 0.0, "std": 0.3},
+    "initial.yaw": {"dist": "truncnormal", "mean": 0.0, "std": 15.0, "low": -45.0, "high": 45.0},
+    "current.speed": {"dist": "uniform", "low": 0.0, "high": 0.3},
+    "current.direction_deg": {"dist": "uniform", "low": 0.0, "high": 360.0},
 }
 
 

@@ -16,6 +16,11 @@ without an edit to auvtrack, in any of three ways:
 What the entry point or the spec names is a :class:`~.descriptor.Controller` (tunable, with a
 gain space), or a plain factory ``f(vehicle_nominal, gains=None, dt=0, name="controller")``,
 which flies its own default gains and has no space to tune.
+
+The learned policies shipped with the environments (``LEARNED``, ``auvtrack.envs.learned``)
+are known by name too, but not listed by :func:`controller_names`: each flies only the vehicle it
+was trained on, so the drivers that fly every listed controller (the benchmark's default) leave
+them out unless asked. They need the ``envs`` extra (Gymnasium).
 """
 
 import importlib
@@ -31,13 +36,15 @@ from .pid import PID
 from .smc import SMC
 from .super_twisting import SUPER_TWISTING
 
-__all__ = ["CONTROLLERS", "ENTRY_POINT_GROUP", "SHIPPED", "get_controller", "controller_names",
+__all__ = ["CONTROLLERS", "ENTRY_POINT_GROUP", "SHIPPED", "LEARNED", "get_controller", "controller_names",
            "register_controller", "parse_controller_spec", "PAPER_CONTROLLERS", "BASELINE_CONTROLLERS"]
 
 #: The entry-point group a package registers its controllers in.
 ENTRY_POINT_GROUP = "auvtrack.controllers"
 #: The shipped controllers, by name, in the order the benchmark lists them.
 SHIPPED = {c.name: c for c in (ANITSMC, APISM, PID, COMPUTED_TORQUE, BACKSTEPPING, SMC, SUPER_TWISTING)}
+#: The learned policies, by name: ``package.module:attribute`` of each, imported when first looked up.
+LEARNED = {"learned_station_bluerov2": "auvtrack.envs.learned:STATION_BLUEROV2"}
 _REGISTERED = {}                # register_controller's
 _LOOKED_UP = {}                 # the specs and entry points imported, each once per process
 _SPEC = re.compile(r"^[A-Za-z_][\w]*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*(\.[A-Za-z_]\w*)*$")
@@ -120,13 +127,16 @@ def get_controller(name):
         return _REGISTERED[name]
     if name in _LOOKED_UP:
         return _LOOKED_UP[name]
-    if ":" in name:
+    if name in LEARNED:
+        found = _learned(name)
+    elif ":" in name:
         found = parse_controller_spec(name)
     else:
         ep = _entry_points().get(name)
         if ep is None:
-            raise ValueError(f"unknown controller {name!r}; choose one of {controller_names()}, or give your own as "
-                             f"package.module:factory (or an entry point of the group {ENTRY_POINT_GROUP!r})")
+            raise ValueError(f"unknown controller {name!r}; choose one of {controller_names()}, a learned policy "
+                             f"({', '.join(LEARNED)}), or give your own as package.module:factory (or an entry "
+                             f"point of the group {ENTRY_POINT_GROUP!r})")
         try:
             obj = ep.load()
         except Exception as exc:
@@ -134,6 +144,17 @@ def get_controller(name):
         found = _as_controller(obj, name, f"entry point {ep.value!r}")
     _LOOKED_UP[name] = found
     return found
+
+
+def _learned(name):
+    """The learned policy ``name`` of :data:`LEARNED`, imported (a clear error without Gymnasium)."""
+    module_name = LEARNED[name].split(":")[0]
+    try:
+        importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ValueError(f"controller {name!r}: a learned policy of auvtrack.envs, which needs the envs extra "
+                         f"({exc}); pip install \"auvtrack[envs]\"") from None
+    return parse_controller_spec(LEARNED[name]).renamed(name)
 
 
 def register_controller(controller, replace=False):
@@ -152,7 +173,7 @@ def register_controller(controller, replace=False):
     if not isinstance(controller, Controller):
         raise ValueError(f"register_controller: an auvtrack Controller (got {type(controller).__name__})")
     name = controller.name
-    if name in SHIPPED:
+    if name in SHIPPED or name in LEARNED:
         raise ValueError(f"register_controller: {name!r} is a shipped controller; give yours another name")
     if name in _REGISTERED and not replace and _REGISTERED[name] is not controller:
         raise ValueError(f"register_controller: {name!r} is registered already; pass replace=True to replace it")

@@ -12,7 +12,9 @@ The learner is augmented random search (Mania, Guy and Recht, 2018, V2-t) on a l
 of the normalised observation, in numpy: each iteration flies ``2 x directions`` perturbed
 policies as one vector environment (each pair on the same draw), and steps along the
 directions that did best. A minute or two on two cores. The policy then becomes a controller
-block with the signals of every other controller, and ``closed_loop`` flies it.
+block with the signals of every other controller, and ``closed_loop`` flies it. The policy
+this trains at its full budget ships with auvtrack as the controller ``learned_station_bluerov2``
+(the guide's "The learned policy as a controller").
 """
 
 import time

@@ -13,6 +13,7 @@ import tomllib
 from dataclasses import dataclass, field
 
 from ...blocks import Gains, controller_names, get_controller
+from ...blocks.control.registry import LEARNED
 from ...plant import load_vehicle
 from ..best_gains import read_best
 from ..runs import ALLOCATIONS, ESTIMATOR_KINDS, FEEDBACKS
@@ -56,8 +57,8 @@ class CampaignSpec:
     scenarios : tuple of str
         Scenario names (:data:`~auvtrack.experiments.SCENARIOS` or extensions).
     controllers : tuple of str
-        Names of the registry (:func:`~auvtrack.get_controller`): shipped, an entry
-        point's, or ``package.module:factory``.
+        Names of the registry (:func:`~auvtrack.get_controller`): shipped, a learned policy's
+        (``auvtrack.blocks.control.registry.LEARNED``), an entry point's, or ``package.module:factory``.
     gains : dict
         ``{controller: {Gains field: value}}`` replacing the scenario's gains field by field
         (a controller whose gains are a :class:`~auvtrack.Gains`: ANITSMC, APISM).
@@ -275,7 +276,7 @@ def _validate(spec):
     if not isinstance(spec.name, str) or not spec.name:
         _fail("name", f"a non-empty string (got {spec.name!r})")
     valid_scenarios = sorted(SCENARIOS) + sorted(EXTENSIONS)
-    for key, valid in (("scenarios", valid_scenarios), ("controllers", controller_names())):
+    for key, valid in (("scenarios", valid_scenarios), ("controllers", controller_names() + list(LEARNED))):
         values = getattr(spec, key)
         if not isinstance(values, tuple) or not values:
             _fail(key, f"a non-empty list, of {valid}")
