@@ -10,7 +10,11 @@ in ``core``/``plant``/``blocks``, so that editing them does not recompile those.
 
 :func:`step_range` steps a range of vehicles, compiled without the GIL: the single environment
 calls it on its one vehicle, the vector environment from a thread per core on disjoint ranges,
-so a vehicle's numbers do not depend on which one steps it (one compiled function).
+so a vehicle's numbers do not depend on which one steps it (one compiled function). It is called
+through :func:`step_vehicles`, which compiles it with the plant's right-hand side inlined
+(``auvtrack.core.jit.inlining_into_loops``, as the compiled closed loop inlines it): its 8
+evaluations per sample (4 RK4 stages, 2 substeps for the BlueROV2) then pay no call with the
+model's arrays, the same floats in the same order.
 """
 
 import math
@@ -27,7 +31,8 @@ from ..plant.kinematics import _apply_transposed, _attitude, _rotation
 from ..plant.plant_block import PlantParams, _plant_update_current
 from ..plant.propulsion import FaultyThrusterParams, _faulty_direct_tau, _faulty_state_tau, _faulty_update
 
-__all__ = ["ReferenceParams", "StepParams", "Batch", "observe", "reference_at", "step_range", "observe_batch",
+__all__ = ["ReferenceParams", "StepParams", "Batch", "observe", "reference_at", "step_range", "step_vehicles",
+           "observe_batch",
            "OBS_FIXED", "REFERENCE_KINDS"]
 
 njit = jit.njit
@@ -321,6 +326,22 @@ def step_range(lo, hi, actions, skip, S, p, rp, obs, reward, terminated, truncat
     """
     for i in range(lo, hi):
         _step_one(i, actions, skip, S, p, rp, obs, reward, terminated, truncated)
+
+
+def step_vehicles(lo, hi, actions, skip, S, p, rp, obs, reward, terminated, truncated):
+    """:func:`step_range`, compiled (at its first call) with the model's right-hand side inlined.
+
+    Parameters
+    ----------
+    lo, hi : int
+        The vehicles stepped: ``lo`` to ``hi - 1``.
+    actions, skip, S, p, rp, obs, reward, terminated, truncated
+        As :func:`step_range`'s: the actions (n, a), the vehicles just reset (n,), the
+        :class:`Batch`, the :class:`StepParams`, the :class:`ReferenceParams`, and the arrays the
+        step writes (observations, rewards, flags).
+    """
+    with jit.inlining_into_loops():      # thread-local: each thread that may compile it asks
+        step_range(lo, hi, actions, skip, S, p, rp, obs, reward, terminated, truncated)
 
 
 @njit

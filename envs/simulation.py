@@ -19,7 +19,7 @@ from ..experiments.campaign.factors import Factor
 from ..plant import load_vehicle
 from ..plant.disturbances import paper_sinusoids
 from ..plant.propulsion import _fault_params, parse_faults, thrust_limits
-from .kernels import OBS_FIXED, Batch, StepParams, observe_batch, step_range
+from .kernels import OBS_FIXED, Batch, StepParams, observe_batch, step_vehicles
 from .tasks import RewardWeights, task_reference
 
 __all__ = ["TaskSimulation", "ACTIONS", "SUPPORTED_FACTORS", "observation_bounds", "wrench_scale"]
@@ -231,16 +231,16 @@ class TaskSimulation:
                 self.truncated)
         threads = max(1, min(int(threads), self.n))
         if threads == 1:
-            step_range(0, self.n, *args)
+            step_vehicles(0, self.n, *args)
         else:
             if self._pool is None or self._pool_size != threads - 1:
                 self.close()
                 self._pool = ThreadPoolExecutor(threads - 1, thread_name_prefix="auvtrack-envs")
                 self._pool_size = threads - 1
             bounds = np.linspace(0, self.n, threads + 1).astype(int)
-            others = [self._pool.submit(step_range, lo, hi, *args)
+            others = [self._pool.submit(step_vehicles, lo, hi, *args)
                       for lo, hi in zip(bounds[1:-1], bounds[2:], strict=True)]
-            step_range(0, bounds[1], *args)           # the first range in this thread
+            step_vehicles(0, bounds[1], *args)        # the first range in this thread
             for f in others:
                 f.result()
         return self.obs, self.rewards, self.terminated, self.truncated
