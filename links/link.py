@@ -165,7 +165,7 @@ class MavlinkLink:
         The ``MAV_RESULT`` of the last command the vehicle refused.
     """
 
-    #: The messages :meth:`_sample` reads, and how errors name them.
+    #: The messages ``_sample`` reads, and how errors name them.
     STATE_MESSAGES, STATE_NAME = ("ODOMETRY",), "ODOMETRY"
 
     def __init__(self, vehicle, address, dt, mode="lockstep", retry_s=0.02, give_up_s=1.5, signing_key=None,

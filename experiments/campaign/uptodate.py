@@ -4,7 +4,7 @@ to date: what ``auvtrack campaign`` asks before it imports anything that flies a
 needs hashlib, json and tomllib, none of python-control, numba, Dask, pandas or pyarrow.
 
 The results store (``store.ResultStore``) records, each time it writes ``campaign.json``: the
-digests of the spec sources it was given (:func:`source_digest`), the SHA-256 of every batch
+digests of the spec sources it was given (``source_digest``), the SHA-256 of every batch
 file it wrote or verified whole, the runs whose time series the campaign keeps, and how many
 runs ended ``ok``; :func:`finished` reads them back.
 """
@@ -149,7 +149,7 @@ def finished(spec_path, out):
 
     - ``spec.toml`` is the spec whose digest ``campaign.json`` names, and ``spec_path`` is one
       of the sources recorded (the same text, and the same ``best.toml`` behind each
-      ``[tuned]`` path: :func:`source_digest`);
+      ``[tuned]`` path: ``source_digest``);
     - ``campaign.json`` was written by this version of auvtrack, with every batch done;
     - each batch file and each series file is the one recorded (its SHA-256), and every series
       the campaign keeps is there;
@@ -183,7 +183,7 @@ def finished(spec_path, out):
 
 
 def recorded_finished(out, source):
-    """:func:`finished`, for a spec source known by its digest (:func:`source_digest`).
+    """:func:`finished`, for a spec source known by its digest (``source_digest``).
 
     Parameters
     ----------
