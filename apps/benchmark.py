@@ -1,5 +1,7 @@
 """``auvtrack benchmark``: fly the controller benchmark and write what a person reads
-(``leaderboard.md`` and its figures) and what a script reads (``results.json``, ``results.csv``).
+(``leaderboard.md``, with the rankings under three weightings and the tuning's convergence and
+bound flags, and its figures) and what a script reads (``results.json``, ``results.csv``, and the
+per-draw ``rows.csv`` with ``settings.json`` that the README's table is made from).
 """
 
 import csv
@@ -8,19 +10,23 @@ import sys
 
 import numpy as np
 
+from ..experiments.benchmark.board import rank_table, rankings, robust_findings, weightings_text
 from ..experiments.benchmark.flights import METRICS
+from ..experiments.benchmark.published import write_published
 from ..experiments.benchmark.suite import DEFAULT_RUNS, SUITE, benchmark, leaderboard, leaderboard_markdown, winners
+from ..experiments.benchmark.tuning_record import load_record, tuning_markdown
 from ..experiments.folders import OutputFolder, as_folder, replacing
 from .figures import new_figure, save_figure
 from .outputs import write_atomic, write_json
 
-__all__ = ["run_benchmark", "benchmark_figures", "write_results", "DEFAULT_RUNS", "SUITE"]
+__all__ = ["run_benchmark", "benchmark_figures", "convergence_figure", "write_results", "report_markdown",
+           "DEFAULT_RUNS", "SUITE"]
 
 _ROW_KEYS = ("scenario", "controller", "gains", "draw", "run", "status", "cost", "success") + tuple(METRICS)
 
 
 def _label(controller, gains):
-    return controller if gains == "default" else f"{controller}*"
+    return {"default": controller, "tuned": f"{controller}*"}.get(gains, f"{controller} ({gains})")
 
 
 def _clean(x):
@@ -106,18 +112,77 @@ def benchmark_figures(result, board, out):
     return names
 
 
+def convergence_figure(record, out):
+    """``convergence.png``: each study's best-so-far validation cost against its trials, a panel per
+    vehicle, a line per controller, its chosen trial marked and its budget's end dashed; returns
+    the file's name (None without a record).
+
+    Parameters
+    ----------
+    record : dict
+        The tuning record (``auvtrack.experiments.benchmark.tuning_record.load_record``).
+    out : str, Path or OutputFolder
+    """
+    if not record:
+        return None
+    out = as_folder(out)
+    fig, axes = new_figure(1, len(record), figsize=(6.5 * len(record), 4.8), squeeze=False)
+    for ax, (vehicle, studies) in zip(axes[0], record.items(), strict=True):
+        for controller, r in studies.items():
+            c = r["convergence"]
+            curve = np.array(c["curve"], dtype=float)
+            trials = np.arange(1, curve.size + 1)
+            line, = ax.step(trials, curve, where="post", lw=1.3, label=f"{controller} ({c['trials']} trials)")
+            ax.plot([c["best_trial"] + 1], [curve[c["best_trial"]]], "o", color=line.get_color(), ms=5)
+            ax.axvline(c["budget"], color=line.get_color(), ls=":", lw=0.8, alpha=0.6)
+        ax.set_yscale("log")
+        ax.set_xlabel("trial")
+        ax.set_ylabel("best validation cost so far (m s²)")
+        ax.set_title(f"{vehicle}: convergence of each study (dot: chosen trial; dotted: budget)")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    return save_figure(fig, out / "convergence.png").name
+
+
+def report_markdown(result, board):
+    """``leaderboard.md``: the leaderboard, the rankings under :data:`~auvtrack.experiments.benchmark.board.WEIGHTINGS`
+    and what holds under all of them, and the tuning's convergence and bound flags.
+
+    Parameters
+    ----------
+    result : dict
+        :func:`~auvtrack.experiments.benchmark.benchmark`'s (its ``rows`` and ``settings``).
+    board : dict
+        Its leaderboard.
+    """
+    settings = result["settings"]
+    ranked = rankings(result["rows"], settings["cost"], settings["reference"])
+    lines = [leaderboard_markdown(board, settings, result.get("wall_s")),
+             "## Rankings under three weightings", "",
+             f"The cost scored again with the thrust variation's weight w: {weightings_text()}. Each cell: the "
+             "entry's rank under each, in that order.", "", rank_table(ranked), ""]
+    lines += robust_findings(ranked, settings["reference"]) + [""]
+    lines.append(tuning_markdown(load_record()))
+    return "\n".join(lines)
+
+
 def run_benchmark(out, tuned=None, runs=DEFAULT_RUNS, workers=None, duration=None, scenarios=None,
-                  controllers=None):
-    """Fly the benchmark and write ``leaderboard.md``, ``results.json``, ``results.csv`` and the
-    figures into ``out``; print the winners; return 0.
+                  controllers=None, only=None):
+    """Fly the benchmark and write ``leaderboard.md``, ``results.json``, ``results.csv``, the
+    published rows (``rows.csv``, ``settings.json``) and the figures into ``out``; print the
+    winners; return 0.
     """
     out = OutputFolder(out, "benchmark")             # refused before the flights, not after
     kw = {} if scenarios is None else {"scenarios": tuple(scenarios)}
-    result = benchmark(tuned=tuned, runs=runs, workers=workers, duration=duration, controllers=controllers, **kw)
+    result = benchmark(tuned=tuned, runs=runs, workers=workers, duration=duration, controllers=controllers,
+                       only=only, **kw)
     board = leaderboard(result["rows"], reference=result["settings"]["reference"])
-    write_atomic(out / "leaderboard.md", leaderboard_markdown(board, result["settings"], result["wall_s"]))
+    write_atomic(out / "leaderboard.md", report_markdown(result, board))
     write_results(result, board, out)
+    write_published(result, out)
     figures = benchmark_figures(result, board, out)
+    if convergence_figure(load_record(), out):
+        figures.append("convergence.png")
     for line in winners(board, result["settings"]["reference"]):
         print(line)
     print(f"wrote {out.root / 'leaderboard.md'}, results.json, results.csv and {len(figures)} figures", file=sys.stderr)

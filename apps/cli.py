@@ -32,7 +32,7 @@ BENCHMARK_RUNS = 50
 #: The vehicles with a tuning spec for their default gains (experiments.benchmark.TUNE_SPECS).
 TUNE_VEHICLES = ("bluerov2_heavy", "odin")
 #: Trials per study of tune-defaults (apps.tune_defaults.TRIALS).
-TUNE_DEFAULTS_TRIALS = 80
+TUNE_DEFAULTS_TRIALS = None
 #: How a campaign runs its cases (experiments.campaign.EXECUTORS).
 EXECUTORS = ("dask", "processes", "inprocess")
 #: The vehicle endpoint's disturbances (plant.disturbances.DISTURBANCES).
@@ -315,7 +315,16 @@ def _cmd_benchmark(args):
     from .benchmark import run_benchmark
 
     return run_benchmark(args.out, tuned=args.tuned, runs=args.runs, workers=args.workers, duration=args.duration,
-                         scenarios=args.scenario or None, controllers=args.controller or None)
+                         scenarios=args.scenario or None, controllers=args.controller or None,
+                         only=dict(args.only or []) or None)
+
+
+def _only(text):
+    """``CONTROLLER=SCENARIO[,SCENARIO...]`` of ``benchmark --only``."""
+    name, sep, scenarios = text.partition("=")
+    if not sep or not name or not scenarios:
+        raise argparse.ArgumentTypeError(f"{text!r}: give CONTROLLER=SCENARIO[,SCENARIO...]")
+    return _controller(name), tuple(s for s in scenarios.split(",") if s)
 
 
 def _cmd_serve(args):
@@ -485,12 +494,15 @@ def build_parser():
     p.add_argument("--controller", type=_controller, metavar="CONTROLLER",
                    help=f"the controller to tune ({', '.join(sorted(CONTROLLERS))}, {_OWN_CONTROLLER}; required "
                         "unless --example; no default)")
-    p.add_argument("--trials", type=_whole(1, 100_000), default=30, help="trials of the study in all")
+    p.add_argument("--trials", type=_whole(1, 100_000), default=None,
+                   help="trials of the study in all (default: the spec's budget, trials_per_dimension per gain "
+                        "parameter, grown while unconverged)")
     p.add_argument("--out", help="the study's folder; the same folder again continues the study (required unless "
                                  "--example; no default)")
     p.add_argument("--workers", type=_whole(1, 1024), default=None, help="processes (default one per core)")
     p.add_argument("--candidates", type=_whole(1, 1000), default=1,
-                   help="judge this many of the best trials on the held-out draws and keep the lowest (default 1)")
+                   help="judge this many of the best trials on the validation draws too, besides each new best, "
+                        "and keep the lowest (default 1)")
     p.add_argument("--example", nargs="?", const="odin", default=None, metavar="VEHICLE",
                    choices=sorted(TUNE_VEHICLES),
                    help="print the tuning spec that chose VEHICLE's default gains (default odin) and exit")
@@ -501,7 +513,8 @@ def build_parser():
     p.add_argument("--out", required=True,
                    help="the studies' folder, OUT/VEHICLE/CONTROLLER (resumable; required, no default)")
     p.add_argument("--trials", type=_whole(1, 100_000), default=TUNE_DEFAULTS_TRIALS,
-                   help=f"trials per study (default {TUNE_DEFAULTS_TRIALS})")
+                   help="trials per study (default: each spec's budget, trials_per_dimension per gain parameter, "
+                        "grown while unconverged)")
     p.add_argument("--vehicle", action="append", choices=sorted(TUNE_VEHICLES),
                    help="a vehicle to tune for (repeat; default every one)")
     p.add_argument("--controller", action="append", type=_controller, metavar="CONTROLLER",
@@ -526,6 +539,9 @@ def build_parser():
     p.add_argument("--controller", action="append", type=_controller, metavar="CONTROLLER",
                    help=f"only these ({', '.join(sorted(CONTROLLERS))}, {_OWN_CONTROLLER}; repeatable; default: "
                         "every one of the registry)")
+    p.add_argument("--only", action="append", type=_only, metavar="CONTROLLER=SCENARIO[,...]",
+                   help="fly CONTROLLER on these scenarios only (a policy trained for one vehicle; repeatable; "
+                        "default: every controller on every scenario)")
     p.add_argument("--workers", type=_whole(1, 1024), default=None, help="processes (default one per core)")
     p.set_defaults(func=_cmd_benchmark)
 

@@ -114,7 +114,7 @@ def test_every_corner_of_a_space_gives_a_controller(controller):
 
 
 def test_a_gain_outside_its_bounds_is_refused_naming_it(tmp_path):
-    with pytest.raises(ValueError, match=r"pid: gain parameter bandwidth = 10 is outside its bounds \[0.2, 3\]"):
+    with pytest.raises(ValueError, match=r"pid: gain parameter bandwidth = 10 is outside its bounds \[0.2, 8\]"):
         get_controller("pid").check_point({"bandwidth": 10.0})
     with pytest.raises(ValueError, match="unknown gain parameter.*'Kq'"):
         get_controller("pid").check_point({"Kq": 1.0})
@@ -140,7 +140,11 @@ def test_paper_space_caps_K2_at_the_condition_of_eqs_64_66():
 @pytest.mark.parametrize("text, field", [
     ('colour = "red"', "colour"),
     ("draws = 0", "draws"),
-    ("holdout_draws = 1.5", "holdout_draws"),
+    ("validation_draws = 1.5", "validation_draws"),
+    ("holdout_draws = 2", "holdout_draws"),
+    ("patience = 0", "patience"),
+    ("min_improvement = 1.0", "min_improvement"),
+    ("max_budget_factor = 0.5", "max_budget_factor"),
     ('scenarios = ["lake"]', "scenarios"),
     ('allocation = "magic"', "allocation"),
     ("[cost]\npenalty = -1", "cost.penalty"),
@@ -158,7 +162,7 @@ def test_a_malformed_tune_spec_is_refused_naming_the_field(text, field):
 
 def test_the_example_spec_parses_and_an_unknown_controller_is_refused(tmp_path):
     spec = example_tune_spec()
-    assert spec.scenarios == ("line", "helix") and spec.seed != spec.holdout_seed
+    assert spec.scenarios == ("line", "helix") and len(set(spec.seeds().values())) == 3
     with pytest.raises(ValueError, match="unknown controller 'lqr'"):
         tune(spec, "lqr", 3, tmp_path / "t")
     assert not (tmp_path / "t").exists()         # refused before anything was written
@@ -277,7 +281,7 @@ TINY_SPEC = """
 name = "tiny"
 scenarios = ["line"]
 draws = 2
-holdout_draws = 2
+validation_draws = 2
 duration = 12.0
 [cost]
 after_s = 5.0
@@ -312,7 +316,7 @@ def test_the_study_resumes_and_best_toml_round_trips_into_run(tmp_path):
 
 
 @pytest.mark.slow
-def test_candidates_are_judged_on_the_held_out_draws_and_the_lowest_is_kept(tmp_path):
+def test_the_validation_draws_choose_among_every_new_best_and_the_candidates(tmp_path):
     import optuna
 
     from auvtrack.experiments.benchmark.flights import Pool
@@ -321,14 +325,23 @@ def test_candidates_are_judged_on_the_held_out_draws_and_the_lowest_is_kept(tmp_
     spec = parse_tune_spec(TINY_SPEC)
     result = tune(spec, "smc", 4, tmp_path, workers=1, progress=False, candidates=3)
     study = optuna.load_study(study_name="tiny:smc", storage=f"sqlite:///{tmp_path / 'study.db'}")
-    best3 = sorted(study.trials, key=lambda t: (t.value, t.number))[:3]
+    trials = sorted(study.trials, key=lambda t: t.number)
+    # every trial that lowered the best training cost was judged on the validation draws, no other
+    best = math.inf
+    for t in trials:
+        assert ("validation_cost" in t.user_attrs) == (t.value < best), t.number
+        best = min(best, t.value)
+    judged = {t.number for t in trials if "validation_cost" in t.user_attrs}
+    judged |= {t.number for t in sorted(trials, key=lambda t: (t.value, t.number))[:3]}
     with Pool(1) as pool:
-        held = {t.number: float(np.mean([r["cost"] for r in evaluate(spec, "smc", t.params, spec.holdout_seed,
-                                                                      spec.holdout_draws, pool)])) for t in best3}
+        held = {n: float(np.mean([r["cost"] for r in evaluate(spec, "smc", trials[n].params, spec.validation_seed,
+                                                               spec.validation_draws, pool)])) for n in judged}
     chosen = min(held, key=lambda n: (held[n], n))
-    assert result["trial"] == chosen and result["holdout_cost"] == held[chosen] and result["candidates"] == 3
-    assert result["point"] == pytest.approx(study.trials[chosen].params)
+    assert result["trial"] == chosen and result["validation_cost"] == held[chosen] and result["candidates"] == 3
+    assert result["point"] == pytest.approx(trials[chosen].params)
     assert read_best(tmp_path)["trial"] == chosen
+    curve = result["convergence"]["curve"]
+    assert len(curve) == 4 and curve[0] == held[0] and curve == sorted(curve, reverse=True)
     with pytest.raises(ValueError, match="candidates: a whole number >= 1"):
         tune(spec, "smc", 4, tmp_path, workers=1, progress=False, candidates=0)
 

@@ -88,8 +88,12 @@ def test_a_point_outside_the_space_is_refused_when_the_controller_reads_it(tmp_p
 
 
 def _results():
-    return {c: {"trials": 3, "trial": 2, "candidates": 2, "spec": "odin-line-helix", "holdout_cost": 1.5,
-                "start_holdout_cost": 2.5,
+    conv = {"first_budget": 75, "budget": 75, "trials": 3, "best_trial": 2, "converged": False, "grew": False,
+            "rule": "the rule", "curve": [2.5, 2.5, 1.5]}
+    return {c: {"controller": c, "trials": 3, "trial": 2, "candidates": 2, "spec": "odin-line-helix",
+                "validation_cost": 1.5, "start_validation_cost": 2.5, "convergence": conv,
+                "validation": "seed 2, 6 draws of each of line, helix",
+                "seeds": {"training": 1, "validation": 2, "test": 20261219},
                 "point": {p.name: p.low for p in get_controller(c).gain_space}} for c in CONTROLLERS}
 
 
@@ -99,7 +103,8 @@ def test_the_written_block_replaces_the_last_and_loads_back(tmp_path):
     write_controller_gains(path, controller_gains_toml("odin", _results()))
     first = load_vehicle(path)
     assert first.controller_gains == {c: r["point"] for c, r in _results().items()}
-    assert "held-out cost 1.5 against 2.5 at the start" in first.sources["controller_gains.pid"]
+    assert "validation cost 1.5 on the validation draws (seed 2, 6 draws of each of line, helix; they chose it, so " \
+           "it is biased low) against 2.5 at the start" in first.sources["controller_gains.pid"]
     assert "(the rule at bandwidth 1)" in first.sources["controller_gains.pid"]
     assert "(the scenario's gains)" in first.sources["controller_gains.anitsmc"]
     highs = {c: dict(r, point={p.name: p.high for p in get_controller(c).gain_space}) for c, r in _results().items()}

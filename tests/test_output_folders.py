@@ -18,7 +18,7 @@ TINY_SPEC = """
 name = "tiny"
 scenarios = ["line"]
 draws = 2
-holdout_draws = 2
+validation_draws = 2
 duration = 12.0
 [cost]
 after_s = 5.0

@@ -126,7 +126,8 @@ def test_a_user_controller_flies_a_scenario_and_is_refused_options_it_lacks(own)
 def test_a_user_controller_is_tuned_and_benchmarked_on_the_same_draws(own, tmp_path):
     from auvtrack.experiments.benchmark import Cost, benchmark, load_best, read_best, tune
 
-    spec = 'name = "own"\nscenarios = ["line"]\ndraws = 1\nholdout_draws = 1\nduration = 8.0\n[cost]\nafter_s = 4.0\n' \
+    spec = 'name = "own"\nscenarios = ["line"]\ndraws = 1\nvalidation_draws = 1\nduration = 8.0\n' \
+           '[cost]\nafter_s = 4.0\n' \
            '[factors]\n"initial.x" = {dist = "normal", mean = 0.0, std = 0.1}\n'
     result = tune(spec, SPEC, 2, tmp_path / "pd", workers=1, progress=False)
     assert result["controller"] == SPEC and read_best(tmp_path / "pd")["controller"] == SPEC

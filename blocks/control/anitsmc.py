@@ -492,11 +492,11 @@ def add_sliding_signals(sig, law, surface=True):
 
 #: The gain space ``auvtrack tune`` searches for ANITSMC and APISM: scales of the scenario's gains.
 ANITSMC_GAIN_SPACE = (
-    scale_parameter("K1_scale", "multiplies K1 (35)", 0.3, 3.0),
-    scale_parameter("K2_scale", "multiplies K2 (35), capped at K1^2/4", 0.1, 10.0),
-    scale_parameter("K3_scale", "multiplies K3 (37)", 0.2, 5.0),
-    scale_parameter("sigma_scale", "multiplies the boundary layer sigma of tau2", 0.1, 10.0),
-    scale_parameter("chi_scale", "multiplies the adaptation rates chi (43)-(45)", 0.05, 20.0),
+    scale_parameter("K1_scale", "multiplies K1 (35)", 0.3, 10.0),
+    scale_parameter("K2_scale", "multiplies K2 (35), capped at K1^2/4", 0.01, 30.0),
+    scale_parameter("K3_scale", "multiplies K3 (37)", 0.02, 5.0),
+    scale_parameter("sigma_scale", "multiplies the boundary layer sigma of tau2", 0.02, 10.0),
+    scale_parameter("chi_scale", "multiplies the adaptation rates chi (43)-(45)", 0.005, 20.0),
 )
 
 

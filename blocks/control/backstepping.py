@@ -69,8 +69,8 @@ def default_backstepping_gains(vehicle_nominal, bandwidth=1.0):
 #: The gains ``auvtrack tune`` searches: the rule's bandwidth and scales of its gain vectors.
 BACKSTEPPING_GAIN_SPACE = (
     BANDWIDTH,
-    scale_parameter("Kp_scale", "multiplies Kp = m w^2", 0.1, 10.0),
-    scale_parameter("Kd_scale", "multiplies Kd = 2 m w", 0.1, 10.0),
+    scale_parameter("Kp_scale", "multiplies Kp = m w^2", 0.1, 30.0),
+    scale_parameter("Kd_scale", "multiplies Kd = 2 m w", 0.1, 30.0),
 )
 
 

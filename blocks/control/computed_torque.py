@@ -70,7 +70,7 @@ def default_computed_torque_gains(vehicle_nominal, bandwidth=1.0):
 COMPUTED_TORQUE_GAIN_SPACE = (
     BANDWIDTH,
     scale_parameter("Kd_scale", "multiplies Kd = 3 w"),
-    scale_parameter("Ki_scale", "multiplies Ki = w^3", 0.05, 5.0),
+    scale_parameter("Ki_scale", "multiplies Ki = w^3", 0.05, 20.0),
 )
 
 

@@ -37,8 +37,10 @@ def scale_parameter(name, meaning, low=0.2, high=5.0):
     return GainParameter(name, low, high, True, 1.0, "x", meaning)
 
 
-#: The bandwidth ``w`` of the baselines' rules (``default_*_gains(vehicle, bandwidth=w)``).
-BANDWIDTH = GainParameter("bandwidth", 0.2, 3.0, True, 1.0, "rad/s", "w of default_*_gains")
+#: The bandwidth ``w`` of the baselines' rules (``default_*_gains(vehicle, bandwidth=w)``), up to
+#: 8 rad/s: at the scenarios' 10 ms step ``w Ts <= 0.08``, where the sampled law's poles stay close
+#: to the continuous ones; the thrusters' limits, which the cost charges, bind before it.
+BANDWIDTH = GainParameter("bandwidth", 0.2, 8.0, True, 1.0, "rad/s", "w of default_*_gains")
 
 
 def start_point(space):

@@ -74,7 +74,7 @@ def default_pid_gains(vehicle_nominal, bandwidth=1.0):
 PID_GAIN_SPACE = (
     BANDWIDTH,
     scale_parameter("Kd_scale", "multiplies Kd = 3 m w"),
-    scale_parameter("Ki_scale", "multiplies Ki = m w^3", 0.05, 5.0),
+    scale_parameter("Ki_scale", "multiplies Ki = m w^3", 0.05, 20.0),
 )
 
 

@@ -63,8 +63,8 @@ def default_smc_gains(vehicle_nominal, bandwidth=1.0):
 #: The gains ``auvtrack tune`` searches: the rule's bandwidth and scales of its gain vectors.
 SMC_GAIN_SPACE = (
     BANDWIDTH,
-    scale_parameter("K_scale", "multiplies K = 1 m/s^2 (rad/s^2)", 0.1, 10.0),
-    scale_parameter("phi_scale", "multiplies phi = 0.2 m/s (rad/s)", 0.1, 10.0),
+    scale_parameter("K_scale", "multiplies K = 1 m/s^2 (rad/s^2)", 0.1, 30.0),
+    scale_parameter("phi_scale", "multiplies phi = 0.2 m/s (rad/s)", 0.02, 10.0),
 )
 
 

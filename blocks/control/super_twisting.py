@@ -72,7 +72,7 @@ def default_super_twisting_gains(vehicle_nominal, bandwidth=1.0, perturbation=0.
 #: The gains ``auvtrack tune`` searches: the rule's bandwidth and scales of its gain vectors.
 SUPER_TWISTING_GAIN_SPACE = (
     BANDWIDTH,
-    GainParameter("perturbation", 0.02, 5.0, True, 0.5, "m/s^3", "L: k1 = 1.5 L^(1/2), k2 = 1.1 L"),
+    GainParameter("perturbation", 0.002, 5.0, True, 0.5, "m/s^3", "L: k1 = 1.5 L^(1/2), k2 = 1.1 L"),
     scale_parameter("k1_scale", "multiplies k1", 0.2, 5.0),
 )
 

@@ -209,6 +209,11 @@ def fly_draws(spec, scenario, controller, point, draws, cost, series=False):
     return rows
 
 
+def structure_of(spec, scenario, controller):
+    """What fixes a case's compiled loop (its diagram's blocks, shapes and kernels), built without compiling."""
+    return TunableCase(spec, scenario, controller, compile=False).signature
+
+
 def _load(spec, scenario, controller):
     tunable_case(spec, scenario, controller)
     return scenario, controller
@@ -239,13 +244,23 @@ class Pool:
     def load(self, tasks):
         """Compile or load the cases of ``tasks`` (``(spec, scenario, controller)``), one task each,
         so that later tasks find them in numba's cache; yields each as it is ready.
+
+        Cases of one structure (the same blocks, shapes and kernels: one compiled loop, such as
+        ANITSMC's and APISM's, or one controller's default and tuned entries) are compiled once:
+        the first of each structure on the workers in parallel, then the others, which load it.
         """
         if self.pool is None:
             for task in tasks:
                 yield _load(*task)
             return
-        for fut in [self.pool.submit(_load, *task) for task in tasks]:
-            yield fut.result()
+        firsts, rest, seen = [], [], set()
+        for task in tasks:
+            shape = structure_of(*task)
+            (rest if shape in seen else firsts).append(task)
+            seen.add(shape)
+        for batch in (firsts, rest):
+            for fut in [self.pool.submit(_load, *task) for task in batch]:
+                yield fut.result()
 
     def map(self, tasks):
         """Rows of each task (the arguments of :func:`fly_draws`), in order, as they finish."""
