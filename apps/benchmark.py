@@ -138,7 +138,7 @@ def convergence_figure(record, out):
         ax.set_yscale("log")
         ax.set_xlabel("trial")
         ax.set_ylabel("best validation cost so far (m s²)")
-        ax.set_title(f"{vehicle}: convergence of each study (dot: chosen trial; dotted: budget)")
+        ax.set_title(f"{vehicle}: each study (dot: chosen trial; dotted: its budget)")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
     return save_figure(fig, out / "convergence.png").name

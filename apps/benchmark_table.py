@@ -1,24 +1,45 @@
-"""The README's controller leaderboard, formatted from the ``results.json`` of ``auvtrack benchmark``.
+"""The README's controller leaderboard, made from the benchmark's published rows.
 
 So it is what the code computes, never typed in::
 
-    python -m auvtrack.apps.benchmark_table results/benchmark/results.json
+    auvtrack benchmark --out results/benchmark
+    python -m auvtrack.apps.benchmark_table results/benchmark --publish
 
-prints the README's section body: one table (per scenario, each controller's rank, median cost
-and successes) and the findings the leaderboard supports (who wins each scenario, and every
-paired difference from the reference controller, the settings' ``reference`` (ANITSMC by
-default), whose 95% interval excludes zero). A test checks that the
-README holds exactly this text for what ``results.json`` holds, and a slow test flies the line
-again at the README's draws and checks its column.
+publishes the run's per-draw rows (``rows.csv``, ``settings.json``) into the package's committed
+folder (:data:`~auvtrack.experiments.benchmark.published.PUBLISHED`) and writes the README's
+section from them: one table (per scenario, each entry's rank, median cost and successes), the
+findings the leaderboard supports (who wins each scenario, and every paired difference from the
+reference controller, the settings' ``reference`` (ANITSMC by default), whose 95% interval
+excludes zero), the ranks under three weightings of the cost and what holds under all of them,
+and the run's time. Without ``--publish`` it prints the section of a folder's rows (default the
+published ones). A test on every clone checks the README against the published rows, and a slow
+test flies a sample of draws of every scenario again and compares them with the rows.
 """
 
 import json
+import re
 from pathlib import Path
 
-from ..experiments.benchmark.suite import REFERENCE, success_text
+from ..experiments.benchmark.board import (
+    REFERENCE,
+    WEIGHTINGS,
+    _label,
+    rank_table,
+    rankings,
+    robust_findings,
+    success_text,
+)
+from ..experiments.benchmark.published import PUBLISHED, load_published, publish
+from ..experiments.benchmark.suite import leaderboard
 from .outputs import print_table
 
-__all__ = ["load_results", "readme_leaderboard", "findings", "section", "main"]
+__all__ = ["load_results", "readme_leaderboard", "findings", "section", "published_section", "write_readme", "main",
+           "README", "MARKERS"]
+
+#: The README whose section :func:`write_readme` writes.
+README = Path(__file__).resolve().parent.parent / "README.md"
+#: The section's marker lines (its first line's comment may say more after the colon).
+MARKERS = re.compile(r"(<!-- benchmark-table:[^\n]*-->\n)(?P<body>.*?)(\n<!-- /benchmark-table -->)", re.S)
 
 
 def load_results(path):
@@ -54,8 +75,6 @@ def load_results(path):
     return results
 
 
-def _label(entry):
-    return entry["controller"] + (" (tuned)" if entry["gains"] == "tuned" else "")
 
 
 def _cost(x):
@@ -157,9 +176,65 @@ def section(results):
     return readme_leaderboard(board, settings) + "\n\n" + "\n".join(lines)
 
 
+def published_section(rows, settings):
+    """The README section's body made from a benchmark's rows: :func:`section` of their
+    leaderboard, then the ranks under three weightings and what holds under all, and the run's
+    time.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The benchmark's rows (:func:`~auvtrack.experiments.benchmark.published.load_published`).
+    settings : dict
+        Its settings (with ``wall_s``).
+
+    Returns
+    -------
+    str
+    """
+    reference = settings.get("reference", REFERENCE)
+    body = section({"leaderboard": leaderboard(rows, reference), "settings": settings})
+    ranked = rankings(rows, settings["cost"], reference)
+    weights = ", ".join(f"{name}, w = {w:g}" for name, w in WEIGHTINGS.items())
+    lines = ["", "Ranks under three weightings of the thrust variation in the cost (w in m s³/N; each cell: "
+             f"{weights}):", "", rank_table(ranked), ""]
+    lines += robust_findings(ranked, reference)
+    lines += ["", f"{len(rows):,} runs flown in {settings['wall_s']:.0f} s by {settings['workers']} worker "
+              f"processes, {settings['compile_s']:.0f} s of it until the loops of its {settings['loops']} cases were "
+              "compiled or loaded."]
+    return body + "\n" + "\n".join(lines)
+
+
+def write_readme(text, readme=README):
+    """Put ``text`` between the README's benchmark-table markers.
+
+    Parameters
+    ----------
+    text : str
+        :func:`published_section`'s.
+    readme : str or Path, optional
+    """
+    readme = Path(readme)
+    old = readme.read_text(encoding="utf-8")
+    if not MARKERS.search(old):
+        raise ValueError(f"{readme} has no section between <!-- benchmark-table: ... --> and <!-- /benchmark-table -->")
+    readme.write_text(MARKERS.sub(lambda m: m.group(1) + text + m.group(3), old, count=1), encoding="utf-8")
+
+
+def _render(loaded, args):
+    rows, settings = loaded
+    text = published_section(rows, settings)
+    if args.publish:
+        publish(args.path)
+        write_readme(text)
+    return text
+
+
 def main(argv=None):
-    """``python -m auvtrack.apps.benchmark_table [RESULTS]``: print :func:`section` of a
-    benchmark's ``results.json`` and return 0; 1 with a message when the file is missing.
+    """``python -m auvtrack.apps.benchmark_table [FOLDER] [--publish]``: print
+    :func:`published_section` of a benchmark's rows (default the published ones) and return 0;
+    with ``--publish``, publish them and write the README's section too; 1 with a message when
+    the rows are missing.
 
     Parameters
     ----------
@@ -167,9 +242,10 @@ def main(argv=None):
         The command's arguments; None reads them from ``sys.argv``.
     """
     return print_table(argv, "python -m auvtrack.apps.benchmark_table",
-                       "Print the README's controller leaderboard from results.json.",
-                       "results/benchmark/results.json", "the results.json auvtrack benchmark wrote", load_results,
-                       lambda results, args: section(results))
+                       "Print the README's controller leaderboard from a benchmark's rows.csv and settings.json.",
+                       str(PUBLISHED), "the folder auvtrack benchmark --out wrote", load_published, _render,
+                       flags=(("--publish", "copy the folder's rows into the package and write the README's "
+                                            "section from them"),))
 
 
 if __name__ == "__main__":

@@ -319,6 +319,19 @@ def _cmd_benchmark(args):
                          only=dict(args.only or []) or None)
 
 
+def _benchmark_scenario(text):
+    """A scenario of the suite, or any other the library knows (checked here, an argument error if not)."""
+    if text in BENCHMARK_SUITE:
+        return text
+    from ..experiments.scenarios import get_scenario
+
+    try:
+        get_scenario(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{exc}; the suite is {', '.join(BENCHMARK_SUITE)}") from None
+    return text
+
+
 def _only(text):
     """``CONTROLLER=SCENARIO[,SCENARIO...]`` of ``benchmark --only``."""
     name, sep, scenarios = text.partition("=")
@@ -534,8 +547,9 @@ def build_parser():
     p.add_argument("--runs", type=_whole(1, 100_000), default=BENCHMARK_RUNS,
                    help="paired draws per scenario")
     p.add_argument("--duration", type=_duration, default=None, help="simulated seconds (default: each scenario's)")
-    p.add_argument("--scenario", action="append", choices=BENCHMARK_SUITE,
-                   help="only these of the suite (repeatable; default: all)")
+    p.add_argument("--scenario", action="append", type=_benchmark_scenario, metavar="SCENARIO",
+                   help="only these (repeatable; any scenario the library knows, e.g. one a learned policy was "
+                        "trained on; default: the suite, " + ", ".join(BENCHMARK_SUITE) + ")")
     p.add_argument("--controller", action="append", type=_controller, metavar="CONTROLLER",
                    help=f"only these ({', '.join(sorted(CONTROLLERS))}, {_OWN_CONTROLLER}; repeatable; default: "
                         "every one of the registry)")

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from ..blocks import get_controller
 from ..blocks.control.registry import SHIPPED
+from ..experiments.benchmark.flights import Pool
 from ..experiments.benchmark.tuning import TUNE_SPECS, example_tune_spec, tune
 from ..experiments.benchmark.tuning_record import RECORD, load_record
 from ..experiments.campaign.spec import _toml_value
@@ -139,7 +140,7 @@ def _keep_if_worse(vehicle, r):
     old = get_controller(r["controller"]).tuned_point(v)
     if old is None or not r["worse"]:
         return r
-    why = (f"kept: a re-tune (spec {r['spec']}, {r['convergence']['trials']} trials) chose a point of validation cost "
+    why = (f"tuned: kept by auvtrack tune-defaults: a re-tune (spec {r['spec']}, {r['convergence']['trials']} trials) chose a point of validation cost "
            f"{r['validation_cost']:.4g}, above this point's {r['replaced_validation_cost']:.4g} on the same draws "
            f"({r['validation']}), so this point stays")
     earlier = v.sources.get(f"controller_gains.{r['controller']}", "").split(" | earlier: ")[-1]
@@ -187,9 +188,13 @@ def tune_defaults(out, trials=TRIALS, vehicles=None, controllers=None, workers=N
         inner = OutputFolder(folder / vehicle, "tune-defaults")
         studies.update({(vehicle, c): OutputFolder(inner / c, "tune")
                         for c in controllers})
+    specs = {vehicle: example_tune_spec(vehicle) for vehicle in vehicles}
+    with Pool(workers or os.cpu_count() or 1) as pool:      # every study's loops compiled at once, in parallel
+        list(pool.load([(spec.campaign((c,), spec.seed, spec.draws, s), s, c) for spec in specs.values()
+                        for s in spec.scenarios for c in controllers]))
     blocks, records = {}, {}
     for vehicle in vehicles:
-        spec = example_tune_spec(vehicle)
+        spec = specs[vehicle]
         flown = {load_vehicle(get_scenario(s).vehicle).name for s in spec.scenarios}
         if flown != {load_vehicle(vehicle).name}:             # a spec that tunes on another vehicle
             raise ValueError(f"tuning spec of {vehicle} flies {sorted(flown)}: fix TUNE_SPECS")

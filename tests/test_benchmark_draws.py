@@ -113,7 +113,7 @@ def _result(worse, controller="pid"):
             "seeds": {"training": 1, "validation": 2, "test": 20261219},
             "validation": "seed 2, 6 draws of each of line, helix", "at_bounds": [],
             "convergence": {"first_budget": 75, "budget": 75, "trials": 40, "best_trial": 4, "converged": True,
-                            "grew": False, "rule": "the rule", "curve": [3.0, 0.5]}}
+                            "grew": False, "rule": "the rule", "curve": [3.0] * 4 + [0.5] * 36}}
 
 
 def test_tune_defaults_keeps_the_point_a_worse_re_tune_would_replace():
@@ -124,8 +124,8 @@ def test_tune_defaults_keeps_the_point_a_worse_re_tune_would_replace():
     block = controller_gains_toml("odin", {"pid": kept})
     assert kept["kept"]["point"] == {k: v for k, v in old.items()}
     assert "bandwidth = 1.1" not in block and f"bandwidth = {old['bandwidth']!r}" in block
-    assert ("kept: a re-tune (spec odin-line-helix, 40 trials) chose a point of validation cost 2, above this "
-            "point's 1") in block
+    assert ("tuned: kept by auvtrack tune-defaults: a re-tune (spec odin-line-helix, 40 trials) chose a point of "
+            "validation cost 2, above this point's 1") in block
     better = controller_gains_toml("odin", {"pid": _keep_if_worse("odin", _result(worse=False))})
     assert "bandwidth = 1.1" in better
     assert ("chosen by validation cost 0.5 on the validation draws (seed 2, 6 draws of each of line, helix; they "
@@ -159,3 +159,51 @@ def test_tune_warns_when_its_answer_is_worse_than_what_it_replaces(tmp_path):
                      replaces={"bandwidth": 1.0, "Kd_scale": 1.0, "Ki_scale": 1.0})
     assert not again["worse"] and again["replaced_validation_cost"] == again["validation_cost"]
     assert np.isfinite(again["start_validation_cost"])
+
+
+def test_the_leaderboard_s_tuning_section_and_convergence_figure(tmp_path):
+    from auvtrack.apps.benchmark import convergence_figure
+    from auvtrack.experiments.benchmark.tuning_record import load_record, tuning_markdown
+
+    record = {"odin": {"pid": dict(_result(False), at_bounds=["bandwidth=high"]),
+                       "smc": dict(_result(False, "smc"), kept=True,
+                                   convergence=dict(_result(False)["convergence"], grew=True, budget=100))}}
+    text = tuning_markdown(record)
+    assert "| odin | pid | 5 | 40 (75) | yes | 0.5 (3) | bandwidth=high |" in text
+    assert ("| odin | smc | 5 | 40 (100, grown from 75) | yes | 0.5 (3) (re-tune worse: the earlier point kept) "
+            "|") in text
+    assert "- `bandwidth=high` (pid on odin): 8 rad/s, widened from 3 this round" in text
+    assert convergence_figure(record, tmp_path) == "convergence.png"
+    assert (tmp_path / "convergence.png").stat().st_size > 10_000
+    assert convergence_figure({}, tmp_path / "none") is None and tuning_markdown({}) == ""
+    assert load_record(tmp_path / "missing.json") == {}
+
+
+@pytest.mark.slow
+def test_an_entry_without_a_gain_space_flies_as_given_on_the_scenarios_it_is_asked_to():
+    # PID's own factory without its descriptor: no space, so flown as given, which is PID's
+    # gains=None; asked to fly the line only
+    from auvtrack.apps.benchmark_table import published_section
+    from auvtrack.blocks import CONTROLLERS, register_controller
+    from auvtrack.blocks.control.descriptor import Controller
+    from auvtrack.experiments.benchmark import leaderboard
+
+    register_controller(Controller("plain_pid", CONTROLLERS["pid"]), replace=True)
+    out = benchmark(runs=2, scenarios=("line", "helix"), controllers=("pid", "plain_pid"), duration=12.0,
+                    workers=1, progress=False, series=False, only={"plain_pid": ("line",)})
+    rows = out["rows"]
+    assert {(r["scenario"], r["controller"], r["gains"]) for r in rows} == {
+        ("line", "pid", "default"), ("helix", "pid", "default"), ("line", "plain_pid", "given")}
+    # paired: the same draws (a plain factory designs its gains on the draw's model, PID's entry on
+    # the scenario's nominal one, so their costs differ)
+    pid = {r["draw"]: {k: v for k, v in r.items() if "." in k} for r in rows
+           if (r["scenario"], r["controller"]) == ("line", "pid")}
+    plain = {r["draw"]: {k: v for k, v in r.items() if "." in k} for r in rows if r["controller"] == "plain_pid"}
+    assert plain == pid and all(r["status"] == "ok" for r in rows)
+    board = leaderboard(rows, reference="pid")
+    assert [e["gains"] for e in board["line"]] == ["default", "given"] or [e["gains"] for e in board["line"]] == [
+        "given", "default"]
+    text = published_section(rows, dict(out["settings"], wall_s=out["wall_s"]))
+    assert "| plain_pid (given) | " in text and text.split("| plain_pid (given) | ")[1].split("\n")[0].endswith("| — |")
+    with pytest.raises(ValueError, match=r"only: plain_pid flies \['lake'\]"):
+        benchmark(runs=1, scenarios=("line",), controllers=("plain_pid",), only={"plain_pid": ("lake",)})

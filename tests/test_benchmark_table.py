@@ -1,17 +1,25 @@
 """The README's controller leaderboard (apps/benchmark_table.py): its formatter and findings on a
-board whose answer is known, the README against what results/benchmark/results.json holds, and
-(slow) the README against the suite flown again at the README's size."""
+board whose answer is known, the README against the committed rows of the benchmark (on every
+clone), and (slow) a sample of draws of every scenario and entry flown again against those rows."""
 
 import re
 from pathlib import Path
 
 import pytest
 
-from auvtrack.apps.benchmark_table import findings, load_results, readme_leaderboard, section
-from auvtrack.experiments.benchmark import benchmark, leaderboard
+from auvtrack.apps.benchmark_table import (
+    findings,
+    load_results,
+    published_section,
+    readme_leaderboard,
+    section,
+    write_readme,
+)
+from auvtrack.experiments.benchmark import METRICS
+from auvtrack.experiments.benchmark.published import PUBLISHED, load_published, publish, write_published
+from auvtrack.experiments.benchmark.suite import refly
 
 ROOT = Path(__file__).resolve().parent.parent
-RESULTS = ROOT / "results" / "benchmark" / "results.json"
 SECTION = re.compile(r"<!-- benchmark-table:[^\n]*-->\n(?P<body>.*?)\n<!-- /benchmark-table -->", re.S)
 SETTINGS = {"runs": 4, "seed": 7,
             "cost": {"after_s": 10.0, "thrust_variation_weight": 0.01, "penalty": 1e4, "saturation_share": 0.5}}
@@ -90,12 +98,35 @@ def test_a_missing_or_foreign_results_file_names_the_command_that_writes_it(tmp_
         load_results(tmp_path / "results.json")
 
 
-@pytest.mark.skipif(not RESULTS.exists(), reason="results/benchmark/results.json not written yet "
-                                                 "(auvtrack benchmark --out results/benchmark writes it)")
-def test_the_readme_leaderboard_is_what_the_results_hold():
-    assert readme_section() == section(load_results(RESULTS)), (
-        "README.md's leaderboard differs from results/benchmark/results.json's: paste the output of "
-        "`python -m auvtrack.apps.benchmark_table results/benchmark/results.json` between its markers")
+def test_the_readme_leaderboard_is_what_the_committed_rows_give():
+    rows, settings = load_published()
+    assert readme_section() == published_section(rows, settings).strip(), (
+        "README.md's leaderboard is not what the committed rows (experiments/benchmark/published) give: run "
+        "`python -m auvtrack.apps.benchmark_table results/benchmark --publish` after `auvtrack benchmark --out "
+        "results/benchmark`")
+
+
+def test_published_rows_read_back_to_the_bit_and_publish_writes_the_readme(tmp_path):
+    rows = [{"scenario": "line", "controller": "pid", "gains": "default", "draw": d, "status": "ok",
+             "success": d == 0, "cost": 0.1 + d / 3, **{m: 1 / (3 + d + k) for k, m in enumerate(METRICS)}}
+            for d in range(3)]
+    rows[2].update(status="diverged", settle_s=float("inf"), cost=1e4)
+    settings = {**SETTINGS, "runs": 3, "reference": "pid", "workers": 2, "compile_s": 1.0, "loops": 1,
+                "controllers": ["pid"]}
+    write_published({"rows": rows, "settings": settings, "wall_s": 12.5}, tmp_path / "run")
+    back, s = load_published(tmp_path / "run")
+    assert back == rows and s["wall_s"] == 12.5
+    readme = tmp_path / "README.md"
+    readme.write_text("intro\n<!-- benchmark-table: x -->\nold\n<!-- /benchmark-table -->\nrest\n")
+    write_readme(published_section(back, s), readme)
+    text = readme.read_text()
+    assert text.startswith("intro\n<!-- benchmark-table: x -->\n| controller | line |") and text.endswith(
+        "\n<!-- /benchmark-table -->\nrest\n") and (
+        "3 runs flown in 12 s by 2 worker processes, 1 s of it until the loops of its 1 cases") in text
+    publish(tmp_path / "run", tmp_path / "pub")
+    assert load_published(tmp_path / "pub") == (back, s)
+    with pytest.raises(FileNotFoundError, match="auvtrack benchmark --out DIR writes them"):
+        publish(tmp_path / "nothing", tmp_path / "pub")
 
 
 def _columns(text):
@@ -112,20 +143,20 @@ def test_the_column_reader_reads_the_formatter_s_table():
 
 
 @pytest.mark.slow
-def test_the_readme_leaderboard_s_line_is_what_the_line_flies_now():
-    # the paper's line, every controller, at the README's draws and seed: its column and its
-    # winner's line are the README's (a scenario's ranks depend on its own draws only; the
-    # whole suite's cold compile, 35 loops, is too long for the test pass)
-    readme = readme_section()
-    m = re.search(r"over (\d+) paired draws \(seed (\d+)\)", readme)
-    assert m, "the README's leaderboard does not say its draws and seed"
-    result = benchmark(runs=int(m.group(1)), seed=int(m.group(2)), scenarios=("line",), progress=False,
-                       series=False)
-    board = leaderboard(result["rows"])
-    fresh = section({"leaderboard": board, "settings": result["settings"]})
-    hint = ("README.md's leaderboard is not what `auvtrack benchmark --out results/benchmark` computes now: run it "
-            "and paste the output of `python -m auvtrack.apps.benchmark_table results/benchmark/results.json` "
-            "between its markers")
-    assert _columns(fresh)["line"] == _columns(readme)["line"], hint
-    winner = next(line for line in fresh.split("\n") if line.startswith("- line:"))
-    assert winner in readme.split("\n"), hint
+def test_a_sample_of_every_scenario_s_draws_flies_again_to_the_committed_rows():
+    # every entry of every scenario, its first and last draw and one between, flown again as the
+    # settings flew them: the same cost and success, to the bit (the compiled loop is deterministic)
+    rows, settings = load_published(PUBLISHED)
+    runs = settings["runs"]
+    sample = sorted({0, runs // 2, runs - 1})
+    entries = sorted({(r["scenario"], r["controller"], r["gains"]) for r in rows})
+    assert {s for s, _, _ in entries} == set(settings["scenarios"])
+    committed = {(r["scenario"], r["controller"], r["gains"], r["draw"]): r for r in rows}
+    flown = refly(settings, [(s, c, g, sample) for s, c, g in entries], workers=2)
+    assert len(flown) == len(entries) * len(sample)
+    for r in flown:
+        s, c, g = r["scenario"], r["controller"], r["gains"]
+        want = committed[(s, c, g, r["draw"])]
+        assert (r["cost"], r["success"], r["status"]) == (want["cost"], want["success"], want["status"]), (
+            s, c, g, r["draw"], "the committed rows are not what the benchmark flies now: run `auvtrack benchmark "
+            "--out results/benchmark` and `python -m auvtrack.apps.benchmark_table results/benchmark --publish`")

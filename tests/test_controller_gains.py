@@ -42,7 +42,7 @@ def test_the_shipped_vehicles_hold_a_complete_tuned_point_for_every_controller(v
     assert sorted(v.controller_gains) == sorted(CONTROLLERS)
     for c, point in v.controller_gains.items():
         assert sorted(point) == sorted(p.name for p in get_controller(c).gain_space), c    # every parameter
-        assert v.sources[f"controller_gains.{c}"].startswith("tuned: auvtrack tune-defaults")
+        assert v.sources[f"controller_gains.{c}"].startswith("tuned: "), c
     for c in BASELINE_CONTROLLERS:                                                  # the defaults are not the rule
         nominal = v.scaled(0.8)
         rule = get_controller(c).gains_at(get_controller(c).start_point(), nominal)

@@ -27,7 +27,7 @@ def rankings(rows, cost, reference=REFERENCE, weightings=None, resamples=4000):
     """The leaderboard's ranking under each weighting of the thrust variation in the cost.
 
     Each row's cost is scored again from its ITAE, thrust variation, saturation share and status
-    (:meth:`Cost.of`) with the weighting's ``thrust_variation_weight``, the rest of ``cost`` as it is.
+    (``Cost.of``) with the weighting's ``thrust_variation_weight``, the rest of ``cost`` as it is.
 
     Parameters
     ----------

@@ -56,7 +56,8 @@ def write_published(result, out):
 
 
 def load_published(folder=PUBLISHED):
-    """``(rows, settings)`` of a folder :func:`write_published` wrote (default :data:`PUBLISHED`).
+    """``(rows, settings)`` of a folder ``write_published`` wrote (default ``PUBLISHED``, the committed
+    copy in the package).
 
     Parameters
     ----------

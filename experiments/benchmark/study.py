@@ -4,7 +4,7 @@ The study is Optuna's RDB storage in an SQLite file, in a folder kept by the out
 (:class:`~auvtrack.experiments.folders.OutputFolder`). It records the spec that made it and that
 spec's digest (:func:`spec_digest`), and is continued only with the same spec: trials scored on
 other draws or another cost are not one study, and ``best.toml`` would pair one spec's training
-cost with the other's held-out cost. A file that is not an SQLite database, or a damaged or
+cost with the other's validation cost. A file that is not an SQLite database, or a damaged or
 foreign one, is refused with what to do.
 """
 

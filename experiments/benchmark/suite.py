@@ -32,7 +32,7 @@ from ..campaign import parse_spec as parse_campaign_spec
 from ..scenarios import get_scenario
 from .board import REFERENCE, WEIGHTINGS, leaderboard, leaderboard_markdown, rankings, success_text, winners
 from .draws import check_disjoint, scenario_seed
-from .flights import Cost, Pool, split
+from .flights import Cost, Pool
 from .tune_spec import EXAMPLE_FACTORS, TEST_SEED, example_tune_spec
 from .tune_spec import TUNE_SPECS as _TUNE_SPECS
 
@@ -244,32 +244,36 @@ def benchmark(tuned=None, runs=DEFAULT_RUNS, scenarios=SUITE, controllers=None, 
     return {"rows": rows, "series": traces, "wall_s": wall, "settings": settings}
 
 
-def refly(settings, scenario, controller, gains, draws, workers=1):
-    """Fly some draws of one entry of a benchmark again, as its ``settings`` flew them.
+def refly(settings, entries, workers=None):
+    """Fly some draws of some entries of a benchmark again, as its ``settings`` flew them.
 
     Parameters
     ----------
     settings : dict
         :func:`benchmark`'s (``results.json``'s, or the published ``settings.json``).
-    scenario, controller, gains : str
-        The entry (``gains`` "default", "given" or "tuned").
-    draws : sequence of int
+    entries : sequence of (str, str, str, sequence of int)
+        ``(scenario, controller, gains, draws)``: each entry (``gains`` "default", "given" or
+        "tuned") and the draws to fly.
     workers : int, optional
+        Processes (default one per core); the loops compiled once per structure, in parallel.
 
     Returns
     -------
     list of dict
-        The rows, as :func:`benchmark` wrote them.
+        The rows, as :func:`benchmark` wrote them, entry by entry.
     """
     cost = Cost(**settings["cost"])
-    spec = suite_specs((scenario,), settings["controllers"], settings["runs"], settings["seed"],
-                       settings.get("duration"), settings.get("factors"))[scenario]
-    point = settings["tuned"][scenario][controller] if gains == "tuned" else None
+    scenarios = tuple(dict.fromkeys(s for s, _, _, _ in entries))
+    specs = suite_specs(scenarios, settings["controllers"], settings["runs"], settings["seed"],
+                        settings.get("duration"), settings.get("factors"))
+    workers = (os.cpu_count() or 1) if workers is None else int(workers)
+    rows = []
     with Pool(workers) as pool:
-        rows = [r for task in pool.map([(spec, scenario, controller, point, list(chunk), cost)
-                                        for chunk in split(draws, workers)]) for r in task]
-    for r in rows:
-        r["gains"] = gains
+        list(pool.load([(specs[s], s, c) for s, c in dict.fromkeys((s, c) for s, c, _, _ in entries)]))
+        tasks = [(specs[s], s, c, settings["tuned"][s][c] if g == "tuned" else None, list(draws), cost)
+                 for s, c, g, draws in entries]
+        for (_, _, g, _), task_rows in zip(entries, pool.map(tasks), strict=True):
+            rows += [dict(r, gains=g) for r in task_rows]
     return rows
 
 

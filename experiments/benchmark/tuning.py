@@ -120,7 +120,7 @@ def tune(spec, controller, trials=None, out=None, workers=None, progress=True, c
     trials : int, optional
         A fixed budget (the study's trials in all; a study in ``out`` that has some continues).
         None: the spec's, ``trials_per_dimension`` per parameter of the space, grown while
-        unconverged (:mod:`.convergence`).
+        unconverged (``auvtrack.experiments.benchmark.convergence``).
     out : str or Path
         The folder of ``study.db`` and ``best.toml``: new, empty or written by auvtrack
         (:class:`~auvtrack.experiments.folders.OutputFolder`).
@@ -148,7 +148,8 @@ def tune(spec, controller, trials=None, out=None, workers=None, progress=True, c
         "the vehicle file's" or "the start"), ``worse`` (the answer's validation cost is above
         the replaced point's), ``seeds`` (``{set: seed}``), ``gains_for`` (the scenario whose
         model and gains ``[gains]`` is made for: the spec's first), ``gains``, ``at_bounds``
-        (:func:`at_bounds`), ``convergence`` (:func:`~.convergence.record`), ``spec_digest``.
+        (:func:`at_bounds`), ``convergence`` (the first budget and the last, the trial of the
+        point, whether the stopping rule was met, the best-so-far curve), ``spec_digest``.
 
     Raises
     ------

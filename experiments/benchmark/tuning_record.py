@@ -18,14 +18,17 @@ RECORD = Path(__file__).resolve().parent / "published" / "tuning.json"
 
 #: Why a bound stays where it is, by parameter and side (``"low"`` or ``"high"``).
 BOUND_NOTES = {
-    ("bandwidth", "high"): "8 rad/s, widened from 3 this round: at the 10 ms step w Ts = 0.08, the most a "
-                           "continuous pole placement describes the sampled law at; the thrusters' limits, which the "
-                           "cost charges, are what a faster design meets",
+    ("bandwidth", "high"): "8 rad/s, widened from 3 this round and not further: the rule places the error poles "
+                           "on the rigid-body model at the 10 ms step (w Ts = 0.08), which neglects the thrusters' "
+                           "response and limits that a faster design meets; the cost, which charges the thrust "
+                           "variation lightly, would push any bound on tracking gain (see the rankings under other "
+                           "weightings)",
     ("K1_scale", "high"): "widened from 3 to 10 this round; with K2 capped at K1^2/4 (the law's condition), a larger "
                           "K1 only raises the surface's gain further",
-    ("K2_scale", "low"): "widened from 0.1 to 0.01 this round: the integral term of the surface nearly off",
-    ("K2_scale", "high"): "K2 is capped at K1^2/4 (the law's condition for a real surface): the cap, not this bound, "
-                          "limits it",
+    ("K2_scale", "low"): "widened from 0.1 to 0.01 this round: the surface's integral term nearly off (K2 = 0, "
+                         "which the law allows, is its limit; the log scale stops short of it)",
+    ("K2_scale", "high"): "K2 is capped at K1^2/4 (the law's condition for a real surface), which it reaches on "
+                          "some axes: a larger scale changes those axes nothing",
     ("K3_scale", "low"): "widened from 0.2 to 0.02 this round: the terminal term nearly off",
     ("sigma_scale", "low"): "widened from 0.1 to 0.02 this round: the boundary layer of tau2 nearly gone",
     ("chi_scale", "low"): "widened from 0.05 to 0.005 this round: adaptation nearly off (chi = 0, the law's own "
