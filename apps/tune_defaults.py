@@ -140,8 +140,8 @@ def _keep_if_worse(vehicle, r):
     old = get_controller(r["controller"]).tuned_point(v)
     if old is None or not r["worse"]:
         return r
-    why = (f"tuned: kept by auvtrack tune-defaults: a re-tune (spec {r['spec']}, {r['convergence']['trials']} trials) chose a point of validation cost "
-           f"{r['validation_cost']:.4g}, above this point's {r['replaced_validation_cost']:.4g} on the same draws "
+    why = (f"tuned: kept by auvtrack tune-defaults: a re-tune (spec {r['spec']}, {r['convergence']['trials']} "
+           f"trials) chose a point of validation cost {r['validation_cost']:.4g}, above this point's {r['replaced_validation_cost']:.4g} on the same draws "
            f"({r['validation']}), so this point stays")
     earlier = v.sources.get(f"controller_gains.{r['controller']}", "").split(" | earlier: ")[-1]
     return dict(r, kept={"point": old, "source": f"{why} | earlier: {earlier}"})
