@@ -141,8 +141,8 @@ def _keep_if_worse(vehicle, r):
     if old is None or not r["worse"]:
         return r
     why = (f"tuned: kept by auvtrack tune-defaults: a re-tune (spec {r['spec']}, {r['convergence']['trials']} "
-           f"trials) chose a point of validation cost {r['validation_cost']:.4g}, above this point's {r['replaced_validation_cost']:.4g} on the same draws "
-           f"({r['validation']}), so this point stays")
+           f"trials) chose a point of validation cost {r['validation_cost']:.4g}, above this point's "
+           f"{r['replaced_validation_cost']:.4g} on the same draws ({r['validation']}), so this point stays")
     earlier = v.sources.get(f"controller_gains.{r['controller']}", "").split(" | earlier: ")[-1]
     return dict(r, kept={"point": old, "source": f"{why} | earlier: {earlier}"})
 
