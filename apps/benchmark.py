@@ -114,8 +114,9 @@ def benchmark_figures(result, board, out):
 
 def convergence_figure(record, out):
     """``convergence.png``: each study's best-so-far validation cost against its trials, a panel per
-    vehicle, a line per controller, its chosen trial marked and its budget's end dashed; returns
-    the file's name (None without a record).
+    vehicle, a line per controller, its chosen trial marked at its validation cost (hollow: the
+    re-tune was worse, the earlier point kept) and its budget's end dotted; returns the file's
+    name (None without a record).
 
     Parameters
     ----------
@@ -133,12 +134,15 @@ def convergence_figure(record, out):
             curve = np.array(c["curve"], dtype=float)
             trials = np.arange(1, curve.size + 1)
             line, = ax.step(trials, curve, where="post", lw=1.3, label=f"{controller} ({c['trials']} trials)")
-            ax.plot([c["best_trial"] + 1], [curve[c["best_trial"]]], "o", color=line.get_color(), ms=5)
+            # the chosen point at its own validation cost (one of the best by training cost, judged
+            # after the study stopped, may lie below the curve of the trials judged as they ran)
+            ax.plot([c["best_trial"] + 1], [r["validation_cost"]], "o", color=line.get_color(), ms=5,
+                    mfc="white" if r.get("kept") else line.get_color())
             ax.axvline(c["budget"], color=line.get_color(), ls=":", lw=0.8, alpha=0.6)
         ax.set_yscale("log")
         ax.set_xlabel("trial")
         ax.set_ylabel("best validation cost so far (m s²)")
-        ax.set_title(f"{vehicle}: each study (dot: chosen trial; dotted: its budget)")
+        ax.set_title(f"{vehicle}: each study (dot: chosen trial, hollow if kept; dotted: budget)")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)
     return save_figure(fig, out / "convergence.png").name
