@@ -23,8 +23,9 @@ BOUND_NOTES = {
                            "response and limits that a faster design meets; the cost, which charges the thrust "
                            "variation lightly, would push any bound on tracking gain (see the rankings under other "
                            "weightings)",
-    ("K1_scale", "high"): "widened from 3 to 10 this round; with K2 capped at K1^2/4 (the law's condition), a larger "
-                          "K1 only raises the surface's gain further",
+    ("K1_scale", "high"): "widened from 3 to 10 this round and not further: at ten times the paper's K1, with the "
+                          "terminal term and the boundary layer near their bottoms, the law is already a high-gain "
+                          "linear surface, the baselines' kind of controller, not the paper's",
     ("K2_scale", "low"): "widened from 0.1 to 0.01 this round: the surface's integral term nearly off (K2 = 0, "
                          "which the law allows, is its limit; the log scale stops short of it)",
     ("K2_scale", "high"): "K2 is capped at K1^2/4 (the law's condition for a real surface), which it reaches on "
