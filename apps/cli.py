@@ -36,7 +36,7 @@ BENCHMARK_RUNS = 50
 #: The vehicles with a tuning spec for their default gains (experiments.benchmark.TUNE_SPECS).
 TUNE_VEHICLES = ("bluerov2_heavy", "odin")
 #: Trials per study of tune-defaults (apps.tune_defaults.TRIALS).
-TUNE_DEFAULTS_TRIALS = 80
+TUNE_DEFAULTS_TRIALS = None
 #: How a campaign runs its cases (experiments.campaign.EXECUTORS).
 EXECUTORS = ("dask", "processes", "inprocess")
 #: The vehicle endpoint's disturbances (plant.disturbances.DISTURBANCES).
@@ -327,7 +327,29 @@ def _cmd_benchmark(args):
     from .benchmark import run_benchmark
 
     return run_benchmark(args.out, tuned=args.tuned, runs=args.runs, workers=args.workers, duration=args.duration,
-                         scenarios=args.scenario or None, controllers=args.controller or None)
+                         scenarios=args.scenario or None, controllers=args.controller or None,
+                         only=dict(args.only or []) or None)
+
+
+def _benchmark_scenario(text):
+    """A scenario of the suite, or any other the library knows (checked here, an argument error if not)."""
+    if text in BENCHMARK_SUITE:
+        return text
+    from ..experiments.scenarios import get_scenario
+
+    try:
+        get_scenario(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{exc}; the suite is {', '.join(BENCHMARK_SUITE)}") from None
+    return text
+
+
+def _only(text):
+    """``CONTROLLER=SCENARIO[,SCENARIO...]`` of ``benchmark --only``."""
+    name, sep, scenarios = text.partition("=")
+    if not sep or not name or not scenarios:
+        raise argparse.ArgumentTypeError(f"{text!r}: give CONTROLLER=SCENARIO[,SCENARIO...]")
+    return _controller(name), tuple(s for s in scenarios.split(",") if s)
 
 
 def _cmd_serve(args):
@@ -494,12 +516,15 @@ def build_parser():
     p.add_argument("--controller", type=_controller, metavar="CONTROLLER",
                    help=f"the controller to tune ({', '.join(sorted(CONTROLLERS))}, {_OWN_CONTROLLER}; required "
                         "unless --example; no default)")
-    p.add_argument("--trials", type=_whole(1, 100_000), default=30, help="trials of the study in all")
+    p.add_argument("--trials", type=_whole(1, 100_000), default=None,
+                   help="trials of the study in all (default: the spec's budget, trials_per_dimension per gain "
+                        "parameter, grown while unconverged)")
     p.add_argument("--out", help="the study's folder; the same folder again continues the study (required unless "
                                  "--example; no default)")
     p.add_argument("--workers", type=_whole(1, 1024), default=None, help="processes (default one per core)")
     p.add_argument("--candidates", type=_whole(1, 1000), default=1,
-                   help="judge this many of the best trials on the held-out draws and keep the lowest (default 1)")
+                   help="judge this many of the best trials on the validation draws too, besides each new best, "
+                        "and keep the lowest (default 1)")
     p.add_argument("--example", nargs="?", const="odin", default=None, metavar="VEHICLE",
                    choices=sorted(TUNE_VEHICLES),
                    help="print the tuning spec that chose VEHICLE's default gains (default odin) and exit")
@@ -510,7 +535,8 @@ def build_parser():
     p.add_argument("--out", required=True,
                    help="the studies' folder, OUT/VEHICLE/CONTROLLER (resumable; required, no default)")
     p.add_argument("--trials", type=_whole(1, 100_000), default=TUNE_DEFAULTS_TRIALS,
-                   help=f"trials per study (default {TUNE_DEFAULTS_TRIALS})")
+                   help="trials per study (default: each spec's budget, trials_per_dimension per gain parameter, "
+                        "grown while unconverged)")
     p.add_argument("--vehicle", action="append", choices=sorted(TUNE_VEHICLES),
                    help="a vehicle to tune for (repeat; default every one)")
     p.add_argument("--controller", action="append", type=_controller, metavar="CONTROLLER",
@@ -530,11 +556,15 @@ def build_parser():
     p.add_argument("--runs", type=_whole(1, 100_000), default=BENCHMARK_RUNS,
                    help="paired draws per scenario")
     p.add_argument("--duration", type=_duration, default=None, help="simulated seconds (default: each scenario's)")
-    p.add_argument("--scenario", action="append", choices=BENCHMARK_SUITE,
-                   help="only these of the suite (repeatable; default: all)")
+    p.add_argument("--scenario", action="append", type=_benchmark_scenario, metavar="SCENARIO",
+                   help="only these (repeatable; any scenario the library knows, e.g. one a learned policy was "
+                        "trained on; default: the suite, " + ", ".join(BENCHMARK_SUITE) + ")")
     p.add_argument("--controller", action="append", type=_controller, metavar="CONTROLLER",
                    help=f"only these ({', '.join(sorted(CONTROLLERS))}, {_OWN_CONTROLLER}; repeatable; default: "
                         "every one of the registry)")
+    p.add_argument("--only", action="append", type=_only, metavar="CONTROLLER=SCENARIO[,...]",
+                   help="fly CONTROLLER on these scenarios only (a policy trained for one vehicle; repeatable; "
+                        "default: every controller on every scenario)")
     p.add_argument("--workers", type=_whole(1, 1024), default=None, help="processes (default one per core)")
     p.set_defaults(func=_cmd_benchmark)
 
