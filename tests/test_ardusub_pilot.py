@@ -11,6 +11,12 @@ Sources (ArduPilot, master):
 - ``libraries/AP_Motors/AP_Motors6DOF.cpp``: the SUB_FRAME_VECTORED_6DOF rows,
   ``calc_thrust_to_pwm = 1500 + 400 out``.
 - ``libraries/SRV_Channel/SRV_Channel.h``: ``k_motor1..8 = 33..40``, ``k_rcin1..16 = 51..66``.
+- ``libraries/SRV_Channel/SRV_Channel_aux.cpp`` (``SRV_Channel::output_ch``): a passthrough output
+  writes ``radio_in`` and never asks whether the vehicle is armed.
+- ``ArduSub/joystick.cpp`` (``transform_manual_control_to_rc_override``): ``rpyScale = 0.4 gain``,
+  ``throttleScale = 0.8 gain JS_THR_GAIN``, ``throttleBase = 1500 - 500 throttleScale``, each
+  channel ``constrain_int16(.., 1100, 1900)``; ``ArduSub/Parameters.cpp``: ``JS_GAIN_DEFAULT``
+  0.5, ``JS_GAIN_MIN`` 0.25, ``JS_GAIN_MAX`` 1, ``JS_THR_GAIN`` 1.
 """
 
 import numpy as np
@@ -25,7 +31,9 @@ from auvtrack.plant.ardusub_pilot import (
     RCIN_FUNCTIONS,
     channels_for_axes,
     default_functions,
+    joystick_gain,
     manual_axes,
+    manual_control_channels,
     manual_motor_outputs,
     norm_input,
     norm_input_dz,
@@ -75,7 +83,7 @@ def test_norm_input_is_rc_channels():
                                [-1, -1, -0.5, -1 / 400, 0, 1 / 400, 0.5, 1, 1])
     # trim off centre: each side has its own span
     np.testing.assert_allclose(norm_input([1250, 1650], rc_trim=1400), [-150 / 300, 250 / 500])
-    np.testing.assert_allclose(norm_input([1300, 1700], reversed=True), [0.5, -0.5])
+    np.testing.assert_allclose(norm_input([1300, 1700], reverse=True), [0.5, -0.5])
     # a side whose end is not beyond trim gives 0
     np.testing.assert_allclose(norm_input([1300, 1700], rc_min=1500), [0.0, 0.5])
     np.testing.assert_allclose(norm_input([1300, 1700], rc_max=1500), [-0.5, 0.0])
@@ -158,8 +166,13 @@ def test_passthrough_outputs_take_the_rc_channel(heavy):
     np.testing.assert_array_equal(out[[1, 2, 3, 5, 6, 7]], 1500)
     u = pilot_thrust(heavy.ardupilot, ch, functions)
     np.testing.assert_allclose(u, [-27.69, 0, 0, 0, 14.37, 0, 0, 0])
-    # disarmed: stopped
-    np.testing.assert_array_equal(pilot_thrust(heavy.ardupilot, ch, functions, armed=False), 0)
+    # disarmed: the motors stop, the passthrough outputs carry their channels on (output_ch)
+    pushed = neutral(ch5=1900, ch8=1800, ch10=1250)
+    disarmed = servo_outputs(manual_motor_outputs(heavy.ardupilot.factors, pushed), pushed, functions, armed=False)
+    np.testing.assert_array_equal(disarmed[:8], [1800, 1500, 1500, 1500, 1250, 1500, 1500, 1500])
+    np.testing.assert_allclose(pilot_thrust(heavy.ardupilot, pushed, functions, armed=False),
+                               [-27.69, 0, 0, 0, 14.37, 0, 0, 0])
+    np.testing.assert_array_equal(pilot_thrust(heavy.ardupilot, pushed, armed=False), 0)   # all motors: stopped
 
 
 def test_a_motor_on_another_output(heavy):
@@ -168,3 +181,32 @@ def test_a_motor_on_another_output(heavy):
     ch = neutral(ch6=1900)                        # lateral: motor 1 +1, motor 2 -1
     out = servo_outputs(manual_motor_outputs(heavy.ardupilot.factors, ch), ch, functions)
     assert out[0] == 1100 and out[1] == 1900
+
+
+def _joystick(x, y, z, r, gain, thr_gain):
+    # transform_manual_control_to_rc_override, line by line, in C's single precision
+    f = np.float32
+    rpy_scale = f(0.4 * float(f(gain)))
+    throttle_scale = f(0.8 * float(f(gain)) * float(f(thr_gain)))
+    throttle_base = int(f(1500) - f(500) * throttle_scale)              # int16_t = float: truncation
+    def c(v):
+        return min(max(int(v), 1100), 1900)                             # constrain_int16(int16_t(v), ...)
+    return [c(1500), c(1500), c(f(z) * throttle_scale + f(throttle_base)), c(f(r) * rpy_scale + f(1500)),
+            c(f(x) * rpy_scale + f(1500)), c(f(y) * rpy_scale + f(1500)), 1500, 1500, 1100, 1100, 1100]
+
+
+def test_manual_control_channels_follow_ardusubs_joystick_formula():
+    assert joystick_gain() == 0.5 and joystick_gain(2.0) == 1.0 and joystick_gain(0.05) == 0.25
+    # the default gain 0.5: full stick is +-200 us, throttle 0..1000 is 1300..1700
+    np.testing.assert_array_equal(manual_control_channels(1000, -1000, 1000, 0),
+                                  [1500, 1500, 1700, 1500, 1700, 1300, 1500, 1500, 1100, 1100, 1100])
+    np.testing.assert_array_equal(manual_control_channels(0, 0, 500, -1000)[[2, 3, 4, 5]], [1500, 1300, 1500, 1500])
+    assert manual_control_channels(0, 0, 0, 0)[2] == 1300
+    # truncation, not rounding: -1 * 0.2 + 1500 = 1499.8 -> 1499
+    assert manual_control_channels(-1, 7, 500, 0)[[4, 5]].tolist() == [1499, 1501]
+    # JS_THR_GAIN 2 at gain 1: throttleBase 700, clipped at 1100
+    np.testing.assert_array_equal(manual_control_channels(0, 0, [0, 250, 500, 1000][1], 0, 1.0, 2.0)[2], 1100)
+    rng = np.random.default_rng(7)
+    for x, y, r, z, g, t in zip(*rng.integers(-1000, 1001, (3, 200)), rng.integers(0, 1001, 200),
+                                rng.uniform(0.1, 1, 200), rng.uniform(0.5, 4, 200), strict=True):
+        assert manual_control_channels(x, y, z, r, g, t).tolist() == _joystick(x, y, z, r, g, t)
