@@ -18,8 +18,15 @@ answered at once with ATTITUDE, LOCAL_POSITION_NED and SCALED_PRESSURE2 stamped 
 frame's is a repeat (its answer was lost): answered again, not stepped. Without a frame the
 vehicle's time stands still.
 
-``MANUAL_CONTROL`` (ArduSub's joystick, ``ArduSub/joystick.cpp``) is not simulated: refused as
-``unsupported``, the station told to send ``RC_CHANNELS_OVERRIDE``.
+``MANUAL_CONTROL`` (ArduSub's joystick, QGroundControl's, ``ArduSub/joystick.cpp``): as
+ArduSub's ``GCS_MAVLINK_Sub::handle_message``, only from ``SYSID_MYGCS`` and addressed to this
+vehicle, and as the endpoint only from the session peer while armed. Its axes become overrides
+of channels 1-11 (``transform_manual_control_to_rc_override``:
+:meth:`~auvtrack.hil.rc_input.RcInput.take_joystick`) that feed the same RC path, so in MANUAL
+they are mixed as an ``RC_CHANNELS_OVERRIDE`` is; its buttons are ignored (ArduSub's button
+functions, ``BTNn_FUNCTION``, are not simulated: arm and set modes with ``COMMAND_LONG``). In
+ALT_HOLD it is the endpoint's pilot axes, as the ground station's handler reads it. In lockstep
+it sets the channels without a step (only an ``RC_CHANNELS_OVERRIDE`` frame steps).
 """
 
 from ..links.messages import mavlink
@@ -38,13 +45,15 @@ def _reply(ep, addr):
         ep.outbox.send_named(name, addr)
 
 
-def _rc_channels_override(ep, msg, peer, now):
-    """Take an ``RC_CHANNELS_OVERRIDE`` (the module docstring); returns the outcome."""
-    if not for_vehicle(msg):
+def _pilot_gate(ep, msg, peer, now, component=True):
+    """Who may pilot and in which mode (the module docstring): the refusal's outcome, "alt_hold"
+    (the endpoint's pilot axes take it) or None (MANUAL: take it).
+    """
+    if not for_vehicle(msg, component):
         return ep.reject("target")
     rc, addr = ep.firmware.rc, peer[0]
     if peer[1] != rc.gcs_sysid:
-        ep.outbox.tell(addr, f"RC override ignored: from system {peer[1]}, not SYSID_MYGCS {rc.gcs_sysid}", now,
+        ep.outbox.tell(addr, f"pilot input ignored: from system {peer[1]}, not SYSID_MYGCS {rc.gcs_sysid}", now,
                        mavlink.MAV_SEVERITY_WARNING)
         return ep.reject("sysid")
     if not ep.keeper.armed:
@@ -54,10 +63,21 @@ def _rc_channels_override(ep, msg, peer, now):
         ep.outbox.tell(addr, ep.keeper.busy_text(), now)
         return ep.reject("not_session_peer")
     if ep.flight_mode == "ALT_HOLD":
-        return ground.HANDLERS["RC_CHANNELS_OVERRIDE"](ep, msg, peer, now)
+        return "alt_hold"
     if ep.flight_mode != "MANUAL":
         ep.outbox.tell_once(addr, f"pilot input ignored: mode {ep.flight_mode}, not MANUAL", ground.input_state(ep))
         return ep.reject("not_manual")
+    return None
+
+
+def _rc_channels_override(ep, msg, peer, now):
+    """Take an ``RC_CHANNELS_OVERRIDE`` (the module docstring); returns the outcome."""
+    refused = _pilot_gate(ep, msg, peer, now)
+    if refused == "alt_hold":
+        return ground.HANDLERS["RC_CHANNELS_OVERRIDE"](ep, msg, peer, now)
+    if refused is not None:
+        return refused
+    rc, addr = ep.firmware.rc, peer[0]
     channels = tuple(int(getattr(msg, c, 65535)) for c in _CHANNELS)
     if ep.mode == "realtime":
         rc.take(channels, now)
@@ -77,9 +97,14 @@ def _rc_channels_override(ep, msg, peer, now):
 
 
 def _manual_control(ep, msg, peer, now):
-    ep.outbox.tell(peer[0], "MANUAL_CONTROL is not simulated under --firmware ardusub: send RC_CHANNELS_OVERRIDE",
-                   now, mavlink.MAV_SEVERITY_WARNING)
-    return ep.reject("unsupported")
+    """Take a ``MANUAL_CONTROL`` (the module docstring); returns the outcome."""
+    refused = _pilot_gate(ep, msg, peer, now, component=False)
+    if refused == "alt_hold":
+        return ground.HANDLERS["MANUAL_CONTROL"](ep, msg, peer, now)
+    if refused is not None:
+        return refused
+    ep.firmware.rc.take_joystick(msg.x, msg.y, msg.z, msg.r, now if ep.mode == "realtime" else ep.t)
+    return "piloted"
 
 
 #: Message type -> handler, taking over from the ground station's under ``--firmware ardusub``.

@@ -22,7 +22,8 @@ Real time: the plant runs on the wall clock, publishing ODOMETRY to the session 
 (mode EXTERNAL) or the pilot's input (MANUAL), and drops to zero thrust (a failsafe) when none
 has come for ``command_timeout`` s; the clock starts at the first input after arming or a mode
 change (until then the thrust is zero, and no failsafe is declared), and the next command (or
-input) clears a failsafe. Thrust is applied only while armed; in HOLD only by the onboard
+input) clears a failsafe. Thrust is applied only while armed (under ``--firmware ardusub``
+disarmed, only by a passthrough output, which ArduSub drives armed or not); in HOLD only by the onboard
 autopilot. With the autopilot (real time only), AUTO, HOLD, RTL, ALT_HOLD and EXTERNAL's
 setpoints are its (:mod:`auvtrack.hil.autopilot`): in ALT_HOLD a silent pilot leaves the depth
 held, and a setpoint stream that stops keeps station (a failsafe) rather than cutting thrust. A
@@ -203,6 +204,8 @@ class Commander:
         """
         if armed:
             self.u, failsafe = getattr(self, THRUST_FROM[self.mode])(now)
+        elif self.rc is not None:       # ArduSub: a passthrough output carries its channel disarmed too
+            self.u, failsafe = self.rc.thrust(now, False), None
         else:
             self.u, failsafe = np.zeros_like(self.u), None
         self._set_failsafe(failsafe)

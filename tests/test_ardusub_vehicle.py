@@ -227,20 +227,20 @@ def test_each_passthrough_output_drives_its_thruster_by_the_curve(vehicle, thrus
         np.testing.assert_allclose(ep.commander.u, expected)
 
 
-def test_an_override_not_refreshed_for_rc_override_time_drops_to_neutral(vehicle):
+def test_an_override_that_times_out_leaves_the_channel_where_it_was(vehicle):
+    # RC_Channel::update: no override and no RC receiver ever seen -> radio_in is left as it was
     ep, stations = vehicle()
     gs = stations()
     arm(gs, 10.0)
     override(gs, channel(5, 1800), 10.0)
     ep.physics_step(10.0 + 2.99)
-    assert np.all(ep.commander.u[:4] != 0)                  # 3 s: ArduPilot's RC_OVERRIDE_TIME
-    ep.physics_step(10.0 + 3.0)
-    np.testing.assert_array_equal(ep.commander.u, 0)
+    held = ep.commander.u.copy()
+    assert np.all(held[:4] != 0)
+    ep.physics_step(10.0 + 3.0)                             # RC_OVERRIDE_TIME passed: the pulse stays
+    np.testing.assert_array_equal(ep.commander.u, held)
     gs.say(gs.mav.param_set_encode(1, 1, b"RC_OVERRIDE_TIME", 0.5, M.MAV_PARAM_TYPE_REAL32), 14.0)
-    override(gs, channel(5, 1800), 14.0)
-    ep.physics_step(14.49)
-    assert np.all(ep.commander.u[:4] != 0)
-    ep.physics_step(14.5)
+    override(gs, channel(5, 1500), 14.0)                    # only a new pulse changes it
+    ep.physics_step(14.6)
     np.testing.assert_array_equal(ep.commander.u, 0)
 
 
@@ -249,14 +249,37 @@ def test_uint16_max_leaves_a_channel_alone_and_0_releases_it(vehicle):
     gs = stations()
     arm(gs)
     override(gs, channel(5, 1800), 0.0)
-    override(gs, [65535] * 6, 1.0)                            # no channel touched: the forward stick stays ...
+    override(gs, [65535] * 6, 1.0)                            # no channel touched: the forward stick stays
     ep.physics_step(2.5)
-    assert np.all(ep.commander.u[:4] != 0)
-    ep.physics_step(3.0)                                      # ... and times out from its own setting, at 3 s
-    np.testing.assert_array_equal(ep.commander.u, 0)
-    override(gs, channel(5, 1800), 4.0)
-    override(gs, [65535] * 4 + [0], 4.1)                      # channel 5 released
+    held = ep.commander.u.copy()
+    assert np.all(held[:4] != 0)
+    override(gs, [65535] * 4 + [0], 4.1)                      # channel 5 released: it keeps its last pulse
     ep.physics_step(4.2)
+    np.testing.assert_array_equal(ep.commander.u, held)
+    assert ep.firmware.rc.radio_in[4] == 1800
+
+
+def test_a_passthrough_thruster_runs_on_after_a_disarm_and_a_timeout_as_on_ardusub(vehicle):
+    # SRV_Channel::output_ch writes radio_in to an RCINn output armed or not; set_neutral_controls
+    # (the pilot-input failsafe) resets channels 1-6 only
+    ep, stations = vehicle()
+    gs = stations()
+    gs.say(gs.mav.param_set_encode(1, 1, b"SERVO1_FUNCTION", 51 + 8, M.MAV_PARAM_TYPE_REAL32), 0.0)   # RCIN9
+    arm(gs)
+    override(gs, [1500] * 6 + [65535] * 2 + [1800], 0.0)
+    ep.physics_step(0.0)
+    expected = np.zeros(8)
+    expected[0] = -T1800
+    np.testing.assert_allclose(ep.commander.u, expected)
+    gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0), 1.0)
+    assert not ep.keeper.armed
+    ep.physics_step(10.0)                                   # disarmed, and long past RC_OVERRIDE_TIME
+    np.testing.assert_allclose(ep.commander.u, expected)
+    # what the link's close() does first: the zero-thrust pulse, and only then the release
+    arm(gs, 11.0)
+    override(gs, [65535] * 8 + [1500], 11.0)
+    override(gs, [65535] * 8 + [65534], 11.1)
+    ep.physics_step(20.0)
     np.testing.assert_array_equal(ep.commander.u, 0)
 
 
@@ -293,7 +316,6 @@ def test_auvtracks_own_messages_are_refused_as_not_ardusub(vehicle):
     assert gs.say(gs.mav.hil_actuator_controls_encode(time_usec(0.0), controls, 0, LOCKSTEP_FLAG), 0.0) \
         == "rejected:not_ardusub"
     assert ep.t == 0.0 and ep.summary()["rejected_by_reason"] == {"not_ardusub": 1}
-    assert gs.say(gs.mav.manual_control_encode(1, 500, 0, 500, 0, 0), 0.0) == "rejected:unsupported"
 
 
 def test_a_hello_gets_no_odometry(vehicle):
@@ -514,7 +536,7 @@ def served():
         s.close()
 
 
-def test_real_time_the_held_override_drives_the_vehicle_until_its_timeout(served):
+def test_real_time_the_held_override_drives_the_vehicle_past_its_timeout(served):
     s = served("realtime")
     s.send(s.mav.param_set_encode(1, 1, b"RC_OVERRIDE_TIME", 0.5, M.MAV_PARAM_TYPE_REAL32))
     assert s.wait("PARAM_VALUE", lambda m: m.param_id == "RC_OVERRIDE_TIME").param_value == 0.5
@@ -523,8 +545,11 @@ def test_real_time_the_held_override_drives_the_vehicle_until_its_timeout(served
     s.send(s.mav.rc_channels_override_encode(1, 1, *channel(5, 1800), *[65535] * 12))   # once: held ...
     held = s.wait("SERVO_OUTPUT_RAW", lambda m: m.servo3_raw == 1800)
     assert (held.servo1_raw, held.servo2_raw, held.servo4_raw) == (1200, 1200, 1800)
-    s.wait("SERVO_OUTPUT_RAW", lambda m: m.servo3_raw == 1500, timeout=3.0)            # ... until 0.5 s passed
-    assert s.ep.eta_nu[0] > 0.0 and s.ep.stats["piloted"] == 1
+    time.sleep(1.0)                                                                     # past RC_OVERRIDE_TIME:
+    s.wait("SERVO_OUTPUT_RAW", lambda m: m.servo3_raw == 1800, timeout=3.0)            # the pulse stays (no receiver)
+    s.send(s.mav.rc_channels_override_encode(1, 1, *channel(5, 1500), *[65535] * 12))   # until a new one
+    s.wait("SERVO_OUTPUT_RAW", lambda m: m.servo3_raw == 1500, timeout=3.0)
+    assert s.ep.eta_nu[0] > 0.0 and s.ep.stats["piloted"] == 2
 
 
 def test_lockstep_through_the_loop_one_reply_per_frame_at_each_new_time(served):
@@ -577,10 +602,55 @@ def test_channels_9_to_16_follow_ardupilots_rules():
     rc.take([65535] * 8 + [0, 65535], 0.1)
     np.testing.assert_array_equal(rc.read(0.2)[8:10], [1700, 1800])
     rc.take([65535] * 8 + [65534, 0], 0.3)
-    np.testing.assert_array_equal(rc.read(0.4)[8:10], [0, 1800])           # released: no pulse; kept
-    rc.take([0] * 6, 0.5)                                                 # channels 1-8: 0 releases
-    np.testing.assert_array_equal(rc.read(0.6)[:6], 1500)
-    np.testing.assert_array_equal(rc.read(0.3 + 3.0)[9], 0)               # RC_OVERRIDE_TIME from its last set
+    np.testing.assert_array_equal(rc.read(0.4)[8:10], [1700, 1800])        # released: its last pulse stays
+    rc.take([1600] * 6, 0.5)
+    rc.take([0] * 6, 0.6)                                                 # channels 1-8: 0 releases
+    np.testing.assert_array_equal(rc.read(0.7)[:6], 1600)                 # ... and the pulse stays
+    rc.take([65535] * 8 + [1200], 1.0)
+    np.testing.assert_array_equal(rc.read(1.0 + 3.0)[8], 1200)            # RC_OVERRIDE_TIME: still there
+
+
+def _manual_control(gs, x, y, z, r, now, target=1):
+    return gs.say(gs.mav.manual_control_encode(target, x, y, z, r, 0), now)
+
+
+def test_manual_control_feeds_the_rc_path_as_ardusubs_joystick(vehicle):
+    # joystick.cpp at JS_GAIN_DEFAULT 0.5: x = 1000 is ch5 1700 us; z = 500 neutral, z = 0 is ch3 1300 us
+    ep, stations = vehicle()
+    gs = stations()
+    arm(gs)
+    assert _manual_control(gs, 1000, 0, 500, 0, 0.0) == "piloted"
+    ep.physics_step(0.0)
+    np.testing.assert_array_equal(ep.firmware.rc.radio_in[:11],
+                                  [1500, 1500, 1500, 1500, 1700, 1500, 1500, 1500, 1100, 1100, 1100])
+    by_override = VehicleEndpoint(HEAVY, DT, eta0=ETA0, mode="realtime", surface=False,
+                                  disturbance=DISTURBANCES["none"], firmware="ardusub")
+    other = Stations(by_override)
+    try:
+        station = other()
+        arm(station)
+        override(station, channel(5, 1700), 0.0)
+        by_override.physics_step(0.0)
+        np.testing.assert_array_equal(ep.commander.u, by_override.commander.u)    # the same RC path, the same mix
+        assert np.all(ep.commander.u[:4] != 0)
+    finally:
+        other.close()
+        by_override.close()
+    # JS_GAIN_DEFAULT 1 and JS_THR_GAIN 2: full down throttle clips at 1100 us
+    for name, value in ((b"JS_GAIN_DEFAULT", 1.0), (b"JS_THR_GAIN", 2.0)):
+        gs.say(gs.mav.param_set_encode(1, 1, name, value, M.MAV_PARAM_TYPE_REAL32), 0.1)
+    _manual_control(gs, -1000, 0, 0, 0, 0.1)
+    np.testing.assert_array_equal(ep.firmware.rc.read(0.1)[[2, 4]], [1100, 1100])
+
+
+def test_manual_control_only_from_sysid_mygcs_to_this_vehicle(vehicle):
+    ep, stations = vehicle()
+    gs, stranger = stations(), stations(sysid=200)
+    arm(gs)
+    assert _manual_control(stranger, 1000, 0, 500, 0, 0.0) == "rejected:sysid"
+    assert _manual_control(gs, 1000, 0, 500, 0, 0.0, target=7) == "rejected:target"
+    ep.physics_step(0.0)
+    np.testing.assert_array_equal(ep.commander.u, 0)
 
 
 def test_in_alt_hold_the_channels_are_the_autopilots_pilot_axes():
