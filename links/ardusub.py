@@ -15,11 +15,13 @@ auvtrack-specific goes on the wire. The link
   the PWM its curve needs on the RC channel that the thruster's servo output passes through
   (``SERVOn_FUNCTION`` = 51..66, ``RCIN1..16``, read with ``PARAM_REQUEST_READ``); whole
   microseconds, as the wire carries them;
-- arms (``MAV_CMD_COMPONENT_ARM_DISARM``), sets MANUAL (``MAV_CMD_DO_SET_MODE``, custom mode 19),
-  releases the channels and disarms on :meth:`~auvtrack.links.MavlinkLink.close` (the block's
-  run closes it also when it raises), and raises :class:`~auvtrack.links.LinkError` when the
-  vehicle leaves MANUAL, disarms, or stops answering; it reads the autopilot alone (component 1:
-  the other components of system 1 that a router forwards, a camera's HEARTBEAT, are not it).
+- sets MANUAL (``MAV_CMD_DO_SET_MODE``, custom mode 19), then arms
+  (``MAV_CMD_COMPONENT_ARM_DISARM``; in that order, so that a vehicle left in ALT_HOLD is never
+  armed under depth control), releases the channels and disarms on
+  :meth:`~auvtrack.links.MavlinkLink.close` (the block's run closes it also when it raises), and
+  raises :class:`~auvtrack.links.LinkError` when the vehicle leaves MANUAL, disarms, or stops
+  answering; it reads the autopilot alone (component 1: the other components of system 1 that
+  a router forwards, a camera's HEARTBEAT, are not it).
 
 Modes: ``"realtime"`` paces the controller on the vehicle's clock (ArduSub's own way: it holds an
 override until the next one, or ``RC_OVERRIDE_TIME``); ``"lockstep"`` is an auvtrack extension
@@ -44,9 +46,14 @@ from .ardusub_axes import WrenchAxes
 from .link import _ARM_DISARM, _COMMAND_RETRY_S, _SAFETY_ARMED, LinkError, MavlinkLink, link_block
 from .messages import ARDUSUB_MODE_NAMES, VEHICLE_SYSID, mavlink, odometry_state
 
-__all__ = ["ardusub_link", "ArduSubLink", "ARDUSUB_ACCEPTS", "MANUAL_MODE", "ardusub_mode_name"]
+__all__ = ["ardusub_link", "ArduSubLink", "ARDUSUB_ACCEPTS", "MANUAL_MODE", "COMPONENT", "ardusub_mode_name"]
 
 MANUAL_MODE = 19
+#: The link's MAVLink component id: ``MAV_COMP_ID_ONBOARD_COMPUTER`` (191), its own, not
+#: QGroundControl's (190, ``MAV_COMP_ID_MISSIONPLANNER``). ArduSub checks only the system id of a
+#: pilot's input against ``SYSID_MYGCS`` (``GCS_MAVLINK_Sub::handle_message``:
+#: ``sysid_is_gcs(msg.sysid)``), never the component.
+COMPONENT = mavlink.MAV_COMP_ID_ONBOARD_COMPUTER
 #: The messages ArduSub takes from a ground station: its own ``GCS_MAVLINK_Sub::handle_message``
 #: (``ArduSub/GCS_MAVLink_Sub.cpp``: MANUAL_CONTROL, RC_CHANNELS_OVERRIDE, SET_ATTITUDE_TARGET,
 #: SET_POSITION_TARGET_LOCAL_NED, SET_POSITION_TARGET_GLOBAL_INT, SYS_STATUS, TERRAIN_DATA,
@@ -81,6 +88,11 @@ def ardusub_mode_name(custom_mode):
     Parameters
     ----------
     custom_mode : int
+        A HEARTBEAT's ``custom_mode``: ArduSub's mode number (``ArduSub/mode.h``, MANUAL 19).
+
+    Returns
+    -------
+    str
     """
     return ARDUSUB_MODE_NAMES.get(int(custom_mode), f"custom_mode {int(custom_mode)}")
 
@@ -157,7 +169,7 @@ class ArduSubLink(MavlinkLink):
         self.axes = WrenchAxes(vehicle) if command == "wrench" else None
         listen = isinstance(address, str) and address.startswith("udpin:")
         super().__init__(vehicle, "udpout:" + address[len("udpin:"):] if listen else address, dt, mode=mode,
-                         sysid=sysid, component=mavlink.MAV_COMP_ID_MISSIONPLANNER, **options)
+                         sysid=sysid, component=COMPONENT, **options)
         if listen:                  # a port the vehicle (BlueOS's MAVLink router) sends to: bind it, answer its sender
             here = self.address
             self.sock.close()
@@ -332,7 +344,7 @@ class ArduSubLink(MavlinkLink):
         return np.array(channels, np.int64)
 
     def connect(self):
-        """Ask for the state streams, read (or set) the passthrough, arm, set MANUAL and return the
+        """Ask for the state streams, read (or set) the passthrough, set MANUAL, arm and return the
         vehicle's state now.
 
         Returns
@@ -352,10 +364,11 @@ class ArduSubLink(MavlinkLink):
                           f"{name} every {self.dt * 1e3:g} ms (SET_MESSAGE_INTERVAL)")
         if self.command == "thrusters":
             self.thruster_channels = self._passthrough()
-        self._command(self._arm_command(True), _ARM_DISARM, "to arm")
-        self.armed = True
+        # MANUAL first: a vehicle left in ALT_HOLD would otherwise arm under depth control for a moment
         self._command(self._long(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MANUAL_MODE),
                       mavlink.MAV_CMD_DO_SET_MODE, "mode MANUAL (custom mode 19)")
+        self._command(self._arm_command(True), _ARM_DISARM, "to arm")
+        self.armed = True
         self._latest = None
         for name in ("ATTITUDE", "LOCAL_POSITION_NED", "SCALED_PRESSURE2"):
             self._request(name)

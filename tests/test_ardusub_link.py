@@ -314,6 +314,31 @@ def test_lost_answers_are_asked_again_with_the_identical_frame_and_not_stepped_t
     assert lossy_stats["applied"] == clean_stats["applied"] == 300
 
 
+def test_the_link_sets_manual_before_it_arms_with_its_own_component_id(heavy):
+    # A vehicle left in ALT_HOLD (2) must not be armed under depth control, not even for a moment;
+    # the link is MAV_COMP_ID_ONBOARD_COMPUTER (191), not QGroundControl's 190: ArduSub checks the
+    # sysid alone (GCS_MAVLink_Sub.cpp, sysid_is_gcs(msg.sysid))
+    ep = _endpoint("ardusub")
+    seen, handle, parser = [], ep.ep.handle, new_mavlink(0, 0)
+
+    def recording(data, addr, now=None):
+        msg = parser.parse_char(data)
+        command = (msg.command, msg.param1) if msg.get_type() == "COMMAND_LONG" else None
+        seen.append((msg.get_srcComponent(), command))
+        return handle(data, addr, now)
+    ep.ep.handle = recording
+    link = ArduSubLink(heavy, ep.address, HELIX.Ts, command="wrench")
+    try:
+        _steps(link, link.connect(), 0, 5, np.zeros(6))
+    finally:
+        link.close()
+        ep.close()
+    commands = [c for _, c in seen if c is not None and c[0] != mavlink.MAV_CMD_SET_MESSAGE_INTERVAL]
+    assert commands[:2] == [(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED),
+                            (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)], commands
+    assert {component for component, _ in seen} == {mavlink.MAV_COMP_ID_ONBOARD_COMPUTER}
+
+
 def test_the_link_stops_when_the_vehicle_leaves_manual_and_disarms_it(heavy):
     ep = _endpoint("ardusub")
     link = ArduSubLink(heavy, ep.address, HELIX.Ts, command="wrench")
