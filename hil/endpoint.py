@@ -217,6 +217,7 @@ class VehicleEndpoint:
                                     self._session_starts)
         self.sessions = self.keeper.counts              # sessions started, ended (by why), resets
         self.keeper.gcs_failsafe = self.firmware.gcs_failsafe or self.keeper.gcs_failsafe
+        self.keeper.hold_mode = self.firmware.gcs_hold_mode
         self.params = ParameterTable(ground.parameters(self) + self.firmware.parameters())
         self.keeper.keep_start_values(self.params)
         #: every datagram received, and what became of it (:meth:`handle`'s answers)

@@ -61,6 +61,10 @@ class Firmware:
     gcs_failsafe : int or None
         The ``FS_GCS_ENABLE`` a session starts with, if not the endpoint's (ArduSub's default,
         2: disarm, ``ArduSub/Parameters.cpp``).
+    gcs_hold_mode : str
+        The mode ``FS_GCS_ENABLE`` 3 enters: HOLD (station), or ArduSub's ALT_HOLD (depth).
+    gcs_failsafe_values : tuple of int
+        The ``FS_GCS_ENABLE`` values offered: 1..3, or ArduSub's 0..3 (its 4, SURFACE, refused).
 
     Raises
     ------
@@ -74,6 +78,7 @@ class Firmware:
             raise ValueError(f"firmware must be one of {FIRMWARES} (got {name!r})")
         self.name, self.rc, self.start_mode, self.hello, self.rates_hz = name, None, START_MODE, "ODOMETRY", {}
         self.gcs_failsafe, self.stream_groups = None, DATA_STREAM_GROUPS
+        self.gcs_hold_mode, self.gcs_failsafe_values = "HOLD", (1, 2, 3)
         if name == "px4":
             return
         ms = dt * 1e3
@@ -83,6 +88,8 @@ class Firmware:
                              f"e.g. --dt {max(round(ms), 1) / 1e3:g}")
         self.rc = RcInput(require_ardupilot(vehicle))
         self.start_mode, self.hello, self.gcs_failsafe = "MANUAL", None, 2       # FS_GCS_DISARM
+        # ArduSub's FS_GCS_ENABLE: 0 off, 1 warn, 2 disarm, 3 ALT_HOLD; 4 (SURFACE) it cannot fly
+        self.gcs_hold_mode, self.gcs_failsafe_values = "ALT_HOLD", (0, 1, 2, 3)
         self.rates_hz = {"RC_CHANNELS": 2.0, "ODOMETRY": 0.0}   # ArduSub's RC group; no ODOMETRY stream
         groups = {k: tuple(n for n in names if n != "ODOMETRY") for k, names in DATA_STREAM_GROUPS.items()}
         for group in (mavlink.MAV_DATA_STREAM_RC_CHANNELS, mavlink.MAV_DATA_STREAM_ALL):

@@ -296,6 +296,28 @@ def _param_request_read(ep, msg, peer, now):
     return "answered"
 
 
+def _gcs_failsafe_parameter(ep):
+    """``FS_GCS_ENABLE`` in the firmware's numbers (:mod:`auvtrack.hil.sessions`); a value the
+    vehicle cannot act on (ArduSub's 4, SURFACE) is refused and named.
+    """
+    values = ep.firmware.gcs_failsafe_values
+    hold = "hold depth in ALT_HOLD" if ep.firmware.gcs_hold_mode == "ALT_HOLD" else "hold station in HOLD"
+    doc = (("0 no action, " if 0 in values else "") + "1 warn (fly on), 2 disarm (end the session), "
+           f"3 {hold}: the session peer silent in a mode the autopilot flies")
+    why = None
+    if ep.firmware.rc is not None:
+        doc += "; ArduSub's 4 (surface) is refused: no SURFACE mode here"
+
+        def why(value):
+            return "FS_GCS_ENABLE 4 (surface) refused: this vehicle has no SURFACE mode; use 2 or 3" \
+                if value == 4 else None
+
+    def set_(value):
+        ep.keeper.gcs_failsafe = int(round(value))
+    return Parameter("FS_GCS_ENABLE", lambda: float(ep.keeper.gcs_failsafe), set_, min(values),
+                     max(values) + (why is not None), doc, valid=lambda v: v in values, why=why)
+
+
 def _param_set(ep, msg, peer, now):
     if not for_vehicle(msg):
         return ep.reject("target")
@@ -315,6 +337,9 @@ def _param_set(ep, msg, peer, now):
     else:
         i, error = ep.params.set(msg.param_id, msg.param_value)
     if error is not None:
+        if error == mavlink.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE and (why := ep.params.parameters[i].why) is not None \
+                and (text := why(msg.param_value)) is not None:
+            ep.outbox.tell(peer[0], text, now, mavlink.MAV_SEVERITY_WARNING)
         ep.outbox.send(ep.mav.param_error_encode(peer[1], peer[2], _param_id(msg), i, error), peer[0])
         if i >= 0:
             ep.outbox.send(ep.params.value_message(ep.mav, i), peer[0])        # the value unchanged
@@ -417,10 +442,7 @@ def parameters(ep):
         _origin_parameter(ep, "ORIGIN_LAT", 0, -89.0, 89.0),
         _origin_parameter(ep, "ORIGIN_LON", 1, -180.0, 180.0),
         _origin_parameter(ep, "ORIGIN_ALT", 2, -11000.0, 9000.0),
-        Parameter("FS_GCS_ENABLE", lambda: float(ep.keeper.gcs_failsafe),
-                  setter("gcs_failsafe", lambda v: int(round(v)), ep.keeper),
-                  1, 3, "the session peer silent in a mode the autopilot flies: 1 warn (fly on), 2 disarm "
-                        "(end the session), 3 hold (station keeping in HOLD; ArduSub's FS_GCS_ENABLE)"),
+        _gcs_failsafe_parameter(ep),
         Parameter("SIM_DT", lambda: ep.dt, doc="physics step (s)"),
         Parameter("SIM_SUBSTEPS", lambda: ep.substeps, doc="RK4 steps per physics step"),
         Parameter("SIM_LOCKSTEP", lambda: float(ep.mode == "lockstep"), doc="1: lockstep, 0: real time"),

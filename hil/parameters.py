@@ -22,8 +22,9 @@ __all__ = ["Parameter", "ParameterTable"]
 @dataclass(frozen=True)
 class Parameter:
     """One parameter: its name (at most 16 characters), how to read it and, if writable, how
-    to set it, within what range (and, with ``valid``, which values in it it takes), and
-    whether only the session's peer may.
+    to set it, within what range (and, with ``valid``, which values in it it takes; with
+    ``why``, the text that tells the sender why a value is refused), and whether only the
+    session's peer may.
     """
 
     name: str
@@ -34,6 +35,7 @@ class Parameter:
     doc: str = ""
     session_only: bool = False
     valid: Callable[[float], bool] | None = None
+    why: Callable[[float], str | None] | None = None     # why a refused value is refused, for the sender
 
 
 class ParameterTable:

@@ -41,7 +41,11 @@ and sets ``ORIGIN_*`` (:meth:`SessionKeeper.plan_refusal`); arming or disarming 
 A session peer silent for ``session_timeout`` in a mode the onboard autopilot flies (AUTO, RTL,
 HOLD, ALT_HOLD) is the ground-station failsafe instead (``FS_GCS_ENABLE``: 1 warn and fly on, 2
 disarm, 3 hold station in HOLD, the default); the session is kept for the peer's return, whose
-next frame clears it.
+next frame clears it. Under ``--firmware ardusub`` the numbers mean what ArduSub's do
+(``ArduSub/Parameters.cpp``, ``Sub::failsafe_gcs_check`` in ``ArduSub/failsafe.cpp``): 0 no action,
+1 warn only, 2 disarm (the default), 3 depth hold (ALT_HOLD; disarm if it cannot be entered);
+ArduSub's 4, surface, is refused, the vehicle having no SURFACE mode. In a mode the autopilot does
+not fly, a silent peer's session ends whatever the value (the endpoint's own rule).
 """
 
 from dataclasses import dataclass
@@ -49,10 +53,12 @@ from dataclasses import dataclass
 from ..links.messages import mavlink
 from .planning import PlanHold, mission_summary
 
-__all__ = ["Session", "SessionKeeper", "GCS_FAILSAFE_WARN", "GCS_FAILSAFE_DISARM", "GCS_FAILSAFE_HOLD"]
+__all__ = ["Session", "SessionKeeper", "GCS_FAILSAFE_OFF", "GCS_FAILSAFE_WARN", "GCS_FAILSAFE_DISARM",
+           "GCS_FAILSAFE_HOLD"]
 
-#: ``FS_GCS_ENABLE``'s actions (ArduSub's numbers): warn and fly on, disarm, hold station.
-GCS_FAILSAFE_WARN, GCS_FAILSAFE_DISARM, GCS_FAILSAFE_HOLD = 1, 2, 3
+#: ``FS_GCS_ENABLE``'s actions (ArduSub's numbers): none, warn and fly on, disarm, hold (station
+#: in HOLD; under ``--firmware ardusub`` depth in ALT_HOLD, :attr:`SessionKeeper.hold_mode`).
+GCS_FAILSAFE_OFF, GCS_FAILSAFE_WARN, GCS_FAILSAFE_DISARM, GCS_FAILSAFE_HOLD = 0, 1, 2, 3
 
 
 @dataclass
@@ -103,6 +109,7 @@ class SessionKeeper:
         self.session_timeout = session_timeout
         self._flown_by_autopilot, self._on_start = flown_by_autopilot, on_start
         self.session, self.gcs_failsafe, self.gcs_lost = None, GCS_FAILSAFE_HOLD, False
+        self.hold_mode = "HOLD"          # FS_GCS_ENABLE 3's mode: ALT_HOLD under --firmware ardusub
         self.counts = {"started": 0, "ended": {}, "resets": 0}
         self._params, self._start_values = None, {}
         self._set_by = {}                # setting name ("MODE" or a parameter's) -> the peer that set it
@@ -223,21 +230,27 @@ class SessionKeeper:
 
     def expire(self, now):
         """The session peer silent for ``session_timeout`` at wall time ``now``: in a mode the
-        autopilot flies by itself, the ground-station failsafe (``FS_GCS_ENABLE``: warn and fly
-        on, or hold station in HOLD), once, the session kept for the peer's return; otherwise
-        (or with ``FS_GCS_ENABLE`` 2) the session ends, as a disarm.
+        autopilot flies by itself, the ground-station failsafe (``FS_GCS_ENABLE``: none, warn and
+        fly on, or hold in :attr:`hold_mode`), once, the session kept for the peer's return;
+        otherwise (or with ``FS_GCS_ENABLE`` 2, or a hold mode that cannot be entered) the
+        session ends, as a disarm.
         """
         if self.session is None or now - self.session.last_wall <= self.session_timeout:
             return
         if not self._flown_by_autopilot() or self.gcs_failsafe == GCS_FAILSAFE_DISARM:
             self.end(f"silent for {self.session_timeout:g} s", now)
             return
-        if self.gcs_lost:
+        if self.gcs_lost or self.gcs_failsafe == GCS_FAILSAFE_OFF:
+            return
+        hold = self.gcs_failsafe == GCS_FAILSAFE_HOLD
+        if hold and (why := self.commander.refusal(self.hold_mode)) is not None:
+            self.end(f"silent for {self.session_timeout:g} s; {self.hold_mode}: {why}", now)   # as ArduSub: disarm
             return
         self.gcs_lost = True
-        action = "flying on" if self.gcs_failsafe == GCS_FAILSAFE_WARN else "holding station"
+        action = ("flying on" if not hold else "holding station" if self.hold_mode == "HOLD"
+                  else f"holding depth in {self.hold_mode}")
         self.outbox.announce(f"failsafe: ground station silent for {self.session_timeout:g} s; {action}",
                              mavlink.MAV_SEVERITY_WARNING)
-        if self.gcs_failsafe == GCS_FAILSAFE_HOLD:
-            self.commander.set_mode("HOLD")
+        if hold:
+            self.commander.set_mode(self.hold_mode)
 

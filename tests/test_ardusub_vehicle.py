@@ -456,6 +456,9 @@ def test_the_guides_parameter_table_is_the_vehicles(vehicle):
     assert float(rows["`SYSID_MYGCS`"]) == read_param(gs, "SYSID_MYGCS")
     assert float(rows["`RC_OVERRIDE_TIME`"]) == read_param(gs, "RC_OVERRIDE_TIME")
     assert float(rows["`FS_GCS_ENABLE`"]) == read_param(gs, "FS_GCS_ENABLE")
+    assert rows["`JS_GAIN_DEFAULT`, `JS_GAIN_MIN`, `JS_GAIN_MAX`"] == ", ".join(
+        f"{read_param(gs, f'JS_GAIN_{p}'):g}" for p in ("DEFAULT", "MIN", "MAX"))
+    assert float(rows["`JS_THR_GAIN`"]) == read_param(gs, "JS_THR_GAIN")
     assert rows["`RCn_MIN`, `RCn_TRIM`, `RCn_MAX` (n = 1..16)"] == ", ".join(
         f"{read_param(gs, f'RC16_{p}'):g}" for p in ("MIN", "TRIM", "MAX"))
     dz = ", ".join(f"{read_param(gs, f'RC{n}_DZ'):g}" for n in range(1, 7))
@@ -547,9 +550,10 @@ def test_real_time_the_held_override_drives_the_vehicle_past_its_timeout(served)
     assert (held.servo1_raw, held.servo2_raw, held.servo4_raw) == (1200, 1200, 1800)
     time.sleep(1.0)                                                                     # past RC_OVERRIDE_TIME:
     s.wait("SERVO_OUTPUT_RAW", lambda m: m.servo3_raw == 1800, timeout=3.0)            # the pulse stays (no receiver)
+    assert s.ep.eta_nu[6] > 0.0                                                         # surging ahead
     s.send(s.mav.rc_channels_override_encode(1, 1, *channel(5, 1500), *[65535] * 12))   # until a new one
     s.wait("SERVO_OUTPUT_RAW", lambda m: m.servo3_raw == 1500, timeout=3.0)
-    assert s.ep.eta_nu[0] > 0.0 and s.ep.stats["piloted"] == 2
+    assert s.ep.stats["piloted"] == 2
 
 
 def test_lockstep_through_the_loop_one_reply_per_frame_at_each_new_time(served):
@@ -669,4 +673,52 @@ def test_in_alt_hold_the_channels_are_the_autopilots_pilot_axes():
         assert wrench[0] == pytest.approx(ep.pilot.max_wrench[0]) and np.all(wrench[1:] == 0)   # full surge
     finally:
         stations.close()
+        ep.close()
+
+
+# -- FS_GCS_ENABLE in ArduSub's numbers (Parameters.cpp; failsafe.cpp, failsafe_gcs_check):
+#    0 disabled, 1 warn only, 2 disarm, 3 enter depth hold (ALT_HOLD), 4 enter surface mode
+
+def _silent_in_poshold(vehicle, action):
+    ep, stations = vehicle(autopilot=Autopilot(HEAVY, DT, "pid"), session_timeout=1.0)
+    gs, other = stations(), stations(sysid=200)
+    arm(gs)
+    if action is not None:
+        gs.say(gs.mav.param_set_encode(1, 1, b"FS_GCS_ENABLE", action, M.MAV_PARAM_TYPE_REAL32), 0.0)
+        assert ep.keeper.gcs_failsafe == action
+    gs.set_mode(16, 0, 0.0)                                       # POSHOLD: the endpoint's HOLD, its autopilot's
+    assert ep.flight_mode == "HOLD"
+    gs.heard("STATUSTEXT")
+    other.say(other.mav.heartbeat_encode(6, 8, 0, 0, 4), 1.5)      # (any datagram: time passes)
+    return ep, gs
+
+
+@pytest.mark.parametrize("action, armed, mode, text", [(0, True, "HOLD", None),
+                                                       (1, True, "HOLD", "flying on"),
+                                                       (2, False, "MANUAL", None),
+                                                       (3, True, "ALT_HOLD", "holding depth in ALT_HOLD")])
+def test_fs_gcs_enable_takes_ardusubs_meanings(vehicle, action, armed, mode, text):
+    ep, gs = _silent_in_poshold(vehicle, action)
+    assert ep.armed == armed and (ep.flight_mode == mode or not armed)
+    told = said(gs)
+    assert (text in told) if text else "failsafe" not in told, told
+
+
+def test_fs_gcs_enable_4_surface_is_refused_by_name(vehicle):
+    ep, stations = vehicle()
+    gs = stations()
+    gs.say(gs.mav.param_set_encode(1, 1, b"FS_GCS_ENABLE", 4, M.MAV_PARAM_TYPE_REAL32), 0.0)
+    assert gs.heard("PARAM_ERROR")[-1].error == M.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
+    assert gs.heard("PARAM_VALUE")[-1].param_value == 2                 # kept: FS_GCS_DISARM
+    assert "no SURFACE mode" in said(gs)
+
+
+def test_px4_keeps_fs_gcs_enable_3_as_hold():
+    ep = VehicleEndpoint(HEAVY, DT, eta0=ETA0, mode="realtime", surface=False, disturbance=DISTURBANCES["none"],
+                         autopilot=Autopilot(HEAVY, DT, "pid"))
+    try:
+        assert ep.keeper.hold_mode == "HOLD" and ep.keeper.gcs_failsafe == 3
+        p = ep.params.parameters[ep.params.lookup(b"FS_GCS_ENABLE")]
+        assert (p.low, p.high) == (1, 3)
+    finally:
         ep.close()
