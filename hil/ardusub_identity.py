@@ -16,7 +16,10 @@
   the endpoint does (MAVLink 2, float parameters, ``MISSION_INT``, ``COMMAND_INT``,
   ``SET_POSITION_TARGET_LOCAL_NED``; not FTP, which it NAKs), and ``flight_sw_version``
   :data:`FLIGHT_SW_VERSION` (ArduSub 4.1.2, official): the release whose parameter names
-  (``SYSID_MYGCS``) and modes the endpoint follows. It is auvtrack, not that build.
+  (``SYSID_MYGCS``) and modes the endpoint follows. It is auvtrack, not that build; MANUAL's
+  throttle follows ArduPilot master's ``mode_manual.cpp`` instead (``set_throttle((norm + 1) /
+  2)``; 4.1's ``control_manual.cpp`` and 4.5's ``ModeManual::run`` pass ``norm_input``), as the
+  MAVLink guide says.
 - :data:`ACCEPTED`: the messages ArduSub takes from a ground station that the endpoint serves;
   anything else (``HIL_ACTUATOR_CONTROLS``, auvtrack's lockstep thruster command, first) is
   refused with the reason ``not_ardusub``.
