@@ -78,6 +78,7 @@ _STREAMS = {"ATTITUDE": mavlink.MAVLINK_MSG_ID_ATTITUDE,
 #: (common.xml); and "release it to the radio": 0 on 1..8, UINT16_MAX - 1 on 9..18.
 _IGNORE = (0xFFFF,) * 8 + (0,) * 10
 _RELEASE = (0,) * 8 + (0xFFFE,) * 10
+_NEUTRAL_STICKS = (1500,) * 6 + _IGNORE[6:]      # channels 1-6 centred, as Sub::set_neutral_controls
 _PASSTHROUGH_FIRST_CHANNEL = 9      # set_passthrough: thruster j on RC channel 9 + j (RCIN9..)
 _GCS_HEARTBEAT_S = 1.0              # a ground station's HEARTBEAT period (s)
 
@@ -467,13 +468,17 @@ class ArduSubLink(MavlinkLink):
         (``SRV_Channel::output_ch``), and a released channel keeps its last pulse on a vehicle that
         has no RC receiver (``RC_Channel::update``): neither the disarm nor ArduSub's failsafes
         stop a passthrough thruster, so ``command="thrusters"`` first sends each thruster's
-        zero-thrust pulse.
+        zero-thrust pulse, and ``command="wrench"`` centres channels 1-6 (1500 us), lest the next
+        arming in MANUAL mix the last wrench.
         """
         self._stop_keeping()
         if self.sock.fileno() >= 0:
             try:
-                if self.mode == "realtime" and self.thruster_channels is not None and self.sent["RC_CHANNELS_OVERRIDE"]:
-                    self._send(self._actuators(None, np.zeros(self.vehicle.n_thrusters)))
+                if self.mode == "realtime" and self.sent["RC_CHANNELS_OVERRIDE"]:
+                    if self.thruster_channels is not None:
+                        self._send(self._actuators(None, np.zeros(self.vehicle.n_thrusters)))
+                    else:
+                        self._send(self._override(_NEUTRAL_STICKS))
                 if self.armed and self.mode == "realtime":     # (in lockstep a frame is a step: the disarming ends it)
                     self._send(self._override(_RELEASE))
                 for name, value in self._restore.items():

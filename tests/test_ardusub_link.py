@@ -433,6 +433,8 @@ def test_closing_stops_the_passthrough_thrusters_before_it_releases_their_channe
         link.close()
     try:
         assert settled(lambda: not ep.ep.armed)
+        # the endpoint, as ArduSub, runs a passthrough thruster disarmed: only the zero pulse stopped it
+        assert settled(lambda: not np.any(ep.ep.commander.u)) and np.all(ep.ep.firmware.rc.radio_in[8:16] == 1500)
         sent = _overrides(relay.up)
         first = sent.index(next(c for c in sent if c[8] not in (0, 1500)))        # the first thrust sent
         stopped = [k for k, c in enumerate(sent) if k > first and c[8:16] == [1500] * 8]
@@ -442,6 +444,23 @@ def test_closing_stops_the_passthrough_thrusters_before_it_releases_their_channe
         np.testing.assert_array_equal(zero, 1500)          # (the T200's zero thrust)
     finally:
         relay.close()
+        ep.close()
+
+
+def test_closing_a_wrench_link_leaves_the_sticks_neutral_not_where_they_were(heavy):
+    # A released channel keeps its last pulse (RC_Channel::update, no RC receiver): the next arming
+    # in MANUAL would mix the link's last wrench. The link centres channels 1-6 before releasing.
+    ep = _endpoint("ardusub", mode="realtime")
+    link = ArduSubLink(heavy, ep.address, HELIX.Ts, mode="realtime", command="wrench")
+    try:
+        _steps(link, link.connect(), 0, 20, np.array([40.0, 0.0, 0.0, 0.0, 0.0, 5.0]))
+        assert ep.ep.firmware.rc.radio_in[4] > 1500                      # forward stick pushed
+    finally:
+        link.close()
+    try:
+        assert settled(lambda: not ep.ep.armed)
+        np.testing.assert_array_equal(ep.ep.firmware.rc.radio_in[:6], 1500)
+    finally:
         ep.close()
 
 
