@@ -96,6 +96,8 @@ class SessionKeeper:
     session_timeout : float
     gcs_failsafe : int
         ``FS_GCS_ENABLE``.
+    hold_mode : str
+        The mode ``FS_GCS_ENABLE`` 3 enters: HOLD, or ALT_HOLD under ``--firmware ardusub``.
     gcs_lost : bool
         The ground-station failsafe acted, and the peer has not spoken since.
     plan : PlanHold
