@@ -14,6 +14,13 @@ its source, not taken from auvtrack's code:
 - ``libraries/SRV_Channel/SRV_Channel.h``: motors 33..40, RCIN1..16 51..66.
 - ``libraries/GCS_MAVLink/GCS_Common.cpp``: overrides from ``SYSID_MYGCS`` (255) only; on
   channels 1-8 ``UINT16_MAX`` leaves a channel alone and 0 releases it.
+- ``libraries/RC_Channel/RC_Channel.cpp`` (``RC_Channel::update``): no override and no RC receiver
+  ever seen, ``radio_in`` is left as it was; ``libraries/SRV_Channel/SRV_Channel_aux.cpp``
+  (``SRV_Channel::output_ch``): an ``RCINn`` output carries ``radio_in`` armed or not.
+- ``ArduSub/joystick.cpp`` (``transform_manual_control_to_rc_override``): ``MANUAL_CONTROL`` as
+  overrides of channels 1-11, ``0.4 gain`` per 1000 of ``x``, ``y``, ``r``; ``JS_GAIN_DEFAULT`` 0.5.
+- ``ArduSub/Parameters.cpp``, ``ArduSub/failsafe.cpp``: ``FS_GCS_ENABLE`` 0 disabled, 1 warn only,
+  2 disarm, 3 ALT_HOLD, 4 SURFACE.
 """
 
 import importlib.util
