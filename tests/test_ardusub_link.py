@@ -314,6 +314,31 @@ def test_lost_answers_are_asked_again_with_the_identical_frame_and_not_stepped_t
     assert lossy_stats["applied"] == clean_stats["applied"] == 300
 
 
+def test_the_link_sets_manual_before_it_arms_with_its_own_component_id(heavy):
+    # A vehicle left in ALT_HOLD (2) must not be armed under depth control, not even for a moment;
+    # the link is MAV_COMP_ID_ONBOARD_COMPUTER (191), not QGroundControl's 190: ArduSub checks the
+    # sysid alone (GCS_MAVLink_Sub.cpp, sysid_is_gcs(msg.sysid))
+    ep = _endpoint("ardusub")
+    seen, handle, parser = [], ep.ep.handle, new_mavlink(0, 0)
+
+    def recording(data, addr, now=None):
+        msg = parser.parse_char(data)
+        command = (msg.command, msg.param1) if msg.get_type() == "COMMAND_LONG" else None
+        seen.append((msg.get_srcComponent(), command))
+        return handle(data, addr, now)
+    ep.ep.handle = recording
+    link = ArduSubLink(heavy, ep.address, HELIX.Ts, command="wrench")
+    try:
+        _steps(link, link.connect(), 0, 5, np.zeros(6))
+    finally:
+        link.close()
+        ep.close()
+    commands = [c for _, c in seen if c is not None and c[0] != mavlink.MAV_CMD_SET_MESSAGE_INTERVAL]
+    assert commands[:2] == [(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED),
+                            (mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)], commands
+    assert {component for component, _ in seen} == {mavlink.MAV_COMP_ID_ONBOARD_COMPUTER}
+
+
 def test_the_link_stops_when_the_vehicle_leaves_manual_and_disarms_it(heavy):
     ep = _endpoint("ardusub")
     link = ArduSubLink(heavy, ep.address, HELIX.Ts, command="wrench")
@@ -408,6 +433,8 @@ def test_closing_stops_the_passthrough_thrusters_before_it_releases_their_channe
         link.close()
     try:
         assert settled(lambda: not ep.ep.armed)
+        # the endpoint, as ArduSub, runs a passthrough thruster disarmed: only the zero pulse stopped it
+        assert settled(lambda: not np.any(ep.ep.commander.u)) and np.all(ep.ep.firmware.rc.radio_in[8:16] == 1500)
         sent = _overrides(relay.up)
         first = sent.index(next(c for c in sent if c[8] not in (0, 1500)))        # the first thrust sent
         stopped = [k for k, c in enumerate(sent) if k > first and c[8:16] == [1500] * 8]
@@ -417,6 +444,23 @@ def test_closing_stops_the_passthrough_thrusters_before_it_releases_their_channe
         np.testing.assert_array_equal(zero, 1500)          # (the T200's zero thrust)
     finally:
         relay.close()
+        ep.close()
+
+
+def test_closing_a_wrench_link_leaves_the_sticks_neutral_not_where_they_were(heavy):
+    # A released channel keeps its last pulse (RC_Channel::update, no RC receiver): the next arming
+    # in MANUAL would mix the link's last wrench. The link centres channels 1-6 before releasing.
+    ep = _endpoint("ardusub", mode="realtime")
+    link = ArduSubLink(heavy, ep.address, HELIX.Ts, mode="realtime", command="wrench")
+    try:
+        _steps(link, link.connect(), 0, 20, np.array([40.0, 0.0, 0.0, 0.0, 0.0, 5.0]))
+        assert ep.ep.firmware.rc.radio_in[4] > 1500                      # forward stick pushed
+    finally:
+        link.close()
+    try:
+        assert settled(lambda: not ep.ep.armed)
+        np.testing.assert_array_equal(ep.ep.firmware.rc.radio_in[:6], 1500)
+    finally:
         ep.close()
 
 

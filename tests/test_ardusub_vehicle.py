@@ -14,6 +14,13 @@ its source, not taken from auvtrack's code:
 - ``libraries/SRV_Channel/SRV_Channel.h``: motors 33..40, RCIN1..16 51..66.
 - ``libraries/GCS_MAVLink/GCS_Common.cpp``: overrides from ``SYSID_MYGCS`` (255) only; on
   channels 1-8 ``UINT16_MAX`` leaves a channel alone and 0 releases it.
+- ``libraries/RC_Channel/RC_Channel.cpp`` (``RC_Channel::update``): no override and no RC receiver
+  ever seen, ``radio_in`` is left as it was; ``libraries/SRV_Channel/SRV_Channel_aux.cpp``
+  (``SRV_Channel::output_ch``): an ``RCINn`` output carries ``radio_in`` armed or not.
+- ``ArduSub/joystick.cpp`` (``transform_manual_control_to_rc_override``): ``MANUAL_CONTROL`` as
+  overrides of channels 1-11, ``0.4 gain`` per 1000 of ``x``, ``y``, ``r``; ``JS_GAIN_DEFAULT`` 0.5.
+- ``ArduSub/Parameters.cpp``, ``ArduSub/failsafe.cpp``: ``FS_GCS_ENABLE`` 0 disabled, 1 warn only,
+  2 disarm, 3 ALT_HOLD, 4 SURFACE.
 """
 
 import importlib.util
@@ -227,20 +234,20 @@ def test_each_passthrough_output_drives_its_thruster_by_the_curve(vehicle, thrus
         np.testing.assert_allclose(ep.commander.u, expected)
 
 
-def test_an_override_not_refreshed_for_rc_override_time_drops_to_neutral(vehicle):
+def test_an_override_that_times_out_leaves_the_channel_where_it_was(vehicle):
+    # RC_Channel::update: no override and no RC receiver ever seen -> radio_in is left as it was
     ep, stations = vehicle()
     gs = stations()
     arm(gs, 10.0)
     override(gs, channel(5, 1800), 10.0)
     ep.physics_step(10.0 + 2.99)
-    assert np.all(ep.commander.u[:4] != 0)                  # 3 s: ArduPilot's RC_OVERRIDE_TIME
-    ep.physics_step(10.0 + 3.0)
-    np.testing.assert_array_equal(ep.commander.u, 0)
+    held = ep.commander.u.copy()
+    assert np.all(held[:4] != 0)
+    ep.physics_step(10.0 + 3.0)                             # RC_OVERRIDE_TIME passed: the pulse stays
+    np.testing.assert_array_equal(ep.commander.u, held)
     gs.say(gs.mav.param_set_encode(1, 1, b"RC_OVERRIDE_TIME", 0.5, M.MAV_PARAM_TYPE_REAL32), 14.0)
-    override(gs, channel(5, 1800), 14.0)
-    ep.physics_step(14.49)
-    assert np.all(ep.commander.u[:4] != 0)
-    ep.physics_step(14.5)
+    override(gs, channel(5, 1500), 14.0)                    # only a new pulse changes it
+    ep.physics_step(14.6)
     np.testing.assert_array_equal(ep.commander.u, 0)
 
 
@@ -249,14 +256,37 @@ def test_uint16_max_leaves_a_channel_alone_and_0_releases_it(vehicle):
     gs = stations()
     arm(gs)
     override(gs, channel(5, 1800), 0.0)
-    override(gs, [65535] * 6, 1.0)                            # no channel touched: the forward stick stays ...
+    override(gs, [65535] * 6, 1.0)                            # no channel touched: the forward stick stays
     ep.physics_step(2.5)
-    assert np.all(ep.commander.u[:4] != 0)
-    ep.physics_step(3.0)                                      # ... and times out from its own setting, at 3 s
-    np.testing.assert_array_equal(ep.commander.u, 0)
-    override(gs, channel(5, 1800), 4.0)
-    override(gs, [65535] * 4 + [0], 4.1)                      # channel 5 released
+    held = ep.commander.u.copy()
+    assert np.all(held[:4] != 0)
+    override(gs, [65535] * 4 + [0], 4.1)                      # channel 5 released: it keeps its last pulse
     ep.physics_step(4.2)
+    np.testing.assert_array_equal(ep.commander.u, held)
+    assert ep.firmware.rc.radio_in[4] == 1800
+
+
+def test_a_passthrough_thruster_runs_on_after_a_disarm_and_a_timeout_as_on_ardusub(vehicle):
+    # SRV_Channel::output_ch writes radio_in to an RCINn output armed or not; set_neutral_controls
+    # (the pilot-input failsafe) resets channels 1-6 only
+    ep, stations = vehicle()
+    gs = stations()
+    gs.say(gs.mav.param_set_encode(1, 1, b"SERVO1_FUNCTION", 51 + 8, M.MAV_PARAM_TYPE_REAL32), 0.0)   # RCIN9
+    arm(gs)
+    override(gs, [1500] * 6 + [65535] * 2 + [1800], 0.0)
+    ep.physics_step(0.0)
+    expected = np.zeros(8)
+    expected[0] = -T1800
+    np.testing.assert_allclose(ep.commander.u, expected)
+    gs.say(gs.mav.command_long_encode(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0), 1.0)
+    assert not ep.keeper.armed
+    ep.physics_step(10.0)                                   # disarmed, and long past RC_OVERRIDE_TIME
+    np.testing.assert_allclose(ep.commander.u, expected)
+    # what the link's close() does first: the zero-thrust pulse, and only then the release
+    arm(gs, 11.0)
+    override(gs, [65535] * 8 + [1500], 11.0)
+    override(gs, [65535] * 8 + [65534], 11.1)
+    ep.physics_step(20.0)
     np.testing.assert_array_equal(ep.commander.u, 0)
 
 
@@ -293,7 +323,6 @@ def test_auvtracks_own_messages_are_refused_as_not_ardusub(vehicle):
     assert gs.say(gs.mav.hil_actuator_controls_encode(time_usec(0.0), controls, 0, LOCKSTEP_FLAG), 0.0) \
         == "rejected:not_ardusub"
     assert ep.t == 0.0 and ep.summary()["rejected_by_reason"] == {"not_ardusub": 1}
-    assert gs.say(gs.mav.manual_control_encode(1, 500, 0, 500, 0, 0), 0.0) == "rejected:unsupported"
 
 
 def test_a_hello_gets_no_odometry(vehicle):
@@ -434,6 +463,9 @@ def test_the_guides_parameter_table_is_the_vehicles(vehicle):
     assert float(rows["`SYSID_MYGCS`"]) == read_param(gs, "SYSID_MYGCS")
     assert float(rows["`RC_OVERRIDE_TIME`"]) == read_param(gs, "RC_OVERRIDE_TIME")
     assert float(rows["`FS_GCS_ENABLE`"]) == read_param(gs, "FS_GCS_ENABLE")
+    assert rows["`JS_GAIN_DEFAULT`, `JS_GAIN_MIN`, `JS_GAIN_MAX`"] == ", ".join(
+        f"{read_param(gs, f'JS_GAIN_{p}'):g}" for p in ("DEFAULT", "MIN", "MAX"))
+    assert float(rows["`JS_THR_GAIN`"]) == read_param(gs, "JS_THR_GAIN")
     assert rows["`RCn_MIN`, `RCn_TRIM`, `RCn_MAX` (n = 1..16)"] == ", ".join(
         f"{read_param(gs, f'RC16_{p}'):g}" for p in ("MIN", "TRIM", "MAX"))
     dz = ", ".join(f"{read_param(gs, f'RC{n}_DZ'):g}" for n in range(1, 7))
@@ -514,7 +546,7 @@ def served():
         s.close()
 
 
-def test_real_time_the_held_override_drives_the_vehicle_until_its_timeout(served):
+def test_real_time_the_held_override_drives_the_vehicle_past_its_timeout(served):
     s = served("realtime")
     s.send(s.mav.param_set_encode(1, 1, b"RC_OVERRIDE_TIME", 0.5, M.MAV_PARAM_TYPE_REAL32))
     assert s.wait("PARAM_VALUE", lambda m: m.param_id == "RC_OVERRIDE_TIME").param_value == 0.5
@@ -523,8 +555,12 @@ def test_real_time_the_held_override_drives_the_vehicle_until_its_timeout(served
     s.send(s.mav.rc_channels_override_encode(1, 1, *channel(5, 1800), *[65535] * 12))   # once: held ...
     held = s.wait("SERVO_OUTPUT_RAW", lambda m: m.servo3_raw == 1800)
     assert (held.servo1_raw, held.servo2_raw, held.servo4_raw) == (1200, 1200, 1800)
-    s.wait("SERVO_OUTPUT_RAW", lambda m: m.servo3_raw == 1500, timeout=3.0)            # ... until 0.5 s passed
-    assert s.ep.eta_nu[0] > 0.0 and s.ep.stats["piloted"] == 1
+    time.sleep(1.0)                                                                     # past RC_OVERRIDE_TIME:
+    s.wait("SERVO_OUTPUT_RAW", lambda m: m.servo3_raw == 1800, timeout=3.0)            # the pulse stays (no receiver)
+    assert s.ep.eta_nu[6] > 0.0                                                         # surging ahead
+    s.send(s.mav.rc_channels_override_encode(1, 1, *channel(5, 1500), *[65535] * 12))   # until a new one
+    s.wait("SERVO_OUTPUT_RAW", lambda m: m.servo3_raw == 1500, timeout=3.0)
+    assert s.ep.stats["piloted"] == 2
 
 
 def test_lockstep_through_the_loop_one_reply_per_frame_at_each_new_time(served):
@@ -577,10 +613,55 @@ def test_channels_9_to_16_follow_ardupilots_rules():
     rc.take([65535] * 8 + [0, 65535], 0.1)
     np.testing.assert_array_equal(rc.read(0.2)[8:10], [1700, 1800])
     rc.take([65535] * 8 + [65534, 0], 0.3)
-    np.testing.assert_array_equal(rc.read(0.4)[8:10], [0, 1800])           # released: no pulse; kept
-    rc.take([0] * 6, 0.5)                                                 # channels 1-8: 0 releases
-    np.testing.assert_array_equal(rc.read(0.6)[:6], 1500)
-    np.testing.assert_array_equal(rc.read(0.3 + 3.0)[9], 0)               # RC_OVERRIDE_TIME from its last set
+    np.testing.assert_array_equal(rc.read(0.4)[8:10], [1700, 1800])        # released: its last pulse stays
+    rc.take([1600] * 6, 0.5)
+    rc.take([0] * 6, 0.6)                                                 # channels 1-8: 0 releases
+    np.testing.assert_array_equal(rc.read(0.7)[:6], 1600)                 # ... and the pulse stays
+    rc.take([65535] * 8 + [1200], 1.0)
+    np.testing.assert_array_equal(rc.read(1.0 + 3.0)[8], 1200)            # RC_OVERRIDE_TIME: still there
+
+
+def _manual_control(gs, x, y, z, r, now, target=1):
+    return gs.say(gs.mav.manual_control_encode(target, x, y, z, r, 0), now)
+
+
+def test_manual_control_feeds_the_rc_path_as_ardusubs_joystick(vehicle):
+    # joystick.cpp at JS_GAIN_DEFAULT 0.5: x = 1000 is ch5 1700 us; z = 500 neutral, z = 0 is ch3 1300 us
+    ep, stations = vehicle()
+    gs = stations()
+    arm(gs)
+    assert _manual_control(gs, 1000, 0, 500, 0, 0.0) == "piloted"
+    ep.physics_step(0.0)
+    np.testing.assert_array_equal(ep.firmware.rc.radio_in[:11],
+                                  [1500, 1500, 1500, 1500, 1700, 1500, 1500, 1500, 1100, 1100, 1100])
+    by_override = VehicleEndpoint(HEAVY, DT, eta0=ETA0, mode="realtime", surface=False,
+                                  disturbance=DISTURBANCES["none"], firmware="ardusub")
+    other = Stations(by_override)
+    try:
+        station = other()
+        arm(station)
+        override(station, channel(5, 1700), 0.0)
+        by_override.physics_step(0.0)
+        np.testing.assert_array_equal(ep.commander.u, by_override.commander.u)    # the same RC path, the same mix
+        assert np.all(ep.commander.u[:4] != 0)
+    finally:
+        other.close()
+        by_override.close()
+    # JS_GAIN_DEFAULT 1 and JS_THR_GAIN 2: full down throttle clips at 1100 us
+    for name, value in ((b"JS_GAIN_DEFAULT", 1.0), (b"JS_THR_GAIN", 2.0)):
+        gs.say(gs.mav.param_set_encode(1, 1, name, value, M.MAV_PARAM_TYPE_REAL32), 0.1)
+    _manual_control(gs, -1000, 0, 0, 0, 0.1)
+    np.testing.assert_array_equal(ep.firmware.rc.read(0.1)[[2, 4]], [1100, 1100])
+
+
+def test_manual_control_only_from_sysid_mygcs_to_this_vehicle(vehicle):
+    ep, stations = vehicle()
+    gs, stranger = stations(), stations(sysid=200)
+    arm(gs)
+    assert _manual_control(stranger, 1000, 0, 500, 0, 0.0) == "rejected:sysid"
+    assert _manual_control(gs, 1000, 0, 500, 0, 0.0, target=7) == "rejected:target"
+    ep.physics_step(0.0)
+    np.testing.assert_array_equal(ep.commander.u, 0)
 
 
 def test_in_alt_hold_the_channels_are_the_autopilots_pilot_axes():
@@ -599,4 +680,52 @@ def test_in_alt_hold_the_channels_are_the_autopilots_pilot_axes():
         assert wrench[0] == pytest.approx(ep.pilot.max_wrench[0]) and np.all(wrench[1:] == 0)   # full surge
     finally:
         stations.close()
+        ep.close()
+
+
+# -- FS_GCS_ENABLE in ArduSub's numbers (Parameters.cpp; failsafe.cpp, failsafe_gcs_check):
+#    0 disabled, 1 warn only, 2 disarm, 3 enter depth hold (ALT_HOLD), 4 enter surface mode
+
+def _silent_in_poshold(vehicle, action):
+    ep, stations = vehicle(autopilot=Autopilot(HEAVY, DT, "pid"), session_timeout=1.0)
+    gs, other = stations(), stations(sysid=200)
+    arm(gs)
+    if action is not None:
+        gs.say(gs.mav.param_set_encode(1, 1, b"FS_GCS_ENABLE", action, M.MAV_PARAM_TYPE_REAL32), 0.0)
+        assert ep.keeper.gcs_failsafe == action
+    gs.set_mode(16, 0, 0.0)                                       # POSHOLD: the endpoint's HOLD, its autopilot's
+    assert ep.flight_mode == "HOLD"
+    gs.heard("STATUSTEXT")
+    other.say(other.mav.heartbeat_encode(6, 8, 0, 0, 4), 1.5)      # (any datagram: time passes)
+    return ep, gs
+
+
+@pytest.mark.parametrize("action, armed, mode, text", [(0, True, "HOLD", None),
+                                                       (1, True, "HOLD", "flying on"),
+                                                       (2, False, "MANUAL", None),
+                                                       (3, True, "ALT_HOLD", "holding depth in ALT_HOLD")])
+def test_fs_gcs_enable_takes_ardusubs_meanings(vehicle, action, armed, mode, text):
+    ep, gs = _silent_in_poshold(vehicle, action)
+    assert ep.armed == armed and (ep.flight_mode == mode or not armed)
+    told = said(gs)
+    assert (text in told) if text else "failsafe" not in told, told
+
+
+def test_fs_gcs_enable_4_surface_is_refused_by_name(vehicle):
+    ep, stations = vehicle()
+    gs = stations()
+    gs.say(gs.mav.param_set_encode(1, 1, b"FS_GCS_ENABLE", 4, M.MAV_PARAM_TYPE_REAL32), 0.0)
+    assert gs.heard("PARAM_ERROR")[-1].error == M.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
+    assert gs.heard("PARAM_VALUE")[-1].param_value == 2                 # kept: FS_GCS_DISARM
+    assert "no SURFACE mode" in said(gs)
+
+
+def test_px4_keeps_fs_gcs_enable_3_as_hold():
+    ep = VehicleEndpoint(HEAVY, DT, eta0=ETA0, mode="realtime", surface=False, disturbance=DISTURBANCES["none"],
+                         autopilot=Autopilot(HEAVY, DT, "pid"))
+    try:
+        assert ep.keeper.hold_mode == "HOLD" and ep.keeper.gcs_failsafe == 3
+        p = ep.params.parameters[ep.params.lookup(b"FS_GCS_ENABLE")]
+        assert (p.low, p.high) == (1, 3)
+    finally:
         ep.close()
