@@ -31,7 +31,7 @@ LINK_COMMANDS = ("wrench", "thrusters")
 CONTROLLERS = ("anitsmc", "apism", "backstepping", "computed_torque", "pid", "smc", "super_twisting")
 #: The controller benchmark's scenarios (experiments.benchmark.SUITE) and its paired draws per
 #: scenario (experiments.benchmark.DEFAULT_RUNS).
-BENCHMARK_SUITE = ("line", "helix", "line_current", "line_fault", "helix_bluerov2")
+BENCHMARK_SUITE = ("line", "helix", "line_current", "line_fault", "helix_bluerov2", "station_bluerov2_current")
 BENCHMARK_RUNS = 50
 #: The vehicles with a tuning spec for their default gains (experiments.benchmark.TUNE_SPECS).
 TUNE_VEHICLES = ("bluerov2_heavy", "odin")

@@ -393,3 +393,12 @@ def test_a_tiny_benchmark_writes_a_leaderboard_recomputed_from_its_rows(tmp_path
             assert row in md
         for name in (f"{scenario}_cost.png", f"{scenario}_tracking.png"):
             assert (tmp_path / name).stat().st_size > 10_000
+
+
+def test_the_default_set_flies_each_learned_policy_on_its_own_task_only():
+    from auvtrack.blocks.control.registry import LEARNED
+    from auvtrack.experiments.benchmark.suite import DEFAULT_ONLY, SUITE, benchmark
+
+    assert set(DEFAULT_ONLY) <= set(LEARNED) and all(set(s) <= set(SUITE) for s in DEFAULT_ONLY.values())
+    with pytest.raises(ValueError, match=r"learned_station_bluerov2 flies only \['station_bluerov2_current'\]"):
+        benchmark(controllers=("pid", "learned_station_bluerov2"), scenarios=("line",), runs=1, progress=False)

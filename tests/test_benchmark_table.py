@@ -15,9 +15,18 @@ from auvtrack.apps.benchmark_table import (
     section,
     write_readme,
 )
+from auvtrack.blocks import controller_names
 from auvtrack.experiments.benchmark import METRICS
+from auvtrack.experiments.benchmark.flights import Cost
 from auvtrack.experiments.benchmark.published import PUBLISHED, load_published, publish, write_published
-from auvtrack.experiments.benchmark.suite import refly
+from auvtrack.experiments.benchmark.suite import (
+    BENCHMARK_FACTORS,
+    DEFAULT_ONLY,
+    DEFAULT_RUNS,
+    DEFAULT_SEED,
+    SUITE,
+    refly,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 SECTION = re.compile(r"<!-- benchmark-table:[^\n]*-->\n(?P<body>.*?)\n<!-- /benchmark-table -->", re.S)
@@ -160,3 +169,18 @@ def test_a_sample_of_every_scenario_s_draws_flies_again_to_the_committed_rows():
         assert (r["cost"], r["success"], r["status"]) == (want["cost"], want["success"], want["status"]), (
             s, c, g, r["draw"], "the committed rows are not what the benchmark flies now: run `auvtrack benchmark "
             "--out results/benchmark` and `python -m auvtrack.apps.benchmark_table results/benchmark --publish`")
+
+
+def test_the_published_run_is_what_the_readme_s_command_flies():
+    # the README's command is `auvtrack benchmark --out results/benchmark`: the committed rows must
+    # be that call's, so that a change of the suite, its draws or its cost without a republished
+    # table fails here on every clone rather than drifting unnoticed
+    _, settings = load_published(PUBLISHED)
+    cost = Cost()
+    assert settings["scenarios"] == list(SUITE)
+    assert settings["controllers"] == list(controller_names()) + list(DEFAULT_ONLY)
+    assert settings["only"] == {c: list(s) for c, s in DEFAULT_ONLY.items()}
+    assert (settings["runs"], settings["seed"], settings["duration"]) == (DEFAULT_RUNS, DEFAULT_SEED, None)
+    assert settings["factors"] == BENCHMARK_FACTORS
+    assert settings["cost"] == {"after_s": cost.after_s, "thrust_variation_weight": cost.thrust_variation_weight,
+                                "saturation_share": cost.saturation_share, "penalty": cost.penalty}

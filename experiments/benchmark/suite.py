@@ -36,13 +36,18 @@ from .flights import Cost, Pool
 from .tune_spec import EXAMPLE_FACTORS, TEST_SEED, example_tune_spec
 from .tune_spec import TUNE_SPECS as _TUNE_SPECS
 
-__all__ = ["SUITE", "BENCHMARK_FACTORS", "DEFAULT_RUNS", "benchmark", "leaderboard", "leaderboard_markdown",
-           "find_tuned", "suite_specs", "WEIGHTINGS", "rankings", "check_test_seed", "entry_gains", "refly",
+__all__ = ["SUITE", "DEFAULT_ONLY", "BENCHMARK_FACTORS", "DEFAULT_RUNS", "benchmark", "leaderboard",
+           "leaderboard_markdown", "find_tuned", "suite_specs", "WEIGHTINGS", "rankings", "check_test_seed",
+           "entry_gains", "refly",
            "REFERENCE", "success_text", "winners"]
 
 #: The suite: the paper's line and helix, the line across a 0.3 m/s cross current, the line with
-#: thruster 3 failing at 30 s (fault-aware allocation), the BlueROV2 Heavy's helix with the T200 model.
-SUITE = ("line", "helix", "line_current", "line_fault", "helix_bluerov2")
+#: thruster 3 failing at 30 s (fault-aware allocation), the BlueROV2 Heavy's helix with the T200
+#: model, and its station keeping in a 0.2 m/s current (the learned station keeper's task).
+SUITE = ("line", "helix", "line_current", "line_fault", "helix_bluerov2", "station_bluerov2_current")
+#: The controllers the default set flies on some scenarios only: a learned policy, on the task it
+#: was trained for (``{controller: scenarios}``; the registry's learned policies).
+DEFAULT_ONLY = {"learned_station_bluerov2": ("station_bluerov2_current",)}
 #: The allocation of each scenario of the suite (default "naive").
 ALLOCATION = {"line_fault": "fault_aware"}
 #: The draws' factors (the tuning example's: each model term off by up to 20%, the disturbance
@@ -145,9 +150,10 @@ def benchmark(tuned=None, runs=DEFAULT_RUNS, scenarios=SUITE, controllers=None, 
     runs : int
         Draws per scenario.
     scenarios, controllers : sequence of str, optional
-        Default :data:`SUITE` and every controller of the registry (:func:`~auvtrack.controller_names`);
-        a user's own by its name or ``package.module:factory``. A controller without a gain
-        space is flown as given (its entry's gains ``"given"``).
+        Default :data:`SUITE` and every controller of the registry (:func:`~auvtrack.controller_names`)
+        with the learned policies of :data:`DEFAULT_ONLY`; a user's own by its name or
+        ``package.module:factory``. A controller without a gain space is flown as given (its
+        entry's gains ``"given"``).
     duration : float, optional
         Run length (s); None: each scenario's.
     seed : int
@@ -163,7 +169,8 @@ def benchmark(tuned=None, runs=DEFAULT_RUNS, scenarios=SUITE, controllers=None, 
         The controller the leaderboard compares the others with, recorded in the settings.
     only : dict, optional
         ``{controller: scenarios}``: a controller that flies only these of ``scenarios`` (a
-        policy trained for one vehicle); the others fly every one.
+        policy trained for one vehicle); the others fly every one. A controller of
+        :data:`DEFAULT_ONLY` not named here flies its own scenarios of ``scenarios``.
 
     Returns
     -------
@@ -173,7 +180,8 @@ def benchmark(tuned=None, runs=DEFAULT_RUNS, scenarios=SUITE, controllers=None, 
         (``{(scenario, controller, gains): {"draw", "t", "eta", "eta_d"}}``), ``wall_s``,
         ``settings`` (with ``compile_s``, the time until every loop was ready).
     """
-    controllers = tuple(controller_names()) if controllers is None else tuple(controllers)
+    default_set = controllers is None
+    controllers = tuple(controller_names()) + tuple(DEFAULT_ONLY) if default_set else tuple(controllers)
     for c in controllers:
         get_controller(c)                 # an unknown name, or a bad package.module:factory, is refused here
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
@@ -189,6 +197,15 @@ def benchmark(tuned=None, runs=DEFAULT_RUNS, scenarios=SUITE, controllers=None, 
     if unknown:
         raise ValueError(f"tuned gains for {unknown}, which the benchmark does not fly ({list(controllers)})")
     only = {c: tuple(s) for c, s in (only or {}).items()}
+    for c in [c for c in controllers if c in DEFAULT_ONLY and c not in only]:
+        flies = tuple(s for s in DEFAULT_ONLY[c] if s in scenarios)
+        if flies:
+            only[c] = flies
+        elif default_set:                          # the default set, on scenarios without its task
+            controllers = tuple(x for x in controllers if x != c)
+        else:
+            raise ValueError(f"{c} flies only {list(DEFAULT_ONLY[c])} (the task it learned), none of "
+                             f"{list(scenarios)}; add its scenario, or give it others with only")
     for c, flies in only.items():
         if c not in controllers or not set(flies) <= set(scenarios):
             raise ValueError(f"only: {c} flies {list(flies)}, but the benchmark flies {list(controllers)} on "
