@@ -19,8 +19,9 @@ which flies its own default gains and has no space to tune.
 
 The learned policies shipped with the environments (``LEARNED``, ``auvtrack.envs.learned``)
 are known by name too, but not listed by :func:`controller_names`: each flies only the vehicle it
-was trained on, so the drivers that fly every listed controller (the benchmark's default) leave
-them out unless asked. They need the ``envs`` extra (Gymnasium).
+was trained on, so the drivers that fly every listed controller leave them out unless asked
+(the benchmark's default set flies each on its own task only). They need the ``envs`` extra
+(Gymnasium).
 """
 
 import importlib
