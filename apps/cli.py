@@ -328,7 +328,17 @@ def _cmd_benchmark(args):
 
     return run_benchmark(args.out, tuned=args.tuned, runs=args.runs, workers=args.workers, duration=args.duration,
                          scenarios=args.scenario or None, controllers=args.controller or None,
-                         only=dict(args.only or []) or None)
+                         only=_only_table(args.only))
+
+
+def _only_table(pairs):
+    """``{controller: scenarios}`` of the repeated ``--only`` (a controller named twice is refused)."""
+    table = {}
+    for name, flies in pairs or []:
+        if name in table:
+            raise ValueError(f"--only {name}=...: given twice; name all its scenarios in one --only")
+        table[name] = flies
+    return table or None
 
 
 def _benchmark_scenario(text):
@@ -349,7 +359,10 @@ def _only(text):
     name, sep, scenarios = text.partition("=")
     if not sep or not name or not scenarios:
         raise argparse.ArgumentTypeError(f"{text!r}: give CONTROLLER=SCENARIO[,SCENARIO...]")
-    return _controller(name), tuple(s for s in scenarios.split(",") if s)
+    flies = tuple(_benchmark_scenario(s) for s in scenarios.split(",") if s)
+    if not flies:
+        raise argparse.ArgumentTypeError(f"{text!r}: name at least one scenario after '='")
+    return _controller(name), flies
 
 
 def _cmd_serve(args):

@@ -24,7 +24,9 @@ from auvtrack.experiments.benchmark.suite import (
     DEFAULT_ONLY,
     DEFAULT_RUNS,
     DEFAULT_SEED,
+    REFERENCE,
     SUITE,
+    _tuned_points,
     refly,
 )
 
@@ -184,3 +186,21 @@ def test_the_published_run_is_what_the_readme_s_command_flies():
     assert settings["factors"] == BENCHMARK_FACTORS
     assert settings["cost"] == {"after_s": cost.after_s, "thrust_variation_weight": cost.thrust_variation_weight,
                                 "saturation_share": cost.saturation_share, "penalty": cost.penalty}
+    assert settings["reference"] == REFERENCE
+    # the tuned entries flew the points the vehicle files hold now (a re-tune written by
+    # `tune-defaults --write` without a republished table fails here)
+    now = _tuned_points({}, SUITE, settings["controllers"])
+    assert settings["tuned"] == {s: {c: dict(p) for (s2, c), p in now.items() if s2 == s} for s in SUITE}
+
+
+def test_the_readme_s_divergence_counts_are_the_committed_rows():
+    # the prose under the table names how often computed torque diverges; the rows decide it
+    rows, settings = load_published(PUBLISHED)
+    text = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
+    said = re.search(r"diverges on (\d+) of its (\d+) draws, as it does on (\d+) across the current and "
+                     r"(\d+) on the line", text)
+    assert said, "the README's sentence on computed torque's divergences is gone or reworded"
+    diverged = {s: sum(r["controller"] == "computed_torque" and r["scenario"] == s and r["status"] == "diverged"
+                       for r in rows) for s in ("line_fault", "line_current", "line")}
+    assert tuple(map(int, said.groups())) == (diverged["line_fault"], settings["runs"], diverged["line_current"],
+                                           diverged["line"])

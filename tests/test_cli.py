@@ -270,3 +270,18 @@ def test_atomic_writes_get_the_users_umask(tmp_path, umask):
         os.umask(old)
     assert path.read_text() == "again" and path.stat().st_mode & 0o777 == 0o666 & ~umask
     assert sorted(p.name for p in tmp_path.iterdir()) == ["claims.md"]
+
+
+@pytest.mark.parametrize("only, said", [
+    (["pid=,"], "name at least one scenario"),
+    (["pid=nope"], "unknown scenario 'nope'"),
+])
+def test_benchmark_only_refuses_an_empty_or_unknown_scenario_list(only, said, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["benchmark", "--out", str(tmp_path / "b"), *[f"--only={o}" for o in only]])
+    assert exc.value.code == 2 and said in capsys.readouterr().err
+
+
+def test_benchmark_only_refuses_a_controller_named_twice(tmp_path, capsys):
+    assert main(["benchmark", "--out", str(tmp_path / "b"), "--only", "pid=line", "--only", "pid=helix"]) == 2
+    assert "given twice" in capsys.readouterr().err

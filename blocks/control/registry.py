@@ -152,7 +152,9 @@ def _learned(name):
     module_name = LEARNED[name].split(":")[0]
     try:
         importlib.import_module(module_name)
-    except ImportError as exc:
+    except ModuleNotFoundError as exc:
+        if exc.name not in ("gymnasium", "numba"):
+            raise                         # a fault of auvtrack itself, not a missing extra
         raise ValueError(f"controller {name!r}: a learned policy of auvtrack.envs, which needs the envs extra "
                          f"({exc}); pip install \"auvtrack[envs]\"") from None
     return parse_controller_spec(LEARNED[name]).renamed(name)

@@ -182,6 +182,9 @@ def benchmark(tuned=None, runs=DEFAULT_RUNS, scenarios=SUITE, controllers=None, 
     """
     default_set = controllers is None
     controllers = tuple(controller_names()) + tuple(DEFAULT_ONLY) if default_set else tuple(controllers)
+    if default_set:                       # a learned policy whose task the run does not fly is left out
+        controllers = tuple(c for c in controllers if c not in DEFAULT_ONLY or c in (only or {})
+                            or set(DEFAULT_ONLY[c]) & set(scenarios))
     for c in controllers:
         get_controller(c)                 # an unknown name, or a bad package.module:factory, is refused here
     if isinstance(runs, bool) or not isinstance(runs, int) or runs < 1:
@@ -199,13 +202,10 @@ def benchmark(tuned=None, runs=DEFAULT_RUNS, scenarios=SUITE, controllers=None, 
     only = {c: tuple(s) for c, s in (only or {}).items()}
     for c in [c for c in controllers if c in DEFAULT_ONLY and c not in only]:
         flies = tuple(s for s in DEFAULT_ONLY[c] if s in scenarios)
-        if flies:
-            only[c] = flies
-        elif default_set:                          # the default set, on scenarios without its task
-            controllers = tuple(x for x in controllers if x != c)
-        else:
+        if not flies:
             raise ValueError(f"{c} flies only {list(DEFAULT_ONLY[c])} (the task it learned), none of "
                              f"{list(scenarios)}; add its scenario, or give it others with only")
+        only[c] = flies
     for c, flies in only.items():
         if c not in controllers or not set(flies) <= set(scenarios):
             raise ValueError(f"only: {c} flies {list(flies)}, but the benchmark flies {list(controllers)} on "
