@@ -151,7 +151,7 @@ def benchmark(tuned=None, runs=DEFAULT_RUNS, scenarios=SUITE, controllers=None, 
         Draws per scenario.
     scenarios, controllers : sequence of str, optional
         Default :data:`SUITE` and every controller of the registry (:func:`~auvtrack.controller_names`)
-        with the learned policies of :data:`DEFAULT_ONLY`; a user's own by its name or
+        with the learned policies of ``DEFAULT_ONLY``; a user's own by its name or
         ``package.module:factory``. A controller without a gain space is flown as given (its
         entry's gains ``"given"``).
     duration : float, optional
@@ -170,7 +170,7 @@ def benchmark(tuned=None, runs=DEFAULT_RUNS, scenarios=SUITE, controllers=None, 
     only : dict, optional
         ``{controller: scenarios}``: a controller that flies only these of ``scenarios`` (a
         policy trained for one vehicle); the others fly every one. A controller of
-        :data:`DEFAULT_ONLY` not named here flies its own scenarios of ``scenarios``.
+        ``DEFAULT_ONLY`` not named here flies its own scenarios of ``scenarios``.
 
     Returns
     -------

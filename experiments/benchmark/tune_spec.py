@@ -104,7 +104,7 @@ class TuneSpec:
 
     def campaign(self, controllers, seed, draws, scenario):
         """The :class:`~auvtrack.experiments.campaign.CampaignSpec` of one scenario's draws in the
-        set of seed ``seed`` (the scenario's own seed of it, :func:`~.draws.scenario_seed`).
+        set of seed ``seed`` (the scenario's own seed of it, ``draws.scenario_seed``).
         """
         data = {"name": self.name, "runs": draws * len(controllers), "seed": scenario_seed(seed, scenario),
                 "scenarios": [scenario], "controllers": list(controllers), "allocation": self.allocation,
